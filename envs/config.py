@@ -1,0 +1,168 @@
+"""Configuration of the environment: frozen dataclasses with units, validated on construction.
+
+Every tunable number of the world, the sensors, the RTDB, the CTE and the reward is a field
+here; the env takes one :class:`EnvConfig` and nothing else. Nested sections can be replaced
+with :func:`dataclasses.replace` or set from the command line through tyro.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from envs.cost_terms import CostParams
+from envs.kinematics import OmniModel
+from envs.sensing import NoiseModel
+
+
+def _check(owner: object, name: str, ok: bool, what: str) -> None:
+    if not ok:
+        raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}")
+
+
+def _positive(owner: object, *names: str) -> None:
+    for name in names:
+        value = getattr(owner, name)
+        _check(owner, name, isinstance(value, int | float) and math.isfinite(value) and value > 0,
+               "a positive number")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfig:
+    """The robots' body and drive."""
+
+    model: OmniModel = field(default_factory=OmniModel)
+    """Wheel layout, wheel-speed limit, lag and command bounds."""
+    mass_kg: float = 25.0
+    """Body mass (kg)."""
+    drive_max_force_n: float = 2500.0
+    """Largest force the wheels can exert on the body (N): what a wall or a mate pushes against."""
+    drive_max_torque_nm: float = 600.0
+    """Largest torque the wheels can exert on the body (N m)."""
+    friction: float = 0.5
+    """Coulomb friction coefficient of the body shell against other shapes."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
+        _check(self, "friction", math.isfinite(self.friction) and self.friction >= 0, "non-negative")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetConfig:
+    """The ball."""
+
+    mass_kg: float = 0.45
+    """Ball mass (kg)."""
+    rolling_deceleration_mps2: float = 0.4
+    """Deceleration of a free ball by floor friction (m/s^2)."""
+    elasticity: float = 0.6
+    """Restitution of the ball against robots and walls, in [0, 1]."""
+    scripted_max_force_n: float = 50.0
+    """Force available to keep a scripted ball on its path when something pushes it (N)."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "mass_kg", "scripted_max_force_n")
+        _check(self, "rolling_deceleration_mps2",
+               math.isfinite(self.rolling_deceleration_mps2) and self.rolling_deceleration_mps2 >= 0,
+               "non-negative")
+        _check(self, "elasticity", 0.0 <= self.elasticity <= 1.0, "in [0, 1]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """The omnidirectional camera."""
+
+    range_m: float = 5.0
+    """Camera range: the target is not seen beyond it (m)."""
+    robots_occlude: bool = True
+    """Whether other robots block the line of sight, as walls do."""
+    noise: NoiseModel = field(default_factory=NoiseModel)
+    """Distance-dependent, line-of-sight-aligned Gaussian noise."""
+    noise_enabled: bool = True
+    """Draw noise on observations; off gives exact observations (tests, debugging)."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "range_m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RTDBConfig:
+    """The real-time database robots share their state and observations through."""
+
+    latency_steps: int = 1
+    """Control periods between a robot publishing and its mates reading (0: same step)."""
+    drop_probability: float = 0.0
+    """Probability that one message from one robot to one mate is lost, in [0, 1)."""
+
+    def __post_init__(self) -> None:
+        _check(self, "latency_steps", isinstance(self.latency_steps, int) and self.latency_steps >= 0,
+               "a non-negative integer")
+        _check(self, "drop_probability", 0.0 <= self.drop_probability < 1.0, "in [0, 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CTEConfig:
+    """The cooperative target estimator: a constant-velocity Kalman filter per robot."""
+
+    process_accel_std_mps2: float = 0.5
+    """White-acceleration process noise of the target (m/s^2)."""
+    initial_velocity_std_mps: float = 1.0
+    """Velocity standard deviation when a track starts (m/s)."""
+    max_position_variance_m2: float = 25.0
+    """Cap on the position variance while the target is unseen (m^2)."""
+    gate_sigma: float = 6.0
+    """Mahalanobis gate: observations farther than this are rejected as outliers."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "process_accel_std_mps2", "initial_velocity_std_mps",
+                  "max_position_variance_m2", "gate_sigma")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RewardConfig:
+    """Reward: minus the normalised stage cost of eq. (1), minus a contact penalty."""
+
+    cost: CostParams = field(default_factory=CostParams)
+    """Weights and distances of the stage cost (shared with the NMPFC's defaults)."""
+    cost_scale: float = 1000.0
+    """The stage cost is divided by this before it becomes the reward."""
+    contact_penalty: float = 1.0
+    """Reward subtracted per contact of the robot in a step."""
+    terminate_on_contact: bool = False
+    """End a robot's episode (terminated) at its first contact."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "cost_scale")
+        _check(self, "contact_penalty",
+               math.isfinite(self.contact_penalty) and self.contact_penalty >= 0, "non-negative")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvConfig:
+    """Everything the environment can be tuned by."""
+
+    control_period_s: float = 0.04
+    """Time between two actions: 40 ms, the real robots' 25 Hz vision loop (s)."""
+    physics_substeps: int = 4
+    """pymunk steps per control period."""
+    solver_iterations: int = 10
+    """pymunk constraint solver iterations per substep."""
+    max_team_size: int = 8
+    """Team size the observation is padded to (mate slots are max_team_size - 1)."""
+    max_obstacles_observed: int = 8
+    """Nearest obstacle capsules (walls, discs, polygon edges, field boundary) in the observation."""
+    max_time_since_seen_s: float = 30.0
+    """Cap on the time-since-seen entry of the observation (s)."""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    rtdb: RTDBConfig = field(default_factory=RTDBConfig)
+    cte: CTEConfig = field(default_factory=CTEConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        _positive(self, "control_period_s", "max_time_since_seen_s")
+        for name in ("physics_substeps", "solver_iterations", "max_team_size",
+                     "max_obstacles_observed"):
+            value = getattr(self, name)
+            _check(self, name, isinstance(value, int) and value >= 1, "an integer of at least 1")

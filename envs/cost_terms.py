@@ -1,0 +1,350 @@
+"""The terms of the NMPFC cost, eq. (1) of the paper, as vectorised functions.
+
+One implementation serves the environment's reward and ``infos["cost_terms"]``, the NMPFC's
+objective (summed over its prediction horizon) and the plots. Every function broadcasts over
+leading axes, so the same code evaluates one state or a batch of candidates x horizon steps.
+
+Readings taken (DESIGN.md section 4):
+
+===== ======================================================= =====================================
+key   term (unweighted)                                        note
+===== ======================================================= =====================================
+C     det(Sigma_merged) / det(Sigma_one robot at D_val)        information-form fusion of all robots
+D     abs(D_val - d)                                           absolute value: the paper's typo fixed
+Or    abs(wrap(theta - bearing to target))                     predicted heading vs predicted bearing
+P     abs(P_val + p_hat . v_hat)                               zero when the target is (nearly) still
+M     sum_j max(1 - c_j / D_M, 0)                              c_j: clearance between robot surfaces
+Ob    sum_l max(1 - rho_l / D_O, 0)                            rho_l: clearance from robot surface
+CE    sum_i abs(U_i - U_(i-1)), 1-norm                          U_(-1): the command applied last step
+===== ======================================================= =====================================
+
+The avoidance terms M and Ob also come in the paper's other two forms for the ablation:
+``inverse_square`` (eq. 4, ``(1 / c)^2``, generalised to any number of mates) and ``repulsive``
+(eq. 2, ``0.5 (1 / c - 1 / rho_0)^2`` inside the distance of influence ``rho_0 = D_M`` or ``D_O``).
+Clearances are floored at ``min_clearance_m`` in those two so the terms stay finite.
+
+Protection zones (paper sections 4.1, 4.2): when a mate (or an obstacle) is inside its protection
+clearance *now*, the attraction weights (C, D, Or, P) are multiplied by ``attraction_cut`` and the
+repulsion weight (M, or Ob) by ``repulsion_boost``, for the whole horizon; they are restored as
+soon as the zone is clear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.geometry import capsule_clearance, wrap_angle
+from envs.sensing import NoiseModel
+
+TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
+"""Cost term keys in the order of eq. (1): covariance, distance, orientation, position, mates,
+obstacles, control effort."""
+
+AvoidanceForm = Literal["linear", "inverse_square", "repulsive"]
+AVOIDANCE_FORMS: tuple[str, ...] = ("linear", "inverse_square", "repulsive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CostParams:
+    """Weights and distances of eq. (1); defaults are the paper's weights (section 5)."""
+
+    weight_covariance: float = 505.0
+    """lambda_a, covariance term weight."""
+    weight_distance: float = 918.0
+    """lambda_0, distance term weight (per metre)."""
+    weight_orientation: float = 297.0
+    """lambda_1, orientation term weight (per radian)."""
+    weight_position: float = 510.0
+    """lambda_2, position term weight."""
+    weight_mates: float = 500.0
+    """lambda_3, mate avoidance weight."""
+    weight_obstacles: float = 500.0
+    """lambda_4, obstacle avoidance weight."""
+    weight_effort: float = 5.0
+    """lambda_5, control effort weight (per unit of |Delta U|, SI units)."""
+    desired_distance_m: float = 1.0
+    """D_val: distance to keep from the target, centre to centre (m)."""
+    position_coefficient: float = 0.0
+    """P_val in [-1, 1]: the cosine of the angle to keep to the target's velocity."""
+    mate_distance_m: float = 0.5
+    """D_M: clearance between robot surfaces below which mates are penalised (m)."""
+    obstacle_distance_m: float = 0.5
+    """D_O: clearance from robot surface to obstacle below which it is penalised (m)."""
+    avoidance_form: AvoidanceForm = "linear"
+    """Form of the M and Ob terms: ``linear`` (eq. 5, 6), ``inverse_square`` (eq. 4) or
+    ``repulsive`` (eq. 2)."""
+    min_clearance_m: float = 0.02
+    """Clearance floor for the inverse-square and repulsive forms (m)."""
+    protection_zones: bool = True
+    """Switch the weights when a mate or obstacle is inside its protection clearance."""
+    mate_protection_m: float = 0.25
+    """Clearance to a mate that triggers the mate protection zone (m)."""
+    obstacle_protection_m: float = 0.2
+    """Clearance to an obstacle that triggers the obstacle protection zone (m)."""
+    attraction_cut: float = 0.1
+    """Factor on C, D, Or, P weights inside a protection zone."""
+    repulsion_boost: float = 10.0
+    """Factor on the M (or Ob) weight inside its protection zone."""
+    static_target_speed_mps: float = 0.05
+    """Target speed below which the position term is zero (m/s)."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "weight_covariance",
+            "weight_distance",
+            "weight_orientation",
+            "weight_position",
+            "weight_mates",
+            "weight_obstacles",
+            "weight_effort",
+            "static_target_speed_mps",
+        ):
+            _require(self, name, lambda v: v >= 0, "non-negative")
+        for name in (
+            "desired_distance_m",
+            "mate_distance_m",
+            "obstacle_distance_m",
+            "min_clearance_m",
+            "attraction_cut",
+            "repulsion_boost",
+        ):
+            _require(self, name, lambda v: v > 0, "positive")
+        for name in ("mate_protection_m", "obstacle_protection_m"):
+            _require(self, name, lambda v: v >= 0, "non-negative")
+        _require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
+        if self.avoidance_form not in AVOIDANCE_FORMS:
+            raise ValueError(
+                f"CostParams.avoidance_form must be one of {AVOIDANCE_FORMS}, "
+                f"got {self.avoidance_form!r}"
+            )
+
+    @property
+    def weights(self) -> NDArray[np.float64]:
+        """Nominal weights in :data:`TERM_KEYS` order."""
+        return np.array(
+            [
+                self.weight_covariance,
+                self.weight_distance,
+                self.weight_orientation,
+                self.weight_position,
+                self.weight_mates,
+                self.weight_obstacles,
+                self.weight_effort,
+            ]
+        )
+
+
+def _require(owner: object, name: str, ok: object, what: str) -> None:
+    value = getattr(owner, name)
+    if not isinstance(value, int | float) or not np.isfinite(value) or not ok(value):  # type: ignore[operator]
+        raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {value!r}")
+
+
+def protection_weights(
+    params: CostParams,
+    mate_clearance_now: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    obstacle_clearance_now: NDArray[np.float64],
+    obstacle_mask: NDArray[np.bool_],
+) -> NDArray[np.float64]:
+    """Weights ``(..., 7)`` after the protection-zone switch, from clearances at the current time.
+
+    Args:
+        params: nominal weights and protection radii.
+        mate_clearance_now: ``(..., M)`` clearance to each mate slot (m).
+        mate_mask: ``(..., M)`` which mate slots are real.
+        obstacle_clearance_now: ``(..., K)`` clearance to each obstacle slot (m).
+        obstacle_mask: ``(..., K)`` which obstacle slots are real.
+    """
+    batch = np.broadcast_shapes(mate_clearance_now.shape[:-1], obstacle_clearance_now.shape[:-1])
+    weights = np.broadcast_to(params.weights, (*batch, 7)).copy()
+    if not params.protection_zones:
+        return weights
+    mate_in = np.any(mate_mask & (mate_clearance_now < params.mate_protection_m), axis=-1)
+    obstacle_in = np.any(
+        obstacle_mask & (obstacle_clearance_now < params.obstacle_protection_m), axis=-1
+    )
+    either = mate_in | obstacle_in
+    weights[..., 0:4] *= np.where(either, params.attraction_cut, 1.0)[..., None]
+    weights[..., 4] *= np.where(mate_in, params.repulsion_boost, 1.0)
+    weights[..., 5] *= np.where(obstacle_in, params.repulsion_boost, 1.0)
+    return weights
+
+
+def merged_covariance(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    noise: NoiseModel,
+) -> NDArray[np.float64]:
+    """Information-form fusion ``(sum_i Sigma_i^-1)^-1`` of predicted observation covariances.
+
+    Args:
+        robot_xy: ``(..., 2)`` this robot's position.
+        mates_xy: ``(..., M, 2)`` mates' positions.
+        mate_mask: ``(..., M)`` which mates take part.
+        target_xy: ``(..., 2)`` the target position.
+        noise: the camera noise model.
+
+    Returns:
+        ``(..., 2, 2)`` merged covariance (m^2).
+    """
+    own = _inverse_2x2(noise.covariance(robot_xy, target_xy))
+    mates = _inverse_2x2(noise.covariance(mates_xy, target_xy[..., None, :]))
+    information = own + np.sum(np.where(mate_mask[..., None, None], mates, 0.0), axis=-3)
+    return _inverse_2x2(information)
+
+
+def _inverse_2x2(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
+    det = a * d - b * c
+    inv = np.stack([np.stack([d, -b], axis=-1), np.stack([-c, a], axis=-1)], axis=-2)
+    return inv / det[..., None, None]
+
+
+def covariance_term(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    noise: NoiseModel,
+    params: CostParams,
+) -> NDArray[np.float64]:
+    """C: det of the merged covariance over the det of one robot alone at ``D_val``."""
+    merged = merged_covariance(robot_xy, mates_xy, mate_mask, target_xy, noise)
+    det = merged[..., 0, 0] * merged[..., 1, 1] - merged[..., 0, 1] * merged[..., 1, 0]
+    return np.abs(det) / noise.single_robot_determinant(params.desired_distance_m)
+
+
+def distance_term(
+    robot_xy: NDArray[np.float64], target_xy: NDArray[np.float64], params: CostParams
+) -> NDArray[np.float64]:
+    """D: ``abs(D_val - ||target - robot||)``."""
+    delta = target_xy - robot_xy
+    return np.abs(params.desired_distance_m - np.sqrt(np.sum(delta * delta, axis=-1)))
+
+
+def orientation_term(
+    robot_xy: NDArray[np.float64], robot_theta: NDArray[np.float64], target_xy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Or: absolute wrapped angle between the heading and the bearing to the target (rad)."""
+    delta = target_xy - robot_xy
+    bearing = np.arctan2(delta[..., 1], delta[..., 0])
+    return np.abs(wrap_angle(robot_theta - bearing))
+
+
+def position_term(
+    robot_xy: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    params: CostParams,
+) -> NDArray[np.float64]:
+    """P: ``abs(P_val + p_hat . v_hat)``; zero while the target is slower than the threshold."""
+    delta = target_xy - robot_xy
+    distance = np.sqrt(np.sum(delta * delta, axis=-1))
+    speed = np.sqrt(np.sum(target_velocity * target_velocity, axis=-1))
+    moving = speed > params.static_target_speed_mps
+    cosine = np.sum(delta * target_velocity, axis=-1) / np.maximum(distance * speed, 1e-12)
+    return np.where(moving, np.abs(params.position_coefficient + cosine), 0.0)
+
+
+def avoidance_penalty(
+    clearance: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    influence_m: float,
+    params: CostParams,
+) -> NDArray[np.float64]:
+    """Sum over the last axis of the avoidance penalty in ``params.avoidance_form``.
+
+    Args:
+        clearance: ``(..., K)`` surface-to-surface clearances (m).
+        mask: ``(..., K)`` which entries are real.
+        influence_m: ``D_M`` or ``D_O``: the clearance where the penalty starts (m).
+        params: selects the form and the clearance floor.
+    """
+    if params.avoidance_form == "linear":
+        penalty = np.maximum(1.0 - clearance / influence_m, 0.0)
+    else:
+        floored = np.maximum(clearance, params.min_clearance_m)
+        if params.avoidance_form == "inverse_square":
+            penalty = (1.0 / floored) ** 2
+        else:
+            penalty = np.where(
+                clearance <= influence_m, 0.5 * (1.0 / floored - 1.0 / influence_m) ** 2, 0.0
+            )
+    return np.sum(np.where(mask, penalty, 0.0), axis=-1)
+
+
+def mate_clearance(
+    robot_xy: NDArray[np.float64], mates_xy: NDArray[np.float64], robot_radius_m: float
+) -> NDArray[np.float64]:
+    """Clearance ``(..., M)`` between this robot's surface and each mate's surface (m)."""
+    delta = mates_xy - robot_xy[..., None, :]
+    return np.sqrt(np.sum(delta * delta, axis=-1)) - 2.0 * robot_radius_m
+
+
+def mate_term(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    robot_radius_m: float,
+    params: CostParams,
+) -> NDArray[np.float64]:
+    """M: mate avoidance, eq. (5) by default."""
+    clearance = mate_clearance(robot_xy, mates_xy, robot_radius_m)
+    return avoidance_penalty(clearance, mate_mask, params.mate_distance_m, params)
+
+
+def obstacle_term(
+    robot_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_mask: NDArray[np.bool_],
+    robot_radius_m: float,
+    params: CostParams,
+) -> NDArray[np.float64]:
+    """Ob: obstacle avoidance, eq. (6) by default, on the clearance rho of eq. (3)."""
+    clearance = capsule_clearance(robot_xy, capsules, robot_radius_m)
+    return avoidance_penalty(clearance, capsule_mask, params.obstacle_distance_m, params)
+
+
+def effort_term(
+    controls: NDArray[np.float64], previous_control: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """CE: ``sum_i |U_i - U_(i-1)|_1`` over the control horizon, in SI units.
+
+    Args:
+        controls: ``(..., Nc, 3)`` planned robot-frame commands.
+        previous_control: ``(..., 3)`` the command applied at the previous step.
+    """
+    sequence = np.concatenate([previous_control[..., None, :], controls], axis=-2)
+    return np.sum(np.abs(np.diff(sequence, axis=-2)), axis=(-2, -1))
+
+
+def stage_terms(
+    *,
+    robot_xy: NDArray[np.float64],
+    robot_theta: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_mask: NDArray[np.bool_],
+    robot_radius_m: float,
+    noise: NoiseModel,
+    params: CostParams,
+) -> dict[str, NDArray[np.float64]]:
+    """The six state terms (C, D, Or, P, M, Ob), unweighted, at one or many states."""
+    return {
+        "C": covariance_term(robot_xy, mates_xy, mate_mask, target_xy, noise, params),
+        "D": distance_term(robot_xy, target_xy, params),
+        "Or": orientation_term(robot_xy, robot_theta, target_xy),
+        "P": position_term(robot_xy, target_xy, target_velocity, params),
+        "M": mate_term(robot_xy, mates_xy, mate_mask, robot_radius_m, params),
+        "Ob": obstacle_term(robot_xy, capsules, capsule_mask, robot_radius_m, params),
+    }

@@ -1,0 +1,526 @@
+"""Multi-robot active target tracking with obstacle avoidance, as a PettingZoo ParallelEnv.
+
+## Description
+A team of 3-wheel omnidirectional robots must keep a ball (the target) at a set distance and at
+well-spread bearings while avoiding each other, the ball and obstacles, even when walls hide the
+ball from some of them. Physics is pymunk (:mod:`envs.physics`); each robot perceives the ball
+with an omnidirectional camera that walls and other robots occlude (:mod:`envs.sensing`), shares
+its pose and observations through a real-time database with latency and drops (:mod:`envs.rtdb`)
+and fuses everything it receives in its own Kalman filter (:mod:`envs.cte`). The source is
+Nascimento et al., *Multi-Robot Systems Formation Control with Obstacle Avoidance*, IFAC 2014.
+
+## Action Space
+``Box(-1, 1, (3,), float32)`` per robot: the normalised robot-frame command ``[v, vn, w]``,
+mapped linearly onto ``[control_lower, control_upper]`` of ``EnvConfig.robot.model`` (default
++-1.5 m/s, +-1.5 m/s, +-3 rad/s), then scaled down by wheel-speed saturation (direction kept) and
+passed through the first-order lag of the wheel controllers. Out-of-range values are clipped;
+NaN or infinite values raise ``ValueError`` naming the agent.
+
+## Observation Space
+A flat ``float32`` Box per robot; the layout is :class:`envs.layout.ObservationLayout`
+(``env.layout``; ``env.layout.unpack(obs)`` gives named fields). Positions are relative to the
+robot, in the world frame. With the default ``max_team_size=8`` and ``max_obstacles_observed=8``
+the size is 140:
+
+====================  =====  ==================================================================
+field                 size   content
+====================  =====  ==================================================================
+self_position         2      own x, y (m)
+self_heading          2      cos, sin of own heading
+self_velocity         3      own vx, vy (m/s), omega (rad/s)
+last_action           3      last applied normalised action
+mate_mask             7      teammate slot in use (known through the RTDB)
+mate_position         14     teammate position relative to own (m)
+mate_velocity         14     teammate velocity (m/s)
+mate_heading          14     teammate cos, sin of heading
+mate_age              7      age of the teammate's RTDB entry (s)
+target_known          1      the CTE has a track of the target
+target_position       2      CTE target position relative to own (m)
+target_velocity       2      CTE target velocity (m/s)
+target_covariance     3      CTE position covariance var_x, cov_xy, var_y (m^2)
+target_visible        1      own camera sees the target now
+target_unseen_time    1      time since any observation was fused (s)
+obstacle_mask         8      obstacle slot in use
+obstacle_capsule      40     nearest capsules: a, b relative to own (m), radius (m)
+obstacle_velocity     16     capsule velocity (m/s)
+====================  =====  ==================================================================
+
+## Rewards
+Per robot, ``-(stage cost of eq. (1)) / cost_scale - contact_penalty * contacts``, the stage
+cost being the weighted terms C, D, Or, P, M, Ob, CE of :mod:`envs.cost_terms` evaluated at the
+true current state (with the protection-zone weights). ``infos[agent]["cost_terms"]`` gives the
+weighted terms.
+
+## Starting State
+The scenario's robot starts, each moved by up to ``Scenario.start_jitter_m`` (uniform in a disc,
+redrawn until valid) and, for scenarios with ``random_obstacles``, discs drawn from the reset
+seed. The RTDB starts filled with the first publication, so a robot whose view is blocked knows
+the target from its mates at t = 0.
+
+## Episode End
+Truncation when the scenario's ``time_limit_s`` is reached (default 30 s, 750 steps); with
+``RewardConfig.terminate_on_contact`` a robot is terminated at its first contact.
+
+## Arguments
+``parallel_env(scenario="paper_wall", render_mode=None, config=EnvConfig())``: ``scenario`` is a
+registered name (:func:`envs.list_scenarios`) or an :class:`envs.Scenario`; ``render_mode`` is
+``None``, ``"rgb_array"`` or ``"human"``; ``config`` an :class:`envs.EnvConfig`.
+
+## Infos
+``cost_terms`` (weighted, keyed C, D, Or, P, M, Ob, CE), ``contacts`` (counts this step keyed
+robot_obstacle, robot_robot, robot_target), ``distance_to_target_m`` (true), ``merged_covariance_det``
+(m^4, det of the information-form fusion of all robots' predicted observation covariances at the
+true positions: the quantity the C term minimises), ``target_visible``, ``time_s``.
+
+## Version History
+* v0: initial version.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+
+from envs.config import EnvConfig
+from envs.cost_terms import (
+    TERM_KEYS,
+    effort_term,
+    mate_clearance,
+    merged_covariance,
+    protection_weights,
+    stage_terms,
+)
+from envs.cte import CooperativeTargetEstimator
+from envs.geometry import capsule_clearance
+from envs.layout import ObservationLayout
+from envs.physics import CONTACT_KINDS, World
+from envs.rtdb import RTDB, Publication
+from envs.scenario import Disc, Scenario
+from envs.scenarios import get_scenario
+from envs.sensing import sample_observation
+
+MAX_PLACEMENT_TRIES = 200
+
+
+class TargetTrackingEnv(ParallelEnv):
+    """See the module docstring."""
+
+    metadata = {
+        "name": "target_tracking_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 25,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_wall",
+        render_mode: str | None = None,
+        config: EnvConfig | None = None,
+    ) -> None:
+        if isinstance(scenario, str):
+            scenario = get_scenario(scenario)
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario must be a registered name or a Scenario, got {scenario!r}")
+        config = EnvConfig() if config is None else config
+        if not isinstance(config, EnvConfig):
+            raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
+        if scenario.n_robots > config.max_team_size:
+            raise ValueError(
+                f"scenario {scenario.name!r} has {scenario.n_robots} robots but "
+                f"EnvConfig.max_team_size is {config.max_team_size}"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.scenario = scenario
+        self.config = config
+        self.render_mode = render_mode
+        self.layout = ObservationLayout(config.max_team_size, config.max_obstacles_observed)
+        self.model = config.robot.model
+        self.n_robots = scenario.n_robots
+        self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
+        self.agents: list[str] = []
+        self.max_steps = int(round(scenario.time_limit_s / config.control_period_s))
+        self._observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
+        self._action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        n = self.n_robots
+        # Mate slots of each observer: the other robots in index order.
+        self._mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)]).reshape(n, n - 1)
+        self._renderer: Any = None
+        self.np_random, self.np_random_seed = seeding.np_random(None)
+        self.world: World | None = None
+
+    # -- PettingZoo API ----------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent_name(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent_name(agent)
+        return self._action_space
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
+        if seed is not None or self.world is None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        rng = self.np_random
+        robot_xy, robot_theta, discs = self._draw_start(rng)
+        self.random_discs = discs
+        self.world = World(self.scenario, self.config, robot_xy, robot_theta, discs, rng)
+        self.rtdb = RTDB(self.config.rtdb, rng)
+        self.cte = CooperativeTargetEstimator(self.n_robots, self.config.cte, self.config.control_period_s)
+        self.agents = list(self.possible_agents)
+        self._alive = np.ones(self.n_robots, dtype=bool)
+        self.step_count = 0
+        self.last_action = np.zeros((self.n_robots, 3))
+        self.previous_command = np.zeros((self.n_robots, 3))
+        self.episode_contacts = np.zeros((self.n_robots, 3), dtype=np.int64)
+        publication = self._sense()
+        self.rtdb.reset(publication)
+        self._fuse(publication, first=True)
+        observations = self._observations()
+        infos = self._infos(self._weighted_terms(np.zeros((self.n_robots, 3))))
+        self._last_infos = infos
+        return observations, infos
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
+        dict[str, NDArray[np.float32]],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, Any]],
+    ]:
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.agents:
+            raise RuntimeError("the episode is over: every agent is done; call reset()")
+        action_array = self._validate_actions(actions)
+        self.last_action = np.where(self._alive[:, None], action_array, 0.0)
+        commands = self.model.action_to_command(self.last_action)
+        commands = np.where(self._alive[:, None], commands, 0.0)
+        self.world.step(commands)
+        self.step_count += 1
+        publication = self._sense()
+        self.rtdb.publish_and_deliver(publication)
+        self.cte.predict()
+        self._fuse(publication, first=False)
+
+        terms = self._weighted_terms(self.world.command)
+        self.previous_command = self.world.command.copy()
+        contacts = self.world.contacts
+        self.episode_contacts += contacts
+        total_contacts = contacts.sum(axis=1)
+        reward = (
+            -terms.sum(axis=1) / self.config.reward.cost_scale
+            - self.config.reward.contact_penalty * total_contacts
+        )
+        truncated = self.step_count >= self.max_steps
+        terminated = (
+            total_contacts > 0 if self.config.reward.terminate_on_contact else np.zeros(self.n_robots, bool)
+        )
+        observations = self._observations()
+        infos = self._infos(terms)
+        self._last_infos = infos
+        agents = self.agents
+        index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_out = {a: observations[a] for a in agents}
+        rewards = {a: float(reward[index[a]]) for a in agents}
+        terminations = {a: bool(terminated[index[a]]) for a in agents}
+        truncations = {a: bool(truncated) for a in agents}
+        infos_out = {a: infos[a] for a in agents}
+        for a in agents:
+            if terminations[a] or truncations[a]:
+                self._alive[index[a]] = False
+        self.agents = [a for a in agents if not (terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
+        return obs_out, rewards, terminations, truncations, infos_out
+
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            raise ValueError(
+                "render() needs a render_mode: create the env with render_mode='rgb_array' or 'human'"
+            )
+        if self.world is None:
+            raise RuntimeError("call reset() before render()")
+        from envs.rendering import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.scenario, self.config, self.render_mode)
+        return self._renderer.render(self.snapshot())
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- helpers used by renderers, controllers and evaluation --------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """Plain arrays describing the current scene (for rendering and logging)."""
+        assert self.world is not None
+        return {
+            "time_s": self.world.time_s,
+            "robot_pose": self.world.robot_pose.copy(),
+            "target_xy": self.world.target_xy.copy(),
+            "capsules": self.world.capsules.copy(),
+            "polygons": [o.vertices for o in self.scenario.obstacles if hasattr(o, "vertices")],
+            "visible": self.visible.copy(),
+            "estimate_known": self.cte.known.copy(),
+            "estimate_xy": self.cte.state[:, 0:2].copy(),
+            "estimate_covariance": self.cte.covariance[:, 0:2, 0:2].copy(),
+            "contacts": self.world.contacts.copy(),
+        }
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _check_agent_name(self, agent: str) -> None:
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+
+    def _validate_actions(self, actions: dict[str, Any]) -> NDArray[np.float64]:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict keyed by agent, got {type(actions).__name__}")
+        for agent in actions:
+            if agent not in self.agents:
+                raise ValueError(
+                    f"action for {agent!r}, which is not a live agent; live agents: {self.agents}"
+                )
+        out = np.zeros((self.n_robots, 3))
+        for i, agent in enumerate(self.possible_agents):
+            if not self._alive[i]:
+                continue
+            if agent not in actions:
+                raise ValueError(f"missing action for agent {agent!r}")
+            try:
+                value = np.asarray(actions[agent], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"action for {agent!r} is not numeric: {actions[agent]!r}") from None
+            if value.shape != (3,):
+                raise ValueError(f"action for {agent!r} must have shape (3,), got {value.shape}")
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"action for {agent!r} has NaN or infinite entries: {value}")
+            out[i] = np.clip(value, -1.0, 1.0)
+        return out
+
+    def _draw_start(
+        self, rng: np.random.Generator
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc, ...]]:
+        scenario = self.scenario
+        base = np.array([[r.x, r.y] for r in scenario.robots])
+        theta = np.array([r.theta for r in scenario.robots])
+        target = np.asarray(scenario.target_start)
+        xy = base
+        if scenario.start_jitter_m > 0:
+            for _ in range(MAX_PLACEMENT_TRIES):
+                radius = scenario.start_jitter_m * np.sqrt(rng.random(len(base)))
+                angle = rng.uniform(0.0, 2 * np.pi, len(base))
+                xy = base + np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+                if scenario.placement_problem(xy, target) is None:
+                    break
+            else:
+                raise RuntimeError(
+                    f"could not place the robots of {scenario.name!r} with start_jitter_m="
+                    f"{scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} tries"
+                )
+        discs: list[Disc] = []
+        spec = scenario.random_obstacles
+        if spec is not None:
+            hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
+            keep_clear = np.concatenate([xy, target[None]], axis=0)
+            clear_radius = np.array(
+                [scenario.robot_radius_m] * len(xy) + [scenario.target_radius_m]
+            )
+            for _ in range(spec.count):
+                for _ in range(MAX_PLACEMENT_TRIES):
+                    r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
+                    c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
+                    gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
+                    others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
+                    static = capsule_clearance(c, scenario.static_capsules(include_boundary=False), r)
+                    if (
+                        np.all(gaps >= spec.clearance_m)
+                        and all(g >= spec.clearance_m for g in others)
+                        and np.all(static >= spec.clearance_m)
+                    ):
+                        discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
+                        break
+                else:
+                    raise RuntimeError(
+                        f"could not place {spec.count} random obstacles in {scenario.name!r}"
+                    )
+        return xy, theta, tuple(discs)
+
+    def _sense(self) -> Publication:
+        """Camera observations of this period and the RTDB publication that carries them."""
+        world = self.world
+        assert world is not None
+        robot_xy = world.robot_pose[:, 0:2]
+        distance = np.hypot(*(world.target_xy - robot_xy).T)
+        in_range = distance <= self.config.sensor.range_m
+        visible = np.array(
+            [bool(in_range[i]) and world.line_of_sight(i) for i in range(self.n_robots)]
+        )
+        covariance = self.config.sensor.noise.covariance(robot_xy, world.target_xy[None])
+        observation = np.broadcast_to(world.target_xy, (self.n_robots, 2)).copy()
+        if self.config.sensor.noise_enabled:
+            for i in np.flatnonzero(visible):
+                observation[i] = sample_observation(self.np_random, world.target_xy, covariance[i])
+        self.visible = visible & self._alive
+        return Publication(
+            time_s=world.time_s,
+            pose=world.robot_pose.copy(),
+            velocity=world.robot_velocity.copy(),
+            observed=self.visible.copy(),
+            observation=observation,
+            covariance=covariance,
+        )
+
+    def _fuse(self, own: Publication, first: bool) -> None:
+        """Fuse own and freshly received observations into every robot's CTE."""
+        n = self.n_robots
+        own_slot = np.eye(n, dtype=bool)
+        valid = (self.rtdb.observed if first else self.rtdb.fresh).copy()
+        np.fill_diagonal(valid, own.observed)
+        measurement = np.where(own_slot[..., None], own.observation[None], self.rtdb.observation)
+        covariance = np.where(own_slot[..., None, None], own.covariance[None], self.rtdb.covariance)
+        age = np.where(own_slot, 0.0, own.time_s - self.rtdb.time_s)
+        self.cte.update(valid, measurement, covariance, age)
+
+    def _weighted_terms(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Weighted stage-cost terms ``(N, 7)`` of every robot at the true state."""
+        world = self.world
+        assert world is not None
+        n = self.n_robots
+        robot_xy = world.robot_pose[:, 0:2]
+        mates_xy = robot_xy[self._mate_index]
+        mate_mask = np.ones(mates_xy.shape[:2], dtype=bool)
+        target_xy = np.broadcast_to(world.target_xy, (n, 2))
+        target_velocity = np.broadcast_to(world.target_velocity, (n, 2))
+        capsules = np.broadcast_to(world.capsules, (n, *world.capsules.shape))
+        capsule_mask = np.ones(capsules.shape[:2], dtype=bool)
+        params = self.config.reward.cost
+        radius = self.scenario.robot_radius_m
+        terms = stage_terms(
+            robot_xy=robot_xy,
+            robot_theta=world.robot_pose[:, 2],
+            mates_xy=mates_xy,
+            mate_mask=mate_mask,
+            target_xy=target_xy,
+            target_velocity=target_velocity,
+            capsules=capsules,
+            capsule_mask=capsule_mask,
+            robot_radius_m=radius,
+            noise=self.config.sensor.noise,
+            params=params,
+        )
+        terms["CE"] = effort_term(command[:, None, :], self.previous_command)
+        weights = protection_weights(
+            params,
+            mate_clearance(robot_xy, mates_xy, radius),
+            mate_mask,
+            capsule_clearance(robot_xy, capsules, radius),
+            capsule_mask,
+        )
+        return np.stack([terms[k] for k in TERM_KEYS], axis=1) * weights
+
+    def _observations(self) -> dict[str, NDArray[np.float32]]:
+        world = self.world
+        assert world is not None
+        layout, n = self.layout, self.n_robots
+        sl = layout.slices
+        obs = np.zeros((n, layout.size), dtype=np.float32)
+        pose = world.robot_pose
+        own_xy = pose[:, 0:2]
+        obs[:, sl["self_position"]] = own_xy
+        obs[:, sl["self_heading"]] = np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+        obs[:, sl["self_velocity"]] = world.robot_velocity
+        obs[:, sl["last_action"]] = self.last_action
+
+        m = n - 1
+        if m > 0:
+            rows = np.arange(n)[:, None]
+            cols = self._mate_index
+            mate_pose = self.rtdb.pose[rows, cols]
+            mate_position = np.zeros((n, layout.n_mates, 2))
+            mate_velocity = np.zeros((n, layout.n_mates, 2))
+            mate_heading = np.zeros((n, layout.n_mates, 2))
+            mate_age = np.zeros((n, layout.n_mates))
+            mate_mask = np.zeros((n, layout.n_mates))
+            mate_mask[:, :m] = 1.0
+            mate_position[:, :m] = mate_pose[..., 0:2] - own_xy[:, None]
+            mate_velocity[:, :m] = self.rtdb.velocity[rows, cols, 0:2]
+            mate_heading[:, :m, 0] = np.cos(mate_pose[..., 2])
+            mate_heading[:, :m, 1] = np.sin(mate_pose[..., 2])
+            mate_age[:, :m] = world.time_s - self.rtdb.time_s[rows, cols]
+            obs[:, sl["mate_mask"]] = mate_mask
+            obs[:, sl["mate_position"]] = mate_position.reshape(n, -1)
+            obs[:, sl["mate_velocity"]] = mate_velocity.reshape(n, -1)
+            obs[:, sl["mate_heading"]] = mate_heading.reshape(n, -1)
+            obs[:, sl["mate_age"]] = mate_age
+
+        cte = self.cte
+        known = cte.known
+        obs[:, sl["target_known"]] = known[:, None]
+        obs[:, sl["target_position"]] = np.where(known[:, None], cte.state[:, 0:2] - own_xy, 0.0)
+        obs[:, sl["target_velocity"]] = np.where(known[:, None], cte.state[:, 2:4], 0.0)
+        cov = cte.covariance
+        obs[:, sl["target_covariance"]] = np.where(
+            known[:, None], np.stack([cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]], axis=1), 0.0
+        )
+        obs[:, sl["target_visible"]] = self.visible[:, None]
+        obs[:, sl["target_unseen_time"]] = np.minimum(
+            cte.unseen_time_s, self.config.max_time_since_seen_s
+        )[:, None]
+
+        capsules = world.capsules
+        k = min(layout.max_obstacles, len(capsules))
+        clearance = capsule_clearance(own_xy, capsules, self.scenario.robot_radius_m)
+        nearest = np.argsort(clearance, axis=1, kind="stable")[:, :k]
+        chosen = capsules[nearest]
+        relative = chosen.copy()
+        relative[..., 0:2] -= own_xy[:, None]
+        relative[..., 2:4] -= own_xy[:, None]
+        capsule_block = np.zeros((n, layout.max_obstacles, 5))
+        capsule_block[:, :k] = relative
+        velocity_block = np.zeros((n, layout.max_obstacles, 2))
+        velocity_block[:, :k] = world.capsule_velocity[nearest]
+        mask = np.zeros((n, layout.max_obstacles))
+        mask[:, :k] = 1.0
+        obs[:, sl["obstacle_mask"]] = mask
+        obs[:, sl["obstacle_capsule"]] = capsule_block.reshape(n, -1)
+        obs[:, sl["obstacle_velocity"]] = velocity_block.reshape(n, -1)
+        return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
+
+    def _infos(self, terms: NDArray[np.float64]) -> dict[str, dict[str, Any]]:
+        world = self.world
+        assert world is not None
+        robot_xy = world.robot_pose[:, 0:2]
+        distance = np.hypot(*(world.target_xy - robot_xy).T)
+        merged = merged_covariance(
+            robot_xy[0], robot_xy[1:], np.ones(self.n_robots - 1, dtype=bool), world.target_xy,
+            self.config.sensor.noise,
+        )
+        merged_det = float(np.linalg.det(merged))
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            infos[agent] = {
+                "cost_terms": {key: float(terms[i, j]) for j, key in enumerate(TERM_KEYS)},
+                "contacts": {kind: int(world.contacts[i, j]) for j, kind in enumerate(CONTACT_KINDS)},
+                "distance_to_target_m": float(distance[i]),
+                "merged_covariance_det": merged_det,
+                "target_visible": bool(self.visible[i]),
+                "time_s": float(world.time_s),
+            }
+        return infos

@@ -1,0 +1,79 @@
+"""The real-time database (RTDB): what each robot publishes and what its mates have received.
+
+Every control period each robot publishes its pose, velocity and latest target observation
+(position and covariance, or nothing). A mate reads that entry ``latency_steps`` periods later;
+each message from one robot to one mate is lost with ``drop_probability``, in which case the
+mate keeps the last entry it did receive (and its age grows). At reset the history is filled
+with the first publication and delivered to everyone: the robots were already talking before
+the episode started.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.config import RTDBConfig
+
+
+@dataclass
+class Publication:
+    """One control period's entries of all robots, stacked on the first axis (writer)."""
+
+    time_s: float
+    pose: NDArray[np.float64]
+    """``(N, 3)`` x, y, theta."""
+    velocity: NDArray[np.float64]
+    """``(N, 3)`` vx, vy, omega."""
+    observed: NDArray[np.bool_]
+    """``(N,)`` whether the writer saw the target this period."""
+    observation: NDArray[np.float64]
+    """``(N, 2)`` observed target position (undefined where not observed)."""
+    covariance: NDArray[np.float64]
+    """``(N, 2, 2)`` covariance of the observation."""
+
+
+class RTDB:
+    """Received copies ``[reader, writer]`` of every robot's published entry."""
+
+    def __init__(self, config: RTDBConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+
+    def reset(self, first: Publication) -> None:
+        n = len(first.pose)
+        self.n_robots = n
+        self._history: deque[Publication] = deque(
+            [first] * (self.config.latency_steps + 1), maxlen=self.config.latency_steps + 1
+        )
+        self.time_s = np.full((n, n), first.time_s)
+        self.pose = np.broadcast_to(first.pose, (n, n, 3)).copy()
+        self.velocity = np.broadcast_to(first.velocity, (n, n, 3)).copy()
+        self.observed = np.broadcast_to(first.observed, (n, n)).copy()
+        self.observation = np.broadcast_to(first.observation, (n, n, 2)).copy()
+        self.covariance = np.broadcast_to(first.covariance, (n, n, 2, 2)).copy()
+        self.fresh = self.observed.copy()
+        """``(reader, writer)``: an observation arrived this period and is not fused yet."""
+        np.fill_diagonal(self.fresh, False)
+        self.received = np.ones((n, n), dtype=bool)
+
+    def publish_and_deliver(self, publication: Publication) -> None:
+        """Publish this period's entries and deliver the ones whose latency has elapsed."""
+        self._history.append(publication)
+        delayed = self._history[0]
+        n = self.n_robots
+        arrives = self.rng.random((n, n)) >= self.config.drop_probability
+        np.fill_diagonal(arrives, False)
+        self.received = arrives
+        self.time_s = np.where(arrives, delayed.time_s, self.time_s)
+        self.pose = np.where(arrives[..., None], delayed.pose[None], self.pose)
+        self.velocity = np.where(arrives[..., None], delayed.velocity[None], self.velocity)
+        self.observed = np.where(arrives, delayed.observed[None], self.observed)
+        self.observation = np.where(arrives[..., None], delayed.observation[None], self.observation)
+        self.covariance = np.where(
+            arrives[..., None, None], delayed.covariance[None], self.covariance
+        )
+        self.fresh = arrives & delayed.observed[None]

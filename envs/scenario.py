@@ -1,0 +1,388 @@
+"""Scenarios as data: the field, the robots' starts, the target and its motion, the obstacles.
+
+A :class:`Scenario` is a frozen dataclass that users build in code or load from JSON
+(:meth:`Scenario.from_json`, :meth:`Scenario.to_json`). It is validated on construction and every
+error names the field at fault. Named scenarios live in :mod:`envs.scenarios`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.geometry import CAPSULE_WIDTH, capsule_clearance, polygon_edges_as_capsules
+
+Point = tuple[float, float]
+
+TARGET_MOTION_KINDS: tuple[str, ...] = (
+    "static",
+    "constant_velocity",
+    "waypoints",
+    "random_walk",
+    "kicked",
+)
+"""static: stays put unless pushed; constant_velocity: holds a velocity and bounces off the field
+edges; waypoints: visits points at a speed, cycling; random_walk: random accelerations with a speed
+cap; kicked: starts with ``velocity_mps`` and rolls freely under floor friction."""
+
+BOUNDARY_THICKNESS_M = 0.1
+"""Thickness of the field's boundary walls, centred on the field edge (m)."""
+
+
+def _finite(*values: float) -> bool:
+    return all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+
+
+def _point(value: Any, where: str) -> Point:
+    try:
+        x, y = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{where} must be a pair (x, y), got {value!r}") from None
+    if not _finite(x, y):
+        raise ValueError(f"{where} must be finite numbers, got {value!r}")
+    return (float(x), float(y))
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotStart:
+    """A robot's start pose in the world frame."""
+
+    x: float
+    """x (m)."""
+    y: float
+    """y (m)."""
+    theta: float = 0.0
+    """Heading (rad), 0 along +x."""
+
+    def __post_init__(self) -> None:
+        if not _finite(self.x, self.y, self.theta):
+            raise ValueError(f"RobotStart must be finite, got {self!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Wall:
+    """A straight wall: the capsule around segment a-b of the given thickness."""
+
+    a: Point
+    b: Point
+    thickness_m: float = 0.1
+    kind: Literal["wall"] = "wall"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "a", _point(self.a, "Wall.a"))
+        object.__setattr__(self, "b", _point(self.b, "Wall.b"))
+        if not _finite(self.thickness_m) or self.thickness_m <= 0:
+            raise ValueError(f"Wall.thickness_m must be positive, got {self.thickness_m!r}")
+
+    def capsules(self) -> NDArray[np.float64]:
+        return np.array([[*self.a, *self.b, self.thickness_m / 2.0]])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Disc:
+    """A round pillar."""
+
+    center: Point
+    radius_m: float
+    kind: Literal["disc"] = "disc"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _point(self.center, "Disc.center"))
+        if not _finite(self.radius_m) or self.radius_m <= 0:
+            raise ValueError(f"Disc.radius_m must be positive, got {self.radius_m!r}")
+
+    def capsules(self) -> NDArray[np.float64]:
+        return np.array([[*self.center, *self.center, self.radius_m]])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Polygon:
+    """A convex polygon, vertices in counter-clockwise or clockwise order."""
+
+    vertices: tuple[Point, ...]
+    kind: Literal["polygon"] = "polygon"
+
+    def __post_init__(self) -> None:
+        vertices = tuple(_point(v, f"Polygon.vertices[{i}]") for i, v in enumerate(self.vertices))
+        object.__setattr__(self, "vertices", vertices)
+        if len(vertices) < 3:
+            raise ValueError(f"Polygon.vertices needs at least 3 points, got {len(vertices)}")
+        v = np.asarray(vertices)
+        edges = np.roll(v, -1, axis=0) - v
+        cross = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+        if not (np.all(cross > 1e-12) or np.all(cross < -1e-12)):
+            raise ValueError("Polygon.vertices must describe a convex polygon with non-zero area")
+
+    def capsules(self) -> NDArray[np.float64]:
+        return polygon_edges_as_capsules(np.asarray(self.vertices))
+
+    def contains(self, point: NDArray[np.float64]) -> bool:
+        v = np.asarray(self.vertices)
+        edges = np.roll(v, -1, axis=0) - v
+        rel = np.asarray(point) - v
+        cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
+        return bool(np.all(cross > 0) or np.all(cross < 0))
+
+
+Obstacle = Wall | Disc | Polygon
+OBSTACLE_TYPES: dict[str, type[Wall] | type[Disc] | type[Polygon]] = {
+    "wall": Wall,
+    "disc": Disc,
+    "polygon": Polygon,
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class MovingObstacle:
+    """A disc that moves along a scripted path of waypoints at constant speed."""
+
+    radius_m: float
+    path: tuple[Point, ...]
+    speed_mps: float = 0.3
+    mode: Literal["loop", "pingpong"] = "pingpong"
+    """``loop`` goes from the last waypoint back to the first; ``pingpong`` reverses."""
+
+    def __post_init__(self) -> None:
+        path = tuple(_point(p, f"MovingObstacle.path[{i}]") for i, p in enumerate(self.path))
+        object.__setattr__(self, "path", path)
+        if not path:
+            raise ValueError("MovingObstacle.path needs at least one waypoint")
+        if not _finite(self.radius_m) or self.radius_m <= 0:
+            raise ValueError(f"MovingObstacle.radius_m must be positive, got {self.radius_m!r}")
+        if not _finite(self.speed_mps) or self.speed_mps < 0:
+            raise ValueError(f"MovingObstacle.speed_mps must be non-negative, got {self.speed_mps!r}")
+        if self.mode not in ("loop", "pingpong"):
+            raise ValueError(f"MovingObstacle.mode must be 'loop' or 'pingpong', got {self.mode!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetMotion:
+    """How the target moves; see :data:`TARGET_MOTION_KINDS`."""
+
+    kind: str = "static"
+    velocity_mps: Point = (0.0, 0.0)
+    """Initial (and, for constant_velocity, held) velocity (m/s)."""
+    waypoints: tuple[Point, ...] = ()
+    """Points visited in order by the waypoints motion, cycling (m)."""
+    speed_mps: float = 0.5
+    """Speed along the waypoints (m/s)."""
+    accel_std_mps2: float = 0.5
+    """Standard deviation of the random walk's acceleration (m/s^2)."""
+    max_speed_mps: float = 1.0
+    """Speed cap of the random walk (m/s)."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in TARGET_MOTION_KINDS:
+            raise ValueError(
+                f"TargetMotion.kind must be one of {TARGET_MOTION_KINDS}, got {self.kind!r}"
+            )
+        object.__setattr__(self, "velocity_mps", _point(self.velocity_mps, "TargetMotion.velocity_mps"))
+        waypoints = tuple(
+            _point(p, f"TargetMotion.waypoints[{i}]") for i, p in enumerate(self.waypoints)
+        )
+        object.__setattr__(self, "waypoints", waypoints)
+        if self.kind == "waypoints" and not waypoints:
+            raise ValueError("TargetMotion.waypoints must not be empty for kind 'waypoints'")
+        for name in ("speed_mps", "accel_std_mps2", "max_speed_mps"):
+            value = getattr(self, name)
+            if not _finite(value) or value < 0:
+                raise ValueError(f"TargetMotion.{name} must be non-negative, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RandomObstacles:
+    """Discs drawn at every reset from the reset seed (the ``cluttered`` scenario)."""
+
+    count: int
+    radius_min_m: float = 0.15
+    radius_max_m: float = 0.35
+    clearance_m: float = 0.4
+    """Minimum free space kept between a drawn disc and any robot start, the target, or another
+    obstacle (m)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.count, int) or self.count < 0:
+            raise ValueError(f"RandomObstacles.count must be a non-negative integer, got {self.count!r}")
+        if not _finite(self.radius_min_m, self.radius_max_m) or not (
+            0 < self.radius_min_m <= self.radius_max_m
+        ):
+            raise ValueError(
+                "RandomObstacles.radius_min_m and radius_max_m must satisfy 0 < min <= max, "
+                f"got {self.radius_min_m!r}, {self.radius_max_m!r}"
+            )
+        if not _finite(self.clearance_m) or self.clearance_m < 0:
+            raise ValueError(f"RandomObstacles.clearance_m must be non-negative, got {self.clearance_m!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One tracking task. Validated on construction; errors name the field."""
+
+    name: str = "custom"
+    field_width_m: float = 8.0
+    """Field size along x, centred on the origin (m)."""
+    field_height_m: float = 6.0
+    """Field size along y, centred on the origin (m)."""
+    robots: tuple[RobotStart, ...] = ()
+    target_start: Point = (0.0, 0.0)
+    target_motion: TargetMotion = field(default_factory=TargetMotion)
+    obstacles: tuple[Obstacle, ...] = ()
+    moving_obstacles: tuple[MovingObstacle, ...] = ()
+    random_obstacles: RandomObstacles | None = None
+    time_limit_s: float = 30.0
+    """Episodes are truncated at this time (s)."""
+    start_jitter_m: float = 0.0
+    """Robot starts are moved by up to this distance at each reset, drawn from the reset seed (m)."""
+    robot_radius_m: float = 0.25
+    target_radius_m: float = 0.11
+
+    def __post_init__(self) -> None:
+        for name in ("field_width_m", "field_height_m", "time_limit_s", "robot_radius_m",
+                     "target_radius_m"):
+            value = getattr(self, name)
+            if not _finite(value) or value <= 0:
+                raise ValueError(f"Scenario.{name} must be positive, got {value!r}")
+        if not _finite(self.start_jitter_m) or self.start_jitter_m < 0:
+            raise ValueError(f"Scenario.start_jitter_m must be non-negative, got {self.start_jitter_m!r}")
+        object.__setattr__(self, "robots", tuple(self.robots))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "moving_obstacles", tuple(self.moving_obstacles))
+        object.__setattr__(self, "target_start", _point(self.target_start, "Scenario.target_start"))
+        if not self.robots:
+            raise ValueError("Scenario.robots must hold at least one RobotStart")
+        for i, robot in enumerate(self.robots):
+            if not isinstance(robot, RobotStart):
+                raise ValueError(f"Scenario.robots[{i}] must be a RobotStart, got {robot!r}")
+        for i, obstacle in enumerate(self.obstacles):
+            if not isinstance(obstacle, Wall | Disc | Polygon):
+                raise ValueError(f"Scenario.obstacles[{i}] must be a Wall, Disc or Polygon, got {obstacle!r}")
+        problem = self.placement_problem(
+            np.array([[r.x, r.y] for r in self.robots]), np.asarray(self.target_start)
+        )
+        if problem:
+            raise ValueError(problem)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def static_capsules(self, include_boundary: bool = True) -> NDArray[np.float64]:
+        """Capsules ``(K, 5)`` of the static obstacles, and of the field boundary walls."""
+        parts = [o.capsules() for o in self.obstacles]
+        if include_boundary:
+            parts.append(self.boundary_capsules())
+        return np.concatenate(parts, axis=0) if parts else np.zeros((0, CAPSULE_WIDTH))
+
+    def boundary_capsules(self) -> NDArray[np.float64]:
+        """The four boundary walls, centred on the field edges."""
+        hx, hy, r = self.field_width_m / 2, self.field_height_m / 2, BOUNDARY_THICKNESS_M / 2
+        return np.array(
+            [
+                [-hx, -hy, hx, -hy, r],
+                [hx, -hy, hx, hy, r],
+                [hx, hy, -hx, hy, r],
+                [-hx, hy, -hx, -hy, r],
+            ]
+        )
+
+    def placement_problem(
+        self,
+        robot_xy: NDArray[np.float64],
+        target_xy: NDArray[np.float64],
+        extra_capsules: NDArray[np.float64] | None = None,
+    ) -> str | None:
+        """Why these robot and target positions are not a valid start, or ``None`` if they are."""
+        capsules = self.static_capsules()
+        if extra_capsules is not None:
+            capsules = np.concatenate([capsules, extra_capsules], axis=0)
+        polygons = [o for o in self.obstacles if isinstance(o, Polygon)]
+        hx, hy = self.field_width_m / 2, self.field_height_m / 2
+        for i, xy in enumerate(robot_xy):
+            if abs(xy[0]) > hx or abs(xy[1]) > hy:
+                return f"Scenario.robots[{i}] start {tuple(xy)} is outside the field"
+            clearance = capsule_clearance(xy, capsules, self.robot_radius_m)
+            if np.any(clearance < 0) or any(p.contains(xy) for p in polygons):
+                return f"Scenario.robots[{i}] start {tuple(xy)} is inside or touching an obstacle"
+            for j in range(i):
+                if np.hypot(*(xy - robot_xy[j])) < 2 * self.robot_radius_m:
+                    return f"Scenario.robots[{i}] start {tuple(xy)} overlaps robots[{j}]"
+            if np.hypot(*(xy - target_xy)) < self.robot_radius_m + self.target_radius_m:
+                return f"Scenario.robots[{i}] start {tuple(xy)} overlaps the target"
+        clearance = capsule_clearance(target_xy, capsules, self.target_radius_m)
+        if np.any(clearance < 0) or any(p.contains(target_xy) for p in polygons):
+            return f"Scenario.target_start {tuple(target_xy)} is inside or touching an obstacle"
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict; :meth:`from_dict` reads it back."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        """Build a Scenario from :meth:`to_dict` output or hand-written JSON."""
+        if not isinstance(data, dict):
+            raise ValueError(f"a scenario must be a JSON object, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"Scenario has no field(s) {unknown}; known fields: {sorted(known)}")
+        values = dict(data)
+        values["robots"] = tuple(
+            _build(RobotStart, r, f"Scenario.robots[{i}]") for i, r in enumerate(data.get("robots", ()))
+        )
+        obstacles = []
+        for i, o in enumerate(data.get("obstacles", ())):
+            kind = o.get("kind") if isinstance(o, dict) else None
+            if kind not in OBSTACLE_TYPES:
+                raise ValueError(
+                    f"Scenario.obstacles[{i}].kind must be one of {sorted(OBSTACLE_TYPES)}, got {kind!r}"
+                )
+            obstacles.append(_build(OBSTACLE_TYPES[kind], o, f"Scenario.obstacles[{i}]"))
+        values["obstacles"] = tuple(obstacles)
+        values["moving_obstacles"] = tuple(
+            _build(MovingObstacle, m, f"Scenario.moving_obstacles[{i}]")
+            for i, m in enumerate(data.get("moving_obstacles", ()))
+        )
+        if "target_motion" in data:
+            values["target_motion"] = _build(TargetMotion, data["target_motion"], "Scenario.target_motion")
+        if data.get("random_obstacles") is not None:
+            values["random_obstacles"] = _build(
+                RandomObstacles, data["random_obstacles"], "Scenario.random_obstacles"
+            )
+        return cls(**values)
+
+    def to_json(self, path: str | Path) -> None:
+        """Write the scenario as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> Scenario:
+        """Read a scenario written by :meth:`to_json` (or by hand)."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{path}: not valid JSON ({error})") from None
+        return cls.from_dict(data)
+
+
+def _build(kind: type, data: Any, where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be a JSON object, got {data!r}")
+    known = {f.name for f in fields(kind)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"{where} has no field(s) {unknown}; known fields: {sorted(known)}")
+    values = {k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
+              for k, v in data.items()}
+    try:
+        return kind(**values)
+    except TypeError as error:
+        raise ValueError(f"{where}: {error}") from None
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
