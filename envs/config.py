@@ -17,14 +17,20 @@ from envs.sensing import NoiseModel
 
 def _check(owner: object, name: str, ok: bool, what: str) -> None:
     if not ok:
-        raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}")
+        raise ValueError(
+            f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}"
+        )
 
 
 def _positive(owner: object, *names: str) -> None:
     for name in names:
         value = getattr(owner, name)
-        _check(owner, name, isinstance(value, int | float) and math.isfinite(value) and value > 0,
-               "a positive number")
+        _check(
+            owner,
+            name,
+            isinstance(value, int | float) and math.isfinite(value) and value > 0,
+            "a positive number",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,7 +50,9 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
-        _check(self, "friction", math.isfinite(self.friction) and self.friction >= 0, "non-negative")
+        _check(
+            self, "friction", math.isfinite(self.friction) and self.friction >= 0, "non-negative"
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,9 +70,12 @@ class TargetConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "scripted_max_force_n")
-        _check(self, "rolling_deceleration_mps2",
-               math.isfinite(self.rolling_deceleration_mps2) and self.rolling_deceleration_mps2 >= 0,
-               "non-negative")
+        _check(
+            self,
+            "rolling_deceleration_mps2",
+            math.isfinite(self.rolling_deceleration_mps2) and self.rolling_deceleration_mps2 >= 0,
+            "non-negative",
+        )
         _check(self, "elasticity", 0.0 <= self.elasticity <= 1.0, "in [0, 1]")
 
 
@@ -95,8 +106,12 @@ class RTDBConfig:
     """Probability that one message from one robot to one mate is lost, in [0, 1)."""
 
     def __post_init__(self) -> None:
-        _check(self, "latency_steps", isinstance(self.latency_steps, int) and self.latency_steps >= 0,
-               "a non-negative integer")
+        _check(
+            self,
+            "latency_steps",
+            isinstance(self.latency_steps, int) and self.latency_steps >= 0,
+            "a non-negative integer",
+        )
         _check(self, "drop_probability", 0.0 <= self.drop_probability < 1.0, "in [0, 1)")
 
 
@@ -114,8 +129,13 @@ class CTEConfig:
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
 
     def __post_init__(self) -> None:
-        _positive(self, "process_accel_std_mps2", "initial_velocity_std_mps",
-                  "max_position_variance_m2", "gate_sigma")
+        _positive(
+            self,
+            "process_accel_std_mps2",
+            "initial_velocity_std_mps",
+            "max_position_variance_m2",
+            "gate_sigma",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,8 +153,12 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "cost_scale")
-        _check(self, "contact_penalty",
-               math.isfinite(self.contact_penalty) and self.contact_penalty >= 0, "non-negative")
+        _check(
+            self,
+            "contact_penalty",
+            math.isfinite(self.contact_penalty) and self.contact_penalty >= 0,
+            "non-negative",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -162,7 +186,11 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "control_period_s", "max_time_since_seen_s")
-        for name in ("physics_substeps", "solver_iterations", "max_team_size",
-                     "max_obstacles_observed"):
+        for name in (
+            "physics_substeps",
+            "solver_iterations",
+            "max_team_size",
+            "max_obstacles_observed",
+        ):
             value = getattr(self, name)
             _check(self, name, isinstance(value, int) and value >= 1, "an integer of at least 1")

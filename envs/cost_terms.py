@@ -37,7 +37,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.geometry import capsule_clearance, wrap_angle
+from envs.geometry import capsule_clearance, inverse_2x2, wrap_angle
 from envs.sensing import NoiseModel
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
@@ -160,19 +160,40 @@ def protection_weights(
         obstacle_clearance_now: ``(..., K)`` clearance to each obstacle slot (m).
         obstacle_mask: ``(..., K)`` which obstacle slots are real.
     """
+    weights = params.weights
     batch = np.broadcast_shapes(mate_clearance_now.shape[:-1], obstacle_clearance_now.shape[:-1])
-    weights = np.broadcast_to(params.weights, (*batch, 7)).copy()
     if not params.protection_zones:
-        return weights
+        return np.broadcast_to(weights, (*batch, 7)).copy()
     mate_in = np.any(mate_mask & (mate_clearance_now < params.mate_protection_m), axis=-1)
     obstacle_in = np.any(
         obstacle_mask & (obstacle_clearance_now < params.obstacle_protection_m), axis=-1
     )
-    either = mate_in | obstacle_in
-    weights[..., 0:4] *= np.where(either, params.attraction_cut, 1.0)[..., None]
-    weights[..., 4] *= np.where(mate_in, params.repulsion_boost, 1.0)
-    weights[..., 5] *= np.where(obstacle_in, params.repulsion_boost, 1.0)
-    return weights
+    factors = np.ones((*batch, 7))
+    factors[..., 0:4] = np.where(mate_in | obstacle_in, params.attraction_cut, 1.0)[..., None]
+    factors[..., 4] = np.where(mate_in, params.repulsion_boost, 1.0)
+    factors[..., 5] = np.where(obstacle_in, params.repulsion_boost, 1.0)
+    return factors * weights
+
+
+def merged_information(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    noise: NoiseModel,
+) -> NDArray[np.float64]:
+    """``sum_i Sigma_i^-1``: the information of all robots' predicted observations, ``(..., 2, 2)``.
+
+    Args:
+        robot_xy: ``(..., 2)`` this robot's position.
+        mates_xy: ``(..., M, 2)`` mates' positions.
+        mate_mask: ``(..., M)`` which mates take part.
+        target_xy: ``(..., 2)`` the target position.
+        noise: the camera noise model.
+    """
+    own = noise.information(robot_xy, target_xy)
+    mates = noise.information(mates_xy, target_xy[..., None, :])
+    return own + np.einsum("...m,...mij->...ij", mate_mask.astype(np.float64), mates)
 
 
 def merged_covariance(
@@ -182,29 +203,11 @@ def merged_covariance(
     target_xy: NDArray[np.float64],
     noise: NoiseModel,
 ) -> NDArray[np.float64]:
-    """Information-form fusion ``(sum_i Sigma_i^-1)^-1`` of predicted observation covariances.
+    """Information-form fusion ``(sum_i Sigma_i^-1)^-1`` of predicted observation covariances (m^2).
 
-    Args:
-        robot_xy: ``(..., 2)`` this robot's position.
-        mates_xy: ``(..., M, 2)`` mates' positions.
-        mate_mask: ``(..., M)`` which mates take part.
-        target_xy: ``(..., 2)`` the target position.
-        noise: the camera noise model.
-
-    Returns:
-        ``(..., 2, 2)`` merged covariance (m^2).
+    Arguments as :func:`merged_information`.
     """
-    own = _inverse_2x2(noise.covariance(robot_xy, target_xy))
-    mates = _inverse_2x2(noise.covariance(mates_xy, target_xy[..., None, :]))
-    information = own + np.sum(np.where(mate_mask[..., None, None], mates, 0.0), axis=-3)
-    return _inverse_2x2(information)
-
-
-def _inverse_2x2(m: NDArray[np.float64]) -> NDArray[np.float64]:
-    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
-    det = a * d - b * c
-    inv = np.stack([np.stack([d, -b], axis=-1), np.stack([-c, a], axis=-1)], axis=-2)
-    return inv / det[..., None, None]
+    return inverse_2x2(merged_information(robot_xy, mates_xy, mate_mask, target_xy, noise))
 
 
 def covariance_term(
@@ -216,9 +219,10 @@ def covariance_term(
     params: CostParams,
 ) -> NDArray[np.float64]:
     """C: det of the merged covariance over the det of one robot alone at ``D_val``."""
-    merged = merged_covariance(robot_xy, mates_xy, mate_mask, target_xy, noise)
-    det = merged[..., 0, 0] * merged[..., 1, 1] - merged[..., 0, 1] * merged[..., 1, 0]
-    return np.abs(det) / noise.single_robot_determinant(params.desired_distance_m)
+    info = merged_information(robot_xy, mates_xy, mate_mask, target_xy, noise)
+    # det(Sigma_merged) = 1 / det(sum of informations).
+    info_det = info[..., 0, 0] * info[..., 1, 1] - info[..., 0, 1] * info[..., 1, 0]
+    return 1.0 / (info_det * noise.single_robot_determinant(params.desired_distance_m))
 
 
 def distance_term(

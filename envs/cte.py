@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.config import CTEConfig
+from envs.geometry import inverse_2x2
 
 
 class CooperativeTargetEstimator:
@@ -47,7 +48,10 @@ class CooperativeTargetEstimator:
         """Propagate every track one control period."""
         f = self._transition
         self.state = self.state @ f.T
-        growing = self.covariance[:, 0, 0] + self.covariance[:, 1, 1] < 2 * self.config.max_position_variance_m2
+        growing = (
+            self.covariance[:, 0, 0] + self.covariance[:, 1, 1]
+            < 2 * self.config.max_position_variance_m2
+        )
         self.covariance = f @ self.covariance @ f.T + growing[:, None, None] * self._process
         self.unseen_time_s += self.period_s
 
@@ -69,15 +73,17 @@ class CooperativeTargetEstimator:
         Returns:
             ``(N, S)`` the measurements that passed the gate and were fused.
         """
-        shifted = measurement + self.state[:, None, 2:4] * age_s[..., None] * self.known[:, None, None]
+        shifted = (
+            measurement + self.state[:, None, 2:4] * age_s[..., None] * self.known[:, None, None]
+        )
         safe_cov = np.where(valid[..., None, None], measurement_covariance, np.eye(2))
         innovation = shifted - self.state[:, None, 0:2]
         innovation_cov = safe_cov + self.covariance[:, None, 0:2, 0:2]
         mahalanobis = np.einsum(
-            "nsi,nsij,nsj->ns", innovation, np.linalg.inv(innovation_cov), innovation
+            "nsi,nsij,nsj->ns", innovation, inverse_2x2(innovation_cov), innovation
         )
         gated = valid & ((mahalanobis <= self.config.gate_sigma**2) | ~self.known[:, None])
-        information = np.linalg.inv(safe_cov) * gated[..., None, None]
+        information = inverse_2x2(safe_cov) * gated[..., None, None]
         info_sum = information.sum(axis=1)
         info_vec = np.einsum("nsij,nsj->ni", information, shifted)
         has = gated.any(axis=1)
@@ -85,7 +91,7 @@ class CooperativeTargetEstimator:
         # Robots without a track start one at the fused position, velocity unknown.
         start = has & ~self.known
         if np.any(start):
-            position_cov = np.linalg.inv(info_sum[start])
+            position_cov = inverse_2x2(info_sum[start])
             self.state[start, 0:2] = np.einsum("nij,nj->ni", position_cov, info_vec[start])
             self.state[start, 2:4] = 0.0
             cov = np.zeros((int(start.sum()), 4, 4))

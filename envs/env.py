@@ -89,11 +89,14 @@ from pettingzoo import ParallelEnv
 from envs.config import EnvConfig
 from envs.cost_terms import (
     TERM_KEYS,
+    avoidance_penalty,
+    covariance_term,
+    distance_term,
     effort_term,
     mate_clearance,
-    merged_covariance,
+    orientation_term,
+    position_term,
     protection_weights,
-    stage_terms,
 )
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
@@ -102,7 +105,6 @@ from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
 from envs.scenario import Disc, Scenario
 from envs.scenarios import get_scenario
-from envs.sensing import sample_observation
 
 MAX_PLACEMENT_TRIES = 200
 
@@ -152,7 +154,9 @@ class TargetTrackingEnv(ParallelEnv):
         self._action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         n = self.n_robots
         # Mate slots of each observer: the other robots in index order.
-        self._mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)]).reshape(n, n - 1)
+        self._mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)]).reshape(
+            n, n - 1
+        )
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
@@ -177,7 +181,9 @@ class TargetTrackingEnv(ParallelEnv):
         self.random_discs = discs
         self.world = World(self.scenario, self.config, robot_xy, robot_theta, discs, rng)
         self.rtdb = RTDB(self.config.rtdb, rng)
-        self.cte = CooperativeTargetEstimator(self.n_robots, self.config.cte, self.config.control_period_s)
+        self.cte = CooperativeTargetEstimator(
+            self.n_robots, self.config.cte, self.config.control_period_s
+        )
         self.agents = list(self.possible_agents)
         self._alive = np.ones(self.n_robots, dtype=bool)
         self.step_count = 0
@@ -187,8 +193,9 @@ class TargetTrackingEnv(ParallelEnv):
         publication = self._sense()
         self.rtdb.reset(publication)
         self._fuse(publication, first=True)
+        terms = self._weighted_terms(np.zeros((self.n_robots, 3)))
         observations = self._observations()
-        infos = self._infos(self._weighted_terms(np.zeros((self.n_robots, 3))))
+        infos = self._infos(terms)
         self._last_infos = infos
         return observations, infos
 
@@ -227,7 +234,9 @@ class TargetTrackingEnv(ParallelEnv):
         )
         truncated = self.step_count >= self.max_steps
         terminated = (
-            total_contacts > 0 if self.config.reward.terminate_on_contact else np.zeros(self.n_robots, bool)
+            total_contacts > 0
+            if self.config.reward.terminate_on_contact
+            else np.zeros(self.n_robots, bool)
         )
         observations = self._observations()
         infos = self._infos(terms)
@@ -240,6 +249,9 @@ class TargetTrackingEnv(ParallelEnv):
         truncations = {a: bool(truncated) for a in agents}
         infos_out = {a: infos[a] for a in agents}
         for a in agents:
+            if truncations[a] and not terminations[a]:
+                # SB3's convention, so a timeout is bootstrapped rather than taken as terminal.
+                infos_out[a]["TimeLimit.truncated"] = True
             if terminations[a] or truncations[a]:
                 self._alive[index[a]] = False
         self.agents = [a for a in agents if not (terminations[a] or truncations[a])]
@@ -306,7 +318,9 @@ class TargetTrackingEnv(ParallelEnv):
             try:
                 value = np.asarray(actions[agent], dtype=np.float64)
             except (TypeError, ValueError):
-                raise ValueError(f"action for {agent!r} is not numeric: {actions[agent]!r}") from None
+                raise ValueError(
+                    f"action for {agent!r} is not numeric: {actions[agent]!r}"
+                ) from None
             if value.shape != (3,):
                 raise ValueError(f"action for {agent!r} must have shape (3,), got {value.shape}")
             if not np.all(np.isfinite(value)):
@@ -348,7 +362,9 @@ class TargetTrackingEnv(ParallelEnv):
                     c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
                     gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
                     others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
-                    static = capsule_clearance(c, scenario.static_capsules(include_boundary=False), r)
+                    static = capsule_clearance(
+                        c, scenario.static_capsules(include_boundary=False), r
+                    )
                     if (
                         np.all(gaps >= spec.clearance_m)
                         and all(g >= spec.clearance_m for g in others)
@@ -372,18 +388,25 @@ class TargetTrackingEnv(ParallelEnv):
         visible = np.array(
             [bool(in_range[i]) and world.line_of_sight(i) for i in range(self.n_robots)]
         )
-        covariance = self.config.sensor.noise.covariance(robot_xy, world.target_xy[None])
-        observation = np.broadcast_to(world.target_xy, (self.n_robots, 2)).copy()
+        noise_model = self.config.sensor.noise
+        covariance = noise_model.covariance(robot_xy, world.target_xy)
+        # Draw along and across the line of sight; always draw, so the random stream does not
+        # depend on who sees the target.
+        draws = self.np_random.standard_normal((self.n_robots, 2))
+        observation = np.broadcast_to(world.target_xy, (self.n_robots, 2))
         if self.config.sensor.noise_enabled:
-            for i in np.flatnonzero(visible):
-                observation[i] = sample_observation(self.np_random, world.target_xy, covariance[i])
+            radial, tangential = noise_model.std(distance)
+            bearing = (world.target_xy - robot_xy) / np.maximum(distance, 1e-9)[:, None]
+            across = np.stack([-bearing[:, 1], bearing[:, 0]], axis=1)
+            observation = observation + (radial * draws[:, 0])[:, None] * bearing
+            observation = observation + (tangential * draws[:, 1])[:, None] * across
         self.visible = visible & self._alive
         return Publication(
             time_s=world.time_s,
             pose=world.robot_pose.copy(),
             velocity=world.robot_velocity.copy(),
             observed=self.visible.copy(),
-            observation=observation,
+            observation=np.array(observation),
             covariance=covariance,
         )
 
@@ -399,41 +422,45 @@ class TargetTrackingEnv(ParallelEnv):
         self.cte.update(valid, measurement, covariance, age)
 
     def _weighted_terms(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Weighted stage-cost terms ``(N, 7)`` of every robot at the true state."""
+        """Weighted stage-cost terms ``(N, 7)`` of every robot at the true state.
+
+        Also stores the clearances to every capsule (reused by the observation) and the merged
+        covariance determinant (reported in the infos).
+        """
         world = self.world
         assert world is not None
-        n = self.n_robots
-        robot_xy = world.robot_pose[:, 0:2]
-        mates_xy = robot_xy[self._mate_index]
-        mate_mask = np.ones(mates_xy.shape[:2], dtype=bool)
-        target_xy = np.broadcast_to(world.target_xy, (n, 2))
-        target_velocity = np.broadcast_to(world.target_velocity, (n, 2))
-        capsules = np.broadcast_to(world.capsules, (n, *world.capsules.shape))
-        capsule_mask = np.ones(capsules.shape[:2], dtype=bool)
         params = self.config.reward.cost
         radius = self.scenario.robot_radius_m
-        terms = stage_terms(
-            robot_xy=robot_xy,
-            robot_theta=world.robot_pose[:, 2],
-            mates_xy=mates_xy,
-            mate_mask=mate_mask,
-            target_xy=target_xy,
-            target_velocity=target_velocity,
-            capsules=capsules,
-            capsule_mask=capsule_mask,
-            robot_radius_m=radius,
-            noise=self.config.sensor.noise,
-            params=params,
+        robot_xy = world.robot_pose[:, 0:2]
+        target_xy = world.target_xy
+        self._capsule_clearance = capsule_clearance(robot_xy, world.capsules, radius)
+        capsule_mask = np.ones(self._capsule_clearance.shape, dtype=bool)
+        mates_xy = robot_xy[self._mate_index]
+        mate_mask = np.ones(mates_xy.shape[:2], dtype=bool)
+        clearance_to_mates = mate_clearance(robot_xy, mates_xy, radius)
+        # With every robot taking part the merged covariance is the same for the whole team.
+        team_c = covariance_term(
+            robot_xy[0], robot_xy[1:], mate_mask[0], target_xy, self.config.sensor.noise, params
         )
-        terms["CE"] = effort_term(command[:, None, :], self.previous_command)
+        self._merged_covariance_det = float(
+            team_c * self.config.sensor.noise.single_robot_determinant(params.desired_distance_m)
+        )
+        terms = np.empty((self.n_robots, len(TERM_KEYS)))
+        terms[:, 0] = team_c
+        terms[:, 1] = distance_term(robot_xy, target_xy, params)
+        terms[:, 2] = orientation_term(robot_xy, world.robot_pose[:, 2], target_xy)
+        terms[:, 3] = position_term(robot_xy, target_xy, world.target_velocity, params)
+        terms[:, 4] = avoidance_penalty(
+            clearance_to_mates, mate_mask, params.mate_distance_m, params
+        )
+        terms[:, 5] = avoidance_penalty(
+            self._capsule_clearance, capsule_mask, params.obstacle_distance_m, params
+        )
+        terms[:, 6] = effort_term(command[:, None, :], self.previous_command)
         weights = protection_weights(
-            params,
-            mate_clearance(robot_xy, mates_xy, radius),
-            mate_mask,
-            capsule_clearance(robot_xy, capsules, radius),
-            capsule_mask,
+            params, clearance_to_mates, mate_mask, self._capsule_clearance, capsule_mask
         )
-        return np.stack([terms[k] for k in TERM_KEYS], axis=1) * weights
+        return terms * weights
 
     def _observations(self) -> dict[str, NDArray[np.float32]]:
         world = self.world
@@ -486,8 +513,7 @@ class TargetTrackingEnv(ParallelEnv):
 
         capsules = world.capsules
         k = min(layout.max_obstacles, len(capsules))
-        clearance = capsule_clearance(own_xy, capsules, self.scenario.robot_radius_m)
-        nearest = np.argsort(clearance, axis=1, kind="stable")[:, :k]
+        nearest = np.argsort(self._capsule_clearance, axis=1, kind="stable")[:, :k]
         chosen = capsules[nearest]
         relative = chosen.copy()
         relative[..., 0:2] -= own_xy[:, None]
@@ -508,16 +534,14 @@ class TargetTrackingEnv(ParallelEnv):
         assert world is not None
         robot_xy = world.robot_pose[:, 0:2]
         distance = np.hypot(*(world.target_xy - robot_xy).T)
-        merged = merged_covariance(
-            robot_xy[0], robot_xy[1:], np.ones(self.n_robots - 1, dtype=bool), world.target_xy,
-            self.config.sensor.noise,
-        )
-        merged_det = float(np.linalg.det(merged))
+        merged_det = self._merged_covariance_det
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             infos[agent] = {
                 "cost_terms": {key: float(terms[i, j]) for j, key in enumerate(TERM_KEYS)},
-                "contacts": {kind: int(world.contacts[i, j]) for j, kind in enumerate(CONTACT_KINDS)},
+                "contacts": {
+                    kind: int(world.contacts[i, j]) for j, kind in enumerate(CONTACT_KINDS)
+                },
                 "distance_to_target_m": float(distance[i]),
                 "merged_covariance_det": merged_det,
                 "target_visible": bool(self.visible[i]),

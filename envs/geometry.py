@@ -78,3 +78,16 @@ def rotation_matrices(angles: NDArray[np.float64]) -> NDArray[np.float64]:
 def wrap_angle(angles: NDArray[np.float64] | float) -> NDArray[np.float64]:
     """Wrap angles to ``[-pi, pi)``."""
     return (np.asarray(angles) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def inverse_2x2(matrices: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Closed-form inverse of a stack of 2x2 matrices ``(..., 2, 2)``."""
+    a, b = matrices[..., 0, 0], matrices[..., 0, 1]
+    c, d = matrices[..., 1, 0], matrices[..., 1, 1]
+    inv_det = 1.0 / (a * d - b * c)
+    out = np.empty_like(matrices)
+    out[..., 0, 0] = d * inv_det
+    out[..., 0, 1] = -b * inv_det
+    out[..., 1, 0] = -c * inv_det
+    out[..., 1, 1] = a * inv_det
+    return out

@@ -25,7 +25,9 @@ def _validate_positive(owner: object, names: tuple[str, ...]) -> None:
     for name in names:
         value = getattr(owner, name)
         if not np.isfinite(value) or value <= 0:
-            raise ValueError(f"{type(owner).__name__}.{name} must be a positive number, got {value!r}")
+            raise ValueError(
+                f"{type(owner).__name__}.{name} must be a positive number, got {value!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -109,7 +109,9 @@ class World:
         body = self.space.static_body
         for obstacle in (*scenario.obstacles, *extra_discs):
             if isinstance(obstacle, Wall):
-                self._add_static(pymunk.Segment(body, obstacle.a, obstacle.b, obstacle.thickness_m / 2))
+                self._add_static(
+                    pymunk.Segment(body, obstacle.a, obstacle.b, obstacle.thickness_m / 2)
+                )
             elif isinstance(obstacle, Disc):
                 self._add_static(pymunk.Circle(body, obstacle.radius_m, obstacle.center))
             elif isinstance(obstacle, Polygon):
@@ -255,8 +257,12 @@ class World:
             self._desired_target_velocity = velocity
         if self._target_kind in ("constant_velocity", "random_walk"):
             # Bounce off the field edges (inside the boundary walls).
-            limit = self._half_field - BOUNDARY_THICKNESS_M / 2 - self.scenario.target_radius_m - 0.05
-            outward = (np.abs(position) >= limit) & (np.sign(position) == np.sign(self._desired_target_velocity))
+            limit = (
+                self._half_field - BOUNDARY_THICKNESS_M / 2 - self.scenario.target_radius_m - 0.05
+            )
+            outward = (np.abs(position) >= limit) & (
+                np.sign(position) == np.sign(self._desired_target_velocity)
+            )
             self._desired_target_velocity = np.where(
                 outward, -self._desired_target_velocity, self._desired_target_velocity
             )

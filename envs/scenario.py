@@ -115,7 +115,10 @@ class Polygon:
             raise ValueError(f"Polygon.vertices needs at least 3 points, got {len(vertices)}")
         v = np.asarray(vertices)
         edges = np.roll(v, -1, axis=0) - v
-        cross = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+        cross = (
+            edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
+            - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+        )
         if not (np.all(cross > 1e-12) or np.all(cross < -1e-12)):
             raise ValueError("Polygon.vertices must describe a convex polygon with non-zero area")
 
@@ -156,7 +159,9 @@ class MovingObstacle:
         if not _finite(self.radius_m) or self.radius_m <= 0:
             raise ValueError(f"MovingObstacle.radius_m must be positive, got {self.radius_m!r}")
         if not _finite(self.speed_mps) or self.speed_mps < 0:
-            raise ValueError(f"MovingObstacle.speed_mps must be non-negative, got {self.speed_mps!r}")
+            raise ValueError(
+                f"MovingObstacle.speed_mps must be non-negative, got {self.speed_mps!r}"
+            )
         if self.mode not in ("loop", "pingpong"):
             raise ValueError(f"MovingObstacle.mode must be 'loop' or 'pingpong', got {self.mode!r}")
 
@@ -182,7 +187,9 @@ class TargetMotion:
             raise ValueError(
                 f"TargetMotion.kind must be one of {TARGET_MOTION_KINDS}, got {self.kind!r}"
             )
-        object.__setattr__(self, "velocity_mps", _point(self.velocity_mps, "TargetMotion.velocity_mps"))
+        object.__setattr__(
+            self, "velocity_mps", _point(self.velocity_mps, "TargetMotion.velocity_mps")
+        )
         waypoints = tuple(
             _point(p, f"TargetMotion.waypoints[{i}]") for i, p in enumerate(self.waypoints)
         )
@@ -208,7 +215,9 @@ class RandomObstacles:
 
     def __post_init__(self) -> None:
         if not isinstance(self.count, int) or self.count < 0:
-            raise ValueError(f"RandomObstacles.count must be a non-negative integer, got {self.count!r}")
+            raise ValueError(
+                f"RandomObstacles.count must be a non-negative integer, got {self.count!r}"
+            )
         if not _finite(self.radius_min_m, self.radius_max_m) or not (
             0 < self.radius_min_m <= self.radius_max_m
         ):
@@ -217,7 +226,9 @@ class RandomObstacles:
                 f"got {self.radius_min_m!r}, {self.radius_max_m!r}"
             )
         if not _finite(self.clearance_m) or self.clearance_m < 0:
-            raise ValueError(f"RandomObstacles.clearance_m must be non-negative, got {self.clearance_m!r}")
+            raise ValueError(
+                f"RandomObstacles.clearance_m must be non-negative, got {self.clearance_m!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -243,13 +254,20 @@ class Scenario:
     target_radius_m: float = 0.11
 
     def __post_init__(self) -> None:
-        for name in ("field_width_m", "field_height_m", "time_limit_s", "robot_radius_m",
-                     "target_radius_m"):
+        for name in (
+            "field_width_m",
+            "field_height_m",
+            "time_limit_s",
+            "robot_radius_m",
+            "target_radius_m",
+        ):
             value = getattr(self, name)
             if not _finite(value) or value <= 0:
                 raise ValueError(f"Scenario.{name} must be positive, got {value!r}")
         if not _finite(self.start_jitter_m) or self.start_jitter_m < 0:
-            raise ValueError(f"Scenario.start_jitter_m must be non-negative, got {self.start_jitter_m!r}")
+            raise ValueError(
+                f"Scenario.start_jitter_m must be non-negative, got {self.start_jitter_m!r}"
+            )
         object.__setattr__(self, "robots", tuple(self.robots))
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         object.__setattr__(self, "moving_obstacles", tuple(self.moving_obstacles))
@@ -261,7 +279,9 @@ class Scenario:
                 raise ValueError(f"Scenario.robots[{i}] must be a RobotStart, got {robot!r}")
         for i, obstacle in enumerate(self.obstacles):
             if not isinstance(obstacle, Wall | Disc | Polygon):
-                raise ValueError(f"Scenario.obstacles[{i}] must be a Wall, Disc or Polygon, got {obstacle!r}")
+                raise ValueError(
+                    f"Scenario.obstacles[{i}] must be a Wall, Disc or Polygon, got {obstacle!r}"
+                )
         problem = self.placement_problem(
             np.array([[r.x, r.y] for r in self.robots]), np.asarray(self.target_start)
         )
@@ -334,7 +354,8 @@ class Scenario:
             raise ValueError(f"Scenario has no field(s) {unknown}; known fields: {sorted(known)}")
         values = dict(data)
         values["robots"] = tuple(
-            _build(RobotStart, r, f"Scenario.robots[{i}]") for i, r in enumerate(data.get("robots", ()))
+            _build(RobotStart, r, f"Scenario.robots[{i}]")
+            for i, r in enumerate(data.get("robots", ()))
         )
         obstacles = []
         for i, o in enumerate(data.get("obstacles", ())):
@@ -350,7 +371,9 @@ class Scenario:
             for i, m in enumerate(data.get("moving_obstacles", ()))
         )
         if "target_motion" in data:
-            values["target_motion"] = _build(TargetMotion, data["target_motion"], "Scenario.target_motion")
+            values["target_motion"] = _build(
+                TargetMotion, data["target_motion"], "Scenario.target_motion"
+            )
         if data.get("random_obstacles") is not None:
             values["random_obstacles"] = _build(
                 RandomObstacles, data["random_obstacles"], "Scenario.random_obstacles"
@@ -378,8 +401,10 @@ def _build(kind: type, data: Any, where: str) -> Any:
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{where} has no field(s) {unknown}; known fields: {sorted(known)}")
-    values = {k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
-              for k, v in data.items()}
+    values = {
+        k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
+        for k, v in data.items()
+    }
     try:
         return kind(**values)
     except TypeError as error:

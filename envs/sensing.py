@@ -38,7 +38,9 @@ class NoiseModel:
                     f"NoiseModel.{name} must be non-negative, got {getattr(self, name)!r}"
                 )
 
-    def std(self, distance_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def std(
+        self, distance_m: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Radial and tangential standard deviations at the given distances."""
         d = np.asarray(distance_m, dtype=np.float64)
         return (
@@ -49,28 +51,44 @@ class NoiseModel:
     def covariance(
         self, observer: NDArray[np.float64], target: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """Observation covariance ``(..., 2, 2)`` of ``target`` seen from ``observer`` (both ``(..., 2)``)."""
+        """Observation covariance ``(..., 2, 2)`` of ``target`` seen from ``observer``.
+
+        Both arguments are ``(..., 2)`` positions and broadcast against each other.
+        """
+        return self._aligned(observer, target, inverse=False)
+
+    def information(
+        self, observer: NDArray[np.float64], target: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Inverse of :meth:`covariance`, computed directly (information form)."""
+        return self._aligned(observer, target, inverse=True)
+
+    def _aligned(
+        self, observer: NDArray[np.float64], target: NDArray[np.float64], inverse: bool
+    ) -> NDArray[np.float64]:
         delta = np.asarray(target, dtype=np.float64) - np.asarray(observer, dtype=np.float64)
-        distance = np.sqrt(np.sum(delta * delta, axis=-1))
-        radial, tangential = self.std(distance)
-        safe = np.maximum(distance, 1e-9)
-        c = np.where(distance > 1e-9, delta[..., 0] / safe, 1.0)
-        s = np.where(distance > 1e-9, delta[..., 1] / safe, 0.0)
-        rr, tt = radial * radial, tangential * tangential
-        xx = c * c * rr + s * s * tt
-        yy = s * s * rr + c * c * tt
-        xy = c * s * (rr - tt)
-        return np.stack([np.stack([xx, xy], axis=-1), np.stack([xy, yy], axis=-1)], axis=-2)
+        dx, dy = delta[..., 0], delta[..., 1]
+        distance_sq = dx * dx + dy * dy
+        distance = np.sqrt(distance_sq)
+        along = self.radial_std_m + self.radial_std_per_m * distance
+        across = self.tangential_std_m + self.tangential_std_per_m * distance
+        along *= along
+        across *= across
+        if inverse:
+            along, across = 1.0 / along, 1.0 / across
+        # Rot(beta) diag(along, across) Rot(beta)^T with cos, sin = dx / d, dy / d; a target at
+        # the observer's own position has no bearing and gets the radial variance along x.
+        has_bearing = distance_sq > 1e-18
+        inv_sq = np.where(has_bearing, 1.0 / np.where(has_bearing, distance_sq, 1.0), 0.0)
+        cc = np.where(has_bearing, dx * dx * inv_sq, 1.0)
+        spread = along - across
+        out = np.empty((*distance.shape, 2, 2))
+        out[..., 0, 0] = across + cc * spread
+        out[..., 1, 1] = along - cc * spread
+        out[..., 0, 1] = out[..., 1, 0] = dx * dy * inv_sq * spread
+        return out
 
     def single_robot_determinant(self, distance_m: float) -> float:
         """Determinant of one robot's observation covariance at ``distance_m`` (m^4)."""
         radial, tangential = self.std(np.asarray(distance_m))
         return float((radial * tangential) ** 2)
-
-
-def sample_observation(
-    rng: np.random.Generator, target: NDArray[np.float64], covariance: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Draw a noisy position ``(2,)`` from ``N(target, covariance)`` with the env's generator."""
-    chol = np.linalg.cholesky(covariance)
-    return np.asarray(target, dtype=np.float64) + chol @ rng.standard_normal(2)

@@ -13,7 +13,9 @@ MAX_ROBOTS = 8
 @register("team_of_n")
 def team_of_n(n_robots: int = 4) -> Scenario:
     if not isinstance(n_robots, int) or not 1 <= n_robots <= MAX_ROBOTS:
-        raise ValueError(f"team_of_n: n_robots must be an integer in [1, {MAX_ROBOTS}], got {n_robots!r}")
+        raise ValueError(
+            f"team_of_n: n_robots must be an integer in [1, {MAX_ROBOTS}], got {n_robots!r}"
+        )
     robots = []
     for i in range(n_robots):
         # Uneven angles so the team has to spread itself around the ball.

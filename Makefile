@@ -1,0 +1,42 @@
+# One command each: `make demo` and `make test` build the virtual environment first when needed.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.setup-stamp
+export SDL_VIDEODRIVER ?= dummy
+export MPLBACKEND ?= Agg
+
+.PHONY: setup test test-all demo lint format bench clean
+
+setup: $(STAMP)
+
+# Re-run when pyproject.toml changes; torch is pinned to the CPU build that is on disk here.
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet torch==2.13.0
+	$(VENV)/bin/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+test: setup
+	$(PY) -m pytest -q
+
+test-all: setup
+	$(PY) -m pytest -q -m ""
+
+demo: setup
+	$(PY) -m train demo --out runs/demo
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+
+format: setup
+	$(VENV)/bin/ruff format .
+
+bench: setup
+	$(PY) benchmarks/bench_env.py
+	@if [ -f benchmarks/bench_nmpfc.py ]; then $(PY) benchmarks/bench_nmpfc.py; fi
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -1,0 +1,11 @@
+"""The NMPFC expert, split like do-mpc and acados: predictor, cost, solver, controller."""
+
+from controllers.nmpfc.controller import (
+    NMPFC,
+    BatchSolveResult,
+    NMPFCConfig,
+    NMPFCStats,
+    SolveResult,
+)
+
+__all__ = ["NMPFC", "BatchSolveResult", "NMPFCConfig", "NMPFCStats", "SolveResult"]

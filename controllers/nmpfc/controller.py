@@ -1,0 +1,392 @@
+"""The NMPFC policy: predictor + objective + iRprop-, behind the :class:`Controller` protocol.
+
+One instance serves one robot (or a batch of robots, each row independent: decentralised, every
+row sees only its own observation). Per call it decodes the observation, sets the
+protection-zone weights from the clearances now, minimises eq. (1) over the ``Nc`` controls with
+iRprop- warm-started from its previous solution shifted by one period, and applies the first
+control. Build once, then step cheaply: the rollout matrices are precomputed.
+
+Safe stops instead of an optimised command (the zero command, counted in :attr:`NMPFC.stats`):
+
+- ``no_target``: the CTE has no track of the target (``target_known == 0``); the robot holds still.
+- ``nonfinite_observation``: the observation holds NaN or inf. The controller does not raise,
+  because one robot's corrupted message must not stop a team's episode; it stops that robot.
+- ``nonfinite_solution``: the solver's cost or controls are not finite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.nmpfc.cost import Objective
+from controllers.nmpfc.model import Predictor, Scene
+from controllers.nmpfc.solver import BatchObjective, RpropSettings, irprop_minus, shift_controls
+from envs.config import EnvConfig
+from envs.cost_terms import CostParams
+from envs.kinematics import OmniModel
+from envs.layout import ObservationLayout
+from envs.scenario import Scenario
+from envs.sensing import NoiseModel
+
+STATUS_OK = "ok"
+STATUS_NO_TARGET = "no_target"
+STATUS_NONFINITE_OBSERVATION = "nonfinite_observation"
+STATUS_NONFINITE_SOLUTION = "nonfinite_solution"
+
+
+@dataclass(frozen=True, kw_only=True)
+class NMPFCConfig:
+    """Horizons, models and optimiser settings of the NMPFC."""
+
+    cost: CostParams = field(default_factory=CostParams)
+    """Weights and distances of eq. (1); the defaults are the paper's weights."""
+    prediction_start: int = 1
+    """N1: first predicted step summed in the cost (steps, 1-based)."""
+    prediction_horizon: int = 7
+    """Np: last predicted step summed in the cost (steps of ``control_period_s``)."""
+    control_horizon: int = 2
+    """Nc: controls optimised; the last one is held up to ``Np`` (steps)."""
+    model: OmniModel = field(default_factory=OmniModel)
+    """Omni platform: saturation, lag and command bounds, as in the world."""
+    control_period_s: float = 0.04
+    """Time between two commands (s)."""
+    physics_substeps: int = 4
+    """Integration substeps per control period, as in the world."""
+    robot_radius_m: float = 0.25
+    """Robot radius, for clearances (m)."""
+    noise: NoiseModel = field(default_factory=NoiseModel)
+    """Camera noise model behind the covariance term."""
+    rprop_iterations: int = 12
+    """iRprop- iterations per solve (each one batched cost call)."""
+    initial_step: float = 0.25
+    """First iRprop- step, as a fraction of each control's half range."""
+    step_min: float = 1e-3
+    """Smallest iRprop- step, fraction of the half range."""
+    step_max: float = 1.0
+    """Largest iRprop- step, fraction of the half range."""
+    eta_plus: float = 1.2
+    """Step growth while a gradient keeps its sign (> 1)."""
+    eta_minus: float = 0.5
+    """Step shrink on a gradient sign change (in (0, 1))."""
+    fd_step: float = 1e-4
+    """Central finite-difference spacing, fraction of the half range."""
+
+    def __post_init__(self) -> None:
+        for name, kind in (("cost", CostParams), ("model", OmniModel), ("noise", NoiseModel)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"NMPFCConfig.{name} must be a {kind.__name__}")
+        for name in ("prediction_start", "prediction_horizon", "control_horizon",
+                     "physics_substeps", "rprop_iterations"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"NMPFCConfig.{name} must be an integer >= 1, got {value!r}")
+        for name in ("prediction_start", "control_horizon"):
+            if getattr(self, name) > self.prediction_horizon:
+                raise ValueError(
+                    f"NMPFCConfig.{name} must not exceed prediction_horizon "
+                    f"({self.prediction_horizon}), got {getattr(self, name)!r}"
+                )
+        for name in ("control_period_s", "robot_radius_m", "initial_step", "step_min",
+                     "step_max", "fd_step"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
+                raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
+        if not self.step_min <= self.initial_step <= self.step_max:
+            raise ValueError(
+                "NMPFCConfig.initial_step must lie in [step_min, step_max], got "
+                f"{self.initial_step!r} not in [{self.step_min!r}, {self.step_max!r}]"
+            )
+        if not (isinstance(self.eta_plus, int | float) and self.eta_plus > 1):
+            raise ValueError(f"NMPFCConfig.eta_plus must be > 1, got {self.eta_plus!r}")
+        if not (isinstance(self.eta_minus, int | float) and 0 < self.eta_minus < 1):
+            raise ValueError(f"NMPFCConfig.eta_minus must be in (0, 1), got {self.eta_minus!r}")
+        if not (np.all(self.model.lower <= 0.0) and np.all(self.model.upper >= 0.0)):
+            raise ValueError("NMPFCConfig.model bounds must contain the zero (stop) command")
+
+    @property
+    def control_lower(self) -> NDArray[np.float64]:
+        """``(3,)`` lower command bounds ``[v, vn, w]`` (m/s, m/s, rad/s), from the model."""
+        return self.model.lower
+
+    @property
+    def control_upper(self) -> NDArray[np.float64]:
+        """``(3,)`` upper command bounds ``[v, vn, w]`` (m/s, m/s, rad/s), from the model."""
+        return self.model.upper
+
+    @property
+    def rprop(self) -> RpropSettings:
+        return RpropSettings(
+            iterations=self.rprop_iterations,
+            initial_step=self.initial_step,
+            step_min=self.step_min,
+            step_max=self.step_max,
+            eta_plus=self.eta_plus,
+            eta_minus=self.eta_minus,
+            fd_step=self.fd_step,
+        )
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """One robot's solve."""
+
+    controls: NDArray[np.float64]
+    """``(Nc, 3)`` robot-frame commands ``[v, vn, w]`` (m/s, m/s, rad/s); zeros on a safe stop."""
+    action: NDArray[np.float32]
+    """``(3,)`` the first control as a normalised action in ``[-1, 1]``."""
+    cost: float
+    """Cost of ``controls`` (NaN on a safe stop, where nothing was minimised)."""
+    iterations: int
+    """iRprop- iterations run (0 on a safe stop)."""
+    status: str
+    """``ok``, ``no_target``, ``nonfinite_observation`` or ``nonfinite_solution``."""
+
+
+@dataclass(frozen=True)
+class BatchSolveResult:
+    """Solves of ``B`` robots; ``result[i]`` is robot ``i``'s :class:`SolveResult`."""
+
+    controls: NDArray[np.float64]
+    """``(B, Nc, 3)`` robot-frame commands (physical units)."""
+    actions: NDArray[np.float32]
+    """``(B, 3)`` first controls as normalised actions."""
+    cost: NDArray[np.float64]
+    """``(B,)`` cost of each row's controls (NaN on a safe stop)."""
+    iterations: NDArray[np.int64]
+    """``(B,)`` iRprop- iterations run per row."""
+    status: tuple[str, ...]
+    """Per-row status, as in :attr:`SolveResult.status`."""
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def __getitem__(self, index: int) -> SolveResult:
+        return SolveResult(
+            controls=self.controls[index],
+            action=self.actions[index],
+            cost=float(self.cost[index]),
+            iterations=int(self.iterations[index]),
+            status=self.status[index],
+        )
+
+
+@dataclass
+class NMPFCStats:
+    """Counters since the controller was built (rows of a batch count one each)."""
+
+    solves: int = 0
+    """Robot-solves requested."""
+    fallbacks: int = 0
+    """Rows answered with the safe stop instead of an optimised command (any reason)."""
+    nonfinite: int = 0
+    """Fallbacks caused by a non-finite observation, cost or control."""
+    no_target: int = 0
+    """Fallbacks caused by an unknown target (the robot holds still)."""
+
+
+class EnvLike(Protocol):
+    """What :meth:`NMPFC.from_env` reads from the environment."""
+
+    layout: ObservationLayout
+    config: EnvConfig
+    scenario: Scenario
+
+
+class NMPFC:
+    """Nonlinear model predictive formation controller of the paper, for one robot's view.
+
+    Args:
+        config: horizons, models and optimiser settings.
+        layout: the observation layout of the environment the robot lives in.
+    """
+
+    def __init__(self, config: NMPFCConfig, layout: ObservationLayout) -> None:
+        self.config = config
+        self.layout = layout
+        self.predictor = Predictor(
+            layout,
+            config.model,
+            control_period_s=config.control_period_s,
+            physics_substeps=config.physics_substeps,
+            prediction_horizon=config.prediction_horizon,
+            control_horizon=config.control_horizon,
+        )
+        self.objective = Objective(
+            params=config.cost,
+            noise=config.noise,
+            robot_radius_m=config.robot_radius_m,
+            prediction_start=config.prediction_start,
+        )
+        self._settings = config.rprop
+        self._lower = np.tile(config.control_lower, config.control_horizon)
+        self._upper = np.tile(config.control_upper, config.control_horizon)
+        self._stop_action = np.clip(
+            config.model.command_to_action(np.zeros(3)), -1.0, 1.0
+        ).astype(np.float32)
+        self._warm_starts: NDArray[np.float64] | None = None
+        self.stats = NMPFCStats()
+
+    @classmethod
+    def from_env(cls, env: EnvLike, **overrides: Any) -> NMPFC:
+        """An NMPFC consistent with ``env``: its cost, robot model, timing, radius and noise.
+
+        Args:
+            env: the environment (reads ``env.layout``, ``env.config``, ``env.scenario``).
+            **overrides: :class:`NMPFCConfig` fields to set instead of the env's values.
+        """
+        known = {f.name for f in fields(NMPFCConfig)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(f"NMPFCConfig has no field(s) {unknown}; fields: {sorted(known)}")
+        values: dict[str, Any] = {
+            "cost": env.config.reward.cost,
+            "model": env.config.robot.model,
+            "control_period_s": env.config.control_period_s,
+            "physics_substeps": env.config.physics_substeps,
+            "robot_radius_m": env.scenario.robot_radius_m,
+            "noise": env.config.sensor.noise,
+        }
+        values.update(overrides)
+        return cls(NMPFCConfig(**values), env.layout)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the warm starts (the NMPFC is deterministic: ``seed`` is unused)."""
+        del seed
+        self._warm_starts = None
+
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: Any = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``.
+
+        Warm starts are kept between calls, one per row; ``episode_start`` rows (SB3's flag)
+        and a change of batch size start cold. ``state`` and ``deterministic`` are accepted for
+        SB3 compatibility; the NMPFC has no recurrent state and is always deterministic.
+        """
+        del state, deterministic
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        warm = self._warm_starts
+        if warm is not None and warm.shape[0] != batch.shape[0]:
+            warm = None
+        if warm is not None and episode_start is not None:
+            fresh = np.asarray(episode_start, dtype=bool).reshape(-1)
+            warm = np.where(fresh[:, None, None], 0.0, warm)
+        result = self.solve_batch(batch, warm)
+        self._warm_starts = shift_controls(result.controls)
+        return (result.actions[0] if single else result.actions), None
+
+    def solve(
+        self, observation: NDArray[np.floating], warm_start: NDArray[np.float64] | None = None
+    ) -> SolveResult:
+        """Solve for one robot's observation ``(size,)``; the controller's memory is untouched.
+
+        Args:
+            observation: the robot's flat observation.
+            warm_start: ``(Nc, 3)`` controls to start from (physical units), such as
+                :func:`~controllers.nmpfc.solver.shift_controls` of the previous solution;
+                ``None`` starts cold.
+        """
+        warm = None if warm_start is None else np.asarray(warm_start, dtype=np.float64)[None]
+        return self.solve_batch(np.asarray(observation)[None], warm)[0]
+
+    def solve_batch(
+        self,
+        observations: NDArray[np.floating],
+        warm_starts: NDArray[np.float64] | None = None,
+    ) -> BatchSolveResult:
+        """Solve ``B`` robots' observations ``(B, size)`` in one vectorised call.
+
+        Each row is solved as :meth:`solve` would solve it alone. ``warm_starts`` is
+        ``(B, Nc, 3)`` or ``None`` (cold: the last command held, and the stop).
+        """
+        nc = self.config.control_horizon
+        scene = self.predictor.decode(observations)
+        n = scene.size
+        controls = np.zeros((n, nc, 3))
+        cost = np.full(n, np.nan)
+        iterations = np.zeros(n, dtype=np.int64)
+        status = np.full(n, STATUS_OK, dtype=object)
+        status[~scene.target_known] = STATUS_NO_TARGET
+        status[~scene.finite] = STATUS_NONFINITE_OBSERVATION
+
+        active = np.flatnonzero(status == STATUS_OK)
+        if active.size:
+            sub = _rows(scene, active)
+            warm = None if warm_starts is None else np.asarray(warm_starts)[active]
+            x, value, iters = self._minimise(sub, warm)
+            solved = x.reshape(-1, nc, 3)
+            good = np.isfinite(value) & np.all(np.isfinite(x), axis=1)
+            controls[active[good]] = solved[good]
+            cost[active[good]] = value[good]
+            iterations[active] = iters
+            status[active[~good]] = STATUS_NONFINITE_SOLUTION
+
+        stops = status != STATUS_OK
+        actions = np.clip(self.config.model.command_to_action(controls[:, 0]), -1.0, 1.0)
+        actions = np.where(stops[:, None], self._stop_action, actions).astype(np.float32)
+        nonfinite = int(np.sum(np.isin(status, (STATUS_NONFINITE_OBSERVATION,
+                                                STATUS_NONFINITE_SOLUTION))))
+        self.stats.solves += n
+        self.stats.fallbacks += int(stops.sum())
+        self.stats.nonfinite += nonfinite
+        self.stats.no_target += int(np.sum(status == STATUS_NO_TARGET))
+        return BatchSolveResult(controls, actions, cost, iterations, tuple(status.tolist()))
+
+    def cost(self, observation: NDArray[np.floating], controls: NDArray[np.float64]) -> float:
+        """The cost the solver minimises, for any controls ``(Nc, 3)`` (physical units).
+
+        Evaluates eq. (1) on the observation as decoded, whether or not the target is known;
+        a non-finite observation gives NaN.
+        """
+        obs = np.asarray(observation, dtype=np.float64)[None]
+        if not np.all(np.isfinite(obs)):
+            return float("nan")
+        scene = self.predictor.decode(obs)
+        objective = self._batch_objective(scene)
+        points = np.asarray(controls, dtype=np.float64).reshape(1, 1, -1)
+        return float(objective(points)[0, 0])
+
+    def _batch_objective(self, scene: Scene) -> BatchObjective:
+        """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``."""
+        radius = self.config.robot_radius_m
+        clearance = self.predictor.obstacle_clearance_now(scene, radius)
+        weights = self.objective.weights(scene, clearance)
+        relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
+        pruned = scene.keep_obstacles(relevant)
+        nc = self.config.control_horizon
+
+        def objective(points: NDArray[np.float64]) -> NDArray[np.float64]:
+            controls = points.reshape(*points.shape[:2], nc, 3)
+            poses = self.predictor.robot_poses(pruned, controls)
+            return self.objective.evaluate(pruned, weights, poses, controls)
+
+        return objective
+
+    def _minimise(
+        self, scene: Scene, warm_starts: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+        """Run iRprop- from the warm start (or the last command), and from the stop."""
+        held = np.repeat(scene.previous_command[:, None, :], self.config.control_horizon, axis=1)
+        first = held if warm_starts is None else warm_starts
+        starts = np.stack(
+            [first.reshape(scene.size, -1), np.zeros((scene.size, self._lower.size))], axis=1
+        )
+        result = irprop_minus(
+            self._batch_objective(scene), starts, self._lower, self._upper, self._settings
+        )
+        return result.x, result.value, result.iterations
+
+
+def _rows(scene: Scene, rows: NDArray[np.intp]) -> Scene:
+    """The scene restricted to the given rows (every field has the batch first)."""
+    return Scene(**{f.name: getattr(scene, f.name)[rows] for f in fields(Scene)})

@@ -1,0 +1,192 @@
+"""The NMPFC's predictor: what one robot expects itself, its mates and the target to do.
+
+Everything is decoded from the robot's own observation through :class:`ObservationLayout`. The
+predictor works in the observation's frame: positions relative to the robot's current position,
+world axes. Over the prediction horizon (steps ``1..Np`` of ``control_period_s``):
+
+- the robot follows its omni model, :func:`envs.kinematics.rollout` (saturation, lag, substeps),
+  from its current heading and lagged body velocity;
+- each mate moves at its last known velocity, starting from its RTDB entry extrapolated over the
+  entry's age;
+- the target moves at its CTE velocity;
+- obstacles are static during the horizon, as in the paper (section 4.2).
+
+Mate and obstacle slots are compacted (real slots first, the batch cut to the most any row needs)
+so padded slots cost nothing; masked slots contribute exactly zero to every term, so compaction
+does not change the cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.geometry import capsule_clearance
+from envs.kinematics import OmniModel, RolloutPlan, rollout
+from envs.layout import ObservationLayout
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the objective needs about ``B`` robots' surroundings, decoded from observations.
+
+    Positions are relative to each robot's current position, in world axes (m).
+    """
+
+    heading: NDArray[np.float64]
+    """``(B,)`` current heading theta (rad)."""
+    body_velocity: NDArray[np.float64]
+    """``(B, 3)`` current robot-frame velocity ``[v, vn, w]`` (m/s, m/s, rad/s)."""
+    previous_command: NDArray[np.float64]
+    """``(B, 3)`` the command applied last step, physical units: ``U(k - 1)`` of the CE term."""
+    finite: NDArray[np.bool_]
+    """``(B,)`` whether the observation was finite; non-finite rows are decoded as zeros."""
+    target_known: NDArray[np.bool_]
+    """``(B,)`` whether the CTE has a track of the target."""
+    target_xy: NDArray[np.float64]
+    """``(B, Np, 2)`` predicted target position at steps ``1..Np`` (m)."""
+    target_velocity: NDArray[np.float64]
+    """``(B, 2)`` CTE target velocity (m/s)."""
+    mates_now: NDArray[np.float64]
+    """``(B, M, 2)`` mates' estimated current positions (m)."""
+    mates_xy: NDArray[np.float64]
+    """``(B, Np, M, 2)`` mates' predicted positions at steps ``1..Np`` (m)."""
+    mate_mask: NDArray[np.bool_]
+    """``(B, M)`` which mate slots are real."""
+    capsules: NDArray[np.float64]
+    """``(B, K, 5)`` static obstacle capsules (m)."""
+    capsule_mask: NDArray[np.bool_]
+    """``(B, K)`` which obstacle slots are real."""
+
+    @property
+    def size(self) -> int:
+        return int(self.heading.shape[0])
+
+    def keep_obstacles(self, keep: NDArray[np.bool_]) -> Scene:
+        """The scene with only the obstacle slots where ``keep`` ``(B, K)`` holds, compacted."""
+        order, count = _compaction(keep & self.capsule_mask)
+        capsules = np.take_along_axis(self.capsules, order[..., None], axis=1)[:, :count]
+        mask = np.take_along_axis(keep & self.capsule_mask, order, axis=1)[:, :count]
+        return replace(self, capsules=capsules, capsule_mask=mask)
+
+
+def _compaction(keep: NDArray[np.bool_]) -> tuple[NDArray[np.intp], int]:
+    """Per-row slot order putting kept slots first, and the most slots any row keeps."""
+    order = np.argsort(~keep, axis=1, kind="stable")
+    return order, int(keep.sum(axis=1).max(initial=0))
+
+
+class Predictor:
+    """Decodes observations and predicts the robot's poses over the horizon.
+
+    Build once per controller; :meth:`robot_poses` is the hot path and is batched over robots
+    and candidate control sequences.
+    """
+
+    def __init__(
+        self,
+        layout: ObservationLayout,
+        model: OmniModel,
+        *,
+        control_period_s: float,
+        physics_substeps: int,
+        prediction_horizon: int,
+        control_horizon: int,
+    ) -> None:
+        self.layout = layout
+        self.model = model
+        self.control_period_s = control_period_s
+        self.plan = RolloutPlan.build(
+            model, prediction_horizon, control_horizon, control_period_s, physics_substeps
+        )
+        self.step_times_s = control_period_s * np.arange(1, prediction_horizon + 1)
+        """Time of each predicted step after now (s)."""
+        # The lag mixes the current velocity and the (clipped, then scaled-down) commands
+        # convexly, so no predicted planar speed exceeds the larger of the two.
+        self._max_command_speed = float(
+            np.hypot(
+                max(abs(model.lower[0]), abs(model.upper[0])),
+                max(abs(model.lower[1]), abs(model.upper[1])),
+            )
+        )
+
+    def decode(self, observations: NDArray[np.floating]) -> Scene:
+        """Decode observations ``(B, size)`` into a :class:`Scene`."""
+        obs = np.asarray(observations, dtype=np.float64)
+        if obs.ndim != 2:
+            raise ValueError(f"expected observations of shape (B, size), got {obs.shape}")
+        finite = np.all(np.isfinite(obs), axis=1)
+        # Non-finite rows get a harmless all-zero decode so NaN never spreads into the batch;
+        # the controller replaces their command with a stop.
+        obs = np.where(finite[:, None], obs, 0.0)
+        fields = self.layout.unpack(obs)
+
+        cos_sin = fields["self_heading"]
+        heading = np.arctan2(cos_sin[:, 1], cos_sin[:, 0])
+        c, s = np.cos(heading), np.sin(heading)
+        world_velocity = fields["self_velocity"]
+        body_velocity = np.stack(
+            [
+                c * world_velocity[:, 0] + s * world_velocity[:, 1],
+                -s * world_velocity[:, 0] + c * world_velocity[:, 1],
+                world_velocity[:, 2],
+            ],
+            axis=1,
+        )
+        previous_command = self.model.action_to_command(np.clip(fields["last_action"], -1.0, 1.0))
+
+        times = self.step_times_s
+        target_velocity = fields["target_velocity"]
+        target_xy = fields["target_position"][:, None, :] + times[:, None] * target_velocity[:, None]
+
+        order, count = _compaction(fields["mate_mask"] > 0.5)
+        mate_mask = np.take_along_axis(fields["mate_mask"] > 0.5, order, axis=1)[:, :count]
+        gather = order[:, :count, None]
+        mate_position = np.take_along_axis(fields["mate_position"], gather, axis=1)
+        mate_velocity = np.take_along_axis(fields["mate_velocity"], gather, axis=1)
+        mate_age = np.take_along_axis(fields["mate_age"], order[:, :count], axis=1)
+        mates_now = mate_position + mate_age[..., None] * mate_velocity
+        mates_xy = mates_now[:, None] + times[None, :, None, None] * mate_velocity[:, None]
+
+        order, count = _compaction(fields["obstacle_mask"] > 0.5)
+        capsule_mask = np.take_along_axis(fields["obstacle_mask"] > 0.5, order, axis=1)[:, :count]
+        capsules = np.take_along_axis(fields["obstacle_capsule"], order[:, :count, None], axis=1)
+
+        return Scene(
+            heading=heading,
+            body_velocity=body_velocity,
+            previous_command=previous_command,
+            finite=finite,
+            target_known=fields["target_known"][:, 0] > 0.5,
+            target_xy=target_xy,
+            target_velocity=target_velocity,
+            mates_now=mates_now,
+            mates_xy=mates_xy,
+            mate_mask=mate_mask,
+            capsules=capsules,
+            capsule_mask=capsule_mask,
+        )
+
+    def reach_m(self, scene: Scene) -> NDArray[np.float64]:
+        """``(B,)`` upper bound on how far each robot can move over the horizon (m)."""
+        speed = np.maximum(np.hypot(scene.body_velocity[:, 0], scene.body_velocity[:, 1]),
+                           self._max_command_speed)
+        return speed * self.step_times_s[-1]
+
+    def obstacle_clearance_now(self, scene: Scene, robot_radius_m: float) -> NDArray[np.float64]:
+        """``(B, K)`` clearance from the robot's surface to each obstacle slot now (m)."""
+        return capsule_clearance(np.zeros((scene.size, 2)), scene.capsules, robot_radius_m)
+
+    def robot_poses(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Predicted poses ``(B, C, Np, 3)`` for candidate controls ``(B, C, Nc, 3)``.
+
+        Poses are ``[x, y, theta]`` relative to the robot's current position (world axes).
+        """
+        pose = np.zeros((scene.size, 1, 3))
+        pose[:, 0, 2] = scene.heading
+        # rollout concatenates the start heading with the horizon, which needs full shapes.
+        pose = np.broadcast_to(pose, (*controls.shape[:2], 3))
+        poses, _ = rollout(self.plan, self.model, pose, scene.body_velocity[:, None], controls)
+        return poses

@@ -1,0 +1,102 @@
+"""A Gymnasium single-agent view of the team: one robot learns, its teammates follow a policy.
+
+``gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_0")`` gives a
+standard ``gymnasium.Env`` whose observation and action are those of the learner in the
+multi-robot env. Teammates act through ``teammate_policy``: ``"zero"`` (hold still), ``"nmpfc"``
+(the NMPFC expert, one instance per teammate) or any object with an SB3-style
+``predict(observation, deterministic=True) -> (action, state)`` and ``reset(seed)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.config import EnvConfig
+from envs.env import TargetTrackingEnv
+from envs.scenario import Scenario
+
+TEAMMATE_POLICIES = ("zero", "nmpfc")
+
+
+class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """One learned robot in :class:`envs.env.TargetTrackingEnv`."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_wall",
+        learner: str = "robot_0",
+        teammate_policy: Any = "zero",
+        render_mode: str | None = None,
+        config: EnvConfig | None = None,
+    ) -> None:
+        self.team = TargetTrackingEnv(scenario=scenario, render_mode=render_mode, config=config)
+        if learner not in self.team.possible_agents:
+            raise ValueError(f"learner must be one of {self.team.possible_agents}, got {learner!r}")
+        self.learner = learner
+        self.render_mode = render_mode
+        self.observation_space = self.team.observation_space(learner)
+        self.action_space = self.team.action_space(learner)
+        self.teammates = [a for a in self.team.possible_agents if a != learner]
+        self._policies = {a: _make_policy(teammate_policy, self.team) for a in self.teammates}
+        self._observations: dict[str, NDArray[np.float32]] = {}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        observations, infos = self.team.reset(seed=seed, options=options)
+        for k, policy in enumerate(self._policies.values()):
+            if policy is not None:
+                policy.reset(None if seed is None else seed + 1 + k)
+        self._observations = observations
+        return observations[self.learner], infos[self.learner]
+
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        actions: dict[str, Any] = {self.learner: action}
+        for agent in self.team.agents:
+            if agent == self.learner:
+                continue
+            policy = self._policies[agent]
+            if policy is None:
+                actions[agent] = np.zeros(3, dtype=np.float32)
+            else:
+                actions[agent], _ = policy.predict(self._observations[agent], deterministic=True)
+        observations, rewards, terminations, truncations, infos = self.team.step(actions)
+        self._observations = observations
+        return (
+            observations[self.learner],
+            rewards[self.learner],
+            terminations[self.learner],
+            truncations[self.learner],
+            infos[self.learner],
+        )
+
+    def render(self) -> NDArray[np.uint8] | None:
+        return self.team.render()
+
+    def close(self) -> None:
+        self.team.close()
+
+
+def _make_policy(spec: Any, team: TargetTrackingEnv) -> Any:
+    if spec == "zero":
+        return None
+    if spec == "nmpfc":
+        from controllers import NMPFC
+
+        return NMPFC.from_env(team)
+    if isinstance(spec, str):
+        raise ValueError(
+            f"teammate_policy must be one of {TEAMMATE_POLICIES} or a policy, got {spec!r}"
+        )
+    if not hasattr(spec, "predict"):
+        raise ValueError("teammate_policy must have a predict(observation, ...) method")
+    return spec
