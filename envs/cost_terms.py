@@ -35,10 +35,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numba import guvectorize
 from numpy.typing import NDArray
 
 from envs.geometry import capsule_clearance, inverse_2x2, wrap_angle
-from envs.sensing import NoiseModel
+from envs.sensing import NoiseModel, aligned_entries
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
 """Cost term keys in the order of eq. (1): covariance, distance, orientation, position, mates,
@@ -191,9 +192,44 @@ def merged_information(
         target_xy: ``(..., 2)`` the target position.
         noise: the camera noise model.
     """
-    own = noise.information(robot_xy, target_xy)
-    mates = noise.information(mates_xy, target_xy[..., None, :])
-    return own + np.einsum("...m,...mij->...ij", mate_mask.astype(np.float64), mates)
+    return _merged_information_kernel(
+        np.asarray(robot_xy, dtype=np.float64),
+        np.asarray(mates_xy, dtype=np.float64),
+        np.asarray(mate_mask, dtype=np.bool_),
+        np.asarray(target_xy, dtype=np.float64),
+        noise.coefficients,
+    )
+
+
+@guvectorize(
+    ["void(float64[:], float64[:, :], boolean[:], float64[:], float64[:], float64[:, :])"],
+    "(two),(m,two),(m),(two),(four)->(two,two)",
+    nopython=True,
+    cache=True,
+)
+def _merged_information_kernel(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    coefficients: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    xx, xy, yy = aligned_entries(
+        target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1], coefficients, True
+    )
+    for j in range(mates_xy.shape[0]):
+        if mate_mask[j]:
+            mxx, mxy, myy = aligned_entries(
+                target_xy[0] - mates_xy[j, 0], target_xy[1] - mates_xy[j, 1], coefficients, True
+            )
+            xx += mxx
+            xy += mxy
+            yy += myy
+    out[0, 0] = xx
+    out[0, 1] = xy
+    out[1, 0] = xy
+    out[1, 1] = yy
 
 
 def merged_covariance(
@@ -271,17 +307,44 @@ def avoidance_penalty(
         influence_m: ``D_M`` or ``D_O``: the clearance where the penalty starts (m).
         params: selects the form and the clearance floor.
     """
-    if params.avoidance_form == "linear":
-        penalty = np.maximum(1.0 - clearance / influence_m, 0.0)
-    else:
-        floored = np.maximum(clearance, params.min_clearance_m)
-        if params.avoidance_form == "inverse_square":
-            penalty = (1.0 / floored) ** 2
-        else:
-            penalty = np.where(
-                clearance <= influence_m, 0.5 * (1.0 / floored - 1.0 / influence_m) ** 2, 0.0
-            )
-    return np.sum(np.where(mask, penalty, 0.0), axis=-1)
+    return _avoidance_kernel(
+        np.asarray(clearance, dtype=np.float64),
+        np.asarray(mask, dtype=np.bool_),
+        float(influence_m),
+        AVOIDANCE_FORMS.index(params.avoidance_form),
+        float(params.min_clearance_m),
+    )
+
+
+@guvectorize(
+    ["void(float64[:], boolean[:], float64, int64, float64, float64[:])"],
+    "(k),(k),(),(),()->()",
+    nopython=True,
+    cache=True,
+)
+def _avoidance_kernel(
+    clearance: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    influence_m: float,
+    form: int,
+    min_clearance_m: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    total = 0.0
+    for k in range(clearance.shape[0]):
+        if not mask[k]:
+            continue
+        c = clearance[k]
+        if form == 0:  # linear, eq. (5) / (6)
+            total += max(1.0 - c / influence_m, 0.0)
+        elif form == 1:  # inverse square, eq. (4)
+            floored = max(c, min_clearance_m)
+            total += 1.0 / (floored * floored)
+        elif c <= influence_m:  # classic repulsive potential, eq. (2)
+            floored = max(c, min_clearance_m)
+            gap = 1.0 / floored - 1.0 / influence_m
+            total += 0.5 * gap * gap
+    out[0] = total
 
 
 def mate_clearance(

@@ -7,15 +7,16 @@ for independent measurements equals sequential Kalman updates. A received observ
 ``age`` seconds old: it is moved forward by the filter's velocity estimate before fusion (a
 first-order out-of-sequence correction). Measurements beyond a Mahalanobis gate are rejected.
 When nobody sees the target the estimate is only propagated and its covariance grows, up to a cap.
+The filter arithmetic is compiled with numba (a handful of 2x2 and 4x4 products per robot).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.config import CTEConfig
-from envs.geometry import inverse_2x2
 
 
 class CooperativeTargetEstimator:
@@ -46,13 +47,13 @@ class CooperativeTargetEstimator:
 
     def predict(self) -> None:
         """Propagate every track one control period."""
-        f = self._transition
-        self.state = self.state @ f.T
-        growing = (
-            self.covariance[:, 0, 0] + self.covariance[:, 1, 1]
-            < 2 * self.config.max_position_variance_m2
+        _predict(
+            self.state,
+            self.covariance,
+            self._transition,
+            self._process,
+            2.0 * self.config.max_position_variance_m2,
         )
-        self.covariance = f @ self.covariance @ f.T + growing[:, None, None] * self._process
         self.unseen_time_s += self.period_s
 
     def update(
@@ -73,40 +74,103 @@ class CooperativeTargetEstimator:
         Returns:
             ``(N, S)`` the measurements that passed the gate and were fused.
         """
-        shifted = (
-            measurement + self.state[:, None, 2:4] * age_s[..., None] * self.known[:, None, None]
+        fused = np.zeros(valid.shape, dtype=bool)
+        _update(
+            self.state,
+            self.covariance,
+            self.known,
+            self.unseen_time_s,
+            np.ascontiguousarray(valid, dtype=np.bool_),
+            np.ascontiguousarray(measurement, dtype=np.float64),
+            np.ascontiguousarray(measurement_covariance, dtype=np.float64),
+            np.ascontiguousarray(age_s, dtype=np.float64),
+            self.config.gate_sigma**2,
+            self.config.initial_velocity_std_mps**2,
+            fused,
         )
-        safe_cov = np.where(valid[..., None, None], measurement_covariance, np.eye(2))
-        innovation = shifted - self.state[:, None, 0:2]
-        innovation_cov = safe_cov + self.covariance[:, None, 0:2, 0:2]
-        mahalanobis = np.einsum(
-            "nsi,nsij,nsj->ns", innovation, inverse_2x2(innovation_cov), innovation
-        )
-        gated = valid & ((mahalanobis <= self.config.gate_sigma**2) | ~self.known[:, None])
-        information = inverse_2x2(safe_cov) * gated[..., None, None]
-        info_sum = information.sum(axis=1)
-        info_vec = np.einsum("nsij,nsj->ni", information, shifted)
-        has = gated.any(axis=1)
+        return fused
 
-        # Robots without a track start one at the fused position, velocity unknown.
-        start = has & ~self.known
-        if np.any(start):
-            position_cov = inverse_2x2(info_sum[start])
-            self.state[start, 0:2] = np.einsum("nij,nj->ni", position_cov, info_vec[start])
-            self.state[start, 2:4] = 0.0
-            cov = np.zeros((int(start.sum()), 4, 4))
-            cov[:, 0:2, 0:2] = position_cov
-            cov[:, 2, 2] = cov[:, 3, 3] = self.config.initial_velocity_std_mps**2
-            self.covariance[start] = cov
-        fuse = has & self.known
-        if np.any(fuse):
-            prior_info = np.linalg.inv(self.covariance[fuse])
-            prior_vec = np.einsum("nij,nj->ni", prior_info, self.state[fuse])
-            prior_info[:, 0:2, 0:2] += info_sum[fuse]
-            prior_vec[:, 0:2] += info_vec[fuse]
+
+@njit(cache=True)
+def _predict(
+    state: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    transition: NDArray[np.float64],
+    process: NDArray[np.float64],
+    max_trace: float,
+) -> None:  # pragma: no cover - compiled
+    product = np.empty((4, 4))
+    for n in range(state.shape[0]):
+        grow = covariance[n, 0, 0] + covariance[n, 1, 1] < max_trace
+        state[n] = transition @ state[n]
+        # F P F^T by hand: BLAS calls cost more than the arithmetic at this size.
+        for i in range(4):
+            for j in range(4):
+                total = 0.0
+                for k in range(4):
+                    total += transition[i, k] * covariance[n, k, j]
+                product[i, j] = total
+        for i in range(4):
+            for j in range(4):
+                total = 0.0
+                for k in range(4):
+                    total += product[i, k] * transition[j, k]
+                covariance[n, i, j] = total + (process[i, j] if grow else 0.0)
+
+
+@njit(cache=True)
+def _update(
+    state: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    known: NDArray[np.bool_],
+    unseen_time_s: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    measurement: NDArray[np.float64],
+    measurement_covariance: NDArray[np.float64],
+    age_s: NDArray[np.float64],
+    gate_sq: float,
+    initial_velocity_var: float,
+    fused: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    for n in range(state.shape[0]):
+        info = np.zeros((2, 2))
+        info_vec = np.zeros(2)
+        count = 0
+        for s in range(valid.shape[1]):
+            if not valid[n, s]:
+                continue
+            z = measurement[n, s].copy()
+            if known[n]:
+                z += state[n, 2:4] * age_s[n, s]
+            r = measurement_covariance[n, s]
+            if known[n]:
+                innovation = z - state[n, 0:2]
+                s_cov = r + covariance[n, 0:2, 0:2]
+                if innovation @ np.linalg.solve(s_cov, innovation) > gate_sq:
+                    continue
+            r_inv = np.linalg.inv(r)
+            info += r_inv
+            info_vec += r_inv @ z
+            fused[n, s] = True
+            count += 1
+        if count == 0:
+            continue
+        if known[n]:
+            prior_info = np.linalg.inv(covariance[n])
+            prior_vec = prior_info @ state[n]
+            prior_info[0:2, 0:2] += info
+            prior_vec[0:2] += info_vec
             posterior = np.linalg.inv(prior_info)
-            self.covariance[fuse] = 0.5 * (posterior + np.swapaxes(posterior, 1, 2))
-            self.state[fuse] = np.einsum("nij,nj->ni", posterior, prior_vec)
-        self.known |= has
-        self.unseen_time_s[has] = 0.0
-        return gated
+            covariance[n] = 0.5 * (posterior + posterior.T)
+            state[n] = posterior @ prior_vec
+        else:
+            # A new track starts at the fused position, velocity unknown.
+            position_cov = np.linalg.inv(info)
+            state[n, 0:2] = position_cov @ info_vec
+            state[n, 2:4] = 0.0
+            covariance[n] = 0.0
+            covariance[n, 0:2, 0:2] = position_cov
+            covariance[n, 2, 2] = initial_velocity_var
+            covariance[n, 3, 3] = initial_velocity_var
+            known[n] = True
+        unseen_time_s[n] = 0.0

@@ -157,6 +157,7 @@ class TargetTrackingEnv(ParallelEnv):
         self._mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)]).reshape(
             n, n - 1
         )
+        self._mate_rows = np.arange(n)[:, None]
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
@@ -465,69 +466,49 @@ class TargetTrackingEnv(ParallelEnv):
     def _observations(self) -> dict[str, NDArray[np.float32]]:
         world = self.world
         assert world is not None
-        layout, n = self.layout, self.n_robots
-        sl = layout.slices
-        obs = np.zeros((n, layout.size), dtype=np.float32)
+        n = self.n_robots
+        obs = np.zeros((n, self.layout.size), dtype=np.float32)
+        view = self.layout.unpack(obs)  # named views into obs: writing them fills it
         pose = world.robot_pose
         own_xy = pose[:, 0:2]
-        obs[:, sl["self_position"]] = own_xy
-        obs[:, sl["self_heading"]] = np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
-        obs[:, sl["self_velocity"]] = world.robot_velocity
-        obs[:, sl["last_action"]] = self.last_action
+        view["self_position"][:] = own_xy
+        view["self_heading"][:, 0] = np.cos(pose[:, 2])
+        view["self_heading"][:, 1] = np.sin(pose[:, 2])
+        view["self_velocity"][:] = world.robot_velocity
+        view["last_action"][:] = self.last_action
 
         m = n - 1
         if m > 0:
-            rows = np.arange(n)[:, None]
-            cols = self._mate_index
+            rows, cols = self._mate_rows, self._mate_index
             mate_pose = self.rtdb.pose[rows, cols]
-            mate_position = np.zeros((n, layout.n_mates, 2))
-            mate_velocity = np.zeros((n, layout.n_mates, 2))
-            mate_heading = np.zeros((n, layout.n_mates, 2))
-            mate_age = np.zeros((n, layout.n_mates))
-            mate_mask = np.zeros((n, layout.n_mates))
-            mate_mask[:, :m] = 1.0
-            mate_position[:, :m] = mate_pose[..., 0:2] - own_xy[:, None]
-            mate_velocity[:, :m] = self.rtdb.velocity[rows, cols, 0:2]
-            mate_heading[:, :m, 0] = np.cos(mate_pose[..., 2])
-            mate_heading[:, :m, 1] = np.sin(mate_pose[..., 2])
-            mate_age[:, :m] = world.time_s - self.rtdb.time_s[rows, cols]
-            obs[:, sl["mate_mask"]] = mate_mask
-            obs[:, sl["mate_position"]] = mate_position.reshape(n, -1)
-            obs[:, sl["mate_velocity"]] = mate_velocity.reshape(n, -1)
-            obs[:, sl["mate_heading"]] = mate_heading.reshape(n, -1)
-            obs[:, sl["mate_age"]] = mate_age
+            view["mate_mask"][:, :m] = 1.0
+            view["mate_position"][:, :m] = mate_pose[..., 0:2] - own_xy[:, None]
+            view["mate_velocity"][:, :m] = self.rtdb.velocity[rows, cols, 0:2]
+            view["mate_heading"][:, :m, 0] = np.cos(mate_pose[..., 2])
+            view["mate_heading"][:, :m, 1] = np.sin(mate_pose[..., 2])
+            view["mate_age"][:, :m] = world.time_s - self.rtdb.time_s[rows, cols]
 
         cte = self.cte
         known = cte.known
-        obs[:, sl["target_known"]] = known[:, None]
-        obs[:, sl["target_position"]] = np.where(known[:, None], cte.state[:, 0:2] - own_xy, 0.0)
-        obs[:, sl["target_velocity"]] = np.where(known[:, None], cte.state[:, 2:4], 0.0)
-        cov = cte.covariance
-        obs[:, sl["target_covariance"]] = np.where(
-            known[:, None], np.stack([cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]], axis=1), 0.0
-        )
-        obs[:, sl["target_visible"]] = self.visible[:, None]
-        obs[:, sl["target_unseen_time"]] = np.minimum(
+        if np.any(known):
+            view["target_known"][known] = 1.0
+            view["target_position"][known] = cte.state[known, 0:2] - own_xy[known]
+            view["target_velocity"][known] = cte.state[known, 2:4]
+            view["target_covariance"][known] = cte.covariance[known][:, [0, 0, 1], [0, 1, 1]]
+        view["target_visible"][:, 0] = self.visible
+        view["target_unseen_time"][:, 0] = np.minimum(
             cte.unseen_time_s, self.config.max_time_since_seen_s
-        )[:, None]
+        )
 
-        capsules = world.capsules
-        k = min(layout.max_obstacles, len(capsules))
+        k = min(self.layout.max_obstacles, len(world.capsules))
         nearest = np.argsort(self._capsule_clearance, axis=1, kind="stable")[:, :k]
-        chosen = capsules[nearest]
-        relative = chosen.copy()
-        relative[..., 0:2] -= own_xy[:, None]
-        relative[..., 2:4] -= own_xy[:, None]
-        capsule_block = np.zeros((n, layout.max_obstacles, 5))
-        capsule_block[:, :k] = relative
-        velocity_block = np.zeros((n, layout.max_obstacles, 2))
-        velocity_block[:, :k] = world.capsule_velocity[nearest]
-        mask = np.zeros((n, layout.max_obstacles))
-        mask[:, :k] = 1.0
-        obs[:, sl["obstacle_mask"]] = mask
-        obs[:, sl["obstacle_capsule"]] = capsule_block.reshape(n, -1)
-        obs[:, sl["obstacle_velocity"]] = velocity_block.reshape(n, -1)
-        return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
+        chosen = world.capsules[nearest]
+        view["obstacle_mask"][:, :k] = 1.0
+        view["obstacle_capsule"][:, :k, 0:2] = chosen[..., 0:2] - own_xy[:, None]
+        view["obstacle_capsule"][:, :k, 2:4] = chosen[..., 2:4] - own_xy[:, None]
+        view["obstacle_capsule"][:, :k, 4] = chosen[..., 4]
+        view["obstacle_velocity"][:, :k] = world.capsule_velocity[nearest]
+        return dict(zip(self.possible_agents, obs, strict=True))
 
     def _infos(self, terms: NDArray[np.float64]) -> dict[str, dict[str, Any]]:
         world = self.world

@@ -9,36 +9,38 @@ of 5: ``(ax, ay, bx, by, radius)``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import guvectorize
 from numpy.typing import NDArray
 
 CAPSULE_WIDTH = 5
 """Floats per capsule: ax, ay, bx, by, radius."""
 
 
-def point_segment_distance(
-    points: NDArray[np.float64], seg_a: NDArray[np.float64], seg_b: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Euclidean distance from points to segments, broadcast over leading axes.
-
-    Args:
-        points: ``(..., 2)`` query points.
-        seg_a: ``(..., 2)`` segment start points.
-        seg_b: ``(..., 2)`` segment end points.
-
-    Returns:
-        ``(...)`` distances in metres.
-    """
-    ab = seg_b - seg_a
-    ap = points - seg_a
-    length_sq = np.sum(ab * ab, axis=-1)
-    # Degenerate segments (discs) have zero length: project onto the start point.
-    safe_length_sq = np.where(length_sq > 0.0, length_sq, 1.0)
-    t = np.clip(np.sum(ap * ab, axis=-1) / safe_length_sq, 0.0, 1.0)
-    t = np.where(length_sq > 0.0, t, 0.0)
-    closest = seg_a + t[..., None] * ab
-    diff = points - closest
-    return np.sqrt(np.sum(diff * diff, axis=-1))
+@guvectorize(
+    ["void(float64[:], float64[:], float64, float64[:])"],
+    "(two),(five),()->()",
+    nopython=True,
+    cache=True,
+)
+def _clearance_kernel(
+    point: NDArray[np.float64],
+    capsule: NDArray[np.float64],
+    point_radius: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
+    abx, aby = bx - ax, by - ay
+    apx, apy = point[0] - ax, point[1] - ay
+    length_sq = abx * abx + aby * aby
+    t = 0.0
+    if length_sq > 0.0:
+        # Project onto the segment; a disc (a == b) keeps t = 0.
+        t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
+    dx, dy = apx - t * abx, apy - t * aby
+    out[0] = math.sqrt(dx * dx + dy * dy) - capsule[4] - point_radius
 
 
 def capsule_clearance(
@@ -47,7 +49,9 @@ def capsule_clearance(
     """Surface-to-surface distance from discs centred at ``points`` to capsules.
 
     Negative values mean overlap. This is rho(q) of the paper's eq. (3), measured from the
-    robot's surface rather than its centre (DESIGN.md section 4).
+    robot's surface rather than its centre (DESIGN.md section 4). Compiled with numba: one call
+    costs about as much as a single numpy operation, so small (env) and large (optimiser)
+    batches are both cheap.
 
     Args:
         points: ``(..., 2)`` disc centres.
@@ -57,9 +61,9 @@ def capsule_clearance(
     Returns:
         ``(..., K)`` clearances in metres.
     """
-    p = points[..., None, :]
-    dist = point_segment_distance(p, capsules[..., 0:2], capsules[..., 2:4])
-    return dist - capsules[..., 4] - point_radius
+    points = np.asarray(points, dtype=np.float64)
+    capsules = np.asarray(capsules, dtype=np.float64)
+    return _clearance_kernel(points[..., None, :], capsules, float(point_radius))
 
 
 def polygon_edges_as_capsules(vertices: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -9,7 +9,8 @@ the whole command down so its direction is kept, and a first-order lag with time
 :func:`rollout` integrates the model exactly as the pymunk world does (the same substeps, the
 lag applied per substep, semi-implicit Euler with the heading at the start of each substep),
 closed-form over the horizon: no Python loop over steps, so the optimiser can call it on large
-batches.
+batches. The integration order is pymunk's: each substep first moves the body with the velocity
+the constraint solver gave it in the previous substep, then solves the new velocity.
 """
 
 from __future__ import annotations
@@ -154,11 +155,17 @@ def rollout(
         "sr,...rk->...sk", plan.lag_weights, commands
     )
     h = plan.substep_s
-    heading = pose[..., None, 2] + h * np.cumsum(velocity[..., 2], axis=-1)
-    heading_before = np.concatenate([pose[..., None, 2], heading[..., :-1]], axis=-1)
-    c, s = np.cos(heading_before), np.sin(heading_before)
-    vx = c * velocity[..., 0] - s * velocity[..., 1]
-    vy = s * velocity[..., 0] + c * velocity[..., 1]
+    # pymunk (Chipmunk) integrates positions with the velocity of the previous substep before it
+    # solves the new one, so substep s moves the robot by the command set at substep s - 1,
+    # rotated by the heading at the time it was set; substep 1 moves by the current velocity.
+    moving = np.concatenate([body_velocity[..., None, :], velocity[..., :-1, :]], axis=-2)
+    heading = pose[..., None, 2] + h * np.cumsum(moving[..., 2], axis=-1)
+    rotation = np.concatenate(
+        [pose[..., None, 2], pose[..., None, 2], heading[..., :-2]], axis=-1
+    )[..., : heading.shape[-1]]
+    c, s = np.cos(rotation), np.sin(rotation)
+    vx = c * moving[..., 0] - s * moving[..., 1]
+    vy = s * moving[..., 0] + c * moving[..., 1]
     x = pose[..., None, 0] + h * np.cumsum(vx, axis=-1)
     y = pose[..., None, 1] + h * np.cumsum(vy, axis=-1)
     ends = slice(plan.substeps - 1, None, plan.substeps)

@@ -216,7 +216,7 @@ class World:
         for _ in range(self.config.physics_substeps):
             self.lagged_command += self._lag_alpha * (self.command - self.lagged_command)
             for body, control, (v, vn, w) in zip(
-                self.robot_bodies, self.control_bodies, self.lagged_command, strict=True
+                self.robot_bodies, self.control_bodies, self.lagged_command.tolist(), strict=True
             ):
                 c, s = math.cos(body.angle), math.sin(body.angle)
                 control.velocity = (c * v - s * vn, s * v + c * vn)

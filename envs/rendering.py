@@ -132,6 +132,10 @@ class Renderer:
         self._font = pygame.font.Font(None, 24)
         self._label_font = pygame.font.Font(None, max(12, int(scenario.robot_radius_m * scale)))
         self._static_capsules = scenario.static_capsules()
+        hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
+        left, top = self._point(np.array([-hx, hy]))
+        right, bottom = self._point(np.array([hx, -hy]))
+        self._field_rect = pygame.Rect(left, top, right - left, bottom - top)
         self._background = self._draw_background()
         self._canvas = pygame.Surface(self.size)
         self._window: pygame.Surface | None = None
@@ -201,9 +205,7 @@ class Renderer:
         surface = pygame.Surface(self.size)
         surface.fill(OUTSIDE_COLOUR)
         hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
-        left, top = self._point(np.array([-hx, hy]))
-        right, bottom = self._point(np.array([hx, -hy]))
-        surface.fill(FLOOR_COLOUR, pygame.Rect(left, top, right - left, bottom - top))
+        surface.fill(FLOOR_COLOUR, self._field_rect)
         for x in np.arange(math.ceil(-hx), hx + 1e-9):
             pygame.draw.line(
                 surface,
@@ -264,15 +266,14 @@ class Renderer:
         visible = np.asarray(snapshot["visible"], dtype=bool)
         target = self._point(np.asarray(snapshot["target_xy"]))
         range_px = self._px(self.config.sensor.range_m)
+        # Range circles stop at the field edge, keeping the margin (and the time) clear.
+        surface.set_clip(self._field_rect)
+        for i, (x, y, _) in enumerate(pose):
+            colour = _blend(_robot_colour(i), FLOOR_COLOUR, CAMERA_RANGE_FADE)
+            draw.circle(surface, colour, self._point(np.array([x, y])), range_px, 1)
+        surface.set_clip(None)
         for i, (x, y, _) in enumerate(pose):
             centre = self._point(np.array([x, y]))
-            draw.circle(
-                surface,
-                _blend(_robot_colour(i), FLOOR_COLOUR, CAMERA_RANGE_FADE),
-                centre,
-                range_px,
-                1,
-            )
             if visible[i]:
                 draw.line(surface, SIGHT_VISIBLE_COLOUR, centre, target, 2)
             else:

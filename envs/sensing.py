@@ -9,9 +9,11 @@ Line-of-sight queries themselves go through the physics world (:mod:`envs.physic
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import guvectorize, njit
 from numpy.typing import NDArray
 
 
@@ -67,28 +69,62 @@ class NoiseModel:
         self, observer: NDArray[np.float64], target: NDArray[np.float64], inverse: bool
     ) -> NDArray[np.float64]:
         delta = np.asarray(target, dtype=np.float64) - np.asarray(observer, dtype=np.float64)
-        dx, dy = delta[..., 0], delta[..., 1]
-        distance_sq = dx * dx + dy * dy
-        distance = np.sqrt(distance_sq)
-        along = self.radial_std_m + self.radial_std_per_m * distance
-        across = self.tangential_std_m + self.tangential_std_per_m * distance
-        along *= along
-        across *= across
-        if inverse:
-            along, across = 1.0 / along, 1.0 / across
-        # Rot(beta) diag(along, across) Rot(beta)^T with cos, sin = dx / d, dy / d; a target at
-        # the observer's own position has no bearing and gets the radial variance along x.
-        has_bearing = distance_sq > 1e-18
-        inv_sq = np.where(has_bearing, 1.0 / np.where(has_bearing, distance_sq, 1.0), 0.0)
-        cc = np.where(has_bearing, dx * dx * inv_sq, 1.0)
-        spread = along - across
-        out = np.empty((*distance.shape, 2, 2))
-        out[..., 0, 0] = across + cc * spread
-        out[..., 1, 1] = along - cc * spread
-        out[..., 0, 1] = out[..., 1, 0] = dx * dy * inv_sq * spread
-        return out
+        return _aligned_kernel(delta, self.coefficients, inverse)
+
+    @property
+    def coefficients(self) -> NDArray[np.float64]:
+        """``[radial_std_m, radial_std_per_m, tangential_std_m, tangential_std_per_m]``."""
+        return np.array(
+            [
+                self.radial_std_m,
+                self.radial_std_per_m,
+                self.tangential_std_m,
+                self.tangential_std_per_m,
+            ]
+        )
 
     def single_robot_determinant(self, distance_m: float) -> float:
         """Determinant of one robot's observation covariance at ``distance_m`` (m^4)."""
         radial, tangential = self.std(np.asarray(distance_m))
         return float((radial * tangential) ** 2)
+
+
+@njit(cache=True)
+def aligned_entries(
+    dx: float, dy: float, coefficients: NDArray[np.float64], inverse: bool
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """``(xx, xy, yy)`` of ``Rot(beta) diag(sr^2, st^2) Rot(beta)^T`` (or of its inverse) for a
+    target at ``(dx, dy)`` from the observer. A target at the observer's own position has no
+    bearing and gets the radial variance along x."""
+    distance_sq = dx * dx + dy * dy
+    distance = math.sqrt(distance_sq)
+    along = coefficients[0] + coefficients[1] * distance
+    across = coefficients[2] + coefficients[3] * distance
+    along *= along
+    across *= across
+    if inverse:
+        along, across = 1.0 / along, 1.0 / across
+    cc, cs = 1.0, 0.0
+    if distance_sq > 1e-18:
+        cc, cs = dx * dx / distance_sq, dx * dy / distance_sq
+    spread = along - across
+    return across + cc * spread, cs * spread, along - cc * spread
+
+
+@guvectorize(
+    ["void(float64[:], float64[:], boolean, float64[:, :])"],
+    "(two),(four),()->(two,two)",
+    nopython=True,
+    cache=True,
+)
+def _aligned_kernel(
+    delta: NDArray[np.float64],
+    coefficients: NDArray[np.float64],
+    inverse: bool,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    xx, xy, yy = aligned_entries(delta[0], delta[1], coefficients, inverse)
+    out[0, 0] = xx
+    out[0, 1] = xy
+    out[1, 0] = xy
+    out[1, 1] = yy

@@ -74,6 +74,11 @@ class NMPFCConfig:
     """Step shrink on a gradient sign change (in (0, 1))."""
     fd_step: float = 1e-4
     """Central finite-difference spacing, fraction of the half range."""
+    detour: bool = True
+    """Measure the distance term along a detour round an obstacle blocking the straight way to
+    the target (choice, see :mod:`controllers.nmpfc.model`); ``False`` is the paper's form."""
+    detour_margin_m: float = 0.3
+    """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
 
     def __post_init__(self) -> None:
         for name, kind in (("cost", CostParams), ("model", OmniModel), ("noise", NoiseModel)):
@@ -91,7 +96,7 @@ class NMPFCConfig:
                     f"({self.prediction_horizon}), got {getattr(self, name)!r}"
                 )
         for name in ("control_period_s", "robot_radius_m", "initial_step", "step_min",
-                     "step_max", "fd_step"):
+                     "step_max", "fd_step", "detour_margin_m"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
@@ -214,6 +219,9 @@ class NMPFC:
             physics_substeps=config.physics_substeps,
             prediction_horizon=config.prediction_horizon,
             control_horizon=config.control_horizon,
+            robot_radius_m=config.robot_radius_m,
+            desired_distance_m=config.cost.desired_distance_m,
+            detour_margin_m=config.detour_margin_m if config.detour else None,
         )
         self.objective = Objective(
             params=config.cost,

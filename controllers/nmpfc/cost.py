@@ -19,10 +19,15 @@ from controllers.nmpfc.model import Scene
 from envs.cost_terms import (
     TERM_KEYS,
     CostParams,
+    covariance_term,
+    distance_term,
     effort_term,
     mate_clearance,
+    mate_term,
+    obstacle_term,
+    orientation_term,
+    position_term,
     protection_weights,
-    stage_terms,
 )
 from envs.sensing import NoiseModel
 
@@ -75,19 +80,40 @@ class Objective:
             poses: ``(B, C, Np, 3)`` predicted robot poses from the predictor.
         """
         first = self.prediction_start - 1
-        return stage_terms(
-            robot_xy=poses[:, :, first:, 0:2],
-            robot_theta=poses[:, :, first:, 2],
-            mates_xy=scene.mates_xy[:, None, first:],
-            mate_mask=scene.mate_mask[:, None, None, :],
-            target_xy=scene.target_xy[:, None, first:],
-            target_velocity=scene.target_velocity[:, None, None, :],
-            capsules=scene.capsules[:, None, None],
-            capsule_mask=scene.capsule_mask[:, None, None, :],
-            robot_radius_m=self.robot_radius_m,
-            noise=self.noise,
-            params=self.params,
-        )
+        robot_xy = poses[:, :, first:, 0:2]
+        target_xy = scene.target_xy[:, None, first:]
+        mates_xy = scene.mates_xy[:, None, first:]
+        mate_mask = scene.mate_mask[:, None, None, :]
+        capsules = scene.capsules[:, None, None]
+        capsule_mask = scene.capsule_mask[:, None, None, :]
+        params, radius = self.params, self.robot_radius_m
+        return {
+            "C": covariance_term(robot_xy, mates_xy, mate_mask, target_xy, self.noise, params),
+            "D": distance_term(robot_xy, self.attraction_target(scene, robot_xy, first), params),
+            "Or": orientation_term(robot_xy, poses[:, :, first:, 2], target_xy),
+            "P": position_term(robot_xy, target_xy, scene.target_velocity[:, None, None], params),
+            "M": mate_term(robot_xy, mates_xy, mate_mask, radius, params),
+            "Ob": obstacle_term(robot_xy, capsules, capsule_mask, radius, params),
+        }
+
+    def attraction_target(
+        self, scene: Scene, robot_xy: NDArray[np.float64], first: int
+    ) -> NDArray[np.float64]:
+        """Point ``(B, C, n, 2)`` whose straight distance from the robot is its path length.
+
+        Where the way is blocked (see :mod:`controllers.nmpfc.model`) the path runs through the
+        detour point ``g``: the point on the ray from the robot through ``g`` at distance
+        ``|g - x| + |target - g|`` stands for the target, so :func:`distance_term` measures
+        ``abs(D_val - path length)``. Elsewhere it is the target itself.
+        """
+        target_xy = scene.target_xy[:, None, first:]
+        detour = scene.detour_xy[:, None, None, :]
+        onward = target_xy - detour
+        remaining = np.sqrt(np.sum(onward * onward, axis=-1, keepdims=True))
+        away = detour - robot_xy
+        to_detour = np.sqrt(np.sum(away * away, axis=-1, keepdims=True))
+        routed = detour + away / np.maximum(to_detour, 1e-9) * remaining
+        return np.where(scene.blocked[:, None, None, None], routed, target_xy)
 
     def effort(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
         """Unweighted CE ``(B, C)`` of controls ``(B, C, Nc, 3)``."""

@@ -11,6 +11,15 @@ world axes. Over the prediction horizon (steps ``1..Np`` of ``control_period_s``
 - the target moves at its CTE velocity;
 - obstacles are static during the horizon, as in the paper (section 4.2).
 
+Detour (choice, ``NMPFCConfig.detour``): the attraction of eq. (1) pulls straight at the target,
+so a wall between robot and target is a local minimum of the cost that no short horizon escapes
+(the APF trap; the paper leaves "path planner" escapes to future work). When the straight path to
+the ring at ``D_val`` around the target is blocked by an obstacle, the predictor picks the shorter
+way round that obstacle's nearer end, a *detour point* ``g`` kept ``detour_margin_m`` clear of
+it, and the distance term then measures the path length ``|g - x| + |target - g|`` instead of
+``|target - x|`` (see :mod:`controllers.nmpfc.cost`). Only the nearest blocking obstacle is
+rounded; a fully enclosed target can still trap the robot.
+
 Mate and obstacle slots are compacted (real slots first, the batch cut to the most any row needs)
 so padded slots cost nothing; masked slots contribute exactly zero to every term, so compaction
 does not change the cost.
@@ -59,6 +68,10 @@ class Scene:
     """``(B, K, 5)`` static obstacle capsules (m)."""
     capsule_mask: NDArray[np.bool_]
     """``(B, K)`` which obstacle slots are real."""
+    detour_xy: NDArray[np.float64]
+    """``(B, 2)`` detour point the distance term routes through (m); meaningful where blocked."""
+    blocked: NDArray[np.bool_]
+    """``(B,)`` whether an obstacle blocks the straight path to the target's ring."""
 
     @property
     def size(self) -> int:
@@ -70,6 +83,33 @@ class Scene:
         capsules = np.take_along_axis(self.capsules, order[..., None], axis=1)[:, :count]
         mask = np.take_along_axis(keep & self.capsule_mask, order, axis=1)[:, :count]
         return replace(self, capsules=capsules, capsule_mask=mask)
+
+
+def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _point_segment_distance(
+    points: NDArray[np.float64], segments: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance from points ``(..., 2)`` to segments ``(..., 4)``, broadcast elementwise."""
+    # A zero-radius capsule is its segment, and a zero-radius point is the point.
+    cores = np.concatenate([segments, np.zeros((*segments.shape[:-1], 1))], axis=-1)
+    return capsule_clearance(points, cores[..., None, :])[..., 0]
+
+
+def _segment_gap(first: NDArray[np.float64], second: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance between segments ``(..., 4)`` given as ``(ax, ay, bx, by)``; 0 where they cross."""
+    p0, p1 = first[..., 0:2], first[..., 2:4]
+    q0, q1 = second[..., 0:2], second[..., 2:4]
+    ends = np.minimum(
+        np.minimum(_point_segment_distance(p0, second), _point_segment_distance(p1, second)),
+        np.minimum(_point_segment_distance(q0, first), _point_segment_distance(q1, first)),
+    )
+    crossing = (_cross(p1 - p0, q0 - p0) * _cross(p1 - p0, q1 - p0) < 0) & (
+        _cross(q1 - q0, p0 - q0) * _cross(q1 - q0, p1 - q0) < 0
+    )
+    return np.where(crossing, 0.0, ends)
 
 
 def _compaction(keep: NDArray[np.bool_]) -> tuple[NDArray[np.intp], int]:
@@ -94,8 +134,15 @@ class Predictor:
         physics_substeps: int,
         prediction_horizon: int,
         control_horizon: int,
+        robot_radius_m: float,
+        desired_distance_m: float,
+        detour_margin_m: float | None,
     ) -> None:
         self.layout = layout
+        self.robot_radius_m = robot_radius_m
+        self.desired_distance_m = desired_distance_m
+        self.detour_margin_m = detour_margin_m
+        """Clearance kept when rounding an obstacle end (m); ``None`` turns detours off."""
         self.model = model
         self.control_period_s = control_period_s
         self.plan = RolloutPlan.build(
@@ -153,6 +200,7 @@ class Predictor:
         order, count = _compaction(fields["obstacle_mask"] > 0.5)
         capsule_mask = np.take_along_axis(fields["obstacle_mask"] > 0.5, order, axis=1)[:, :count]
         capsules = np.take_along_axis(fields["obstacle_capsule"], order[:, :count, None], axis=1)
+        detour_xy, blocked = self._detour(fields["target_position"], capsules, capsule_mask)
 
         return Scene(
             heading=heading,
@@ -167,7 +215,47 @@ class Predictor:
             mate_mask=mate_mask,
             capsules=capsules,
             capsule_mask=capsule_mask,
+            detour_xy=detour_xy,
+            blocked=blocked,
         )
+
+    def _detour(
+        self,
+        target_xy: NDArray[np.float64],
+        capsules: NDArray[np.float64],
+        capsule_mask: NDArray[np.bool_],
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Detour points ``(B, 2)`` round the nearest obstacle blocking the way to the ring."""
+        n = target_xy.shape[0]
+        if self.detour_margin_m is None or capsules.shape[1] == 0:
+            return target_xy.copy(), np.zeros(n, dtype=bool)
+        distance = np.hypot(target_xy[:, 0], target_xy[:, 1])
+        toward = target_xy / np.maximum(distance, 1e-9)[:, None]
+        # The robot only has to reach the ring, so only the path up to it matters.
+        ring_xy = target_xy - self.desired_distance_m * toward
+        path = np.concatenate([np.zeros((n, 2)), ring_xy], axis=1)
+        gap = _segment_gap(path[:, None, :], capsules[..., :4]) - capsules[..., 4]
+        clearance = capsule_clearance(np.zeros((n, 2)), capsules, self.robot_radius_m)
+        outside_ring = distance > self.desired_distance_m
+        blocking = capsule_mask & (gap < self.robot_radius_m) & outside_ring[:, None]
+        nearest = np.argmin(np.where(blocking, clearance, np.inf), axis=1)
+        blocked = np.any(blocking, axis=1)
+
+        capsule = capsules[np.arange(n), nearest]
+        a, b, radius = capsule[:, 0:2], capsule[:, 2:4], capsule[:, 4]
+        offset = (radius + self.robot_radius_m + self.detour_margin_m)[:, None]
+        axis = b - a
+        length = np.hypot(axis[:, 0], axis[:, 1])
+        # A disc has no axis: go round it square to the line of sight instead.
+        square = np.stack([-toward[:, 1], toward[:, 0]], axis=1)
+        axis = np.where((length > 1e-9)[:, None], axis / np.maximum(length, 1e-9)[:, None], square)
+        candidates = np.stack([a - offset * axis, b + offset * axis], axis=1)
+        rest = target_xy[:, None] - candidates
+        lengths = np.hypot(candidates[..., 0], candidates[..., 1]) + np.hypot(
+            rest[..., 0], rest[..., 1]
+        )
+        detour_xy = candidates[np.arange(n), np.argmin(lengths, axis=1)]
+        return np.where(blocked[:, None], detour_xy, target_xy), blocked
 
     def reach_m(self, scene: Scene) -> NDArray[np.float64]:
         """``(B,)`` upper bound on how far each robot can move over the horizon (m)."""
@@ -186,7 +274,13 @@ class Predictor:
         """
         pose = np.zeros((scene.size, 1, 3))
         pose[:, 0, 2] = scene.heading
-        # rollout concatenates the start heading with the horizon, which needs full shapes.
-        pose = np.broadcast_to(pose, (*controls.shape[:2], 3))
-        poses, _ = rollout(self.plan, self.model, pose, scene.body_velocity[:, None], controls)
+        # rollout concatenates the start state with the horizon, which needs full shapes.
+        shape = (*controls.shape[:2], 3)
+        poses, _ = rollout(
+            self.plan,
+            self.model,
+            np.broadcast_to(pose, shape),
+            np.broadcast_to(scene.body_velocity[:, None], shape),
+            controls,
+        )
         return poses

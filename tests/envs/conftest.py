@@ -43,3 +43,21 @@ def make_env() -> Callable[..., tuple[TargetTrackingEnv, dict, dict]]:
     yield make
     for env in created:
         env.close()
+
+
+@pytest.fixture
+def actions_for() -> Callable[..., dict[str, Any]]:
+    """``actions_for(env, action=(0, 0, 0))``: the same action for every live agent."""
+    return constant_actions
+
+
+@pytest.fixture
+def pose_of() -> Callable[[TargetTrackingEnv, np.ndarray], np.ndarray]:
+    """``pose_of(env, observation)``: the observer's ``[x, y, theta]``."""
+    return observed_pose
+
+
+@pytest.fixture
+def noise_off() -> EnvConfig:
+    """An EnvConfig with exact camera observations."""
+    return NOISE_OFF

@@ -1,0 +1,183 @@
+"""PettingZoo's own API tests, plus the parts of the env's spec they do not check."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test
+
+from envs import TERM_KEYS, get_scenario, list_scenarios, target_tracking_v0
+from envs.cost_terms import merged_covariance
+
+INFO_KEYS = {
+    "cost_terms",
+    "contacts",
+    "distance_to_target_m",
+    "merged_covariance_det",
+    "target_visible",
+    "time_s",
+}
+COST_KEYS = {"C", "D", "Or", "P", "M", "Ob", "CE"}
+CONTACT_KEYS = {"robot_obstacle", "robot_robot", "robot_target"}
+# PettingZoo warns about unbounded Boxes; ours is unbounded on purpose (relative positions, ages).
+UNBOUNDED_BOX_WARNING = "ignore:Agent's m.* observation space value is .*infinity"
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [pytest.param("paper_wall", id="paper_wall"),
+     pytest.param(get_scenario("team_of_n", n_robots=3), id="team_of_3")],
+)
+def test_parallel_api(scenario):
+    parallel_api_test(target_tracking_v0.parallel_env(scenario=scenario), num_cycles=100)
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_parallel_api_every_scenario(name):
+    parallel_api_test(target_tracking_v0.parallel_env(scenario=name), num_cycles=30)
+
+
+@pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
+def test_aec_api():
+    api_test(target_tracking_v0.env(), num_cycles=100)
+
+
+def _short_episode_module(name: str) -> types.SimpleNamespace:
+    """A module-like adapter for max_cycles_test: our episode length is Scenario.time_limit_s."""
+
+    def scenario(max_cycles: int):
+        return get_scenario(name, time_limit_s=max_cycles * 0.04)
+
+    return types.SimpleNamespace(
+        parallel_env=lambda max_cycles: target_tracking_v0.parallel_env(scenario=scenario(max_cycles)),
+        env=lambda max_cycles: target_tracking_v0.env(scenario=scenario(max_cycles)),
+    )
+
+
+@pytest.mark.parametrize("name", ["paper_wall", "open_field"])
+def test_max_cycles(name):
+    max_cycles_test(_short_episode_module(name))
+
+
+def test_spaces_are_returned_by_identity():
+    env = target_tracking_v0.parallel_env()
+    for agent in env.possible_agents:
+        assert env.observation_space(agent) is env.observation_space(agent)
+        assert env.action_space(agent) is env.action_space(agent)
+    env.reset(seed=0)
+    for agent in env.agents:
+        assert env.observation_space(agent) is env.observation_space(agent)
+        assert env.action_space(agent) is env.action_space(agent)
+
+
+def test_space_of_unknown_agent_raises():
+    env = target_tracking_v0.parallel_env()
+    with pytest.raises(ValueError, match="robot_7"):
+        env.observation_space("robot_7")
+    with pytest.raises(ValueError, match="robot_7"):
+        env.action_space("robot_7")
+
+
+def test_action_space_is_normalised_box():
+    env = target_tracking_v0.parallel_env()
+    space = env.action_space("robot_0")
+    assert isinstance(space, spaces.Box)
+    assert space.shape == (3,)
+    assert space.dtype == np.float32
+    np.testing.assert_array_equal(space.low, -1.0)
+    np.testing.assert_array_equal(space.high, 1.0)
+
+
+def test_agent_names_and_metadata():
+    env = target_tracking_v0.parallel_env(scenario=get_scenario("team_of_n", n_robots=5))
+    assert env.possible_agents == [f"robot_{i}" for i in range(5)]
+    assert env.metadata["name"] == "target_tracking_v0"
+    assert env.agents == []
+    env.reset(seed=0)
+    assert env.agents == env.possible_agents
+
+
+def test_observation_dtype_shape_and_space(make_env, actions_for):
+    env, observations, _ = make_env("paper_wall")
+    assert env.layout.size == 140
+    for _ in range(3):
+        assert set(observations) == set(env.possible_agents)
+        for agent, obs in observations.items():
+            assert obs.dtype == np.float32
+            assert obs.shape == (env.layout.size,)
+            assert env.observation_space(agent).shape == (env.layout.size,)
+            assert env.observation_space(agent).contains(obs)
+        observations, *_ = env.step(actions_for(env, (0.5, 0.2, -0.3)))
+
+
+def _check_info(info: dict) -> None:
+    assert INFO_KEYS <= set(info)
+    assert set(info["cost_terms"]) == COST_KEYS == set(TERM_KEYS)
+    assert set(info["contacts"]) == CONTACT_KEYS
+    assert all(isinstance(v, float) and np.isfinite(v) for v in info["cost_terms"].values())
+    assert all(isinstance(v, int) and v >= 0 for v in info["contacts"].values())
+    assert isinstance(info["distance_to_target_m"], float)
+    assert isinstance(info["merged_covariance_det"], float)
+    assert info["merged_covariance_det"] > 0
+    assert isinstance(info["target_visible"], bool)
+
+
+def test_infos_from_reset_and_step_have_the_documented_keys(make_env, actions_for):
+    env, _, infos = make_env("paper_wall")
+    assert set(infos) == set(env.possible_agents)
+    for info in infos.values():
+        _check_info(info)
+        assert info["time_s"] == 0.0
+    for step in range(1, 4):
+        *_, infos = env.step(actions_for(env, (0.3, 0.0, 0.1)))
+        for info in infos.values():
+            _check_info(info)
+            assert info["time_s"] == pytest.approx(0.04 * step)
+
+
+def test_info_distance_and_merged_covariance_are_true_state(make_env, actions_for):
+    env, _, _ = make_env("open_field")
+    *_, infos = env.step(actions_for(env, (0.5, 0.0, 0.0)))
+    robot_xy = env.world.robot_pose[:, 0:2]
+    target_xy = env.world.target_xy
+    for i, agent in enumerate(env.possible_agents):
+        expected = float(np.hypot(*(target_xy - robot_xy[i])))
+        assert infos[agent]["distance_to_target_m"] == pytest.approx(expected, abs=1e-9)
+    merged = merged_covariance(
+        robot_xy[0], robot_xy[1:], np.ones(2, dtype=bool), target_xy, env.config.sensor.noise
+    )
+    for agent in env.possible_agents:
+        assert infos[agent]["merged_covariance_det"] == pytest.approx(np.linalg.det(merged))
+
+
+def test_rewards_are_finite_floats_for_live_agents(make_env, actions_for):
+    env, _, _ = make_env("paper_wall")
+    _, rewards, terminations, truncations, _ = env.step(actions_for(env, (1.0, 0.0, 0.0)))
+    assert set(rewards) == set(terminations) == set(truncations) == set(env.possible_agents)
+    assert all(isinstance(r, float) and np.isfinite(r) for r in rewards.values())
+
+
+def test_truncation_at_the_time_limit(make_env, actions_for):
+    env, _, _ = make_env("paper_wall")
+    assert env.scenario.time_limit_s == 30.0
+    steps = 0
+    while True:
+        _, _, terminations, truncations, _ = env.step(actions_for(env))
+        steps += 1
+        assert not any(terminations.values())
+        if steps < 750:
+            assert not any(truncations.values()), f"truncated early at step {steps}"
+            assert env.agents == env.possible_agents
+        else:
+            assert all(truncations.values())
+            assert set(truncations) == set(env.possible_agents)
+            break
+    assert steps == 750
+    assert env.agents == []
+    with pytest.raises(RuntimeError):
+        env.step({})
+    env.reset(seed=1)
+    assert env.agents == env.possible_agents
