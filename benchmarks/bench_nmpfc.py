@@ -73,8 +73,11 @@ def synthetic_observations(
             {
                 "self_position": rng.uniform(-3.0, 3.0, size=2),
                 "self_heading": [np.cos(theta), np.sin(theta)],
-                "self_velocity": [speed * np.cos(direction), speed * np.sin(direction),
-                                  rng.uniform(-1.0, 1.0)],
+                "self_velocity": [
+                    speed * np.cos(direction),
+                    speed * np.sin(direction),
+                    rng.uniform(-1.0, 1.0),
+                ],
                 "last_action": rng.uniform(-0.5, 0.5, size=3),
                 "mate_mask": np.arange(layout.n_mates) < n_mates,
                 "mate_position": mates,
@@ -105,16 +108,29 @@ def _timed_ms(call: object, items: list[object]) -> NDArray[np.float64]:
 def reference_cost(
     controller: NMPFC, observation: NDArray[np.float32], starts: int, seed: int
 ) -> float:
-    """Best L-BFGS-B cost over ``starts`` random starts on ``controller.cost``."""
+    """Best L-BFGS-B cost over ``starts`` random starts on ``controller.cost``.
+
+    The gradient is the same central difference the NMPFC takes, from one batched ``cost`` call.
+    """
     rng = np.random.default_rng(seed)
     nc = controller.config.control_horizon
     lower = np.tile(controller.config.control_lower, nc)
     upper = np.tile(controller.config.control_upper, nc)
+    spacing = 1e-4 * 0.5 * (upper - lower)
+    eye = np.diag(spacing)
+
+    def value_and_gradient(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        points = np.clip(np.concatenate([x[None], x + eye, x - eye]), lower, upper)
+        values = controller.cost(observation, points.reshape(-1, nc, 3))
+        steps = np.diagonal(points[1 : 1 + x.size] - points[1 + x.size :])
+        return float(values[0]), (values[1 : 1 + x.size] - values[1 + x.size :]) / steps
+
     best = np.inf
     for _ in range(starts):
         result = minimize(
-            lambda x: controller.cost(observation, x.reshape(nc, 3)),
+            value_and_gradient,
             rng.uniform(lower, upper),
+            jac=True,
             method="L-BFGS-B",
             bounds=list(zip(lower, upper, strict=True)),
         )
@@ -132,10 +148,13 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
 
     cold = _timed_ms(controller.solve, list(observations))
     # Warm: the same state solved again from its own shifted solution, as in closed loop.
-    shifted = [np.concatenate([r.controls[1:], r.controls[-1:]]) for r in
-               (controller.solve(o) for o in observations)]
-    warm = _timed_ms(lambda pair: controller.solve(*pair), list(zip(observations, shifted,
-                                                                    strict=True)))
+    shifted = [
+        np.concatenate([r.controls[1:], r.controls[-1:]])
+        for r in (controller.solve(o) for o in observations)
+    ]
+    warm = _timed_ms(
+        lambda pair: controller.solve(*pair), list(zip(observations, shifted, strict=True))
+    )
 
     many = synthetic_observations(layout, batch, seed + 1)
     controller.solve_batch(many[:100])
@@ -164,16 +183,24 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
 
 def main(args: argparse.Namespace) -> Figures:
     figures = run(args.states, args.quality_states, args.batch, args.seed)
-    print(f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
-          f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)")
-    print(f"single solve, warm: median {figures.warm_median_ms:.2f} ms, "
-          f"p95 {figures.warm_p95_ms:.2f} ms")
-    print(f"batched: {figures.batch_solves_per_s:.0f} robot-solves/s over {args.batch} robots "
-          f"(target >= {TARGET_SOLVES_PER_S:.0f})")
-    print(f"quality: mean cost ratio {figures.quality_mean_ratio:.4f}, worst "
-          f"{figures.quality_max_ratio:.4f} vs L-BFGS-B x 20 starts "
-          f"(target mean <= {TARGET_QUALITY_RATIO}); reference {figures.reference_ms:.0f} ms "
-          "per state (median)")
+    print(
+        f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
+        f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)"
+    )
+    print(
+        f"single solve, warm: median {figures.warm_median_ms:.2f} ms, "
+        f"p95 {figures.warm_p95_ms:.2f} ms"
+    )
+    print(
+        f"batched: {figures.batch_solves_per_s:.0f} robot-solves/s over {args.batch} robots "
+        f"(target >= {TARGET_SOLVES_PER_S:.0f})"
+    )
+    print(
+        f"quality: mean cost ratio {figures.quality_mean_ratio:.4f}, worst "
+        f"{figures.quality_max_ratio:.4f} vs L-BFGS-B x 20 starts "
+        f"(target mean <= {TARGET_QUALITY_RATIO}); reference {figures.reference_ms:.0f} ms "
+        "per state (median)"
+    )
     return figures
 
 

@@ -197,7 +197,7 @@ class TargetTrackingEnv(ParallelEnv):
         terms = self._weighted_terms(np.zeros((self.n_robots, 3)))
         observations = self._observations()
         infos = self._infos(terms)
-        self._last_infos = infos
+        self.last_infos = infos
         return observations, infos
 
     def step(
@@ -241,7 +241,7 @@ class TargetTrackingEnv(ParallelEnv):
         )
         observations = self._observations()
         infos = self._infos(terms)
-        self._last_infos = infos
+        self.last_infos = infos
         agents = self.agents
         index = {a: i for i, a in enumerate(self.possible_agents)}
         obs_out = {a: observations[a] for a in agents}

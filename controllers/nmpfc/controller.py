@@ -350,19 +350,29 @@ class NMPFC:
         self.stats.no_target += int(np.sum(status == STATUS_NO_TARGET))
         return BatchSolveResult(controls, actions, cost, iterations, tuple(status.tolist()))
 
-    def cost(self, observation: NDArray[np.floating], controls: NDArray[np.float64]) -> float:
-        """The cost the solver minimises, for any controls ``(Nc, 3)`` (physical units).
+    def cost(
+        self, observation: NDArray[np.floating], controls: NDArray[np.float64]
+    ) -> float | NDArray[np.float64]:
+        """The cost the solver minimises, for any controls (robot frame, physical units).
 
-        Evaluates eq. (1) on the observation as decoded, whether or not the target is known;
-        a non-finite observation gives NaN.
+        Args:
+            observation: one robot's flat observation ``(size,)``.
+            controls: ``(Nc, 3)`` controls, or candidates ``(..., Nc, 3)`` evaluated at once.
+
+        Returns:
+            A float for ``(Nc, 3)`` controls, else an array ``(...)``. Eq. (1) is evaluated on
+            the observation as decoded, whether or not the target is known; a non-finite
+            observation gives NaN.
         """
         obs = np.asarray(observation, dtype=np.float64)[None]
-        if not np.all(np.isfinite(obs)):
-            return float("nan")
-        scene = self.predictor.decode(obs)
-        objective = self._batch_objective(scene)
-        points = np.asarray(controls, dtype=np.float64).reshape(1, 1, -1)
-        return float(objective(points)[0, 0])
+        candidates = np.asarray(controls, dtype=np.float64)
+        lead = candidates.shape[:-2]
+        points = candidates.reshape(1, -1, self._lower.size)
+        if np.all(np.isfinite(obs)):
+            values = self._batch_objective(self.predictor.decode(obs))(points)[0]
+        else:
+            values = np.full(points.shape[1], np.nan)
+        return float(values[0]) if not lead else values.reshape(lead)
 
     def _batch_objective(self, scene: Scene) -> BatchObjective:
         """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``."""

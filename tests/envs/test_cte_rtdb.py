@@ -1,0 +1,236 @@
+"""The cooperative target estimator and the real-time database, alone and inside the env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs import CTEConfig, EnvConfig, RTDBConfig
+from envs.cte import CooperativeTargetEstimator
+from envs.rtdb import RTDB, Publication
+
+PERIOD = 0.04
+TARGET = np.array([1.0, -0.5])
+MEASUREMENT_STD = 0.05
+
+
+def _measure(cte, value, std=MEASUREMENT_STD, age=0.0):
+    """Fuse one measurement into a one-robot filter; returns whether it passed the gate."""
+    gated = cte.update(
+        np.array([[True]]),
+        np.asarray(value, dtype=float).reshape(1, 1, 2),
+        (std**2 * np.eye(2)).reshape(1, 1, 2, 2),
+        np.array([[age]]),
+    )
+    return bool(gated[0, 0])
+
+
+def _converged(steps=200, seed=0, velocity=(0.0, 0.0)):
+    rng = np.random.default_rng(seed)
+    cte = CooperativeTargetEstimator(1, CTEConfig(), PERIOD)
+    for k in range(steps):
+        truth = TARGET + np.asarray(velocity) * k * PERIOD
+        if k:
+            cte.predict()
+        _measure(cte, truth + rng.normal(0.0, MEASUREMENT_STD, 2))
+    return cte, truth
+
+
+# -- CTE ---------------------------------------------------------------------------------------
+
+
+def test_first_measurement_starts_a_track():
+    cte = CooperativeTargetEstimator(2, CTEConfig(), PERIOD)
+    assert not cte.known.any()
+    cov = MEASUREMENT_STD**2 * np.eye(2)
+    gated = cte.update(
+        np.array([[True], [False]]),
+        np.stack([TARGET, TARGET + 10.0])[:, None],
+        np.stack([cov, cov])[:, None],
+        np.zeros((2, 1)),
+    )
+    np.testing.assert_array_equal(gated, [[True], [False]])
+    assert cte.known[0] and not cte.known[1]
+    np.testing.assert_allclose(cte.state[0], [*TARGET, 0.0, 0.0])
+    np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], MEASUREMENT_STD**2 * np.eye(2))
+    assert cte.covariance[0, 2, 2] == pytest.approx(CTEConfig().initial_velocity_std_mps**2)
+
+
+def test_static_target_observed_with_noise_converges():
+    cte, truth = _converged()
+    assert np.hypot(*(cte.state[0, 0:2] - truth)) < 0.02
+    assert np.hypot(*cte.state[0, 2:4]) < 0.05
+    assert np.all(np.diag(cte.covariance[0])[0:2] < MEASUREMENT_STD**2 / 4)
+    np.testing.assert_allclose(cte.covariance[0], cte.covariance[0].T)
+    assert np.all(np.linalg.eigvalsh(cte.covariance[0]) > 0)
+
+
+def test_moving_target_velocity_is_estimated():
+    cte, truth = _converged(steps=300, velocity=(0.5, -0.3))
+    assert np.hypot(*(cte.state[0, 0:2] - truth)) < 0.05
+    np.testing.assert_allclose(cte.state[0, 2:4], [0.5, -0.3], atol=0.1)
+
+
+def test_two_equal_measurements_halve_the_first_variance():
+    cte = CooperativeTargetEstimator(1, CTEConfig(), PERIOD)
+    cov = MEASUREMENT_STD**2 * np.eye(2)
+    cte.update(np.array([[True, True]]), np.stack([TARGET, TARGET])[None],
+               np.stack([cov, cov])[None], np.zeros((1, 2)))
+    np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], cov / 2)
+
+
+def test_old_measurement_is_moved_forward_by_the_velocity_estimate():
+    cte, truth = _converged(steps=300, velocity=(0.5, 0.0))
+    cte.predict()
+    now = truth + np.array([0.5 * PERIOD, 0.0])
+    before = cte.state[0, 0:2].copy()
+    # A measurement of where the target was 0.2 s ago, fused as a very precise one.
+    _measure(cte, now - np.array([0.5 * 0.2, 0.0]), std=1e-4, age=0.2)
+    assert np.hypot(*(cte.state[0, 0:2] - now)) < 0.03
+    assert np.hypot(*(cte.state[0, 0:2] - now)) <= np.hypot(*(before - now)) + 0.01
+
+
+def test_covariance_grows_while_nothing_is_observed():
+    cte, _ = _converged()
+    traces = []
+    for _ in range(100):
+        cte.predict()
+        traces.append(np.trace(cte.covariance[0, 0:2, 0:2]))
+    assert np.all(np.diff(traces) > 0)
+    assert cte.unseen_time_s[0] == pytest.approx(100 * PERIOD)
+
+
+def test_covariance_stays_below_the_cap_while_nothing_is_observed():
+    config = CTEConfig()
+    cte, _ = _converged()
+    for _ in range(750):  # a whole 30 s episode without a sighting
+        cte.predict()
+        variances = np.diag(cte.covariance[0])[0:2]
+        assert np.all(variances <= config.max_position_variance_m2 * 1.01), variances
+
+
+def test_unseen_time_resets_on_fusion():
+    cte, _ = _converged(steps=20)
+    for _ in range(10):
+        cte.predict()
+    assert cte.unseen_time_s[0] == pytest.approx(10 * PERIOD)
+    _measure(cte, TARGET)
+    assert cte.unseen_time_s[0] == 0.0
+
+
+def test_outlier_is_gated_out():
+    cte, _ = _converged()
+    state, covariance = cte.state.copy(), cte.covariance.copy()
+    assert _measure(cte, TARGET + np.array([2.0, 0.0])) is False
+    np.testing.assert_array_equal(cte.state, state)
+    np.testing.assert_array_equal(cte.covariance, covariance)
+    assert _measure(cte, TARGET + np.array([0.01, 0.0])) is True
+
+
+# -- RTDB --------------------------------------------------------------------------------------
+
+N = 3
+
+
+def _publication(k: int) -> Publication:
+    """Step k's publication: every robot's x is k, so what a reader holds tells its step."""
+    pose = np.zeros((N, 3))
+    pose[:, 0] = k
+    pose[:, 1] = np.arange(N)
+    return Publication(
+        time_s=k * PERIOD,
+        pose=pose,
+        velocity=np.full((N, 3), float(k)),
+        observed=np.array([True, k % 2 == 0, False]),
+        observation=np.full((N, 2), float(k)),
+        covariance=np.tile(np.eye(2) * (1.0 + k), (N, 1, 1)),
+    )
+
+
+def _off_diagonal(matrix):
+    return matrix[~np.eye(N, dtype=bool)]
+
+
+@pytest.mark.parametrize("latency", [0, 1, 3])
+def test_rtdb_delivers_after_the_latency(latency):
+    rtdb = RTDB(RTDBConfig(latency_steps=latency), np.random.default_rng(0))
+    rtdb.reset(_publication(0))
+    np.testing.assert_array_equal(rtdb.pose[..., 0], 0.0)
+    assert rtdb.observed[:, 0].all(), "the first publication is delivered at reset"
+    for k in range(1, 10):
+        rtdb.publish_and_deliver(_publication(k))
+        sent = max(k - latency, 0)
+        np.testing.assert_array_equal(_off_diagonal(rtdb.pose[..., 0]), sent)
+        np.testing.assert_array_equal(rtdb.pose[0, :, 1], np.arange(N), "rows are writers")
+        np.testing.assert_allclose(_off_diagonal(rtdb.time_s), sent * PERIOD)
+        np.testing.assert_array_equal(_off_diagonal(rtdb.observation[..., 0]), sent)
+        np.testing.assert_array_equal(rtdb.covariance[1, 0], np.eye(2) * (1.0 + sent))
+        assert not np.diag(rtdb.fresh).any(), "a robot does not receive its own entry"
+        np.testing.assert_array_equal(rtdb.fresh[1:, 0], True)
+        np.testing.assert_array_equal(rtdb.fresh[:, 2], False)
+        np.testing.assert_array_equal(rtdb.fresh[0, 1], sent % 2 == 0)
+
+
+def test_rtdb_drop_keeps_the_old_entry_and_its_age_grows():
+    rtdb = RTDB(RTDBConfig(latency_steps=1, drop_probability=0.999999), np.random.default_rng(0))
+    rtdb.reset(_publication(0))
+    for k in range(1, 30):
+        rtdb.publish_and_deliver(_publication(k))
+        np.testing.assert_array_equal(rtdb.pose[..., 0], 0.0)
+        age = k * PERIOD - rtdb.time_s
+        np.testing.assert_allclose(_off_diagonal(age), k * PERIOD)
+        assert not rtdb.received.any()
+        assert not rtdb.fresh.any()
+
+
+def test_rtdb_drop_rate_matches_the_probability():
+    rtdb = RTDB(RTDBConfig(latency_steps=0, drop_probability=0.3), np.random.default_rng(1))
+    rtdb.reset(_publication(0))
+    received = []
+    for k in range(1, 400):
+        rtdb.publish_and_deliver(_publication(k))
+        received.append(_off_diagonal(rtdb.received))
+    assert np.mean(received) == pytest.approx(0.7, abs=0.03)
+
+
+# -- inside the env ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("latency", [0, 3])
+def test_env_mates_are_seen_with_the_latency(make_env, actions_for, latency):
+    config = EnvConfig(rtdb=RTDBConfig(latency_steps=latency))
+    env, observations, _ = make_env("paper_wall", config=config)
+    history = [env.world.robot_pose.copy()]
+    for _ in range(8):
+        observations, *_ = env.step(actions_for(env, (0.8, 0.2, 0.3)))
+        history.append(env.world.robot_pose.copy())
+    fields = env.layout.unpack(observations["robot_0"])
+    assert fields["mate_age"][0] == pytest.approx(latency * 0.04, abs=1e-6)
+    mate_then = history[-1 - latency][1, 0:2]
+    np.testing.assert_allclose(
+        fields["self_position"] + fields["mate_position"][0], mate_then, atol=1e-5
+    )
+
+
+def test_env_age_grows_when_every_message_is_dropped(make_env, actions_for):
+    config = EnvConfig(rtdb=RTDBConfig(drop_probability=0.999999))
+    env, _, _ = make_env("paper_wall", config=config)
+    for step in range(1, 11):
+        observations, *_ = env.step(actions_for(env, (0.5, 0.0, 0.0)))
+        fields = env.layout.unpack(observations["robot_0"])
+        assert fields["mate_age"][0] == pytest.approx(step * 0.04, abs=1e-5)
+        # robot_0 never sees the ball behind the wall; it keeps the track from t = 0, unfed.
+        assert fields["target_known"][0] == 1.0
+        assert fields["target_unseen_time"][0] == pytest.approx(step * 0.04, abs=1e-5)
+
+
+def test_env_observation_covariance_respects_the_cap(make_env, actions_for):
+    config = EnvConfig(rtdb=RTDBConfig(drop_probability=0.999999))
+    env, _, _ = make_env("paper_wall", config=config)
+    cap = config.cte.max_position_variance_m2
+    for _ in range(750):
+        observations, *_ = env.step(actions_for(env))
+        if not env.agents:
+            break
+    variances = env.layout.unpack(observations["robot_0"])["target_covariance"][[0, 2]]
+    assert np.all(variances <= cap * 1.01), variances

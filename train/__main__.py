@@ -1,0 +1,26 @@
+"""Command lines: ``python -m train demo|evaluate ...`` (``--help`` on each)."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated
+
+import tyro
+
+from train.demo import DemoArgs, demo
+from train.evaluation import EvaluateArgs, evaluate
+
+
+def main() -> None:
+    args = tyro.cli(
+        Annotated[DemoArgs, tyro.conf.subcommand("demo")]
+        | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
+    )
+    if isinstance(args, DemoArgs):
+        demo(args)
+    else:
+        print(json.dumps(evaluate(args), indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Run any policy on any scenario and measure it: the one harness every policy goes through.
+
+:func:`evaluate` plays episodes with one controller per robot (each acting on its own
+observation only), records what :mod:`train.metrics` needs and returns the evaluation JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from controllers.protocol import Controller, RandomPolicy, ZeroPolicy
+from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
+from envs.env import TargetTrackingEnv
+from train.metrics import ConvergenceCriteria, EpisodeRecord, aggregate, summarise
+
+BUILTIN_POLICIES = ("nmpfc", "apf", "zero", "random")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvaluateArgs:
+    """Evaluate a policy: ``python -m train evaluate --policy nmpfc --scenario paper_wall``."""
+
+    policy: str = "nmpfc"
+    """nmpfc, apf, zero, random, or the path of a trained policy file."""
+    scenario: str = "paper_wall"
+    """A registered scenario name (see ``envs.list_scenarios()``)."""
+    scenario_file: Path | None = None
+    """A scenario JSON file; overrides ``scenario``."""
+    n_robots: int | None = None
+    """Team size, for scenarios that take one (team_of_n)."""
+    start_jitter_m: float | None = None
+    """Perturb robot starts by up to this distance at each reset (m); None keeps the scenario's."""
+    episodes: int = 10
+    """Number of episodes; episode k is reset with seed ``seed + k``."""
+    seed: int = 0
+    json: Path | None = None
+    """Write the metrics here as JSON."""
+    progress: bool = True
+    """Show a progress bar."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
+    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"EvaluateArgs.episodes must be at least 1, got {self.episodes}")
+
+
+def build_scenario(
+    name: str,
+    scenario_file: Path | None = None,
+    n_robots: int | None = None,
+    start_jitter_m: float | None = None,
+) -> Scenario:
+    """The scenario named on a command line, with its common overrides."""
+    if scenario_file is not None:
+        scenario = Scenario.from_json(scenario_file)
+        if n_robots is not None:
+            raise ValueError("--n-robots cannot be combined with --scenario-file")
+    else:
+        overrides: dict[str, Any] = {} if n_robots is None else {"n_robots": n_robots}
+        scenario = get_scenario(name, **overrides)
+    if start_jitter_m is not None:
+        scenario = dataclasses.replace(scenario, start_jitter_m=start_jitter_m)
+    return scenario
+
+
+def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controller]:
+    """One controller per agent for a policy name or a trained-policy path."""
+    agents = env.possible_agents
+    if policy == "nmpfc":
+        from controllers import NMPFC
+
+        return {a: NMPFC.from_env(env) for a in agents}
+    if policy == "apf":
+        from controllers import PotentialField
+
+        return {a: PotentialField.from_env(env) for a in agents}
+    if policy == "zero":
+        return {a: ZeroPolicy() for a in agents}
+    if policy == "random":
+        return {a: RandomPolicy(seed=i) for i, a in enumerate(agents)}
+    path = Path(policy)
+    if path.exists():
+        loader = _learned_policy_loader()
+        if loader is None:
+            raise ValueError(
+                f"policy file {path}: loading trained policies needs baselines.load_policy"
+            )
+        shared = loader(path, env)
+        return {a: shared for a in agents}
+    raise ValueError(
+        f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
+    )
+
+
+def _learned_policy_loader() -> Callable[[Path, TargetTrackingEnv], Controller] | None:
+    try:
+        from baselines import load_policy  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    return load_policy  # type: ignore[no-any-return]
+
+
+def run_episode(
+    env: TargetTrackingEnv,
+    controllers: dict[str, Controller],
+    seed: int,
+    on_step: Callable[[TargetTrackingEnv], None] | None = None,
+) -> EpisodeRecord:
+    """Play one episode from ``env.reset(seed=seed)`` and record it."""
+    observations, _ = env.reset(seed=seed)
+    for k, controller in enumerate(controllers.values()):
+        controller.reset(seed + 7919 * k)
+    record = EpisodeRecord(
+        scenario=env.scenario.name, seed=seed, period_s=env.config.control_period_s
+    )
+    _record_step(record, env)
+    if on_step is not None:
+        on_step(env)
+    while env.agents:
+        actions = {}
+        for agent, obs in observations.items():
+            start = time.perf_counter()
+            actions[agent], _ = controllers[agent].predict(obs, deterministic=True)
+            record.action_time_s.append(time.perf_counter() - start)
+        observations, *_ = env.step(actions)
+        _record_step(record, env)
+        if on_step is not None:
+            on_step(env)
+    return record
+
+
+def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
+    world = env.world
+    assert world is not None
+    robot_xy = world.robot_pose[:, 0:2].copy()
+    delta = robot_xy - world.target_xy
+    record.robot_xy.append(robot_xy)
+    record.target_xy.append(world.target_xy.copy())
+    record.distance_m.append(np.hypot(delta[:, 0], delta[:, 1]))
+    record.bearing_rad.append(np.arctan2(delta[:, 1], delta[:, 0]))
+    record.contacts.append(world.contacts.copy())
+    record.visible.append(env.visible.copy())
+    # env.last_infos holds every robot's infos, also for robots that are already done.
+    all_infos = env.last_infos
+    record.merged_covariance_det.append(all_infos[env.possible_agents[0]]["merged_covariance_det"])
+    record.cost_terms.append(
+        np.array([list(all_infos[a]["cost_terms"].values()) for a in env.possible_agents])
+    )
+
+
+def evaluate(args: EvaluateArgs) -> dict[str, Any]:
+    """Evaluate ``args.policy`` and return (and optionally write) the metrics JSON."""
+    scenario = build_scenario(args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m)
+    env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
+    controllers = make_controllers(args.policy, env)
+    summaries, action_times = [], []
+    seeds = range(args.seed, args.seed + args.episodes)
+    for seed in tqdm(seeds, desc=f"{args.policy} on {scenario.name}", disable=not args.progress):
+        record = run_episode(env, controllers, seed)
+        summaries.append(summarise(record, args.env.reward.cost.desired_distance_m, args.criteria))
+        action_times.extend(record.action_time_s)
+    result = aggregate(summaries, action_times)
+    result = {"policy": args.policy, "scenario": scenario.name, **result}
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    return result
