@@ -15,7 +15,15 @@ from envs.kinematics import OmniModel
 from envs.sensing import NoiseModel
 
 
-def _check(owner: object, name: str, ok: bool, what: str) -> None:
+def _number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check(owner: object, name: str, ok: object, what: str) -> None:
+    """Raise unless ``ok`` holds: a bool, or a predicate applied to the field if it is a number."""
+    value = getattr(owner, name)
+    if callable(ok):
+        ok = _number(value) and ok(value)
     if not ok:
         raise ValueError(
             f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}"
@@ -24,13 +32,7 @@ def _check(owner: object, name: str, ok: bool, what: str) -> None:
 
 def _positive(owner: object, *names: str) -> None:
     for name in names:
-        value = getattr(owner, name)
-        _check(
-            owner,
-            name,
-            isinstance(value, int | float) and math.isfinite(value) and value > 0,
-            "a positive number",
-        )
+        _check(owner, name, lambda v: v > 0, "a positive number")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,9 +52,7 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
-        _check(
-            self, "friction", math.isfinite(self.friction) and self.friction >= 0, "non-negative"
-        )
+        _check(self, "friction", lambda v: v >= 0, "non-negative")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,13 +70,8 @@ class TargetConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "scripted_max_force_n")
-        _check(
-            self,
-            "rolling_deceleration_mps2",
-            math.isfinite(self.rolling_deceleration_mps2) and self.rolling_deceleration_mps2 >= 0,
-            "non-negative",
-        )
-        _check(self, "elasticity", 0.0 <= self.elasticity <= 1.0, "in [0, 1]")
+        _check(self, "rolling_deceleration_mps2", lambda v: v >= 0, "non-negative")
+        _check(self, "elasticity", lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,10 +104,10 @@ class RTDBConfig:
         _check(
             self,
             "latency_steps",
-            isinstance(self.latency_steps, int) and self.latency_steps >= 0,
+            type(self.latency_steps) is int and self.latency_steps >= 0,
             "a non-negative integer",
         )
-        _check(self, "drop_probability", 0.0 <= self.drop_probability < 1.0, "in [0, 1)")
+        _check(self, "drop_probability", lambda v: 0.0 <= v < 1.0, "in [0, 1)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -153,12 +148,7 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "cost_scale")
-        _check(
-            self,
-            "contact_penalty",
-            math.isfinite(self.contact_penalty) and self.contact_penalty >= 0,
-            "non-negative",
-        )
+        _check(self, "contact_penalty", lambda v: v >= 0, "non-negative")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -193,4 +183,4 @@ class EnvConfig:
             "max_obstacles_observed",
         ):
             value = getattr(self, name)
-            _check(self, name, isinstance(value, int) and value >= 1, "an integer of at least 1")
+            _check(self, name, type(value) is int and value >= 1, "an integer of at least 1")

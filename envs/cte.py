@@ -52,7 +52,7 @@ class CooperativeTargetEstimator:
             self.covariance,
             self._transition,
             self._process,
-            2.0 * self.config.max_position_variance_m2,
+            self.config.max_position_variance_m2,
         )
         self.unseen_time_s += self.period_s
 
@@ -74,6 +74,22 @@ class CooperativeTargetEstimator:
         Returns:
             ``(N, S)`` the measurements that passed the gate and were fused.
         """
+        n, slots = np.shape(valid)
+        expected = {
+            "measurement": (n, slots, 2),
+            "measurement_covariance": (n, slots, 2, 2),
+            "age_s": (n, slots),
+        }
+        given = {
+            "measurement": measurement,
+            "measurement_covariance": measurement_covariance,
+            "age_s": age_s,
+        }
+        if n != self.n_robots:
+            raise ValueError(f"valid has {n} rows, the estimator has {self.n_robots} robots")
+        for name, shape in expected.items():
+            if np.shape(given[name]) != shape:
+                raise ValueError(f"{name} must have shape {shape}, got {np.shape(given[name])}")
         fused = np.zeros(valid.shape, dtype=bool)
         _update(
             self.state,
@@ -97,11 +113,10 @@ def _predict(
     covariance: NDArray[np.float64],
     transition: NDArray[np.float64],
     process: NDArray[np.float64],
-    max_trace: float,
+    max_position_variance: float,
 ) -> None:  # pragma: no cover - compiled
     product = np.empty((4, 4))
     for n in range(state.shape[0]):
-        grow = covariance[n, 0, 0] + covariance[n, 1, 1] < max_trace
         state[n] = transition @ state[n]
         # F P F^T by hand: BLAS calls cost more than the arithmetic at this size.
         for i in range(4):
@@ -115,7 +130,11 @@ def _predict(
                 total = 0.0
                 for k in range(4):
                     total += product[i, k] * transition[j, k]
-                covariance[n, i, j] = total + (process[i, j] if grow else 0.0)
+                covariance[n, i, j] = total + process[i, j]
+        # Cap the position variance: scaling the whole matrix keeps its correlations.
+        largest = max(covariance[n, 0, 0], covariance[n, 1, 1])
+        if largest > max_position_variance:
+            covariance[n] *= max_position_variance / largest
 
 
 @njit(cache=True)

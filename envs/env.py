@@ -154,9 +154,9 @@ class TargetTrackingEnv(ParallelEnv):
         self._action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         n = self.n_robots
         # Mate slots of each observer: the other robots in index order.
-        self._mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)]).reshape(
-            n, n - 1
-        )
+        self._mate_index = np.array(
+            [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
+        ).reshape(n, n - 1)
         self._mate_rows = np.arange(n)[:, None]
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
@@ -356,6 +356,9 @@ class TargetTrackingEnv(ParallelEnv):
             keep_clear = np.concatenate([xy, target[None]], axis=0)
             clear_radius = np.array(
                 [scenario.robot_radius_m] * len(xy) + [scenario.target_radius_m]
+            )
+            static_capsules = np.concatenate(
+                [scenario.static_capsules(), scenario.mover_start_capsules()], axis=0
             )
             for _ in range(spec.count):
                 for _ in range(MAX_PLACEMENT_TRIES):

@@ -160,9 +160,9 @@ def rollout(
     # rotated by the heading at the time it was set; substep 1 moves by the current velocity.
     moving = np.concatenate([body_velocity[..., None, :], velocity[..., :-1, :]], axis=-2)
     heading = pose[..., None, 2] + h * np.cumsum(moving[..., 2], axis=-1)
-    rotation = np.concatenate(
-        [pose[..., None, 2], pose[..., None, 2], heading[..., :-2]], axis=-1
-    )[..., : heading.shape[-1]]
+    rotation = np.concatenate([pose[..., None, 2], pose[..., None, 2], heading[..., :-2]], axis=-1)[
+        ..., : heading.shape[-1]
+    ]
     c, s = np.cos(rotation), np.sin(rotation)
     vx = c * moving[..., 0] - s * moving[..., 1]
     vy = s * moving[..., 0] + c * moving[..., 1]

@@ -3,7 +3,10 @@
 This is the only module of the project that imports pymunk. Each robot is a dynamic disc driven
 through a kinematic *control body* by a PivotJoint and a GearJoint with finite ``max_force``
 (pymunk's ``tank.py`` pattern): the wheels ask for a velocity, and walls, mates and the ball push
-back with real contact forces, so nothing tunnels. A scripted ball follows its path the same way,
+back with real contact forces, so nothing tunnels. pymunk reacts to a contact once the shapes
+overlap, so a robot hitting a wall at top speed sinks in by at most one substep of travel
+(1.8 m/s x 10 ms = 1.8 cm) before it is pushed back out; at rest against a wall it overlaps by
+about the collision slop (1 mm). A scripted ball follows its path the same way,
 with a weaker drive. Contacts are counted by kind through ``Space.on_collision`` callbacks.
 """
 

@@ -67,6 +67,8 @@ class RTDB:
         n = self.n_robots
         arrives = self.rng.random((n, n)) >= self.config.drop_probability
         np.fill_diagonal(arrives, False)
+        # The history starts with copies of the reset publication: only a newer entry is news.
+        newer = delayed.time_s > self.time_s
         self.received = arrives
         self.time_s = np.where(arrives, delayed.time_s, self.time_s)
         self.pose = np.where(arrives[..., None], delayed.pose[None], self.pose)
@@ -76,4 +78,4 @@ class RTDB:
         self.covariance = np.where(
             arrives[..., None, None], delayed.covariance[None], self.covariance
         )
-        self.fresh = arrives & delayed.observed[None]
+        self.fresh = arrives & newer & delayed.observed[None]

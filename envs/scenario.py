@@ -299,6 +299,12 @@ class Scenario:
             parts.append(self.boundary_capsules())
         return np.concatenate(parts, axis=0) if parts else np.zeros((0, CAPSULE_WIDTH))
 
+    def mover_start_capsules(self) -> NDArray[np.float64]:
+        """Capsules ``(M, 5)`` of the moving obstacles at their start positions."""
+        return np.array(
+            [[*m.path[0], *m.path[0], m.radius_m] for m in self.moving_obstacles]
+        ).reshape(-1, CAPSULE_WIDTH)
+
     def boundary_capsules(self) -> NDArray[np.float64]:
         """The four boundary walls, centred on the field edges."""
         hx, hy, r = self.field_width_m / 2, self.field_height_m / 2, BOUNDARY_THICKNESS_M / 2
@@ -318,7 +324,7 @@ class Scenario:
         extra_capsules: NDArray[np.float64] | None = None,
     ) -> str | None:
         """Why these robot and target positions are not a valid start, or ``None`` if they are."""
-        capsules = self.static_capsules()
+        capsules = np.concatenate([self.static_capsules(), self.mover_start_capsules()], axis=0)
         if extra_capsules is not None:
             capsules = np.concatenate([capsules, extra_capsules], axis=0)
         polygons = [o for o in self.obstacles if isinstance(o, Polygon)]
@@ -352,6 +358,9 @@ class Scenario:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"Scenario has no field(s) {unknown}; known fields: {sorted(known)}")
+        for name in ("robots", "obstacles", "moving_obstacles"):
+            if not isinstance(data.get(name, []), list | tuple):
+                raise ValueError(f"Scenario.{name} must be a list, got {data[name]!r}")
         values = dict(data)
         values["robots"] = tuple(
             _build(RobotStart, r, f"Scenario.robots[{i}]")
@@ -401,13 +410,11 @@ def _build(kind: type, data: Any, where: str) -> Any:
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{where} has no field(s) {unknown}; known fields: {sorted(known)}")
-    values = {
-        k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
-        for k, v in data.items()
-    }
     try:
+        values = {
+            k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
+            for k, v in data.items()
+        }
         return kind(**values)
-    except TypeError as error:
-        raise ValueError(f"{where}: {error}") from None
-    except ValueError as error:
+    except (TypeError, ValueError) as error:
         raise ValueError(f"{where}: {error}") from None

@@ -104,9 +104,11 @@ def aligned_entries(
     across *= across
     if inverse:
         along, across = 1.0 / along, 1.0 / across
-    cc, cs = 1.0, 0.0
-    if distance_sq > 1e-18:
-        cc, cs = dx * dx / distance_sq, dx * dy / distance_sq
+    # A floored denominator, not a branch around the division: the compiler may evaluate both
+    # sides of a branch, and 0 / 0 would raise numpy's "invalid value" flag.
+    inverse_distance_sq = 1.0 / max(distance_sq, 1e-18)
+    cc = dx * dx * inverse_distance_sq if distance_sq > 1e-18 else 1.0
+    cs = dx * dy * inverse_distance_sq
     spread = along - across
     return across + cc * spread, cs * spread, along - cc * spread
 

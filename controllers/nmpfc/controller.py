@@ -60,9 +60,9 @@ class NMPFCConfig:
     """Robot radius, for clearances (m)."""
     noise: NoiseModel = field(default_factory=NoiseModel)
     """Camera noise model behind the covariance term."""
-    rprop_iterations: int = 12
+    rprop_iterations: int = 10
     """iRprop- iterations per solve (each one batched cost call)."""
-    initial_step: float = 0.25
+    initial_step: float = 0.5
     """First iRprop- step, as a fraction of each control's half range."""
     step_min: float = 1e-3
     """Smallest iRprop- step, fraction of the half range."""
@@ -288,9 +288,12 @@ class NMPFC:
             warm = None
         if warm is not None and episode_start is not None:
             fresh = np.asarray(episode_start, dtype=bool).reshape(-1)
-            warm = np.where(fresh[:, None, None], 0.0, warm)
+            warm = np.where(fresh[:, None, None], np.nan, warm)
         result = self.solve_batch(batch, warm)
-        self._warm_starts = shift_controls(result.controls)
+        # After a safe stop there is no plan worth continuing: such rows start cold next time.
+        planned = np.array([status == STATUS_OK for status in result.status])
+        self._warm_starts = np.where(planned[:, None, None], shift_controls(result.controls),
+                                     np.nan)
         return (result.actions[0] if single else result.actions), None
 
     def solve(
@@ -314,8 +317,13 @@ class NMPFC:
     ) -> BatchSolveResult:
         """Solve ``B`` robots' observations ``(B, size)`` in one vectorised call.
 
-        Each row is solved as :meth:`solve` would solve it alone. ``warm_starts`` is
-        ``(B, Nc, 3)`` or ``None`` (cold: the last command held, and the stop).
+        Each row is solved as :meth:`solve` would solve it alone.
+
+        Args:
+            observations: the robots' flat observations.
+            warm_starts: ``(B, Nc, 3)`` controls to start from (physical units); ``None``, or
+                a row holding NaN, starts cold from the last command held. The stop command
+                is always a second start.
         """
         nc = self.config.control_horizon
         scene = self.predictor.decode(observations)
@@ -393,12 +401,13 @@ class NMPFC:
     def _minimise(
         self, scene: Scene, warm_starts: NDArray[np.float64] | None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-        """Run iRprop- from the warm start (or the last command), and from the stop."""
-        held = np.repeat(scene.previous_command[:, None, :], self.config.control_horizon, axis=1)
-        first = held if warm_starts is None else warm_starts
-        starts = np.stack(
-            [first.reshape(scene.size, -1), np.zeros((scene.size, self._lower.size))], axis=1
-        )
+        """Run iRprop- from the warm start (or the last command held), and from the stop."""
+        held = np.tile(scene.previous_command, self.config.control_horizon)
+        first = held
+        if warm_starts is not None:
+            warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
+            first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
+        starts = np.stack([first, np.zeros_like(first)], axis=1)
         result = irprop_minus(
             self._batch_objective(scene), starts, self._lower, self._upper, self._settings
         )

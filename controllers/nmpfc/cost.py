@@ -107,6 +107,8 @@ class Objective:
         ``abs(D_val - path length)``. Elsewhere it is the target itself.
         """
         target_xy = scene.target_xy[:, None, first:]
+        if not scene.blocked.any():
+            return target_xy
         detour = scene.detour_xy[:, None, None, :]
         onward = target_xy - detour
         remaining = np.sqrt(np.sum(onward * onward, axis=-1, keepdims=True))

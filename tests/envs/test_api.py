@@ -9,7 +9,17 @@ import pytest
 from gymnasium import spaces
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test
 
-from envs import TERM_KEYS, get_scenario, list_scenarios, target_tracking_v0
+from envs import (
+    TERM_KEYS,
+    EnvConfig,
+    RewardConfig,
+    RobotStart,
+    Scenario,
+    Wall,
+    get_scenario,
+    list_scenarios,
+    target_tracking_v0,
+)
 from envs.cost_terms import merged_covariance
 
 INFO_KEYS = {
@@ -28,8 +38,10 @@ UNBOUNDED_BOX_WARNING = "ignore:Agent's m.* observation space value is .*infinit
 
 @pytest.mark.parametrize(
     "scenario",
-    [pytest.param("paper_wall", id="paper_wall"),
-     pytest.param(get_scenario("team_of_n", n_robots=3), id="team_of_3")],
+    [
+        pytest.param("paper_wall", id="paper_wall"),
+        pytest.param(get_scenario("team_of_n", n_robots=3), id="team_of_3"),
+    ],
 )
 def test_parallel_api(scenario):
     parallel_api_test(target_tracking_v0.parallel_env(scenario=scenario), num_cycles=100)
@@ -52,7 +64,9 @@ def _short_episode_module(name: str) -> types.SimpleNamespace:
         return get_scenario(name, time_limit_s=max_cycles * 0.04)
 
     return types.SimpleNamespace(
-        parallel_env=lambda max_cycles: target_tracking_v0.parallel_env(scenario=scenario(max_cycles)),
+        parallel_env=lambda max_cycles: target_tracking_v0.parallel_env(
+            scenario=scenario(max_cycles)
+        ),
         env=lambda max_cycles: target_tracking_v0.env(scenario=scenario(max_cycles)),
     )
 
@@ -181,3 +195,42 @@ def test_truncation_at_the_time_limit(make_env, actions_for):
         env.step({})
     env.reset(seed=1)
     assert env.agents == env.possible_agents
+
+
+TERMINATE = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
+
+
+def test_parallel_api_with_terminate_on_contact():
+    # Eight robots under random actions touch each other soon: agents leave one by one.
+    env = target_tracking_v0.parallel_env(
+        scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE
+    )
+    parallel_api_test(env, num_cycles=300)
+
+
+@pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
+def test_aec_api_with_terminate_on_contact():
+    env = target_tracking_v0.env(scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE)
+    api_test(env, num_cycles=300)
+
+
+def test_contact_terminates_only_that_robot(make_env, actions_for):
+    scenario = Scenario(
+        robots=(RobotStart(x=-1.0, y=0.0), RobotStart(x=-3.3, y=2.4), RobotStart(x=3.0, y=-2.0)),
+        target_start=(3.0, 2.0),
+        obstacles=(Wall(a=(0.0, -1.0), b=(0.0, 1.0)),),
+    )
+    env, _, _ = make_env(scenario, config=TERMINATE)
+    for _ in range(50):
+        actions = actions_for(env, (0.1, 0.0, 0.0))
+        actions["robot_0"] = np.array([1.0, 0.0, 0.0], dtype=np.float32)
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+        if terminations["robot_0"]:
+            break
+    assert terminations == {"robot_0": True, "robot_1": False, "robot_2": False}
+    assert infos["robot_0"]["contacts"]["robot_obstacle"] > 0
+    assert env.agents == ["robot_1", "robot_2"]
+    observations, rewards, terminations, truncations, infos = env.step(actions_for(env))
+    assert set(observations) == set(rewards) == set(terminations) == {"robot_1", "robot_2"}
+    with pytest.raises(ValueError, match="robot_0"):
+        env.step({a: np.zeros(3, dtype=np.float32) for a in env.possible_agents})

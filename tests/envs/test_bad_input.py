@@ -162,8 +162,10 @@ INVALID_CONFIGS = [
     (lambda: NoiseModel(tangential_std_per_m=-0.1), "tangential_std_per_m"),
     (lambda: OmniModel(max_wheel_speed_mps=0.0), "max_wheel_speed_mps"),
     (lambda: OmniModel(lag_tau_s=-0.1), "lag_tau_s"),
-    (lambda: OmniModel(control_lower=(1.0, -1.0, -1.0), control_upper=(0.5, 1.0, 1.0)),
-     "control_lower"),
+    (
+        lambda: OmniModel(control_lower=(1.0, -1.0, -1.0), control_upper=(0.5, 1.0, 1.0)),
+        "control_lower",
+    ),
     (lambda: CostParams(position_coefficient=2.0), "position_coefficient"),
     (lambda: CostParams(weight_distance=-1.0), "weight_distance"),
     (lambda: CostParams(avoidance_form="quadratic"), "avoidance_form"),

@@ -53,7 +53,7 @@ def test_first_measurement_starts_a_track():
     assert cte.known[0] and not cte.known[1]
     np.testing.assert_allclose(cte.state[0], [*TARGET, 0.0, 0.0])
     np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], MEASUREMENT_STD**2 * np.eye(2))
-    assert cte.covariance[0, 2, 2] == pytest.approx(CTEConfig().initial_velocity_std_mps**2)
+    assert cte.covariance[0, 2, 2] == pytest.approx(CTEConfig().initial_velocity_std_mps ** 2)
 
 
 def test_static_target_observed_with_noise_converges():
@@ -74,8 +74,12 @@ def test_moving_target_velocity_is_estimated():
 def test_two_equal_measurements_halve_the_first_variance():
     cte = CooperativeTargetEstimator(1, CTEConfig(), PERIOD)
     cov = MEASUREMENT_STD**2 * np.eye(2)
-    cte.update(np.array([[True, True]]), np.stack([TARGET, TARGET])[None],
-               np.stack([cov, cov])[None], np.zeros((1, 2)))
+    cte.update(
+        np.array([[True, True]]),
+        np.stack([TARGET, TARGET])[None],
+        np.stack([cov, cov])[None],
+        np.zeros((1, 2)),
+    )
     np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], cov / 2)
 
 
@@ -166,9 +170,21 @@ def test_rtdb_delivers_after_the_latency(latency):
         np.testing.assert_array_equal(_off_diagonal(rtdb.observation[..., 0]), sent)
         np.testing.assert_array_equal(rtdb.covariance[1, 0], np.eye(2) * (1.0 + sent))
         assert not np.diag(rtdb.fresh).any(), "a robot does not receive its own entry"
-        np.testing.assert_array_equal(rtdb.fresh[1:, 0], True)
-        np.testing.assert_array_equal(rtdb.fresh[:, 2], False)
-        np.testing.assert_array_equal(rtdb.fresh[0, 1], sent % 2 == 0)
+        if k > latency:  # a new publication arrived (see the next test for k <= latency)
+            np.testing.assert_array_equal(rtdb.fresh[1:, 0], True)
+            np.testing.assert_array_equal(rtdb.fresh[:, 2], False)
+            np.testing.assert_array_equal(rtdb.fresh[0, 1], sent % 2 == 0)
+
+
+@pytest.mark.parametrize("latency", [1, 3])
+def test_rtdb_reset_entry_is_not_fresh_again(latency):
+    # The reset publication is delivered (and fused by the env) at reset; while the history
+    # still holds only copies of it, nothing new arrives and nothing may be fused again.
+    rtdb = RTDB(RTDBConfig(latency_steps=latency), np.random.default_rng(0))
+    rtdb.reset(_publication(0))
+    for k in range(1, latency + 1):
+        rtdb.publish_and_deliver(_publication(k))
+        assert not rtdb.fresh.any(), f"the reset entry is delivered as fresh again at step {k}"
 
 
 def test_rtdb_drop_keeps_the_old_entry_and_its_age_grows():
@@ -210,6 +226,18 @@ def test_env_mates_are_seen_with_the_latency(make_env, actions_for, latency):
     np.testing.assert_allclose(
         fields["self_position"] + fields["mate_position"][0], mate_then, atol=1e-5
     )
+
+
+def test_env_no_new_information_does_not_shrink_the_covariance(make_env, actions_for):
+    # paper_wall: robot_0 never sees the ball; with latency 3 the first new message from robot_1
+    # arrives at step 4, so until then robot_0's filter may only predict.
+    config = EnvConfig(rtdb=RTDBConfig(latency_steps=3))
+    env, observations, _ = make_env("paper_wall", config=config)
+    at_reset = env.layout.unpack(observations["robot_0"])["target_covariance"][[0, 2]]
+    for step in range(1, 4):
+        observations, *_ = env.step(actions_for(env))
+        variances = env.layout.unpack(observations["robot_0"])["target_covariance"][[0, 2]]
+        assert np.all(variances >= at_reset), f"step {step}: {variances} < {at_reset}"
 
 
 def test_env_age_grows_when_every_message_is_dropped(make_env, actions_for):

@@ -91,7 +91,9 @@ def test_teammate_beside_the_line_does_not_block(make_env):
     assert _visible(make_env, _scenario(robots=robots)) == [True, True]
 
 
-@pytest.mark.parametrize(("range_m", "seen"), [(2.5, False), (2.99, False), (3.01, True), (6.0, True)])
+@pytest.mark.parametrize(
+    ("range_m", "seen"), [(2.5, False), (2.99, False), (3.01, True), (6.0, True)]
+)
 def test_range_limits_sight(make_env, range_m, seen):
     config = EnvConfig(sensor=SensorConfig(range_m=range_m))
     assert _visible(make_env, _scenario(), config)[0] is seen
@@ -125,7 +127,8 @@ def test_paper_wall_hidden_robot_keeps_the_track_while_blocked(make_env, actions
         assert infos["robot_0"]["target_visible"] is False
         fields = env.layout.unpack(observations["robot_0"])
         assert fields["target_known"][0] == 1.0
-        assert fields["target_unseen_time"][0] == pytest.approx(0.0)
+        # Fed by robot_1 through the RTDB, at most one period (the default latency) old.
+        assert fields["target_unseen_time"][0] <= 0.04 + 1e-6
         estimate = fields["self_position"] + fields["target_position"]
         assert np.hypot(*(estimate - env.world.target_xy)) < 0.35
 

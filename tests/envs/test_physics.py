@@ -15,9 +15,9 @@ MODEL = OmniModel()
 PARKED = RobotStart(x=-3.3, y=2.4)
 """A second robot out of the way (see test_scenarios.py::test_team_of_n_env_runs[1])."""
 
-commands_in_box = st.tuples(
-    st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-3.0, 3.0)
-).map(np.array)
+commands_in_box = st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-3.0, 3.0)).map(
+    np.array
+)
 
 
 # -- kinematics ------------------------------------------------------------------------------
@@ -98,11 +98,13 @@ def test_rollout_one_step_matches_the_world(make_env, noise_off, pose_of, warmup
         observations, *_ = _step(env, ACTION)
     pose = pose_of(env, observations["robot_0"])
     world_velocity = env.layout.unpack(observations["robot_0"])["self_velocity"].astype(float)
-    plan = RolloutPlan.build(env.model, 1, 1, env.config.control_period_s,
-                             env.config.physics_substeps)
+    plan = RolloutPlan.build(
+        env.model, 1, 1, env.config.control_period_s, env.config.physics_substeps
+    )
     command = env.model.action_to_command(ACTION.astype(np.float64))
-    predicted, _ = rollout(plan, env.model, pose, _body_velocity(pose, world_velocity),
-                           command[None])
+    predicted, _ = rollout(
+        plan, env.model, pose, _body_velocity(pose, world_velocity), command[None]
+    )
     observations, _, _, _, infos = _step(env, ACTION)
     assert sum(infos["robot_0"]["contacts"].values()) == 0
     actual = pose_of(env, observations["robot_0"])
@@ -113,21 +115,25 @@ def test_rollout_one_step_matches_the_world(make_env, noise_off, pose_of, warmup
 def test_rollout_ten_steps_matches_the_world(make_env, noise_off, pose_of):
     env, observations, _ = make_env(OPEN, config=noise_off)
     pose = pose_of(env, observations["robot_0"])
-    plan = RolloutPlan.build(env.model, 10, 1, env.config.control_period_s,
-                             env.config.physics_substeps)
+    plan = RolloutPlan.build(
+        env.model, 10, 1, env.config.control_period_s, env.config.physics_substeps
+    )
     command = env.model.action_to_command(ACTION.astype(np.float64))
     predicted, _ = rollout(plan, env.model, pose, np.zeros(3), command[None])
     for k in range(10):
         observations, *_ = _step(env, ACTION)
         actual = pose_of(env, observations["robot_0"])
-        np.testing.assert_allclose(predicted[k, 0:2], actual[0:2], atol=1e-3,
-                                   err_msg=f"position after step {k + 1}")
+        np.testing.assert_allclose(
+            predicted[k, 0:2], actual[0:2], atol=1e-3, err_msg=f"position after step {k + 1}"
+        )
         assert abs(predicted[k, 2] - actual[2]) < 1e-3, f"heading after step {k + 1}"
 
 
 def test_robot_reaches_the_commanded_speed(make_env, noise_off):
-    env, _, _ = make_env(Scenario(robots=(RobotStart(x=-3.0, y=-2.0), PARKED),
-                                  target_start=(3.0, 2.0)), config=noise_off)
+    env, _, _ = make_env(
+        Scenario(robots=(RobotStart(x=-3.0, y=-2.0), PARKED), target_start=(3.0, 2.0)),
+        config=noise_off,
+    )
     for _ in range(25):
         _step(env, np.array([0.5, 0.0, 0.0], dtype=np.float32))
     # 1 s = 10 lag time constants: at 0.75 m/s along +x within 0.1 %.
@@ -143,8 +149,9 @@ WALL = Wall(a=(0.0, -1.0), b=(0.0, 1.0), thickness_m=0.1)
 
 def _drive_at_the_wall(make_env, action, config=None):
     """Drive robot_0 from 1 m in front of a wall for 3 s: its least clearance, contact count."""
-    scenario = Scenario(robots=(RobotStart(x=-1.0, y=0.0), PARKED), target_start=(3.0, -2.0),
-                        obstacles=(WALL,))
+    scenario = Scenario(
+        robots=(RobotStart(x=-1.0, y=0.0), PARKED), target_start=(3.0, -2.0), obstacles=(WALL,)
+    )
     env, _, _ = make_env(scenario, config=config)
     robot_obstacle = 0
     closest = np.inf
@@ -160,15 +167,26 @@ def _drive_at_the_wall(make_env, action, config=None):
 
 @pytest.mark.parametrize(
     "action",
-    [pytest.param((1.0, 0.0, 0.0), id="head_on"),
-     pytest.param((1.0, 0.3, 0.0), id="oblique"),
-     pytest.param((0.7, -1.0, 0.0), id="glancing")],
+    [
+        pytest.param((1.0, 0.0, 0.0), id="head_on"),
+        pytest.param((1.0, 0.3, 0.0), id="oblique"),
+        pytest.param((0.7, -1.0, 0.0), id="glancing"),
+    ],
 )
 def test_full_speed_into_a_wall_does_not_tunnel(make_env, action):
     closest, robot_obstacle, env = _drive_at_the_wall(make_env, action)
     radius = env.scenario.robot_radius_m
     assert robot_obstacle > 0
-    assert closest >= radius - 0.01, f"penetration {radius - closest:.4f} m"
+    # pymunk reacts once shapes overlap, so the impact may sink in by at most one substep of
+    # travel at top wheel speed; the robot is then pushed back out and settles at contact.
+    substep_travel = (
+        env.config.robot.model.max_wheel_speed_mps
+        * env.config.control_period_s
+        / env.config.physics_substeps
+    )
+    assert closest >= radius - substep_travel, f"penetration {radius - closest:.4f} m"
+    settled = float(capsule_clearance(env.world.robot_pose[0, 0:2], WALL.capsules())[0])
+    assert settled >= radius - 2e-3, f"rests {radius - settled:.4f} m inside the wall"
 
 
 def test_pressed_against_a_wall_the_robot_settles_at_contact(make_env):
@@ -211,8 +229,9 @@ def test_robot_robot_contact_is_counted_for_both(make_env):
     env, _, _ = make_env(scenario)
     counts = np.zeros(2, dtype=int)
     for _ in range(25):
-        _, rewards, _, _, infos = env.step({a: np.array([1.0, 0.0, 0.0], np.float32)
-                                            for a in env.agents})
+        _, rewards, _, _, infos = env.step(
+            {a: np.array([1.0, 0.0, 0.0], np.float32) for a in env.agents}
+        )
         step_counts = [infos[a]["contacts"]["robot_robot"] for a in env.possible_agents]
         counts += step_counts
         assert step_counts[0] == step_counts[1]

@@ -1,4 +1,4 @@
-"""Properties over random scenarios and random (also absurd) actions: never a NaN, always in space."""
+"""Properties over random scenarios and absurd actions: never a NaN, always in the space."""
 
 from __future__ import annotations
 
@@ -66,8 +66,11 @@ def test_no_nan_and_observations_in_space(scenario, seed, data):
     observations, infos = env.reset(seed=seed)
     _check_step_outputs(env, observations, {}, infos)
     for step in range(STEPS):
-        batch = {agent: actions[step, i] for i, agent in enumerate(env.possible_agents)
-                 if agent in env.agents}
+        batch = {
+            agent: actions[step, i]
+            for i, agent in enumerate(env.possible_agents)
+            if agent in env.agents
+        }
         observations, rewards, _, _, infos = env.step(batch)
         _check_step_outputs(env, observations, rewards, infos)
 

@@ -43,8 +43,14 @@ def test_every_scenario_module_registers_a_scenario():
 def test_list_scenarios_is_sorted_and_holds_the_named_ones():
     names = list_scenarios()
     assert names == sorted(names)
-    assert {"paper_wall", "open_field", "team_of_n", "cluttered", "moving_target",
-            "moving_obstacles"} <= set(names)
+    assert {
+        "paper_wall",
+        "open_field",
+        "team_of_n",
+        "cluttered",
+        "moving_target",
+        "moving_obstacles",
+    } <= set(names)
 
 
 @pytest.mark.parametrize("name", list_scenarios())
@@ -75,8 +81,9 @@ def test_json_round_trip_of_every_obstacle_and_motion_kind(tmp_path):
         field_height_m=7.0,
         robots=(RobotStart(x=-4.0, y=-3.0, theta=0.5), RobotStart(x=4.0, y=3.0, theta=-2.0)),
         target_start=(0.0, 0.5),
-        target_motion=TargetMotion(kind="waypoints", waypoints=((1.0, 1.0), (-1.0, 1.0)),
-                                   speed_mps=0.3),
+        target_motion=TargetMotion(
+            kind="waypoints", waypoints=((1.0, 1.0), (-1.0, 1.0)), speed_mps=0.3
+        ),
         obstacles=(
             Wall(a=(-1.0, -2.0), b=(1.0, -2.0), thickness_m=0.2),
             Disc(center=(3.0, 0.0), radius_m=0.4),
@@ -112,8 +119,11 @@ def test_overlapping_robot_starts_are_rejected():
 def test_robot_inside_a_wall_is_rejected():
     wall = Wall(a=(0.0, -1.0), b=(0.0, 1.0), thickness_m=0.1)
     with pytest.raises(ValueError, match=r"robots\[1\].*obstacle"):
-        Scenario(robots=(RobotStart(x=-2.0, y=0.0), RobotStart(x=0.1, y=0.0)),
-                 target_start=(2.0, 2.0), obstacles=(wall,))
+        Scenario(
+            robots=(RobotStart(x=-2.0, y=0.0), RobotStart(x=0.1, y=0.0)),
+            target_start=(2.0, 2.0),
+            obstacles=(wall,),
+        )
 
 
 def test_robot_inside_a_polygon_is_rejected():
@@ -129,8 +139,11 @@ def test_robot_outside_the_field_is_rejected():
 
 def test_target_inside_an_obstacle_is_rejected():
     with pytest.raises(ValueError, match="target_start"):
-        Scenario(robots=TWO_ROBOTS, target_start=(0.0, 0.0),
-                 obstacles=(Disc(center=(0.0, 0.0), radius_m=0.3),))
+        Scenario(
+            robots=TWO_ROBOTS,
+            target_start=(0.0, 0.0),
+            obstacles=(Disc(center=(0.0, 0.0), radius_m=0.3),),
+        )
 
 
 def test_robot_on_the_target_is_rejected():
@@ -213,6 +226,24 @@ def test_json_unknown_motion_kind_names_the_field(tmp_path):
     path.write_text(json.dumps(data))
     with pytest.raises(ValueError, match="target_motion.*kind"):
         Scenario.from_json(path)
+
+
+@pytest.mark.parametrize(
+    ("where", "value", "field"),
+    [
+        pytest.param("path", [1.0, 2.0], r"moving_obstacles\[0\]", id="path_of_numbers"),
+        pytest.param("path", 5, r"moving_obstacles\[0\]", id="path_number"),
+        pytest.param("robots", 3, "robots", id="robots_number"),
+    ],
+)
+def test_json_malformed_values_raise_value_error_naming_the_field(where, value, field):
+    data = get_scenario("moving_obstacles").to_dict()
+    if where == "path":
+        data["moving_obstacles"][0]["path"] = value
+    else:
+        data[where] = value
+    with pytest.raises(ValueError, match=field):
+        Scenario.from_dict(data)
 
 
 # -- team_of_n -------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from envs.cost_terms import merged_covariance
 NOISE = NoiseModel()
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("bearing", [0.0, 0.7, np.pi / 2, 2.5, -1.2])
 @pytest.mark.parametrize("distance", [0.0, 1.0, 3.5])
 def test_covariance_is_aligned_with_the_line_of_sight(bearing, distance):
@@ -57,8 +58,11 @@ def test_merged_covariance_is_smallest_at_perpendicular_bearings():
     angles = np.linspace(0.0, np.pi, 181)
     mates = np.stack([np.cos(angles), np.sin(angles)], axis=1)[:, None, :]
     merged = merged_covariance(
-        np.broadcast_to(robot, (181, 2)), mates, np.ones((181, 1), dtype=bool),
-        np.broadcast_to(target, (181, 2)), NOISE,
+        np.broadcast_to(robot, (181, 2)),
+        mates,
+        np.ones((181, 1), dtype=bool),
+        np.broadcast_to(target, (181, 2)),
+        NOISE,
     )
     determinant = np.linalg.det(merged)
     assert np.degrees(angles[np.argmin(determinant)]) == pytest.approx(90.0)

@@ -1,0 +1,177 @@
+"""Classic artificial potential field (APF): the baseline the paper's NMPFC builds on.
+
+The robot descends ``U = U_att + U_rep`` and turns its heading toward the target:
+
+- attraction toward the ring at ``D_val`` around the target, ``U_att = k/2 (d - D_val)^2``;
+- repulsion of eq. (2) from every mate and obstacle,
+  ``U_rep = eta/2 (1/rho - 1/rho_0)^2`` for ``rho <= rho_0``, with ``rho`` the clearance between
+  surfaces (mates) or from the robot's surface to the obstacle (eq. 3).
+
+The velocity command is ``-grad U``, capped in speed, rotated into the robot frame; the angular
+command is proportional to the heading error. It has no prediction and no coordination, and it
+stops in the local minima the NMPFC's detour avoids, which is what a baseline is for. With no
+target track, or a non-finite observation, it commands the stop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.protocol import ACTION_SIZE
+from envs.cost_terms import mate_clearance
+from envs.geometry import capsule_clearance, wrap_angle
+from envs.kinematics import OmniModel
+from envs.layout import ObservationLayout
+
+_GRADIENT_STEP_M = 1e-4
+"""Spacing of the central differences that give the clearance gradients (m)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PotentialFieldConfig:
+    """Gains and distances of the potential field."""
+
+    desired_distance_m: float = 1.0
+    """D_val: radius of the ring around the target the robot is attracted to (m)."""
+    attraction_gain_per_s: float = 2.0
+    """k: speed command per metre off the ring (1/s)."""
+    repulsion_gain: float = 0.05
+    """eta of eq. (2) (m^3/s: the repulsive speed is eta (1/rho - 1/rho_0) / rho^2)."""
+    mate_influence_m: float = 0.5
+    """rho_0 for mates: clearance beyond which a mate does not repel (m)."""
+    obstacle_influence_m: float = 0.5
+    """rho_0 for obstacles: clearance beyond which an obstacle does not repel (m)."""
+    min_clearance_m: float = 0.02
+    """Clearance floor in eq. (2), so the repulsion stays finite in contact (m)."""
+    max_speed_mps: float = 1.0
+    """Cap on the commanded planar speed (m/s)."""
+    heading_gain_per_s: float = 3.0
+    """Angular speed command per radian of heading error (1/s)."""
+    robot_radius_m: float = 0.25
+    """Robot radius, for clearances (m)."""
+    model: OmniModel = field(default_factory=OmniModel)
+    """Command bounds and the command-to-action map."""
+
+    def __post_init__(self) -> None:
+        for name in ("desired_distance_m", "attraction_gain_per_s", "mate_influence_m",
+                     "obstacle_influence_m", "min_clearance_m", "max_speed_mps",
+                     "heading_gain_per_s", "robot_radius_m"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
+                raise ValueError(
+                    f"PotentialFieldConfig.{name} must be a positive number, got {value!r}"
+                )
+        value = self.repulsion_gain
+        if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+            raise ValueError(
+                f"PotentialFieldConfig.repulsion_gain must be non-negative, got {value!r}"
+            )
+        if not isinstance(self.model, OmniModel):
+            raise ValueError("PotentialFieldConfig.model must be an OmniModel")
+
+
+class PotentialField:
+    """APF controller for one robot (or a batch of robots, row by row).
+
+    Args:
+        config: gains and distances.
+        layout: the observation layout of the environment.
+    """
+
+    def __init__(self, config: PotentialFieldConfig, layout: ObservationLayout) -> None:
+        self.config = config
+        self.layout = layout
+        step = _GRADIENT_STEP_M
+        # Query points around the robot for the central differences: +x, -x, +y, -y.
+        self._probes = np.array([[step, 0.0], [-step, 0.0], [0.0, step], [0.0, -step]])
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget: the potential field is memoryless and deterministic."""
+        del seed
+
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: Any = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``."""
+        del state, episode_start, deterministic
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        commands = self.commands(obs[None] if single else obs)
+        actions = np.clip(self.config.model.command_to_action(commands), -1.0, 1.0)
+        actions = actions.astype(np.float32)
+        return (actions[0] if single else actions), None
+
+    def commands(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Robot-frame commands ``(B, 3)`` (physical units) for observations ``(B, size)``."""
+        cfg = self.config
+        finite = np.all(np.isfinite(observations), axis=1)
+        fields = self.layout.unpack(np.where(finite[:, None], observations, 0.0))
+        target = fields["target_position"]
+        distance = np.hypot(target[:, 0], target[:, 1])
+        toward = target / np.maximum(distance, 1e-9)[:, None]
+        velocity = (cfg.attraction_gain_per_s * (distance - cfg.desired_distance_m))[:, None]
+        velocity = velocity * toward + self._repulsion(fields)
+        speed = np.hypot(velocity[:, 0], velocity[:, 1])
+        velocity *= np.minimum(1.0, cfg.max_speed_mps / np.maximum(speed, 1e-12))[:, None]
+
+        cos_theta, sin_theta = fields["self_heading"][:, 0], fields["self_heading"][:, 1]
+        heading = np.arctan2(sin_theta, cos_theta)
+        bearing = np.arctan2(target[:, 1], target[:, 0])
+        commands = np.stack(
+            [
+                cos_theta * velocity[:, 0] + sin_theta * velocity[:, 1],
+                -sin_theta * velocity[:, 0] + cos_theta * velocity[:, 1],
+                cfg.heading_gain_per_s * wrap_angle(bearing - heading),
+            ],
+            axis=1,
+        )
+        commands = np.clip(commands, cfg.model.lower, cfg.model.upper)
+        go = finite & (fields["target_known"][:, 0] > 0.5)
+        return np.where(go[:, None], commands, np.zeros(ACTION_SIZE))
+
+    def _repulsion(self, fields: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``-grad U_rep`` ``(B, 2)`` of eq. (2), summed over mates and obstacles (m/s)."""
+        cfg = self.config
+        n = fields["mate_mask"].shape[0]
+        probes = np.broadcast_to(self._probes, (n, 4, 2))
+        mates = mate_clearance(np.zeros((n, 2)), fields["mate_position"], cfg.robot_radius_m)
+        mates_probed = mate_clearance(probes, fields["mate_position"][:, None],
+                                      cfg.robot_radius_m)
+        obstacles = capsule_clearance(np.zeros((n, 2)), fields["obstacle_capsule"],
+                                      cfg.robot_radius_m)
+        obstacles_probed = capsule_clearance(probes, fields["obstacle_capsule"][:, None],
+                                             cfg.robot_radius_m)
+        push = self._push(mates, mates_probed, fields["mate_mask"] > 0.5, cfg.mate_influence_m)
+        return push + self._push(
+            obstacles, obstacles_probed, fields["obstacle_mask"] > 0.5, cfg.obstacle_influence_m
+        )
+
+    def _push(
+        self,
+        clearance: NDArray[np.float64],
+        probed: NDArray[np.float64],
+        mask: NDArray[np.bool_],
+        influence_m: float,
+    ) -> NDArray[np.float64]:
+        """``-grad`` of eq. (2) ``(B, 2)`` from clearances now ``(B, K)`` and at the probes."""
+        cfg = self.config
+        # The clearance gradient by central differences keeps its direction even in overlap.
+        gradient = np.stack(
+            [probed[:, 0] - probed[:, 1], probed[:, 2] - probed[:, 3]], axis=-1
+        ) / (2.0 * _GRADIENT_STEP_M)
+        rho = np.maximum(clearance, cfg.min_clearance_m)
+        # d U_rep / d rho = -eta (1/rho - 1/rho_0) / rho^2 inside the influence, else 0.
+        magnitude = np.where(
+            mask & (clearance <= influence_m),
+            cfg.repulsion_gain * (1.0 / rho - 1.0 / influence_m) / rho**2,
+            0.0,
+        )
+        return np.sum(magnitude[..., None] * gradient, axis=1)

@@ -1,0 +1,169 @@
+"""The NMPFC objective, term by term, against values computed by hand.
+
+With zero body velocity and zero controls the robot stays where it is, so every predicted step
+sees the same geometry and each term's horizon sum is ``Np`` times a number worked out below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.nmpfc import NMPFC, NMPFCConfig
+from envs.cost_terms import CostParams
+from envs.layout import ObservationLayout
+
+NP = 7
+STOP = np.zeros((2, 3))
+
+
+def _terms(controller: NMPFC, observation: np.ndarray, controls: np.ndarray = STOP) -> dict:
+    """Horizon sums of the unweighted state terms for one candidate."""
+    scene = controller.predictor.decode(observation[None])
+    poses = controller.predictor.robot_poses(scene, controls[None, None])
+    return {key: float(value.sum()) for key, value in
+            controller.objective.stage_terms(scene, poses).items()}
+
+
+@pytest.fixture
+def controller(layout: ObservationLayout) -> NMPFC:
+    return NMPFC(NMPFCConfig(), layout)
+
+
+def test_distance_term_is_the_absolute_gap_to_d_val(controller, make_observation):
+    far = _terms(controller, make_observation(target=(2.5, 0.0)))
+    near = _terms(controller, make_observation(target=(0.4, 0.0)))
+    assert far["D"] == pytest.approx(NP * 1.5)
+    assert near["D"] == pytest.approx(NP * 0.6)
+
+
+def test_orientation_term_is_the_wrapped_heading_error(controller, make_observation):
+    terms = _terms(controller, make_observation(heading=math.pi / 2, target=(2.0, 0.0)))
+    assert terms["Or"] == pytest.approx(NP * math.pi / 2)
+    behind = _terms(controller, make_observation(heading=0.9 * math.pi, target=(-2.0, -0.1)))
+    bearing = math.atan2(-0.1, -2.0)
+    assert behind["Or"] == pytest.approx(NP * abs(0.9 * math.pi - bearing - 2 * math.pi))
+
+
+def test_covariance_term_alone_is_the_determinant_ratio(controller, make_observation):
+    # One robot at 2 m: sr = 0.02 + 0.04 * 2, st = 0.01 + 0.02 * 2; normalised at D_val = 1 m.
+    terms = _terms(controller, make_observation(target=(2.0, 0.0)))
+    ratio = ((0.10 * 0.05) / (0.06 * 0.03)) ** 2
+    assert terms["C"] == pytest.approx(NP * ratio)
+
+
+def test_covariance_term_with_a_perpendicular_mate(controller, make_observation):
+    # Robot at 1 m along x, mate at 1 m along y: the information matrices add to
+    # diag(1/sr^2 + 1/st^2, 1/st^2 + 1/sr^2), so det(Sigma_merged) = 1 / (1/sr^2 + 1/st^2)^2.
+    terms = _terms(controller, make_observation(target=(1.0, 0.0), mates=[(1.0, -1.0)]))
+    sr, st = 0.06, 0.03
+    merged_det = 1.0 / (1 / sr**2 + 1 / st**2) ** 2
+    assert terms["C"] == pytest.approx(NP * merged_det / (sr * st) ** 2)
+
+
+def test_position_term_follows_the_target_velocity(controller, make_observation):
+    still = _terms(controller, make_observation(target=(2.0, 0.0)))
+    assert still["P"] == 0.0
+    # Target ahead moving away along +x at 0.5 m/s: p_hat . v_hat = 1 at every step.
+    away = _terms(controller, make_observation(target=(2.0, 0.0), target_velocity=(0.5, 0.0)))
+    assert away["P"] == pytest.approx(NP * 1.0)
+    # Moving across the line of sight: the cosine changes as the target moves, step by step.
+    across = _terms(controller, make_observation(target=(2.0, 0.0), target_velocity=(0.0, 1.0)))
+    times = 0.04 * np.arange(1, NP + 1)
+    cosines = times / np.hypot(2.0, times)
+    assert across["P"] == pytest.approx(float(np.sum(cosines)))
+
+
+def test_mate_term_is_linear_in_surface_clearance(controller, make_observation):
+    # Mate centre 0.8 m away: clearance 0.8 - 2 * 0.25 = 0.3 m, penalty 1 - 0.3 / 0.5 = 0.4.
+    terms = _terms(controller, make_observation(mates=[(0.8, 0.0)]))
+    assert terms["M"] == pytest.approx(NP * 0.4)
+
+
+def test_mates_move_at_their_velocity_from_the_entry_age(controller, make_observation):
+    # A mate reported 0.1 s ago at 1.0 m, closing at 1 m/s: at step i it is 0.9 - 0.04 i away.
+    terms = _terms(controller, make_observation(
+        mates=[(1.0, 0.0)], mate_velocities=[(-1.0, 0.0)], mate_ages=[0.1]))
+    distance = 0.9 - 0.04 * np.arange(1, NP + 1)
+    assert terms["M"] == pytest.approx(float(np.sum(1.0 - (distance - 0.5) / 0.5)))
+
+
+def test_obstacle_term_is_linear_in_clearance_from_the_robot_surface(
+    controller, make_observation
+):
+    # Wall centre line 0.6 m behind, half thickness 0.05: clearance 0.6 - 0.05 - 0.25 = 0.3 m.
+    terms = _terms(controller, make_observation(capsules=[(-0.6, -1.0, -0.6, 1.0, 0.05)]))
+    assert terms["Ob"] == pytest.approx(NP * 0.4)
+
+
+def test_effort_term_is_the_one_norm_of_control_changes(controller, make_observation):
+    observation = make_observation(last_action=(0.2, 0.0, -0.5))
+    previous = np.array([0.3, 0.0, -1.5])
+    controls = np.array([[0.5, 0.1, 0.0], [0.5, -0.1, 0.0]])
+    scene = controller.predictor.decode(observation[None])
+    effort = controller.objective.effort(scene, controls[None, None])
+    expected = np.abs(controls[0] - previous).sum() + np.abs(controls[1] - controls[0]).sum()
+    assert float(effort[0, 0]) == pytest.approx(expected)
+
+
+def test_total_cost_is_the_weighted_sum(controller, make_observation):
+    observation = make_observation(
+        heading=math.pi / 2,
+        target=(2.0, 0.0),
+        mates=[(0.8, 0.0)],
+        capsules=[(-0.6, -1.0, -0.6, 1.0, 0.05)],
+        last_action=(0.2, 0.0, 0.0),
+    )
+    # Heading off by pi/2 everywhere, distance gap 1, mate and wall penalties 0.4 each.
+    c = ((0.10 * 0.05) / (0.06 * 0.03)) ** 2
+    info = _terms(controller, observation)["C"] / NP
+    assert info < c  # the mate's information lowers it; the exact value is tested above
+    stage = 505 * info + 918 * 1.0 + 297 * math.pi / 2 + 500 * 0.4 + 500 * 0.4
+    expected = NP * stage + 5 * 0.3
+    assert controller.cost(observation, STOP) == pytest.approx(expected)
+
+
+def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_observation):
+    controller = NMPFC(NMPFCConfig(), layout)
+    # Clearance 0.4 - 0.05 - 0.25 = 0.1 m, inside the 0.2 m obstacle protection zone.
+    observation = make_observation(target=(2.0, 0.0), capsules=[(-0.4, -1.0, -0.4, 1.0, 0.05)])
+    terms = _terms(controller, observation)
+    expected = NP * (0.1 * (505 * terms["C"] / NP + 918 * 1.0) + 5000 * (1 - 0.1 / 0.5))
+    assert controller.cost(observation, STOP) == pytest.approx(expected)
+    without = NMPFC(NMPFCConfig(cost=CostParams(protection_zones=False)), layout)
+    nominal = NP * (505 * terms["C"] / NP + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
+    assert without.cost(observation, STOP) == pytest.approx(nominal)
+
+
+def test_prediction_start_drops_the_first_steps(layout, make_observation):
+    controller = NMPFC(NMPFCConfig(prediction_start=3), layout)
+    terms = _terms(controller, make_observation(target=(2.5, 0.0)))
+    assert terms["D"] == pytest.approx((NP - 2) * 1.5)
+
+
+def test_far_obstacles_are_pruned_without_changing_the_cost(layout, make_observation):
+    controller = NMPFC(NMPFCConfig(), layout)
+    walls = [(-0.6, -1.0, -0.6, 1.0, 0.05), (3.5, -1.0, 3.5, 1.0, 0.05)]
+    with_far = make_observation(target=(2.0, 0.5), capsules=walls, velocity=(0.5, 0.2, 0.3))
+    rng = np.random.default_rng(0)
+    candidates = rng.uniform(controller.config.control_lower, controller.config.control_upper,
+                             size=(16, 2, 3))
+    scene = controller.predictor.decode(with_far[None])
+    clearance = controller.predictor.obstacle_clearance_now(scene, 0.25)
+    weights = controller.objective.weights(scene, clearance)
+    poses = controller.predictor.robot_poses(scene, candidates[None])
+    unpruned = controller.objective.evaluate(scene, weights, poses, candidates[None])[0]
+    np.testing.assert_allclose(controller.cost(with_far, candidates), unpruned, rtol=1e-12)
+    relevant = controller.objective.relevant_obstacles(clearance,
+                                                       controller.predictor.reach_m(scene))
+    assert relevant[0].tolist() == [True, False]
+
+
+def test_cost_takes_batches_of_candidates(controller, make_observation):
+    observation = make_observation(mates=[(1.0, 1.0)], capsules=[(0.0, -1.0, 1.0, -1.0, 0.1)])
+    candidates = np.random.default_rng(1).uniform(-1.0, 1.0, size=(3, 5, 2, 3))
+    batch = controller.cost(observation, candidates)
+    assert batch.shape == (3, 5)
+    assert batch[2, 4] == controller.cost(observation, candidates[2, 4])

@@ -1,0 +1,117 @@
+"""The NMPFC predictor against envs.kinematics, and the decoding of observations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.nmpfc import NMPFC, NMPFCConfig
+from envs.kinematics import OmniModel, RolloutPlan, rollout
+from envs.layout import ObservationLayout
+
+
+@pytest.fixture
+def controller(layout: ObservationLayout) -> NMPFC:
+    return NMPFC(NMPFCConfig(), layout)
+
+
+def test_predicted_poses_match_the_world_frame_rollout(controller, make_observation):
+    position, heading = np.array([1.3, -0.7]), 2.4
+    body = np.array([0.4, -0.2, 0.8])
+    c, s = math.cos(heading), math.sin(heading)
+    world_velocity = (c * body[0] - s * body[1], s * body[0] + c * body[1], body[2])
+    observation = make_observation(position=position, heading=heading, velocity=world_velocity)
+    controls = np.random.default_rng(3).uniform(-1.5, 1.5, size=(5, 2, 3))
+
+    scene = controller.predictor.decode(observation[None])
+    predicted = controller.predictor.robot_poses(scene, controls[None])[0]
+
+    model = OmniModel()
+    plan = RolloutPlan.build(model, 7, 2, 0.04, 4)
+    pose = np.broadcast_to([*position, heading], (5, 3))
+    expected, _ = rollout(plan, model, pose, np.broadcast_to(body, (5, 3)), controls)
+    # The observation is float32; the predictor works relative to the robot's own position.
+    np.testing.assert_allclose(predicted[..., :2] + position, expected[..., :2], atol=1e-5)
+    np.testing.assert_allclose(predicted[..., 2], expected[..., 2], atol=1e-5)
+
+
+def test_target_moves_at_its_cte_velocity(controller, make_observation):
+    observation = make_observation(position=(1.0, 1.0), target=(2.0, 0.5),
+                                   target_velocity=(0.5, -0.25))
+    scene = controller.predictor.decode(observation[None])
+    times = 0.04 * np.arange(1, 8)
+    expected = np.array([1.0, -0.5]) + times[:, None] * np.array([0.5, -0.25])
+    np.testing.assert_allclose(scene.target_xy[0], expected, atol=1e-6)
+
+
+def test_mates_are_compacted_and_extrapolated(controller, layout, make_observation):
+    observation = make_observation(mates=[(1.0, 0.0)], mate_velocities=[(0.0, 1.0)],
+                                   mate_ages=[0.2])
+    # Move the real mate to the last slot: decoding must still find it first.
+    fields = layout.unpack(observation.copy())
+    moved = observation.copy()
+    for name in ("mate_mask", "mate_position", "mate_velocity", "mate_age"):
+        value = fields[name].copy()
+        layout.pack({name: value[::-1]}, moved)
+    scene = controller.predictor.decode(np.stack([observation, moved]))
+    assert scene.mate_mask.shape == (2, 1) and scene.mate_mask.all()
+    np.testing.assert_allclose(scene.mates_now, [[[1.0, 0.2]], [[1.0, 0.2]]], atol=1e-6)
+    np.testing.assert_allclose(scene.mates_xy[0, -1, 0], [1.0, 0.2 + 0.28], atol=1e-6)
+
+
+def test_body_velocity_and_previous_command_are_decoded(controller, make_observation):
+    observation = make_observation(heading=math.pi / 2, velocity=(0.0, 0.7, 0.3),
+                                   last_action=(1.0, -1.0, 0.5))
+    scene = controller.predictor.decode(observation[None])
+    np.testing.assert_allclose(scene.body_velocity[0], [0.7, 0.0, 0.3], atol=1e-6)
+    np.testing.assert_allclose(scene.previous_command[0], [1.5, -1.5, 1.5], atol=1e-6)
+
+
+def test_non_finite_rows_decode_as_zeros(controller, make_observation):
+    bad = make_observation()
+    bad[3] = np.nan
+    scene = controller.predictor.decode(np.stack([make_observation(), bad]))
+    assert scene.finite.tolist() == [True, False]
+    assert np.all(np.isfinite(scene.target_xy)) and not scene.target_known[1]
+
+
+WALL = (1.1, -0.55, 1.1, 0.85, 0.05)
+
+
+def test_detour_rounds_the_nearer_end_of_a_blocking_wall(controller, make_observation):
+    # The paper's wall between robot 1 and the ball: the lower end is the shorter way.
+    observation = make_observation(position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2),
+                                   capsules=[WALL])
+    scene = controller.predictor.decode(observation[None])
+    assert scene.blocked[0]
+    # 0.05 wall radius + 0.25 robot radius + 0.3 margin past the end at y = -0.55.
+    np.testing.assert_allclose(scene.detour_xy[0] + (2.2, -0.2), [1.1, -1.15], atol=1e-6)
+
+
+def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(
+    controller, make_observation
+):
+    clear = make_observation(position=(2.2, -2.0), target=(0.0, -0.2), capsules=[WALL])
+    # The ring at D_val = 1 m is reached before the wall would be: nothing to round.
+    inside = make_observation(position=(0.5, -0.2), target=(0.0, -0.2), capsules=[WALL])
+    scene = controller.predictor.decode(np.stack([clear, inside]))
+    assert not scene.blocked.any()
+
+
+def test_detour_lengthens_the_distance_term(layout, make_observation):
+    observation = make_observation(position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2),
+                                   capsules=[WALL])
+    stop = np.zeros((1, 1, 2, 3))
+    straight = NMPFC(NMPFCConfig(detour=False), layout)
+    routed = NMPFC(NMPFCConfig(), layout)
+    terms = {}
+    for name, controller in (("straight", straight), ("routed", routed)):
+        scene = controller.predictor.decode(observation[None])
+        poses = controller.predictor.robot_poses(scene, stop)
+        terms[name] = controller.objective.stage_terms(scene, poses)["D"][0, 0, 0]
+    detour = np.array([1.1, -1.15])
+    path = np.hypot(*(detour - (2.2, -0.2))) + np.hypot(*(detour - (0.0, -0.2)))
+    assert terms["straight"] == pytest.approx(2.2 - 1.0, abs=1e-6)
+    assert terms["routed"] == pytest.approx(path - 1.0, abs=1e-6)
