@@ -1,0 +1,201 @@
+"""The NMPFC policy: configuration, solving, warm starts, determinism, batching, safe stops."""
+
+from __future__ import annotations
+
+import dataclasses
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from controllers import NMPFC, Controller, NMPFCConfig
+from controllers.nmpfc.cost import Objective
+from controllers.nmpfc.solver import shift_controls
+from envs.config import EnvConfig
+from envs.cost_terms import CostParams
+from envs.kinematics import OmniModel
+from envs.layout import ObservationLayout
+from envs.scenarios import get_scenario
+
+
+@pytest.fixture
+def controller(layout: ObservationLayout) -> NMPFC:
+    return NMPFC(NMPFCConfig(), layout)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("prediction_horizon", 0),
+        ("control_horizon", 8),
+        ("prediction_start", 8),
+        ("physics_substeps", 1.5),
+        ("rprop_iterations", True),
+        ("control_period_s", -0.04),
+        ("robot_radius_m", float("nan")),
+        ("step_min", 0.0),
+        ("initial_step", 2.0),
+        ("eta_plus", 1.0),
+        ("eta_minus", 1.0),
+        ("fd_step", 0.0),
+        ("detour_margin_m", 0.0),
+        ("cost", "paper"),
+    ],
+)
+def test_config_rejects_bad_values_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        NMPFCConfig(**{field: value})
+
+
+def test_config_rejects_bounds_without_the_stop_command():
+    model = OmniModel(control_lower=(0.1, -1.0, -1.0), control_upper=(1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match="model"):
+        NMPFCConfig(model=model)
+
+
+def test_config_defaults_follow_the_paper_and_the_model():
+    config = NMPFCConfig()
+    assert (config.prediction_start, config.prediction_horizon, config.control_horizon) == (
+        1, 7, 2)
+    assert (config.eta_plus, config.eta_minus) == (1.2, 0.5)
+    np.testing.assert_array_equal(config.cost.weights, [505, 918, 297, 510, 500, 500, 5])
+    np.testing.assert_array_equal(config.control_lower, config.model.lower)
+    np.testing.assert_array_equal(config.control_upper, config.model.upper)
+
+
+def _fake_env(layout: ObservationLayout, config: EnvConfig) -> SimpleNamespace:
+    scenario = dataclasses.replace(get_scenario("paper_wall"), robot_radius_m=0.2)
+    return SimpleNamespace(layout=layout, config=config, scenario=scenario)
+
+
+def test_from_env_reads_the_env_and_takes_overrides(layout):
+    env_config = EnvConfig(control_period_s=0.05, physics_substeps=5)
+    controller = NMPFC.from_env(_fake_env(layout, env_config), rprop_iterations=4)
+    assert controller.layout is layout
+    assert controller.config.control_period_s == 0.05
+    assert controller.config.physics_substeps == 5
+    assert controller.config.robot_radius_m == 0.2
+    assert controller.config.cost is env_config.reward.cost
+    assert controller.config.model is env_config.robot.model
+    assert controller.config.noise is env_config.sensor.noise
+    assert controller.config.rprop_iterations == 4
+    with pytest.raises(ValueError, match="horizon_steps"):
+        NMPFC.from_env(_fake_env(layout, env_config), horizon_steps=3)
+
+
+def test_satisfies_the_controller_protocol(controller):
+    assert isinstance(controller, Controller)
+
+
+def test_solve_improves_on_its_starts_and_stays_in_bounds(controller, random_observations):
+    for observation in random_observations(6, seed=0):
+        result = controller.solve(observation)
+        assert result.status == "ok" and result.iterations == controller.config.rprop_iterations
+        assert result.controls.shape == (2, 3)
+        assert np.all(result.controls >= controller.config.control_lower)
+        assert np.all(result.controls <= controller.config.control_upper)
+        held = np.tile(controller.predictor.decode(observation[None]).previous_command, (2, 1))
+        assert result.cost <= controller.cost(observation, np.zeros((2, 3)))
+        assert result.cost <= controller.cost(observation, held)
+        assert result.cost == pytest.approx(controller.cost(observation, result.controls),
+                                            rel=1e-12)
+        np.testing.assert_allclose(
+            result.action, controller.config.model.command_to_action(result.controls[0]),
+            atol=1e-6)
+
+
+def test_drives_toward_a_distant_target(controller, make_observation):
+    result = controller.solve(make_observation(target=(3.0, 0.0)))
+    assert result.controls[0, 0] > 0.5 and abs(result.controls[0, 1]) < 0.3
+
+
+def test_warm_start_from_a_solution_never_loses(controller, random_observations):
+    for observation in random_observations(4, seed=1):
+        cold = controller.solve(observation)
+        warm = controller.solve(observation, warm_start=cold.controls)
+        assert warm.cost <= cold.cost
+
+
+def test_predict_warm_starts_from_the_shifted_solution(layout, make_observation):
+    first = make_observation(target=(2.0, 1.0), velocity=(0.2, 0.0, 0.0))
+    second = make_observation(position=(0.01, 0.0), target=(2.0, 1.0), velocity=(0.3, 0.0, 0.1))
+    policy, reference = NMPFC(NMPFCConfig(), layout), NMPFC(NMPFCConfig(), layout)
+    policy.predict(first)
+    action, state = policy.predict(second)
+    expected = reference.solve(second, warm_start=shift_controls(reference.solve(first).controls))
+    assert state is None
+    np.testing.assert_array_equal(action, expected.action)
+    # An episode start forgets the plan: the same as a freshly reset controller.
+    restarted, _ = policy.predict(second, episode_start=np.array([True]))
+    np.testing.assert_array_equal(restarted, reference.solve(second).action)
+    policy.reset()
+    np.testing.assert_array_equal(policy.predict(second)[0], reference.solve(second).action)
+
+
+def test_same_observations_give_bit_identical_actions(layout, random_observations):
+    observations = random_observations(5, seed=2)
+    runs = []
+    for _ in range(2):
+        policy = NMPFC(NMPFCConfig(), layout)
+        runs.append(np.stack([policy.predict(o)[0] for o in observations]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert runs[0].dtype == np.float32 and runs[0].shape == (5, 3)
+
+
+def test_batched_solve_equals_per_robot_solves(controller, random_observations):
+    observations = random_observations(8, seed=3)
+    batch = controller.solve_batch(observations)
+    assert len(batch) == 8
+    for i, observation in enumerate(observations):
+        single = controller.solve(observation)
+        np.testing.assert_allclose(batch[i].controls, single.controls, rtol=0, atol=1e-12)
+        assert batch[i].cost == pytest.approx(single.cost, rel=1e-12)
+    actions, _ = controller.predict(observations)
+    assert actions.shape == (8, 3)
+
+
+def test_no_target_holds_still(controller, make_observation):
+    result = controller.solve(make_observation(target=None))
+    assert result.status == "no_target"
+    np.testing.assert_array_equal(result.controls, np.zeros((2, 3)))
+    np.testing.assert_array_equal(result.action, np.zeros(3))
+    assert controller.stats.no_target == 1 and controller.stats.fallbacks == 1
+    assert controller.stats.nonfinite == 0
+
+
+def test_nan_observation_stops_and_is_counted(controller, make_observation):
+    # Choice: a corrupted observation stops that robot (and is counted) instead of raising,
+    # so one bad message does not end the team's episode.
+    good = make_observation(target=(2.0, 1.0))
+    bad = good.copy()
+    bad[controller.layout.slices["target_position"]] = np.nan
+    batch = controller.solve_batch(np.stack([good, bad]))
+    assert batch.status == ("ok", "nonfinite_observation")
+    np.testing.assert_array_equal(batch.actions[1], np.zeros(3))
+    assert np.isnan(batch.cost[1])
+    np.testing.assert_allclose(batch[0].controls, controller.solve(good).controls, atol=1e-12)
+    assert controller.stats.nonfinite == 1 and controller.stats.fallbacks == 1
+    assert controller.stats.solves == 3
+    action, _ = controller.predict(bad)
+    np.testing.assert_array_equal(action, np.zeros(3))
+    assert controller.stats.nonfinite == 2
+    assert np.isnan(controller.cost(bad, np.zeros((2, 3))))
+
+
+def test_non_finite_cost_falls_back_to_the_stop(controller, make_observation, monkeypatch):
+    def broken(self, scene, weights, poses, controls):
+        return np.full(controls.shape[:2], np.nan)
+
+    monkeypatch.setattr(Objective, "evaluate", broken)
+    result = controller.solve(make_observation())
+    assert result.status == "nonfinite_solution"
+    np.testing.assert_array_equal(result.action, np.zeros(3))
+    assert controller.stats.nonfinite == 1 and controller.stats.fallbacks == 1
+
+
+def test_tuned_cost_params_pass_through(layout, make_observation):
+    observation = make_observation(target=(2.0, 0.0))
+    default = NMPFC(NMPFCConfig(), layout).cost(observation, np.zeros((2, 3)))
+    doubled = NMPFC(NMPFCConfig(cost=CostParams(weight_distance=2 * 918.0)), layout)
+    # Distance gap 1 m at each of the 7 steps, weight 918 per metre.
+    assert doubled.cost(observation, np.zeros((2, 3))) == pytest.approx(default + 7 * 918.0)

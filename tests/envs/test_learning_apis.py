@@ -1,0 +1,100 @@
+"""The RL-library routes: Gymnasium and SB3 env checkers, SuperSuit vectorisation with SB3 PPO."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+import supersuit as ss
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import envs
+from envs import get_scenario, target_tracking_v0
+from envs.gym_env import TargetTrackingGymEnv
+from envs.vector import make_sb3_vec_env
+
+
+@pytest.fixture(autouse=True)
+def _quiet_unbounded_box_warnings():
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*Box observation space (min|max)imum.*")
+        yield
+
+
+def test_gymnasium_make_gives_the_learner_view():
+    env = gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_1")
+    observation, info = env.reset(seed=3)
+    assert observation.shape == env.observation_space.shape
+    assert "cost_terms" in info
+    observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert np.isfinite(reward) and not terminated and not truncated
+
+
+def test_gymnasium_env_checker_passes():
+    gym_check_env(gymnasium.make("TargetTracking-v0", scenario="paper_wall").unwrapped)
+
+
+def test_sb3_env_checker_passes():
+    sb3_check_env(TargetTrackingGymEnv(scenario="open_field"), warn=True)
+
+
+def test_unknown_learner_is_rejected():
+    with pytest.raises(ValueError, match="learner"):
+        TargetTrackingGymEnv(scenario="paper_wall", learner="robot_7")
+
+
+def test_unknown_teammate_policy_is_rejected():
+    with pytest.raises(ValueError, match="teammate_policy"):
+        TargetTrackingGymEnv(scenario="paper_wall", teammate_policy="nobody")
+
+
+def _vec_env(time_limit_s: float, num_envs: int = 1):
+    return make_sb3_vec_env(get_scenario("paper_wall", time_limit_s=time_limit_s), num_envs)
+
+
+def test_plain_supersuit_chain_gives_sb3_the_truncation_flag():
+    scenario = get_scenario("paper_wall", time_limit_s=0.2)
+    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v0.parallel_env(scenario=scenario))
+    vec = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
+    vec.reset()
+    for _ in range(5):
+        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
+    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+
+
+def test_truncation_reaches_sb3_as_timelimit_truncated():
+    vec = _vec_env(time_limit_s=0.4)  # 10 steps
+    vec.reset()
+    for step in range(10):
+        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
+    assert dones.all()
+    assert all(info.get("TimeLimit.truncated") for info in infos)
+    assert all("terminal_observation" in info for info in infos)
+
+
+def test_supersuit_parameter_sharing_trains_with_ppo():
+    vec = _vec_env(time_limit_s=2.0, num_envs=2)
+    assert vec.num_envs == 4  # 2 copies x 2 robots
+    model = PPO("MlpPolicy", vec, n_steps=64, batch_size=128, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=512)
+    action, _ = model.predict(vec.reset(), deterministic=True)
+    assert action.shape == (vec.num_envs, 3)
+    assert np.all(np.isfinite(action))
+
+
+def test_seeded_vec_env_resets_reproducibly():
+    first, second = _vec_env(time_limit_s=2.0), _vec_env(time_limit_s=2.0)
+    first.seed(5)
+    second.seed(5)
+    np.testing.assert_array_equal(first.reset(), second.reset())
+
+
+def test_gymnasium_registration_is_idempotent():
+    import importlib
+
+    importlib.reload(envs)
+    assert "TargetTracking-v0" in gymnasium.registry
