@@ -100,7 +100,7 @@ from envs.cost_terms import (
 )
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
-from envs.layout import ObservationLayout
+from envs.layout import ObservationLayout, field_offsets, fill_observations
 from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
 from envs.scenario import Disc, Scenario
@@ -145,6 +145,7 @@ class TargetTrackingEnv(ParallelEnv):
         self.config = config
         self.render_mode = render_mode
         self.layout = ObservationLayout(config.max_team_size, config.max_obstacles_observed)
+        self._field_offsets = field_offsets(self.layout)
         self.model = config.robot.model
         self.n_robots = scenario.n_robots
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
@@ -157,7 +158,7 @@ class TargetTrackingEnv(ParallelEnv):
         self._mate_index = np.array(
             [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
         ).reshape(n, n - 1)
-        self._mate_rows = np.arange(n)[:, None]
+        self._own_slot = np.eye(n, dtype=bool)
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
@@ -310,23 +311,33 @@ class TargetTrackingEnv(ParallelEnv):
                 raise ValueError(
                     f"action for {agent!r}, which is not a live agent; live agents: {self.agents}"
                 )
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing action for agent {missing[0]!r}")
         out = np.zeros((self.n_robots, 3))
         for i, agent in enumerate(self.possible_agents):
             if not self._alive[i]:
                 continue
-            if agent not in actions:
-                raise ValueError(f"missing action for agent {agent!r}")
             try:
-                value = np.asarray(actions[agent], dtype=np.float64)
+                out[i] = actions[agent]
             except (TypeError, ValueError):
+                shape = np.shape(actions[agent]) if _is_array_like(actions[agent]) else None
+                if shape is not None and shape != (3,):
+                    raise ValueError(
+                        f"action for {agent!r} must have shape (3,), got {shape}"
+                    ) from None
                 raise ValueError(
                     f"action for {agent!r} is not numeric: {actions[agent]!r}"
                 ) from None
-            if value.shape != (3,):
-                raise ValueError(f"action for {agent!r} must have shape (3,), got {value.shape}")
-            if not np.all(np.isfinite(value)):
-                raise ValueError(f"action for {agent!r} has NaN or infinite entries: {value}")
-            out[i] = np.clip(value, -1.0, 1.0)
+            if np.shape(actions[agent]) != (3,):
+                raise ValueError(
+                    f"action for {agent!r} must have shape (3,), got {np.shape(actions[agent])}"
+                )
+        finite = np.isfinite(out).all(axis=1)
+        if not finite.all():
+            agent = self.possible_agents[int(np.argmin(finite))]
+            raise ValueError(f"action for {agent!r} has NaN or infinite entries: {actions[agent]}")
+        np.clip(out, -1.0, 1.0, out=out)
         return out
 
     def _draw_start(
@@ -416,8 +427,7 @@ class TargetTrackingEnv(ParallelEnv):
 
     def _fuse(self, own: Publication, first: bool) -> None:
         """Fuse own and freshly received observations into every robot's CTE."""
-        n = self.n_robots
-        own_slot = np.eye(n, dtype=bool)
+        own_slot = self._own_slot
         valid = (self.rtdb.observed if first else self.rtdb.fresh).copy()
         np.fill_diagonal(valid, own.observed)
         measurement = np.where(own_slot[..., None], own.observation[None], self.rtdb.observation)
@@ -469,48 +479,30 @@ class TargetTrackingEnv(ParallelEnv):
     def _observations(self) -> dict[str, NDArray[np.float32]]:
         world = self.world
         assert world is not None
-        n = self.n_robots
-        obs = np.zeros((n, self.layout.size), dtype=np.float32)
-        view = self.layout.unpack(obs)  # named views into obs: writing them fills it
-        pose = world.robot_pose
-        own_xy = pose[:, 0:2]
-        view["self_position"][:] = own_xy
-        view["self_heading"][:, 0] = np.cos(pose[:, 2])
-        view["self_heading"][:, 1] = np.sin(pose[:, 2])
-        view["self_velocity"][:] = world.robot_velocity
-        view["last_action"][:] = self.last_action
-
-        m = n - 1
-        if m > 0:
-            rows, cols = self._mate_rows, self._mate_index
-            mate_pose = self.rtdb.pose[rows, cols]
-            view["mate_mask"][:, :m] = 1.0
-            view["mate_position"][:, :m] = mate_pose[..., 0:2] - own_xy[:, None]
-            view["mate_velocity"][:, :m] = self.rtdb.velocity[rows, cols, 0:2]
-            view["mate_heading"][:, :m, 0] = np.cos(mate_pose[..., 2])
-            view["mate_heading"][:, :m, 1] = np.sin(mate_pose[..., 2])
-            view["mate_age"][:, :m] = world.time_s - self.rtdb.time_s[rows, cols]
-
-        cte = self.cte
-        known = cte.known
-        if np.any(known):
-            view["target_known"][known] = 1.0
-            view["target_position"][known] = cte.state[known, 0:2] - own_xy[known]
-            view["target_velocity"][known] = cte.state[known, 2:4]
-            view["target_covariance"][known] = cte.covariance[known][:, [0, 0, 1], [0, 1, 1]]
-        view["target_visible"][:, 0] = self.visible
-        view["target_unseen_time"][:, 0] = np.minimum(
-            cte.unseen_time_s, self.config.max_time_since_seen_s
+        obs = np.zeros((self.n_robots, self.layout.size), dtype=np.float32)
+        fill_observations(
+            obs,
+            self._field_offsets,
+            self.layout.n_mates,
+            self.layout.max_obstacles,
+            world.robot_pose,
+            world.robot_velocity,
+            self.last_action,
+            self._mate_index,
+            self.rtdb.pose,
+            self.rtdb.velocity,
+            self.rtdb.time_s,
+            world.time_s,
+            self.cte.known,
+            self.cte.state,
+            self.cte.covariance,
+            self.visible,
+            self.cte.unseen_time_s,
+            self.config.max_time_since_seen_s,
+            world.capsules,
+            world.capsule_velocity,
+            self._capsule_clearance,
         )
-
-        k = min(self.layout.max_obstacles, len(world.capsules))
-        nearest = np.argsort(self._capsule_clearance, axis=1, kind="stable")[:, :k]
-        chosen = world.capsules[nearest]
-        view["obstacle_mask"][:, :k] = 1.0
-        view["obstacle_capsule"][:, :k, 0:2] = chosen[..., 0:2] - own_xy[:, None]
-        view["obstacle_capsule"][:, :k, 2:4] = chosen[..., 2:4] - own_xy[:, None]
-        view["obstacle_capsule"][:, :k, 4] = chosen[..., 4]
-        view["obstacle_velocity"][:, :k] = world.capsule_velocity[nearest]
         return dict(zip(self.possible_agents, obs, strict=True))
 
     def _infos(self, terms: NDArray[np.float64]) -> dict[str, dict[str, Any]]:
@@ -532,3 +524,11 @@ class TargetTrackingEnv(ParallelEnv):
                 "time_s": float(world.time_s),
             }
         return infos
+
+
+def _is_array_like(value: Any) -> bool:
+    try:
+        np.shape(value)
+    except (TypeError, ValueError):
+        return False
+    return True

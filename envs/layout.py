@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.geometry import CAPSULE_WIDTH
@@ -107,3 +108,112 @@ class ObservationLayout:
         """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
         for name, value in fields.items():
             out[self.slices[name]] = np.asarray(value).reshape(-1)
+
+
+FIELD_ORDER: tuple[str, ...] = (
+    "self_position",
+    "self_heading",
+    "self_velocity",
+    "last_action",
+    "mate_mask",
+    "mate_position",
+    "mate_velocity",
+    "mate_heading",
+    "mate_age",
+    "target_known",
+    "target_position",
+    "target_velocity",
+    "target_covariance",
+    "target_visible",
+    "target_unseen_time",
+    "obstacle_mask",
+    "obstacle_capsule",
+    "obstacle_velocity",
+)
+"""The fields in the order :func:`fill_observations` writes them (the layout's own order)."""
+
+
+def field_offsets(layout: ObservationLayout) -> NDArray[np.int64]:
+    """Start index of every field of :data:`FIELD_ORDER` in the flat observation."""
+    if tuple(layout.slices) != FIELD_ORDER:
+        raise ValueError("ObservationLayout fields and FIELD_ORDER disagree")
+    return np.array([layout.slices[name].start for name in FIELD_ORDER], dtype=np.int64)
+
+
+@njit(cache=True)
+def fill_observations(
+    out: NDArray[np.float32],
+    offsets: NDArray[np.int64],
+    n_mate_slots: int,
+    max_obstacles: int,
+    pose: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    last_action: NDArray[np.float64],
+    mate_index: NDArray[np.intp],
+    mate_pose: NDArray[np.float64],
+    mate_velocity: NDArray[np.float64],
+    mate_time_s: NDArray[np.float64],
+    time_s: float,
+    target_known: NDArray[np.bool_],
+    target_state: NDArray[np.float64],
+    target_covariance: NDArray[np.float64],
+    target_visible: NDArray[np.bool_],
+    unseen_time_s: NDArray[np.float64],
+    max_unseen_time_s: float,
+    capsules: NDArray[np.float64],
+    capsule_velocity: NDArray[np.float64],
+    clearance: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Write every robot's observation into ``out`` (``(N, size)``, zeroed by the caller).
+
+    Args mirror the module docstring's table: own state, the RTDB copies ``[reader, writer]``
+    of the mates' entries, the CTE, and the capsules with their clearances from each robot
+    (``(N, K)``), of which the nearest ``max_obstacles`` are kept, nearest first.
+    """
+    n = pose.shape[0]
+    n_mates = mate_index.shape[1]
+    k_keep = min(max_obstacles, capsules.shape[0])
+    for i in range(n):
+        row = out[i]
+        x, y = pose[i, 0], pose[i, 1]
+        o = offsets[0]
+        row[o], row[o + 1] = x, y
+        o = offsets[1]
+        row[o], row[o + 1] = np.cos(pose[i, 2]), np.sin(pose[i, 2])
+        o = offsets[2]
+        for c in range(3):
+            row[o + c] = velocity[i, c]
+            row[offsets[3] + c] = last_action[i, c]
+        for slot in range(min(n_mates, n_mate_slots)):
+            j = mate_index[i, slot]
+            row[offsets[4] + slot] = 1.0
+            row[offsets[5] + 2 * slot] = mate_pose[i, j, 0] - x
+            row[offsets[5] + 2 * slot + 1] = mate_pose[i, j, 1] - y
+            row[offsets[6] + 2 * slot] = mate_velocity[i, j, 0]
+            row[offsets[6] + 2 * slot + 1] = mate_velocity[i, j, 1]
+            row[offsets[7] + 2 * slot] = np.cos(mate_pose[i, j, 2])
+            row[offsets[7] + 2 * slot + 1] = np.sin(mate_pose[i, j, 2])
+            row[offsets[8] + slot] = time_s - mate_time_s[i, j]
+        if target_known[i]:
+            row[offsets[9]] = 1.0
+            row[offsets[10]] = target_state[i, 0] - x
+            row[offsets[10] + 1] = target_state[i, 1] - y
+            row[offsets[11]] = target_state[i, 2]
+            row[offsets[11] + 1] = target_state[i, 3]
+            row[offsets[12]] = target_covariance[i, 0, 0]
+            row[offsets[12] + 1] = target_covariance[i, 0, 1]
+            row[offsets[12] + 2] = target_covariance[i, 1, 1]
+        row[offsets[13]] = 1.0 if target_visible[i] else 0.0
+        row[offsets[14]] = min(unseen_time_s[i], max_unseen_time_s)
+        nearest = np.argsort(clearance[i], kind="mergesort")
+        for slot in range(k_keep):
+            k = nearest[slot]
+            row[offsets[15] + slot] = 1.0
+            base = offsets[16] + 5 * slot
+            row[base] = capsules[k, 0] - x
+            row[base + 1] = capsules[k, 1] - y
+            row[base + 2] = capsules[k, 2] - x
+            row[base + 3] = capsules[k, 3] - y
+            row[base + 4] = capsules[k, 4]
+            row[offsets[17] + 2 * slot] = capsule_velocity[k, 0]
+            row[offsets[17] + 2 * slot + 1] = capsule_velocity[k, 1]

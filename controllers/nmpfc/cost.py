@@ -111,11 +111,13 @@ class Objective:
             return target_xy
         detour = scene.detour_xy[:, None, None, :]
         onward = target_xy - detour
-        remaining = np.sqrt(np.sum(onward * onward, axis=-1, keepdims=True))
+        remaining = np.hypot(onward[..., 0], onward[..., 1])
         away = detour - robot_xy
-        to_detour = np.sqrt(np.sum(away * away, axis=-1, keepdims=True))
-        routed = detour + away / np.maximum(to_detour, 1e-9) * remaining
-        return np.where(scene.blocked[:, None, None, None], routed, target_xy)
+        # Unblocked rows get a zero scale, so their point is the target itself.
+        scale = np.where(scene.blocked[:, None, None], remaining, 0.0)
+        scale = scale / np.maximum(np.hypot(away[..., 0], away[..., 1]), 1e-9)
+        anchor = np.where(scene.blocked[:, None, None, None], detour, target_xy)
+        return anchor + away * scale[..., None]
 
     def effort(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
         """Unweighted CE ``(B, C)`` of controls ``(B, C, Nc, 3)``."""
@@ -139,6 +141,6 @@ class Objective:
             controls: ``(B, C, Nc, 3)`` the candidate controls (physical units).
         """
         terms = self.stage_terms(scene, poses)
-        summed = np.stack([terms[key].sum(axis=-1) for key in STATE_KEYS], axis=-1)
-        state_cost = np.einsum("bck,bk->bc", summed, weights[:, :6])
+        stacked = np.stack([terms[key] for key in STATE_KEYS], axis=-1)
+        state_cost = np.einsum("bcnk,bk->bc", stacked, weights[:, :6])
         return state_cost + weights[:, 6:7] * self.effort(scene, controls)

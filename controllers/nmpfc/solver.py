@@ -79,7 +79,9 @@ def irprop_minus(
     half_range = 0.5 * (upper - lower)
     step_min = settings.step_min * half_range
     step_max = settings.step_max * half_range
-    eye = np.eye(n) * (settings.fd_step * half_range)
+    spacing = settings.fd_step * half_range
+    # Each start is evaluated with its 2n central-difference neighbours: offsets 0, +h e_i, -h e_i.
+    offsets = np.concatenate([np.zeros((1, n)), np.diag(spacing), -np.diag(spacing)])
 
     x = np.clip(starts, lower, upper)
     step = np.broadcast_to(settings.initial_step * half_range, x.shape).copy()
@@ -89,22 +91,21 @@ def irprop_minus(
     rows = np.arange(n_problems)
 
     for iteration in range(settings.iterations):
-        plus = np.clip(x[:, :, None, :] + eye, lower, upper)
-        minus = np.clip(x[:, :, None, :] - eye, lower, upper)
-        points = np.concatenate([x[:, :, None, :], plus, minus], axis=2)
+        points = np.clip(x[:, :, None, :] + offsets, lower, upper)
         values = objective(points.reshape(n_problems, n_starts * (2 * n + 1), n))
         values = values.reshape(n_problems, n_starts, 2 * n + 1)
 
-        current = values[:, :, 0]
-        start = np.argmin(current, axis=1)
-        better = current[rows, start] < best_value
-        best_value = np.where(better, current[rows, start], best_value)
+        start = np.argmin(values[:, :, 0], axis=1)
+        current = values[rows, start, 0]
+        better = current < best_value
+        best_value = np.where(better, current, best_value)
         best_x = np.where(better[:, None], x[rows, start], best_x)
         if iteration == settings.iterations - 1:
             break
 
-        spacing = np.diagonal(plus - minus, axis1=2, axis2=3)
-        gradient = (values[:, :, 1 : n + 1] - values[:, :, n + 1 :]) / spacing
+        # Clipped neighbours sit closer than h: divide by the spacing actually used.
+        used = np.diagonal(points[:, :, 1 : n + 1] - points[:, :, n + 1 :], axis1=2, axis2=3)
+        gradient = (values[:, :, 1 : n + 1] - values[:, :, n + 1 :]) / used
         agreement = gradient * previous_gradient
         step = np.where(
             agreement > 0,
@@ -119,5 +120,9 @@ def irprop_minus(
 
 
 def shift_controls(controls: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Warm start for the next period: drop the first control, repeat the last (``(..., Nc, 3)``)."""
+    """Warm start for the next period: drop the first control, repeat the last.
+
+    Args:
+        controls: ``(..., Nc, 3)`` the plan found this period.
+    """
     return np.concatenate([controls[..., 1:, :], controls[..., -1:, :]], axis=-2)

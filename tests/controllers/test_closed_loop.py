@@ -1,0 +1,127 @@
+"""Closed-loop kinematic checks: NMPFC robots solve the paper's wall and an open field.
+
+A small pure-numpy world: every robot follows :func:`envs.kinematics.rollout` for one period
+with its NMPFC command, the target is static, and information is perfect (each robot's
+observation is built from the true state with ``layout.pack``, mates seen with zero age). Each
+robot's row of the batched ``predict`` sees only its own observation, so the team is
+decentralised as in the paper. The physics world adds contacts and sensing on top; this checks
+the controller's own behaviour.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers import NMPFC, NMPFCConfig
+from envs.geometry import capsule_clearance, wrap_angle
+from envs.kinematics import RolloutPlan, rollout
+from envs.layout import ObservationLayout
+from envs.scenarios import get_scenario
+
+RADIUS_M = 0.25
+D_VAL_M = 1.0
+
+
+@dataclass
+class Run:
+    """Trajectories and the closest approaches of one closed-loop run."""
+
+    poses: NDArray[np.float64]
+    """``(steps + 1, N, 3)`` world poses."""
+    min_obstacle_clearance_m: float
+    min_mate_clearance_m: float
+    target: NDArray[np.float64]
+
+
+def simulate(
+    layout: ObservationLayout,
+    make_observation: Callable[..., NDArray[np.float32]],
+    scenario_name: str,
+    steps: int,
+    **config: object,
+) -> Run:
+    """Run the scenario's robots under one NMPFC (a row each) for ``steps`` periods."""
+    scenario = get_scenario(scenario_name)
+    controller = NMPFC(NMPFCConfig(**config), layout)  # type: ignore[arg-type]
+    model = controller.config.model
+    plan = RolloutPlan.build(model, 1, 1, controller.config.control_period_s,
+                             controller.config.physics_substeps)
+    poses = np.array([[r.x, r.y, r.theta] for r in scenario.robots])
+    n = len(poses)
+    body = np.zeros((n, 3))
+    last = np.zeros((n, 3))
+    target = np.asarray(scenario.target_start)
+    capsules = scenario.static_capsules()
+    history = [poses]
+    min_obstacle, min_mate = np.inf, np.inf
+    for _ in range(steps):
+        observations = []
+        for i in range(n):
+            c, s = math.cos(poses[i, 2]), math.sin(poses[i, 2])
+            world_velocity = (c * body[i, 0] - s * body[i, 1], s * body[i, 0] + c * body[i, 1],
+                              body[i, 2])
+            others = [j for j in range(n) if j != i]
+            mate_velocities = [
+                (math.cos(poses[j, 2]) * body[j, 0] - math.sin(poses[j, 2]) * body[j, 1],
+                 math.sin(poses[j, 2]) * body[j, 0] + math.cos(poses[j, 2]) * body[j, 1])
+                for j in others
+            ]
+            observations.append(make_observation(
+                position=poses[i, :2], heading=poses[i, 2], velocity=world_velocity,
+                last_action=last[i], target=target, mates=poses[others, :2],
+                mate_velocities=mate_velocities, capsules=capsules, robot_radius_m=RADIUS_M))
+        actions, _ = controller.predict(np.stack(observations))
+        commands = model.action_to_command(actions.astype(np.float64))
+        next_poses, next_body = rollout(plan, model, poses, body, commands[:, None, :])
+        poses, body, last = next_poses[:, 0], next_body[:, 0], actions.astype(np.float64)
+        history.append(poses)
+        min_obstacle = min(min_obstacle, float(capsule_clearance(poses[:, :2], capsules,
+                                                                 RADIUS_M).min()))
+        gaps = np.hypot(*np.moveaxis(poses[:, None, :2] - poses[None, :, :2], -1, 0))
+        min_mate = min(min_mate, float((gaps + 99 * np.eye(n)).min() - 2 * RADIUS_M))
+    assert controller.stats.fallbacks == 0
+    return Run(np.stack(history), min_obstacle, min_mate, target)
+
+
+def assert_converged(run: Run) -> None:
+    """DESIGN section 6: within 0.15 m of D_val, bearings within 20 degrees of the ideal spread."""
+    final = run.poses[-1]
+    distance = np.hypot(*(final[:, :2] - run.target).T)
+    np.testing.assert_array_less(np.abs(distance - D_VAL_M), 0.15)
+    bearings = np.sort(np.arctan2(*(final[:, :2] - run.target).T[::-1]))
+    n = len(bearings)
+    if n == 2:
+        spread = np.degrees(abs(wrap_angle(bearings[1] - bearings[0])))
+        assert abs(spread - 90.0) < 20.0, spread
+    else:
+        gaps = np.degrees(np.diff(np.concatenate([bearings, bearings[:1] + 2 * np.pi])))
+        np.testing.assert_array_less(np.abs(gaps - 360.0 / n), 20.0)
+
+
+def test_paper_wall_robot_one_rounds_the_wall_without_contact(layout, make_observation):
+    run = simulate(layout, make_observation, "paper_wall", steps=250)
+    robot_one = run.poses[:, 0]
+    assert robot_one[-1, 0] < 1.1 - RADIUS_M, "robot 1 must end on the ball's side of the wall"
+    assert robot_one[:, 1].min() < -0.55 - RADIUS_M, "it goes round the lower, nearer end"
+    assert run.min_obstacle_clearance_m > 0.1
+    assert run.min_mate_clearance_m > 0.1
+    assert_converged(run)
+
+
+def test_without_the_detour_the_wall_traps_robot_one(layout, make_observation):
+    # Why the detour exists: the straight pull and the wall's push balance in front of it.
+    run = simulate(layout, make_observation, "paper_wall", steps=100, detour=False)
+    assert run.poses[-1, 0, 0] > 1.1
+    assert run.min_obstacle_clearance_m > 0.0
+
+
+def test_open_field_team_spreads_round_the_target(layout, make_observation):
+    run = simulate(layout, make_observation, "open_field", steps=250)
+    assert run.min_obstacle_clearance_m > 0.1
+    assert run.min_mate_clearance_m > 0.1
+    assert_converged(run)
