@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from controllers.nmpfc.solver import shift_controls
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 
@@ -69,38 +72,37 @@ def synthetic_observations(
         order = np.argsort(capsule_clearance(np.zeros(2), capsules[:n_obstacles], robot_radius_m))
         mates = rng.uniform(-3.0, 3.0, size=(layout.n_mates, 2))
         mates = mates * (np.hypot(mates[:, 0], mates[:, 1]) > 2.2 * robot_radius_m)[:, None]
-        layout.pack(
-            {
-                "self_position": rng.uniform(-3.0, 3.0, size=2),
-                "self_heading": [np.cos(theta), np.sin(theta)],
-                "self_velocity": [
-                    speed * np.cos(direction),
-                    speed * np.sin(direction),
-                    rng.uniform(-1.0, 1.0),
-                ],
-                "last_action": rng.uniform(-0.5, 0.5, size=3),
-                "mate_mask": np.arange(layout.n_mates) < n_mates,
-                "mate_position": mates,
-                "mate_velocity": rng.normal(0.0, 0.3, size=(layout.n_mates, 2)),
-                "mate_heading": np.tile([1.0, 0.0], (layout.n_mates, 1)),
-                "target_known": [1.0],
-                "target_position": rng.uniform(-3.5, 3.5, size=2),
-                "target_velocity": rng.normal(0.0, 0.3, size=2) * (rng.random() < 0.5),
-                "obstacle_mask": np.arange(layout.max_obstacles) < n_obstacles,
-                "obstacle_capsule": np.concatenate(
-                    [capsules[:n_obstacles][order], capsules[n_obstacles:]]
-                ),
-            },
-            row,
-        )
+        fields: dict[str, Any] = {
+            "self_position": rng.uniform(-3.0, 3.0, size=2),
+            "self_heading": [np.cos(theta), np.sin(theta)],
+            "self_velocity": [
+                speed * np.cos(direction),
+                speed * np.sin(direction),
+                rng.uniform(-1.0, 1.0),
+            ],
+            "last_action": rng.uniform(-0.5, 0.5, size=3),
+            "mate_mask": np.arange(layout.n_mates) < n_mates,
+            "mate_position": mates,
+            "mate_velocity": rng.normal(0.0, 0.3, size=(layout.n_mates, 2)),
+            "mate_heading": np.tile([1.0, 0.0], (layout.n_mates, 1)),
+            "target_known": [1.0],
+            "target_position": rng.uniform(-3.5, 3.5, size=2),
+            "target_velocity": rng.normal(0.0, 0.3, size=2) * (rng.random() < 0.5),
+            "obstacle_mask": np.arange(layout.max_obstacles) < n_obstacles,
+            "obstacle_capsule": np.concatenate(
+                [capsules[:n_obstacles][order], capsules[n_obstacles:]]
+            ),
+        }
+        layout.pack(fields, row)
     return out
 
 
-def _timed_ms(call: object, items: list[object]) -> NDArray[np.float64]:
+def _timed_ms(call: Callable[[Any], object], items: Sequence[Any]) -> NDArray[np.float64]:
+    """Wall time of ``call(item)`` for each item (ms)."""
     times = np.empty(len(items))
     for i, item in enumerate(items):
         start = time.perf_counter()
-        call(item)  # type: ignore[operator]
+        call(item)
         times[i] = (time.perf_counter() - start) * 1e3
     return times
 
@@ -121,7 +123,7 @@ def reference_cost(
 
     def value_and_gradient(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         points = np.clip(np.concatenate([x[None], x + eye, x - eye]), lower, upper)
-        values = controller.cost(observation, points.reshape(-1, nc, 3))
+        values = controller.costs(observation, points.reshape(-1, nc, 3))
         steps = np.diagonal(points[1 : 1 + x.size] - points[1 + x.size :])
         return float(values[0]), (values[1 : 1 + x.size] - values[1 + x.size :]) / steps
 
@@ -148,10 +150,7 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
 
     cold = _timed_ms(controller.solve, list(observations))
     # Warm: the same state solved again from its own shifted solution, as in closed loop.
-    shifted = [
-        np.concatenate([r.controls[1:], r.controls[-1:]])
-        for r in (controller.solve(o) for o in observations)
-    ]
+    shifted = [shift_controls(controller.solve(o).controls) for o in observations]
     warm = _timed_ms(
         lambda pair: controller.solve(*pair), list(zip(observations, shifted, strict=True))
     )

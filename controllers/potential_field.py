@@ -16,7 +16,7 @@ target track, or a non-finite observation, it commands the stop.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,9 +57,16 @@ class PotentialFieldConfig:
     """Command bounds and the command-to-action map."""
 
     def __post_init__(self) -> None:
-        for name in ("desired_distance_m", "attraction_gain_per_s", "mate_influence_m",
-                     "obstacle_influence_m", "min_clearance_m", "max_speed_mps",
-                     "heading_gain_per_s", "robot_radius_m"):
+        for name in (
+            "desired_distance_m",
+            "attraction_gain_per_s",
+            "mate_influence_m",
+            "obstacle_influence_m",
+            "min_clearance_m",
+            "max_speed_mps",
+            "heading_gain_per_s",
+            "robot_radius_m",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(
@@ -100,20 +107,24 @@ class PotentialField:
         episode_start: NDArray[np.bool_] | None = None,
         deterministic: bool = True,
     ) -> tuple[NDArray[np.float32], None]:
-        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``."""
+        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)``, ``(B, size)``."""
         del state, episode_start, deterministic
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         commands = self.commands(obs[None] if single else obs)
-        actions = np.clip(self.config.model.command_to_action(commands), -1.0, 1.0)
-        actions = actions.astype(np.float32)
+        actions = np.clip(self.config.model.command_to_action(commands), -1.0, 1.0).astype(
+            np.float32
+        )
         return (actions[0] if single else actions), None
 
     def commands(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:
         """Robot-frame commands ``(B, 3)`` (physical units) for observations ``(B, size)``."""
         cfg = self.config
         finite = np.all(np.isfinite(observations), axis=1)
-        fields = self.layout.unpack(np.where(finite[:, None], observations, 0.0))
+        fields = cast(
+            dict[str, NDArray[np.float64]],
+            self.layout.unpack(np.where(finite[:, None], observations, 0.0)),
+        )
         target = fields["target_position"]
         distance = np.hypot(target[:, 0], target[:, 1])
         toward = target / np.maximum(distance, 1e-9)[:, None]
@@ -143,12 +154,13 @@ class PotentialField:
         n = fields["mate_mask"].shape[0]
         probes = np.broadcast_to(self._probes, (n, 4, 2))
         mates = mate_clearance(np.zeros((n, 2)), fields["mate_position"], cfg.robot_radius_m)
-        mates_probed = mate_clearance(probes, fields["mate_position"][:, None],
-                                      cfg.robot_radius_m)
-        obstacles = capsule_clearance(np.zeros((n, 2)), fields["obstacle_capsule"],
-                                      cfg.robot_radius_m)
-        obstacles_probed = capsule_clearance(probes, fields["obstacle_capsule"][:, None],
-                                             cfg.robot_radius_m)
+        mates_probed = mate_clearance(probes, fields["mate_position"][:, None], cfg.robot_radius_m)
+        obstacles = capsule_clearance(
+            np.zeros((n, 2)), fields["obstacle_capsule"], cfg.robot_radius_m
+        )
+        obstacles_probed = capsule_clearance(
+            probes, fields["obstacle_capsule"][:, None], cfg.robot_radius_m
+        )
         push = self._push(mates, mates_probed, fields["mate_mask"] > 0.5, cfg.mate_influence_m)
         return push + self._push(
             obstacles, obstacles_probed, fields["obstacle_mask"] > 0.5, cfg.obstacle_influence_m
@@ -164,9 +176,9 @@ class PotentialField:
         """``-grad`` of eq. (2) ``(B, 2)`` from clearances now ``(B, K)`` and at the probes."""
         cfg = self.config
         # The clearance gradient by central differences keeps its direction even in overlap.
-        gradient = np.stack(
-            [probed[:, 0] - probed[:, 1], probed[:, 2] - probed[:, 3]], axis=-1
-        ) / (2.0 * _GRADIENT_STEP_M)
+        gradient = np.stack([probed[:, 0] - probed[:, 1], probed[:, 2] - probed[:, 3]], axis=-1) / (
+            2.0 * _GRADIENT_STEP_M
+        )
         rho = np.maximum(clearance, cfg.min_clearance_m)
         # d U_rep / d rho = -eta (1/rho - 1/rho_0) / rho^2 inside the influence, else 0.
         magnitude = np.where(

@@ -90,7 +90,7 @@ class CostParams:
     """Factor on C, D, Or, P weights inside a protection zone."""
     repulsion_boost: float = 10.0
     """Factor on the M (or Ob) weight inside its protection zone."""
-    static_target_speed_mps: float = 0.05
+    static_target_speed_mps: float = 0.15
     """Target speed below which the position term is zero (m/s)."""
 
     def __post_init__(self) -> None:
@@ -169,6 +169,8 @@ def protection_weights(
     obstacle_in = np.any(
         obstacle_mask & (obstacle_clearance_now < params.obstacle_protection_m), axis=-1
     )
+    if not (np.any(mate_in) or np.any(obstacle_in)):
+        return np.broadcast_to(weights, (*batch, 7)).copy()
     factors = np.ones((*batch, 7))
     factors[..., 0:4] = np.where(mate_in | obstacle_in, params.attraction_cut, 1.0)[..., None]
     factors[..., 4] = np.where(mate_in, params.repulsion_boost, 1.0)
@@ -286,9 +288,11 @@ def position_term(
 ) -> NDArray[np.float64]:
     """P: ``abs(P_val + p_hat . v_hat)``; zero while the target is slower than the threshold."""
     delta = target_xy - robot_xy
-    distance = np.sqrt(np.sum(delta * delta, axis=-1))
     speed = np.sqrt(np.sum(target_velocity * target_velocity, axis=-1))
     moving = speed > params.static_target_speed_mps
+    if not np.any(moving):
+        return np.zeros(np.broadcast_shapes(delta.shape[:-1], speed.shape))
+    distance = np.sqrt(np.sum(delta * delta, axis=-1))
     cosine = np.sum(delta * target_velocity, axis=-1) / np.maximum(distance * speed, 1e-12)
     return np.where(moving, np.abs(params.position_coefficient + cosine), 0.0)
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from controllers.protocol import Controller, RandomPolicy, ZeroPolicy
+from controllers import Controller, RandomPolicy, ZeroPolicy
 from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
 from envs.env import TargetTrackingEnv
 from train.metrics import ConvergenceCriteria, EpisodeRecord, aggregate, summarise

@@ -74,6 +74,9 @@ class NMPFCConfig:
     """Step shrink on a gradient sign change (in (0, 1))."""
     fd_step: float = 1e-4
     """Central finite-difference spacing, fraction of the half range."""
+    start_from_stop: bool = True
+    """Also run iRprop- from the stop command, keeping the better result: fewer poor local
+    minima, twice the cost evaluations."""
     detour: bool = True
     """Measure the distance term along a detour round an obstacle blocking the straight way to
     the target (choice, see :mod:`controllers.nmpfc.model`); ``False`` is the paper's form."""
@@ -81,11 +84,22 @@ class NMPFCConfig:
     """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
 
     def __post_init__(self) -> None:
-        for name, kind in (("cost", CostParams), ("model", OmniModel), ("noise", NoiseModel)):
+        for name, kind in (
+            ("cost", CostParams),
+            ("model", OmniModel),
+            ("noise", NoiseModel),
+            ("start_from_stop", bool),
+            ("detour", bool),
+        ):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"NMPFCConfig.{name} must be a {kind.__name__}")
-        for name in ("prediction_start", "prediction_horizon", "control_horizon",
-                     "physics_substeps", "rprop_iterations"):
+        for name in (
+            "prediction_start",
+            "prediction_horizon",
+            "control_horizon",
+            "physics_substeps",
+            "rprop_iterations",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"NMPFCConfig.{name} must be an integer >= 1, got {value!r}")
@@ -95,8 +109,15 @@ class NMPFCConfig:
                     f"NMPFCConfig.{name} must not exceed prediction_horizon "
                     f"({self.prediction_horizon}), got {getattr(self, name)!r}"
                 )
-        for name in ("control_period_s", "robot_radius_m", "initial_step", "step_min",
-                     "step_max", "fd_step", "detour_margin_m"):
+        for name in (
+            "control_period_s",
+            "robot_radius_m",
+            "initial_step",
+            "step_min",
+            "step_max",
+            "fd_step",
+            "detour_margin_m",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
@@ -232,9 +253,9 @@ class NMPFC:
         self._settings = config.rprop
         self._lower = np.tile(config.control_lower, config.control_horizon)
         self._upper = np.tile(config.control_upper, config.control_horizon)
-        self._stop_action = np.clip(
-            config.model.command_to_action(np.zeros(3)), -1.0, 1.0
-        ).astype(np.float32)
+        self._stop_action = np.clip(config.model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
+            np.float32
+        )
         self._warm_starts: NDArray[np.float64] | None = None
         self.stats = NMPFCStats()
 
@@ -292,8 +313,9 @@ class NMPFC:
         result = self.solve_batch(batch, warm)
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
         planned = np.array([status == STATUS_OK for status in result.status])
-        self._warm_starts = np.where(planned[:, None, None], shift_controls(result.controls),
-                                     np.nan)
+        self._warm_starts = np.where(
+            planned[:, None, None], shift_controls(result.controls), np.nan
+        )
         return (result.actions[0] if single else result.actions), None
 
     def solve(
@@ -322,8 +344,8 @@ class NMPFC:
         Args:
             observations: the robots' flat observations.
             warm_starts: ``(B, Nc, 3)`` controls to start from (physical units); ``None``, or
-                a row holding NaN, starts cold from the last command held. The stop command
-                is always a second start.
+                a row holding NaN, starts cold from the last command held. With
+                ``start_from_stop`` the stop command is a second start.
         """
         nc = self.config.control_horizon
         scene = self.predictor.decode(observations)
@@ -337,7 +359,7 @@ class NMPFC:
 
         active = np.flatnonzero(status == STATUS_OK)
         if active.size:
-            sub = _rows(scene, active)
+            sub = scene.rows(active)
             warm = None if warm_starts is None else np.asarray(warm_starts)[active]
             x, value, iters = self._minimise(sub, warm)
             solved = x.reshape(-1, nc, 3)
@@ -348,44 +370,40 @@ class NMPFC:
             status[active[~good]] = STATUS_NONFINITE_SOLUTION
 
         stops = status != STATUS_OK
-        actions = np.clip(self.config.model.command_to_action(controls[:, 0]), -1.0, 1.0)
-        actions = np.where(stops[:, None], self._stop_action, actions).astype(np.float32)
-        nonfinite = int(np.sum(np.isin(status, (STATUS_NONFINITE_OBSERVATION,
-                                                STATUS_NONFINITE_SOLUTION))))
+        planned = np.clip(self.config.model.command_to_action(controls[:, 0]), -1.0, 1.0)
+        actions = np.where(stops[:, None], self._stop_action, planned).astype(np.float32)
+        nonfinite = int(
+            np.sum(np.isin(status, (STATUS_NONFINITE_OBSERVATION, STATUS_NONFINITE_SOLUTION)))
+        )
         self.stats.solves += n
         self.stats.fallbacks += int(stops.sum())
         self.stats.nonfinite += nonfinite
         self.stats.no_target += int(np.sum(status == STATUS_NO_TARGET))
         return BatchSolveResult(controls, actions, cost, iterations, tuple(status.tolist()))
 
-    def cost(
-        self, observation: NDArray[np.floating], controls: NDArray[np.float64]
-    ) -> float | NDArray[np.float64]:
-        """The cost the solver minimises, for any controls (robot frame, physical units).
+    def cost(self, observation: NDArray[np.floating], controls: NDArray[np.float64]) -> float:
+        """The cost the solver minimises, for any controls ``(Nc, 3)`` (robot frame, SI units).
 
-        Args:
-            observation: one robot's flat observation ``(size,)``.
-            controls: ``(Nc, 3)`` controls, or candidates ``(..., Nc, 3)`` evaluated at once.
-
-        Returns:
-            A float for ``(Nc, 3)`` controls, else an array ``(...)``. Eq. (1) is evaluated on
-            the observation as decoded, whether or not the target is known; a non-finite
-            observation gives NaN.
+        Eq. (1) is evaluated on the observation as decoded, whether or not the target is known;
+        a non-finite observation gives NaN.
         """
+        return float(self.costs(observation, np.asarray(controls)[None])[0])
+
+    def costs(
+        self, observation: NDArray[np.floating], candidates: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """:meth:`cost` of many candidates ``(..., Nc, 3)`` at once, ``(...)``."""
         obs = np.asarray(observation, dtype=np.float64)[None]
-        candidates = np.asarray(controls, dtype=np.float64)
-        lead = candidates.shape[:-2]
+        candidates = np.asarray(candidates, dtype=np.float64)
         points = candidates.reshape(1, -1, self._lower.size)
-        if np.all(np.isfinite(obs)):
-            values = self._batch_objective(self.predictor.decode(obs))(points)[0]
-        else:
-            values = np.full(points.shape[1], np.nan)
-        return float(values[0]) if not lead else values.reshape(lead)
+        if not np.all(np.isfinite(obs)):
+            return np.full(candidates.shape[:-2], np.nan)
+        values = self._batch_objective(self.predictor.decode(obs))(points)[0]
+        return values.reshape(candidates.shape[:-2])
 
     def _batch_objective(self, scene: Scene) -> BatchObjective:
         """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``."""
-        radius = self.config.robot_radius_m
-        clearance = self.predictor.obstacle_clearance_now(scene, radius)
+        clearance = self.predictor.obstacle_clearance_now(scene)
         weights = self.objective.weights(scene, clearance)
         relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
         pruned = scene.keep_obstacles(relevant)
@@ -407,13 +425,12 @@ class NMPFC:
         if warm_starts is not None:
             warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
-        starts = np.stack([first, np.zeros_like(first)], axis=1)
+        chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
         result = irprop_minus(
-            self._batch_objective(scene), starts, self._lower, self._upper, self._settings
+            self._batch_objective(scene),
+            np.stack(chosen, axis=1),
+            self._lower,
+            self._upper,
+            self._settings,
         )
         return result.x, result.value, result.iterations
-
-
-def _rows(scene: Scene, rows: NDArray[np.intp]) -> Scene:
-    """The scene restricted to the given rows (every field has the batch first)."""
-    return Scene(**{f.name: getattr(scene, f.name)[rows] for f in fields(Scene)})

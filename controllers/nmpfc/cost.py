@@ -106,17 +106,14 @@ class Objective:
         ``|g - x| + |target - g|`` stands for the target, so :func:`distance_term` measures
         ``abs(D_val - path length)``. Elsewhere it is the target itself.
         """
-        target_xy = scene.target_xy[:, None, first:]
+        anchor = scene.attraction_anchor[:, None, first:]
         if not scene.blocked.any():
-            return target_xy
-        detour = scene.detour_xy[:, None, None, :]
-        onward = target_xy - detour
-        remaining = np.hypot(onward[..., 0], onward[..., 1])
-        away = detour - robot_xy
-        # Unblocked rows get a zero scale, so their point is the target itself.
-        scale = np.where(scene.blocked[:, None, None], remaining, 0.0)
-        scale = scale / np.maximum(np.hypot(away[..., 0], away[..., 1]), 1e-9)
-        anchor = np.where(scene.blocked[:, None, None, None], detour, target_xy)
+            return anchor
+        away = anchor - robot_xy
+        # Unblocked rows have nothing remaining, so their point is the target itself.
+        scale = scene.detour_remaining_m[:, None, first:] / np.maximum(
+            np.hypot(away[..., 0], away[..., 1]), 1e-9
+        )
         return anchor + away * scale[..., None]
 
     def effort(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -27,7 +27,8 @@ does not change the cost.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,21 +69,37 @@ class Scene:
     """``(B, K, 5)`` static obstacle capsules (m)."""
     capsule_mask: NDArray[np.bool_]
     """``(B, K)`` which obstacle slots are real."""
-    detour_xy: NDArray[np.float64]
-    """``(B, 2)`` detour point the distance term routes through (m); meaningful where blocked."""
     blocked: NDArray[np.bool_]
-    """``(B,)`` whether an obstacle blocks the straight path to the target's ring."""
+    """``(B,)`` whether an obstacle blocks the straight way to the target's ring."""
+    detour_xy: NDArray[np.float64]
+    """``(B, 2)`` the detour point ``g`` where blocked, else the target now (m)."""
+    detour_remaining_m: NDArray[np.float64]
+    """``(B, Np)`` ``|target - g|`` at each step where blocked, else 0 (m)."""
+    attraction_anchor: NDArray[np.float64]
+    """``(B, Np, 2)`` ``g`` where blocked, else the predicted target (m)."""
 
     @property
     def size(self) -> int:
         return int(self.heading.shape[0])
 
+    def rows(self, index: NDArray[np.intp]) -> Scene:
+        """The scene of the given robots only (every field has the batch first)."""
+        return Scene(**{f.name: getattr(self, f.name)[index] for f in fields(Scene)})
+
     def keep_obstacles(self, keep: NDArray[np.bool_]) -> Scene:
         """The scene with only the obstacle slots where ``keep`` ``(B, K)`` holds, compacted."""
-        order, count = _compaction(keep & self.capsule_mask)
-        capsules = np.take_along_axis(self.capsules, order[..., None], axis=1)[:, :count]
-        mask = np.take_along_axis(keep & self.capsule_mask, order, axis=1)[:, :count]
-        return replace(self, capsules=capsules, capsule_mask=mask)
+        keep = keep & self.capsule_mask
+        gather, count = _compaction(keep)
+        return replace(
+            self, capsules=self.capsules[gather][:, :count], capsule_mask=keep[gather][:, :count]
+        )
+
+
+def _compaction(keep: NDArray[np.bool_]) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], int]:
+    """Index putting each row's kept slots first, and the most slots any row keeps."""
+    order = np.argsort(~keep, axis=1, kind="stable")
+    rows = np.arange(keep.shape[0])[:, None]
+    return (rows, order), int(keep.sum(axis=1).max(initial=0))
 
 
 def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -112,17 +129,23 @@ def _segment_gap(first: NDArray[np.float64], second: NDArray[np.float64]) -> NDA
     return np.where(crossing, 0.0, ends)
 
 
-def _compaction(keep: NDArray[np.bool_]) -> tuple[NDArray[np.intp], int]:
-    """Per-row slot order putting kept slots first, and the most slots any row keeps."""
-    order = np.argsort(~keep, axis=1, kind="stable")
-    return order, int(keep.sum(axis=1).max(initial=0))
-
-
 class Predictor:
     """Decodes observations and predicts the robot's poses over the horizon.
 
     Build once per controller; :meth:`robot_poses` is the hot path and is batched over robots
     and candidate control sequences.
+
+    Args:
+        layout: the observation layout.
+        model: the omni platform, as in the world.
+        control_period_s: time between commands (s).
+        physics_substeps: integration substeps per period, as in the world.
+        prediction_horizon: Np (steps).
+        control_horizon: Nc (steps).
+        robot_radius_m: robot radius, for the detour's clearances (m).
+        desired_distance_m: D_val, the ring the detour leads to (m).
+        detour_margin_m: clearance kept when rounding an obstacle end (m); ``None`` turns
+            detours off.
     """
 
     def __init__(
@@ -139,12 +162,10 @@ class Predictor:
         detour_margin_m: float | None,
     ) -> None:
         self.layout = layout
+        self.model = model
         self.robot_radius_m = robot_radius_m
         self.desired_distance_m = desired_distance_m
         self.detour_margin_m = detour_margin_m
-        """Clearance kept when rounding an obstacle end (m); ``None`` turns detours off."""
-        self.model = model
-        self.control_period_s = control_period_s
         self.plan = RolloutPlan.build(
             model, prediction_horizon, control_horizon, control_period_s, physics_substeps
         )
@@ -165,49 +186,48 @@ class Predictor:
         if obs.ndim != 2:
             raise ValueError(f"expected observations of shape (B, size), got {obs.shape}")
         finite = np.all(np.isfinite(obs), axis=1)
-        # Non-finite rows get a harmless all-zero decode so NaN never spreads into the batch;
-        # the controller replaces their command with a stop.
-        obs = np.where(finite[:, None], obs, 0.0)
-        fields = self.layout.unpack(obs)
+        if not finite.all():
+            # Non-finite rows get a harmless all-zero decode so NaN never spreads into the
+            # batch; the controller replaces their command with a stop.
+            obs = np.where(finite[:, None], obs, 0.0)
+        named = cast(dict[str, NDArray[np.float64]], self.layout.unpack(obs))
 
-        cos_sin = fields["self_heading"]
+        cos_sin = named["self_heading"]
         heading = np.arctan2(cos_sin[:, 1], cos_sin[:, 0])
         c, s = np.cos(heading), np.sin(heading)
-        world_velocity = fields["self_velocity"]
-        body_velocity = np.stack(
-            [
-                c * world_velocity[:, 0] + s * world_velocity[:, 1],
-                -s * world_velocity[:, 0] + c * world_velocity[:, 1],
-                world_velocity[:, 2],
-            ],
-            axis=1,
+        vx, vy, omega = named["self_velocity"].T
+        body_velocity = np.stack([c * vx + s * vy, c * vy - s * vx, omega], axis=1)
+        previous_command = self.model.action_to_command(np.clip(named["last_action"], -1.0, 1.0))
+
+        times = self.step_times_s[:, None]
+        target_velocity = named["target_velocity"]
+        target_now = named["target_position"]
+        target_xy = target_now[:, None, :] + times * target_velocity[:, None, :]
+
+        gather, count = _compaction(named["mate_mask"] > 0.5)
+        mate_mask = (named["mate_mask"] > 0.5)[gather][:, :count]
+        mate_velocity = named["mate_velocity"][gather][:, :count]
+        mates_now = (
+            named["mate_position"][gather][:, :count]
+            + named["mate_age"][gather][:, :count, None] * mate_velocity
         )
-        previous_command = self.model.action_to_command(np.clip(fields["last_action"], -1.0, 1.0))
+        mates_xy = mates_now[:, None] + times[..., None] * mate_velocity[:, None]
 
-        times = self.step_times_s
-        target_velocity = fields["target_velocity"]
-        target_xy = fields["target_position"][:, None, :] + times[:, None] * target_velocity[:, None]
+        gather, count = _compaction(named["obstacle_mask"] > 0.5)
+        capsule_mask = (named["obstacle_mask"] > 0.5)[gather][:, :count]
+        capsules = named["obstacle_capsule"][gather][:, :count]
 
-        order, count = _compaction(fields["mate_mask"] > 0.5)
-        mate_mask = np.take_along_axis(fields["mate_mask"] > 0.5, order, axis=1)[:, :count]
-        gather = order[:, :count, None]
-        mate_position = np.take_along_axis(fields["mate_position"], gather, axis=1)
-        mate_velocity = np.take_along_axis(fields["mate_velocity"], gather, axis=1)
-        mate_age = np.take_along_axis(fields["mate_age"], order[:, :count], axis=1)
-        mates_now = mate_position + mate_age[..., None] * mate_velocity
-        mates_xy = mates_now[:, None] + times[None, :, None, None] * mate_velocity[:, None]
-
-        order, count = _compaction(fields["obstacle_mask"] > 0.5)
-        capsule_mask = np.take_along_axis(fields["obstacle_mask"] > 0.5, order, axis=1)[:, :count]
-        capsules = np.take_along_axis(fields["obstacle_capsule"], order[:, :count, None], axis=1)
-        detour_xy, blocked = self._detour(fields["target_position"], capsules, capsule_mask)
+        blocked, detour_xy = self._detour(target_now, capsules, capsule_mask)
+        onward = target_xy - detour_xy[:, None, :]
+        remaining = np.where(blocked[:, None], np.hypot(onward[..., 0], onward[..., 1]), 0.0)
+        anchor = np.where(blocked[:, None, None], detour_xy[:, None, :], target_xy)
 
         return Scene(
             heading=heading,
             body_velocity=body_velocity,
             previous_command=previous_command,
             finite=finite,
-            target_known=fields["target_known"][:, 0] > 0.5,
+            target_known=named["target_known"][:, 0] > 0.5,
             target_xy=target_xy,
             target_velocity=target_velocity,
             mates_now=mates_now,
@@ -215,8 +235,10 @@ class Predictor:
             mate_mask=mate_mask,
             capsules=capsules,
             capsule_mask=capsule_mask,
-            detour_xy=detour_xy,
             blocked=blocked,
+            detour_xy=detour_xy,
+            detour_remaining_m=remaining,
+            attraction_anchor=anchor,
         )
 
     def _detour(
@@ -224,23 +246,25 @@ class Predictor:
         target_xy: NDArray[np.float64],
         capsules: NDArray[np.float64],
         capsule_mask: NDArray[np.bool_],
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Detour points ``(B, 2)`` round the nearest obstacle blocking the way to the ring."""
+    ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """Which rows are blocked, and the detour point ``(B, 2)`` (the target where not)."""
         n = target_xy.shape[0]
         if self.detour_margin_m is None or capsules.shape[1] == 0:
-            return target_xy.copy(), np.zeros(n, dtype=bool)
+            return np.zeros(n, dtype=bool), target_xy.copy()
         distance = np.hypot(target_xy[:, 0], target_xy[:, 1])
         toward = target_xy / np.maximum(distance, 1e-9)[:, None]
-        # The robot only has to reach the ring, so only the path up to it matters.
+        # The robot only has to reach the ring, so only the way up to it matters.
         ring_xy = target_xy - self.desired_distance_m * toward
-        path = np.concatenate([np.zeros((n, 2)), ring_xy], axis=1)
-        gap = _segment_gap(path[:, None, :], capsules[..., :4]) - capsules[..., 4]
-        clearance = capsule_clearance(np.zeros((n, 2)), capsules, self.robot_radius_m)
+        way = np.concatenate([np.zeros((n, 2)), ring_xy], axis=1)
+        gap = _segment_gap(way[:, None, :], capsules[..., :4]) - capsules[..., 4]
         outside_ring = distance > self.desired_distance_m
         blocking = capsule_mask & (gap < self.robot_radius_m) & outside_ring[:, None]
-        nearest = np.argmin(np.where(blocking, clearance, np.inf), axis=1)
         blocked = np.any(blocking, axis=1)
+        if not blocked.any():
+            return blocked, target_xy.copy()
 
+        clearance = capsule_clearance(np.zeros((n, 2)), capsules, self.robot_radius_m)
+        nearest = np.argmin(np.where(blocking, clearance, np.inf), axis=1)
         capsule = capsules[np.arange(n), nearest]
         a, b, radius = capsule[:, 0:2], capsule[:, 2:4], capsule[:, 4]
         offset = (radius + self.robot_radius_m + self.detour_margin_m)[:, None]
@@ -255,17 +279,19 @@ class Predictor:
             rest[..., 0], rest[..., 1]
         )
         detour_xy = candidates[np.arange(n), np.argmin(lengths, axis=1)]
-        return np.where(blocked[:, None], detour_xy, target_xy), blocked
+        return blocked, np.where(blocked[:, None], detour_xy, target_xy)
 
     def reach_m(self, scene: Scene) -> NDArray[np.float64]:
         """``(B,)`` upper bound on how far each robot can move over the horizon (m)."""
-        speed = np.maximum(np.hypot(scene.body_velocity[:, 0], scene.body_velocity[:, 1]),
-                           self._max_command_speed)
+        speed = np.maximum(
+            np.hypot(scene.body_velocity[:, 0], scene.body_velocity[:, 1]),
+            self._max_command_speed,
+        )
         return speed * self.step_times_s[-1]
 
-    def obstacle_clearance_now(self, scene: Scene, robot_radius_m: float) -> NDArray[np.float64]:
+    def obstacle_clearance_now(self, scene: Scene) -> NDArray[np.float64]:
         """``(B, K)`` clearance from the robot's surface to each obstacle slot now (m)."""
-        return capsule_clearance(np.zeros((scene.size, 2)), scene.capsules, robot_radius_m)
+        return capsule_clearance(np.zeros((scene.size, 2)), scene.capsules, self.robot_radius_m)
 
     def robot_poses(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
         """Predicted poses ``(B, C, Np, 3)`` for candidate controls ``(B, C, Nc, 3)``.

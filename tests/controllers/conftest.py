@@ -118,8 +118,10 @@ def random_observations(layout: ObservationLayout) -> Callable[[int, int], NDArr
         rows = []
         for _ in range(count):
             n_mates = int(rng.integers(0, layout.n_mates + 1))
-            mates = [rng.uniform(0.7, 2.5) * np.array([np.cos(a), np.sin(a)])
-                     for a in rng.uniform(-np.pi, np.pi, n_mates)]
+            mates = [
+                rng.uniform(0.7, 2.5) * np.array([np.cos(a), np.sin(a)])
+                for a in rng.uniform(-np.pi, np.pi, n_mates)
+            ]
             walls = [(x, -1.0, x, 1.0, 0.05) for x in rng.uniform(0.6, 2.0, rng.integers(0, 3))]
             rows.append(
                 build_observation(

@@ -49,8 +49,9 @@ def simulate(
     scenario = get_scenario(scenario_name)
     controller = NMPFC(NMPFCConfig(**config), layout)  # type: ignore[arg-type]
     model = controller.config.model
-    plan = RolloutPlan.build(model, 1, 1, controller.config.control_period_s,
-                             controller.config.physics_substeps)
+    plan = RolloutPlan.build(
+        model, 1, 1, controller.config.control_period_s, controller.config.physics_substeps
+    )
     poses = np.array([[r.x, r.y, r.theta] for r in scenario.robots])
     n = len(poses)
     body = np.zeros((n, 3))
@@ -63,25 +64,40 @@ def simulate(
         observations = []
         for i in range(n):
             c, s = math.cos(poses[i, 2]), math.sin(poses[i, 2])
-            world_velocity = (c * body[i, 0] - s * body[i, 1], s * body[i, 0] + c * body[i, 1],
-                              body[i, 2])
+            world_velocity = (
+                c * body[i, 0] - s * body[i, 1],
+                s * body[i, 0] + c * body[i, 1],
+                body[i, 2],
+            )
             others = [j for j in range(n) if j != i]
             mate_velocities = [
-                (math.cos(poses[j, 2]) * body[j, 0] - math.sin(poses[j, 2]) * body[j, 1],
-                 math.sin(poses[j, 2]) * body[j, 0] + math.cos(poses[j, 2]) * body[j, 1])
+                (
+                    math.cos(poses[j, 2]) * body[j, 0] - math.sin(poses[j, 2]) * body[j, 1],
+                    math.sin(poses[j, 2]) * body[j, 0] + math.cos(poses[j, 2]) * body[j, 1],
+                )
                 for j in others
             ]
-            observations.append(make_observation(
-                position=poses[i, :2], heading=poses[i, 2], velocity=world_velocity,
-                last_action=last[i], target=target, mates=poses[others, :2],
-                mate_velocities=mate_velocities, capsules=capsules, robot_radius_m=RADIUS_M))
+            observations.append(
+                make_observation(
+                    position=poses[i, :2],
+                    heading=poses[i, 2],
+                    velocity=world_velocity,
+                    last_action=last[i],
+                    target=target,
+                    mates=poses[others, :2],
+                    mate_velocities=mate_velocities,
+                    capsules=capsules,
+                    robot_radius_m=RADIUS_M,
+                )
+            )
         actions, _ = controller.predict(np.stack(observations))
         commands = model.action_to_command(actions.astype(np.float64))
         next_poses, next_body = rollout(plan, model, poses, body, commands[:, None, :])
         poses, body, last = next_poses[:, 0], next_body[:, 0], actions.astype(np.float64)
         history.append(poses)
-        min_obstacle = min(min_obstacle, float(capsule_clearance(poses[:, :2], capsules,
-                                                                 RADIUS_M).min()))
+        min_obstacle = min(
+            min_obstacle, float(capsule_clearance(poses[:, :2], capsules, RADIUS_M).min())
+        )
         gaps = np.hypot(*np.moveaxis(poses[:, None, :2] - poses[None, :, :2], -1, 0))
         min_mate = min(min_mate, float((gaps + 99 * np.eye(n)).min() - 2 * RADIUS_M))
     assert controller.stats.fallbacks == 0

@@ -55,8 +55,7 @@ def test_config_rejects_bounds_without_the_stop_command():
 
 def test_config_defaults_follow_the_paper_and_the_model():
     config = NMPFCConfig()
-    assert (config.prediction_start, config.prediction_horizon, config.control_horizon) == (
-        1, 7, 2)
+    assert (config.prediction_start, config.prediction_horizon, config.control_horizon) == (1, 7, 2)
     assert (config.eta_plus, config.eta_minus) == (1.2, 0.5)
     np.testing.assert_array_equal(config.cost.weights, [505, 918, 297, 510, 500, 500, 5])
     np.testing.assert_array_equal(config.control_lower, config.model.lower)
@@ -97,11 +96,12 @@ def test_solve_improves_on_its_starts_and_stays_in_bounds(controller, random_obs
         held = np.tile(controller.predictor.decode(observation[None]).previous_command, (2, 1))
         assert result.cost <= controller.cost(observation, np.zeros((2, 3)))
         assert result.cost <= controller.cost(observation, held)
-        assert result.cost == pytest.approx(controller.cost(observation, result.controls),
-                                            rel=1e-12)
+        assert result.cost == pytest.approx(
+            controller.cost(observation, result.controls), rel=1e-12
+        )
         np.testing.assert_allclose(
-            result.action, controller.config.model.command_to_action(result.controls[0]),
-            atol=1e-6)
+            result.action, controller.config.model.command_to_action(result.controls[0]), atol=1e-6
+        )
 
 
 def test_drives_toward_a_distant_target(controller, make_observation):

@@ -23,8 +23,10 @@ def _terms(controller: NMPFC, observation: np.ndarray, controls: np.ndarray = ST
     """Horizon sums of the unweighted state terms for one candidate."""
     scene = controller.predictor.decode(observation[None])
     poses = controller.predictor.robot_poses(scene, controls[None, None])
-    return {key: float(value.sum()) for key, value in
-            controller.objective.stage_terms(scene, poses).items()}
+    return {
+        key: float(value.sum())
+        for key, value in controller.objective.stage_terms(scene, poses).items()
+    }
 
 
 @pytest.fixture
@@ -84,15 +86,15 @@ def test_mate_term_is_linear_in_surface_clearance(controller, make_observation):
 
 def test_mates_move_at_their_velocity_from_the_entry_age(controller, make_observation):
     # A mate reported 0.1 s ago at 1.0 m, closing at 1 m/s: at step i it is 0.9 - 0.04 i away.
-    terms = _terms(controller, make_observation(
-        mates=[(1.0, 0.0)], mate_velocities=[(-1.0, 0.0)], mate_ages=[0.1]))
+    terms = _terms(
+        controller,
+        make_observation(mates=[(1.0, 0.0)], mate_velocities=[(-1.0, 0.0)], mate_ages=[0.1]),
+    )
     distance = 0.9 - 0.04 * np.arange(1, NP + 1)
     assert terms["M"] == pytest.approx(float(np.sum(1.0 - (distance - 0.5) / 0.5)))
 
 
-def test_obstacle_term_is_linear_in_clearance_from_the_robot_surface(
-    controller, make_observation
-):
+def test_obstacle_term_is_linear_in_clearance_from_the_robot_surface(controller, make_observation):
     # Wall centre line 0.6 m behind, half thickness 0.05: clearance 0.6 - 0.05 - 0.25 = 0.3 m.
     terms = _terms(controller, make_observation(capsules=[(-0.6, -1.0, -0.6, 1.0, 0.05)]))
     assert terms["Ob"] == pytest.approx(NP * 0.4)
@@ -148,22 +150,24 @@ def test_far_obstacles_are_pruned_without_changing_the_cost(layout, make_observa
     walls = [(-0.6, -1.0, -0.6, 1.0, 0.05), (3.5, -1.0, 3.5, 1.0, 0.05)]
     with_far = make_observation(target=(2.0, 0.5), capsules=walls, velocity=(0.5, 0.2, 0.3))
     rng = np.random.default_rng(0)
-    candidates = rng.uniform(controller.config.control_lower, controller.config.control_upper,
-                             size=(16, 2, 3))
+    candidates = rng.uniform(
+        controller.config.control_lower, controller.config.control_upper, size=(16, 2, 3)
+    )
     scene = controller.predictor.decode(with_far[None])
-    clearance = controller.predictor.obstacle_clearance_now(scene, 0.25)
+    clearance = controller.predictor.obstacle_clearance_now(scene)
     weights = controller.objective.weights(scene, clearance)
     poses = controller.predictor.robot_poses(scene, candidates[None])
     unpruned = controller.objective.evaluate(scene, weights, poses, candidates[None])[0]
-    np.testing.assert_allclose(controller.cost(with_far, candidates), unpruned, rtol=1e-12)
-    relevant = controller.objective.relevant_obstacles(clearance,
-                                                       controller.predictor.reach_m(scene))
+    np.testing.assert_allclose(controller.costs(with_far, candidates), unpruned, rtol=1e-12)
+    relevant = controller.objective.relevant_obstacles(
+        clearance, controller.predictor.reach_m(scene)
+    )
     assert relevant[0].tolist() == [True, False]
 
 
 def test_cost_takes_batches_of_candidates(controller, make_observation):
     observation = make_observation(mates=[(1.0, 1.0)], capsules=[(0.0, -1.0, 1.0, -1.0, 0.1)])
     candidates = np.random.default_rng(1).uniform(-1.0, 1.0, size=(3, 5, 2, 3))
-    batch = controller.cost(observation, candidates)
+    batch = controller.costs(observation, candidates)
     assert batch.shape == (3, 5)
     assert batch[2, 4] == controller.cost(observation, candidates[2, 4])

@@ -38,8 +38,9 @@ def test_predicted_poses_match_the_world_frame_rollout(controller, make_observat
 
 
 def test_target_moves_at_its_cte_velocity(controller, make_observation):
-    observation = make_observation(position=(1.0, 1.0), target=(2.0, 0.5),
-                                   target_velocity=(0.5, -0.25))
+    observation = make_observation(
+        position=(1.0, 1.0), target=(2.0, 0.5), target_velocity=(0.5, -0.25)
+    )
     scene = controller.predictor.decode(observation[None])
     times = 0.04 * np.arange(1, 8)
     expected = np.array([1.0, -0.5]) + times[:, None] * np.array([0.5, -0.25])
@@ -47,8 +48,9 @@ def test_target_moves_at_its_cte_velocity(controller, make_observation):
 
 
 def test_mates_are_compacted_and_extrapolated(controller, layout, make_observation):
-    observation = make_observation(mates=[(1.0, 0.0)], mate_velocities=[(0.0, 1.0)],
-                                   mate_ages=[0.2])
+    observation = make_observation(
+        mates=[(1.0, 0.0)], mate_velocities=[(0.0, 1.0)], mate_ages=[0.2]
+    )
     # Move the real mate to the last slot: decoding must still find it first.
     fields = layout.unpack(observation.copy())
     moved = observation.copy()
@@ -62,8 +64,9 @@ def test_mates_are_compacted_and_extrapolated(controller, layout, make_observati
 
 
 def test_body_velocity_and_previous_command_are_decoded(controller, make_observation):
-    observation = make_observation(heading=math.pi / 2, velocity=(0.0, 0.7, 0.3),
-                                   last_action=(1.0, -1.0, 0.5))
+    observation = make_observation(
+        heading=math.pi / 2, velocity=(0.0, 0.7, 0.3), last_action=(1.0, -1.0, 0.5)
+    )
     scene = controller.predictor.decode(observation[None])
     np.testing.assert_allclose(scene.body_velocity[0], [0.7, 0.0, 0.3], atol=1e-6)
     np.testing.assert_allclose(scene.previous_command[0], [1.5, -1.5, 1.5], atol=1e-6)
@@ -82,17 +85,16 @@ WALL = (1.1, -0.55, 1.1, 0.85, 0.05)
 
 def test_detour_rounds_the_nearer_end_of_a_blocking_wall(controller, make_observation):
     # The paper's wall between robot 1 and the ball: the lower end is the shorter way.
-    observation = make_observation(position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2),
-                                   capsules=[WALL])
+    observation = make_observation(
+        position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+    )
     scene = controller.predictor.decode(observation[None])
     assert scene.blocked[0]
     # 0.05 wall radius + 0.25 robot radius + 0.3 margin past the end at y = -0.55.
     np.testing.assert_allclose(scene.detour_xy[0] + (2.2, -0.2), [1.1, -1.15], atol=1e-6)
 
 
-def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(
-    controller, make_observation
-):
+def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(controller, make_observation):
     clear = make_observation(position=(2.2, -2.0), target=(0.0, -0.2), capsules=[WALL])
     # The ring at D_val = 1 m is reached before the wall would be: nothing to round.
     inside = make_observation(position=(0.5, -0.2), target=(0.0, -0.2), capsules=[WALL])
@@ -101,8 +103,9 @@ def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(
 
 
 def test_detour_lengthens_the_distance_term(layout, make_observation):
-    observation = make_observation(position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2),
-                                   capsules=[WALL])
+    observation = make_observation(
+        position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+    )
     stop = np.zeros((1, 1, 2, 3))
     straight = NMPFC(NMPFCConfig(detour=False), layout)
     routed = NMPFC(NMPFCConfig(), layout)

@@ -9,8 +9,15 @@ from controllers.nmpfc.solver import RpropSettings, irprop_minus, shift_controls
 
 
 def _settings(**overrides: float) -> RpropSettings:
-    values = dict(iterations=30, initial_step=0.5, step_min=1e-6, step_max=1.0, eta_plus=1.2,
-                  eta_minus=0.5, fd_step=1e-6)
+    values = dict(
+        iterations=30,
+        initial_step=0.5,
+        step_min=1e-6,
+        step_max=1.0,
+        eta_plus=1.2,
+        eta_minus=0.5,
+        fd_step=1e-6,
+    )
     values.update(overrides)
     return RpropSettings(**values)  # type: ignore[arg-type]
 
@@ -33,16 +40,22 @@ def test_sign_change_zeroes_the_gradient_and_takes_no_step():
     # f = |x - 0.3| from 0 with a step of half the half range: 0 -> 0.5 overshoots, the sign
     # flips, so iRprop- halves the step and stays put for one iteration, then goes back.
     recorder = Recorder(lambda p: np.abs(p[..., 0] - 0.3), n=1)
-    irprop_minus(recorder, np.zeros((1, 1, 1)), np.array([-1.0]), np.array([1.0]),
-                 _settings(iterations=8))
+    irprop_minus(
+        recorder, np.zeros((1, 1, 1)), np.array([-1.0]), np.array([1.0]), _settings(iterations=8)
+    )
     path = [float(v[0, 0, 0]) for v in recorder.visited]
     assert path == pytest.approx([0.0, 0.5, 0.5, 0.25, 0.25, 0.375, 0.375, 0.3125])
 
 
 def test_steps_grow_by_eta_plus_up_to_step_max():
     recorder = Recorder(lambda p: -p[..., 0], n=1)
-    irprop_minus(recorder, np.full((1, 1, 1), -10.0), np.array([-10.0]), np.array([10.0]),
-                 _settings(iterations=6, initial_step=0.01, step_max=0.0144))
+    irprop_minus(
+        recorder,
+        np.full((1, 1, 1), -10.0),
+        np.array([-10.0]),
+        np.array([10.0]),
+        _settings(iterations=6, initial_step=0.01, step_max=0.0144),
+    )
     steps = np.diff([float(v[0, 0, 0]) for v in recorder.visited])
     # Half range 10: steps 0.1, 0.12, then capped at 0.144.
     np.testing.assert_allclose(steps, [0.1, 0.12, 0.144, 0.144, 0.144])
@@ -79,8 +92,9 @@ def test_keeps_the_best_iterate_not_the_last():
         return np.where(np.abs(x - 0.05) < 0.01, -10.0 - x, -x)
 
     starts = np.full((1, 1, 1), 0.05)
-    result = irprop_minus(notched, starts, np.array([-1.0]), np.array([1.0]),
-                          _settings(iterations=5))
+    result = irprop_minus(
+        notched, starts, np.array([-1.0]), np.array([1.0]), _settings(iterations=5)
+    )
     assert result.value[0] == pytest.approx(-10.05)
     assert result.x[0, 0] == pytest.approx(0.05)
 
@@ -92,8 +106,13 @@ def test_best_start_wins():
         return (x * x - 0.25) ** 2 + 0.1 * x
 
     starts = np.array([[[0.6], [-0.6]]])
-    result = irprop_minus(two_wells, starts, np.array([-1.0]), np.array([1.0]),
-                          _settings(iterations=30, initial_step=0.05))
+    result = irprop_minus(
+        two_wells,
+        starts,
+        np.array([-1.0]),
+        np.array([1.0]),
+        _settings(iterations=30, initial_step=0.05),
+    )
     assert -0.6 < result.x[0, 0] < -0.45
 
 

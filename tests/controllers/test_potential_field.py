@@ -44,28 +44,35 @@ def test_backs_off_inside_the_ring_and_rests_on_it(field, make_observation):
 def test_eq2_repulsion_pushes_away_from_a_wall(field, make_observation):
     # On the ring (no attraction), a wall 0.1 m from the robot's left surface pushes it to +x.
     wall = (-0.4, -1.0, -0.4, 1.0, 0.05)
-    command = _command(field, make_observation(target=(0.0, 1.0), heading=math.pi / 2,
-                                               capsules=[wall]))
+    command = _command(
+        field, make_observation(target=(0.0, 1.0), heading=math.pi / 2, capsules=[wall])
+    )
     rho = 0.4 - 0.05 - 0.25
     speed = 0.05 * (1 / rho - 1 / 0.5) / rho**2
     # Facing +y, world +x is the robot's -vn direction.
     assert command[1] == pytest.approx(-min(speed, 1.0), rel=1e-4)
     assert command[0] == pytest.approx(0.0, abs=1e-6)
-    far = _command(field, make_observation(target=(0.0, 1.0), heading=math.pi / 2,
-                                           capsules=[(-2.0, -1.0, -2.0, 1.0, 0.05)]))
+    far = _command(
+        field,
+        make_observation(
+            target=(0.0, 1.0), heading=math.pi / 2, capsules=[(-2.0, -1.0, -2.0, 1.0, 0.05)]
+        ),
+    )
     np.testing.assert_allclose(far, 0.0, atol=1e-9)
 
 
 def test_repels_from_a_close_mate(field, make_observation):
-    command = _command(field, make_observation(target=(0.0, 1.0), heading=math.pi / 2,
-                                               mates=[(0.7, 0.0)]))
+    command = _command(
+        field, make_observation(target=(0.0, 1.0), heading=math.pi / 2, mates=[(0.7, 0.0)])
+    )
     # Mate at +x, 0.2 m surface clearance: pushed to -x, which is +vn when facing +y.
     assert command[1] > 0.0 and abs(command[0]) < 1e-6
 
 
 def test_stops_without_a_target_or_on_a_non_finite_observation(field, make_observation):
-    actions, state = field.predict(np.stack([make_observation(target=None),
-                                             np.full_like(make_observation(), np.nan)]))
+    actions, state = field.predict(
+        np.stack([make_observation(target=None), np.full_like(make_observation(), np.nan)])
+    )
     assert state is None
     np.testing.assert_array_equal(actions, np.zeros((2, 3), dtype=np.float32))
 
