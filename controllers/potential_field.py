@@ -96,6 +96,22 @@ class PotentialField:
         # Query points around the robot for the central differences: +x, -x, +y, -y.
         self._probes = np.array([[step, 0.0], [-step, 0.0], [0.0, step], [0.0, -step]])
 
+    @classmethod
+    def from_env(cls, env: Any, **overrides: Any) -> PotentialField:
+        """A potential field consistent with ``env``: its D_val, robot radius and robot model.
+
+        Args:
+            env: the environment (reads ``env.layout``, ``env.config``, ``env.scenario``).
+            **overrides: :class:`PotentialFieldConfig` fields to set instead.
+        """
+        values: dict[str, Any] = {
+            "desired_distance_m": env.config.reward.cost.desired_distance_m,
+            "robot_radius_m": env.scenario.robot_radius_m,
+            "model": env.config.robot.model,
+        }
+        values.update(overrides)
+        return cls(PotentialFieldConfig(**values), env.layout)
+
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget: the potential field is memoryless and deterministic."""
         del seed

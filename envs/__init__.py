@@ -19,7 +19,7 @@ from envs.config import (
     SensorConfig,
     TargetConfig,
 )
-from envs.cost_terms import TERM_KEYS, CostParams
+from envs.cost_terms import AVOIDANCE_FORMS, TERM_KEYS, CostParams
 from envs.env import TargetTrackingEnv
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
@@ -40,6 +40,7 @@ if "TargetTracking-v0" not in gymnasium.registry:
     gymnasium.register(id="TargetTracking-v0", entry_point="envs.gym_env:TargetTrackingGymEnv")
 
 __all__ = [
+    "AVOIDANCE_FORMS",
     "CTEConfig",
     "CostParams",
     "Disc",

@@ -112,7 +112,7 @@ MAX_PLACEMENT_TRIES = 200
 class TargetTrackingEnv(ParallelEnv):
     """See the module docstring."""
 
-    metadata = {
+    metadata: dict[str, Any] = {
         "name": "target_tracking_v0",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 25,
@@ -296,6 +296,11 @@ class TargetTrackingEnv(ParallelEnv):
             "estimate_covariance": self.cte.covariance[:, 0:2, 0:2].copy(),
             "contacts": self.world.contacts.copy(),
         }
+
+    @property
+    def capsule_clearance(self) -> NDArray[np.float64]:
+        """``(N, K)`` clearance from each robot's surface to every obstacle capsule now (m)."""
+        return self._capsule_clearance
 
     # -- internals ---------------------------------------------------------------------------
 

@@ -40,8 +40,8 @@ class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32
             raise ValueError(f"learner must be one of {self.team.possible_agents}, got {learner!r}")
         self.learner = learner
         self.render_mode = render_mode
-        self.observation_space = self.team.observation_space(learner)
-        self.action_space = self.team.action_space(learner)
+        self.observation_space = self.team.observation_space(learner)  # type: ignore[assignment]
+        self.action_space = self.team.action_space(learner)  # type: ignore[assignment]
         self.teammates = [a for a in self.team.possible_agents if a != learner]
         self._policies = {a: _make_policy(teammate_policy, self.team) for a in self.teammates}
         self._observations: dict[str, NDArray[np.float32]] = {}

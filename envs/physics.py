@@ -187,7 +187,7 @@ class World:
             self.space.add(control, pivot)
             self.target_control = control
         if motion.kind in ("kicked", "constant_velocity", "random_walk"):
-            body.velocity = tuple(motion.velocity_mps)
+            body.velocity = motion.velocity_mps
 
     def _build_mover(self, spec: MovingObstacle) -> _Mover:
         body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)

@@ -1,4 +1,4 @@
-"""Command lines: ``python -m train demo|evaluate ...`` (``--help`` on each)."""
+"""Command lines: ``python -m train demo|evaluate|ablation ...`` (``--help`` on each)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from typing import Annotated
 
 import tyro
 
+from train.ablation import AblationArgs, ablation
 from train.demo import DemoArgs, demo
 from train.evaluation import EvaluateArgs, evaluate
 
@@ -15,9 +16,12 @@ def main() -> None:
     args = tyro.cli(
         Annotated[DemoArgs, tyro.conf.subcommand("demo")]
         | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
+        | Annotated[AblationArgs, tyro.conf.subcommand("ablation")]
     )
     if isinstance(args, DemoArgs):
         demo(args)
+    elif isinstance(args, AblationArgs):
+        ablation(args)
     else:
         print(json.dumps(evaluate(args), indent=2))
 

@@ -50,6 +50,8 @@ class DemoArgs:
     """The policy driving both robots (the paper's is nmpfc)."""
     scenario: str = "paper_wall"
     seed: int = 0
+    time_limit_s: float | None = None
+    """Episode length (s); None keeps the scenario's (30 s)."""
     gif: bool = True
     """Write episode.gif (the slowest part)."""
     gif_every: int = 3
@@ -61,13 +63,13 @@ class DemoArgs:
 def demo(args: DemoArgs) -> dict[str, Any]:
     """Run the experiment, write the figures and return the summary."""
     args.out.mkdir(parents=True, exist_ok=True)
-    scenario = build_scenario(args.scenario)
+    scenario = build_scenario(args.scenario, time_limit_s=args.time_limit_s)
     render_mode = "rgb_array" if args.gif else None
     env = target_tracking_v0.parallel_env(
         scenario=scenario, render_mode=render_mode, config=args.env
     )
     controllers = make_controllers(args.policy, env)
-    frames: list[NDArray[np.uint8]] = []
+    frames: list[Any] = []
     step = [0]
 
     def grab(env_: TargetTrackingEnv) -> None:

@@ -39,6 +39,8 @@ class EvaluateArgs:
     """Team size, for scenarios that take one (team_of_n)."""
     start_jitter_m: float | None = None
     """Perturb robot starts by up to this distance at each reset (m); None keeps the scenario's."""
+    time_limit_s: float | None = None
+    """Episode length (s); None keeps the scenario's."""
     episodes: int = 10
     """Number of episodes; episode k is reset with seed ``seed + k``."""
     seed: int = 0
@@ -60,6 +62,7 @@ def build_scenario(
     scenario_file: Path | None = None,
     n_robots: int | None = None,
     start_jitter_m: float | None = None,
+    time_limit_s: float | None = None,
 ) -> Scenario:
     """The scenario named on a command line, with its common overrides."""
     if scenario_file is not None:
@@ -71,6 +74,8 @@ def build_scenario(
         scenario = get_scenario(name, **overrides)
     if start_jitter_m is not None:
         scenario = dataclasses.replace(scenario, start_jitter_m=start_jitter_m)
+    if time_limit_s is not None:
+        scenario = dataclasses.replace(scenario, time_limit_s=time_limit_s)
     return scenario
 
 
@@ -151,6 +156,11 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
     record.bearing_rad.append(np.arctan2(delta[:, 1], delta[:, 0]))
     record.contacts.append(world.contacts.copy())
     record.visible.append(env.visible.copy())
+    radius = env.scenario.robot_radius_m
+    gaps = np.hypot(*(robot_xy[:, None] - robot_xy[None]).transpose(2, 0, 1)) - 2 * radius
+    gaps[np.diag_indices(len(robot_xy))] = np.inf
+    record.mate_clearance_m.append(float(gaps.min()))
+    record.obstacle_clearance_m.append(float(env.capsule_clearance.min()))
     # env.last_infos holds every robot's infos, also for robots that are already done.
     all_infos = env.last_infos
     record.merged_covariance_det.append(all_infos[env.possible_agents[0]]["merged_covariance_det"])
@@ -159,11 +169,22 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
     )
 
 
-def evaluate(args: EvaluateArgs) -> dict[str, Any]:
-    """Evaluate ``args.policy`` and return (and optionally write) the metrics JSON."""
-    scenario = build_scenario(args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m)
+ControllerFactory = Callable[[TargetTrackingEnv], dict[str, Controller]]
+
+
+def evaluate(args: EvaluateArgs, factory: ControllerFactory | None = None) -> dict[str, Any]:
+    """Evaluate ``args.policy`` and return (and optionally write) the metrics JSON.
+
+    Args:
+        args: what to evaluate and where.
+        factory: builds the controllers instead of ``args.policy`` (for variants of a policy,
+            as the ablation does); ``args.policy`` then only names the result.
+    """
+    scenario = build_scenario(
+        args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
+    )
     env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
-    controllers = make_controllers(args.policy, env)
+    controllers = make_controllers(args.policy, env) if factory is None else factory(env)
     summaries, action_times = [], []
     seeds = range(args.seed, args.seed + args.episodes)
     for seed in tqdm(seeds, desc=f"{args.policy} on {scenario.name}", disable=not args.progress):

@@ -65,6 +65,10 @@ class EpisodeRecord:
     robot_xy: list[NDArray[np.float64]] = field(default_factory=list)
     target_xy: list[NDArray[np.float64]] = field(default_factory=list)
     action_time_s: list[float] = field(default_factory=list)
+    mate_clearance_m: list[float] = field(default_factory=list)
+    """Per step: the smallest surface-to-surface gap between two robots (inf for one robot)."""
+    obstacle_clearance_m: list[float] = field(default_factory=list)
+    """Per step: the smallest gap between a robot and an obstacle (m)."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,8 @@ class EpisodeSummary:
     any_contact: bool
     logdet_cov_mean: float
     target_seen_fraction: float
+    min_mate_clearance_m: float
+    min_obstacle_clearance_m: float
 
 
 def summarise(
@@ -119,6 +125,8 @@ def summarise(
         any_contact=any_contact,
         logdet_cov_mean=float(np.mean(np.log(dets))),
         target_seen_fraction=float(np.mean(np.any(np.asarray(record.visible), axis=1))),
+        min_mate_clearance_m=float(np.min(record.mate_clearance_m)),
+        min_obstacle_clearance_m=float(np.min(record.obstacle_clearance_m)),
     )
 
 
@@ -150,5 +158,13 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
             "median": float(np.median(ms)) if len(ms) else None,
             "p95": float(np.percentile(ms, 95)) if len(ms) else None,
         },
+        "min_mate_clearance_m": _finite_min([s.min_mate_clearance_m for s in summaries]),
+        "min_obstacle_clearance_m": _finite_min([s.min_obstacle_clearance_m for s in summaries]),
         "failed_seeds": [s.seed for s in summaries if not s.success],
     }
+
+
+def _finite_min(values: list[float]) -> float | None:
+    """The smallest value, or None when there is none (e.g. a one-robot team has no mates)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(min(finite)) if finite else None

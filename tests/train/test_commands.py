@@ -1,0 +1,152 @@
+"""The train command lines, end to end with tiny budgets, and the metrics they report."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from train.ablation import AblationArgs, ablation, variants
+from train.demo import DemoArgs, demo
+from train.evaluation import EvaluateArgs, evaluate
+
+REQUIRED_KEYS = {
+    "success_rate",
+    "contacts",
+    "episodes_with_contact",
+    "time_to_converge_s",
+    "distance_error_m",
+    "logdet_cov_mean",
+    "target_seen_fraction",
+    "action_time_ms",
+    "episodes",
+}
+
+
+@pytest.mark.parametrize("policy", ["zero", "random", "apf", "nmpfc"])
+def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
+    out = tmp_path / "eval.json"
+    result = evaluate(
+        EvaluateArgs(
+            policy=policy,
+            scenario="paper_wall",
+            episodes=2,
+            time_limit_s=0.8,
+            json=out,
+            progress=False,
+        )
+    )
+    assert REQUIRED_KEYS <= set(result)
+    assert set(result["contacts"]) == {"robot_obstacle", "robot_robot", "robot_target"}
+    assert set(result["time_to_converge_s"]) == {"mean", "median"}
+    assert set(result["action_time_ms"]) == {"median", "p95"}
+    assert json.loads(out.read_text()) == result
+    assert result["episodes"] == 2
+
+
+def test_the_expert_reaches_its_goal_in_open_field():
+    result = evaluate(
+        EvaluateArgs(
+            policy="nmpfc", scenario="open_field", episodes=1, time_limit_s=8.0, progress=False
+        )
+    )
+    assert result["success_rate"] == 1.0, result
+    assert result["episodes_with_contact"] == 0
+    assert result["time_to_converge_s"]["median"] < 6.0
+
+
+def test_zero_policy_never_converges_on_paper_wall():
+    result = evaluate(EvaluateArgs(policy="zero", episodes=1, time_limit_s=2.0, progress=False))
+    assert result["success_rate"] == 0.0
+    assert result["failed_seeds"] == [0]
+
+
+def test_evaluate_takes_env_config_options_from_the_command_line(tmp_path):
+    out = tmp_path / "eval.json"
+    completed = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "train",
+            "evaluate",
+            "--policy",
+            "zero",
+            "--episodes",
+            "1",
+            "--time-limit-s",
+            "0.4",
+            "--env.rtdb.drop-probability",
+            "0.5",
+            "--env.sensor.range-m",
+            "1.0",
+            "--json",
+            str(out),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert json.loads(out.read_text())["episodes"] == 1
+    assert "success_rate" in completed.stdout
+
+
+def test_bad_options_give_clear_errors():
+    with pytest.raises(ValueError, match="episodes"):
+        EvaluateArgs(episodes=0)
+    with pytest.raises(ValueError, match="unknown policy"):
+        evaluate(EvaluateArgs(policy="no-such-policy", episodes=1, progress=False))
+    with pytest.raises(ValueError, match="unknown scenario"):
+        evaluate(EvaluateArgs(scenario="nowhere", episodes=1, progress=False))
+
+
+def test_demo_writes_the_paper_figures(tmp_path):
+    result = demo(DemoArgs(out=tmp_path, time_limit_s=2.0, gif_every=10))
+    for name in ("trajectories.png", "cost_terms.png", "distance_det.png", "episode.gif"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary == json.loads(json.dumps(result))
+    # Robot 1 starts behind the wall, so its obstacle term is non-zero early.
+    assert summary["obstacle_term_robot_1"]["max"] > 0
+    assert summary["merged_covariance_det"]["final"] < summary["merged_covariance_det"]["initial"]
+
+
+def test_ablation_writes_a_row_per_variant(tmp_path):
+    rows = ablation(AblationArgs(episodes=1, time_limit_s=0.4, out=tmp_path, progress=False))
+    assert [r["variant"] for r in rows] == [v.name for v in variants()]
+    table = (tmp_path / "ablation.md").read_text()
+    assert table.count("\n| ") == len(rows) + 1
+    assert len(json.loads((tmp_path / "ablation.json").read_text())) == len(rows)
+
+
+def test_evaluation_is_deterministic():
+    args = EvaluateArgs(
+        policy="nmpfc", episodes=1, time_limit_s=1.0, progress=False, start_jitter_m=0.3, seed=4
+    )
+    first, second = evaluate(args), evaluate(args)
+    for key in ("logdet_cov_mean", "min_obstacle_clearance_m", "min_mate_clearance_m"):
+        assert first[key] == second[key]
+
+
+def test_module_entry_point_help_lists_the_commands():
+    completed = subprocess.run(
+        [sys.executable, "-m", "train", "--help"], capture_output=True, text=True, check=True
+    )
+    for command in ("demo", "evaluate", "ablation"):
+        assert command in completed.stdout
+
+
+def test_scenario_file_is_accepted(tmp_path):
+    from envs import get_scenario
+
+    path = tmp_path / "scene.json"
+    get_scenario("open_field", time_limit_s=0.4).to_json(path)
+    result = evaluate(
+        EvaluateArgs(policy="zero", scenario_file=Path(path), episodes=1, progress=False)
+    )
+    assert result["scenario"] == "open_field"
+    assert np.isfinite(result["logdet_cov_mean"])

@@ -1,0 +1,121 @@
+"""Ablation of the NMPFC's avoidance terms: the three forms, protection zones on and off.
+
+``python -m train ablation --scenario paper_wall --episodes N`` evaluates the NMPFC with the mate
+and obstacle terms in the linear form (eq. 5, 6: the paper's proposal), the inverse-square form
+(eq. 4) and the classic repulsive potential (eq. 2), each with protection zones on and off, plus
+the paper's pure cost without the detour (see ``controllers.nmpfc``), and writes a markdown
+table. The paper claims the linear form keeps robots apart better than eq. (4); the table says
+what we find.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from controllers import NMPFC
+from envs import AVOIDANCE_FORMS, EnvConfig
+from envs.env import TargetTrackingEnv
+from train.evaluation import EvaluateArgs, evaluate
+from train.metrics import ConvergenceCriteria
+
+
+@dataclass(frozen=True, kw_only=True)
+class AblationArgs:
+    """Evaluate the avoidance forms and protection zones of the NMPFC."""
+
+    scenario: str = "paper_wall"
+    episodes: int = 20
+    seed: int = 1000
+    start_jitter_m: float = 0.3
+    """Perturb robot starts by up to this distance (m)."""
+    time_limit_s: float | None = None
+    """Episode length (s); None keeps the scenario's."""
+    out: Path = Path("runs/ablation")
+    """Writes ablation.md and ablation.json here."""
+    progress: bool = True
+    env: EnvConfig = field(default_factory=EnvConfig)
+    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    avoidance_form: str
+    protection_zones: bool
+    detour: bool = True
+
+
+def variants() -> list[Variant]:
+    """Every form with protection zones on and off, and the paper's cost without the detour."""
+    out = [
+        Variant(f"{form}, zones {'on' if zones else 'off'}", form, zones)
+        for form in AVOIDANCE_FORMS
+        for zones in (True, False)
+    ]
+    out.append(Variant("linear, zones on, no detour (paper's cost only)", "linear", True, False))
+    return out
+
+
+def ablation(args: AblationArgs) -> list[dict[str, Any]]:
+    """Run every variant, write the table and the JSON, return the rows."""
+    rows = []
+    for variant in variants():
+        cost = dataclasses.replace(
+            args.env.reward.cost,
+            avoidance_form=variant.avoidance_form,
+            protection_zones=variant.protection_zones,
+        )
+        env_config = dataclasses.replace(
+            args.env, reward=dataclasses.replace(args.env.reward, cost=cost)
+        )
+        evaluate_args = EvaluateArgs(
+            policy=f"nmpfc ({variant.name})",
+            scenario=args.scenario,
+            start_jitter_m=args.start_jitter_m,
+            time_limit_s=args.time_limit_s,
+            episodes=args.episodes,
+            seed=args.seed,
+            progress=args.progress,
+            env=env_config,
+            criteria=args.criteria,
+        )
+
+        def factory(env: TargetTrackingEnv, detour: bool = variant.detour) -> dict[str, Any]:
+            return {a: NMPFC.from_env(env, detour=detour) for a in env.possible_agents}
+
+        result = evaluate(evaluate_args, factory=factory)
+        rows.append({"variant": variant.name, **result})
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "ablation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    table = markdown_table(rows, args)
+    (args.out / "ablation.md").write_text(table)
+    print(table)
+    return rows
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def markdown_table(rows: list[dict[str, Any]], args: AblationArgs) -> str:
+    """The ablation as a markdown table."""
+    lines = [
+        f"Ablation on `{args.scenario}`, {args.episodes} episodes per variant, seeds "
+        f"{args.seed}..{args.seed + args.episodes - 1}, starts perturbed by up to "
+        f"{args.start_jitter_m} m.",
+        "",
+        "| variant | success | episodes with contact | min robot-robot gap (m) | "
+        "min obstacle gap (m) | time to converge, median (s) | distance error (m) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['variant']} | {row['success_rate']:.0%} | {row['episodes_with_contact']} | "
+            f"{_fmt(row['min_mate_clearance_m'])} | {_fmt(row['min_obstacle_clearance_m'])} | "
+            f"{_fmt(row['time_to_converge_s']['median'])} | {_fmt(row['distance_error_m'], 3)} |"
+        )
+    return "\n".join(lines) + "\n"
