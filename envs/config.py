@@ -164,7 +164,7 @@ class EnvConfig:
     max_team_size: int = 8
     """Team size the observation is padded to (mate slots are max_team_size - 1)."""
     max_obstacles_observed: int = 8
-    """Nearest obstacle capsules (walls, discs, polygon edges, field boundary) in the observation."""
+    """Nearest obstacle capsules (walls, discs, polygon edges, boundary) in the observation."""
     max_time_since_seen_s: float = 30.0
     """Cap on the time-since-seen entry of the observation (s)."""
     robot: RobotConfig = field(default_factory=RobotConfig)

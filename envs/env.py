@@ -68,7 +68,8 @@ registered name (:func:`envs.list_scenarios`) or an :class:`envs.Scenario`; ``re
 
 ## Infos
 ``cost_terms`` (weighted, keyed C, D, Or, P, M, Ob, CE), ``contacts`` (counts this step keyed
-robot_obstacle, robot_robot, robot_target), ``distance_to_target_m`` (true), ``merged_covariance_det``
+robot_obstacle, robot_robot, robot_target), ``distance_to_target_m`` (true),
+``merged_covariance_det``
 (m^4, det of the information-form fusion of all robots' predicted observation covariances at the
 true positions: the quantity the C term minimises), ``target_visible``, ``time_s``.
 
@@ -139,7 +140,8 @@ class TargetTrackingEnv(ParallelEnv):
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
             )
         self.scenario = scenario
         self.config = config
@@ -264,7 +266,8 @@ class TargetTrackingEnv(ParallelEnv):
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
             raise ValueError(
-                "render() needs a render_mode: create the env with render_mode='rgb_array' or 'human'"
+                "render() needs a render_mode: create the env with render_mode='rgb_array' "
+                "or 'human'"
             )
         if self.world is None:
             raise RuntimeError("call reset() before render()")
@@ -382,9 +385,7 @@ class TargetTrackingEnv(ParallelEnv):
                     c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
                     gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
                     others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
-                    static = capsule_clearance(
-                        c, scenario.static_capsules(include_boundary=False), r
-                    )
+                    static = capsule_clearance(c, static_capsules, r)
                     if (
                         np.all(gaps >= spec.clearance_m)
                         and all(g >= spec.clearance_m for g in others)

@@ -249,7 +249,7 @@ class Scenario:
     time_limit_s: float = 30.0
     """Episodes are truncated at this time (s)."""
     start_jitter_m: float = 0.0
-    """Robot starts are moved by up to this distance at each reset, drawn from the reset seed (m)."""
+    """Robot starts move by up to this distance at each reset, drawn from the reset seed (m)."""
     robot_radius_m: float = 0.25
     target_radius_m: float = 0.11
 
@@ -371,7 +371,8 @@ class Scenario:
             kind = o.get("kind") if isinstance(o, dict) else None
             if kind not in OBSTACLE_TYPES:
                 raise ValueError(
-                    f"Scenario.obstacles[{i}].kind must be one of {sorted(OBSTACLE_TYPES)}, got {kind!r}"
+                    f"Scenario.obstacles[{i}].kind must be one of {sorted(OBSTACLE_TYPES)}, "
+                    f"got {kind!r}"
                 )
             obstacles.append(_build(OBSTACLE_TYPES[kind], o, f"Scenario.obstacles[{i}]"))
         values["obstacles"] = tuple(obstacles)

@@ -69,7 +69,7 @@ def test_plain_supersuit_chain_gives_sb3_the_truncation_flag():
 def test_truncation_reaches_sb3_as_timelimit_truncated():
     vec = _vec_env(time_limit_s=0.4)  # 10 steps
     vec.reset()
-    for step in range(10):
+    for _ in range(10):
         _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
     assert dones.all()
     assert all(info.get("TimeLimit.truncated") for info in infos)
