@@ -2,8 +2,8 @@
 
 ``gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_0")`` gives a
 standard ``gymnasium.Env`` whose observation and action are those of the learner in the
-multi-robot env. Teammates act through ``teammate_policy``: ``"zero"`` (hold still), ``"nmpfc"``
-(the NMPFC expert, one instance per teammate) or any object with an SB3-style
+multi-robot env. Teammates act through ``teammate_policy``: ``"nmpfc"`` (the default: the NMPFC
+expert, one instance per teammate), ``"zero"`` (hold still) or any object with an SB3-style
 ``predict(observation, deterministic=True) -> (action, state)`` and ``reset(seed)``.
 """
 
@@ -31,7 +31,7 @@ class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32
         self,
         scenario: str | Scenario = "paper_wall",
         learner: str = "robot_0",
-        teammate_policy: Any = "zero",
+        teammate_policy: Any = "nmpfc",
         render_mode: str | None = None,
         config: EnvConfig | None = None,
     ) -> None:
