@@ -1,0 +1,54 @@
+"""Learned policies benchmarked against the NMPFC: behaviour cloning, DAgger, PPO.
+
+Expert data come from :func:`roll_out` (the batched NMPFC labelling every robot of several
+environments in lockstep) and are stored with :func:`save_demonstrations`. Every trained policy
+is a :class:`LearnedPolicy` (an SB3 ``ActorCriticPolicy`` behind the
+:class:`controllers.Controller` protocol); :func:`load_policy` reads any of them back for an
+environment. Command lines: ``python -m train collect|bc|dagger|ppo``.
+"""
+
+from baselines.bc import BCConfig, BCResult, EpochStats, split_episodes, train_bc
+from baselines.dagger import DAggerConfig, DAggerResult, run_dagger
+from baselines.dataset import (
+    FORMAT_VERSION,
+    Demonstrations,
+    load_demonstrations,
+    save_demonstrations,
+)
+from baselines.policy import (
+    CHECKPOINT_VERSION,
+    LearnedPolicy,
+    ObservationScaler,
+    PolicyArchitecture,
+    build_policy,
+    load_policy,
+)
+from baselines.ppo import PPOConfig, load_ppo, make_ppo, train_ppo
+from baselines.rollout import ExpertLabeller, roll_out
+
+__all__ = [
+    "BCConfig",
+    "BCResult",
+    "CHECKPOINT_VERSION",
+    "DAggerConfig",
+    "DAggerResult",
+    "Demonstrations",
+    "EpochStats",
+    "ExpertLabeller",
+    "FORMAT_VERSION",
+    "LearnedPolicy",
+    "ObservationScaler",
+    "PPOConfig",
+    "PolicyArchitecture",
+    "build_policy",
+    "load_demonstrations",
+    "load_policy",
+    "load_ppo",
+    "make_ppo",
+    "roll_out",
+    "run_dagger",
+    "save_demonstrations",
+    "split_episodes",
+    "train_bc",
+    "train_ppo",
+]

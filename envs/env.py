@@ -404,30 +404,33 @@ class TargetTrackingEnv(ParallelEnv):
         world = self.world
         assert world is not None
         robot_xy = world.robot_pose[:, 0:2]
-        distance = np.hypot(*(world.target_xy - robot_xy).T)
-        in_range = distance <= self.config.sensor.range_m
+        to_target = world.target_xy - robot_xy
+        distance = np.sqrt(np.einsum("ni,ni->n", to_target, to_target))
+        in_range = (distance <= self.config.sensor.range_m).tolist()
         visible = np.array(
-            [bool(in_range[i]) and world.line_of_sight(i) for i in range(self.n_robots)]
+            [in_range[i] and world.line_of_sight(i) for i in range(self.n_robots)], dtype=bool
         )
         noise_model = self.config.sensor.noise
         covariance = noise_model.covariance(robot_xy, world.target_xy)
         # Draw along and across the line of sight; always draw, so the random stream does not
         # depend on who sees the target.
         draws = self.np_random.standard_normal((self.n_robots, 2))
-        observation = np.broadcast_to(world.target_xy, (self.n_robots, 2))
+        observation = np.empty((self.n_robots, 2))
+        observation[:] = world.target_xy
         if self.config.sensor.noise_enabled:
             radial, tangential = noise_model.std(distance)
-            bearing = (world.target_xy - robot_xy) / np.maximum(distance, 1e-9)[:, None]
-            across = np.stack([-bearing[:, 1], bearing[:, 0]], axis=1)
-            observation = observation + (radial * draws[:, 0])[:, None] * bearing
-            observation = observation + (tangential * draws[:, 1])[:, None] * across
+            along = to_target / np.maximum(distance, 1e-9)[:, None]
+            radial_draw = radial * draws[:, 0]
+            tangential_draw = tangential * draws[:, 1]
+            observation[:, 0] += radial_draw * along[:, 0] - tangential_draw * along[:, 1]
+            observation[:, 1] += radial_draw * along[:, 1] + tangential_draw * along[:, 0]
         self.visible = visible & self._alive
         return Publication(
             time_s=world.time_s,
             pose=world.robot_pose.copy(),
             velocity=world.robot_velocity.copy(),
             observed=self.visible.copy(),
-            observation=np.array(observation),
+            observation=observation,
             covariance=covariance,
         )
 

@@ -33,6 +33,11 @@ ROBOT_TYPE, OBSTACLE_TYPE, TARGET_TYPE = 1, 2, 3
 ROBOT_CATEGORY, OBSTACLE_CATEGORY, TARGET_CATEGORY = 0b001, 0b010, 0b100
 CONTACT_KINDS: tuple[str, ...] = ("robot_obstacle", "robot_robot", "robot_target")
 
+# pymunk routes every attribute assignment through a Python-level __setattr__ (a typing mixin);
+# calling the property setters directly skips that in the substep loop, the env's hot path.
+_set_velocity = pymunk.Body.velocity.fset
+_set_angular_velocity = pymunk.Body.angular_velocity.fset
+
 
 @dataclass
 class _Mover:
@@ -222,8 +227,8 @@ class World:
                 self.robot_bodies, self.control_bodies, self.lagged_command.tolist(), strict=True
             ):
                 c, s = math.cos(body.angle), math.sin(body.angle)
-                control.velocity = (c * v - s * vn, s * v + c * vn)
-                control.angular_velocity = w
+                _set_velocity(control, (c * v - s * vn, s * v + c * vn))
+                _set_angular_velocity(control, w)
             self._drive_target()
             for mover in self._movers:
                 self._drive_mover(mover)
@@ -272,14 +277,17 @@ class World:
 
     def _drive_target(self) -> None:
         if self.target_control is not None:
-            self.target_control.velocity = tuple(self._desired_target_velocity)
+            _set_velocity(self.target_control, tuple(self._desired_target_velocity))
             return
-        velocity = self.target_body.velocity
+        body = self.target_body
+        velocity = body.velocity
         speed = velocity.length
         if speed > 0.0:
             slowed = max(0.0, speed - self.config.target.rolling_deceleration_mps2 * self.substep_s)
-            self.target_body.velocity = velocity * (slowed / speed)
-        self.target_body.angular_velocity *= 0.9
+            _set_velocity(body, velocity * (slowed / speed))
+        spin = body.angular_velocity
+        if spin != 0.0:
+            _set_angular_velocity(body, 0.9 * spin)
 
     def _drive_mover(self, mover: _Mover) -> None:
         spec = mover.spec
@@ -297,7 +305,7 @@ class World:
             delta = np.asarray(spec.path[mover.next_index]) - position
             distance = float(np.hypot(*delta))
         velocity = spec.speed_mps * delta / distance if distance > 1e-9 else np.zeros(2)
-        mover.body.velocity = (float(velocity[0]), float(velocity[1]))
+        _set_velocity(mover.body, (float(velocity[0]), float(velocity[1])))
 
     def _read_state(self) -> None:
         self.robot_pose = np.array(

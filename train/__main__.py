@@ -1,4 +1,4 @@
-"""Command lines: ``python -m train demo|evaluate|ablation ...`` (``--help`` on each)."""
+"""Command lines: ``python -m train demo|evaluate|ablation|collect|bc|dagger|ppo`` (--help)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,12 @@ from typing import Annotated
 import tyro
 
 from train.ablation import AblationArgs, ablation
+from train.bc import BCArgs, bc
+from train.collect import CollectArgs, collect
+from train.dagger import DAggerArgs, dagger
 from train.demo import DemoArgs, demo
 from train.evaluation import EvaluateArgs, evaluate
+from train.ppo import PPOArgs, ppo
 
 
 def main() -> None:
@@ -17,11 +21,23 @@ def main() -> None:
         Annotated[DemoArgs, tyro.conf.subcommand("demo")]
         | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
         | Annotated[AblationArgs, tyro.conf.subcommand("ablation")]
+        | Annotated[CollectArgs, tyro.conf.subcommand("collect")]
+        | Annotated[BCArgs, tyro.conf.subcommand("bc")]
+        | Annotated[DAggerArgs, tyro.conf.subcommand("dagger")]
+        | Annotated[PPOArgs, tyro.conf.subcommand("ppo")]
     )
     if isinstance(args, DemoArgs):
         demo(args)
     elif isinstance(args, AblationArgs):
         ablation(args)
+    elif isinstance(args, CollectArgs):
+        print(json.dumps(collect(args), indent=2))
+    elif isinstance(args, BCArgs):
+        print(json.dumps(bc(args), indent=2))
+    elif isinstance(args, DAggerArgs):
+        print(json.dumps(dagger(args), indent=2))
+    elif isinstance(args, PPOArgs):
+        print(json.dumps(ppo(args), indent=2))
     else:
         print(json.dumps(evaluate(args), indent=2))
 

@@ -1,0 +1,191 @@
+"""DAgger (Ross, Gordon and Bagnell, 2011) with the NMPFC as the expert.
+
+Iteration 0 trains a student by behaviour cloning on expert rollouts (or given demonstrations).
+Iteration ``i >= 1`` rolls out the mixture policy: per step and per robot the expert's action is
+executed with probability ``beta_i = beta0 * beta_decay ** i``, the student's otherwise; every
+visited observation is labelled with the expert's action for it (:mod:`baselines.rollout`), the
+rows are added to the data set and the student is retrained on all of it, starting from the
+previous student's weights (and keeping its observation statistics, fitted in iteration 0).
+
+Reset seeds: iteration 0's episode ``k`` uses ``seed + k``; iteration ``i``'s uses
+``seed + i * SEED_STRIDE + k``. Held-out evaluation seeds are the caller's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.bc import BCConfig, train_bc
+from baselines.dataset import Demonstrations
+from baselines.policy import LearnedPolicy
+from baselines.rollout import roll_out
+from baselines.scalars import summary_writer
+from envs import EnvConfig, ObservationLayout, Scenario
+
+SEED_STRIDE = 100_000
+"""Reset seeds of one iteration's episodes start this far from the previous iteration's."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class DAggerConfig:
+    """DAgger settings."""
+
+    iterations: int = 5
+    """Mixture-policy rounds after iteration 0 (0: behaviour cloning only)."""
+    expert_episodes: int = 20
+    """Expert episodes of iteration 0, when no demonstrations are given."""
+    episodes_per_iteration: int = 10
+    """Episodes rolled out with the mixture policy in each later iteration."""
+    beta0: float = 1.0
+    """Scale of the expert-execution probability ``beta_i = beta0 * beta_decay ** i``."""
+    beta_decay: float = 0.5
+    """Per-iteration factor of the expert-execution probability."""
+    seed: int = 0
+    """Seeds the episodes, the mixing draws and (through ``bc.seed``) training."""
+    num_envs: int = 4
+    """Environments run in lockstep (one batched NMPFC solve per step)."""
+    bc: BCConfig = field(default_factory=BCConfig)
+    """Training of each iteration's student."""
+
+    def __post_init__(self) -> None:
+        for name, least in (
+            ("iterations", 0),
+            ("expert_episodes", 1),
+            ("episodes_per_iteration", 1),
+            ("num_envs", 1),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < least:
+                raise ValueError(
+                    f"DAggerConfig.{name} must be an integer >= {least}, got {value!r}"
+                )
+        for name in ("beta0", "beta_decay"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"DAggerConfig.{name} must lie in [0, 1], got {value!r}")
+
+    def beta(self, iteration: int) -> float:
+        """Probability that the expert's action is executed in ``iteration`` (1 for 0)."""
+        return 1.0 if iteration == 0 else self.beta0 * self.beta_decay**iteration
+
+
+@dataclass(frozen=True)
+class DAggerResult:
+    """The last student, the aggregated data and one log row per iteration."""
+
+    policy: LearnedPolicy
+    demonstrations: Demonstrations
+    log: tuple[dict[str, Any], ...]
+
+
+StudentEvaluator = Callable[[LearnedPolicy], dict[str, Any]]
+"""Measures a student (e.g. success rate on held-out seeds); its dict joins the log row."""
+
+
+def run_dagger(
+    scenario: Scenario,
+    env_config: EnvConfig,
+    config: DAggerConfig,
+    *,
+    demonstrations: Demonstrations | None = None,
+    evaluate: StudentEvaluator | None = None,
+    tensorboard_dir: Path | None = None,
+    progress: bool = False,
+) -> DAggerResult:
+    """Run DAgger on ``scenario``.
+
+    Args:
+        scenario: where the student is rolled out.
+        env_config: environment configuration.
+        config: DAgger settings.
+        demonstrations: iteration 0's data instead of ``config.expert_episodes`` expert
+            rollouts (must match the environment's observation layout).
+        evaluate: called on every iteration's student; its values join that iteration's log
+            row and, when numeric, TensorBoard.
+        tensorboard_dir: TensorBoard logs: ``iteration_<i>/`` per student, ``dagger/`` for the
+            per-iteration values.
+        progress: show progress bars.
+    """
+    layout = ObservationLayout(env_config.max_team_size, env_config.max_obstacles_observed)
+    if demonstrations is None:
+        seeds = [config.seed + k for k in range(config.expert_episodes)]
+        data = roll_out(scenario, env_config, seeds, num_envs=config.num_envs, progress=progress)
+    else:
+        demonstrations.check_layout(layout)
+        data = demonstrations
+    log: list[dict[str, Any]] = []
+    with summary_writer(None if tensorboard_dir is None else tensorboard_dir / "dagger") as writer:
+        reporting = _Reporting(evaluate, tensorboard_dir, writer, progress)
+        student, row = _train_iteration(data, config, 0, None, reporting)
+        log.append(row)
+        for iteration in range(1, config.iterations + 1):
+            base = config.seed + iteration * SEED_STRIDE
+            data = data.concatenate(
+                roll_out(
+                    scenario,
+                    env_config,
+                    [base + k for k in range(config.episodes_per_iteration)],
+                    student=student,
+                    beta=config.beta(iteration),
+                    mixing_seed=base,
+                    num_envs=config.num_envs,
+                    iteration=iteration,
+                    progress=progress,
+                )
+            )
+            student, row = _train_iteration(data, config, iteration, student, reporting)
+            log.append(row)
+    student.metadata.update({"dagger_iterations": config.iterations, "dagger_log": log})
+    return DAggerResult(policy=student, demonstrations=data, log=tuple(log))
+
+
+@dataclass(frozen=True)
+class _Reporting:
+    """Where each iteration reports: the evaluator, TensorBoard, progress bars."""
+
+    evaluate: StudentEvaluator | None
+    tensorboard_dir: Path | None
+    writer: Any
+    progress: bool
+
+
+def _train_iteration(
+    data: Demonstrations,
+    config: DAggerConfig,
+    iteration: int,
+    init_from: LearnedPolicy | None,
+    reporting: _Reporting,
+) -> tuple[LearnedPolicy, dict[str, Any]]:
+    """Train the iteration's student on all the data so far; its log row."""
+    logs = reporting.tensorboard_dir
+    trained = train_bc(
+        data,
+        config.bc,
+        init_from=init_from,
+        tensorboard_dir=None if logs is None else logs / f"iteration_{iteration}",
+        progress=reporting.progress,
+    )
+    added = data.iteration == iteration
+    row: dict[str, Any] = {
+        "iteration": iteration,
+        "beta": config.beta(iteration),
+        "new_samples": int(added.sum()),
+        "samples": len(data),
+        "episodes": data.n_episodes,
+        "student_action_fraction": (
+            float(np.mean(~data.expert_executed[added])) if added.any() else 0.0
+        ),
+        **trained.summary(),
+    }
+    if reporting.evaluate is not None:
+        row.update(reporting.evaluate(trained.policy))
+    if reporting.writer is not None:
+        for name, value in row.items():
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                reporting.writer.add_scalar(f"dagger/{name}", value, iteration)
+    return trained.policy, row

@@ -1,0 +1,391 @@
+"""Learned policies: an SB3 ``ActorCriticPolicy`` as a :class:`controllers.Controller`.
+
+BC and DAgger train a Stable-Baselines3 ``ActorCriticPolicy`` built with the environment's own
+spaces, so PPO can start from it (same ``net_arch``, same features extractor). Observations are
+standardised inside the policy by :class:`ObservationScaler`, whose statistics are buffers of the
+``state_dict``: a checkpoint carries them, and so does a PPO model started from it.
+
+A checkpoint (``.pt``, ``torch.save``; read back with ``torch.load(weights_only=True)``) is a
+dict, format version 1:
+
+=================  =================================================================
+key                content
+=================  =================================================================
+format_version     1 (:data:`CHECKPOINT_VERSION`)
+kind               what trained it: ``behaviour_cloning`` or ``dagger``
+state_dict         the ``ActorCriticPolicy`` state dict (CPU tensors)
+state_dict_sha256  SHA-256 of the state dict's tensors, to detect corrupted bytes
+layout             ``max_team_size``, ``max_obstacles``, ``size`` of the observation
+net_arch           ``{"pi": [...], "vf": [...]}`` hidden layer sizes
+activation         ``tanh`` or ``relu``
+metadata           training summary (plain JSON values)
+=================  =================================================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+from torch.distributions import Normal
+
+from controllers.protocol import ACTION_SIZE, Controller
+from envs.layout import ObservationLayout
+
+CHECKPOINT_VERSION = 1
+"""Version of the checkpoint format this module writes and reads."""
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+SCALED_OBSERVATION_CLIP = 10.0
+"""Standardised observations are clipped to this many standard deviations."""
+
+MIN_SCALE = 1e-6
+"""Observation entries whose spread is below this keep scale 1 (e.g. unused padding slots)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PolicyArchitecture:
+    """Shape of the actor-critic network (the policy and value networks are alike)."""
+
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of both the policy and the value network (SB3's PPO default)."""
+    activation: Literal["tanh", "relu"] = "tanh"
+    """Hidden layer activation."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian action distribution (log of normalised
+    action units)."""
+
+    def __post_init__(self) -> None:
+        if not self.hidden_sizes or not all(
+            isinstance(width, int) and width >= 1 for width in self.hidden_sizes
+        ):
+            raise ValueError(
+                "PolicyArchitecture.hidden_sizes must be one or more positive integers, got "
+                f"{self.hidden_sizes!r}"
+            )
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(
+                f"PolicyArchitecture.activation must be one of {sorted(ACTIVATIONS)}, "
+                f"got {self.activation!r}"
+            )
+        if not np.isfinite(self.log_std_init):
+            raise ValueError(
+                f"PolicyArchitecture.log_std_init must be finite, got {self.log_std_init!r}"
+            )
+
+    @property
+    def net_arch(self) -> dict[str, list[int]]:
+        """SB3's ``net_arch``."""
+        return {"pi": list(self.hidden_sizes), "vf": list(self.hidden_sizes)}
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """``policy_kwargs`` for SB3 (``PPO("MlpPolicy", env, policy_kwargs=...)``)."""
+        return {
+            "net_arch": self.net_arch,
+            "activation_fn": ACTIVATIONS[self.activation],
+            "log_std_init": self.log_std_init,
+            "features_extractor_class": ObservationScaler,
+        }
+
+
+class ObservationScaler(BaseFeaturesExtractor):
+    """Standardises flat observations with fixed statistics kept as ``state_dict`` buffers.
+
+    The statistics start as the identity; :meth:`fit` sets them from training observations.
+    """
+
+    offset: torch.Tensor
+    scale: torch.Tensor
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        size = int(np.prod(observation_space.shape))
+        super().__init__(observation_space, features_dim=size)
+        self.register_buffer("offset", torch.zeros(size))
+        self.register_buffer("scale", torch.ones(size))
+
+    def fit(self, observations: NDArray[np.floating]) -> None:
+        """Set the statistics to the mean and standard deviation of ``observations``."""
+        obs = np.asarray(observations, dtype=np.float64)
+        spread = obs.std(axis=0)
+        # Entries that never vary (padding, masks of absent slots) would divide by ~0.
+        scale = np.where(spread > MIN_SCALE, spread, 1.0)
+        self.offset.copy_(torch.as_tensor(obs.mean(axis=0), dtype=torch.float32))
+        self.scale.copy_(torch.as_tensor(scale, dtype=torch.float32))
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        scaled = (observations.flatten(1) - self.offset) / self.scale
+        return torch.clamp(scaled, -SCALED_OBSERVATION_CLIP, SCALED_OBSERVATION_CLIP)
+
+
+def observation_space(layout: ObservationLayout) -> spaces.Box:
+    """The environment's per-robot observation space for ``layout``."""
+    return spaces.Box(-np.inf, np.inf, (layout.size,), np.float32)
+
+
+ACTION_SPACE = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+"""The environment's per-robot action space: the normalised command."""
+
+
+def build_policy(
+    layout: ObservationLayout, architecture: PolicyArchitecture, learning_rate: float = 3e-4
+) -> ActorCriticPolicy:
+    """A fresh ``ActorCriticPolicy`` for the environment's spaces (CPU, training mode off).
+
+    Args:
+        layout: observation layout of the environment.
+        architecture: network shape.
+        learning_rate: of the policy's own optimiser (used by PPO, not by BC).
+    """
+    policy = ActorCriticPolicy(
+        observation_space(layout),
+        ACTION_SPACE,
+        lambda _: learning_rate,
+        **architecture.policy_kwargs(),
+    )
+    policy.set_training_mode(False)
+    return policy
+
+
+def action_gaussian(policy: ActorCriticPolicy, observations: torch.Tensor) -> Normal:
+    """The policy's Gaussian over normalised actions for ``observations`` ``(B, size)``."""
+    distribution = policy.get_distribution(observations).distribution
+    if not isinstance(distribution, Normal):
+        raise TypeError(f"expected a Gaussian action distribution, got {type(distribution)}")
+    return distribution
+
+
+class EnvLike(Protocol):
+    """What :func:`load_policy` reads from the environment."""
+
+    layout: ObservationLayout
+
+
+class LearnedPolicy:
+    """An ``ActorCriticPolicy`` as a :class:`controllers.Controller` for one robot or a batch.
+
+    Deterministic actions are the Gaussian mean; stochastic ones are drawn from the policy's
+    Gaussian with the policy's own generator (seeded by :meth:`reset`). Both are clipped to
+    ``[-1, 1]``.
+
+    Args:
+        policy: the network.
+        layout: observation layout the network was built for.
+        architecture: its shape (written to checkpoints).
+        metadata: training summary (written to checkpoints; plain JSON values).
+    """
+
+    def __init__(
+        self,
+        policy: ActorCriticPolicy,
+        layout: ObservationLayout,
+        architecture: PolicyArchitecture,
+        metadata: dict[str, Any] | None = None,
+    ) -> None:
+        if policy.observation_space.shape != (layout.size,):
+            raise ValueError(
+                f"the policy takes observations of shape {policy.observation_space.shape}, "
+                f"the layout has size {layout.size}"
+            )
+        self.policy = policy
+        self.layout = layout
+        self.architecture = architecture
+        self.metadata = dict(metadata or {})
+        self._generator = torch.Generator().manual_seed(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reseed the generator of stochastic actions (when ``seed`` is given)."""
+        if seed is not None:
+            self._generator = torch.Generator().manual_seed(int(seed))
+
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: Any = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """Action ``(3,)`` or ``(B, 3)`` for observation ``(size,)`` or ``(B, size)``.
+
+        ``state`` and ``episode_start`` are accepted for SB3 compatibility; the policy is not
+        recurrent. A non-finite observation raises ``ValueError`` naming its row.
+        """
+        del state, episode_start
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != self.layout.size:
+            raise ValueError(
+                f"expected an observation ({self.layout.size},) or (B, {self.layout.size}), "
+                f"got {obs.shape}"
+            )
+        batch = obs.reshape(-1, self.layout.size)
+        bad = np.flatnonzero(~np.all(np.isfinite(batch), axis=1))
+        if bad.size:
+            raise ValueError(f"observation row {bad[0]} holds NaN or inf")
+        with torch.no_grad():
+            gaussian = action_gaussian(self.policy, torch.as_tensor(batch))
+            action = gaussian.mean
+            if not deterministic:
+                noise = torch.randn(action.shape, generator=self._generator)
+                action = action + gaussian.stddev * noise
+        actions = np.clip(action.numpy(), -1.0, 1.0).astype(np.float32)
+        return (actions[0] if obs.ndim == 1 else actions), None
+
+    def save(self, path: Path, kind: str) -> None:
+        """Write a checkpoint (the format of the module docstring).
+
+        Args:
+            path: destination ``.pt`` file.
+            kind: what trained the policy, e.g. ``behaviour_cloning``.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {name: tensor.detach().cpu() for name, tensor in self.policy.state_dict().items()}
+        # Written beside the target and renamed: an interrupted save leaves no truncated file.
+        temporary = path.with_name(f".{path.name}.partial")
+        torch.save(
+            {
+                "format_version": CHECKPOINT_VERSION,
+                "kind": kind,
+                "state_dict": state,
+                "state_dict_sha256": _state_digest(state),
+                "layout": {
+                    "max_team_size": self.layout.max_team_size,
+                    "max_obstacles": self.layout.max_obstacles,
+                    "size": self.layout.size,
+                },
+                "net_arch": self.architecture.net_arch,
+                "activation": self.architecture.activation,
+                # Through JSON so that only plain values reach the weights-only unpickler.
+                "metadata": json.loads(json.dumps(self.metadata)),
+            },
+            temporary,
+        )
+        os.replace(temporary, path)
+
+    @classmethod
+    def load(cls, path: Path, layout: ObservationLayout | None = None) -> LearnedPolicy:
+        """Read a checkpoint written by :meth:`save`.
+
+        Args:
+            path: the ``.pt`` file.
+            layout: if given, the observation layout the policy must have been built for.
+
+        Raises:
+            FileNotFoundError: no such file.
+            ValueError: a truncated or corrupt file, another format version, a missing entry,
+                weights that do not match the recorded network, or another observation layout.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no policy checkpoint at {path}")
+        try:
+            checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+        except (
+            RuntimeError,
+            EOFError,
+            OSError,
+            pickle.UnpicklingError,
+            zipfile.BadZipFile,
+        ) as error:
+            raise ValueError(
+                f"{path}: not a readable policy checkpoint (truncated or corrupt?): "
+                f"{str(error).splitlines()[0]}"
+            ) from error
+        try:
+            return cls._from_checkpoint(checkpoint, layout)
+        except (ValueError, TypeError, KeyError, AttributeError) as error:
+            raise ValueError(f"{path}: {error}") from error
+
+    @classmethod
+    def _from_checkpoint(cls, checkpoint: Any, layout: ObservationLayout | None) -> LearnedPolicy:
+        if not isinstance(checkpoint, dict) or "format_version" not in checkpoint:
+            raise ValueError("no format_version entry: not a policy checkpoint")
+        if checkpoint["format_version"] != CHECKPOINT_VERSION:
+            raise ValueError(
+                f"checkpoint format version {checkpoint['format_version']!r}; this library "
+                f"reads version {CHECKPOINT_VERSION}"
+            )
+        missing = sorted(
+            {"state_dict", "state_dict_sha256", "layout", "net_arch", "activation", "metadata"}
+            - set(checkpoint)
+        )
+        if missing:
+            raise ValueError(f"missing entries {missing}")
+        recorded = checkpoint["layout"]
+        mine = ObservationLayout(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
+        if mine.size != recorded["size"]:
+            raise ValueError(
+                f"layout entry says size {recorded['size']} but max_team_size="
+                f"{mine.max_team_size}, max_obstacles={mine.max_obstacles} give {mine.size}"
+            )
+        if layout is not None and (mine.max_team_size, mine.max_obstacles) != (
+            layout.max_team_size,
+            layout.max_obstacles,
+        ):
+            raise ValueError(
+                f"the policy was trained for observation size {mine.size} (max_team_size="
+                f"{mine.max_team_size}, max_obstacles={mine.max_obstacles}) but the environment "
+                f"has {layout.size} (max_team_size={layout.max_team_size}, max_obstacles="
+                f"{layout.max_obstacles})"
+            )
+        state = checkpoint["state_dict"]
+        if _state_digest(state) != checkpoint["state_dict_sha256"]:
+            raise ValueError("the weights do not match their checksum: the file is corrupted")
+        net_arch = checkpoint["net_arch"]
+        if net_arch["pi"] != net_arch["vf"]:
+            raise ValueError(f"net_arch pi and vf differ: {net_arch}")
+        architecture = PolicyArchitecture(
+            hidden_sizes=tuple(net_arch["pi"]), activation=checkpoint["activation"]
+        )
+        policy = build_policy(mine, architecture)
+        try:
+            policy.load_state_dict(state)
+        except RuntimeError as error:
+            raise ValueError(f"the weights do not fit net_arch {net_arch}: {error}") from error
+        metadata = {"kind": checkpoint.get("kind"), **checkpoint["metadata"]}
+        return cls(policy, mine, architecture, metadata)
+
+
+def _state_digest(state: dict[str, torch.Tensor]) -> str:
+    """SHA-256 over the names, shapes, dtypes and bytes of a state dict's tensors."""
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        tensor = state[name].detach().cpu().contiguous()
+        digest.update(f"{name}:{tuple(tensor.shape)}:{tensor.dtype};".encode())
+        digest.update(tensor.numpy().tobytes())
+    return digest.hexdigest()
+
+
+def load_policy(path: Path | str, env: EnvLike) -> Controller:
+    """The trained policy in ``path`` as a :class:`controllers.Controller` for ``env``.
+
+    ``.pt`` files are BC and DAgger checkpoints (:meth:`LearnedPolicy.load`), ``.zip`` files SB3
+    PPO models (:func:`baselines.ppo.load_ppo`). Either is checked against ``env.layout``.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: an unknown suffix, an unreadable file or another observation layout.
+    """
+    path = Path(path)
+    if path.suffix == ".pt":
+        return LearnedPolicy.load(path, env.layout)
+    if path.suffix == ".zip":
+        from baselines.ppo import load_ppo  # baselines.ppo imports this module
+
+        return load_ppo(path, env.layout)
+    raise ValueError(
+        f"{path}: unknown policy file type {path.suffix!r}; expected .pt (BC, DAgger) or .zip (PPO)"
+    )

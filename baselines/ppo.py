@@ -1,0 +1,234 @@
+"""PPO with parameter sharing (one policy for every robot), optionally started from BC or DAgger.
+
+The team runs as an SB3 ``VecEnv`` through :func:`envs.vector.make_sb3_vec_env` (every robot a
+row). The policy is built like the imitation students (:class:`baselines.policy.PolicyArchitecture`
+with the :class:`~baselines.policy.ObservationScaler` features extractor), so ``init_from``
+copies a BC or DAgger ``state_dict`` into it unchanged, observation statistics included.
+
+A saved model is SB3's ``.zip`` with one extra attribute, ``observation_layout``
+(``max_team_size``, ``max_obstacles``, ``size``), checked by :func:`load_ppo`. SB3 unpickles
+parts of a ``.zip`` when loading it: load only files you trust.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from tqdm import tqdm
+
+from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture
+from envs import EnvConfig, ObservationLayout, Scenario
+from envs.vector import make_sb3_vec_env
+
+
+@dataclass(frozen=True, kw_only=True)
+class PPOConfig:
+    """PPO settings (SB3's names; a timestep is one robot-step)."""
+
+    timesteps: int = 200_000
+    """Robot-steps to train for (every robot of every environment counts)."""
+    num_envs: int = 4
+    """Copies of the team stepped together."""
+    n_steps: int = 256
+    """Steps per robot row between updates."""
+    batch_size: int = 256
+    """Minibatch size (robot-steps)."""
+    n_epochs: int = 10
+    """Passes over each rollout."""
+    learning_rate: float = 3e-4
+    """Adam step size."""
+    gamma: float = 0.99
+    """Discount per control period."""
+    seed: int = 0
+    """Seeds the networks, the environments and the action noise."""
+    architecture: PolicyArchitecture = field(default_factory=PolicyArchitecture)
+    """Network shape (ignored with ``init_from``, which brings its own)."""
+
+    def __post_init__(self) -> None:
+        for name in ("timesteps", "num_envs", "n_steps", "batch_size", "n_epochs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"PPOConfig.{name} must be an integer >= 1, got {value!r}")
+        if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(
+                f"PPOConfig.learning_rate must be positive, got {self.learning_rate!r}"
+            )
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"PPOConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+
+
+class _TqdmCallback(BaseCallback):
+    """A tqdm bar over timesteps (SB3's own bar needs ``rich``)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self._bar = tqdm(total=total, desc="ppo", unit="step")
+
+    def _on_step(self) -> bool:
+        self._bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self._bar.close()
+
+
+def make_ppo(
+    scenario: Scenario,
+    env_config: EnvConfig,
+    config: PPOConfig,
+    *,
+    init_from: LearnedPolicy | None = None,
+    tensorboard_dir: Path | None = None,
+) -> PPO:
+    """An untrained PPO model on ``scenario``, its policy copied from ``init_from`` if given.
+
+    Args:
+        scenario: the scenario to train on.
+        env_config: environment configuration.
+        config: PPO settings.
+        init_from: a BC or DAgger student whose weights (policy, value net, log std and
+            observation statistics) PPO starts from; its architecture replaces
+            ``config.architecture``.
+        tensorboard_dir: SB3's ``tensorboard_log`` (skipped when TensorBoard is missing).
+
+    Raises:
+        ValueError: ``init_from`` was trained for another observation layout.
+    """
+    layout = ObservationLayout(env_config.max_team_size, env_config.max_obstacles_observed)
+    architecture = config.architecture
+    if init_from is not None:
+        if (init_from.layout.max_team_size, init_from.layout.max_obstacles) != (
+            layout.max_team_size,
+            layout.max_obstacles,
+        ):
+            raise ValueError(
+                f"init_from was trained for observation size {init_from.layout.size}, the "
+                f"environment's is {layout.size}"
+            )
+        architecture = init_from.architecture
+    model = PPO(
+        "MlpPolicy",
+        make_sb3_vec_env(scenario, config.num_envs, env_config),
+        learning_rate=config.learning_rate,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.n_epochs,
+        gamma=config.gamma,
+        policy_kwargs=architecture.policy_kwargs(),
+        tensorboard_log=_tensorboard_log(tensorboard_dir),
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+    if init_from is not None:
+        model.policy.load_state_dict(init_from.policy.state_dict())
+    # Saved with the model (SB3 keeps the model's attributes) and checked by load_ppo.
+    model.observation_layout = {  # type: ignore[attr-defined]
+        "max_team_size": layout.max_team_size,
+        "max_obstacles": layout.max_obstacles,
+        "size": layout.size,
+    }
+    return model
+
+
+def train_ppo(
+    scenario: Scenario,
+    env_config: EnvConfig,
+    config: PPOConfig,
+    *,
+    init_from: LearnedPolicy | None = None,
+    tensorboard_dir: Path | None = None,
+    progress: bool = False,
+) -> PPO:
+    """Train PPO on ``scenario`` for ``config.timesteps`` (arguments as :func:`make_ppo`).
+
+    Args:
+        scenario: the scenario to train on.
+        env_config: environment configuration.
+        config: PPO settings.
+        init_from: a BC or DAgger student to start from.
+        tensorboard_dir: SB3's ``tensorboard_log``.
+        progress: show a progress bar.
+    """
+    model = make_ppo(
+        scenario, env_config, config, init_from=init_from, tensorboard_dir=tensorboard_dir
+    )
+    venv = model.get_env()
+    callback = _TqdmCallback(config.timesteps) if progress else None
+    model.learn(total_timesteps=config.timesteps, callback=callback)
+    if venv is not None:
+        venv.close()
+    return model
+
+
+def _tensorboard_log(directory: Path | None) -> str | None:
+    """SB3 raises when asked for TensorBoard logs without TensorBoard installed: skip them."""
+    if directory is None:
+        return None
+    try:
+        import torch.utils.tensorboard  # noqa: F401
+    except ImportError:
+        return None
+    return str(directory)
+
+
+def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPolicy:
+    """The policy of an SB3 PPO ``.zip`` saved from :func:`train_ppo`, as a :class:`LearnedPolicy`.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: an unreadable file, one without ``observation_layout``, or one trained for
+            another layout than ``layout``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no PPO model at {path}")
+    # SB3 asserts that the archive holds its data entry, so an AssertionError is a bad file too.
+    try:
+        model = PPO.load(path, device="cpu")
+    except (
+        zipfile.BadZipFile,
+        AssertionError,
+        ValueError,
+        KeyError,
+        RuntimeError,
+        EOFError,
+        OSError,
+    ) as error:
+        raise ValueError(
+            f"{path}: not a readable SB3 PPO model (truncated or corrupt?): {error}"
+        ) from error
+    recorded: dict[str, Any] | None = getattr(model, "observation_layout", None)
+    if not isinstance(recorded, dict):
+        raise ValueError(f"{path}: no observation_layout: not saved by baselines.ppo.train_ppo")
+    mine = ObservationLayout(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
+    if layout is not None and (mine.max_team_size, mine.max_obstacles) != (
+        layout.max_team_size,
+        layout.max_obstacles,
+    ):
+        raise ValueError(
+            f"{path}: the policy was trained for observation size {mine.size} (max_team_size="
+            f"{mine.max_team_size}, max_obstacles={mine.max_obstacles}) but the environment has "
+            f"{layout.size} (max_team_size={layout.max_team_size}, max_obstacles="
+            f"{layout.max_obstacles})"
+        )
+    policy = model.policy
+    activation = {cls: name for name, cls in ACTIVATIONS.items()}.get(policy.activation_fn)
+    net_arch = policy.net_arch
+    if activation is None or not isinstance(net_arch, dict) or net_arch["pi"] != net_arch["vf"]:
+        raise ValueError(f"{path}: the network was not built by baselines.ppo.make_ppo")
+    architecture = PolicyArchitecture(
+        hidden_sizes=tuple(net_arch["pi"]),
+        activation=activation,  # type: ignore[arg-type]
+        log_std_init=policy.log_std_init,
+    )
+    policy.set_training_mode(False)
+    return LearnedPolicy(
+        policy, mine, architecture, {"kind": "ppo", "timesteps": model.num_timesteps}
+    )

@@ -1,0 +1,214 @@
+"""Expert-labelled rollouts: several environments in lockstep, one batched NMPFC solve per step.
+
+:func:`roll_out` plays episodes and labels every live robot's observation with the NMPFC action
+for it. The expert is the NMPFC as it runs (:meth:`controllers.NMPFC.predict`): each robot's
+stream of observations keeps its own warm start, the previous solution shifted by one period,
+so a label is what that robot's NMPFC would command after planning along the same trajectory.
+(Measured: cold-started solves, a pure function of the observation, make a weaker expert:
+with 0.3 m start jitter, 12 of 12 open_field episodes succeeded warm, 7 of 12 cold; 8 of 12
+paper_wall episodes either way.)
+
+With a ``student`` and ``beta < 1`` the executed action is the expert's with probability
+``beta`` and the student's otherwise, drawn per step per robot (DAgger's mixture policy); the
+label is always the expert's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from baselines.dataset import Demonstrations
+from controllers import NMPFC, Controller
+from controllers.nmpfc.controller import STATUS_OK
+from controllers.nmpfc.solver import shift_controls
+from envs import TERM_KEYS, EnvConfig, Scenario, target_tracking_v0
+from envs.env import TargetTrackingEnv
+
+
+class ExpertLabeller:
+    """The NMPFC over many robots' observation streams at once, one warm start per stream.
+
+    Row for row this is :meth:`controllers.NMPFC.predict` of one NMPFC instance per stream.
+
+    Args:
+        expert: the NMPFC (its own warm-start memory is not used).
+        n_streams: number of streams (e.g. environments times robots).
+    """
+
+    def __init__(self, expert: NMPFC, n_streams: int) -> None:
+        self.expert = expert
+        shape = (n_streams, expert.config.control_horizon, 3)
+        self._warm_starts = np.full(shape, np.nan)
+
+    def reset(self) -> None:
+        """Every stream starts cold (new episodes)."""
+        self._warm_starts[:] = np.nan
+
+    def label(
+        self, streams: NDArray[np.intp], observations: NDArray[np.float32]
+    ) -> NDArray[np.float32]:
+        """Expert actions ``(B, 3)`` for one observation ``(B, size)`` of each of ``streams``."""
+        result = self.expert.solve_batch(observations, self._warm_starts[streams])
+        # As NMPFC.predict: after a safe stop there is no plan worth continuing.
+        planned = np.array([status == STATUS_OK for status in result.status])
+        self._warm_starts[streams] = np.where(
+            planned[:, None, None], shift_controls(result.controls), np.nan
+        )
+        return result.actions
+
+
+def roll_out(
+    scenario: Scenario,
+    env_config: EnvConfig,
+    seeds: Sequence[int],
+    *,
+    student: Controller | None = None,
+    beta: float = 1.0,
+    mixing_seed: int = 0,
+    num_envs: int = 4,
+    iteration: int = 0,
+    progress: bool = False,
+) -> Demonstrations:
+    """Play one episode per seed and return every agent-step labelled by the expert.
+
+    Rows are ordered by episode, step, agent. The same arguments give the same rows; without
+    mixing also for any ``num_envs`` (the batched solve treats every row independently).
+
+    Args:
+        scenario: the scenario to play.
+        env_config: environment configuration.
+        seeds: reset seed of each episode; episode ids are positions in this sequence.
+        student: the policy mixed with the expert when ``beta < 1`` (its batched
+            ``predict`` is called on all live robots at once, deterministically).
+        beta: probability that the expert's action is the one executed, per step per robot.
+        mixing_seed: seed of the draws that choose between expert and student.
+        num_envs: environments run in lockstep (their robots form one batched solve).
+        iteration: stored in the ``iteration`` column.
+        progress: show a progress bar over environment steps.
+
+    Raises:
+        ValueError: no seeds, ``num_envs < 1``, ``beta`` outside ``[0, 1]``, or ``beta < 1``
+            without a student.
+    """
+    if len(seeds) == 0:
+        raise ValueError("seeds must name at least one episode")
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must lie in [0, 1], got {beta}")
+    if beta < 1.0 and student is None:
+        raise ValueError("beta < 1 mixes in a student's actions: a student is required")
+    envs = [
+        target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
+        for _ in range(min(num_envs, len(seeds)))
+    ]
+    labeller = ExpertLabeller(NMPFC.from_env(envs[0]), len(envs) * envs[0].n_robots)
+    mixing = _Mixing(student, beta, np.random.default_rng(mixing_seed))
+    seed_array = np.asarray(seeds, dtype=np.int64)
+    parts: list[dict[str, NDArray[np.generic]]] = []
+    bar = tqdm(
+        total=len(seeds) * envs[0].max_steps,
+        desc=f"rollouts on {scenario.name}",
+        unit="step",
+        disable=not progress,
+    )
+    with bar:
+        for first in range(0, len(seeds), len(envs)):
+            episodes = np.arange(first, min(first + len(envs), len(seeds)))
+            chunk = envs[: len(episodes)]
+            observations = [
+                env.reset(seed=int(seed_array[episode]))[0]
+                for env, episode in zip(chunk, episodes, strict=True)
+            ]
+            labeller.reset()
+            for rows in _lockstep(chunk, observations, labeller, mixing, bar):
+                rows["seed"] = seed_array[episodes[rows["episode"]]]
+                rows["episode"] = episodes[rows["episode"]]
+                parts.append(rows)
+    # One canonical row order, whatever the number of environments in lockstep.
+    columns = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+    order = np.lexsort((columns["agent"], columns["step"], columns["episode"]))
+    columns = {name: values[order] for name, values in columns.items()}
+    n = len(columns["episode"])
+    layout = envs[0].layout
+    return Demonstrations(
+        max_team_size=layout.max_team_size,
+        max_obstacles=layout.max_obstacles,
+        scenario=np.full(n, scenario.name),
+        iteration=np.full(n, iteration, dtype=np.int64),
+        **columns,
+    )
+
+
+class _Mixing:
+    """DAgger's choice between the expert's and the student's action, per step per robot."""
+
+    def __init__(self, student: Controller | None, beta: float, rng: np.random.Generator) -> None:
+        self.student = student
+        self.beta = beta
+        self.rng = rng
+
+    def choose(
+        self, observations: NDArray[np.float32], labels: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+        """The executed actions and whether each one is the expert's."""
+        if self.student is None or self.beta >= 1.0:
+            return labels, np.ones(len(labels), dtype=bool)
+        expert_executed = self.rng.random(len(labels)) < self.beta
+        student_actions, _ = self.student.predict(observations, deterministic=True)
+        return np.where(expert_executed[:, None], labels, student_actions), expert_executed
+
+
+def _lockstep(
+    chunk: list[TargetTrackingEnv],
+    observations: list[dict[str, NDArray[np.float32]]],
+    labeller: ExpertLabeller,
+    mixing: _Mixing,
+    bar: tqdm,
+) -> Iterator[dict[str, NDArray[np.generic]]]:
+    """Step freshly reset environments together until all are done; yield each step's rows.
+
+    ``observations`` are those the resets returned. The ``episode`` column holds the
+    environment's position in ``chunk``.
+    """
+    n_robots = chunk[0].n_robots
+    while any(env.agents for env in chunk):
+        live = [
+            (k, i)
+            for k, env in enumerate(chunk)
+            for i, agent in enumerate(env.possible_agents)
+            if agent in env.agents
+        ]
+        env_index = np.array([k for k, _ in live], dtype=np.int64)
+        agent_index = np.array([i for _, i in live], dtype=np.int64)
+        names = [chunk[k].possible_agents[i] for k, i in live]
+        obs = np.stack([observations[k][name] for (k, _), name in zip(live, names, strict=True)])
+        step = np.array([chunk[k].step_count for k, _ in live], dtype=np.int64)
+        labels = labeller.label(env_index * n_robots + agent_index, obs)
+        executed, expert_executed = mixing.choose(obs, labels)
+        cost_terms = np.empty((len(live), len(TERM_KEYS)))
+        for k, env in enumerate(chunk):
+            rows = np.flatnonzero(env_index == k)
+            if rows.size == 0:
+                continue
+            agents = [names[r] for r in rows]
+            observations[k], _, _, _, infos = env.step(
+                dict(zip(agents, executed[rows], strict=True))
+            )
+            cost_terms[rows] = [[infos[a]["cost_terms"][key] for key in TERM_KEYS] for a in agents]
+            bar.update(1)
+        yield {
+            "observations": obs.astype(np.float32),
+            "actions": labels,
+            "expert_executed": expert_executed,
+            "episode": env_index,
+            "agent": agent_index,
+            "step": step,
+            "cost_terms": cost_terms,
+        }
+    # Environments that ended early would leave the bar short of its total.
+    bar.update(sum(env.max_steps - env.step_count for env in chunk))

@@ -1,0 +1,62 @@
+"""DAgger: mixture rollouts add expert-labelled student states; the beta schedule; the log."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines import BCConfig, DAggerConfig, roll_out, run_dagger
+from controllers import NMPFC, ZeroPolicy
+from envs import EnvConfig, target_tracking_v0
+
+
+def test_an_iteration_adds_student_states_labelled_by_the_nmpfc(tiny_demos, tiny_scenario):
+    measured = []
+
+    def evaluate(policy):
+        measured.append(policy)
+        return {"success_rate": 0.25}
+
+    config = DAggerConfig(
+        iterations=1, episodes_per_iteration=2, beta0=0.5, beta_decay=1.0, bc=BCConfig(epochs=2)
+    )
+    result = run_dagger(
+        tiny_scenario, EnvConfig(), config, demonstrations=tiny_demos, evaluate=evaluate
+    )
+    data = result.demonstrations
+    added = data.subset(data.iteration == 1)
+    assert len(data) == len(tiny_demos) + len(added) and len(added) == 2 * 20 * 2
+    assert added.n_episodes == 2 and set(added.episode).isdisjoint(tiny_demos.episode)
+    # About half the executed actions were the student's (beta = 0.5).
+    assert 0.3 < np.mean(~added.expert_executed) < 0.7
+    env = target_tracking_v0.parallel_env(scenario=tiny_scenario)
+    for episode in np.unique(added.episode):
+        for agent in range(2):
+            rows = np.flatnonzero((added.episode == episode) & (added.agent == agent))
+            expert = NMPFC.from_env(env)
+            labels = np.stack([expert.predict(obs)[0] for obs in added.observations[rows]])
+            np.testing.assert_array_equal(labels, added.actions[rows])
+    assert [row["iteration"] for row in result.log] == [0, 1]
+    assert [row["beta"] for row in result.log] == [1.0, 0.5]
+    assert result.log[1]["samples"] == len(data) and result.log[1]["success_rate"] == 0.25
+    assert measured[-1] is result.policy and len(measured) == 2
+    assert result.policy.metadata["dagger_iterations"] == 1
+
+
+def test_beta_zero_executes_only_the_student(tiny_scenario):
+    data = roll_out(tiny_scenario, EnvConfig(), [5], student=ZeroPolicy(), beta=0.0)
+    last_action = data.layout.unpack(data.observations)["last_action"]
+    # The stop command was executed throughout, while the expert asked for motion.
+    assert np.all(last_action == 0.0) and not np.any(data.expert_executed)
+    assert np.abs(data.actions).max() > 0.5
+
+
+def test_beta_schedule_and_settings():
+    config = DAggerConfig(beta0=0.8, beta_decay=0.5)
+    assert [config.beta(i) for i in range(3)] == [1.0, 0.4, 0.2]
+    with pytest.raises(ValueError, match="DAggerConfig.beta_decay"):
+        DAggerConfig(beta_decay=1.5)
+    with pytest.raises(ValueError, match="DAggerConfig.episodes_per_iteration"):
+        DAggerConfig(episodes_per_iteration=0)
+    with pytest.raises(ValueError, match="a student is required"):
+        roll_out(target_tracking_v0.parallel_env().scenario, EnvConfig(), [0], beta=0.5)

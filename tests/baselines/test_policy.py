@@ -1,0 +1,126 @@
+"""LearnedPolicy: the Controller protocol, checkpoints, and the errors for bad checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from baselines import CHECKPOINT_VERSION, LearnedPolicy, load_policy
+from controllers import Controller
+from envs import EnvConfig, target_tracking_v0
+
+
+def test_is_a_controller_with_batched_and_single_predict(tiny_policy, tiny_demos):
+    assert isinstance(tiny_policy, Controller)
+    observations = tiny_demos.observations[:5]
+    actions, state = tiny_policy.predict(observations)
+    assert state is None and actions.shape == (5, 3) and actions.dtype == np.float32
+    single, _ = tiny_policy.predict(observations[2])
+    np.testing.assert_allclose(single, actions[2], atol=1e-6)  # batched matmul rounding
+    with torch.no_grad():
+        gaussian = tiny_policy.policy.get_distribution(torch.as_tensor(observations)).distribution
+    np.testing.assert_array_equal(actions, np.clip(gaussian.mean.numpy(), -1, 1))
+
+
+def test_stochastic_actions_are_seeded_by_reset(tiny_policy, tiny_demos):
+    observations = tiny_demos.observations[:8]
+    tiny_policy.reset(seed=3)
+    first, _ = tiny_policy.predict(observations, deterministic=False)
+    tiny_policy.reset(seed=3)
+    second, _ = tiny_policy.predict(observations, deterministic=False)
+    np.testing.assert_array_equal(first, second)
+    assert np.all(np.abs(first) <= 1.0)
+    assert not np.array_equal(first, tiny_policy.predict(observations)[0])
+
+
+def test_bad_observations_are_refused(tiny_policy, tiny_demos):
+    with pytest.raises(ValueError, match=r"expected an observation \(140,\)"):
+        tiny_policy.predict(np.zeros(12))
+    bad = tiny_demos.observations[:3].copy()
+    bad[1, 0] = np.inf
+    with pytest.raises(ValueError, match="observation row 1 holds NaN or inf"):
+        tiny_policy.predict(bad)
+
+
+def test_checkpoint_round_trip_gives_identical_actions(tiny_policy, tiny_demos, tmp_path):
+    path = tmp_path / "bc.pt"
+    tiny_policy.save(path, kind="behaviour_cloning")
+    checkpoint = torch.load(path, weights_only=True)
+    assert checkpoint["format_version"] == CHECKPOINT_VERSION
+    assert checkpoint["layout"] == {"max_team_size": 8, "max_obstacles": 8, "size": 140}
+    assert checkpoint["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
+    env = target_tracking_v0.parallel_env(scenario="paper_wall")
+    loaded = load_policy(path, env)
+    assert isinstance(loaded, LearnedPolicy)
+    np.testing.assert_array_equal(
+        loaded.predict(tiny_demos.observations)[0], tiny_policy.predict(tiny_demos.observations)[0]
+    )
+    assert loaded.metadata["kind"] == "behaviour_cloning"
+    assert loaded.metadata["samples"] == len(tiny_demos)
+
+
+@pytest.fixture
+def checkpoint_path(tiny_policy, tmp_path):
+    path = tmp_path / "good.pt"
+    tiny_policy.save(path, kind="behaviour_cloning")
+    return path
+
+
+def _edited(checkpoint_path, tmp_path, edit):
+    checkpoint = torch.load(checkpoint_path, weights_only=True)
+    edit(checkpoint)
+    path = tmp_path / "edited.pt"
+    torch.save(checkpoint, path)
+    return path
+
+
+def test_corrupted_checkpoints_are_refused(checkpoint_path, tmp_path):
+    raw = checkpoint_path.read_bytes()
+    (tmp_path / "truncated.pt").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ValueError, match="not a readable policy checkpoint"):
+        LearnedPolicy.load(tmp_path / "truncated.pt")
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match="not a readable policy checkpoint"):
+        LearnedPolicy.load(tmp_path / "garbage.pt")
+
+    def perturb(checkpoint):
+        checkpoint["state_dict"]["action_net.weight"][0, 0] += 1.0
+
+    with pytest.raises(ValueError, match="checksum: the file is corrupted"):
+        LearnedPolicy.load(_edited(checkpoint_path, tmp_path, perturb))
+
+
+def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, tmp_path):
+    def new_version(checkpoint):
+        checkpoint["format_version"] = CHECKPOINT_VERSION + 1
+
+    with pytest.raises(ValueError, match="format version 2; this library reads version 1"):
+        LearnedPolicy.load(_edited(checkpoint_path, tmp_path, new_version))
+
+    small = target_tracking_v0.parallel_env(
+        scenario="paper_wall", config=EnvConfig(max_team_size=4)
+    )
+    with pytest.raises(ValueError, match="trained for observation size 140 .* has 108"):
+        load_policy(checkpoint_path, small)
+
+    def other_net(checkpoint):
+        checkpoint["net_arch"] = {"pi": [32], "vf": [32]}
+
+    with pytest.raises(ValueError, match="do not fit net_arch"):
+        LearnedPolicy.load(_edited(checkpoint_path, tmp_path, other_net))
+
+    def no_layout(checkpoint):
+        del checkpoint["layout"]
+
+    with pytest.raises(ValueError, match=r"missing entries \['layout'\]"):
+        LearnedPolicy.load(_edited(checkpoint_path, tmp_path, no_layout))
+
+
+def test_unknown_files_are_refused(tmp_path):
+    env = target_tracking_v0.parallel_env(scenario="paper_wall")
+    (tmp_path / "policy.onnx").write_bytes(b"")
+    with pytest.raises(ValueError, match="unknown policy file type '.onnx'"):
+        load_policy(tmp_path / "policy.onnx", env)
+    with pytest.raises(FileNotFoundError):
+        load_policy(tmp_path / "missing.pt", env)

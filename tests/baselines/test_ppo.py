@@ -1,0 +1,38 @@
+"""PPO: started from a BC student it acts exactly like it; saved models load for the harness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines import PPOConfig, load_policy, make_ppo, train_ppo
+from envs import EnvConfig, get_scenario, target_tracking_v0
+
+TINY_PPO = PPOConfig(timesteps=32, n_steps=16, batch_size=32, n_epochs=1, num_envs=1)
+SCENARIO = get_scenario("paper_wall", time_limit_s=0.4)
+
+
+def test_init_from_copies_the_student(tiny_policy, tiny_demos):
+    model = make_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
+    ppo_actions, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
+    np.testing.assert_array_equal(ppo_actions, tiny_policy.predict(tiny_demos.observations)[0])
+
+
+def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tiny_demos, tmp_path):
+    model = train_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
+    model.save(tmp_path / "ppo.zip")
+    policy = load_policy(tmp_path / "ppo.zip", target_tracking_v0.parallel_env())
+    expected, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
+    np.testing.assert_array_equal(policy.predict(tiny_demos.observations)[0], expected)
+    small = target_tracking_v0.parallel_env(config=EnvConfig(max_team_size=4))
+    with pytest.raises(ValueError, match="trained for observation size 140"):
+        load_policy(tmp_path / "ppo.zip", small)
+    raw = (tmp_path / "ppo.zip").read_bytes()
+    (tmp_path / "truncated.zip").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ValueError, match="not a readable SB3 PPO model"):
+        load_policy(tmp_path / "truncated.zip", small)
+
+
+def test_init_from_another_layout_is_refused(tiny_policy):
+    with pytest.raises(ValueError, match="init_from was trained for observation size 140"):
+        make_ppo(SCENARIO, EnvConfig(max_team_size=4), TINY_PPO, init_from=tiny_policy)
