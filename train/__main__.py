@@ -1,4 +1,7 @@
-"""Command lines: ``python -m train demo|evaluate|ablation|collect|bc|dagger|ppo`` (--help)."""
+"""Command lines: ``python -m train demo|evaluate|ablation|benchmark|collect|bc|dagger|ppo``.
+
+``python -m train --help`` lists them; ``python -m train <command> --help`` gives the options.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +12,7 @@ import tyro
 
 from train.ablation import AblationArgs, ablation
 from train.bc import BCArgs, bc
+from train.benchmark import BenchmarkArgs, benchmark
 from train.collect import CollectArgs, collect
 from train.dagger import DAggerArgs, dagger
 from train.demo import DemoArgs, demo
@@ -21,6 +25,7 @@ def main() -> None:
         Annotated[DemoArgs, tyro.conf.subcommand("demo")]
         | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
         | Annotated[AblationArgs, tyro.conf.subcommand("ablation")]
+        | Annotated[BenchmarkArgs, tyro.conf.subcommand("benchmark")]
         | Annotated[CollectArgs, tyro.conf.subcommand("collect")]
         | Annotated[BCArgs, tyro.conf.subcommand("bc")]
         | Annotated[DAggerArgs, tyro.conf.subcommand("dagger")]
@@ -30,6 +35,8 @@ def main() -> None:
         demo(args)
     elif isinstance(args, AblationArgs):
         ablation(args)
+    elif isinstance(args, BenchmarkArgs):
+        benchmark(args)
     elif isinstance(args, CollectArgs):
         print(json.dumps(collect(args), indent=2))
     elif isinstance(args, BCArgs):
