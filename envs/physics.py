@@ -35,8 +35,8 @@ CONTACT_KINDS: tuple[str, ...] = ("robot_obstacle", "robot_robot", "robot_target
 
 # pymunk routes every attribute assignment through a Python-level __setattr__ (a typing mixin);
 # calling the property setters directly skips that in the substep loop, the env's hot path.
-_set_velocity = pymunk.Body.velocity.fset
-_set_angular_velocity = pymunk.Body.angular_velocity.fset
+_set_velocity = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
+_set_angular_velocity = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
 
 
 @dataclass

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from controllers import NMPFC
-from envs import AVOIDANCE_FORMS, EnvConfig
+from envs import EnvConfig
+from envs.cost_terms import AvoidanceForm
 from envs.env import TargetTrackingEnv
 from train.evaluation import EvaluateArgs, evaluate
 from train.metrics import ConvergenceCriteria
@@ -44,16 +45,17 @@ class AblationArgs:
 @dataclass(frozen=True)
 class Variant:
     name: str
-    avoidance_form: str
+    avoidance_form: AvoidanceForm
     protection_zones: bool
     detour: bool = True
 
 
 def variants() -> list[Variant]:
     """Every form with protection zones on and off, and the paper's cost without the detour."""
+    forms: tuple[AvoidanceForm, ...] = ("linear", "inverse_square", "repulsive")
     out = [
         Variant(f"{form}, zones {'on' if zones else 'off'}", form, zones)
-        for form in AVOIDANCE_FORMS
+        for form in forms
         for zones in (True, False)
     ]
     out.append(Variant("linear, zones on, no detour (paper's cost only)", "linear", True, False))

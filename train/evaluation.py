@@ -96,24 +96,13 @@ def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controlle
         return {a: RandomPolicy(seed=i) for i, a in enumerate(agents)}
     path = Path(policy)
     if path.exists():
-        loader = _learned_policy_loader()
-        if loader is None:
-            raise ValueError(
-                f"policy file {path}: loading trained policies needs baselines.load_policy"
-            )
-        shared = loader(path, env)
+        from baselines import load_policy
+
+        shared = load_policy(path, env)
         return {a: shared for a in agents}
     raise ValueError(
         f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
     )
-
-
-def _learned_policy_loader() -> Callable[[Path, TargetTrackingEnv], Controller] | None:
-    try:
-        from baselines import load_policy  # type: ignore[attr-defined]
-    except ImportError:
-        return None
-    return load_policy  # type: ignore[no-any-return]
 
 
 def run_episode(
