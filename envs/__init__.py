@@ -7,6 +7,10 @@ registry (:func:`list_scenarios`, :func:`get_scenario`), :class:`EnvConfig`.
 
 from __future__ import annotations
 
+from envs import _numba_cache
+
+_numba_cache.configure()  # before any module below defines a compiled kernel
+
 import gymnasium
 
 from envs import target_tracking_v0

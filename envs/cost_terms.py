@@ -3,20 +3,22 @@
 One implementation serves the environment's reward and ``infos["cost_terms"]``, the NMPFC's
 objective (summed over its prediction horizon) and the plots. Every function broadcasts over
 leading axes, so the same code evaluates one state or a batch of candidates x horizon steps.
+Each is a compiled gufunc over a compiled one-state form (``*_value``), which compiled callers
+such as the NMPFC's objective kernel call directly.
 
 Readings taken (DESIGN.md section 4):
 
-===== ======================================================= =====================================
-key   term (unweighted)                                        note
-===== ======================================================= =====================================
-C     det(Sigma_merged) / det(Sigma_one robot at D_val)        information-form fusion of all robots
-D     abs(D_val - d)                                           absolute value: the paper's typo fixed
-Or    abs(wrap(theta - bearing to target))                     predicted heading vs predicted bearing
-P     abs(P_val + p_hat . v_hat)                               zero when the target is (nearly) still
-M     sum_j max(1 - c_j / D_M, 0)                              c_j: clearance between robot surfaces
-Ob    sum_l max(1 - rho_l / D_O, 0)                            rho_l: clearance from robot surface
-CE    sum_i abs(U_i - U_(i-1)), 1-norm                          U_(-1): the command applied last step
-===== ======================================================= =====================================
+===== =================================================== =====================================
+key   term (unweighted)                                   note
+===== =================================================== =====================================
+C     det(Sigma_merged) / det(Sigma_one robot at D_val)   information-form fusion of all robots
+D     abs(D_val - d)                                      absolute value: the paper's typo fixed
+Or    abs(wrap(theta - bearing to target))                predicted heading vs predicted bearing
+P     abs(P_val + p_hat . v_hat)                          zero when the target is (nearly) still
+M     sum_j max(1 - c_j / D_M, 0)                         c_j: clearance between robot surfaces
+Ob    sum_l max(1 - rho_l / D_O, 0)                       rho_l: clearance from robot surface
+CE    sum_i abs(U_i - U_(i-1)), 1-norm                    U_(-1): the command applied last step
+===== =================================================== =====================================
 
 The avoidance terms M and Ob also come in the paper's other two forms for the ablation:
 ``inverse_square`` (eq. 4, ``(1 / c)^2``, generalised to any number of mates) and ``repulsive``
@@ -31,14 +33,15 @@ soon as the zone is clear.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numba import guvectorize
+from numba import guvectorize, njit
 from numpy.typing import NDArray
 
-from envs.geometry import capsule_clearance, inverse_2x2, wrap_angle
+from envs.geometry import capsule_clearance, inverse_2x2, wrapped_angle
 from envs.sensing import NoiseModel, aligned_entries
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
@@ -203,6 +206,49 @@ def merged_information(
     )
 
 
+# The compiled functions here use error_model="numpy": a zero denominator gives inf or NaN, as
+# in the array code, instead of raising, and without the raise path LLVM inlines these small
+# functions into their callers (a nested call otherwise costs about as much as the maths).
+@njit(cache=True, error_model="numpy")
+def information_sum(
+    observers_xy: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    target_x: float,
+    target_y: float,
+    coefficients: NDArray[np.float64],
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """``(xx, xy, yy)`` of the summed information of the masked observers ``(M, 2)``, for
+    compiled callers.
+
+    The mates' share of :func:`merged_information` does not depend on this robot's position, so
+    a planner that moves only this robot computes it once per step and passes it to
+    :func:`covariance_value`.
+    """
+    xx = xy = yy = 0.0
+    for j in range(observers_xy.shape[0]):
+        if mask[j]:
+            jxx, jxy, jyy = aligned_entries(
+                target_x - observers_xy[j, 0], target_y - observers_xy[j, 1], coefficients, True
+            )
+            xx += jxx
+            xy += jxy
+            yy += jyy
+    return xx, xy, yy
+
+
+@njit(cache=True, error_model="numpy")
+def _merged_entries(
+    dx: float,
+    dy: float,
+    mates_information: tuple[float, float, float],
+    coefficients: NDArray[np.float64],
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """``(xx, xy, yy)`` of the mates' information plus this robot's, which sees the target at
+    ``(dx, dy)``."""
+    xx, xy, yy = aligned_entries(dx, dy, coefficients, True)
+    return mates_information[0] + xx, mates_information[1] + xy, mates_information[2] + yy
+
+
 @guvectorize(
     ["void(float64[:], float64[:, :], boolean[:], float64[:], float64[:], float64[:, :])"],
     "(two),(m,two),(m),(two),(four)->(two,two)",
@@ -217,17 +263,10 @@ def _merged_information_kernel(
     coefficients: NDArray[np.float64],
     out: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    xx, xy, yy = aligned_entries(
-        target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1], coefficients, True
+    mates = information_sum(mates_xy, mate_mask, target_xy[0], target_xy[1], coefficients)
+    xx, xy, yy = _merged_entries(
+        target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1], mates, coefficients
     )
-    for j in range(mates_xy.shape[0]):
-        if mate_mask[j]:
-            mxx, mxy, myy = aligned_entries(
-                target_xy[0] - mates_xy[j, 0], target_xy[1] - mates_xy[j, 1], coefficients, True
-            )
-            xx += mxx
-            xy += mxy
-            yy += myy
     out[0, 0] = xx
     out[0, 1] = xy
     out[1, 0] = xy
@@ -257,27 +296,118 @@ def covariance_term(
     params: CostParams,
 ) -> NDArray[np.float64]:
     """C: det of the merged covariance over the det of one robot alone at ``D_val``."""
-    info = merged_information(robot_xy, mates_xy, mate_mask, target_xy, noise)
+    return _covariance_kernel(
+        np.asarray(robot_xy, dtype=np.float64),
+        np.asarray(mates_xy, dtype=np.float64),
+        np.asarray(mate_mask, dtype=np.bool_),
+        np.asarray(target_xy, dtype=np.float64),
+        noise.coefficients,
+        noise.single_robot_determinant(params.desired_distance_m),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def covariance_value(
+    dx: float,
+    dy: float,
+    mates_information: tuple[float, float, float],
+    coefficients: NDArray[np.float64],
+    single_robot_determinant: float,
+) -> float:  # pragma: no cover - compiled
+    """C at one state, for compiled callers.
+
+    Args:
+        dx: target x minus robot x (m).
+        dy: target y minus robot y (m).
+        mates_information: ``(xx, xy, yy)`` of the mates, from :func:`information_sum`.
+        coefficients: :attr:`NoiseModel.coefficients`.
+        single_robot_determinant: :meth:`NoiseModel.single_robot_determinant` at ``D_val``.
+    """
+    xx, xy, yy = _merged_entries(dx, dy, mates_information, coefficients)
     # det(Sigma_merged) = 1 / det(sum of informations).
-    info_det = info[..., 0, 0] * info[..., 1, 1] - info[..., 0, 1] * info[..., 1, 0]
-    return 1.0 / (info_det * noise.single_robot_determinant(params.desired_distance_m))
+    return 1.0 / ((xx * yy - xy * xy) * single_robot_determinant)
+
+
+@guvectorize(
+    ["void(float64[:], float64[:, :], boolean[:], float64[:], float64[:], float64, float64[:])"],
+    "(two),(m,two),(m),(two),(four),()->()",
+    nopython=True,
+    cache=True,
+)
+def _covariance_kernel(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    target_xy: NDArray[np.float64],
+    coefficients: NDArray[np.float64],
+    single_robot_determinant: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0] = covariance_value(
+        target_xy[0] - robot_xy[0],
+        target_xy[1] - robot_xy[1],
+        information_sum(mates_xy, mate_mask, target_xy[0], target_xy[1], coefficients),
+        coefficients,
+        single_robot_determinant,
+    )
 
 
 def distance_term(
     robot_xy: NDArray[np.float64], target_xy: NDArray[np.float64], params: CostParams
 ) -> NDArray[np.float64]:
     """D: ``abs(D_val - ||target - robot||)``."""
-    delta = target_xy - robot_xy
-    return np.abs(params.desired_distance_m - np.sqrt(np.sum(delta * delta, axis=-1)))
+    return _distance_kernel(robot_xy, target_xy, params.desired_distance_m)
+
+
+@njit(cache=True, error_model="numpy")
+def distance_value(dx: float, dy: float, desired_distance_m: float) -> float:  # pragma: no cover
+    """D at one state, target at ``(dx, dy)`` from the robot, for compiled callers."""
+    return abs(desired_distance_m - math.sqrt(dx * dx + dy * dy))
+
+
+@guvectorize(
+    ["void(float64[:], float64[:], float64, float64[:])"],
+    "(two),(two),()->()",
+    nopython=True,
+    cache=True,
+)
+def _distance_kernel(
+    robot_xy: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    desired_distance_m: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0] = distance_value(
+        target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1], desired_distance_m
+    )
 
 
 def orientation_term(
     robot_xy: NDArray[np.float64], robot_theta: NDArray[np.float64], target_xy: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Or: absolute wrapped angle between the heading and the bearing to the target (rad)."""
-    delta = target_xy - robot_xy
-    bearing = np.arctan2(delta[..., 1], delta[..., 0])
-    return np.abs(wrap_angle(robot_theta - bearing))
+    return _orientation_kernel(robot_xy, robot_theta, target_xy)
+
+
+@njit(cache=True, error_model="numpy")
+def orientation_value(theta: float, dx: float, dy: float) -> float:  # pragma: no cover
+    """Or at one state: heading ``theta``, target at ``(dx, dy)``, for compiled callers."""
+    return abs(wrapped_angle(theta - math.atan2(dy, dx)))
+
+
+@guvectorize(
+    ["void(float64[:], float64, float64[:], float64[:])"],
+    "(two),(),(two)->()",
+    nopython=True,
+    cache=True,
+)
+def _orientation_kernel(
+    robot_xy: NDArray[np.float64],
+    robot_theta: float,
+    target_xy: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0] = orientation_value(robot_theta, target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1])
 
 
 def position_term(
@@ -287,14 +417,55 @@ def position_term(
     params: CostParams,
 ) -> NDArray[np.float64]:
     """P: ``abs(P_val + p_hat . v_hat)``; zero while the target is slower than the threshold."""
-    delta = target_xy - robot_xy
-    speed = np.sqrt(np.sum(target_velocity * target_velocity, axis=-1))
-    moving = speed > params.static_target_speed_mps
-    if not np.any(moving):
-        return np.zeros(np.broadcast_shapes(delta.shape[:-1], speed.shape))
-    distance = np.sqrt(np.sum(delta * delta, axis=-1))
-    cosine = np.sum(delta * target_velocity, axis=-1) / np.maximum(distance * speed, 1e-12)
-    return np.where(moving, np.abs(params.position_coefficient + cosine), 0.0)
+    return _position_kernel(
+        robot_xy,
+        target_xy,
+        target_velocity,
+        params.position_coefficient,
+        params.static_target_speed_mps,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def position_value(
+    dx: float,
+    dy: float,
+    target_vx: float,
+    target_vy: float,
+    position_coefficient: float,
+    static_target_speed_mps: float,
+) -> float:  # pragma: no cover - compiled
+    """P at one state, target at ``(dx, dy)`` from the robot, for compiled callers."""
+    speed = math.sqrt(target_vx * target_vx + target_vy * target_vy)
+    if speed <= static_target_speed_mps:
+        return 0.0
+    distance = math.sqrt(dx * dx + dy * dy)
+    cosine = (dx * target_vx + dy * target_vy) / max(distance * speed, 1e-12)
+    return abs(position_coefficient + cosine)
+
+
+@guvectorize(
+    ["void(float64[:], float64[:], float64[:], float64, float64, float64[:])"],
+    "(two),(two),(two),(),()->()",
+    nopython=True,
+    cache=True,
+)
+def _position_kernel(
+    robot_xy: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    position_coefficient: float,
+    static_target_speed_mps: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0] = position_value(
+        target_xy[0] - robot_xy[0],
+        target_xy[1] - robot_xy[1],
+        target_velocity[0],
+        target_velocity[1],
+        position_coefficient,
+        static_target_speed_mps,
+    )
 
 
 def avoidance_penalty(
@@ -315,9 +486,32 @@ def avoidance_penalty(
         np.asarray(clearance, dtype=np.float64),
         np.asarray(mask, dtype=np.bool_),
         float(influence_m),
-        AVOIDANCE_FORMS.index(params.avoidance_form),
+        avoidance_form_index(params),
         float(params.min_clearance_m),
     )
+
+
+def avoidance_form_index(params: CostParams) -> int:
+    """``params.avoidance_form`` as the integer :func:`avoidance_value` takes."""
+    return AVOIDANCE_FORMS.index(params.avoidance_form)
+
+
+@njit(cache=True, error_model="numpy")
+def avoidance_value(
+    clearance: float, influence_m: float, form: int, min_clearance_m: float
+) -> float:  # pragma: no cover - compiled
+    """The penalty of one clearance, for compiled callers; ``form`` from
+    :func:`avoidance_form_index`."""
+    if form == 0:  # linear, eq. (5) / (6)
+        return max(1.0 - clearance / influence_m, 0.0)
+    if form == 1:  # inverse square, eq. (4)
+        floored = max(clearance, min_clearance_m)
+        return 1.0 / (floored * floored)
+    if clearance <= influence_m:  # classic repulsive potential, eq. (2)
+        floored = max(clearance, min_clearance_m)
+        gap = 1.0 / floored - 1.0 / influence_m
+        return 0.5 * gap * gap
+    return 0.0
 
 
 @guvectorize(
@@ -336,18 +530,8 @@ def _avoidance_kernel(
 ) -> None:  # pragma: no cover - compiled
     total = 0.0
     for k in range(clearance.shape[0]):
-        if not mask[k]:
-            continue
-        c = clearance[k]
-        if form == 0:  # linear, eq. (5) / (6)
-            total += max(1.0 - c / influence_m, 0.0)
-        elif form == 1:  # inverse square, eq. (4)
-            floored = max(c, min_clearance_m)
-            total += 1.0 / (floored * floored)
-        elif c <= influence_m:  # classic repulsive potential, eq. (2)
-            floored = max(c, min_clearance_m)
-            gap = 1.0 / floored - 1.0 / influence_m
-            total += 0.5 * gap * gap
+        if mask[k]:
+            total += avoidance_value(clearance[k], influence_m, form, min_clearance_m)
     out[0] = total
 
 
@@ -355,8 +539,31 @@ def mate_clearance(
     robot_xy: NDArray[np.float64], mates_xy: NDArray[np.float64], robot_radius_m: float
 ) -> NDArray[np.float64]:
     """Clearance ``(..., M)`` between this robot's surface and each mate's surface (m)."""
-    delta = mates_xy - robot_xy[..., None, :]
-    return np.sqrt(np.sum(delta * delta, axis=-1)) - 2.0 * robot_radius_m
+    return _mate_clearance_kernel(robot_xy, mates_xy, float(robot_radius_m))
+
+
+@njit(cache=True, error_model="numpy")
+def mate_clearance_value(dx: float, dy: float, robot_radius_m: float) -> float:  # pragma: no cover
+    """Clearance to one mate at ``(dx, dy)`` from the robot, for compiled callers."""
+    return math.sqrt(dx * dx + dy * dy) - 2.0 * robot_radius_m
+
+
+@guvectorize(
+    ["void(float64[:], float64[:, :], float64, float64[:])"],
+    "(two),(m,two),()->(m)",
+    nopython=True,
+    cache=True,
+)
+def _mate_clearance_kernel(
+    robot_xy: NDArray[np.float64],
+    mates_xy: NDArray[np.float64],
+    robot_radius_m: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    for j in range(mates_xy.shape[0]):
+        out[j] = mate_clearance_value(
+            mates_xy[j, 0] - robot_xy[0], mates_xy[j, 1] - robot_xy[1], robot_radius_m
+        )
 
 
 def mate_term(
@@ -392,8 +599,34 @@ def effort_term(
         controls: ``(..., Nc, 3)`` planned robot-frame commands.
         previous_control: ``(..., 3)`` the command applied at the previous step.
     """
-    sequence = np.concatenate([previous_control[..., None, :], controls], axis=-2)
-    return np.sum(np.abs(np.diff(sequence, axis=-2)), axis=(-2, -1))
+    return _effort_kernel(controls, previous_control)
+
+
+@njit(cache=True, error_model="numpy")
+def effort_value(
+    controls: NDArray[np.float64], previous_control: NDArray[np.float64]
+) -> float:  # pragma: no cover - compiled
+    """CE of one plan ``(Nc, 3)`` after ``previous_control`` ``(3,)``, for compiled callers."""
+    total = 0.0
+    for i in range(controls.shape[0]):
+        for k in range(3):
+            before = previous_control[k] if i == 0 else controls[i - 1, k]
+            total += abs(controls[i, k] - before)
+    return total
+
+
+@guvectorize(
+    ["void(float64[:, :], float64[:], float64[:])"],
+    "(nc,three),(three)->()",
+    nopython=True,
+    cache=True,
+)
+def _effort_kernel(
+    controls: NDArray[np.float64],
+    previous_control: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0] = effort_value(controls, previous_control)
 
 
 def stage_terms(

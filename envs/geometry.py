@@ -12,11 +12,30 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import guvectorize
+from numba import guvectorize, njit, vectorize
 from numpy.typing import NDArray
 
 CAPSULE_WIDTH = 5
 """Floats per capsule: ax, ay, bx, by, radius."""
+
+
+# error_model="numpy" here and below, as in envs.cost_terms: inf or NaN instead of raising,
+# so callers' compiled code can inline these functions.
+@njit(cache=True, error_model="numpy")
+def point_capsule_clearance(
+    x: float, y: float, capsule: NDArray[np.float64], point_radius: float
+) -> float:  # pragma: no cover - compiled
+    """Clearance from a disc of ``point_radius`` centred at ``(x, y)`` to one capsule ``(5,)``."""
+    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
+    abx, aby = bx - ax, by - ay
+    apx, apy = x - ax, y - ay
+    length_sq = abx * abx + aby * aby
+    t = 0.0
+    if length_sq > 0.0:
+        # Project onto the segment; a disc (a == b) keeps t = 0.
+        t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
+    dx, dy = apx - t * abx, apy - t * aby
+    return math.sqrt(dx * dx + dy * dy) - capsule[4] - point_radius
 
 
 @guvectorize(
@@ -31,16 +50,7 @@ def _clearance_kernel(
     point_radius: float,
     out: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
-    abx, aby = bx - ax, by - ay
-    apx, apy = point[0] - ax, point[1] - ay
-    length_sq = abx * abx + aby * aby
-    t = 0.0
-    if length_sq > 0.0:
-        # Project onto the segment; a disc (a == b) keeps t = 0.
-        t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
-    dx, dy = apx - t * abx, apy - t * aby
-    out[0] = math.sqrt(dx * dx + dy * dy) - capsule[4] - point_radius
+    out[0] = point_capsule_clearance(point[0], point[1], capsule, point_radius)
 
 
 def capsule_clearance(
@@ -79,9 +89,20 @@ def rotation_matrices(angles: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
 
 
+@njit(cache=True, error_model="numpy")
+def wrapped_angle(angle: float) -> float:  # pragma: no cover - compiled
+    """One angle wrapped to ``[-pi, pi)``."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@vectorize(["float64(float64)"], cache=True)
+def _wrap_ufunc(angle: float) -> float:  # pragma: no cover - compiled
+    return wrapped_angle(angle)
+
+
 def wrap_angle(angles: NDArray[np.float64] | float) -> NDArray[np.float64]:
     """Wrap angles to ``[-pi, pi)``."""
-    return (np.asarray(angles) + np.pi) % (2.0 * np.pi) - np.pi
+    return _wrap_ufunc(angles)  # type: ignore[no-any-return]
 
 
 def inverse_2x2(matrices: NDArray[np.float64]) -> NDArray[np.float64]:

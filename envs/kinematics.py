@@ -6,19 +6,23 @@ for a wheel at angle ``a_i`` around the centre at distance ``L``. Wheel-speed sa
 the whole command down so its direction is kept, and a first-order lag with time constant
 ``tau`` stands for the wheels' 100 Hz PID loop.
 
-:func:`rollout` integrates the model exactly as the pymunk world does (the same substeps, the
-lag applied per substep, semi-implicit Euler with the heading at the start of each substep),
-closed-form over the horizon: no Python loop over steps, so the optimiser can call it on large
-batches. The integration order is pymunk's: each substep first moves the body with the velocity
-the constraint solver gave it in the previous substep, then solves the new velocity.
+:func:`rollout` integrates the model exactly as the pymunk world does: the same substeps, the
+lag applied per substep as a recursion, and pymunk's integration order (each substep first moves
+the body with the velocity the constraint solver gave it in the previous substep, rotated by the
+heading it had when that velocity was set, then solves the new velocity). It is one compiled
+kernel over the horizon, broadcast over any leading axes, so the optimiser can call it on large
+batches.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
+from numba import guvectorize, njit
 from numpy.typing import NDArray
 
 
@@ -66,7 +70,7 @@ class OmniModel:
 
     @cached_property
     def inverse_wheel_jacobian(self) -> NDArray[np.float64]:
-        return np.linalg.inv(self.wheel_jacobian)
+        return np.asarray(np.linalg.inv(self.wheel_jacobian), dtype=np.float64)
 
     @cached_property
     def lower(self) -> NDArray[np.float64]:
@@ -77,7 +81,7 @@ class OmniModel:
         return np.asarray(self.control_upper, dtype=np.float64)
 
     def wheel_speeds(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Inverse kinematics: robot-frame commands ``(..., 3)`` to wheel rim speeds ``(..., 3)``."""
+        """Inverse kinematics: robot-frame commands ``(..., 3)`` to wheel rim speeds."""
         return np.asarray(command) @ self.wheel_jacobian.T
 
     def command_from_wheels(self, wheel_speeds: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -86,10 +90,13 @@ class OmniModel:
 
     def saturate(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
         """Clip to the command box, then scale the command so no wheel exceeds its limit."""
-        clipped = np.clip(command, self.lower, self.upper)
-        peak = np.max(np.abs(self.wheel_speeds(clipped)), axis=-1, keepdims=True)
-        scale = np.minimum(1.0, self.max_wheel_speed_mps / np.maximum(peak, 1e-12))
-        return clipped * scale
+        return _saturate_kernel(  # type: ignore[no-any-return]
+            np.asarray(command, dtype=np.float64),
+            self.lower,
+            self.upper,
+            self.wheel_jacobian,
+            self.max_wheel_speed_mps,
+        )
 
     def action_to_command(self, action: NDArray[np.float64]) -> NDArray[np.float64]:
         """Map normalised actions in ``[-1, 1]`` to physical commands (no clipping)."""
@@ -100,17 +107,66 @@ class OmniModel:
         return 2.0 * (np.asarray(command) - self.lower) / (self.upper - self.lower) - 1.0
 
 
+# error_model="numpy" here and below, as in envs.cost_terms: inf or NaN instead of raising,
+# so callers' compiled code can inline these functions.
+@njit(cache=True, error_model="numpy")
+def _clip(value: float, low: float, high: float) -> float:  # pragma: no cover - compiled
+    # Comparisons with NaN are false, so NaN passes through as it does in np.clip.
+    return low if value < low else (high if value > high else value)
+
+
+@njit(cache=True, error_model="numpy")
+def _saturated(
+    command: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    wheel_jacobian: NDArray[np.float64],
+    max_wheel_speed_mps: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:meth:`OmniModel.saturate` of one command ``(3,)``."""
+    v = _clip(command[0], lower[0], upper[0])
+    vn = _clip(command[1], lower[1], upper[1])
+    w = _clip(command[2], lower[2], upper[2])
+    peak = max(
+        abs(wheel_jacobian[0, 0] * v + wheel_jacobian[0, 1] * vn + wheel_jacobian[0, 2] * w),
+        abs(wheel_jacobian[1, 0] * v + wheel_jacobian[1, 1] * vn + wheel_jacobian[1, 2] * w),
+        abs(wheel_jacobian[2, 0] * v + wheel_jacobian[2, 1] * vn + wheel_jacobian[2, 2] * w),
+    )
+    # A NaN peak fails the test and makes the whole command NaN; the floor keeps the untaken
+    # branch free of a division by zero, which the compiler may evaluate anyway.
+    scale = 1.0 if peak <= max_wheel_speed_mps else max_wheel_speed_mps / max(peak, 1e-12)
+    return v * scale, vn * scale, w * scale
+
+
+@guvectorize(
+    ["void(float64[:], float64[:], float64[:], float64[:, :], float64, float64[:])"],
+    "(three),(three),(three),(three,three),()->(three)",
+    nopython=True,
+    cache=True,
+)
+def _saturate_kernel(
+    command: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    wheel_jacobian: NDArray[np.float64],
+    max_wheel_speed_mps: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    out[0], out[1], out[2] = _saturated(command, lower, upper, wheel_jacobian, max_wheel_speed_mps)
+
+
 @dataclass(frozen=True)
 class RolloutPlan:
-    """Precomputed matrices for :func:`rollout` at one horizon and substep count."""
+    """Horizon layout of :func:`rollout`: steps, substeps and the lag per substep."""
 
     n_steps: int
     n_controls: int
     substeps: int
     substep_s: float
-    control_index: NDArray[np.intp]
-    lag_weights: NDArray[np.float64]
-    decay: NDArray[np.float64]
+    step_control: NDArray[np.int64]
+    """``(n_steps,)`` which control each step applies; the last is held after ``n_controls``."""
+    lag_alpha: float
+    """Fraction of the gap to the command the lag closes per substep, as in the world."""
 
     @classmethod
     def build(
@@ -119,14 +175,36 @@ class RolloutPlan:
         if n_steps < 1 or n_controls < 1 or substeps < 1:
             raise ValueError("RolloutPlan needs n_steps, n_controls and substeps of at least 1")
         h = control_period_s / substeps
-        total = n_steps * substeps
-        a = float(np.exp(-h / model.lag_tau_s))
-        s = np.arange(1, total + 1)
-        control_index = np.minimum((s - 1) // substeps, n_controls - 1)
-        diff = s[:, None] - s[None, :]
-        lag_weights = np.where(diff >= 0, (1.0 - a) * a ** np.maximum(diff, 0), 0.0)
-        decay = a**s
-        return cls(n_steps, n_controls, substeps, h, control_index, lag_weights, decay)
+        step_control = np.minimum(np.arange(n_steps), n_controls - 1).astype(np.int64)
+        # The same expression as the world's lag, so both round alike.
+        lag_alpha = 1.0 - math.exp(-h / model.lag_tau_s)
+        return cls(n_steps, n_controls, substeps, h, step_control, lag_alpha)
+
+
+class RolloutConstants(NamedTuple):
+    """A plan and a model as the numbers :func:`integrate` takes."""
+
+    step_control: NDArray[np.int64]
+    substeps: int
+    lag_alpha: float
+    substep_s: float
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    wheel_jacobian: NDArray[np.float64]
+    max_wheel_speed_mps: float
+
+    @classmethod
+    def build(cls, plan: RolloutPlan, model: OmniModel) -> RolloutConstants:
+        return cls(
+            plan.step_control,
+            plan.substeps,
+            plan.lag_alpha,
+            plan.substep_s,
+            model.lower,
+            model.upper,
+            model.wheel_jacobian,
+            model.max_wheel_speed_mps,
+        )
 
 
 def rollout(
@@ -137,6 +215,8 @@ def rollout(
     controls: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Predict poses over the horizon for a batch of robots and control sequences.
+
+    The leading axes of the three arguments broadcast against each other.
 
     Args:
         plan: horizon layout from :meth:`RolloutPlan.build`.
@@ -149,25 +229,90 @@ def rollout(
         ``(poses, velocities)``, each ``(..., n_steps, 3)``: the pose (world frame) and the
         robot-frame velocity at the end of each control period.
     """
-    commands = model.saturate(controls)[..., plan.control_index, :]
-    # Lag: v_s = a^s v_0 + sum_r (1 - a) a^(s - r) u_r, all substeps at once.
-    velocity = plan.decay[:, None] * body_velocity[..., None, :] + np.einsum(
-        "sr,...rk->...sk", plan.lag_weights, commands
+    return _rollout_kernel(  # type: ignore[no-any-return]
+        np.asarray(pose, dtype=np.float64),
+        np.asarray(body_velocity, dtype=np.float64),
+        np.asarray(controls, dtype=np.float64),
+        *RolloutConstants.build(plan, model),
     )
-    h = plan.substep_s
-    # pymunk (Chipmunk) integrates positions with the velocity of the previous substep before it
-    # solves the new one, so substep s moves the robot by the command set at substep s - 1,
-    # rotated by the heading at the time it was set; substep 1 moves by the current velocity.
-    moving = np.concatenate([body_velocity[..., None, :], velocity[..., :-1, :]], axis=-2)
-    heading = pose[..., None, 2] + h * np.cumsum(moving[..., 2], axis=-1)
-    rotation = np.concatenate([pose[..., None, 2], pose[..., None, 2], heading[..., :-2]], axis=-1)[
-        ..., : heading.shape[-1]
-    ]
-    c, s = np.cos(rotation), np.sin(rotation)
-    vx = c * moving[..., 0] - s * moving[..., 1]
-    vy = s * moving[..., 0] + c * moving[..., 1]
-    x = pose[..., None, 0] + h * np.cumsum(vx, axis=-1)
-    y = pose[..., None, 1] + h * np.cumsum(vy, axis=-1)
-    ends = slice(plan.substeps - 1, None, plan.substeps)
-    poses = np.stack([x[..., ends], y[..., ends], heading[..., ends]], axis=-1)
-    return poses, velocity[..., ends, :]
+
+
+# Inlined by numba: a call would copy the constants tuple for every rollout.
+@njit(cache=True, error_model="numpy", inline="always")
+def integrate(
+    pose: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    constants: RolloutConstants,
+    poses: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """:func:`rollout` of one robot and one plan ``(Nc, 3)`` into ``poses`` and ``velocities``
+    ``(n_steps, 3)``, for compiled callers."""
+    step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
+    x, y, theta = pose[0], pose[1], pose[2]
+    v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
+    # The current velocity was set at the current heading (the world sets it every substep).
+    set_at = theta
+    u, un, uw = 0.0, 0.0, 0.0
+    for k in range(step_control.shape[0]):
+        if k == 0 or step_control[k] != step_control[k - 1]:
+            u, un, uw = _saturated(
+                controls[step_control[k]],
+                constants.lower,
+                constants.upper,
+                constants.wheel_jacobian,
+                constants.max_wheel_speed_mps,
+            )
+        for _ in range(constants.substeps):
+            # pymunk (Chipmunk) first moves the body with the velocity solved in the previous
+            # substep, which the world set rotated by the heading it had then ...
+            c, s = math.cos(set_at), math.sin(set_at)
+            set_at = theta
+            x += h * (c * v - s * vn)
+            y += h * (s * v + c * vn)
+            theta += h * w
+            # ... then the lag moves the velocity towards the command, set at this substep's
+            # starting heading.
+            v += alpha * (u - v)
+            vn += alpha * (un - vn)
+            w += alpha * (uw - w)
+        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
+        velocities[k, 0], velocities[k, 1], velocities[k, 2] = v, vn, w
+
+
+@guvectorize(
+    [
+        "void(float64[:], float64[:], float64[:, :], int64[:], int64, float64, float64, "
+        "float64[:], float64[:], float64[:, :], float64, float64[:, :], float64[:, :])"
+    ],
+    "(three),(three),(nc,three),(n),(),(),(),(three),(three),(three,three),()->(n,three),(n,three)",
+    nopython=True,
+    cache=True,
+)
+def _rollout_kernel(
+    pose: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    step_control: NDArray[np.int64],
+    substeps: int,
+    lag_alpha: float,
+    substep_s: float,
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    wheel_jacobian: NDArray[np.float64],
+    max_wheel_speed_mps: float,
+    poses: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    constants = RolloutConstants(
+        step_control,
+        substeps,
+        lag_alpha,
+        substep_s,
+        lower,
+        upper,
+        wheel_jacobian,
+        max_wheel_speed_mps,
+    )
+    integrate(pose, body_velocity, controls, constants, poses, velocities)

@@ -89,7 +89,9 @@ class NoiseModel:
         return float((radial * tangential) ** 2)
 
 
-@njit(cache=True)
+# error_model="numpy", as in envs.cost_terms: inf or NaN instead of raising, so callers'
+# compiled code can inline this function.
+@njit(cache=True, error_model="numpy")
 def aligned_entries(
     dx: float, dy: float, coefficients: NDArray[np.float64], inverse: bool
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled

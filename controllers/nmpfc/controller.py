@@ -4,7 +4,7 @@ One instance serves one robot (or a batch of robots, each row independent: decen
 row sees only its own observation). Per call it decodes the observation, sets the
 protection-zone weights from the clearances now, minimises eq. (1) over the ``Nc`` controls with
 iRprop- warm-started from its previous solution shifted by one period, and applies the first
-control. Build once, then step cheaply: the rollout matrices are precomputed.
+control. Build once, then step cheaply: the rollout plan and the compiled kernels are reused.
 
 Safe stops instead of an optimised command (the zero command, counted in :attr:`NMPFC.stats`):
 
@@ -76,7 +76,10 @@ class NMPFCConfig:
     """Central finite-difference spacing, fraction of the half range."""
     start_from_stop: bool = True
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
-    minima, twice the cost evaluations."""
+    minima."""
+    all_starts_iterations: int = 3
+    """iRprop- iterations run from both starts; then only the better one continues. Set it to
+    ``rprop_iterations`` to run both to the end (twice the cost evaluations)."""
     detour: bool = True
     """Measure the distance term along a detour round an obstacle blocking the straight way to
     the target (choice, see :mod:`controllers.nmpfc.model`); ``False`` is the paper's form."""
@@ -99,6 +102,7 @@ class NMPFCConfig:
             "control_horizon",
             "physics_substeps",
             "rprop_iterations",
+            "all_starts_iterations",
         ):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -153,6 +157,7 @@ class NMPFCConfig:
             eta_plus=self.eta_plus,
             eta_minus=self.eta_minus,
             fd_step=self.fd_step,
+            all_starts_iterations=self.all_starts_iterations,
         )
 
 
@@ -359,7 +364,8 @@ class NMPFC:
 
         active = np.flatnonzero(status == STATUS_OK)
         if active.size:
-            sub = scene.rows(active)
+            # Selecting every row would only copy the scene.
+            sub = scene if active.size == n else scene.rows(active)
             warm = None if warm_starts is None else np.asarray(warm_starts)[active]
             x, value, iters = self._minimise(sub, warm)
             solved = x.reshape(-1, nc, 3)

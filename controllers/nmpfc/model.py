@@ -28,13 +28,14 @@ does not change the cost.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.geometry import capsule_clearance
-from envs.kinematics import OmniModel, RolloutPlan, rollout
+from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate
 from envs.layout import ObservationLayout
 
 
@@ -169,6 +170,7 @@ class Predictor:
         self.plan = RolloutPlan.build(
             model, prediction_horizon, control_horizon, control_period_s, physics_substeps
         )
+        self._rollout = RolloutConstants.build(self.plan, model)
         self.step_times_s = control_period_s * np.arange(1, prediction_horizon + 1)
         """Time of each predicted step after now (s)."""
         # The lag mixes the current velocity and the (clipped, then scaled-down) commands
@@ -296,17 +298,29 @@ class Predictor:
     def robot_poses(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
         """Predicted poses ``(B, C, Np, 3)`` for candidate controls ``(B, C, Nc, 3)``.
 
-        Poses are ``[x, y, theta]`` relative to the robot's current position (world axes).
+        Poses are ``[x, y, theta]`` relative to the robot's current position (world axes), as
+        :func:`envs.kinematics.rollout` gives them.
         """
-        pose = np.zeros((scene.size, 1, 3))
-        pose[:, 0, 2] = scene.heading
-        # rollout concatenates the start state with the horizon, which needs full shapes.
-        shape = (*controls.shape[:2], 3)
-        poses, _ = rollout(
-            self.plan,
-            self.model,
-            np.broadcast_to(pose, shape),
-            np.broadcast_to(scene.body_velocity[:, None], shape),
-            controls,
-        )
+        poses = np.empty((*controls.shape[:2], self.plan.n_steps, 3))
+        _candidate_poses_kernel(scene.heading, scene.body_velocity, controls, poses, *self._rollout)
         return poses
+
+
+# Kernel arguments are separate rather than a RolloutConstants: numba types a NamedTuple
+# argument field by field in Python on every call, arrays in C.
+@njit(cache=True, error_model="numpy")
+def _candidate_poses_kernel(
+    heading: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    poses: NDArray[np.float64],
+    *rollout: Any,
+) -> None:  # pragma: no cover - compiled
+    """Each robot ``b``'s candidates ``controls[b]`` from its own state, into ``poses``."""
+    constants = RolloutConstants(*rollout)
+    pose = np.zeros(3)
+    velocities = np.empty((poses.shape[2], 3))
+    for b in range(controls.shape[0]):
+        pose[2] = heading[b]
+        for c in range(controls.shape[1]):
+            integrate(pose, body_velocity[b], controls[b, c], constants, poses[b, c], velocities)

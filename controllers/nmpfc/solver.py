@@ -10,6 +10,11 @@ Gradients are central finite differences, and all ``2 n`` perturbations of every
 problem go to the objective in one batched call, with the current points themselves: one call
 per iteration. Perturbations are clipped into the box and divided by the actual spacing, which
 makes them one-sided at a bound. The best point ever evaluated is returned, not the last.
+
+Starts mostly matter early: a start that leads to a poor basin usually shows it within a few
+iterations. After ``all_starts_iterations`` calls only each problem's best start continues, so
+the extra starts cost a few iterations rather than a whole run each. The bookkeeping between
+objective calls runs in compiled kernels, one pass over the batch each.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 BatchObjective = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -42,6 +48,9 @@ class RpropSettings:
     """Step shrink factor when the gradient changes sign (in (0, 1))."""
     fd_step: float
     """Finite-difference spacing, fraction of the half range."""
+    all_starts_iterations: int | None = None
+    """Objective calls made from every start; after them only each problem's best start (by
+    the cost of its current point) continues. ``None``: every start runs to the end."""
 
 
 @dataclass(frozen=True)
@@ -75,48 +84,131 @@ def irprop_minus(
     Returns:
         The best evaluated point over all iterations and starts of each problem.
     """
-    n_problems, n_starts, n = starts.shape
+    n_problems, _, n = starts.shape
+    lower = np.asarray(lower, dtype=np.float64)
+    upper = np.asarray(upper, dtype=np.float64)
     half_range = 0.5 * (upper - lower)
     step_min = settings.step_min * half_range
     step_max = settings.step_max * half_range
     spacing = settings.fd_step * half_range
-    # Each start is evaluated with its 2n central-difference neighbours: offsets 0, +h e_i, -h e_i.
-    offsets = np.concatenate([np.zeros((1, n)), np.diag(spacing), -np.diag(spacing)])
 
-    x = np.clip(starts, lower, upper)
+    x = np.clip(np.asarray(starts, dtype=np.float64), lower, upper)
     step = np.broadcast_to(settings.initial_step * half_range, x.shape).copy()
     previous_gradient = np.zeros_like(x)
     best_x = x[:, 0].copy()
     best_value = np.full(n_problems, np.inf)
-    rows = np.arange(n_problems)
+    best_start = np.zeros(n_problems, dtype=np.int64)
 
     for iteration in range(settings.iterations):
-        points = np.clip(x[:, :, None, :] + offsets, lower, upper)
-        values = objective(points.reshape(n_problems, n_starts * (2 * n + 1), n))
-        values = values.reshape(n_problems, n_starts, 2 * n + 1)
-
-        start = np.argmin(values[:, :, 0], axis=1)
-        current = values[rows, start, 0]
-        better = current < best_value
-        best_value = np.where(better, current, best_value)
-        best_x = np.where(better[:, None], x[rows, start], best_x)
+        # A fresh array each time: the objective may keep the points it was given.
+        points = np.empty((n_problems, x.shape[1], 2 * n + 1, n))
+        _neighbours(x, spacing, lower, upper, points)
+        values = objective(points.reshape(n_problems, -1, n))
+        values = np.ascontiguousarray(values, dtype=np.float64).reshape(points.shape[:3])
+        _keep_best(values, x, best_x, best_value, best_start)
         if iteration == settings.iterations - 1:
             break
-
-        # Clipped neighbours sit closer than h: divide by the spacing actually used.
-        used = np.diagonal(points[:, :, 1 : n + 1] - points[:, :, n + 1 :], axis1=2, axis2=3)
-        gradient = (values[:, :, 1 : n + 1] - values[:, :, n + 1 :]) / used
-        agreement = gradient * previous_gradient
-        step = np.where(
-            agreement > 0,
-            np.minimum(step * settings.eta_plus, step_max),
-            np.where(agreement < 0, np.maximum(step * settings.eta_minus, step_min), step),
+        if iteration + 1 == settings.all_starts_iterations and x.shape[1] > 1:
+            keep = (np.arange(n_problems), best_start)
+            x, step = x[keep][:, None], step[keep][:, None]
+            previous_gradient = previous_gradient[keep][:, None]
+            values, points = values[keep][:, None], points[keep][:, None]
+        _rprop_step(
+            values,
+            points,
+            x,
+            step,
+            previous_gradient,
+            step_min,
+            step_max,
+            settings.eta_plus,
+            settings.eta_minus,
+            lower,
+            upper,
         )
-        gradient = np.where(agreement < 0, 0.0, gradient)
-        x = np.clip(x - np.sign(gradient) * step, lower, upper)
-        previous_gradient = gradient
 
     return RpropResult(x=best_x, value=best_value, iterations=settings.iterations)
+
+
+# error_model="numpy" here and below, as in envs.cost_terms: inf or NaN like numpy instead of
+# raising.
+@njit(cache=True, error_model="numpy")
+def _neighbours(
+    x: NDArray[np.float64],
+    spacing: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    points: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Fill ``points`` ``(B, S, 2n + 1, n)``: each start, then its ``+h e_i`` and ``-h e_i``
+    neighbours clipped into the box."""
+    n = x.shape[2]
+    for b in range(x.shape[0]):
+        for s in range(x.shape[1]):
+            for p in range(2 * n + 1):
+                points[b, s, p] = x[b, s]
+            for i in range(n):
+                points[b, s, 1 + i, i] = min(max(x[b, s, i] + spacing[i], lower[i]), upper[i])
+                points[b, s, 1 + n + i, i] = min(max(x[b, s, i] - spacing[i], lower[i]), upper[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _keep_best(
+    values: NDArray[np.float64],
+    x: NDArray[np.float64],
+    best_x: NDArray[np.float64],
+    best_value: NDArray[np.float64],
+    best_start: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """Find each problem's best start now (a NaN start wins, as in argmin) into ``best_start``,
+    and update the best point ever with it."""
+    for b in range(values.shape[0]):
+        start = 0
+        for s in range(1, values.shape[1]):
+            if values[b, start, 0] != values[b, start, 0]:
+                break
+            if values[b, s, 0] < values[b, start, 0] or values[b, s, 0] != values[b, s, 0]:
+                start = s
+        best_start[b] = start
+        if values[b, start, 0] < best_value[b]:
+            best_value[b] = values[b, start, 0]
+            best_x[b] = x[b, start]
+
+
+@njit(cache=True, error_model="numpy")
+def _rprop_step(
+    values: NDArray[np.float64],
+    points: NDArray[np.float64],
+    x: NDArray[np.float64],
+    step: NDArray[np.float64],
+    previous_gradient: NDArray[np.float64],
+    step_min: NDArray[np.float64],
+    step_max: NDArray[np.float64],
+    eta_plus: float,
+    eta_minus: float,
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """One iRprop- update of ``x``, ``step`` and ``previous_gradient`` in place."""
+    n = x.shape[2]
+    for b in range(x.shape[0]):
+        for s in range(x.shape[1]):
+            for i in range(n):
+                # Clipped neighbours sit closer than h: divide by the spacing actually used. It
+                # is only zero in a box of zero width, where the floor gives a zero gradient.
+                used = points[b, s, 1 + i, i] - points[b, s, 1 + n + i, i]
+                gradient = (values[b, s, 1 + i] - values[b, s, 1 + n + i]) / max(used, 1e-300)
+                agreement = gradient * previous_gradient[b, s, i]
+                if agreement > 0:
+                    step[b, s, i] = min(step[b, s, i] * eta_plus, step_max[i])
+                elif agreement < 0:
+                    step[b, s, i] = max(step[b, s, i] * eta_minus, step_min[i])
+                    gradient = 0.0
+                # np.sign: +-1, and zero (or NaN) stays as it is.
+                sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
+                moved = x[b, s, i] - sign * step[b, s, i]
+                x[b, s, i] = min(max(moved, lower[i]), upper[i])
+                previous_gradient[b, s, i] = gradient
 
 
 def shift_controls(controls: NDArray[np.float64]) -> NDArray[np.float64]:

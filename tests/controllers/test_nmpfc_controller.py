@@ -31,6 +31,7 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("prediction_start", 8),
         ("physics_substeps", 1.5),
         ("rprop_iterations", True),
+        ("all_starts_iterations", 0),
         ("control_period_s", -0.04),
         ("robot_radius_m", float("nan")),
         ("step_min", 0.0),

@@ -116,6 +116,22 @@ def test_best_start_wins():
     assert -0.6 < result.x[0, 0] < -0.45
 
 
+def test_only_the_best_start_continues_after_all_starts_iterations():
+    # f = (x - 0.5)^2 from -0.9 and 0.2 with steps of 0.1, then 0.12: after two calls the
+    # second start (at 0.3) is the better one and goes on alone, to 0.42.
+    recorder = Recorder(lambda p: (p[..., 0] - 0.5) ** 2, n=1)
+    irprop_minus(
+        recorder,
+        np.array([[[-0.9], [0.2]]]),
+        np.array([-1.0]),
+        np.array([1.0]),
+        _settings(iterations=5, initial_step=0.1, all_starts_iterations=2),
+    )
+    assert [v.shape[1] for v in recorder.visited] == [2, 2, 1, 1, 1]
+    np.testing.assert_allclose(recorder.visited[1][0, :, 0], [-0.8, 0.3])
+    assert recorder.visited[2][0, 0, 0] == pytest.approx(0.42)
+
+
 def test_shift_controls_drops_the_first_and_repeats_the_last():
     controls = np.arange(12.0).reshape(2, 2, 3)
     shifted = shift_controls(controls)
