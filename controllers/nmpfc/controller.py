@@ -77,9 +77,16 @@ class NMPFCConfig:
     start_from_stop: bool = True
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
     minima."""
+    direction_start_speed_mps: float = 0.0
+    """Four more starts: moving forward, back, left and right at this speed over the control
+    horizon (m/s; 0, the default, disables them). From the warm start alone iRprop- can stay in
+    a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
+    short of the best spread; these starts find such moves. They are off by default because the
+    lower horizon cost they find does not always help: in the kinematic open-field test a team
+    of three ends further from the ideal spread with them (see the README's ablation)."""
     all_starts_iterations: int = 3
-    """iRprop- iterations run from both starts; then only the better one continues. Set it to
-    ``rprop_iterations`` to run both to the end (twice the cost evaluations)."""
+    """iRprop- iterations run from every start; then only the best one continues. Set it to
+    ``rprop_iterations`` to run all to the end (more cost evaluations)."""
     detour: bool = True
     """Measure the distance term along a detour round an obstacle blocking the straight way to
     the target (choice, see :mod:`controllers.nmpfc.model`); ``False`` is the paper's form."""
@@ -125,6 +132,13 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
+        speed = self.direction_start_speed_mps
+        limit = float(min(-self.model.lower[0], self.model.upper[0], -self.model.lower[1],
+                          self.model.upper[1]))
+        if not isinstance(speed, int | float) or not 0.0 <= speed <= limit:
+            raise ValueError(
+                f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}], got {speed!r}"
+            )
         if not self.step_min <= self.initial_step <= self.step_max:
             raise ValueError(
                 "NMPFCConfig.initial_step must lie in [step_min, step_max], got "
@@ -257,6 +271,12 @@ class NMPFC:
         )
         self._settings = config.rprop
         self._lower = np.tile(config.control_lower, config.control_horizon)
+        speed = config.direction_start_speed_mps
+        self._direction_moves = (
+            [np.array(m) for m in ((speed, 0, 0), (-speed, 0, 0), (0, speed, 0), (0, -speed, 0))]
+            if speed > 0
+            else []
+        )
         self._upper = np.tile(config.control_upper, config.control_horizon)
         self._stop_action = np.clip(config.model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
@@ -425,13 +445,18 @@ class NMPFC:
     def _minimise(
         self, scene: Scene, warm_starts: NDArray[np.float64] | None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-        """Run iRprop- from the warm start (or the last command held), and from the stop."""
+        """Run iRprop- from the warm start (or the last command held), the stop and the
+        direction starts."""
         held = np.tile(scene.previous_command, self.config.control_horizon)
         first = held
         if warm_starts is not None:
             warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
         chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
+        chosen.extend(
+            np.broadcast_to(np.tile(move, self.config.control_horizon), first.shape)
+            for move in self._direction_moves
+        )
         result = irprop_minus(
             self._batch_objective(scene),
             np.stack(chosen, axis=1),
