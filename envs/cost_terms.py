@@ -73,7 +73,10 @@ class CostParams:
     desired_distance_m: float = 1.0
     """D_val: distance to keep from the target, centre to centre (m)."""
     position_coefficient: float = 0.0
-    """P_val in [-1, 1]: the cosine of the angle to keep to the target's velocity."""
+    """P_val in [-1, 1]: the term is zero when ``p_hat . v_hat = -P_val``, ``p_hat`` pointing from
+    the robot to the target. With 0 robots sit across the target's track; for two robots -0.7071
+    (trailing at +-45 degrees, 90 degrees apart) agrees with the covariance term better, see the
+    README's results."""
     mate_distance_m: float = 0.5
     """D_M: clearance between robot surfaces below which mates are penalised (m)."""
     obstacle_distance_m: float = 0.5

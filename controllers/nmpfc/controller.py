@@ -132,13 +132,6 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
-        speed = self.direction_start_speed_mps
-        limit = float(min(-self.model.lower[0], self.model.upper[0], -self.model.lower[1],
-                          self.model.upper[1]))
-        if not isinstance(speed, int | float) or not 0.0 <= speed <= limit:
-            raise ValueError(
-                f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}], got {speed!r}"
-            )
         if not self.step_min <= self.initial_step <= self.step_max:
             raise ValueError(
                 "NMPFCConfig.initial_step must lie in [step_min, step_max], got "
@@ -150,6 +143,13 @@ class NMPFCConfig:
             raise ValueError(f"NMPFCConfig.eta_minus must be in (0, 1), got {self.eta_minus!r}")
         if not (np.all(self.model.lower <= 0.0) and np.all(self.model.upper >= 0.0)):
             raise ValueError("NMPFCConfig.model bounds must contain the zero (stop) command")
+        speed = self.direction_start_speed_mps
+        limit = float(min(-self.model.lower[0], self.model.upper[0], -self.model.lower[1],
+                          self.model.upper[1]))
+        if not isinstance(speed, int | float) or not 0.0 <= speed <= limit:
+            raise ValueError(
+                f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}], got {speed!r}"
+            )
 
     @property
     def control_lower(self) -> NDArray[np.float64]:

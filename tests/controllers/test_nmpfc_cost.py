@@ -68,14 +68,15 @@ def test_covariance_term_with_a_perpendicular_mate(controller, make_observation)
 def test_position_term_follows_the_target_velocity(controller, make_observation):
     still = _terms(controller, make_observation(target=(2.0, 0.0)))
     assert still["P"] == 0.0
+    p_val = controller.config.cost.position_coefficient
     # Target ahead moving away along +x at 0.5 m/s: p_hat . v_hat = 1 at every step.
     away = _terms(controller, make_observation(target=(2.0, 0.0), target_velocity=(0.5, 0.0)))
-    assert away["P"] == pytest.approx(NP * 1.0)
+    assert away["P"] == pytest.approx(NP * abs(p_val + 1.0))
     # Moving across the line of sight: the cosine changes as the target moves, step by step.
     across = _terms(controller, make_observation(target=(2.0, 0.0), target_velocity=(0.0, 1.0)))
     times = 0.04 * np.arange(1, NP + 1)
     cosines = times / np.hypot(2.0, times)
-    assert across["P"] == pytest.approx(float(np.sum(cosines)))
+    assert across["P"] == pytest.approx(float(np.sum(np.abs(p_val + cosines))))
 
 
 def test_mate_term_is_linear_in_surface_clearance(controller, make_observation):
