@@ -77,13 +77,14 @@ class NMPFCConfig:
     start_from_stop: bool = True
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
     minima."""
-    direction_start_speed_mps: float = 0.0
+    direction_start_speed_mps: float = 0.75
     """Four more starts: moving forward, back, left and right at this speed over the control
-    horizon (m/s; 0, the default, disables them). From the warm start alone iRprop- can stay in
-    a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
-    short of the best spread; these starts find such moves. They are off by default because the
-    lower horizon cost they find does not always help: in the kinematic open-field test a team
-    of three ends further from the ideal spread with them (see the README's ablation)."""
+    horizon (m/s; 0 disables them). From the warm start alone iRprop- can stay in a shallow
+    basin where a slide along the ring would cost less, and a pair of robots stalls 20-30
+    degrees short of the best spread. Measured with 0.3 m start jitter (README, results):
+    paper_wall success 100% with them against 77.5% without (200 episodes), open_field 75%
+    against 60%, moving_target 45% against 25%, team_of_n N=3 35% against 0%, N=4 0% against
+    20% (20 episodes each); no contact either way. They cost about 25% more solve time."""
     all_starts_iterations: int = 3
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""

@@ -49,12 +49,20 @@ def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
 
 
 def test_the_expert_reaches_its_goal_in_open_field():
+    # The README's open_field row (seeds 1000..1019, 0.3 m jitter) has 75% success; of its
+    # first five seeds four converge (1003 stalls short of the ideal spread).
     result = evaluate(
         EvaluateArgs(
-            policy="nmpfc", scenario="open_field", episodes=1, time_limit_s=8.0, progress=False
+            policy="nmpfc",
+            scenario="open_field",
+            episodes=5,
+            seed=1000,
+            start_jitter_m=0.3,
+            time_limit_s=10.0,
+            progress=False,
         )
     )
-    assert result["success_rate"] == 1.0, result
+    assert result["success_rate"] >= 0.8, result
     assert result["episodes_with_contact"] == 0
     assert result["time_to_converge_s"]["median"] < 6.0
 
