@@ -78,13 +78,14 @@ class NMPFCConfig:
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
     minima."""
     direction_start_speed_mps: float = 0.75
-    """Four more starts: moving forward, back, left and right at this speed over the control
-    horizon (m/s; 0 disables them). From the warm start alone iRprop- can stay in a shallow
-    basin where a slide along the ring would cost less, and a pair of robots stalls 20-30
-    degrees short of the best spread. Measured with 0.3 m start jitter (README, results):
-    paper_wall success 100% with them against 77.5% without (200 episodes), open_field 75%
-    against 60%, moving_target 45% against 25%, team_of_n N=3 35% against 0%, N=4 0% against
-    20% (20 episodes each); no contact either way. They cost about 25% more solve time."""
+    """Direction starts: moving forward, back, left and right at this speed over the control
+    horizon (m/s; 0 disables them). The four are screened by their cost and the best one joins
+    the warm start and the stop as an iRprop- start. From the warm start alone iRprop- can stay
+    in a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
+    20-30 degrees short of the best spread. Measured with 0.3 m start jitter (README, results):
+    paper_wall success 99.5% with them against 77.5% without (200 episodes), open_field 90%
+    against 60%, team_of_n N=3 60% against 0%, moving_target 15% against 25%, N=4 0% against
+    20% (20 episodes each); no contact either way."""
     all_starts_iterations: int = 3
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""
@@ -454,12 +455,18 @@ class NMPFC:
             warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
         chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
-        chosen.extend(
-            np.broadcast_to(np.tile(move, self.config.control_horizon), first.shape)
-            for move in self._direction_moves
-        )
+        objective = self._batch_objective(scene)
+        if self._direction_moves:
+            # Screen the direction starts by their cost alone (one evaluation each) and give
+            # iRprop- only the best of them: most of their benefit at a fraction of the work.
+            moves = np.stack(
+                [np.tile(move, self.config.control_horizon) for move in self._direction_moves]
+            )
+            candidates = np.broadcast_to(moves, (scene.size, *moves.shape))
+            best = np.argmin(objective(np.ascontiguousarray(candidates)), axis=1)
+            chosen.append(moves[best])
         result = irprop_minus(
-            self._batch_objective(scene),
+            objective,
             np.stack(chosen, axis=1),
             self._lower,
             self._upper,
