@@ -233,6 +233,9 @@ def train_bc(
             **result.summary(),
             "samples": len(demos),
             "scenarios": sorted(set(demos.scenario.tolist())),
+            # Reset seeds of every episode trained on, so evaluations can refuse to reuse them
+            # (DAgger's students are trained on the aggregate, so this covers them too).
+            "training_seeds": np.unique(demos.seed).astype(int).tolist(),
             "config": dataclasses.asdict(config),
         }
     )

@@ -86,3 +86,12 @@ def test_bad_settings_name_the_field(field, value):
         BCConfig(**{field: value})
     with pytest.raises(ValueError, match="PolicyArchitecture.hidden_sizes"):
         PolicyArchitecture(hidden_sizes=())
+
+
+def test_checkpoint_metadata_records_the_training_seeds(tiny_demos):
+    from train.benchmark import recorded_training_seeds
+
+    result = train_bc(tiny_demos, BCConfig(epochs=1, batch_size=64))
+    seeds = sorted(set(tiny_demos.seed.tolist()))
+    assert result.policy.metadata["training_seeds"] == seeds
+    assert recorded_training_seeds(result.policy.metadata) == set(seeds)
