@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numba import guvectorize, njit
@@ -49,7 +49,7 @@ TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
 obstacles, control effort."""
 
 AvoidanceForm = Literal["linear", "inverse_square", "repulsive"]
-AVOIDANCE_FORMS: tuple[str, ...] = ("linear", "inverse_square", "repulsive")
+AVOIDANCE_FORMS: tuple[AvoidanceForm, ...] = get_args(AvoidanceForm)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -18,7 +18,7 @@ from typing import Any
 
 from controllers import NMPFC
 from envs import EnvConfig
-from envs.cost_terms import AvoidanceForm
+from envs.cost_terms import AVOIDANCE_FORMS, AvoidanceForm
 from envs.env import TargetTrackingEnv
 from train.evaluation import EvaluateArgs, evaluate
 from train.metrics import ConvergenceCriteria
@@ -52,10 +52,9 @@ class Variant:
 
 def variants() -> list[Variant]:
     """Every form with protection zones on and off, and the paper's cost without the detour."""
-    forms: tuple[AvoidanceForm, ...] = ("linear", "inverse_square", "repulsive")
     out = [
         Variant(f"{form}, zones {'on' if zones else 'off'}", form, zones)
-        for form in forms
+        for form in AVOIDANCE_FORMS
         for zones in (True, False)
     ]
     out.append(Variant("linear, zones on, no detour (paper's cost only)", "linear", True, False))

@@ -35,6 +35,7 @@ from baselines import LearnedPolicy, load_demonstrations, load_policy
 from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
 from envs.env import TargetTrackingEnv
+from envs.physics import CONTACT_KINDS
 from train.evaluation import BUILTIN_POLICIES, EvaluateArgs, evaluate, make_controllers
 from train.metrics import ConvergenceCriteria
 
@@ -42,8 +43,6 @@ HELD_OUT_SEED = 1_000_000_000
 """Default first evaluation seed, the same as ``train dagger``'s held-out ``eval_seed``."""
 
 POLICY_FILE_SUFFIXES = (".pt", ".zip")
-
-CONTACT_KINDS = ("robot_obstacle", "robot_robot", "robot_target")
 
 
 @dataclass(frozen=True, kw_only=True)

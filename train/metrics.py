@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from envs.physics import CONTACT_KINDS
+
 
 @dataclass(frozen=True, kw_only=True)
 class ConvergenceCriteria:
@@ -108,8 +110,7 @@ def summarise(
     contacts = np.asarray(record.contacts)
     # A robot-step with a contact of a kind counts once, however many shapes it touches.
     by_kind = (contacts > 0).sum(axis=(0, 1))
-    keys = ("robot_obstacle", "robot_robot", "robot_target")
-    contact_counts = {k: int(v) for k, v in zip(keys, by_kind, strict=True)}
+    contact_counts = {k: int(v) for k, v in zip(CONTACT_KINDS, by_kind, strict=True)}
     any_contact = bool(by_kind.sum() > 0)
     error = None
     if converged_at is not None:
@@ -142,7 +143,7 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
         "converged_rate": float(np.mean([s.converged for s in summaries])) if n else 0.0,
         "contacts": {
             k: float(np.mean([s.contacts[k] for s in summaries])) if n else 0.0
-            for k in ("robot_obstacle", "robot_robot", "robot_target")
+            for k in CONTACT_KINDS
         },
         "episodes_with_contact": int(sum(s.any_contact for s in summaries)),
         "time_to_converge_s": {
