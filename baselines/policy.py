@@ -42,6 +42,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.distributions import Normal
 
+from baselines.inference import MeanNetwork
 from controllers.protocol import ACTION_SIZE, Controller
 from envs.layout import ObservationLayout
 
@@ -179,7 +180,8 @@ class LearnedPolicy:
 
     Deterministic actions are the Gaussian mean; stochastic ones are drawn from the policy's
     Gaussian with the policy's own generator (seeded by :meth:`reset`). Both are clipped to
-    ``[-1, 1]``.
+    ``[-1, 1]``. The mean is computed by one compiled kernel (:mod:`baselines.inference`), not
+    by torch, so acting costs microseconds; training still goes through ``policy``.
 
     Args:
         policy: the network.
@@ -205,6 +207,8 @@ class LearnedPolicy:
         self.architecture = architecture
         self.metadata = dict(metadata or {})
         self._generator = torch.Generator().manual_seed(0)
+        # Views of the parameters: updates in place (training, load_state_dict) are seen.
+        self._mean = MeanNetwork(policy, SCALED_OBSERVATION_CLIP)
 
     def reset(self, seed: int | None = None) -> None:
         """Reseed the generator of stochastic actions (when ``seed`` is given)."""
@@ -224,23 +228,20 @@ class LearnedPolicy:
         recurrent. A non-finite observation raises ``ValueError`` naming its row.
         """
         del state, episode_start
-        obs = np.asarray(observation, dtype=np.float32)
+        obs = np.ascontiguousarray(observation, dtype=np.float32)
         if obs.ndim not in (1, 2) or obs.shape[-1] != self.layout.size:
             raise ValueError(
                 f"expected an observation ({self.layout.size},) or (B, {self.layout.size}), "
                 f"got {obs.shape}"
             )
         batch = obs.reshape(-1, self.layout.size)
-        bad = np.flatnonzero(~np.all(np.isfinite(batch), axis=1))
-        if bad.size:
-            raise ValueError(f"observation row {bad[0]} holds NaN or inf")
-        with torch.no_grad():
-            gaussian = action_gaussian(self.policy, torch.as_tensor(batch))
-            action = gaussian.mean
-            if not deterministic:
-                noise = torch.randn(action.shape, generator=self._generator)
-                action = action + gaussian.stddev * noise
-        actions = np.clip(action.numpy(), -1.0, 1.0).astype(np.float32)
+        if deterministic:
+            actions = self._mean(batch)
+        else:
+            mean = torch.as_tensor(self._mean(batch, clip_actions=False))
+            std = torch.exp(self.policy.log_std.detach()).expand_as(mean)
+            noise = torch.randn(mean.shape, generator=self._generator)
+            actions = np.clip((mean + std * noise).numpy(), -1.0, 1.0).astype(np.float32)
         return (actions[0] if obs.ndim == 1 else actions), None
 
     def save(self, path: Path, kind: str) -> None:

@@ -2,9 +2,9 @@
 
 numba keys a cached kernel on its own file only, so after an edit (or a ``git pull``) to a
 kernel that another one calls, the caller's stale machine code would be loaded and could crash.
-Pointing ``NUMBA_CACHE_DIR`` at a folder named by a hash of every source file of ``envs`` and
-``controllers`` (and the numba and numpy versions) makes any change start a fresh cache. A
-``NUMBA_CACHE_DIR`` set by the user is respected. This runs before any kernel is defined.
+Pointing ``NUMBA_CACHE_DIR`` at a folder named by a hash of every source file of ``envs``,
+``controllers`` and ``baselines`` (and the numba and numpy versions) makes any change start a
+fresh cache. A ``NUMBA_CACHE_DIR`` set by the user is respected. This runs before any kernel is defined.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
-_PACKAGES = ("envs", "controllers")
+_PACKAGES = ("envs", "controllers", "baselines")
 
 
 def _source_hash(root: Path) -> str:

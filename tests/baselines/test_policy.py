@@ -17,10 +17,33 @@ def test_is_a_controller_with_batched_and_single_predict(tiny_policy, tiny_demos
     actions, state = tiny_policy.predict(observations)
     assert state is None and actions.shape == (5, 3) and actions.dtype == np.float32
     single, _ = tiny_policy.predict(observations[2])
-    np.testing.assert_allclose(single, actions[2], atol=1e-6)  # batched matmul rounding
+    np.testing.assert_array_equal(single, actions[2])  # row by row, the same sums
     with torch.no_grad():
         gaussian = tiny_policy.policy.get_distribution(torch.as_tensor(observations)).distribution
-    np.testing.assert_array_equal(actions, np.clip(gaussian.mean.numpy(), -1, 1))
+    # The compiled mean against torch's forward pass: float32 rounding only.
+    np.testing.assert_allclose(actions, np.clip(gaussian.mean.numpy(), -1, 1), atol=1e-5)
+
+
+@pytest.mark.parametrize("activation", ["tanh", "relu"])
+def test_compiled_mean_follows_in_place_updates(activation, tiny_demos):
+    from baselines import PolicyArchitecture
+    from baselines.policy import build_policy
+    from envs import ObservationLayout
+
+    layout = ObservationLayout(8, 8)
+    architecture = PolicyArchitecture(hidden_sizes=(16, 8), activation=activation)
+    network = build_policy(layout, architecture)
+    policy = LearnedPolicy(network, layout, architecture)
+    observations = tiny_demos.observations[:6]
+    before, _ = policy.predict(observations)
+    with torch.no_grad():  # what an optimiser step or load_state_dict does: in place
+        for parameter in network.parameters():
+            parameter.mul_(1.5)
+        network.features_extractor.offset.add_(0.1)
+        reference = network.get_distribution(torch.as_tensor(observations)).distribution.mean
+    after, _ = policy.predict(observations)
+    assert not np.allclose(before, after)
+    np.testing.assert_allclose(after, np.clip(reference.numpy(), -1, 1), atol=1e-5)
 
 
 def test_stochastic_actions_are_seeded_by_reset(tiny_policy, tiny_demos):

@@ -14,8 +14,14 @@ SCENARIO = get_scenario("paper_wall", time_limit_s=0.4)
 
 def test_init_from_copies_the_student(tiny_policy, tiny_demos):
     model = make_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
+    student = tiny_policy.policy.state_dict()
+    for name, tensor in model.policy.state_dict().items():
+        np.testing.assert_array_equal(tensor.numpy(), student[name].numpy(), err_msg=name)
     ppo_actions, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
-    np.testing.assert_array_equal(ppo_actions, tiny_policy.predict(tiny_demos.observations)[0])
+    # SB3 acts through torch, the student through the compiled mean: float32 rounding apart.
+    np.testing.assert_allclose(
+        ppo_actions, tiny_policy.predict(tiny_demos.observations)[0], atol=1e-6
+    )
 
 
 def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tiny_demos, tmp_path):
@@ -23,7 +29,7 @@ def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tin
     model.save(tmp_path / "ppo.zip")
     policy = load_policy(tmp_path / "ppo.zip", target_tracking_v0.parallel_env())
     expected, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
-    np.testing.assert_array_equal(policy.predict(tiny_demos.observations)[0], expected)
+    np.testing.assert_allclose(policy.predict(tiny_demos.observations)[0], expected, atol=1e-6)
     small = target_tracking_v0.parallel_env(config=EnvConfig(max_team_size=4))
     with pytest.raises(ValueError, match="trained for observation size 140"):
         load_policy(tmp_path / "ppo.zip", small)
