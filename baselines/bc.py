@@ -1,10 +1,10 @@
 """Behaviour cloning: fit an SB3 ``ActorCriticPolicy`` to expert actions by maximum likelihood.
 
 The loss is the negative log-likelihood of the expert's normalised action under the policy's
-Gaussian (``policy.evaluate_actions``), so the result is an ordinary SB3 actor-critic that PPO
-can continue from. Episodes, not rows, are split into training and validation sets (rows of one
-episode are strongly correlated); training stops when the validation NLL has not improved for
-``patience`` epochs and keeps the best epoch's weights.
+Gaussian (as SB3's ``policy.evaluate_actions`` computes it), so the result is an ordinary SB3
+actor-critic that PPO can continue from. Episodes, not rows, are split into training and
+validation sets (rows of one episode are strongly correlated); training stops when the
+validation NLL has not improved for ``patience`` epochs and keeps the best epoch's weights.
 """
 
 from __future__ import annotations
@@ -188,8 +188,7 @@ def train_bc(
             total = 0.0
             for start in range(0, len(order), config.batch_size):
                 rows = order[start : start + config.batch_size]
-                _, log_prob, _ = policy.evaluate_actions(observations[rows], actions[rows])
-                loss = -log_prob.mean()
+                loss = _nll(action_gaussian(policy, observations[rows]), actions[rows])
                 optimiser.zero_grad()
                 loss.backward()
                 optimiser.step()
@@ -247,9 +246,16 @@ def _validation_scores(
 ) -> tuple[float, float]:
     """Validation NLL and the squared error of the deterministic (mean, clipped) action."""
     with torch.no_grad():
-        _, log_prob, _ = policy.evaluate_actions(observations, actions)
-        mean = action_gaussian(policy, observations).mean.clamp(-1.0, 1.0)
-        return float(-log_prob.mean()), float(((mean - actions) ** 2).mean())
+        gaussian = action_gaussian(policy, observations)
+        nll = _nll(gaussian, actions)
+        mean = gaussian.mean.clamp(-1.0, 1.0)
+        return float(nll), float(((mean - actions) ** 2).mean())
+
+
+def _nll(gaussian: torch.distributions.Normal, actions: torch.Tensor) -> torch.Tensor:
+    """Mean NLL of ``actions`` (what SB3's ``evaluate_actions`` gives, without running the
+    value network, which behaviour cloning does not train)."""
+    return -gaussian.log_prob(actions).sum(dim=1).mean()
 
 
 @contextlib.contextmanager

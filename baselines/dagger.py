@@ -76,11 +76,14 @@ class DAggerConfig:
 
 @dataclass(frozen=True)
 class DAggerResult:
-    """The last student, the aggregated data and one log row per iteration."""
+    """The last student, every iteration's student, the aggregated data and the log."""
 
     policy: LearnedPolicy
     demonstrations: Demonstrations
     log: tuple[dict[str, Any], ...]
+    """One row per iteration."""
+    students: tuple[LearnedPolicy, ...] = ()
+    """The student of iteration ``i`` at position ``i`` (the last is ``policy``)."""
 
 
 StudentEvaluator = Callable[[LearnedPolicy], dict[str, Any]]
@@ -123,6 +126,7 @@ def run_dagger(
         reporting = _Reporting(evaluate, tensorboard_dir, writer, progress)
         student, row = _train_iteration(data, config, 0, None, reporting)
         log.append(row)
+        students = [student]
         for iteration in range(1, config.iterations + 1):
             base = config.seed + iteration * SEED_STRIDE
             data = data.concatenate(
@@ -140,8 +144,14 @@ def run_dagger(
             )
             student, row = _train_iteration(data, config, iteration, student, reporting)
             log.append(row)
-    student.metadata.update({"dagger_iterations": config.iterations, "dagger_log": log})
-    return DAggerResult(policy=student, demonstrations=data, log=tuple(log))
+            students.append(student)
+    for k, trained in enumerate(students):
+        trained.metadata.update(
+            {"dagger_iterations": config.iterations, "dagger_iteration": k, "dagger_log": log}
+        )
+    return DAggerResult(
+        policy=student, demonstrations=data, log=tuple(log), students=tuple(students)
+    )
 
 
 @dataclass(frozen=True)

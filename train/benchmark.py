@@ -40,7 +40,7 @@ from train.evaluation import BUILTIN_POLICIES, EvaluateArgs, evaluate, make_cont
 from train.metrics import ConvergenceCriteria
 
 HELD_OUT_SEED = 1_000_000_000
-"""Default first evaluation seed, the same as ``train dagger``'s held-out ``eval_seed``."""
+"""Default first evaluation seed (``train dagger`` validates on seeds from 5e8, below it)."""
 
 POLICY_FILE_SUFFIXES = (".pt", ".zip")
 

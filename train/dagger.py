@@ -1,21 +1,24 @@
 """DAgger: ``python -m train dagger --scenario paper_wall --iterations 5 --out dagger.pt``.
 
-Runs :func:`baselines.run_dagger` and measures every iteration's student on held-out seeds with
-the evaluation harness (:func:`train.evaluation.run_episode`, :mod:`train.metrics`), the NMPFC
-on the same seeds as the reference. Writes the last student's checkpoint and the log next to it
-(``dagger.json``, ``dagger.md``).
+Runs :func:`baselines.run_dagger` and measures every iteration's student on validation seeds
+with the evaluation harness (:func:`train.evaluation.run_episode`, :mod:`train.metrics`), the
+NMPFC on the same seeds as the reference. Writes the kept student's checkpoint (by default the
+iteration with the best validation success: DAgger's students vary a lot from one iteration to
+the next) and the log next to it (``dagger.json``, ``dagger.md``). Validation seeds are neither
+training seeds nor the benchmark's held-out seeds, so the choice is not made on test episodes.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tyro
+from tqdm import tqdm
 
 from baselines import DAggerConfig, load_demonstrations, run_dagger, save_demonstrations
 from baselines.dagger import SEED_STRIDE
@@ -24,6 +27,10 @@ from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
 from train.evaluation import run_episode
 from train.metrics import ConvergenceCriteria, aggregate, summarise
 from train.scenario_options import ScenarioOptions
+
+VALIDATION_SEED = 500_000_000
+"""Default first validation seed: far from the training seeds (``baselines.dagger``) and below
+the benchmark's held-out seeds (``train.benchmark.HELD_OUT_SEED``)."""
 
 TABLE_COLUMNS = (
     "iteration",
@@ -45,13 +52,20 @@ class DAggerArgs(ScenarioOptions):
     demos: Path | None = None
     """Iteration 0's data (``python -m train collect``) instead of fresh expert rollouts."""
     out: Path = Path("runs/dagger.pt")
-    """Checkpoint of the last student; the log is written next to it (.json, .md)."""
+    """Checkpoint of the kept student (see ``keep``); the log is written next to it (.json,
+    .md)."""
     eval_episodes: int = 5
-    """Held-out episodes on which every student is measured (0: no measurement)."""
-    eval_seed: int = 1_000_000_000
-    """Held-out episode k is reset with seed ``eval_seed + k`` (apart from training seeds)."""
+    """Validation episodes on which every student is measured (0: no measurement)."""
+    eval_seed: int = VALIDATION_SEED
+    """Validation episode k is reset with seed ``eval_seed + k``: apart from the training
+    seeds, and by default from the benchmark's held-out seeds (from 1e9), so that choosing
+    the best iteration does not look at the test episodes."""
+    keep: Literal["best", "last"] = "best"
+    """Which student to write: the one with the highest validation success rate (ties: fewer
+    episodes with contact, then the later iteration), or the last one. ``best`` needs
+    ``eval_episodes > 0``."""
     evaluate_expert: bool = True
-    """Measure the NMPFC on the held-out seeds too, as the reference."""
+    """Measure the NMPFC on the validation seeds too, as the reference."""
     save_demos: Path | None = None
     """Also write the aggregated data set here."""
     tensorboard: Path | None = None
@@ -64,20 +78,27 @@ class DAggerArgs(ScenarioOptions):
     def __post_init__(self) -> None:
         if self.eval_episodes < 0:
             raise ValueError(f"DAggerArgs.eval_episodes must be >= 0, got {self.eval_episodes}")
+        if self.keep == "best" and self.eval_episodes == 0:
+            raise ValueError(
+                "DAggerArgs.keep='best' chooses by validation success: set eval_episodes > 0 "
+                "or keep='last'"
+            )
         config = self.dagger
         training = set(range(config.seed, config.seed + config.expert_episodes))
         for iteration in range(1, config.iterations + 1):
             base = config.seed + iteration * SEED_STRIDE
             training.update(range(base, base + config.episodes_per_iteration))
-        if training & set(self.held_out_seeds):
-            raise ValueError("DAggerArgs.eval_seed: the held-out seeds overlap the training seeds")
+        if training & set(self.validation_seeds):
+            raise ValueError(
+                "DAggerArgs.eval_seed: the validation seeds overlap the training seeds"
+            )
 
     @property
-    def held_out_seeds(self) -> list[int]:
+    def validation_seeds(self) -> list[int]:
         return [self.eval_seed + k for k in range(self.eval_episodes)]
 
 
-def held_out_measure(
+def seeds_measure(
     scenario: Scenario,
     env_config: EnvConfig,
     seeds: list[int],
@@ -113,6 +134,29 @@ def held_out_measure(
     return measure
 
 
+def _report(label: str, result: dict[str, Any]) -> None:
+    tqdm.write(
+        f"{label}: success {result['success_rate']:.0%}, converged {result['converged_rate']:.0%},"
+        f" episodes with contact {result['episodes_with_contact']}"
+    )
+
+
+def _reporting(
+    measure: Callable[[Controller | dict[str, Controller]], dict[str, Any]],
+) -> Callable[[Controller | dict[str, Controller]], dict[str, Any]]:
+    """``measure`` that also prints each iteration's validation result as it comes."""
+    iteration = 0
+
+    def reported(policy: Controller | dict[str, Controller]) -> dict[str, Any]:
+        nonlocal iteration
+        result = measure(policy)
+        _report(f"iteration {iteration} student", result)
+        iteration += 1
+        return result
+
+    return reported
+
+
 def dagger(args: DAggerArgs) -> dict[str, Any]:
     """Run DAgger, write the checkpoint and the log, and return the log."""
     start = time.perf_counter()
@@ -122,11 +166,13 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
     expert: dict[str, Any] | None = None
     measure = None
     if args.eval_episodes:
-        measure = held_out_measure(scenario, args.env, args.held_out_seeds, args.criteria)
+        measure = seeds_measure(scenario, args.env, args.validation_seeds, args.criteria)
         if args.evaluate_expert:
             env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
             # One NMPFC per robot: each keeps its own warm start.
             expert = measure({agent: NMPFC.from_env(env) for agent in env.possible_agents})
+            _report("NMPFC (expert)", expert)
+        measure = _reporting(measure)
     result = run_dagger(
         scenario,
         args.env,
@@ -136,13 +182,15 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
         tensorboard_dir=args.tensorboard,
         progress=args.progress,
     )
-    result.policy.save(args.out, kind="dagger")
+    kept = len(result.log) - 1 if args.keep == "last" else best_iteration(result.log)
+    result.students[kept].save(args.out, kind="dagger")
     if args.save_demos is not None:
         save_demonstrations(result.demonstrations, args.save_demos)
     log = {
         "scenario": scenario.name,
         "checkpoint": str(args.out),
-        "held_out_seeds": args.held_out_seeds,
+        "validation_seeds": args.validation_seeds,
+        "kept_iteration": kept,
         "expert": expert,
         "iterations": list(result.log),
         "seconds": time.perf_counter() - start,
@@ -158,7 +206,8 @@ def markdown_table(log: dict[str, Any]) -> str:
     if log["expert"] is not None:
         rows.insert(0, {"iteration": "NMPFC (expert)", **log["expert"]})
     lines = [
-        f"DAgger on {log['scenario']}, held-out seeds {log['held_out_seeds']}",
+        f"DAgger on {log['scenario']}, validation seeds {_seed_range(log['validation_seeds'])};"
+        f" kept: iteration {log['kept_iteration']}",
         "",
         "| " + " | ".join(TABLE_COLUMNS) + " |",
         "|" + "---|" * len(TABLE_COLUMNS),
@@ -166,6 +215,21 @@ def markdown_table(log: dict[str, Any]) -> str:
     for row in rows:
         lines.append("| " + " | ".join(_cell(row.get(column)) for column in TABLE_COLUMNS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def best_iteration(log: Sequence[dict[str, Any]]) -> int:
+    """The iteration with the highest validation success rate; ties: fewer episodes with
+    contact, then the later iteration (trained on more data)."""
+    return max(
+        range(len(log)),
+        key=lambda i: (log[i]["success_rate"], -log[i]["episodes_with_contact"], i),
+    )
+
+
+def _seed_range(seeds: list[int]) -> str:
+    if not seeds:
+        return "none"
+    return f"{seeds[0]}..{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
 
 
 def _cell(value: Any) -> str:

@@ -11,7 +11,7 @@ from baselines import BCConfig, DAggerConfig, LearnedPolicy, PPOConfig, load_dem
 from train.__main__ import main
 from train.bc import BCArgs, bc
 from train.collect import CollectArgs, collect
-from train.dagger import DAggerArgs, dagger
+from train.dagger import DAggerArgs, best_iteration, dagger
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
 
@@ -98,12 +98,31 @@ def test_dagger_writes_the_student_and_the_log(workdir, demos):
     table = out.with_suffix(".md").read_text()
     assert table.count("\n| ") == 1 + 1 + 2  # header, expert, two iterations
     assert len(load_demonstrations(workdir / "aggregated.npz")) == 80 + 40
-    assert LearnedPolicy.load(out).metadata["kind"] == "dagger"
+    saved = LearnedPolicy.load(out).metadata
+    assert saved["kind"] == "dagger"
+    assert saved["dagger_iteration"] == log["kept_iteration"] == best_iteration(log["iterations"])
 
 
-def test_dagger_refuses_held_out_seeds_among_the_training_seeds():
+def test_best_iteration_prefers_success_then_fewer_contacts_then_more_data():
+    rows = [
+        {"success_rate": 0.5, "episodes_with_contact": 0},
+        {"success_rate": 0.9, "episodes_with_contact": 2},
+        {"success_rate": 0.9, "episodes_with_contact": 1},
+        {"success_rate": 0.9, "episodes_with_contact": 1},
+        {"success_rate": 0.2, "episodes_with_contact": 0},
+    ]
+    assert best_iteration(rows) == 3
+
+
+def test_dagger_refuses_validation_seeds_among_the_training_seeds():
     with pytest.raises(ValueError, match="DAggerArgs.eval_seed"):
         DAggerArgs(eval_seed=3, eval_episodes=2)
+
+
+def test_dagger_keeping_the_best_needs_validation_episodes():
+    with pytest.raises(ValueError, match="keep='best'"):
+        DAggerArgs(eval_episodes=0)
+    DAggerArgs(eval_episodes=0, keep="last")
 
 
 def test_ppo_from_a_bc_checkpoint_then_evaluate(workdir, bc_checkpoint):
