@@ -8,7 +8,9 @@ runs :func:`train.evaluation.evaluate` for each (policy, scenario) pair and writ
 
 Policies are built-in names (``nmpfc``, ``apf``, ``zero``, ``random``), labelled by that name, or
 ``label=path`` of a trained policy file (``.pt`` from ``bc``/``dagger``, ``.zip`` from ``ppo``),
-labelled ``label``. Every file is found and loaded before the first episode is played.
+labelled ``label``. A path holding ``{scenario}`` names one file per scenario (e.g.
+``dagger=runs/dagger_{scenario}.pt``: a student trained on each scenario is evaluated on its
+own). Every file is found and loaded before the first episode is played.
 
 Held-out seeds: episode k of every scenario is reset with seed ``seed + k``; the default
 ``seed`` is :data:`HELD_OUT_SEED`. The training commands use these reset seeds, all far below
@@ -93,6 +95,10 @@ class BenchmarkArgs:
         return range(self.seed, self.seed + self.episodes)
 
 
+SCENARIO_FIELD = "{scenario}"
+"""In a policy file path, replaced by each scenario's name."""
+
+
 @dataclass(frozen=True)
 class PolicySpec:
     """A policy to benchmark: its label and a built-in name or a policy file path."""
@@ -103,6 +109,10 @@ class PolicySpec:
     @property
     def builtin(self) -> bool:
         return self.source in BUILTIN_POLICIES
+
+    def path(self, scenario: str) -> str:
+        """The policy file for ``scenario`` (``{scenario}`` in the path replaced)."""
+        return self.source.replace(SCENARIO_FIELD, scenario)
 
 
 def _split(entries: Sequence[str]) -> list[str]:
@@ -149,10 +159,15 @@ class _LayoutOnly:
 @dataclass(frozen=True)
 class _LoadedPolicy:
     spec: PolicySpec
+    scenario: str
     controller: Controller | None
     """The trained policy, shared by every robot (None for built-ins)."""
     training: dict[str, Any] | None
     training_seeds_known: bool
+
+    @property
+    def source(self) -> str:
+        return self.spec.source if self.controller is None else self.spec.path(self.scenario)
 
     def factory(self, env: TargetTrackingEnv) -> dict[str, Controller]:
         """One controller per agent: the built-in's, or the trained policy shared by all."""
@@ -188,30 +203,42 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
             evaluation seeds overlap a policy's recorded training seeds.
     """
     specs = parse_policies(args.policies)
-    missing = [
-        f"{spec.label}: {spec.source}"
-        for spec in specs
-        if not spec.builtin and not Path(spec.source).is_file()
-    ]
+    scenarios = args.scenario_names
+    missing = sorted(
+        {
+            f"{spec.label}: {spec.path(scenario)}"
+            for spec in specs
+            for scenario in scenarios
+            if not spec.builtin and not Path(spec.path(scenario)).is_file()
+        }
+    )
     if missing:
         raise FileNotFoundError(f"BenchmarkArgs.policies: no policy file at {'; '.join(missing)}")
     holder = _LayoutOnly(ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed))
     loaded = []
+    files: dict[str, tuple[Controller, dict[str, Any], set[int] | None]] = {}
     for spec in specs:
-        if spec.builtin:
-            loaded.append(_LoadedPolicy(spec, None, None, False))
-            continue
-        controller = load_policy(spec.source, holder)
-        metadata = controller.metadata if isinstance(controller, LearnedPolicy) else {}
-        training_seeds = recorded_training_seeds(metadata)
-        shared = sorted(set(args.seeds) & (training_seeds or set()))
-        if shared:
-            raise ValueError(
-                f"BenchmarkArgs.seed: evaluation seeds {args.seed}..{args.seed + args.episodes - 1}"
-                f" include {len(shared)} training seed(s) of policy {spec.label!r} (first "
-                f"{shared[0]}); choose a --seed whose episodes avoid them"
+        for scenario in scenarios:
+            if spec.builtin:
+                loaded.append(_LoadedPolicy(spec, scenario, None, None, False))
+                continue
+            path = spec.path(scenario)
+            if path not in files:
+                controller = load_policy(path, holder)
+                metadata = controller.metadata if isinstance(controller, LearnedPolicy) else {}
+                files[path] = (controller, metadata, recorded_training_seeds(metadata))
+            controller, metadata, training_seeds = files[path]
+            shared = sorted(set(args.seeds) & (training_seeds or set()))
+            if shared:
+                raise ValueError(
+                    f"BenchmarkArgs.seed: evaluation seeds {args.seed}.."
+                    f"{args.seed + args.episodes - 1} include {len(shared)} training seed(s) of "
+                    f"policy {spec.label!r} ({path}, first {shared[0]}); choose a --seed whose "
+                    "episodes avoid them"
+                )
+            loaded.append(
+                _LoadedPolicy(spec, scenario, controller, metadata, training_seeds is not None)
             )
-        loaded.append(_LoadedPolicy(spec, controller, metadata, training_seeds is not None))
     return loaded
 
 
@@ -220,20 +247,19 @@ def benchmark(args: BenchmarkArgs) -> dict[str, Any]:
     policies = load_policies(args)
     rows = []
     for policy in policies:
-        for scenario in args.scenario_names:
-            evaluate_args = EvaluateArgs(
-                policy=policy.spec.label,
-                scenario=scenario,
-                start_jitter_m=args.start_jitter_m,
-                time_limit_s=args.time_limit_s,
-                episodes=args.episodes,
-                seed=args.seed,
-                progress=args.progress,
-                env=args.env,
-                criteria=args.criteria,
-            )
-            result = evaluate(evaluate_args, factory=policy.factory)
-            rows.append({**result, "source": policy.spec.source})
+        evaluate_args = EvaluateArgs(
+            policy=policy.spec.label,
+            scenario=policy.scenario,
+            start_jitter_m=args.start_jitter_m,
+            time_limit_s=args.time_limit_s,
+            episodes=args.episodes,
+            seed=args.seed,
+            progress=args.progress,
+            env=args.env,
+            criteria=args.criteria,
+        )
+        result = evaluate(evaluate_args, factory=policy.factory)
+        rows.append({**result, "source": policy.source})
     report = {
         "episodes": args.episodes,
         "seeds": list(args.seeds),
@@ -242,7 +268,8 @@ def benchmark(args: BenchmarkArgs) -> dict[str, Any]:
         "policies": [
             {
                 "policy": p.spec.label,
-                "source": p.spec.source,
+                "scenario": p.scenario,
+                "source": p.source,
                 "training": p.training,
                 "training_seeds_known": p.training_seeds_known,
             }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 
 import pytest
@@ -88,4 +89,25 @@ def test_missing_policy_files_are_refused_before_any_evaluation(monkeypatch, tmp
 def test_evaluation_seeds_among_the_training_seeds_are_refused(tmp_path, bc_checkpoint):
     args = BenchmarkArgs(policies=(f"bc={bc_checkpoint}",), seed=1, out=tmp_path / "bench")
     with pytest.raises(ValueError, match="BenchmarkArgs.seed: .*training seed"):
+        benchmark(args)
+
+
+def test_a_scenario_field_in_the_path_gives_each_scenario_its_own_file(tmp_path, bc_checkpoint):
+    for scenario in SCENARIOS:
+        shutil.copy(bc_checkpoint, tmp_path / f"bc_{scenario}.pt")
+    pattern = f"bc={tmp_path / 'bc_{scenario}.pt'}"
+    args = BenchmarkArgs(
+        scenarios=SCENARIOS,
+        policies=(pattern,),
+        episodes=1,
+        time_limit_s=0.8,
+        out=tmp_path / "bench",
+        progress=False,
+    )
+    report = benchmark(args)
+    assert {row["scenario"]: row["source"] for row in report["rows"]} == {
+        scenario: str(tmp_path / f"bc_{scenario}.pt") for scenario in SCENARIOS
+    }
+    (tmp_path / "bc_open_field.pt").unlink()
+    with pytest.raises(FileNotFoundError, match="bc: .*bc_open_field.pt$"):
         benchmark(args)
