@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
@@ -49,8 +50,20 @@ class PPOConfig:
     """Seeds the networks, the environments and the action noise."""
     architecture: PolicyArchitecture = field(default_factory=PolicyArchitecture)
     """Network shape (ignored with ``init_from``, which brings its own)."""
+    value_warmup_timesteps: int = 0
+    """Robot-steps, counted within ``timesteps``, during which only the value network learns
+    (the policy and its log std frozen). A policy from BC or DAgger arrives with an untrained
+    critic, whose advantages would otherwise push the policy about at random at first."""
 
     def __post_init__(self) -> None:
+        if (
+            not isinstance(self.value_warmup_timesteps, int)
+            or not 0 <= self.value_warmup_timesteps < self.timesteps
+        ):
+            raise ValueError(
+                "PPOConfig.value_warmup_timesteps must be an integer in [0, timesteps), got "
+                f"{self.value_warmup_timesteps!r}"
+            )
         for name in ("timesteps", "num_envs", "n_steps", "batch_size", "n_epochs"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -74,7 +87,7 @@ class _TqdmCallback(BaseCallback):
         self._bar.update(self.training_env.num_envs)
         return True
 
-    def _on_training_end(self) -> None:
+    def close(self) -> None:
         self._bar.close()
 
 
@@ -161,10 +174,35 @@ def train_ppo(
     )
     venv = model.get_env()
     callback = _TqdmCallback(config.timesteps) if progress else None
-    model.learn(total_timesteps=config.timesteps, callback=callback)
+    warmup = config.value_warmup_timesteps
+    if warmup:
+        actor = policy_parameters(model)
+        for parameter in actor:
+            parameter.requires_grad_(False)  # no gradient: Adam leaves them as they are
+        model.learn(total_timesteps=warmup, callback=callback)
+        for parameter in actor:
+            parameter.requires_grad_(True)
+    model.learn(
+        total_timesteps=config.timesteps - warmup,
+        callback=callback,
+        reset_num_timesteps=not warmup,
+    )
+    if callback is not None:
+        callback.close()
     if venv is not None:
         venv.close()
     return model
+
+
+def policy_parameters(model: PPO) -> list[torch.nn.Parameter]:
+    """The actor's parameters: policy MLP, action layer and log std (the features extractor,
+    an :class:`~baselines.policy.ObservationScaler`, has none)."""
+    policy = model.policy
+    return [
+        *policy.mlp_extractor.policy_net.parameters(),
+        *policy.action_net.parameters(),
+        policy.log_std,
+    ]
 
 
 def _tensorboard_log(directory: Path | None) -> str | None:

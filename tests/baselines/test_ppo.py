@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+import torch
+from stable_baselines3 import PPO
 
 from baselines import PPOConfig, load_policy, make_ppo, train_ppo
 from envs import EnvConfig, get_scenario, target_tracking_v0
@@ -42,3 +46,33 @@ def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tin
 def test_init_from_another_layout_is_refused(tiny_policy):
     with pytest.raises(ValueError, match="init_from was trained for observation size 140"):
         make_ppo(SCENARIO, EnvConfig(max_team_size=4), TINY_PPO, init_from=tiny_policy)
+
+
+def test_value_warmup_trains_the_critic_before_the_policy(tiny_policy, monkeypatch):
+    snapshots = []
+    learn = PPO.learn
+
+    def recorded(self, *args, **kwargs):
+        model = learn(self, *args, **kwargs)
+        snapshots.append({k: v.clone() for k, v in self.policy.state_dict().items()})
+        return model
+
+    monkeypatch.setattr(PPO, "learn", recorded)
+    config = dataclasses.replace(TINY_PPO, timesteps=64, value_warmup_timesteps=32)
+    model = train_ppo(SCENARIO, EnvConfig(), config, init_from=tiny_policy)
+    assert model.num_timesteps == 64 and len(snapshots) == 2
+    start = tiny_policy.policy.state_dict()
+    actor = [
+        k for k in start if k.startswith(("mlp_extractor.policy_net", "action_net", "log_std"))
+    ]
+    critic = [k for k in start if k.startswith(("mlp_extractor.value_net", "value_net"))]
+    assert actor and critic
+    warmed, trained = snapshots
+    assert all(torch.equal(warmed[k], start[k]) for k in actor)
+    assert not all(torch.equal(warmed[k], start[k]) for k in critic)
+    assert not all(torch.equal(trained[k], start[k]) for k in actor)
+
+
+def test_value_warmup_must_leave_time_to_train_the_policy():
+    with pytest.raises(ValueError, match="PPOConfig.value_warmup_timesteps"):
+        PPOConfig(timesteps=100, value_warmup_timesteps=100)
