@@ -41,7 +41,12 @@ import numpy as np
 from numba import guvectorize, njit
 from numpy.typing import NDArray
 
-from envs.geometry import capsule_clearance, inverse_2x2, wrapped_angle
+from envs.geometry import (
+    capsule_clearance,
+    inverse_2x2,
+    point_capsule_clearance,
+    wrapped_angle,
+)
 from envs.sensing import NoiseModel, aligned_entries
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
@@ -655,3 +660,139 @@ def stage_terms(
         "M": mate_term(robot_xy, mates_xy, mate_mask, robot_radius_m, params),
         "Ob": obstacle_term(robot_xy, capsules, capsule_mask, robot_radius_m, params),
     }
+
+
+def team_constants(params: CostParams, noise: NoiseModel) -> NDArray[np.float64]:
+    """The numbers :func:`team_weighted_terms` takes, packed once per env.
+
+    ``[weights (7), D_val, P_val, static speed, D_M, D_O, min clearance, protection zones (0/1),
+    mate protection, obstacle protection, attraction cut, repulsion boost, avoidance form,
+    single-robot determinant at D_val, noise coefficients (4)]``.
+    """
+    return np.concatenate(
+        [
+            params.weights,
+            [
+                params.desired_distance_m,
+                params.position_coefficient,
+                params.static_target_speed_mps,
+                params.mate_distance_m,
+                params.obstacle_distance_m,
+                params.min_clearance_m,
+                float(params.protection_zones),
+                params.mate_protection_m,
+                params.obstacle_protection_m,
+                params.attraction_cut,
+                params.repulsion_boost,
+                float(avoidance_form_index(params)),
+                noise.single_robot_determinant(params.desired_distance_m),
+            ],
+            noise.coefficients,
+        ]
+    ).astype(np.float64)
+
+
+@njit(cache=True, error_model="numpy")
+def team_weighted_terms(
+    robot_pose: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    command: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    robot_radius_m: float,
+    constants: NDArray[np.float64],
+    terms: NDArray[np.float64],
+    capsule_clearance_now: NDArray[np.float64],
+) -> float:  # pragma: no cover - compiled
+    """Weighted stage-cost terms of every robot of a team at the true state, in one call.
+
+    The environment's reward: the same ``*_value`` functions as the term-by-term gufuncs, every
+    robot taking part in every mate slot, the protection-zone weights switched per robot.
+
+    Args:
+        robot_pose: ``(N, 3)`` x, y, theta of every robot.
+        target_xy: ``(2,)`` target position.
+        target_velocity: ``(2,)`` target velocity.
+        capsules: ``(K, 5)`` obstacle capsules.
+        command: ``(N, 3)`` command applied this step (SI units).
+        previous_command: ``(N, 3)`` command applied the step before.
+        robot_radius_m: robot radius (m).
+        constants: :func:`team_constants`.
+        terms: ``(N, 7)`` output, weighted terms in :data:`TERM_KEYS` order.
+        capsule_clearance_now: ``(N, K)`` output, clearance from each robot to each capsule (m).
+
+    Returns:
+        The C term (unweighted): the same for the whole team.
+    """
+    n = robot_pose.shape[0]
+    weights = constants[0:7]
+    desired_distance_m, position_coefficient = constants[7], constants[8]
+    static_target_speed_mps = constants[9]
+    mate_distance_m, obstacle_distance_m = constants[10], constants[11]
+    min_clearance_m = constants[12]
+    protection_zones = constants[13] != 0.0
+    mate_protection_m, obstacle_protection_m = constants[14], constants[15]
+    attraction_cut, repulsion_boost = constants[16], constants[17]
+    form = int(constants[18])
+    single_robot_determinant = constants[19]
+    coefficients = constants[20:24]
+    tx, ty = target_xy[0], target_xy[1]
+    # With every robot taking part the merged covariance is the same for the whole team.
+    team_mask = np.ones(n - 1, dtype=np.bool_)
+    team_c = covariance_value(
+        tx - robot_pose[0, 0],
+        ty - robot_pose[0, 1],
+        information_sum(robot_pose[1:, 0:2], team_mask, tx, ty, coefficients),
+        coefficients,
+        single_robot_determinant,
+    )
+    for i in range(n):
+        x, y = robot_pose[i, 0], robot_pose[i, 1]
+        dx, dy = tx - x, ty - y
+        mates = 0.0
+        mate_in = False
+        for j in range(n):
+            if j != i:
+                clearance = mate_clearance_value(
+                    robot_pose[j, 0] - x, robot_pose[j, 1] - y, robot_radius_m
+                )
+                mates += avoidance_value(clearance, mate_distance_m, form, min_clearance_m)
+                mate_in = mate_in or clearance < mate_protection_m
+        obstacles = 0.0
+        obstacle_in = False
+        for k in range(capsules.shape[0]):
+            clearance = point_capsule_clearance(x, y, capsules[k], robot_radius_m)
+            capsule_clearance_now[i, k] = clearance
+            obstacles += avoidance_value(clearance, obstacle_distance_m, form, min_clearance_m)
+            obstacle_in = obstacle_in or clearance < obstacle_protection_m
+        terms[i, 0] = team_c
+        terms[i, 1] = distance_value(dx, dy, desired_distance_m)
+        terms[i, 2] = orientation_value(robot_pose[i, 2], dx, dy)
+        terms[i, 3] = position_value(
+            dx,
+            dy,
+            target_velocity[0],
+            target_velocity[1],
+            position_coefficient,
+            static_target_speed_mps,
+        )
+        terms[i, 4] = mates
+        terms[i, 5] = obstacles
+        terms[i, 6] = effort_value(command[i : i + 1], previous_command[i])
+        attraction = repulsion_mates = repulsion_obstacles = 1.0
+        if protection_zones:
+            if mate_in or obstacle_in:
+                attraction = attraction_cut
+            if mate_in:
+                repulsion_mates = repulsion_boost
+            if obstacle_in:
+                repulsion_obstacles = repulsion_boost
+        # A factor of 1.0 leaves a weight as it is, so this equals the nominal weights where no
+        # zone is entered, as protection_weights does.
+        for t in range(4):
+            terms[i, t] *= attraction * weights[t]
+        terms[i, 4] *= repulsion_mates * weights[4]
+        terms[i, 5] *= repulsion_obstacles * weights[5]
+        terms[i, 6] *= 1.0 * weights[6]
+    return team_c

@@ -88,17 +88,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
-from envs.cost_terms import (
-    TERM_KEYS,
-    avoidance_penalty,
-    covariance_term,
-    distance_term,
-    effort_term,
-    mate_clearance,
-    orientation_term,
-    position_term,
-    protection_weights,
-)
+from envs.cost_terms import TERM_KEYS, team_constants, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
@@ -161,6 +151,9 @@ class TargetTrackingEnv(ParallelEnv):
             [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
         ).reshape(n, n - 1)
         self._own_slot = np.eye(n, dtype=bool)
+        cost, noise = config.reward.cost, config.sensor.noise
+        self._cost_constants = team_constants(cost, noise)
+        self._single_robot_determinant = noise.single_robot_determinant(cost.desired_distance_m)
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
@@ -452,38 +445,22 @@ class TargetTrackingEnv(ParallelEnv):
         """
         world = self.world
         assert world is not None
-        params = self.config.reward.cost
-        radius = self.scenario.robot_radius_m
-        robot_xy = world.robot_pose[:, 0:2]
-        target_xy = world.target_xy
-        self._capsule_clearance = capsule_clearance(robot_xy, world.capsules, radius)
-        capsule_mask = np.ones(self._capsule_clearance.shape, dtype=bool)
-        mates_xy = robot_xy[self._mate_index]
-        mate_mask = np.ones(mates_xy.shape[:2], dtype=bool)
-        clearance_to_mates = mate_clearance(robot_xy, mates_xy, radius)
-        # With every robot taking part the merged covariance is the same for the whole team.
-        team_c = covariance_term(
-            robot_xy[0], robot_xy[1:], mate_mask[0], target_xy, self.config.sensor.noise, params
-        )
-        self._merged_covariance_det = float(
-            team_c * self.config.sensor.noise.single_robot_determinant(params.desired_distance_m)
-        )
         terms = np.empty((self.n_robots, len(TERM_KEYS)))
-        terms[:, 0] = team_c
-        terms[:, 1] = distance_term(robot_xy, target_xy, params)
-        terms[:, 2] = orientation_term(robot_xy, world.robot_pose[:, 2], target_xy)
-        terms[:, 3] = position_term(robot_xy, target_xy, world.target_velocity, params)
-        terms[:, 4] = avoidance_penalty(
-            clearance_to_mates, mate_mask, params.mate_distance_m, params
+        self._capsule_clearance = np.empty((self.n_robots, len(world.capsules)))
+        team_c = team_weighted_terms(
+            world.robot_pose,
+            world.target_xy,
+            world.target_velocity,
+            world.capsules,
+            command,
+            self.previous_command,
+            self.scenario.robot_radius_m,
+            self._cost_constants,
+            terms,
+            self._capsule_clearance,
         )
-        terms[:, 5] = avoidance_penalty(
-            self._capsule_clearance, capsule_mask, params.obstacle_distance_m, params
-        )
-        terms[:, 6] = effort_term(command[:, None, :], self.previous_command)
-        weights = protection_weights(
-            params, clearance_to_mates, mate_mask, self._capsule_clearance, capsule_mask
-        )
-        return terms * weights
+        self._merged_covariance_det = float(team_c * self._single_robot_determinant)
+        return terms
 
     def _observations(self) -> dict[str, NDArray[np.float32]]:
         world = self.world
