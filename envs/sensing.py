@@ -132,3 +132,47 @@ def _aligned_kernel(
     out[0, 1] = xy
     out[1, 0] = xy
     out[1, 1] = yy
+
+
+@njit(cache=True, error_model="numpy")
+def camera_readings(
+    robot_pose: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    draws: NDArray[np.float64],
+    coefficients: NDArray[np.float64],
+    noise_enabled: bool,
+    distance: NDArray[np.float64],
+    observation: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Every robot's distance to the target, noisy observation and its covariance, in one call.
+
+    Args:
+        robot_pose: ``(N, 3)`` x, y, theta of the observers.
+        target_xy: ``(2,)`` the true target position.
+        draws: ``(N, 2)`` standard normal draws, along and across the line of sight.
+        coefficients: :attr:`NoiseModel.coefficients`.
+        noise_enabled: add the noise (else the observation is exact).
+        distance: ``(N,)`` output, distance to the target (m).
+        observation: ``(N, 2)`` output, observed target position (m).
+        covariance: ``(N, 2, 2)`` output, covariance of the observation (m^2).
+    """
+    tx, ty = target_xy[0], target_xy[1]
+    for i in range(robot_pose.shape[0]):
+        dx, dy = tx - robot_pose[i, 0], ty - robot_pose[i, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        distance[i] = d
+        xx, xy, yy = aligned_entries(dx, dy, coefficients, False)
+        covariance[i, 0, 0] = xx
+        covariance[i, 0, 1] = xy
+        covariance[i, 1, 0] = xy
+        covariance[i, 1, 1] = yy
+        observation[i, 0] = tx
+        observation[i, 1] = ty
+        if noise_enabled:
+            floored = d if d >= 1e-9 else 1e-9
+            along_x, along_y = dx / floored, dy / floored
+            radial_draw = (coefficients[0] + coefficients[1] * d) * draws[i, 0]
+            tangential_draw = (coefficients[2] + coefficients[3] * d) * draws[i, 1]
+            observation[i, 0] += radial_draw * along_x - tangential_draw * along_y
+            observation[i, 1] += radial_draw * along_y + tangential_draw * along_x
