@@ -96,6 +96,7 @@ from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
 from envs.scenario import Disc, Scenario
 from envs.scenarios import get_scenario
+from envs.sensing import camera_readings
 
 MAX_PLACEMENT_TRIES = 200
 
@@ -153,6 +154,7 @@ class TargetTrackingEnv(ParallelEnv):
         self._own_slot = np.eye(n, dtype=bool)
         cost, noise = config.reward.cost, config.sensor.noise
         self._cost_constants = team_constants(cost, noise)
+        self._noise_coefficients = noise.coefficients
         self._single_robot_determinant = noise.single_robot_determinant(cost.desired_distance_m)
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
@@ -396,28 +398,23 @@ class TargetTrackingEnv(ParallelEnv):
         """Camera observations of this period and the RTDB publication that carries them."""
         world = self.world
         assert world is not None
-        robot_xy = world.robot_pose[:, 0:2]
-        to_target = world.target_xy - robot_xy
-        distance = np.sqrt(np.einsum("ni,ni->n", to_target, to_target))
-        in_range = (distance <= self.config.sensor.range_m).tolist()
-        visible = np.array(
-            [in_range[i] and world.line_of_sight(i) for i in range(self.n_robots)], dtype=bool
+        n = self.n_robots
+        # Drawn whoever sees the target, so the random stream does not depend on it.
+        draws = self.np_random.standard_normal((n, 2))
+        distance = np.empty(n)
+        observation = np.empty((n, 2))
+        covariance = np.empty((n, 2, 2))
+        camera_readings(
+            world.robot_pose,
+            world.target_xy,
+            draws,
+            self._noise_coefficients,
+            self.config.sensor.noise_enabled,
+            distance,
+            observation,
+            covariance,
         )
-        noise_model = self.config.sensor.noise
-        covariance = noise_model.covariance(robot_xy, world.target_xy)
-        # Draw along and across the line of sight; always draw, so the random stream does not
-        # depend on who sees the target.
-        draws = self.np_random.standard_normal((self.n_robots, 2))
-        observation = np.empty((self.n_robots, 2))
-        observation[:] = world.target_xy
-        if self.config.sensor.noise_enabled:
-            radial, tangential = noise_model.std(distance)
-            along = to_target / np.maximum(distance, 1e-9)[:, None]
-            radial_draw = radial * draws[:, 0]
-            tangential_draw = tangential * draws[:, 1]
-            observation[:, 0] += radial_draw * along[:, 0] - tangential_draw * along[:, 1]
-            observation[:, 1] += radial_draw * along[:, 1] + tangential_draw * along[:, 0]
-        self.visible = visible & self._alive
+        self.visible = world.line_of_sight(distance <= self.config.sensor.range_m) & self._alive
         return Publication(
             time_s=world.time_s,
             pose=world.robot_pose.copy(),

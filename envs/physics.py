@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 from numpy.typing import NDArray
+from pymunk._chipmunk import ffi as _ffi
+from pymunk._chipmunk import lib as _chipmunk
 
 from envs.config import EnvConfig
 from envs.scenario import (
@@ -33,10 +35,19 @@ ROBOT_TYPE, OBSTACLE_TYPE, TARGET_TYPE = 1, 2, 3
 ROBOT_CATEGORY, OBSTACLE_CATEGORY, TARGET_CATEGORY = 0b001, 0b010, 0b100
 CONTACT_KINDS: tuple[str, ...] = ("robot_obstacle", "robot_robot", "robot_target")
 
-# pymunk routes every attribute assignment through a Python-level __setattr__ (a typing mixin);
-# calling the property setters directly skips that in the substep loop, the env's hot path.
-_set_velocity = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
-_set_angular_velocity = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
+# The substep loop and the line-of-sight queries are the env's hot path. pymunk wraps every
+# chipmunk call in Python (a typing mixin's __setattr__, asserts, a Vec2d per read, Space.step's
+# bookkeeping for bodies added or removed during a step, which this world never does), so they
+# call chipmunk through pymunk's own cffi module: the same C functions with the same arguments,
+# at a third of the cost. Everything else goes through pymunk's public API.
+_get_position = _chipmunk.cpBodyGetPosition
+_get_velocity = _chipmunk.cpBodyGetVelocity
+_get_angle = _chipmunk.cpBodyGetAngle
+_get_angular_velocity = _chipmunk.cpBodyGetAngularVelocity
+_set_velocity = _chipmunk.cpBodySetVelocity
+_set_angular_velocity = _chipmunk.cpBodySetAngularVelocity
+_space_step = _chipmunk.cpSpaceStep
+_segment_query_first = _chipmunk.cpSpaceSegmentQueryFirst
 
 
 @dataclass
@@ -80,6 +91,14 @@ class World:
         self._build_robots(scenario, config, robot_xy, robot_theta)
         self._build_target(scenario, config)
         self._movers = [self._build_mover(spec) for spec in scenario.moving_obstacles]
+        self._space_handle = space._space
+        self._robot_handles = [body._body for body in self.robot_bodies]
+        self._control_handles = [body._body for body in self.control_bodies]
+        self._target_handle = self.target_body._body
+        self._target_control_handle = (
+            None if self.target_control is None else self.target_control._body
+        )
+        self._rolling_slowdown = config.target.rolling_deceleration_mps2 * self.substep_s
 
         static = scenario.static_capsules()
         extra = np.array([d.capsules()[0] for d in extra_discs]).reshape(-1, 5)
@@ -221,18 +240,32 @@ class World:
         self.command = self.model.saturate(commands)
         self._touching.clear()
         self._update_target_plan()
+        alpha, substep_s = self._lag_alpha, self.substep_s
+        space = self._space_handle
+        drives = list(zip(self._robot_handles, self._control_handles, strict=True))
+        command = self.command.tolist()
+        lagged = self.lagged_command.tolist()
+        target_control = self._target_control_handle
+        if target_control is not None:
+            desired = tuple(self._desired_target_velocity)
         for _ in range(self.config.physics_substeps):
-            self.lagged_command += self._lag_alpha * (self.command - self.lagged_command)
-            for body, control, (v, vn, w) in zip(
-                self.robot_bodies, self.control_bodies, self.lagged_command.tolist(), strict=True
-            ):
-                c, s = math.cos(body.angle), math.sin(body.angle)
+            for (body, control), (u, un, uw), lag in zip(drives, command, lagged, strict=True):
+                # As numpy's lagged += alpha * (command - lagged), one entry at a time.
+                v = lag[0] = lag[0] + alpha * (u - lag[0])
+                vn = lag[1] = lag[1] + alpha * (un - lag[1])
+                w = lag[2] = lag[2] + alpha * (uw - lag[2])
+                angle = _get_angle(body)
+                c, s = math.cos(angle), math.sin(angle)
                 _set_velocity(control, (c * v - s * vn, s * v + c * vn))
                 _set_angular_velocity(control, w)
-            self._drive_target()
+            if target_control is not None:
+                _set_velocity(target_control, desired)
+            else:
+                self._roll_target()
             for mover in self._movers:
                 self._drive_mover(mover)
-            self.space.step(self.substep_s)
+            _space_step(space, substep_s)
+        self.lagged_command = np.array(lagged)
         self.step_count += 1
         self.time_s = self.step_count * self.config.control_period_s
         self.contacts[:] = 0
@@ -275,17 +308,16 @@ class World:
                 outward, -self._desired_target_velocity, self._desired_target_velocity
             )
 
-    def _drive_target(self) -> None:
-        if self.target_control is not None:
-            _set_velocity(self.target_control, tuple(self._desired_target_velocity))
-            return
-        body = self.target_body
-        velocity = body.velocity
-        speed = velocity.length
+    def _roll_target(self) -> None:
+        """Floor friction on a free ball, as pymunk's ``velocity * (slowed / speed)``."""
+        body = self._target_handle
+        velocity = _get_velocity(body)
+        x, y = velocity.x, velocity.y
+        speed = math.sqrt(x**2 + y**2)
         if speed > 0.0:
-            slowed = max(0.0, speed - self.config.target.rolling_deceleration_mps2 * self.substep_s)
-            _set_velocity(body, velocity * (slowed / speed))
-        spin = body.angular_velocity
+            scale = max(0.0, speed - self._rolling_slowdown) / speed
+            _set_velocity(body, (x * scale, y * scale))
+        spin = _get_angular_velocity(body)
         if spin != 0.0:
             _set_angular_velocity(body, 0.9 * spin)
 
@@ -305,17 +337,20 @@ class World:
             delta = np.asarray(spec.path[mover.next_index]) - position
             distance = float(np.hypot(*delta))
         velocity = spec.speed_mps * delta / distance if distance > 1e-9 else np.zeros(2)
-        _set_velocity(mover.body, (float(velocity[0]), float(velocity[1])))
+        _set_velocity(mover.body._body, (float(velocity[0]), float(velocity[1])))
 
     def _read_state(self) -> None:
-        self.robot_pose = np.array(
-            [(b.position.x, b.position.y, b.angle) for b in self.robot_bodies]
-        )
-        self.robot_velocity = np.array(
-            [(b.velocity.x, b.velocity.y, b.angular_velocity) for b in self.robot_bodies]
-        )
-        self.target_xy = np.array(self.target_body.position)
-        self.target_velocity = np.array(self.target_body.velocity)
+        pose = []
+        velocity = []
+        for body in self._robot_handles:
+            p, v = _get_position(body), _get_velocity(body)
+            pose.append((p.x, p.y, _get_angle(body)))
+            velocity.append((v.x, v.y, _get_angular_velocity(body)))
+        self.robot_pose = np.array(pose)
+        self.robot_velocity = np.array(velocity)
+        p, v = _get_position(self._target_handle), _get_velocity(self._target_handle)
+        self.target_xy = np.array((p.x, p.y))
+        self.target_velocity = np.array((v.x, v.y))
         start = len(self._static_capsules)
         for k, mover in enumerate(self._movers):
             x, y = mover.body.position
@@ -324,10 +359,17 @@ class World:
 
     # -- perception queries ------------------------------------------------------------------
 
-    def line_of_sight(self, robot: int) -> bool:
-        """Whether the segment from ``robot``'s centre to the target's centre is unobstructed."""
-        start = self.robot_bodies[robot].position
-        hit = self.space.segment_query_first(
-            start, self.target_body.position, 0.0, self._query_filters[robot]
-        )
-        return hit is None
+    def line_of_sight(self, candidates: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Which robots see the target's centre from their own centre, unobstructed.
+
+        Args:
+            candidates: ``(N,)`` the robots to query (the others are reported as not seeing).
+        """
+        space, filters = self._space_handle, self._query_filters
+        target = (float(self.target_xy[0]), float(self.target_xy[1]))
+        seen = np.zeros(self.n_robots, dtype=bool)
+        for i, (x, y, _) in enumerate(self.robot_pose.tolist()):
+            if candidates[i]:
+                hit = _segment_query_first(space, (x, y), target, 0.0, filters[i], _ffi.NULL)
+                seen[i] = not hit
+        return seen
