@@ -14,6 +14,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.config import RTDBConfig
@@ -65,17 +66,59 @@ class RTDB:
         self._history.append(publication)
         delayed = self._history[0]
         n = self.n_robots
-        arrives = self.rng.random((n, n)) >= self.config.drop_probability
-        np.fill_diagonal(arrives, False)
-        # The history starts with copies of the reset publication: only a newer entry is news.
-        newer = delayed.time_s > self.time_s
-        self.received = arrives
-        self.time_s = np.where(arrives, delayed.time_s, self.time_s)
-        self.pose = np.where(arrives[..., None], delayed.pose[None], self.pose)
-        self.velocity = np.where(arrives[..., None], delayed.velocity[None], self.velocity)
-        self.observed = np.where(arrives, delayed.observed[None], self.observed)
-        self.observation = np.where(arrives[..., None], delayed.observation[None], self.observation)
-        self.covariance = np.where(
-            arrives[..., None, None], delayed.covariance[None], self.covariance
+        self.received = self.rng.random((n, n)) >= self.config.drop_probability
+        _deliver(
+            self.received,
+            delayed.time_s,
+            delayed.pose,
+            delayed.velocity,
+            delayed.observed,
+            delayed.observation,
+            delayed.covariance,
+            self.time_s,
+            self.pose,
+            self.velocity,
+            self.observed,
+            self.observation,
+            self.covariance,
+            self.fresh,
         )
-        self.fresh = arrives & newer & delayed.observed[None]
+
+
+@njit(cache=True)
+def _deliver(
+    arrives: NDArray[np.bool_],
+    sent_time_s: float,
+    sent_pose: NDArray[np.float64],
+    sent_velocity: NDArray[np.float64],
+    sent_observed: NDArray[np.bool_],
+    sent_observation: NDArray[np.float64],
+    sent_covariance: NDArray[np.float64],
+    time_s: NDArray[np.float64],
+    pose: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    observed: NDArray[np.bool_],
+    observation: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    fresh: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """Overwrite the ``[reader, writer]`` copies of the entries that arrive (in place).
+
+    ``arrives`` holds the per-message draws against the drop probability; a robot's own entry
+    never arrives (its diagonal is cleared here).
+    """
+    n = arrives.shape[0]
+    for reader in range(n):
+        arrives[reader, reader] = False
+        for writer in range(n):
+            # The history starts with copies of the reset publication: only a newer entry is news.
+            newer = sent_time_s > time_s[reader, writer]
+            fresh[reader, writer] = arrives[reader, writer] and newer and sent_observed[writer]
+            if not arrives[reader, writer]:
+                continue
+            time_s[reader, writer] = sent_time_s
+            pose[reader, writer] = sent_pose[writer]
+            velocity[reader, writer] = sent_velocity[writer]
+            observed[reader, writer] = sent_observed[writer]
+            observation[reader, writer] = sent_observation[writer]
+            covariance[reader, writer] = sent_covariance[writer]
