@@ -106,6 +106,54 @@ class CooperativeTargetEstimator:
         )
         return fused
 
+    def fuse_team(
+        self,
+        predict: bool,
+        own_observed: NDArray[np.bool_],
+        own_observation: NDArray[np.float64],
+        own_covariance: NDArray[np.float64],
+        own_time_s: float,
+        received_valid: NDArray[np.bool_],
+        received_observation: NDArray[np.float64],
+        received_covariance: NDArray[np.float64],
+        received_time_s: NDArray[np.float64],
+    ) -> None:
+        """:meth:`predict` (if asked), then :meth:`update` with each robot's own observation in
+        its own slot and its mates' received ones in theirs, in one compiled call.
+
+        Args:
+            predict: propagate every track one period first.
+            own_observed: ``(N,)`` which robots see the target now.
+            own_observation: ``(N, 2)`` their observations (m).
+            own_covariance: ``(N, 2, 2)`` their covariances (m^2).
+            own_time_s: the time now (s).
+            received_valid: ``(N, N)`` ``[reader, writer]``: a received observation to fuse.
+            received_observation: ``(N, N, 2)`` the received observations (m).
+            received_covariance: ``(N, N, 2, 2)`` their covariances (m^2).
+            received_time_s: ``(N, N)`` when they were published (s).
+        """
+        _predict_and_fuse(
+            predict,
+            self.state,
+            self.covariance,
+            self.known,
+            self.unseen_time_s,
+            self._transition,
+            self._process,
+            self.config.max_position_variance_m2,
+            self.period_s,
+            own_observed,
+            own_observation,
+            own_covariance,
+            own_time_s,
+            received_valid,
+            received_observation,
+            received_covariance,
+            received_time_s,
+            self.config.gate_sigma**2,
+            self.config.initial_velocity_std_mps**2,
+        )
+
 
 @njit(cache=True)
 def _predict(
@@ -193,3 +241,62 @@ def _update(
             covariance[n, 3, 3] = initial_velocity_var
             known[n] = True
         unseen_time_s[n] = 0.0
+
+
+@njit(cache=True)
+def _predict_and_fuse(
+    predict: bool,
+    state: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    known: NDArray[np.bool_],
+    unseen_time_s: NDArray[np.float64],
+    transition: NDArray[np.float64],
+    process: NDArray[np.float64],
+    max_position_variance: float,
+    period_s: float,
+    own_observed: NDArray[np.bool_],
+    own_observation: NDArray[np.float64],
+    own_covariance: NDArray[np.float64],
+    own_time_s: float,
+    received_valid: NDArray[np.bool_],
+    received_observation: NDArray[np.float64],
+    received_covariance: NDArray[np.float64],
+    received_time_s: NDArray[np.float64],
+    gate_sq: float,
+    initial_velocity_var: float,
+) -> None:  # pragma: no cover - compiled
+    n = state.shape[0]
+    if predict:
+        _predict(state, covariance, transition, process, max_position_variance)
+        for i in range(n):
+            unseen_time_s[i] += period_s
+    valid = np.empty((n, n), dtype=np.bool_)
+    measurement = np.empty((n, n, 2))
+    measurement_covariance = np.empty((n, n, 2, 2))
+    age_s = np.empty((n, n))
+    for reader in range(n):
+        for slot in range(n):
+            if slot == reader:
+                valid[reader, slot] = own_observed[reader]
+                measurement[reader, slot] = own_observation[reader]
+                measurement_covariance[reader, slot] = own_covariance[reader]
+                age_s[reader, slot] = 0.0
+            else:
+                valid[reader, slot] = received_valid[reader, slot]
+                measurement[reader, slot] = received_observation[reader, slot]
+                measurement_covariance[reader, slot] = received_covariance[reader, slot]
+                age_s[reader, slot] = own_time_s - received_time_s[reader, slot]
+    fused = np.zeros((n, n), dtype=np.bool_)
+    _update(
+        state,
+        covariance,
+        known,
+        unseen_time_s,
+        valid,
+        measurement,
+        measurement_covariance,
+        age_s,
+        gate_sq,
+        initial_velocity_var,
+        fused,
+    )
