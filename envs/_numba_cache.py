@@ -4,7 +4,8 @@ numba keys a cached kernel on its own file only, so after an edit (or a ``git pu
 kernel that another one calls, the caller's stale machine code would be loaded and could crash.
 Pointing ``NUMBA_CACHE_DIR`` at a folder named by a hash of every source file of ``envs``,
 ``controllers`` and ``baselines`` (and the numba and numpy versions) makes any change start a
-fresh cache. A ``NUMBA_CACHE_DIR`` set by the user is respected. This runs before any kernel is defined.
+fresh cache. A ``NUMBA_CACHE_DIR`` set by the user is respected. This runs before any kernel is
+defined.
 """
 
 from __future__ import annotations
