@@ -704,6 +704,7 @@ def team_weighted_terms(
     constants: NDArray[np.float64],
     terms: NDArray[np.float64],
     capsule_clearance_now: NDArray[np.float64],
+    target_distance_m: NDArray[np.float64],
 ) -> float:  # pragma: no cover - compiled
     """Weighted stage-cost terms of every robot of a team at the true state, in one call.
 
@@ -721,6 +722,8 @@ def team_weighted_terms(
         constants: :func:`team_constants`.
         terms: ``(N, 7)`` output, weighted terms in :data:`TERM_KEYS` order.
         capsule_clearance_now: ``(N, K)`` output, clearance from each robot to each capsule (m).
+        target_distance_m: ``(N,)`` output, distance from each robot to the target (m), by
+            ``hypot`` as ``np.hypot`` computes it.
 
     Returns:
         The C term (unweighted): the same for the whole team.
@@ -750,6 +753,7 @@ def team_weighted_terms(
     for i in range(n):
         x, y = robot_pose[i, 0], robot_pose[i, 1]
         dx, dy = tx - x, ty - y
+        target_distance_m[i] = math.hypot(dx, dy)
         mates = 0.0
         mate_in = False
         for j in range(n):

@@ -194,7 +194,7 @@ class TargetTrackingEnv(ParallelEnv):
         self._fuse(publication, first=True)
         terms = self._weighted_terms(np.zeros((self.n_robots, 3)))
         observations = self._observations()
-        infos = self._infos(terms)
+        infos = self._infos(terms.tolist(), self.world.contacts.tolist())
         self.last_infos = infos
         return observations, infos
 
@@ -211,49 +211,59 @@ class TargetTrackingEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise RuntimeError("the episode is over: every agent is done; call reset()")
-        action_array = self._validate_actions(actions)
-        self.last_action = np.where(self._alive[:, None], action_array, 0.0)
+        # Rows of robots that are done are zero: their action and their command.
+        self.last_action = self._validate_actions(actions)
         commands = self.model.action_to_command(self.last_action)
-        commands = np.where(self._alive[:, None], commands, 0.0)
+        if len(self.agents) < self.n_robots:
+            commands[~self._alive] = 0.0
         self.world.step(commands)
         self.step_count += 1
         publication = self._sense()
         self.rtdb.publish_and_deliver(publication)
-        self.cte.predict()
         self._fuse(publication, first=False)
 
         terms = self._weighted_terms(self.world.command)
         self.previous_command = self.world.command.copy()
         contacts = self.world.contacts
         self.episode_contacts += contacts
-        total_contacts = contacts.sum(axis=1)
-        reward = (
-            -terms.sum(axis=1) / self.config.reward.cost_scale
-            - self.config.reward.contact_penalty * total_contacts
-        )
-        truncated = self.step_count >= self.max_steps
-        terminated = (
-            total_contacts > 0
-            if self.config.reward.terminate_on_contact
-            else np.zeros(self.n_robots, bool)
-        )
+        term_rows = terms.tolist()
+        contact_rows = contacts.tolist()
         observations = self._observations()
-        infos = self._infos(terms)
+        infos = self._infos(term_rows, contact_rows)
         self.last_infos = infos
-        agents = self.agents
-        index = {a: i for i, a in enumerate(self.possible_agents)}
-        obs_out = {a: observations[a] for a in agents}
-        rewards = {a: float(reward[index[a]]) for a in agents}
-        terminations = {a: bool(terminated[index[a]]) for a in agents}
-        truncations = {a: bool(truncated) for a in agents}
-        infos_out = {a: infos[a] for a in agents}
-        for a in agents:
-            if truncations[a] and not terminations[a]:
+        reward_config = self.config.reward
+        truncated = self.step_count >= self.max_steps
+        obs_out: dict[str, NDArray[np.float32]] = {}
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        truncations: dict[str, bool] = {}
+        infos_out: dict[str, dict[str, Any]] = {}
+        for i, agent in enumerate(self.possible_agents):
+            if not self._alive[i]:
+                continue
+            row = term_rows[i]
+            # Summed left to right, as numpy sums a row of seven.
+            cost = row[0]
+            for value in row[1:]:
+                cost += value
+            total_contacts = sum(contact_rows[i])
+            terminated = bool(reward_config.terminate_on_contact) and total_contacts > 0
+            obs_out[agent] = observations[agent]
+            rewards[agent] = (
+                -cost / reward_config.cost_scale - reward_config.contact_penalty * total_contacts
+            )
+            terminations[agent] = terminated
+            truncations[agent] = truncated
+            infos_out[agent] = infos[agent]
+            if truncated and not terminated:
                 # SB3's convention, so a timeout is bootstrapped rather than taken as terminal.
-                infos_out[a]["TimeLimit.truncated"] = True
-            if terminations[a] or truncations[a]:
-                self._alive[index[a]] = False
-        self.agents = [a for a in agents if not (terminations[a] or truncations[a])]
+                infos[agent]["TimeLimit.truncated"] = True
+            if terminated or truncated:
+                self._alive[i] = False
+        if truncated or any(terminations.values()):
+            self.agents = [
+                a for a, alive in zip(self.possible_agents, self._alive, strict=True) if alive
+            ]
         if self.render_mode == "human":
             self.render()
         return obs_out, rewards, terminations, truncations, infos_out
@@ -321,26 +331,30 @@ class TargetTrackingEnv(ParallelEnv):
         for i, agent in enumerate(self.possible_agents):
             if not self._alive[i]:
                 continue
+            action = actions[agent]
+            # The common case, a numeric array of the right shape, skips the checks below.
+            if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiub":
+                out[i] = action
+                continue
             try:
-                out[i] = actions[agent]
+                out[i] = action
             except (TypeError, ValueError):
-                shape = np.shape(actions[agent]) if _is_array_like(actions[agent]) else None
+                shape = np.shape(action) if _is_array_like(action) else None
                 if shape is not None and shape != (3,):
                     raise ValueError(
                         f"action for {agent!r} must have shape (3,), got {shape}"
                     ) from None
+                raise ValueError(f"action for {agent!r} is not numeric: {action!r}") from None
+            if np.shape(action) != (3,):
                 raise ValueError(
-                    f"action for {agent!r} is not numeric: {actions[agent]!r}"
-                ) from None
-            if np.shape(actions[agent]) != (3,):
-                raise ValueError(
-                    f"action for {agent!r} must have shape (3,), got {np.shape(actions[agent])}"
+                    f"action for {agent!r} must have shape (3,), got {np.shape(action)}"
                 )
-        finite = np.isfinite(out).all(axis=1)
-        if not finite.all():
-            agent = self.possible_agents[int(np.argmin(finite))]
+        if not np.isfinite(out).all():
+            agent = self.possible_agents[int(np.argmin(np.isfinite(out).all(axis=1)))]
             raise ValueError(f"action for {agent!r} has NaN or infinite entries: {actions[agent]}")
-        np.clip(out, -1.0, 1.0, out=out)
+        # np.clip on finite entries, without its Python wrapper.
+        np.maximum(out, -1.0, out=out)
+        np.minimum(out, 1.0, out=out)
         return out
 
     def _draw_start(
@@ -425,25 +439,32 @@ class TargetTrackingEnv(ParallelEnv):
         )
 
     def _fuse(self, own: Publication, first: bool) -> None:
-        """Fuse own and freshly received observations into every robot's CTE."""
-        own_slot = self._own_slot
-        valid = (self.rtdb.observed if first else self.rtdb.fresh).copy()
-        np.fill_diagonal(valid, own.observed)
-        measurement = np.where(own_slot[..., None], own.observation[None], self.rtdb.observation)
-        covariance = np.where(own_slot[..., None, None], own.covariance[None], self.rtdb.covariance)
-        age = np.where(own_slot, 0.0, own.time_s - self.rtdb.time_s)
-        self.cte.update(valid, measurement, covariance, age)
+        """Fuse own and freshly received observations into every robot's CTE (after predicting
+        every track one period, except at reset)."""
+        rtdb = self.rtdb
+        self.cte.fuse_team(
+            not first,
+            own.observed,
+            own.observation,
+            own.covariance,
+            own.time_s,
+            rtdb.observed if first else rtdb.fresh,
+            rtdb.observation,
+            rtdb.covariance,
+            rtdb.time_s,
+        )
 
     def _weighted_terms(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
         """Weighted stage-cost terms ``(N, 7)`` of every robot at the true state.
 
-        Also stores the clearances to every capsule (reused by the observation) and the merged
-        covariance determinant (reported in the infos).
+        Also stores the clearances to every capsule (reused by the observation), the distances to
+        the target and the merged covariance determinant (reported in the infos).
         """
         world = self.world
         assert world is not None
         terms = np.empty((self.n_robots, len(TERM_KEYS)))
         self._capsule_clearance = np.empty((self.n_robots, len(world.capsules)))
+        self._target_distance = np.empty(self.n_robots)
         team_c = team_weighted_terms(
             world.robot_pose,
             world.target_xy,
@@ -455,6 +476,7 @@ class TargetTrackingEnv(ParallelEnv):
             self._cost_constants,
             terms,
             self._capsule_clearance,
+            self._target_distance,
         )
         self._merged_covariance_det = float(team_c * self._single_robot_determinant)
         return terms
@@ -488,25 +510,32 @@ class TargetTrackingEnv(ParallelEnv):
         )
         return dict(zip(self.possible_agents, obs, strict=True))
 
-    def _infos(self, terms: NDArray[np.float64]) -> dict[str, dict[str, Any]]:
+    def _infos(
+        self, term_rows: list[list[float]], contact_rows: list[list[int]]
+    ) -> dict[str, dict[str, Any]]:
         world = self.world
         assert world is not None
-        robot_xy = world.robot_pose[:, 0:2]
-        distance = np.hypot(*(world.target_xy - robot_xy).T)
+        distance = self._target_distance.tolist()
         merged_det = self._merged_covariance_det
-        infos = {}
-        for i, agent in enumerate(self.possible_agents):
-            infos[agent] = {
-                "cost_terms": {key: float(terms[i, j]) for j, key in enumerate(TERM_KEYS)},
-                "contacts": {
-                    kind: int(world.contacts[i, j]) for j, kind in enumerate(CONTACT_KINDS)
-                },
-                "distance_to_target_m": float(distance[i]),
+        time_s = float(world.time_s)
+        return {
+            agent: {
+                "cost_terms": dict(zip(TERM_KEYS, terms, strict=True)),
+                "contacts": dict(zip(CONTACT_KINDS, contacts, strict=True)),
+                "distance_to_target_m": distance_m,
                 "merged_covariance_det": merged_det,
-                "target_visible": bool(self.visible[i]),
-                "time_s": float(world.time_s),
+                "target_visible": visible,
+                "time_s": time_s,
             }
-        return infos
+            for agent, terms, contacts, distance_m, visible in zip(
+                self.possible_agents,
+                term_rows,
+                contact_rows,
+                distance,
+                self.visible.tolist(),
+                strict=True,
+            )
+        }
 
 
 def _is_array_like(value: Any) -> bool:
