@@ -98,6 +98,20 @@ class OmniModel:
             self.max_wheel_speed_mps,
         )
 
+    def saturate_rows(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`saturate` of a small ``(N, 3)`` batch (the world's, every control period): a
+        compiled loop without the gufunc's dispatch cost."""
+        out = np.empty((len(command), 3))
+        _saturate_rows(
+            np.asarray(command, dtype=np.float64),
+            self.lower,
+            self.upper,
+            self.wheel_jacobian,
+            self.max_wheel_speed_mps,
+            out,
+        )
+        return out
+
     def action_to_command(self, action: NDArray[np.float64]) -> NDArray[np.float64]:
         """Map normalised actions in ``[-1, 1]`` to physical commands (no clipping)."""
         return self.lower + (np.asarray(action) + 1.0) * 0.5 * (self.upper - self.lower)
@@ -153,6 +167,21 @@ def _saturate_kernel(
     out: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     out[0], out[1], out[2] = _saturated(command, lower, upper, wheel_jacobian, max_wheel_speed_mps)
+
+
+@njit(cache=True, error_model="numpy")
+def _saturate_rows(
+    command: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    wheel_jacobian: NDArray[np.float64],
+    max_wheel_speed_mps: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    for i in range(command.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _saturated(
+            command[i], lower, upper, wheel_jacobian, max_wheel_speed_mps
+        )
 
 
 @dataclass(frozen=True)

@@ -237,7 +237,7 @@ class World:
 
     def step(self, commands: NDArray[np.float64]) -> None:
         """Advance one control period under robot-frame ``commands`` ``(N, 3)`` (physical units)."""
-        self.command = self.model.saturate(commands)
+        self.command = self.model.saturate_rows(commands)
         self._touching.clear()
         self._update_target_plan()
         alpha, substep_s = self._lag_alpha, self.substep_s
@@ -275,8 +275,10 @@ class World:
 
     def _update_target_plan(self) -> None:
         """Once per control period: the scripted ball's desired velocity."""
+        if self.target_control is None:
+            return
         motion = self.scenario.target_motion
-        position = np.array(self.target_body.position)
+        position = self.target_xy
         if self._target_kind == "waypoints":
             goal = np.asarray(motion.waypoints[self._waypoint_index])
             delta = goal - position
