@@ -213,10 +213,7 @@ class TargetTrackingEnv(ParallelEnv):
             raise RuntimeError("the episode is over: every agent is done; call reset()")
         # Rows of robots that are done are zero: their action and their command.
         self.last_action = self._validate_actions(actions)
-        commands = self.model.action_to_command(self.last_action)
-        if len(self.agents) < self.n_robots:
-            commands[~self._alive] = 0.0
-        self.world.step(commands)
+        self.world.step(self.model.action_rows_to_command(self.last_action, self._alive))
         self.step_count += 1
         publication = self._sense()
         self.rtdb.publish_and_deliver(publication)

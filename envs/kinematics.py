@@ -116,6 +116,17 @@ class OmniModel:
         """Map normalised actions in ``[-1, 1]`` to physical commands (no clipping)."""
         return self.lower + (np.asarray(action) + 1.0) * 0.5 * (self.upper - self.lower)
 
+    def action_rows_to_command(
+        self, action: NDArray[np.float64], keep: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """:meth:`action_to_command` of a small ``(N, 3)`` batch in a compiled loop; rows where
+        ``keep`` is false are zero."""
+        out = np.empty((len(action), 3))
+        _action_rows_to_command(
+            np.asarray(action, dtype=np.float64), keep, self.lower, self.upper, out
+        )
+        return out
+
     def command_to_action(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
         """Inverse of :meth:`action_to_command`."""
         return 2.0 * (np.asarray(command) - self.lower) / (self.upper - self.lower) - 1.0
@@ -182,6 +193,22 @@ def _saturate_rows(
         out[i, 0], out[i, 1], out[i, 2] = _saturated(
             command[i], lower, upper, wheel_jacobian, max_wheel_speed_mps
         )
+
+
+@njit(cache=True, error_model="numpy")
+def _action_rows_to_command(
+    action: NDArray[np.float64],
+    keep: NDArray[np.bool_],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    for i in range(action.shape[0]):
+        for k in range(3):
+            # The operations of OmniModel.action_to_command, in its order.
+            out[i, k] = (
+                lower[k] + (action[i, k] + 1.0) * 0.5 * (upper[k] - lower[k]) if keep[i] else 0.0
+            )
 
 
 @dataclass(frozen=True)

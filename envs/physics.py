@@ -98,6 +98,11 @@ class World:
         self._target_control_handle = (
             None if self.target_control is None else self.target_control._body
         )
+        # cffi structs for the queries, built once; the struct views need their owners alive.
+        self._query_filter_owners = [
+            _ffi.new("cpShapeFilter *", tuple(shape_filter)) for shape_filter in self._query_filters
+        ]
+        self._query_filter_structs = [owner[0] for owner in self._query_filter_owners]
         self._rolling_slowdown = config.target.rolling_deceleration_mps2 * self.substep_s
 
         static = scenario.static_capsules()
@@ -367,11 +372,12 @@ class World:
         Args:
             candidates: ``(N,)`` the robots to query (the others are reported as not seeing).
         """
-        space, filters = self._space_handle, self._query_filters
+        space, filters = self._space_handle, self._query_filter_structs
         target = (float(self.target_xy[0]), float(self.target_xy[1]))
-        seen = np.zeros(self.n_robots, dtype=bool)
-        for i, (x, y, _) in enumerate(self.robot_pose.tolist()):
-            if candidates[i]:
-                hit = _segment_query_first(space, (x, y), target, 0.0, filters[i], _ffi.NULL)
-                seen[i] = not hit
-        return seen
+        seen = [
+            query and not _segment_query_first(space, (x, y), target, 0.0, shape_filter, _ffi.NULL)
+            for query, (x, y, _), shape_filter in zip(
+                candidates.tolist(), self.robot_pose.tolist(), filters, strict=True
+            )
+        ]
+        return np.array(seen, dtype=bool)
