@@ -247,30 +247,46 @@ class World:
         self._update_target_plan()
         alpha, substep_s = self._lag_alpha, self.substep_s
         space = self._space_handle
-        drives = list(zip(self._robot_handles, self._control_handles, strict=True))
-        command = self.command.tolist()
-        lagged = self.lagged_command.tolist()
+        get_angle, set_velocity, set_angular_velocity = (
+            _get_angle,
+            _set_velocity,
+            _set_angular_velocity,
+        )
+        cos, sin = math.cos, math.sin
+        # Per robot: its body, its control body, the command and the lagged command.
+        drives = [
+            [body, control, *command, *lagged]
+            for body, control, command, lagged in zip(
+                self._robot_handles,
+                self._control_handles,
+                self.command.tolist(),
+                self.lagged_command.tolist(),
+                strict=True,
+            )
+        ]
         target_control = self._target_control_handle
         if target_control is not None:
             desired = tuple(self._desired_target_velocity)
         for _ in range(self.config.physics_substeps):
-            for (body, control), (u, un, uw), lag in zip(drives, command, lagged, strict=True):
+            for drive in drives:
+                body, control, u, un, uw, v, vn, w = drive
                 # As numpy's lagged += alpha * (command - lagged), one entry at a time.
-                v = lag[0] = lag[0] + alpha * (u - lag[0])
-                vn = lag[1] = lag[1] + alpha * (un - lag[1])
-                w = lag[2] = lag[2] + alpha * (uw - lag[2])
-                angle = _get_angle(body)
-                c, s = math.cos(angle), math.sin(angle)
-                _set_velocity(control, (c * v - s * vn, s * v + c * vn))
-                _set_angular_velocity(control, w)
+                v += alpha * (u - v)
+                vn += alpha * (un - vn)
+                w += alpha * (uw - w)
+                drive[5:8] = v, vn, w
+                angle = get_angle(body)
+                c, s = cos(angle), sin(angle)
+                set_velocity(control, (c * v - s * vn, s * v + c * vn))
+                set_angular_velocity(control, w)
             if target_control is not None:
-                _set_velocity(target_control, desired)
+                set_velocity(target_control, desired)
             else:
                 self._roll_target()
             for mover in self._movers:
                 self._drive_mover(mover)
             _space_step(space, substep_s)
-        self.lagged_command = np.array(lagged)
+        self.lagged_command = np.array([drive[5:8] for drive in drives])
         self.step_count += 1
         self.time_s = self.step_count * self.config.control_period_s
         self.contacts[:] = 0
