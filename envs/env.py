@@ -235,8 +235,10 @@ class TargetTrackingEnv(ParallelEnv):
         terminations: dict[str, bool] = {}
         truncations: dict[str, bool] = {}
         infos_out: dict[str, dict[str, Any]] = {}
-        for i, agent in enumerate(self.possible_agents):
-            if not self._alive[i]:
+        for i, (agent, alive) in enumerate(
+            zip(self.possible_agents, self._alive.tolist(), strict=True)
+        ):
+            if not alive:
                 continue
             row = term_rows[i]
             # Summed left to right, as numpy sums a row of seven.
@@ -325,8 +327,10 @@ class TargetTrackingEnv(ParallelEnv):
         if missing:
             raise ValueError(f"missing action for agent {missing[0]!r}")
         out = np.zeros((self.n_robots, 3))
-        for i, agent in enumerate(self.possible_agents):
-            if not self._alive[i]:
+        for i, (agent, alive) in enumerate(
+            zip(self.possible_agents, self._alive.tolist(), strict=True)
+        ):
+            if not alive:
                 continue
             action = actions[agent]
             # The common case, a numeric array of the right shape, skips the checks below.
