@@ -151,7 +151,6 @@ class TargetTrackingEnv(ParallelEnv):
         self._mate_index = np.array(
             [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
         ).reshape(n, n - 1)
-        self._own_slot = np.eye(n, dtype=bool)
         cost, noise = config.reward.cost, config.sensor.noise
         self._cost_constants = team_constants(cost, noise)
         self._noise_coefficients = noise.coefficients
