@@ -88,17 +88,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
-from envs.cost_terms import (
-    TERM_KEYS,
-    avoidance_penalty,
-    covariance_term,
-    distance_term,
-    effort_term,
-    mate_clearance,
-    orientation_term,
-    position_term,
-    protection_weights,
-)
+from envs.cost_terms import TERM_KEYS, team_constants, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
@@ -106,6 +96,7 @@ from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
 from envs.scenario import Disc, Scenario
 from envs.scenarios import get_scenario
+from envs.sensing import camera_readings
 
 MAX_PLACEMENT_TRIES = 200
 
@@ -160,7 +151,10 @@ class TargetTrackingEnv(ParallelEnv):
         self._mate_index = np.array(
             [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
         ).reshape(n, n - 1)
-        self._own_slot = np.eye(n, dtype=bool)
+        cost, noise = config.reward.cost, config.sensor.noise
+        self._cost_constants = team_constants(cost, noise)
+        self._noise_coefficients = noise.coefficients
+        self._single_robot_determinant = noise.single_robot_determinant(cost.desired_distance_m)
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
@@ -199,7 +193,7 @@ class TargetTrackingEnv(ParallelEnv):
         self._fuse(publication, first=True)
         terms = self._weighted_terms(np.zeros((self.n_robots, 3)))
         observations = self._observations()
-        infos = self._infos(terms)
+        infos = self._infos(terms.tolist(), self.world.contacts.tolist())
         self.last_infos = infos
         return observations, infos
 
@@ -216,49 +210,58 @@ class TargetTrackingEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise RuntimeError("the episode is over: every agent is done; call reset()")
-        action_array = self._validate_actions(actions)
-        self.last_action = np.where(self._alive[:, None], action_array, 0.0)
-        commands = self.model.action_to_command(self.last_action)
-        commands = np.where(self._alive[:, None], commands, 0.0)
-        self.world.step(commands)
+        # Rows of robots that are done are zero: their action and their command.
+        self.last_action = self._validate_actions(actions)
+        self.world.step(self.model.action_rows_to_command(self.last_action, self._alive))
         self.step_count += 1
         publication = self._sense()
         self.rtdb.publish_and_deliver(publication)
-        self.cte.predict()
         self._fuse(publication, first=False)
 
         terms = self._weighted_terms(self.world.command)
         self.previous_command = self.world.command.copy()
         contacts = self.world.contacts
         self.episode_contacts += contacts
-        total_contacts = contacts.sum(axis=1)
-        reward = (
-            -terms.sum(axis=1) / self.config.reward.cost_scale
-            - self.config.reward.contact_penalty * total_contacts
-        )
-        truncated = self.step_count >= self.max_steps
-        terminated = (
-            total_contacts > 0
-            if self.config.reward.terminate_on_contact
-            else np.zeros(self.n_robots, bool)
-        )
+        term_rows = terms.tolist()
+        contact_rows = contacts.tolist()
         observations = self._observations()
-        infos = self._infos(terms)
+        infos = self._infos(term_rows, contact_rows)
         self.last_infos = infos
-        agents = self.agents
-        index = {a: i for i, a in enumerate(self.possible_agents)}
-        obs_out = {a: observations[a] for a in agents}
-        rewards = {a: float(reward[index[a]]) for a in agents}
-        terminations = {a: bool(terminated[index[a]]) for a in agents}
-        truncations = {a: bool(truncated) for a in agents}
-        infos_out = {a: infos[a] for a in agents}
-        for a in agents:
-            if truncations[a] and not terminations[a]:
+        reward_config = self.config.reward
+        truncated = self.step_count >= self.max_steps
+        obs_out: dict[str, NDArray[np.float32]] = {}
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        truncations: dict[str, bool] = {}
+        infos_out: dict[str, dict[str, Any]] = {}
+        for i, (agent, alive) in enumerate(
+            zip(self.possible_agents, self._alive.tolist(), strict=True)
+        ):
+            if not alive:
+                continue
+            row = term_rows[i]
+            # Summed left to right, as numpy sums a row of seven.
+            cost = row[0]
+            for value in row[1:]:
+                cost += value
+            total_contacts = sum(contact_rows[i])
+            terminated = bool(reward_config.terminate_on_contact) and total_contacts > 0
+            obs_out[agent] = observations[agent]
+            rewards[agent] = (
+                -cost / reward_config.cost_scale - reward_config.contact_penalty * total_contacts
+            )
+            terminations[agent] = terminated
+            truncations[agent] = truncated
+            infos_out[agent] = infos[agent]
+            if truncated and not terminated:
                 # SB3's convention, so a timeout is bootstrapped rather than taken as terminal.
-                infos_out[a]["TimeLimit.truncated"] = True
-            if terminations[a] or truncations[a]:
-                self._alive[index[a]] = False
-        self.agents = [a for a in agents if not (terminations[a] or truncations[a])]
+                infos[agent]["TimeLimit.truncated"] = True
+            if terminated or truncated:
+                self._alive[i] = False
+        if truncated or any(terminations.values()):
+            self.agents = [
+                a for a, alive in zip(self.possible_agents, self._alive, strict=True) if alive
+            ]
         if self.render_mode == "human":
             self.render()
         return obs_out, rewards, terminations, truncations, infos_out
@@ -323,29 +326,35 @@ class TargetTrackingEnv(ParallelEnv):
         if missing:
             raise ValueError(f"missing action for agent {missing[0]!r}")
         out = np.zeros((self.n_robots, 3))
-        for i, agent in enumerate(self.possible_agents):
-            if not self._alive[i]:
+        for i, (agent, alive) in enumerate(
+            zip(self.possible_agents, self._alive.tolist(), strict=True)
+        ):
+            if not alive:
+                continue
+            action = actions[agent]
+            # The common case, a numeric array of the right shape, skips the checks below.
+            if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiub":
+                out[i] = action
                 continue
             try:
-                out[i] = actions[agent]
+                out[i] = action
             except (TypeError, ValueError):
-                shape = np.shape(actions[agent]) if _is_array_like(actions[agent]) else None
+                shape = np.shape(action) if _is_array_like(action) else None
                 if shape is not None and shape != (3,):
                     raise ValueError(
                         f"action for {agent!r} must have shape (3,), got {shape}"
                     ) from None
+                raise ValueError(f"action for {agent!r} is not numeric: {action!r}") from None
+            if np.shape(action) != (3,):
                 raise ValueError(
-                    f"action for {agent!r} is not numeric: {actions[agent]!r}"
-                ) from None
-            if np.shape(actions[agent]) != (3,):
-                raise ValueError(
-                    f"action for {agent!r} must have shape (3,), got {np.shape(actions[agent])}"
+                    f"action for {agent!r} must have shape (3,), got {np.shape(action)}"
                 )
-        finite = np.isfinite(out).all(axis=1)
-        if not finite.all():
-            agent = self.possible_agents[int(np.argmin(finite))]
+        if not np.isfinite(out).all():
+            agent = self.possible_agents[int(np.argmin(np.isfinite(out).all(axis=1)))]
             raise ValueError(f"action for {agent!r} has NaN or infinite entries: {actions[agent]}")
-        np.clip(out, -1.0, 1.0, out=out)
+        # np.clip on finite entries, without its Python wrapper.
+        np.maximum(out, -1.0, out=out)
+        np.minimum(out, 1.0, out=out)
         return out
 
     def _draw_start(
@@ -403,28 +412,23 @@ class TargetTrackingEnv(ParallelEnv):
         """Camera observations of this period and the RTDB publication that carries them."""
         world = self.world
         assert world is not None
-        robot_xy = world.robot_pose[:, 0:2]
-        to_target = world.target_xy - robot_xy
-        distance = np.sqrt(np.einsum("ni,ni->n", to_target, to_target))
-        in_range = (distance <= self.config.sensor.range_m).tolist()
-        visible = np.array(
-            [in_range[i] and world.line_of_sight(i) for i in range(self.n_robots)], dtype=bool
+        n = self.n_robots
+        # Drawn whoever sees the target, so the random stream does not depend on it.
+        draws = self.np_random.standard_normal((n, 2))
+        distance = np.empty(n)
+        observation = np.empty((n, 2))
+        covariance = np.empty((n, 2, 2))
+        camera_readings(
+            world.robot_pose,
+            world.target_xy,
+            draws,
+            self._noise_coefficients,
+            self.config.sensor.noise_enabled,
+            distance,
+            observation,
+            covariance,
         )
-        noise_model = self.config.sensor.noise
-        covariance = noise_model.covariance(robot_xy, world.target_xy)
-        # Draw along and across the line of sight; always draw, so the random stream does not
-        # depend on who sees the target.
-        draws = self.np_random.standard_normal((self.n_robots, 2))
-        observation = np.empty((self.n_robots, 2))
-        observation[:] = world.target_xy
-        if self.config.sensor.noise_enabled:
-            radial, tangential = noise_model.std(distance)
-            along = to_target / np.maximum(distance, 1e-9)[:, None]
-            radial_draw = radial * draws[:, 0]
-            tangential_draw = tangential * draws[:, 1]
-            observation[:, 0] += radial_draw * along[:, 0] - tangential_draw * along[:, 1]
-            observation[:, 1] += radial_draw * along[:, 1] + tangential_draw * along[:, 0]
-        self.visible = visible & self._alive
+        self.visible = world.line_of_sight(distance <= self.config.sensor.range_m) & self._alive
         return Publication(
             time_s=world.time_s,
             pose=world.robot_pose.copy(),
@@ -435,55 +439,47 @@ class TargetTrackingEnv(ParallelEnv):
         )
 
     def _fuse(self, own: Publication, first: bool) -> None:
-        """Fuse own and freshly received observations into every robot's CTE."""
-        own_slot = self._own_slot
-        valid = (self.rtdb.observed if first else self.rtdb.fresh).copy()
-        np.fill_diagonal(valid, own.observed)
-        measurement = np.where(own_slot[..., None], own.observation[None], self.rtdb.observation)
-        covariance = np.where(own_slot[..., None, None], own.covariance[None], self.rtdb.covariance)
-        age = np.where(own_slot, 0.0, own.time_s - self.rtdb.time_s)
-        self.cte.update(valid, measurement, covariance, age)
+        """Fuse own and freshly received observations into every robot's CTE (after predicting
+        every track one period, except at reset)."""
+        rtdb = self.rtdb
+        self.cte.fuse_team(
+            not first,
+            own.observed,
+            own.observation,
+            own.covariance,
+            own.time_s,
+            rtdb.observed if first else rtdb.fresh,
+            rtdb.observation,
+            rtdb.covariance,
+            rtdb.time_s,
+        )
 
     def _weighted_terms(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
         """Weighted stage-cost terms ``(N, 7)`` of every robot at the true state.
 
-        Also stores the clearances to every capsule (reused by the observation) and the merged
-        covariance determinant (reported in the infos).
+        Also stores the clearances to every capsule (reused by the observation), the distances to
+        the target and the merged covariance determinant (reported in the infos).
         """
         world = self.world
         assert world is not None
-        params = self.config.reward.cost
-        radius = self.scenario.robot_radius_m
-        robot_xy = world.robot_pose[:, 0:2]
-        target_xy = world.target_xy
-        self._capsule_clearance = capsule_clearance(robot_xy, world.capsules, radius)
-        capsule_mask = np.ones(self._capsule_clearance.shape, dtype=bool)
-        mates_xy = robot_xy[self._mate_index]
-        mate_mask = np.ones(mates_xy.shape[:2], dtype=bool)
-        clearance_to_mates = mate_clearance(robot_xy, mates_xy, radius)
-        # With every robot taking part the merged covariance is the same for the whole team.
-        team_c = covariance_term(
-            robot_xy[0], robot_xy[1:], mate_mask[0], target_xy, self.config.sensor.noise, params
-        )
-        self._merged_covariance_det = float(
-            team_c * self.config.sensor.noise.single_robot_determinant(params.desired_distance_m)
-        )
         terms = np.empty((self.n_robots, len(TERM_KEYS)))
-        terms[:, 0] = team_c
-        terms[:, 1] = distance_term(robot_xy, target_xy, params)
-        terms[:, 2] = orientation_term(robot_xy, world.robot_pose[:, 2], target_xy)
-        terms[:, 3] = position_term(robot_xy, target_xy, world.target_velocity, params)
-        terms[:, 4] = avoidance_penalty(
-            clearance_to_mates, mate_mask, params.mate_distance_m, params
+        self._capsule_clearance = np.empty((self.n_robots, len(world.capsules)))
+        self._target_distance = np.empty(self.n_robots)
+        team_c = team_weighted_terms(
+            world.robot_pose,
+            world.target_xy,
+            world.target_velocity,
+            world.capsules,
+            command,
+            self.previous_command,
+            self.scenario.robot_radius_m,
+            self._cost_constants,
+            terms,
+            self._capsule_clearance,
+            self._target_distance,
         )
-        terms[:, 5] = avoidance_penalty(
-            self._capsule_clearance, capsule_mask, params.obstacle_distance_m, params
-        )
-        terms[:, 6] = effort_term(command[:, None, :], self.previous_command)
-        weights = protection_weights(
-            params, clearance_to_mates, mate_mask, self._capsule_clearance, capsule_mask
-        )
-        return terms * weights
+        self._merged_covariance_det = float(team_c * self._single_robot_determinant)
+        return terms
 
     def _observations(self) -> dict[str, NDArray[np.float32]]:
         world = self.world
@@ -514,25 +510,32 @@ class TargetTrackingEnv(ParallelEnv):
         )
         return dict(zip(self.possible_agents, obs, strict=True))
 
-    def _infos(self, terms: NDArray[np.float64]) -> dict[str, dict[str, Any]]:
+    def _infos(
+        self, term_rows: list[list[float]], contact_rows: list[list[int]]
+    ) -> dict[str, dict[str, Any]]:
         world = self.world
         assert world is not None
-        robot_xy = world.robot_pose[:, 0:2]
-        distance = np.hypot(*(world.target_xy - robot_xy).T)
+        distance = self._target_distance.tolist()
         merged_det = self._merged_covariance_det
-        infos = {}
-        for i, agent in enumerate(self.possible_agents):
-            infos[agent] = {
-                "cost_terms": {key: float(terms[i, j]) for j, key in enumerate(TERM_KEYS)},
-                "contacts": {
-                    kind: int(world.contacts[i, j]) for j, kind in enumerate(CONTACT_KINDS)
-                },
-                "distance_to_target_m": float(distance[i]),
+        time_s = float(world.time_s)
+        return {
+            agent: {
+                "cost_terms": dict(zip(TERM_KEYS, terms, strict=True)),
+                "contacts": dict(zip(CONTACT_KINDS, contacts, strict=True)),
+                "distance_to_target_m": distance_m,
                 "merged_covariance_det": merged_det,
-                "target_visible": bool(self.visible[i]),
-                "time_s": float(world.time_s),
+                "target_visible": visible,
+                "time_s": time_s,
             }
-        return infos
+            for agent, terms, contacts, distance_m, visible in zip(
+                self.possible_agents,
+                term_rows,
+                contact_rows,
+                distance,
+                self.visible.tolist(),
+                strict=True,
+            )
+        }
 
 
 def _is_array_like(value: Any) -> bool:
