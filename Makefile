@@ -6,7 +6,7 @@ STAMP := $(VENV)/.setup-stamp
 export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 
-.PHONY: setup test test-all demo lint format bench clean
+.PHONY: setup test test-all demo lint format bench learned clean
 
 setup: $(STAMP)
 
@@ -36,7 +36,12 @@ format: setup
 
 bench: setup
 	$(PY) benchmarks/bench_env.py
-	@if [ -f benchmarks/bench_nmpfc.py ]; then $(PY) benchmarks/bench_nmpfc.py; fi
+	$(PY) benchmarks/bench_nmpfc.py
+	$(PY) benchmarks/bench_policy.py
+
+# The learned-policy benchmark table of the README (hours on two cores; resumable).
+learned: setup
+	PY=$(PY) bash benchmarks/learned_policies.sh
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis

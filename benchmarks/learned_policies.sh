@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# The learned-policy benchmark (README, "Learned policies"): train BC, DAgger, PPO and
+# PPO-from-BC on each scenario, then evaluate them beside the NMPFC and the potential field on
+# held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override.
+#
+# Every step is skipped when its output exists, so an interrupted run resumes; each step's
+# wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s (the experts
+# converge in a few seconds; the rest is holding station); the benchmark plays each scenario's
+# own time limit (30 s). Training seeds are below 1e6, DAgger validates on seeds from 5e8, the
+# benchmark evaluates on seeds from 1e9.
+set -euo pipefail
+
+PY=${PY:-.venv/bin/python}
+OUT=${OUT:-runs/learned}
+SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target"}
+EPISODES=${EPISODES:-50}
+TRAIN_LIMIT_S=15
+NET="128 128"   # tanh; 9 us per action on this machine (bench: benchmarks/bench_policy.py)
+
+mkdir -p "$OUT"
+[ -f "$OUT/budget.tsv" ] || printf 'scenario\tstep\tseconds\n' > "$OUT/budget.tsv"
+
+step() {  # step SCENARIO NAME OUTPUT -- command...
+    local scenario=$1 name=$2 output=$3
+    shift 4
+    if [ -e "$output" ]; then
+        echo "== $scenario $name: $output exists, skipped"
+        return
+    fi
+    echo "== $scenario $name"
+    local start=$SECONDS
+    "$@"
+    printf '%s\t%s\t%s\n' "$scenario" "$name" "$((SECONDS - start))" >> "$OUT/budget.tsv"
+}
+
+for scenario in $SCENARIOS; do
+    dir="$OUT/$scenario"
+    mkdir -p "$dir"
+    common=(--scenario "$scenario" --time-limit-s "$TRAIN_LIMIT_S" --no-progress)
+    # BC on as many expert episodes (200) as DAgger ends up with (40 + 8 x 20).
+    step "$scenario" collect "$dir/demos.npz" -- \
+        $PY -m train collect "${common[@]}" --episodes 200 --out "$dir/demos.npz"
+    step "$scenario" bc "$dir/bc.pt" -- \
+        $PY -m train bc --demos "$dir/demos.npz" --out "$dir/bc.pt" --batch-size 512 \
+        --patience 5 --architecture.hidden-sizes $NET --no-progress
+    step "$scenario" dagger "$dir/dagger.pt" -- \
+        $PY -m train dagger "${common[@]}" --out "$dir/dagger.pt" --eval-episodes 20 \
+        --iterations 8 --expert-episodes 40 --episodes-per-iteration 20 \
+        --bc.architecture.hidden-sizes $NET --bc.batch-size 512 --bc.patience 5
+    step "$scenario" ppo "$dir/ppo.zip" -- \
+        $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.zip" \
+        --architecture.hidden-sizes $NET
+    step "$scenario" ppo_from_bc "$dir/ppo_from_bc.zip" -- \
+        $PY -m train ppo "${common[@]}" --timesteps 200000 --value-warmup-timesteps 50000 \
+        --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.zip"
+done
+
+step all benchmark "$OUT/benchmark/benchmark.json" -- \
+    $PY -m train benchmark --scenarios "${SCENARIOS// /,}" --episodes "$EPISODES" \
+    --policies "nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.zip,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.zip" \
+    --out "$OUT/benchmark" --no-progress
+cat "$OUT/budget.tsv"
