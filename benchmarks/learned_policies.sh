@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The learned-policy benchmark (README, "Learned policies"): train BC, DAgger, PPO and
 # PPO-from-BC on each scenario, then evaluate them beside the NMPFC and the potential field on
-# held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override.
+# held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override, and
+# BENCHMARK=0 trains without benchmarking (e.g. one scenario per machine).
 #
 # Every step is skipped when its output exists, so an interrupted run resumes; each step's
 # wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s (the experts
@@ -55,6 +56,9 @@ for scenario in $SCENARIOS; do
         --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.zip"
 done
 
+if [ "${BENCHMARK:-1}" = 0 ]; then
+    exit 0
+fi
 step all benchmark "$OUT/benchmark/benchmark.json" -- \
     $PY -m train benchmark --scenarios "${SCENARIOS// /,}" --episodes "$EPISODES" \
     --policies "nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.zip,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.zip" \

@@ -53,7 +53,7 @@ class DAggerArgs(ScenarioOptions):
     """Iteration 0's data (``python -m train collect``) instead of fresh expert rollouts."""
     out: Path = Path("runs/dagger.pt")
     """Checkpoint of the kept student (see ``keep``); the log is written next to it (.json,
-    .md)."""
+    .md), every iteration's student in ``<stem>_iterations/``."""
     eval_episodes: int = 5
     """Validation episodes on which every student is measured (0: no measurement)."""
     eval_seed: int = VALIDATION_SEED
@@ -184,6 +184,8 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
     )
     kept = len(result.log) - 1 if args.keep == "last" else best_iteration(result.log)
     result.students[kept].save(args.out, kind="dagger")
+    for k, student in enumerate(result.students):
+        student.save(iteration_checkpoint(args.out, k), kind="dagger")
     if args.save_demos is not None:
         save_demonstrations(result.demonstrations, args.save_demos)
     log = {
@@ -215,6 +217,11 @@ def markdown_table(log: dict[str, Any]) -> str:
     for row in rows:
         lines.append("| " + " | ".join(_cell(row.get(column)) for column in TABLE_COLUMNS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def iteration_checkpoint(out: Path, iteration: int) -> Path:
+    """Where every iteration's student is written: ``<out stem>_iterations/iteration_<k>.pt``."""
+    return out.with_name(f"{out.stem}_iterations") / f"iteration_{iteration}.pt"
 
 
 def best_iteration(log: Sequence[dict[str, Any]]) -> int:

@@ -11,7 +11,7 @@ from baselines import BCConfig, DAggerConfig, LearnedPolicy, PPOConfig, load_dem
 from train.__main__ import main
 from train.bc import BCArgs, bc
 from train.collect import CollectArgs, collect
-from train.dagger import DAggerArgs, best_iteration, dagger
+from train.dagger import DAggerArgs, best_iteration, dagger, iteration_checkpoint
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
 
@@ -101,6 +101,8 @@ def test_dagger_writes_the_student_and_the_log(workdir, demos):
     saved = LearnedPolicy.load(out).metadata
     assert saved["kind"] == "dagger"
     assert saved["dagger_iteration"] == log["kept_iteration"] == best_iteration(log["iterations"])
+    for k in (0, 1):
+        assert LearnedPolicy.load(iteration_checkpoint(out, k)).metadata["dagger_iteration"] == k
 
 
 def test_best_iteration_prefers_success_then_fewer_contacts_then_more_data():
