@@ -16,7 +16,10 @@ OUT=${OUT:-runs/learned}
 SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target"}
 EPISODES=${EPISODES:-50}
 TRAIN_LIMIT_S=15
-NET="128 128"   # tanh; 9 us per action on this machine (bench: benchmarks/bench_policy.py)
+# ReLU 256 x 256: 9 us per action here (benchmarks/bench_policy.py), 70x under the NMPFC's
+# median; tanh 128 x 128 is as fast but imitated open_field less well (about 70% against 100%
+# validation success for BC on the same data).
+NET=(--architecture.hidden-sizes 256 256 --architecture.activation relu)
 
 mkdir -p "$OUT"
 [ -f "$OUT/budget.tsv" ] || printf 'scenario\tstep\tseconds\n' > "$OUT/budget.tsv"
@@ -38,19 +41,19 @@ for scenario in $SCENARIOS; do
     dir="$OUT/$scenario"
     mkdir -p "$dir"
     common=(--scenario "$scenario" --time-limit-s "$TRAIN_LIMIT_S" --no-progress)
-    # BC on as many expert episodes (200) as DAgger ends up with (40 + 8 x 20).
+    # 200 expert episodes; BC trains on them, DAgger starts from them (its iteration 0 is the
+    # same BC) and adds 6 x 20 episodes of its students' states, labelled by the NMPFC.
     step "$scenario" collect "$dir/demos.npz" -- \
         $PY -m train collect "${common[@]}" --episodes 200 --out "$dir/demos.npz"
     step "$scenario" bc "$dir/bc.pt" -- \
         $PY -m train bc --demos "$dir/demos.npz" --out "$dir/bc.pt" --batch-size 512 \
-        --patience 5 --architecture.hidden-sizes $NET --no-progress
+        --patience 8 "${NET[@]}" --no-progress
     step "$scenario" dagger "$dir/dagger.pt" -- \
-        $PY -m train dagger "${common[@]}" --out "$dir/dagger.pt" --eval-episodes 20 \
-        --iterations 8 --expert-episodes 40 --episodes-per-iteration 20 \
-        --bc.architecture.hidden-sizes $NET --bc.batch-size 512 --bc.patience 5
+        $PY -m train dagger "${common[@]}" --demos "$dir/demos.npz" --out "$dir/dagger.pt" \
+        --eval-episodes 20 --iterations 6 --episodes-per-iteration 20 \
+        "${NET[@]/#--/--bc.}" --bc.batch-size 512 --bc.patience 8
     step "$scenario" ppo "$dir/ppo.zip" -- \
-        $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.zip" \
-        --architecture.hidden-sizes $NET
+        $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.zip" "${NET[@]}"
     step "$scenario" ppo_from_bc "$dir/ppo_from_bc.zip" -- \
         $PY -m train ppo "${common[@]}" --timesteps 200000 --value-warmup-timesteps 50000 \
         --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.zip"
