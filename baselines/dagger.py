@@ -5,7 +5,8 @@ Iteration ``i >= 1`` rolls out the mixture policy: per step and per robot the ex
 executed with probability ``beta_i = beta0 * beta_decay ** i``, the student's otherwise; every
 visited observation is labelled with the expert's action for it (:mod:`baselines.rollout`), the
 rows are added to the data set and the student is retrained on all of it, starting from the
-previous student's weights (and keeping its observation statistics, fitted in iteration 0).
+previous student's weights (and keeping its observation statistics, fitted in iteration 0), or,
+with ``warm_start=False``, from fresh weights as in the original algorithm.
 
 Reset seeds: iteration 0's episode ``k`` uses ``seed + k``; iteration ``i``'s uses
 ``seed + i * SEED_STRIDE + k``. Held-out evaluation seeds are the caller's.
@@ -51,6 +52,9 @@ class DAggerConfig:
     """Environments run in lockstep (one batched NMPFC solve per step)."""
     bc: BCConfig = field(default_factory=BCConfig)
     """Training of each iteration's student."""
+    warm_start: bool = True
+    """Start each iteration's training from the previous student (faster); False trains a new
+    network on the aggregate every iteration (observation statistics refitted)."""
 
     def __post_init__(self) -> None:
         for name, least in (
@@ -176,7 +180,7 @@ def _train_iteration(
     trained = train_bc(
         data,
         config.bc,
-        init_from=init_from,
+        init_from=init_from if config.warm_start else None,
         tensorboard_dir=None if logs is None else logs / f"iteration_{iteration}",
         progress=reporting.progress,
     )

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
-from baselines import BCConfig, DAggerConfig, roll_out, run_dagger
+from baselines import BCConfig, DAggerConfig, roll_out, run_dagger, train_bc
 from controllers import NMPFC, ZeroPolicy
 from envs import EnvConfig, target_tracking_v0
 
@@ -60,3 +61,17 @@ def test_beta_schedule_and_settings():
         DAggerConfig(episodes_per_iteration=0)
     with pytest.raises(ValueError, match="a student is required"):
         roll_out(target_tracking_v0.parallel_env().scenario, EnvConfig(), [0], beta=0.5)
+
+
+@pytest.mark.parametrize("warm_start", [True, False])
+def test_each_iteration_trains_from_the_previous_student_or_afresh(
+    warm_start, tiny_demos, tiny_scenario
+):
+    bc = BCConfig(epochs=2)
+    config = DAggerConfig(iterations=1, episodes_per_iteration=1, bc=bc, warm_start=warm_start)
+    result = run_dagger(tiny_scenario, EnvConfig(), config, demonstrations=tiny_demos)
+    first, last = result.students
+    init = first if warm_start else None
+    expected = train_bc(result.demonstrations, bc, init_from=init).policy.policy.state_dict()
+    got = last.policy.state_dict()
+    assert all(torch.equal(got[name], expected[name]) for name in expected)
