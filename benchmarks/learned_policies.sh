@@ -2,7 +2,8 @@
 # The learned-policy benchmark (README, "Learned policies"): train BC, DAgger, PPO and
 # PPO-from-BC on each scenario, then evaluate them beside the NMPFC and the potential field on
 # held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override, and
-# BENCHMARK=0 trains without benchmarking (e.g. one scenario per machine).
+# BENCHMARK=0 trains without benchmarking (e.g. one scenario per machine), STEPS="bc ppo" runs
+# only the steps named (collect bc dagger ppo ppo_from_bc benchmark).
 #
 # Every step is skipped when its output exists, so an interrupted run resumes; each step's
 # wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s (the experts
@@ -27,6 +28,9 @@ mkdir -p "$OUT"
 step() {  # step SCENARIO NAME OUTPUT -- command...
     local scenario=$1 name=$2 output=$3
     shift 4
+    if [ -n "${STEPS:-}" ] && [[ " $STEPS " != *" $name "* ]]; then
+        return
+    fi
     if [ -e "$output" ]; then
         echo "== $scenario $name: $output exists, skipped"
         return
