@@ -146,8 +146,11 @@ class NMPFCConfig:
         if not (np.all(self.model.lower <= 0.0) and np.all(self.model.upper >= 0.0)):
             raise ValueError("NMPFCConfig.model bounds must contain the zero (stop) command")
         speed = self.direction_start_speed_mps
-        limit = float(min(-self.model.lower[0], self.model.upper[0], -self.model.lower[1],
-                          self.model.upper[1]))
+        limit = float(
+            min(
+                -self.model.lower[0], self.model.upper[0], -self.model.lower[1], self.model.upper[1]
+            )
+        )
         if not isinstance(speed, int | float) or not 0.0 <= speed <= limit:
             raise ValueError(
                 f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}], got {speed!r}"
