@@ -169,6 +169,21 @@ def action_gaussian(policy: ActorCriticPolicy, observations: torch.Tensor) -> No
     return distribution
 
 
+def check_trained_layout(trained: ObservationLayout, layout: ObservationLayout) -> None:
+    """Raise ``ValueError`` when a policy ``trained`` for one observation layout is given
+    another (``layout``, the environment's)."""
+    if (trained.max_team_size, trained.max_obstacles) != (
+        layout.max_team_size,
+        layout.max_obstacles,
+    ):
+        raise ValueError(
+            f"the policy was trained for observation size {trained.size} (max_team_size="
+            f"{trained.max_team_size}, max_obstacles={trained.max_obstacles}) but the environment "
+            f"has {layout.size} (max_team_size={layout.max_team_size}, max_obstacles="
+            f"{layout.max_obstacles})"
+        )
+
+
 class EnvLike(Protocol):
     """What :func:`load_policy` reads from the environment."""
 
@@ -332,16 +347,8 @@ class LearnedPolicy:
                 f"layout entry says size {recorded['size']} but max_team_size="
                 f"{mine.max_team_size}, max_obstacles={mine.max_obstacles} give {mine.size}"
             )
-        if layout is not None and (mine.max_team_size, mine.max_obstacles) != (
-            layout.max_team_size,
-            layout.max_obstacles,
-        ):
-            raise ValueError(
-                f"the policy was trained for observation size {mine.size} (max_team_size="
-                f"{mine.max_team_size}, max_obstacles={mine.max_obstacles}) but the environment "
-                f"has {layout.size} (max_team_size={layout.max_team_size}, max_obstacles="
-                f"{layout.max_obstacles})"
-            )
+        if layout is not None:
+            check_trained_layout(mine, layout)
         state = checkpoint["state_dict"]
         if _state_digest(state) != checkpoint["state_dict_sha256"]:
             raise ValueError("the weights do not match their checksum: the file is corrupted")

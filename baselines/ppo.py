@@ -23,7 +23,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture
+from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture, check_trained_layout
 from envs import EnvConfig, ObservationLayout, Scenario
 from envs.vector import make_sb3_vec_env
 
@@ -246,16 +246,11 @@ def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPoli
     if not isinstance(recorded, dict):
         raise ValueError(f"{path}: no observation_layout: not saved by baselines.ppo.train_ppo")
     mine = ObservationLayout(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
-    if layout is not None and (mine.max_team_size, mine.max_obstacles) != (
-        layout.max_team_size,
-        layout.max_obstacles,
-    ):
-        raise ValueError(
-            f"{path}: the policy was trained for observation size {mine.size} (max_team_size="
-            f"{mine.max_team_size}, max_obstacles={mine.max_obstacles}) but the environment has "
-            f"{layout.size} (max_team_size={layout.max_team_size}, max_obstacles="
-            f"{layout.max_obstacles})"
-        )
+    if layout is not None:
+        try:
+            check_trained_layout(mine, layout)
+        except ValueError as error:
+            raise ValueError(f"{path}: {error}") from error
     policy = model.policy
     activation = {cls: name for name, cls in ACTIVATIONS.items()}.get(policy.activation_fn)
     net_arch = policy.net_arch
