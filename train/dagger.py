@@ -24,8 +24,8 @@ from baselines import DAggerConfig, load_demonstrations, run_dagger, save_demons
 from baselines.dagger import SEED_STRIDE
 from controllers import NMPFC, Controller
 from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
-from train.evaluation import run_episode
-from train.metrics import ConvergenceCriteria, aggregate, summarise
+from train.evaluation import play_episodes
+from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
 
 VALIDATION_SEED = 500_000_000
@@ -109,18 +109,12 @@ def seeds_measure(
     The function takes one controller per agent, or one controller shared by every agent.
     """
     env = target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
-    desired_distance_m = env_config.reward.cost.desired_distance_m
 
     def measure(policy: Controller | dict[str, Controller]) -> dict[str, Any]:
         controllers = (
             policy if isinstance(policy, dict) else dict.fromkeys(env.possible_agents, policy)
         )
-        summaries, action_times = [], []
-        for seed in seeds:
-            record = run_episode(env, controllers, seed)
-            summaries.append(summarise(record, desired_distance_m, criteria))
-            action_times.extend(record.action_time_s)
-        result = aggregate(summaries, action_times)
+        result = play_episodes(env, controllers, seeds, criteria)
         time_to_converge: dict[str, float | None] = result["time_to_converge_s"]  # type: ignore[assignment]
         return {
             "success_rate": result["success_rate"],

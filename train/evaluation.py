@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,6 +161,31 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
 ControllerFactory = Callable[[TargetTrackingEnv], dict[str, Controller]]
 
 
+def play_episodes(
+    env: TargetTrackingEnv,
+    controllers: dict[str, Controller],
+    seeds: Iterable[int],
+    criteria: ConvergenceCriteria,
+    progress: str | None = None,
+) -> dict[str, Any]:
+    """Play one episode per seed and return the aggregated metrics (:func:`aggregate`).
+
+    Args:
+        env: the environment (its config gives D_val for the metrics).
+        controllers: one per agent.
+        seeds: reset seed of each episode.
+        criteria: the convergence test.
+        progress: a progress bar with this description (None: no bar).
+    """
+    summaries, action_times = [], []
+    desired_distance_m = env.config.reward.cost.desired_distance_m
+    for seed in tqdm(seeds, desc=progress, disable=progress is None):
+        record = run_episode(env, controllers, seed)
+        summaries.append(summarise(record, desired_distance_m, criteria))
+        action_times.extend(record.action_time_s)
+    return aggregate(summaries, action_times)
+
+
 def evaluate(args: EvaluateArgs, factory: ControllerFactory | None = None) -> dict[str, Any]:
     """Evaluate ``args.policy`` and return (and optionally write) the metrics JSON.
 
@@ -174,14 +199,13 @@ def evaluate(args: EvaluateArgs, factory: ControllerFactory | None = None) -> di
     )
     env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
     controllers = make_controllers(args.policy, env) if factory is None else factory(env)
-    summaries, action_times = [], []
     seeds = range(args.seed, args.seed + args.episodes)
-    for seed in tqdm(seeds, desc=f"{args.policy} on {scenario.name}", disable=not args.progress):
-        record = run_episode(env, controllers, seed)
-        summaries.append(summarise(record, args.env.reward.cost.desired_distance_m, args.criteria))
-        action_times.extend(record.action_time_s)
-    result = aggregate(summaries, action_times)
-    result = {"policy": args.policy, "scenario": scenario.name, **result}
+    progress = f"{args.policy} on {scenario.name}" if args.progress else None
+    result = {
+        "policy": args.policy,
+        "scenario": scenario.name,
+        **play_episodes(env, controllers, seeds, args.criteria, progress),
+    }
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + "\n")
