@@ -10,7 +10,10 @@ paper_wall episodes either way.)
 
 With a ``student`` and ``beta < 1`` the executed action is the expert's with probability
 ``beta`` and the student's otherwise, drawn per step per robot (DAgger's mixture policy); the
-label is always the expert's.
+label is always the expert's. Each episode draws from its own stream, seeded by the mixing seed
+and the episode's reset seed, so an episode's rows do not depend on which other episodes share
+its batch: the episodes can be split over processes or machines (:mod:`train.backends`) and
+give the same rows.
 """
 
 from __future__ import annotations
@@ -75,8 +78,9 @@ def roll_out(
 ) -> Demonstrations:
     """Play one episode per seed and return every agent-step labelled by the expert.
 
-    Rows are ordered by episode, step, agent. The same arguments give the same rows; without
-    mixing also for any ``num_envs`` (the batched solve treats every row independently).
+    Rows are ordered by episode, step, agent. The same arguments give the same rows, for any
+    ``num_envs`` (the batched solve treats every row independently, and every episode has its
+    own mixing stream); an episode's rows depend only on its seed, not on the other seeds.
 
     Args:
         scenario: the scenario to play.
@@ -85,7 +89,8 @@ def roll_out(
         student: the policy mixed with the expert when ``beta < 1`` (its batched
             ``predict`` is called on all live robots at once, deterministically).
         beta: probability that the expert's action is the one executed, per step per robot.
-        mixing_seed: seed of the draws that choose between expert and student.
+        mixing_seed: seed of the draws that choose between expert and student (episode
+            ``seed``'s stream is ``numpy.random.default_rng((mixing_seed, seed))``).
         num_envs: environments run in lockstep (their robots form one batched solve).
         iteration: stored in the ``iteration`` column.
         progress: show a progress bar over environment steps.
@@ -107,7 +112,7 @@ def roll_out(
         for _ in range(min(num_envs, len(seeds)))
     ]
     labeller = ExpertLabeller(NMPFC.from_env(envs[0]), len(envs) * envs[0].n_robots)
-    mixing = _Mixing(student, beta, np.random.default_rng(mixing_seed))
+    mixing = _Mixing(student, beta, mixing_seed)
     seed_array = np.asarray(seeds, dtype=np.int64)
     parts: list[dict[str, NDArray[np.generic]]] = []
     bar = tqdm(
@@ -125,6 +130,7 @@ def roll_out(
                 for env, episode in zip(chunk, episodes, strict=True)
             ]
             labeller.reset()
+            mixing.reset(seed_array[episodes])
             for rows in _lockstep(chunk, observations, labeller, mixing, bar):
                 rows["seed"] = seed_array[episodes[rows["episode"]]]
                 rows["episode"] = episodes[rows["episode"]]
@@ -145,20 +151,39 @@ def roll_out(
 
 
 class _Mixing:
-    """DAgger's choice between the expert's and the student's action, per step per robot."""
+    """DAgger's choice between the expert's and the student's action, per step per robot.
 
-    def __init__(self, student: Controller | None, beta: float, rng: np.random.Generator) -> None:
+    One random stream per episode, keyed by its reset seed.
+    """
+
+    def __init__(self, student: Controller | None, beta: float, mixing_seed: int) -> None:
         self.student = student
         self.beta = beta
-        self.rng = rng
+        self.mixing_seed = mixing_seed
+        self.rngs: list[np.random.Generator] = []
+
+    def reset(self, seeds: NDArray[np.int64]) -> None:
+        """New episodes, one per environment of the chunk, reset with ``seeds``."""
+        self.rngs = [np.random.default_rng((self.mixing_seed, int(seed))) for seed in seeds]
 
     def choose(
-        self, observations: NDArray[np.float32], labels: NDArray[np.float32]
+        self,
+        observations: NDArray[np.float32],
+        labels: NDArray[np.float32],
+        env_index: NDArray[np.int64],
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-        """The executed actions and whether each one is the expert's."""
+        """The executed actions and whether each one is the expert's.
+
+        ``env_index`` gives each row's environment; rows of one environment are contiguous
+        and in agent order.
+        """
         if self.student is None or self.beta >= 1.0:
             return labels, np.ones(len(labels), dtype=bool)
-        expert_executed = self.rng.random(len(labels)) < self.beta
+        draws = np.empty(len(labels))
+        for k, rng in enumerate(self.rngs):
+            rows = env_index == k
+            draws[rows] = rng.random(int(rows.sum()))
+        expert_executed = draws < self.beta
         student_actions, _ = self.student.predict(observations, deterministic=True)
         return np.where(expert_executed[:, None], labels, student_actions), expert_executed
 
@@ -189,7 +214,7 @@ def _lockstep(
         obs = np.stack([observations[k][name] for (k, _), name in zip(live, names, strict=True)])
         step = np.array([chunk[k].step_count for k, _ in live], dtype=np.int64)
         labels = labeller.label(env_index * n_robots + agent_index, obs)
-        executed, expert_executed = mixing.choose(obs, labels)
+        executed, expert_executed = mixing.choose(obs, labels, env_index)
         cost_terms = np.empty((len(live), len(TERM_KEYS)))
         for k, env in enumerate(chunk):
             rows = np.flatnonzero(env_index == k)

@@ -46,7 +46,9 @@ for scenario in $SCENARIOS; do
     mkdir -p "$dir"
     common=(--scenario "$scenario" --time-limit-s "$TRAIN_LIMIT_S" --no-progress)
     # 200 expert episodes; BC trains on them, DAgger starts from them (its iteration 0 is the
-    # same BC) and adds 6 x 20 episodes of its students' states, labelled by the NMPFC.
+    # same BC) and adds 10 x 20 episodes of its students' states, labelled by the NMPFC. It
+    # keeps the iteration with the best success (then fewest contacts) on 50 validation
+    # episodes: with 20, one contact episode in 50 on the held-out seeds went unseen.
     step "$scenario" collect "$dir/demos.npz" -- \
         $PY -m train collect "${common[@]}" --episodes 200 --out "$dir/demos.npz"
     step "$scenario" bc "$dir/bc.pt" -- \
@@ -54,7 +56,7 @@ for scenario in $SCENARIOS; do
         --patience 8 "${NET[@]}" --no-progress
     step "$scenario" dagger "$dir/dagger.pt" -- \
         $PY -m train dagger "${common[@]}" --demos "$dir/demos.npz" --out "$dir/dagger.pt" \
-        --eval-episodes 20 --iterations 6 --episodes-per-iteration 20 \
+        --eval-episodes 50 --iterations 10 --episodes-per-iteration 20 \
         "${NET[@]/#--/--bc.}" --bc.batch-size 512 --bc.patience 8
     step "$scenario" ppo "$dir/ppo.zip" -- \
         $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.zip" "${NET[@]}"

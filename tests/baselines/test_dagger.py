@@ -52,6 +52,37 @@ def test_beta_zero_executes_only_the_student(tiny_scenario):
     assert np.abs(data.actions).max() > 0.5
 
 
+def test_mixture_rows_of_an_episode_depend_only_on_its_seed(tiny_scenario, tiny_policy):
+    """Episodes can be split over batches, processes or machines: each has its own stream."""
+
+    def mixed(seeds, num_envs):
+        return roll_out(
+            tiny_scenario,
+            EnvConfig(),
+            seeds,
+            student=tiny_policy,
+            beta=0.5,
+            mixing_seed=11,
+            num_envs=num_envs,
+        )
+
+    whole = mixed([3, 4, 5], num_envs=3)
+    assert 0 < np.mean(whole.expert_executed) < 1
+    for num_envs in (1, 2):
+        again = mixed([3, 4, 5], num_envs=num_envs)
+        for name in ("observations", "actions", "expert_executed", "cost_terms", "seed"):
+            np.testing.assert_array_equal(getattr(again, name), getattr(whole, name))
+    alone = mixed([4], num_envs=1)
+    rows = whole.seed == 4
+    for name in ("observations", "actions", "expert_executed", "cost_terms"):
+        np.testing.assert_array_equal(getattr(alone, name), getattr(whole, name)[rows])
+    # Another mixing seed draws differently.
+    other = roll_out(
+        tiny_scenario, EnvConfig(), [4], student=tiny_policy, beta=0.5, mixing_seed=12
+    )
+    assert not np.array_equal(other.expert_executed, alone.expert_executed)
+
+
 def test_beta_schedule_and_settings():
     config = DAggerConfig(beta0=0.8, beta_decay=0.5)
     assert [config.beta(i) for i in range(3)] == [1.0, 0.4, 0.2]
