@@ -6,7 +6,10 @@ STAMP := $(VENV)/.setup-stamp
 export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 
-.PHONY: setup test test-all demo lint format bench learned clean
+RAY_VENV := .venv-ray
+RAY_STAMP := $(RAY_VENV)/.setup-stamp
+
+.PHONY: setup setup-ray test test-ray test-all demo lint format bench bench-ray learned clean
 
 setup: $(STAMP)
 
@@ -20,6 +23,20 @@ $(STAMP): pyproject.toml
 
 test: setup
 	$(PY) -m pytest -q
+
+# The same suite in a second environment with the ray extra (Ray, RLlib; gymnasium as RLlib pins
+# it), where the Ray and RLlib tests run instead of being skipped.
+setup-ray: $(RAY_STAMP)
+
+$(RAY_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(RAY_VENV)
+	$(RAY_VENV)/bin/pip install --quiet --upgrade pip
+	$(RAY_VENV)/bin/pip install --quiet torch==2.13.0
+	$(RAY_VENV)/bin/pip install --quiet -e '.[dev,ray]'
+	touch $(RAY_STAMP)
+
+test-ray: setup-ray
+	$(RAY_VENV)/bin/python -m pytest -q
 
 test-all: setup
 	$(PY) -m pytest -q -m ""
@@ -39,9 +56,13 @@ bench: setup
 	$(PY) benchmarks/bench_nmpfc.py
 	$(PY) benchmarks/bench_policy.py
 
+# Expert-data collection throughput, local and on Ray with 1 and 2 workers.
+bench-ray: setup-ray
+	$(RAY_VENV)/bin/python benchmarks/bench_ray.py
+
 # The learned-policy benchmark table of the README (hours on two cores; resumable).
 learned: setup
 	PY=$(PY) bash benchmarks/learned_policies.sh
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(RAY_VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis
