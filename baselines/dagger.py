@@ -90,6 +90,9 @@ class DAggerResult:
     """The student of iteration ``i`` at position ``i`` (the last is ``policy``)."""
 
 
+RollOut = Callable[..., Demonstrations]
+"""Plays episodes and labels them by the expert, as :func:`baselines.roll_out`."""
+
 StudentEvaluator = Callable[[LearnedPolicy], dict[str, Any]]
 """Measures a student (e.g. success rate on held-out seeds); its dict joins the log row."""
 
@@ -103,6 +106,7 @@ def run_dagger(
     evaluate: StudentEvaluator | None = None,
     tensorboard_dir: Path | None = None,
     progress: bool = False,
+    rollouts: RollOut = roll_out,
 ) -> DAggerResult:
     """Run DAgger on ``scenario``.
 
@@ -117,11 +121,13 @@ def run_dagger(
         tensorboard_dir: TensorBoard logs: ``iteration_<i>/`` per student, ``dagger/`` for the
             per-iteration values.
         progress: show progress bars.
+        rollouts: plays and labels the episodes; :func:`baselines.roll_out` or a function with
+            its signature and results that runs them elsewhere (``train.collect.roll_out_on``).
     """
     layout = ObservationLayout(env_config.max_team_size, env_config.max_obstacles_observed)
     if demonstrations is None:
         seeds = [config.seed + k for k in range(config.expert_episodes)]
-        data = roll_out(scenario, env_config, seeds, num_envs=config.num_envs, progress=progress)
+        data = rollouts(scenario, env_config, seeds, num_envs=config.num_envs, progress=progress)
     else:
         demonstrations.check_layout(layout)
         data = demonstrations
@@ -134,7 +140,7 @@ def run_dagger(
         for iteration in range(1, config.iterations + 1):
             base = config.seed + iteration * SEED_STRIDE
             data = data.concatenate(
-                roll_out(
+                rollouts(
                     scenario,
                     env_config,
                     [base + k for k in range(config.episodes_per_iteration)],

@@ -1,7 +1,8 @@
 """Expert demonstrations: one row per agent-step, in memory and on disk.
 
-A file is a NumPy ``.npz`` archive (``numpy.savez_compressed``, no pickled objects), written
-atomically (to a temporary file, then renamed). Format version 1 holds:
+A file is a NumPy ``.npz`` archive (as ``numpy.savez_compressed`` writes, no pickled objects,
+fixed member timestamps so that the same data gives the same bytes), written atomically (to a
+temporary file, then renamed). Format version 1 holds:
 
 ===================  ==============  ============================================================
 key                  shape, dtype    content
@@ -36,9 +37,10 @@ import zipfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from envs.cost_terms import TERM_KEYS
 from envs.layout import ObservationLayout
@@ -137,19 +139,24 @@ class Demonstrations:
             **{name: getattr(self, name)[rows] for name in _ROW_FIELDS},
         )
 
-    def concatenate(self, other: Demonstrations) -> Demonstrations:
-        """These rows then ``other``'s, whose episode ids are moved past this set's."""
-        self.check_layout(other.layout)
-        offset = int(self.episode.max()) + 1 if len(self) else 0
+    def concatenate(self, *others: Demonstrations) -> Demonstrations:
+        """These rows then each of ``others``', episode ids moved past those before them."""
+        parts = (self, *others)
+        episodes, offset = [], 0
+        for part in parts:
+            self.check_layout(part.layout)
+            episodes.append(part.episode + offset)
+            if len(part):
+                offset = int(episodes[-1].max()) + 1
         merged = {
-            name: np.concatenate([getattr(self, name), getattr(other, name)])
+            name: np.concatenate([getattr(part, name) for part in parts])
             for name in _ROW_FIELDS
             if name != "episode"
         }
         return Demonstrations(
             max_team_size=self.max_team_size,
             max_obstacles=self.max_obstacles,
-            episode=np.concatenate([self.episode, other.episode + offset]),
+            episode=np.concatenate(episodes),
             **merged,
         )
 
@@ -163,18 +170,30 @@ def save_demonstrations(demos: Demonstrations, path: Path) -> None:
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
     try:
         with os.fdopen(handle, "wb") as stream:
-            np.savez_compressed(
+            _write_npz(
                 stream,
-                format_version=np.int64(FORMAT_VERSION),
-                max_team_size=np.int64(demos.max_team_size),
-                max_obstacles=np.int64(demos.max_obstacles),
-                term_keys=np.array(TERM_KEYS),
-                **arrays,
+                {
+                    "format_version": np.int64(FORMAT_VERSION),
+                    "max_team_size": np.int64(demos.max_team_size),
+                    "max_obstacles": np.int64(demos.max_obstacles),
+                    "term_keys": np.array(TERM_KEYS),
+                    **arrays,
+                },
             )
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def _write_npz(stream: BinaryIO, arrays: dict[str, ArrayLike]) -> None:
+    """``numpy.savez_compressed`` with fixed member timestamps: equal data, equal bytes."""
+    with zipfile.ZipFile(stream, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def load_demonstrations(path: Path, layout: ObservationLayout | None = None) -> Demonstrations:

@@ -64,6 +64,20 @@ class ExpertLabeller:
         return result.actions
 
 
+def check_roll_out_arguments(
+    seeds: Sequence[int], student: Controller | None, beta: float, num_envs: int
+) -> None:
+    """The checks of :func:`roll_out`'s arguments (its ``Raises``)."""
+    if len(seeds) == 0:
+        raise ValueError("seeds must name at least one episode")
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must lie in [0, 1], got {beta}")
+    if beta < 1.0 and student is None:
+        raise ValueError("beta < 1 mixes in a student's actions: a student is required")
+
+
 def roll_out(
     scenario: Scenario,
     env_config: EnvConfig,
@@ -99,14 +113,7 @@ def roll_out(
         ValueError: no seeds, ``num_envs < 1``, ``beta`` outside ``[0, 1]``, or ``beta < 1``
             without a student.
     """
-    if len(seeds) == 0:
-        raise ValueError("seeds must name at least one episode")
-    if num_envs < 1:
-        raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-    if not 0.0 <= beta <= 1.0:
-        raise ValueError(f"beta must lie in [0, 1], got {beta}")
-    if beta < 1.0 and student is None:
-        raise ValueError("beta < 1 mixes in a student's actions: a student is required")
+    check_roll_out_arguments(seeds, student, beta, num_envs)
     envs = [
         target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
         for _ in range(min(num_envs, len(seeds)))

@@ -20,7 +20,7 @@ from controllers import NMPFC
 from envs import EnvConfig
 from envs.cost_terms import AVOIDANCE_FORMS, AvoidanceForm
 from envs.env import TargetTrackingEnv
-from train.evaluation import EvaluateArgs, evaluate
+from train.evaluation import EvaluateArgs, PolicySource, evaluate
 from train.metrics import ConvergenceCriteria
 
 
@@ -88,7 +88,7 @@ def ablation(args: AblationArgs) -> list[dict[str, Any]]:
         def factory(env: TargetTrackingEnv, detour: bool = variant.detour) -> dict[str, Any]:
             return {a: NMPFC.from_env(env, detour=detour) for a in env.possible_agents}
 
-        result = evaluate(evaluate_args, factory=factory)
+        result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
         rows.append({"variant": variant.name, **result})
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "ablation.json").write_text(json.dumps(rows, indent=2) + "\n")

@@ -28,9 +28,10 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import tyro
 from matplotlib.figure import Figure
 
 from baselines import LearnedPolicy, load_demonstrations, load_policy
@@ -38,7 +39,14 @@ from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
 from envs.env import TargetTrackingEnv
 from envs.physics import CONTACT_KINDS
-from train.evaluation import BUILTIN_POLICIES, EvaluateArgs, evaluate, make_controllers
+from train.backends import BackendOptions
+from train.evaluation import (
+    BUILTIN_POLICIES,
+    EvaluateArgs,
+    PolicySource,
+    evaluate,
+    make_controllers,
+)
 from train.metrics import ConvergenceCriteria
 
 HELD_OUT_SEED = 1_000_000_000
@@ -70,6 +78,10 @@ class BenchmarkArgs:
     env: EnvConfig = field(default_factory=EnvConfig)
     """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
+        default_factory=BackendOptions
+    )
+    """Where the episodes run (``--backend ray``: Ray tasks)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -175,6 +187,12 @@ class _LoadedPolicy:
             return make_controllers(self.spec.source, env)
         return dict.fromkeys(env.possible_agents, self.controller)
 
+    def policy_source(self, backend: BackendOptions) -> PolicySource:
+        """How the episodes get the policy: the loaded one here, its file's content on Ray."""
+        if self.controller is None or not backend.is_local:
+            return PolicySource.of(self.source, backend)
+        return PolicySource(self.source, factory=self.factory)
+
 
 def recorded_training_seeds(metadata: dict[str, Any]) -> set[int] | None:
     """The reset seeds a checkpoint says it was trained on, or None when it does not say.
@@ -257,8 +275,9 @@ def benchmark(args: BenchmarkArgs) -> dict[str, Any]:
             progress=args.progress,
             env=args.env,
             criteria=args.criteria,
+            backend=args.backend,
         )
-        result = evaluate(evaluate_args, factory=policy.factory)
+        result = evaluate(evaluate_args, policy.policy_source(args.backend))
         rows.append({**result, "source": policy.source})
     report = {
         "episodes": args.episodes,

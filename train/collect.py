@@ -1,19 +1,29 @@
 """Expert data: ``python -m train collect --scenario paper_wall --episodes 20 --out demos.npz``.
 
 Runs ``num_envs`` environments in lockstep and labels every robot-step with one batched NMPFC
-solve (:func:`baselines.roll_out`); writes the format of :mod:`baselines.dataset`.
+solve (:func:`baselines.roll_out`); writes the format of :mod:`baselines.dataset`. With
+``--backend ray`` each chunk of ``num_envs`` episodes is a Ray task (:func:`roll_out_on`); the
+file is byte for byte the one the local backend writes.
 """
 
 from __future__ import annotations
 
+import tempfile
 import time
-from dataclasses import dataclass
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import tyro
 
-from baselines import roll_out, save_demonstrations
+from baselines import Demonstrations, LearnedPolicy, roll_out, save_demonstrations
+from baselines.rollout import check_roll_out_arguments
+from controllers import Controller
+from envs import EnvConfig, Scenario
+from train.backends import BackendOptions, ShippedPath, pack_path, run_jobs
 from train.scenario_options import ScenarioOptions
 
 
@@ -30,6 +40,10 @@ class CollectArgs(ScenarioOptions):
     """Demonstrations file to write."""
     progress: bool = True
     """Show a progress bar."""
+    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
+        default_factory=BackendOptions
+    )
+    """Where the episodes run (``--backend ray``: a Ray task per ``num_envs`` episodes)."""
 
     def __post_init__(self) -> None:
         for name in ("episodes", "num_envs"):
@@ -43,7 +57,8 @@ def collect(args: CollectArgs) -> dict[str, Any]:
     """Collect, write ``args.out`` and return a summary of the data."""
     start = time.perf_counter()
     scenario = args.build_scenario()
-    demos = roll_out(
+    demos = roll_out_on(
+        args.backend,
         scenario,
         args.env,
         [args.seed + k for k in range(args.episodes)],
@@ -60,3 +75,99 @@ def collect(args: CollectArgs) -> dict[str, Any]:
         "mean_stage_cost": float(np.mean(demos.cost_terms.sum(axis=1))),
         "seconds": time.perf_counter() - start,
     }
+
+
+@dataclass(frozen=True, eq=False)
+class RolloutSetup:
+    """What every chunk of one :func:`roll_out_on` call shares; jobs are chunks of seeds."""
+
+    scenario: Scenario
+    env_config: EnvConfig
+    student: Controller | bytes | None
+    """The mixed-in student: a packed :class:`baselines.LearnedPolicy` checkpoint, or any other
+    controller as itself (pickled by Ray)."""
+    beta: float
+    mixing_seed: int
+    num_envs: int
+    iteration: int
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)
+
+
+_students: dict[str, tuple[Controller, ShippedPath]] = {}
+"""This process's student of the last setup that shipped one (by token)."""
+
+
+def _student(setup: RolloutSetup) -> Controller | None:
+    if not isinstance(setup.student, bytes):
+        return setup.student
+    if setup.token not in _students:
+        _students.clear()
+        shipped = ShippedPath(setup.student)
+        _students[setup.token] = (LearnedPolicy.load(shipped.path), shipped)
+    return _students[setup.token][0]
+
+
+def roll_out_chunk(setup: RolloutSetup, seeds: tuple[int, ...]) -> Demonstrations:
+    """:func:`baselines.roll_out` of one chunk of episodes (a Ray task)."""
+    return roll_out(
+        setup.scenario,
+        setup.env_config,
+        seeds,
+        student=_student(setup),
+        beta=setup.beta,
+        mixing_seed=setup.mixing_seed,
+        num_envs=setup.num_envs,
+        iteration=setup.iteration,
+    )
+
+
+def roll_out_on(
+    backend: BackendOptions,
+    scenario: Scenario,
+    env_config: EnvConfig,
+    seeds: Sequence[int],
+    *,
+    student: Controller | None = None,
+    beta: float = 1.0,
+    mixing_seed: int = 0,
+    num_envs: int = 4,
+    iteration: int = 0,
+    progress: bool = False,
+) -> Demonstrations:
+    """:func:`baselines.roll_out` on ``backend``, with the same arguments and the same rows.
+
+    On Ray every ``num_envs`` consecutive seeds are one task; the chunks' rows are joined in
+    seed order (an episode's rows depend only on its seed, see :mod:`baselines.rollout`).
+    """
+    if backend.is_local:
+        return roll_out(
+            scenario,
+            env_config,
+            seeds,
+            student=student,
+            beta=beta,
+            mixing_seed=mixing_seed,
+            num_envs=num_envs,
+            iteration=iteration,
+            progress=progress,
+        )
+    check_roll_out_arguments(seeds, student, beta, num_envs)
+    shipped: Controller | bytes | None = student
+    if isinstance(student, LearnedPolicy) and beta < 1.0:
+        with tempfile.TemporaryDirectory() as directory:
+            path = Path(directory) / "student.pt"
+            student.save(path, kind=str(student.metadata.get("kind", "student")))
+            shipped = pack_path(path)
+    setup = RolloutSetup(
+        scenario=scenario,
+        env_config=env_config,
+        student=shipped if beta < 1.0 else None,
+        beta=beta,
+        mixing_seed=mixing_seed,
+        num_envs=num_envs,
+        iteration=iteration,
+    )
+    chunks = [tuple(seeds[i : i + num_envs]) for i in range(0, len(seeds), num_envs)]
+    description = f"rollouts on {scenario.name}" if progress else None
+    parts = run_jobs(roll_out_chunk, setup, chunks, backend, description)
+    return parts[0].concatenate(*parts[1:])

@@ -1,16 +1,21 @@
 """DAgger: ``python -m train dagger --scenario paper_wall --iterations 5 --out dagger.pt``.
 
 Runs :func:`baselines.run_dagger` and measures every iteration's student on validation seeds
-with the evaluation harness (:func:`train.evaluation.run_episode`, :mod:`train.metrics`), the
+with the evaluation harness (:func:`train.evaluation.play_episodes`, :mod:`train.metrics`), the
 NMPFC on the same seeds as the reference. Writes the kept student's checkpoint (by default the
 iteration with the best validation success: DAgger's students vary a lot from one iteration to
 the next) and the log next to it (``dagger.json``, ``dagger.md``). Validation seeds are neither
 training seeds nor the benchmark's held-out seeds, so the choice is not made on test episodes.
+
+With ``--backend ray`` the labelled rollouts and the validation episodes are Ray tasks; the
+data, the students and the log are those of the local backend (bar wall-clock times).
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -20,11 +25,20 @@ from typing import Annotated, Any, Literal
 import tyro
 from tqdm import tqdm
 
-from baselines import DAggerConfig, load_demonstrations, run_dagger, save_demonstrations
+from baselines import (
+    DAggerConfig,
+    LearnedPolicy,
+    load_demonstrations,
+    run_dagger,
+    save_demonstrations,
+)
 from baselines.dagger import SEED_STRIDE
-from controllers import NMPFC, Controller
-from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
-from train.evaluation import play_episodes
+from controllers import Controller
+from envs import EnvConfig, ObservationLayout, Scenario
+from envs.env import TargetTrackingEnv
+from train.backends import LOCAL, BackendOptions
+from train.collect import roll_out_on
+from train.evaluation import EpisodeSetup, PolicySource, play_episodes
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
 
@@ -73,6 +87,10 @@ class DAggerArgs(ScenarioOptions):
     progress: bool = True
     """Show progress bars."""
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
+        default_factory=BackendOptions
+    )
+    """Where the rollouts and validation episodes run (``--backend ray``: Ray tasks)."""
     dagger: Annotated[DAggerConfig, tyro.conf.arg(name="")] = field(default_factory=DAggerConfig)
 
     def __post_init__(self) -> None:
@@ -103,18 +121,28 @@ def seeds_measure(
     env_config: EnvConfig,
     seeds: list[int],
     criteria: ConvergenceCriteria,
-) -> Callable[[Controller | dict[str, Controller]], dict[str, Any]]:
+    backend: BackendOptions = LOCAL,
+) -> Callable[[str | LearnedPolicy], dict[str, Any]]:
     """A function measuring a policy on ``seeds`` with the evaluation harness.
 
-    The function takes one controller per agent, or one controller shared by every agent.
+    The function takes a built-in policy name (e.g. ``nmpfc``: one controller per robot) or a
+    student, shared by every robot.
     """
-    env = target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
 
-    def measure(policy: Controller | dict[str, Controller]) -> dict[str, Any]:
-        controllers = (
-            policy if isinstance(policy, dict) else dict.fromkeys(env.possible_agents, policy)
+    def measure(policy: str | LearnedPolicy) -> dict[str, Any]:
+        if isinstance(policy, str):
+            source = PolicySource.of(policy, backend)
+        elif backend.is_local:
+            source = PolicySource("student", factory=_SharedPolicy(policy))
+        else:
+            with tempfile.TemporaryDirectory() as directory:
+                path = Path(directory) / "student.pt"
+                policy.save(path, kind="dagger")
+                source = PolicySource.of(str(path), backend)
+        setup = EpisodeSetup(
+            scenario=scenario, env_config=env_config, policy=source, criteria=criteria
         )
-        result = play_episodes(env, controllers, seeds, criteria)
+        result = play_episodes(setup, seeds, backend)
         time_to_converge: dict[str, float | None] = result["time_to_converge_s"]  # type: ignore[assignment]
         return {
             "success_rate": result["success_rate"],
@@ -128,6 +156,16 @@ def seeds_measure(
     return measure
 
 
+@dataclass(frozen=True)
+class _SharedPolicy:
+    """Controllers of one policy shared by every robot."""
+
+    policy: Controller
+
+    def __call__(self, env: TargetTrackingEnv) -> dict[str, Controller]:
+        return dict.fromkeys(env.possible_agents, self.policy)
+
+
 def _report(label: str, result: dict[str, Any]) -> None:
     tqdm.write(
         f"{label}: success {result['success_rate']:.0%}, converged {result['converged_rate']:.0%},"
@@ -136,12 +174,12 @@ def _report(label: str, result: dict[str, Any]) -> None:
 
 
 def _reporting(
-    measure: Callable[[Controller | dict[str, Controller]], dict[str, Any]],
-) -> Callable[[Controller | dict[str, Controller]], dict[str, Any]]:
+    measure: Callable[[str | LearnedPolicy], dict[str, Any]],
+) -> Callable[[LearnedPolicy], dict[str, Any]]:
     """``measure`` that also prints each iteration's validation result as it comes."""
     iteration = 0
 
-    def reported(policy: Controller | dict[str, Controller]) -> dict[str, Any]:
+    def reported(policy: LearnedPolicy) -> dict[str, Any]:
         nonlocal iteration
         result = measure(policy)
         _report(f"iteration {iteration} student", result)
@@ -158,23 +196,25 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
     layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
     demonstrations = None if args.demos is None else load_demonstrations(args.demos, layout)
     expert: dict[str, Any] | None = None
-    measure = None
+    reported = None
     if args.eval_episodes:
-        measure = seeds_measure(scenario, args.env, args.validation_seeds, args.criteria)
+        measure = seeds_measure(
+            scenario, args.env, args.validation_seeds, args.criteria, args.backend
+        )
         if args.evaluate_expert:
-            env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
             # One NMPFC per robot: each keeps its own warm start.
-            expert = measure({agent: NMPFC.from_env(env) for agent in env.possible_agents})
+            expert = measure("nmpfc")
             _report("NMPFC (expert)", expert)
-        measure = _reporting(measure)
+        reported = _reporting(measure)
     result = run_dagger(
         scenario,
         args.env,
         args.dagger,
         demonstrations=demonstrations,
-        evaluate=measure,
+        evaluate=reported,
         tensorboard_dir=args.tensorboard,
         progress=args.progress,
+        rollouts=functools.partial(roll_out_on, args.backend),
     )
     kept = len(result.log) - 1 if args.keep == "last" else best_iteration(result.log)
     result.students[kept].save(args.out, kind="dagger")

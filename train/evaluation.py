@@ -2,6 +2,9 @@
 
 :func:`evaluate` plays episodes with one controller per robot (each acting on its own
 observation only), records what :mod:`train.metrics` needs and returns the evaluation JSON.
+Episodes are independent jobs (:func:`play_episode`), run in this process or as Ray tasks
+(:mod:`train.backends`); the JSON is the same either way except ``action_time_ms``, a
+wall-clock measurement that differs from run to run on any backend.
 """
 
 from __future__ import annotations
@@ -9,18 +12,26 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from tqdm import tqdm
+import tyro
 
 from controllers import Controller, RandomPolicy, ZeroPolicy
 from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
 from envs.env import TargetTrackingEnv
-from train.metrics import ConvergenceCriteria, EpisodeRecord, aggregate, summarise
+from train.backends import LOCAL, BackendOptions, ShippedPath, pack_path, run_jobs
+from train.metrics import (
+    ConvergenceCriteria,
+    EpisodeRecord,
+    EpisodeSummary,
+    aggregate,
+    summarise,
+)
 
 BUILTIN_POLICIES = ("nmpfc", "apf", "zero", "random")
 
@@ -51,6 +62,10 @@ class EvaluateArgs:
     env: EnvConfig = field(default_factory=EnvConfig)
     """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
+        default_factory=BackendOptions
+    )
+    """Where the episodes run (``--backend ray``: Ray tasks)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -79,8 +94,17 @@ def build_scenario(
     return scenario
 
 
+def check_policy(policy: str) -> None:
+    """Raise ``ValueError`` unless ``policy`` is a built-in name or an existing path."""
+    if policy not in BUILTIN_POLICIES and not Path(policy).exists():
+        raise ValueError(
+            f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
+        )
+
+
 def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controller]:
     """One controller per agent for a policy name or a trained-policy path."""
+    check_policy(policy)
     agents = env.possible_agents
     if policy == "nmpfc":
         from controllers import NMPFC
@@ -94,15 +118,10 @@ def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controlle
         return {a: ZeroPolicy() for a in agents}
     if policy == "random":
         return {a: RandomPolicy(seed=i) for i, a in enumerate(agents)}
-    path = Path(policy)
-    if path.exists():
-        from baselines import load_policy
+    from baselines import load_policy
 
-        shared = load_policy(path, env)
-        return {a: shared for a in agents}
-    raise ValueError(
-        f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
-    )
+    shared = load_policy(Path(policy), env)
+    return {a: shared for a in agents}
 
 
 def run_episode(
@@ -161,50 +180,120 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
 ControllerFactory = Callable[[TargetTrackingEnv], dict[str, Controller]]
 
 
+@dataclass(frozen=True, eq=False)
+class PolicySource:
+    """A policy as any process can rebuild it.
+
+    ``spec`` is a built-in name or a policy path, as :func:`make_controllers` takes it;
+    ``payload`` is the packed content of that path (:func:`train.backends.pack_path`), for
+    processes that may not see the path; ``factory``, if given, builds the controllers instead.
+    """
+
+    spec: str
+    payload: bytes | None = None
+    factory: ControllerFactory | None = None
+
+    @classmethod
+    def of(cls, spec: str, backend: BackendOptions = LOCAL) -> PolicySource:
+        """``spec``, with its file's content when ``backend`` runs episodes elsewhere."""
+        check_policy(spec)
+        if spec in BUILTIN_POLICIES or backend.is_local:
+            return cls(spec)
+        return cls(spec, payload=pack_path(Path(spec)))
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeSetup:
+    """What every episode of one evaluation shares; jobs are reset seeds (:func:`play_episode`)."""
+
+    scenario: Scenario
+    env_config: EnvConfig
+    policy: PolicySource
+    criteria: ConvergenceCriteria
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)
+    """Identifies the setup in the processes that build it once for all its episodes."""
+
+
+_built: dict[str, tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]] = {}
+"""This process's environment and controllers of the last setup it played (by token)."""
+
+
+def _environment_and_controllers(
+    setup: EpisodeSetup,
+) -> tuple[TargetTrackingEnv, dict[str, Controller]]:
+    if setup.token not in _built:
+        _built.clear()
+        env = target_tracking_v0.parallel_env(scenario=setup.scenario, config=setup.env_config)
+        source = setup.policy
+        shipped = None if source.payload is None else ShippedPath(source.payload)
+        if source.factory is not None:
+            controllers = source.factory(env)
+        else:
+            controllers = make_controllers(
+                source.spec if shipped is None else str(shipped.path), env
+            )
+        _built[setup.token] = (env, controllers, shipped)
+    env, controllers, _ = _built[setup.token]
+    return env, controllers
+
+
+def play_episode(setup: EpisodeSetup, seed: int) -> tuple[EpisodeSummary, list[float]]:
+    """One evaluation episode, reset with ``seed``: its summary and action times (s).
+
+    The environment and controllers are built once per setup and process, and reset for
+    every episode (:func:`run_episode`).
+    """
+    env, controllers = _environment_and_controllers(setup)
+    record = run_episode(env, controllers, seed)
+    desired_distance_m = env.config.reward.cost.desired_distance_m
+    return summarise(record, desired_distance_m, setup.criteria), record.action_time_s
+
+
 def play_episodes(
-    env: TargetTrackingEnv,
-    controllers: dict[str, Controller],
+    setup: EpisodeSetup,
     seeds: Iterable[int],
-    criteria: ConvergenceCriteria,
+    backend: BackendOptions = LOCAL,
     progress: str | None = None,
 ) -> dict[str, Any]:
     """Play one episode per seed and return the aggregated metrics (:func:`aggregate`).
 
     Args:
-        env: the environment (its config gives D_val for the metrics).
-        controllers: one per agent.
+        setup: scenario, environment configuration, policy and convergence test.
         seeds: reset seed of each episode.
-        criteria: the convergence test.
+        backend: where the episodes run.
         progress: a progress bar with this description (None: no bar).
     """
-    summaries, action_times = [], []
-    desired_distance_m = env.config.reward.cost.desired_distance_m
-    for seed in tqdm(seeds, desc=progress, disable=progress is None):
-        record = run_episode(env, controllers, seed)
-        summaries.append(summarise(record, desired_distance_m, criteria))
-        action_times.extend(record.action_time_s)
+    try:
+        results = run_jobs(play_episode, setup, list(seeds), backend, progress)
+    finally:
+        # Nothing of this setup is kept in this process past its evaluation.
+        _built.pop(setup.token, None)
+    summaries = [summary for summary, _ in results]
+    action_times = [t for _, times in results for t in times]
     return aggregate(summaries, action_times)
 
 
-def evaluate(args: EvaluateArgs, factory: ControllerFactory | None = None) -> dict[str, Any]:
+def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str, Any]:
     """Evaluate ``args.policy`` and return (and optionally write) the metrics JSON.
 
     Args:
         args: what to evaluate and where.
-        factory: builds the controllers instead of ``args.policy`` (for variants of a policy,
-            as the ablation does); ``args.policy`` then only names the result.
+        policy: the policy to play instead of ``args.policy`` (e.g. variants of a policy, as
+            the ablation plays); ``args.policy`` then only names the result.
     """
     scenario = build_scenario(
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
-    env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
-    controllers = make_controllers(args.policy, env) if factory is None else factory(env)
+    source = PolicySource.of(args.policy, args.backend) if policy is None else policy
+    setup = EpisodeSetup(
+        scenario=scenario, env_config=args.env, policy=source, criteria=args.criteria
+    )
     seeds = range(args.seed, args.seed + args.episodes)
     progress = f"{args.policy} on {scenario.name}" if args.progress else None
     result = {
         "policy": args.policy,
         "scenario": scenario.name,
-        **play_episodes(env, controllers, seeds, args.criteria, progress),
+        **play_episodes(setup, seeds, args.backend, progress),
     }
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
