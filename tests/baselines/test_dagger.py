@@ -77,9 +77,7 @@ def test_mixture_rows_of_an_episode_depend_only_on_its_seed(tiny_scenario, tiny_
     for name in ("observations", "actions", "expert_executed", "cost_terms"):
         np.testing.assert_array_equal(getattr(alone, name), getattr(whole, name)[rows])
     # Another mixing seed draws differently.
-    other = roll_out(
-        tiny_scenario, EnvConfig(), [4], student=tiny_policy, beta=0.5, mixing_seed=12
-    )
+    other = roll_out(tiny_scenario, EnvConfig(), [4], student=tiny_policy, beta=0.5, mixing_seed=12)
     assert not np.array_equal(other.expert_executed, alone.expert_executed)
 
 

@@ -83,8 +83,8 @@ def test_evaluate_gives_the_local_json(policy, student, tmp_path):
     remote = evaluate(replace(args, backend=RAY, json=tmp_path / "ray.json"))
     assert _without_timing(remote) == _without_timing(local)
     assert local["episodes"] == 4
-    on_disk = json.loads((tmp_path / "ray.json").read_text())
-    assert _without_timing(on_disk) == _without_timing(json.loads((tmp_path / "local.json").read_text()))
+    written = [json.loads((tmp_path / f"{name}.json").read_text()) for name in ("ray", "local")]
+    assert _without_timing(written[0]) == _without_timing(written[1])
 
 
 def test_collect_writes_the_local_file_byte_for_byte(tmp_path):
