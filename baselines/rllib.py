@@ -1,0 +1,593 @@
+"""Multi-agent PPO with RLlib (Ray's new API stack), and its trained modules as controllers.
+
+Everything RLlib-specific lives here. Ray is an optional extra (``pip install -e '.[ray]'``,
+``make setup-ray``): this module imports without it and imports Ray only inside the functions
+that need it, which raise ``ImportError`` naming the extra when it is missing.
+
+:func:`train_rllib_ppo` trains PPO on the ``ParallelEnv`` through RLlib's
+``ParallelPettingZooEnv`` wrapper, either with one RLModule shared by every robot (``shared``,
+parameter sharing) or with one RLModule per robot (``per_robot``). The PPO settings that RLlib
+and Stable-Baselines3 default differently follow SB3 (GAE lambda 0.95, clip 0.2, gradient norm
+0.5, no KL penalty, an unclipped value loss, a state-independent log std), so that this PPO and
+:mod:`baselines.ppo` differ by library rather than by recipe. Observations are not normalised.
+
+A checkpoint is the directory RLlib's ``Algorithm.save_to_path`` writes, plus this project's
+metadata file :data:`RLLIB_METADATA_FILE`:
+
+==========================================  ==================================================
+path in the checkpoint directory            content
+==========================================  ==================================================
+``nmpfc_tracking_rllib.json``               this project's metadata (below)
+``rllib_checkpoint.json``, ``*.pkl``        RLlib's ``Algorithm`` (config and state)
+``learner_group/learner/rl_module/<id>/``   one RLModule per module id, read by
+                                            ``RLModule.from_checkpoint``
+``env_runner/``                             the env runner's connector state
+==========================================  ==================================================
+
+The metadata (JSON, format version :data:`RLLIB_FORMAT_VERSION`) holds ``kind``
+(``rllib_ppo``), ``scenario``, ``layout`` (``max_team_size``, ``max_obstacles``, ``size``),
+``policies`` (``shared`` or ``per_robot``), ``agent_to_module``, ``iterations``,
+``episode_return_mean`` (one per iteration), ``env_steps``, ``timesteps``, ``config`` and
+``ray_version``. :func:`load_rllib_policy` checks it and returns one :class:`RLlibPolicy` per
+agent; acting needs torch and the RLlib classes, not a Ray cluster. RLlib checkpoints are
+pickles: load only directories you trust.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal, Protocol
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from baselines.policy import check_trained_layout
+from controllers.protocol import ACTION_SIZE, Controller
+from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
+
+if TYPE_CHECKING:
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+RLLIB_METADATA_FILE = "nmpfc_tracking_rllib.json"
+"""This project's metadata file inside an RLlib checkpoint directory."""
+
+RLLIB_FORMAT_VERSION = 1
+"""Version of the metadata format this module writes and reads."""
+
+ENV_NAME = "nmpfc_target_tracking_v0"
+"""Name under which the environment is registered with ``ray.tune.registry.register_env``."""
+
+SHARED_MODULE_ID = "shared"
+"""Module id of the one RLModule of ``policies="shared"``."""
+
+POLICY_MODES = ("shared", "per_robot")
+
+_INSTALL_HINT = "pip install -e '.[ray]' (or make setup-ray)"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RLlibPPOConfig:
+    """RLlib PPO settings (a robot-step is one robot's step; an env step moves every robot)."""
+
+    iterations: int = 50
+    """Training iterations (``Algorithm.train()`` calls): one batch of experience and its
+    PPO update each."""
+    policies: Literal["shared", "per_robot"] = "shared"
+    """``shared``: one RLModule for every robot (parameter sharing); ``per_robot``: one
+    RLModule per robot."""
+    train_batch_size: int = 4000
+    """Env steps sampled per iteration (RLlib's ``train_batch_size_per_learner``)."""
+    minibatch_size: int = 256
+    """Robot-steps per module in each minibatch."""
+    num_epochs: int = 10
+    """Passes over each iteration's batch."""
+    lr: float = 3e-4
+    """Adam step size."""
+    gamma: float = 0.99
+    """Discount per control period."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip_range: float = 0.2
+    """PPO's clip of the probability ratio."""
+    max_grad_norm: float = 0.5
+    """Gradients are clipped to this global norm."""
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the policy network and, separately, of the value network."""
+    activation: Literal["tanh", "relu"] = "tanh"
+    """Hidden layer activation."""
+    seed: int = 0
+    """Seeds the networks, the action noise and the environments (env runner k: seed + k)."""
+    num_env_runners: int = 0
+    """Ray actors sampling in parallel; 0 samples in the driver process."""
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "train_batch_size", "minibatch_size", "num_epochs"):
+            value = getattr(self, name)
+            if not _is_int(value) or value < 1:
+                raise ValueError(f"RLlibPPOConfig.{name} must be at least 1, got {value!r}")
+        if not _is_int(self.num_env_runners) or self.num_env_runners < 0:
+            raise ValueError(
+                f"RLlibPPOConfig.num_env_runners must be at least 0, got {self.num_env_runners!r}"
+            )
+        if not _is_int(self.seed):
+            raise ValueError(f"RLlibPPOConfig.seed must be an integer, got {self.seed!r}")
+        if self.minibatch_size > self.train_batch_size:
+            raise ValueError(
+                f"RLlibPPOConfig.minibatch_size ({self.minibatch_size}) must not exceed "
+                f"train_batch_size ({self.train_batch_size})"
+            )
+        if self.policies not in POLICY_MODES:
+            raise ValueError(
+                f"RLlibPPOConfig.policies must be one of {POLICY_MODES}, got {self.policies!r}"
+            )
+        if self.activation not in ("tanh", "relu"):
+            raise ValueError(
+                f"RLlibPPOConfig.activation must be 'tanh' or 'relu', got {self.activation!r}"
+            )
+        if not self.hidden_sizes or not all(_is_int(w) and w >= 1 for w in self.hidden_sizes):
+            raise ValueError(
+                "RLlibPPOConfig.hidden_sizes must be one or more positive integers, got "
+                f"{self.hidden_sizes!r}"
+            )
+        for name in ("lr", "clip_range", "max_grad_norm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"RLlibPPOConfig.{name} must be positive, got {value!r}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"RLlibPPOConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+        if not 0.0 <= self.gae_lambda <= 1.0:
+            raise ValueError(
+                f"RLlibPPOConfig.gae_lambda must lie in [0, 1], got {self.gae_lambda!r}"
+            )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _require_rllib() -> None:
+    """Raise ``ImportError`` naming the extra when RLlib is not installed."""
+    try:
+        import ray.rllib  # noqa: F401
+    except ImportError as error:
+        raise ImportError(
+            f"RLlib is not installed; it is in the optional ray extra: {_INSTALL_HINT}"
+        ) from error
+
+
+def make_rllib_env(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
+    """The env creator registered as :data:`ENV_NAME`: the ParallelEnv in RLlib's wrapper.
+
+    Args:
+        env_config: RLlib's ``env_config`` with entries ``scenario`` (a :class:`envs.Scenario`)
+            and ``config`` (an :class:`envs.EnvConfig`).
+    """
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    return ParallelPettingZooEnv(
+        target_tracking_v0.parallel_env(
+            scenario=env_config["scenario"], config=env_config["config"]
+        )
+    )
+
+
+def _shared_module(agent_id: str, episode: Any, **kwargs: Any) -> str:
+    """RLlib's policy mapping of ``policies="shared"``: every robot to one module."""
+    return SHARED_MODULE_ID
+
+
+def _own_module(agent_id: str, episode: Any, **kwargs: Any) -> str:
+    """RLlib's policy mapping of ``policies="per_robot"``: each robot to its own module."""
+    return agent_id
+
+
+def agent_to_module(agents: list[str], policies: str) -> dict[str, str]:
+    """The module id of each agent for a ``policies`` mode (``shared`` or ``per_robot``)."""
+    mapping = _shared_module if policies == "shared" else _own_module
+    return {agent: mapping(agent, None) for agent in agents}
+
+
+def build_rllib_ppo(scenario: Scenario, env_config: EnvConfig, config: RLlibPPOConfig) -> Any:
+    """RLlib's ``PPOConfig`` for multi-agent PPO on ``scenario`` (not yet built).
+
+    Registers the environment as :data:`ENV_NAME`. Call ``.build_algo()`` on the result once
+    Ray is initialised.
+
+    Args:
+        scenario: the scenario to train on.
+        env_config: environment configuration.
+        config: the PPO settings.
+    """
+    _require_rllib()
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.tune.registry import register_env
+
+    register_env(ENV_NAME, make_rllib_env)
+    agents = target_tracking_v0.parallel_env(scenario=scenario, config=env_config).possible_agents
+    module_ids = sorted(set(agent_to_module(agents, config.policies).values()))
+    return (
+        PPOConfig()
+        .environment(ENV_NAME, env_config={"scenario": scenario, "config": env_config})
+        .env_runners(num_env_runners=config.num_env_runners, num_envs_per_env_runner=1)
+        .learners(num_learners=0)
+        .training(
+            train_batch_size_per_learner=config.train_batch_size,
+            minibatch_size=config.minibatch_size,
+            num_epochs=config.num_epochs,
+            lr=config.lr,
+            gamma=config.gamma,
+            lambda_=config.gae_lambda,
+            clip_param=config.clip_range,
+            grad_clip=config.max_grad_norm,
+            grad_clip_by="global_norm",
+            use_kl_loss=False,
+            # RLlib clips the squared value error at 10 by default, which zeroes the value
+            # gradient for returns of hundreds; SB3 does not clip it.
+            vf_clip_param=float("inf"),
+        )
+        .multi_agent(
+            policies=set(module_ids),
+            policy_mapping_fn=_shared_module if config.policies == "shared" else _own_module,
+        )
+        .rl_module(
+            model_config=DefaultModelConfig(
+                fcnet_hiddens=list(config.hidden_sizes),
+                fcnet_activation=config.activation,
+                vf_share_layers=False,
+                free_log_std=True,
+            ),
+            rl_module_spec=MultiRLModuleSpec(
+                rl_module_specs={module_id: RLModuleSpec() for module_id in module_ids}
+            ),
+        )
+        .debugging(seed=config.seed)
+    )
+
+
+def train_rllib_ppo(
+    scenario: Scenario,
+    env_config: EnvConfig,
+    config: RLlibPPOConfig,
+    out: Path,
+    *,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Train multi-agent PPO with RLlib and write its checkpoint directory to ``out``.
+
+    Ray is initialised (``num_cpus=max(1, num_env_runners)``, no dashboard) and shut down
+    again unless it is already running. The checkpoint is written beside ``out`` and renamed
+    into place; an earlier checkpoint of this module at ``out`` is replaced.
+
+    Reproducibility: with ``num_env_runners`` 0 or 1, two runs with one seed and one config
+    give the same weights and returns bit for bit on one machine and set of library versions.
+    RLlib seeds the process's global ``random``, numpy and torch generators; it also switches
+    on ``torch.use_deterministic_algorithms``, which is switched back afterwards.
+
+    Args:
+        scenario: the scenario to train on.
+        env_config: environment configuration.
+        config: the PPO settings.
+        out: checkpoint directory to write.
+        progress: show a progress bar over iterations with the latest return.
+
+    Returns:
+        ``out``, ``policies``, ``modules``, ``iterations``, ``env_steps``, ``timesteps``
+        (robot-steps), ``episode_return_mean`` (per iteration: RLlib's mean team return, the
+        sum over robots, over the last 100 finished episodes; None before the first one) and
+        ``seconds``.
+
+    Raises:
+        ImportError: Ray or RLlib is not installed.
+        FileExistsError: ``out`` exists and is neither empty nor a checkpoint of this module.
+    """
+    _require_rllib()
+    import ray
+    from ray.rllib.utils.metrics import (
+        ENV_RUNNER_RESULTS,
+        EPISODE_RETURN_MEAN,
+        NUM_AGENT_STEPS_SAMPLED_LIFETIME,
+        NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    )
+
+    start = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not _replaceable(out):
+        raise FileExistsError(
+            f"{out} exists and is not an RLlib checkpoint written here: choose another out"
+        )
+    env = target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
+    mapping = agent_to_module(env.possible_agents, config.policies)
+    algorithm_config = build_rllib_ppo(scenario, env_config, config)
+    started_ray = not ray.is_initialized()
+    if started_ray:
+        ray.init(num_cpus=max(1, config.num_env_runners), include_dashboard=False)
+    deterministic_algorithms = torch.are_deterministic_algorithms_enabled()
+    returns: list[float | None] = []
+    env_steps = robot_steps = 0
+    partial = out.with_name(f".{out.name}.partial")
+    if partial.exists():  # left by an interrupted run
+        shutil.rmtree(partial)
+    try:
+        algo = algorithm_config.build_algo()
+        try:
+            bar = tqdm(
+                range(config.iterations), desc="rllib_ppo", unit="iter", disable=not progress
+            )
+            for _ in bar:
+                result = algo.train()
+                runners = result[ENV_RUNNER_RESULTS]
+                value = runners.get(EPISODE_RETURN_MEAN)
+                returns.append(None if value is None or not np.isfinite(value) else float(value))
+                env_steps = int(result[NUM_ENV_STEPS_SAMPLED_LIFETIME])
+                robot_steps = int(sum(runners.get(NUM_AGENT_STEPS_SAMPLED_LIFETIME, {}).values()))
+                bar.set_postfix(return_mean=returns[-1])
+            algo.save_to_path(partial.resolve())
+        finally:
+            algo.stop()
+    finally:
+        torch.use_deterministic_algorithms(deterministic_algorithms)
+        if started_ray:
+            ray.shutdown()
+    metadata = {
+        "format_version": RLLIB_FORMAT_VERSION,
+        "kind": "rllib_ppo",
+        "scenario": scenario.name,
+        "layout": {
+            "max_team_size": env.layout.max_team_size,
+            "max_obstacles": env.layout.max_obstacles,
+            "size": env.layout.size,
+        },
+        "policies": config.policies,
+        "agent_to_module": mapping,
+        "iterations": config.iterations,
+        "episode_return_mean": returns,
+        "env_steps": env_steps,
+        "timesteps": robot_steps,
+        "config": dataclasses.asdict(config),
+        "ray_version": ray.__version__,
+    }
+    (partial / RLLIB_METADATA_FILE).write_text(json.dumps(metadata, indent=2) + "\n")
+    if out.exists():
+        shutil.rmtree(out)
+    os.replace(partial, out)
+    return {
+        "out": str(out),
+        "policies": config.policies,
+        "modules": sorted(set(mapping.values())),
+        "iterations": config.iterations,
+        "env_steps": env_steps,
+        "timesteps": robot_steps,
+        "episode_return_mean": returns,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _replaceable(out: Path) -> bool:
+    """Whether ``out`` may be overwritten: an empty directory or a checkpoint of this module."""
+    return out.is_dir() and (not any(out.iterdir()) or (out / RLLIB_METADATA_FILE).is_file())
+
+
+class RLlibPolicy:
+    """One trained RLlib RLModule as a :class:`controllers.Controller` for one robot or a batch.
+
+    Actions come from the module's ``forward_inference`` (torch, no Ray cluster), one row at a
+    time: the action distribution inputs are a diagonal Gaussian's mean and log std.
+    Deterministic actions are the mean, stochastic ones are drawn with the policy's own
+    generator (seeded by :meth:`reset`); both are clipped to ``[-1, 1]``, as RLlib clips them
+    before ``env.step``.
+
+    Args:
+        module: a torch RLModule with a diagonal Gaussian over ``Box(-1, 1, (3,))`` actions.
+        layout: observation layout the module was trained for.
+        metadata: training summary (the checkpoint's metadata and the module id).
+
+    Raises:
+        ValueError: a module for other spaces or another action distribution.
+    """
+
+    def __init__(
+        self, module: Any, layout: ObservationLayout, metadata: dict[str, Any] | None = None
+    ) -> None:
+        _require_rllib()
+        from ray.rllib.core.columns import Columns
+        from ray.rllib.core.distribution.torch.torch_distribution import TorchDiagGaussian
+
+        if tuple(module.observation_space.shape) != (layout.size,):
+            raise ValueError(
+                f"the module takes observations of shape {module.observation_space.shape}, "
+                f"the layout has size {layout.size}"
+            )
+        action_space = module.action_space
+        if (
+            tuple(action_space.shape) != (ACTION_SIZE,)
+            or not np.all(action_space.low == -1.0)
+            or not np.all(action_space.high == 1.0)
+        ):
+            raise ValueError(f"the module acts in {action_space}, not Box(-1, 1, ({ACTION_SIZE},))")
+        distribution = module.get_inference_action_dist_cls()
+        if not issubclass(distribution, TorchDiagGaussian):
+            raise ValueError(
+                f"expected a diagonal Gaussian action distribution, got {distribution}"
+            )
+        module.eval()
+        self.module = module
+        self.layout = layout
+        self.metadata = dict(metadata or {})
+        self._obs_key = Columns.OBS
+        self._inputs_key = Columns.ACTION_DIST_INPUTS
+        self._generator = torch.Generator().manual_seed(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reseed the generator of stochastic actions (when ``seed`` is given)."""
+        if seed is not None:
+            self._generator = torch.Generator().manual_seed(int(seed))
+
+    def _gaussian(self, observations: NDArray[np.floating]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and standard deviation ``(B, 3)`` of the action distribution for ``(B, size)``.
+
+        Rows go through the module one at a time: torch rounds a batched product differently
+        from a single row's (by about 1e-7), and an action must not depend on its batch.
+        """
+        rows = torch.as_tensor(observations, dtype=torch.float32)
+        with torch.no_grad():
+            inputs = torch.cat(
+                [
+                    self.module.forward_inference({self._obs_key: row})[self._inputs_key]
+                    for row in rows.split(1)
+                ]
+            )
+        mean, log_std = inputs.chunk(2, dim=-1)
+        return mean, log_std.exp()
+
+    def predict(
+        self,
+        observation: NDArray[np.floating],
+        state: Any = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """Action ``(3,)`` or ``(B, 3)`` for observation ``(size,)`` or ``(B, size)``.
+
+        ``state`` and ``episode_start`` are accepted for SB3 compatibility; the module is not
+        recurrent. A non-finite observation raises ``ValueError`` naming its row.
+        """
+        del state, episode_start
+        obs = np.ascontiguousarray(observation, dtype=np.float32)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != self.layout.size:
+            raise ValueError(
+                f"expected an observation ({self.layout.size},) or (B, {self.layout.size}), "
+                f"got {obs.shape}"
+            )
+        batch = obs.reshape(-1, self.layout.size)
+        bad = np.flatnonzero(~np.isfinite(batch).all(axis=1))
+        if bad.size:
+            raise ValueError(f"observation row {int(bad[0])} holds NaN or inf")
+        mean, std = self._gaussian(batch)
+        if deterministic:
+            sample = mean
+        else:
+            sample = mean + std * torch.randn(mean.shape, generator=self._generator)
+        actions = np.clip(sample.numpy(), -1.0, 1.0).astype(np.float32)
+        return (actions[0] if obs.ndim == 1 else actions), None
+
+
+class AgentsEnvLike(Protocol):
+    """What :func:`load_rllib_policy` reads from the environment."""
+
+    layout: ObservationLayout
+    possible_agents: list[str]
+
+
+def read_rllib_metadata(path: Path | str) -> dict[str, Any]:
+    """This project's metadata of the RLlib checkpoint directory ``path`` (needs no Ray).
+
+    Raises:
+        FileNotFoundError: no such directory.
+        ValueError: not a checkpoint written by :func:`train_rllib_ppo` (no or unreadable
+            metadata, another format version, a missing or malformed entry, named).
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"no RLlib checkpoint directory at {path}")
+    file = path / RLLIB_METADATA_FILE
+    if not file.is_file():
+        raise ValueError(
+            f"{path}: no {RLLIB_METADATA_FILE}: not an RLlib checkpoint written by "
+            "baselines.rllib.train_rllib_ppo"
+        )
+    try:
+        metadata = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{file}: not readable JSON: {error}") from error
+    if not isinstance(metadata, dict):
+        raise ValueError(f"{file}: expected a JSON object, got {type(metadata).__name__}")
+    if metadata.get("format_version") != RLLIB_FORMAT_VERSION:
+        raise ValueError(
+            f"{file}: format_version {metadata.get('format_version')!r}; this library reads "
+            f"version {RLLIB_FORMAT_VERSION}"
+        )
+    missing = sorted({"kind", "layout", "policies", "agent_to_module"} - set(metadata))
+    if missing:
+        raise ValueError(f"{file}: missing entries {missing}")
+    if metadata["policies"] not in POLICY_MODES:
+        raise ValueError(
+            f"{file}: policies must be one of {POLICY_MODES}, got {metadata['policies']!r}"
+        )
+    mapping = metadata["agent_to_module"]
+    if not isinstance(mapping, dict) or not mapping:
+        raise ValueError(f"{file}: agent_to_module must map agents to module ids, got {mapping!r}")
+    layout = metadata["layout"]
+    try:
+        trained = ObservationLayout(int(layout["max_team_size"]), int(layout["max_obstacles"]))
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{file}: malformed layout entry {layout!r}: {error}") from error
+    if trained.size != layout.get("size"):
+        raise ValueError(
+            f"{file}: layout entry says size {layout.get('size')} but max_team_size="
+            f"{trained.max_team_size}, max_obstacles={trained.max_obstacles} give {trained.size}"
+        )
+    return metadata
+
+
+def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Controller]:
+    """One controller per agent of ``env`` from an RLlib checkpoint of :func:`train_rllib_ppo`.
+
+    A ``shared`` checkpoint gives its one module to every agent (any team size with the same
+    observation layout); a ``per_robot`` one gives each agent its own module, so the
+    environment's agents must be among the trained ones. Modules are read with
+    ``RLModule.from_checkpoint`` from their sub-directories, without building an Algorithm.
+
+    Args:
+        path: the checkpoint directory.
+        env: the environment the controllers will act in.
+
+    Raises:
+        FileNotFoundError: no such directory.
+        ValueError: not a checkpoint of this project, one trained for another observation
+            layout or other agents, or a module missing from it.
+        ImportError: Ray or RLlib is not installed.
+    """
+    path = Path(path)
+    metadata = read_rllib_metadata(path)
+    layout = metadata["layout"]
+    trained = ObservationLayout(int(layout["max_team_size"]), int(layout["max_obstacles"]))
+    try:
+        check_trained_layout(trained, env.layout)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
+    mapping: dict[str, str] = metadata["agent_to_module"]
+    if metadata["policies"] == "shared":
+        wanted = {agent: SHARED_MODULE_ID for agent in env.possible_agents}
+    else:
+        unknown = sorted(set(env.possible_agents) - set(mapping))
+        if unknown:
+            raise ValueError(
+                f"{path}: agent_to_module has no module for agent(s) {unknown}; the checkpoint "
+                f"was trained (per_robot) for {sorted(mapping)}"
+            )
+        wanted = {agent: mapping[agent] for agent in env.possible_agents}
+    _require_rllib()
+    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    modules_dir = path / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE
+    policies: dict[str, Controller] = {}
+    for module_id in sorted(set(wanted.values())):
+        module_dir = modules_dir / module_id
+        if not module_dir.is_dir():
+            raise ValueError(f"{path}: no RLModule {module_id!r} at {module_dir}")
+        module = RLModule.from_checkpoint(module_dir.resolve())
+        policies[module_id] = RLlibPolicy(module, trained, {**metadata, "module_id": module_id})
+    return {agent: policies[module_id] for agent, module_id in wanted.items()}
