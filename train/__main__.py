@@ -18,6 +18,7 @@ from train.dagger import DAggerArgs, dagger
 from train.demo import DemoArgs, demo
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
+from train.rllib_ppo import RLlibPPOArgs, rllib_ppo
 
 
 def main() -> None:
@@ -30,6 +31,7 @@ def main() -> None:
         | Annotated[BCArgs, tyro.conf.subcommand("bc")]
         | Annotated[DAggerArgs, tyro.conf.subcommand("dagger")]
         | Annotated[PPOArgs, tyro.conf.subcommand("ppo")]
+        | Annotated[RLlibPPOArgs, tyro.conf.subcommand("rllib_ppo")]
     )
     if isinstance(args, DemoArgs):
         demo(args)
@@ -45,6 +47,8 @@ def main() -> None:
         print(json.dumps(dagger(args), indent=2))
     elif isinstance(args, PPOArgs):
         print(json.dumps(ppo(args), indent=2))
+    elif isinstance(args, RLlibPPOArgs):
+        print(json.dumps(rllib_ppo(args), indent=2))
     else:
         print(json.dumps(evaluate(args), indent=2))
 
