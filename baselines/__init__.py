@@ -24,6 +24,7 @@ from baselines.policy import (
     load_policy,
 )
 from baselines.ppo import PPOConfig, load_ppo, make_ppo, train_ppo
+from baselines.rllib import RLlibPolicy, RLlibPPOConfig, load_rllib_policy, train_rllib_ppo
 from baselines.rollout import ExpertLabeller, roll_out
 
 __all__ = [
@@ -40,10 +41,13 @@ __all__ = [
     "ObservationScaler",
     "PPOConfig",
     "PolicyArchitecture",
+    "RLlibPPOConfig",
+    "RLlibPolicy",
     "build_policy",
     "load_demonstrations",
     "load_policy",
     "load_ppo",
+    "load_rllib_policy",
     "make_ppo",
     "roll_out",
     "run_dagger",
@@ -51,4 +55,5 @@ __all__ = [
     "split_episodes",
     "train_bc",
     "train_ppo",
+    "train_rllib_ppo",
 ]

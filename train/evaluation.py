@@ -118,6 +118,10 @@ def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controlle
         return {a: ZeroPolicy() for a in agents}
     if policy == "random":
         return {a: RandomPolicy(seed=i) for i, a in enumerate(agents)}
+    if Path(policy).is_dir():
+        from baselines.rllib import load_rllib_policy
+
+        return load_rllib_policy(Path(policy), env)
     from baselines import load_policy
 
     shared = load_policy(Path(policy), env)
