@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -29,6 +30,7 @@ from baselines.rllib import (  # noqa: E402
 )
 from envs import EnvConfig, get_scenario, target_tracking_v0  # noqa: E402
 from train.__main__ import main  # noqa: E402
+from train.backends import BackendOptions  # noqa: E402
 from train.evaluation import EvaluateArgs, evaluate, make_controllers  # noqa: E402
 from train.rllib_ppo import RLlibPPOArgs  # noqa: E402
 
@@ -150,10 +152,16 @@ def test_stochastic_actions_follow_the_seed(shared, observations):
         policy.predict(observations[:, :10])
 
 
-def test_evaluate_runs_the_checkpoint_on_the_harness(shared):
+def test_evaluate_runs_the_checkpoint_on_the_harness_locally_and_on_ray(shared):
     out, _ = shared
-    result = evaluate(EvaluateArgs(policy=str(out), episodes=1, time_limit_s=0.8, progress=False))
-    assert result["episodes"] == 1 and result["policy"] == str(out)
+    args = EvaluateArgs(policy=str(out), episodes=2, time_limit_s=0.8, progress=False)
+    local = evaluate(args)
+    assert local["episodes"] == 2 and local["policy"] == str(out)
+    # Ray tasks receive the checkpoint directory packed with the setup.
+    on_ray = evaluate(dataclasses.replace(args, backend=BackendOptions(backend="ray")))
+    for result in (local, on_ray):
+        del result["action_time_ms"]  # wall-clock: differs between any two runs
+    assert on_ray == local
 
 
 def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, capsys):
