@@ -108,9 +108,19 @@ class RLlibPPOConfig:
     """Seeds the networks, the action noise and the environments (env runner k: seed + k)."""
     num_env_runners: int = 0
     """Ray actors sampling in parallel; 0 samples in the driver process."""
+    torch_threads: int = 1
+    """Torch threads of this process while it trains (the learner, and the sampler when
+    ``num_env_runners`` is 0); restored afterwards. One is the fastest for these small networks,
+    and many times faster than two when other processes load the cores."""
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "train_batch_size", "minibatch_size", "num_epochs"):
+        for name in (
+            "iterations",
+            "train_batch_size",
+            "minibatch_size",
+            "num_epochs",
+            "torch_threads",
+        ):
             value = getattr(self, name)
             if not _is_int(value) or value < 1:
                 raise ValueError(f"RLlibPPOConfig.{name} must be at least 1, got {value!r}")
@@ -273,7 +283,8 @@ def train_rllib_ppo(
     Reproducibility: with ``num_env_runners`` 0 or 1, two runs with one seed and one config
     give the same weights and returns bit for bit on one machine and set of library versions.
     RLlib seeds the process's global ``random``, numpy and torch generators; it also switches
-    on ``torch.use_deterministic_algorithms``, which is switched back afterwards.
+    on ``torch.use_deterministic_algorithms``, which is switched back afterwards, as is the
+    number of torch threads.
 
     Args:
         scenario: the scenario to train on.
@@ -285,8 +296,8 @@ def train_rllib_ppo(
     Returns:
         ``out``, ``policies``, ``modules``, ``iterations``, ``env_steps``, ``timesteps``
         (robot-steps), ``episode_return_mean`` (per iteration: RLlib's mean team return, the
-        sum over robots, over the last 100 finished episodes; None before the first one) and
-        ``seconds``.
+        sum over robots, of the episodes that ended during the iteration, at most the last 100;
+        None when none ended) and ``seconds``.
 
     Raises:
         ImportError: Ray or RLlib is not installed.
@@ -314,6 +325,8 @@ def train_rllib_ppo(
     if started_ray:
         ray.init(num_cpus=max(1, config.num_env_runners), include_dashboard=False)
     deterministic_algorithms = torch.are_deterministic_algorithms_enabled()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.torch_threads)
     returns: list[float | None] = []
     env_steps = robot_steps = 0
     partial = out.with_name(f".{out.name}.partial")
@@ -338,6 +351,7 @@ def train_rllib_ppo(
             algo.stop()
     finally:
         torch.use_deterministic_algorithms(deterministic_algorithms)
+        torch.set_num_threads(threads)
         if started_ray:
             ray.shutdown()
     metadata = {

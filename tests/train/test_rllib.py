@@ -81,12 +81,15 @@ def test_a_tiny_run_trains_and_writes_a_checkpoint(shared):
     assert metadata["layout"] == {"max_team_size": 8, "max_obstacles": 8, "size": 140}
     assert metadata["agent_to_module"] == {"robot_0": "shared", "robot_1": "shared"}
     assert metadata["episode_return_mean"] == returns and metadata["iterations"] == 2
-    assert not torch.are_deterministic_algorithms_enabled()
 
 
 def test_one_seed_trains_the_same_weights(shared, tmp_path):
     out, summary = shared
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
     again = train_rllib_ppo(SCENARIO, EnvConfig(), TINY, tmp_path / "again")
+    # RLlib's seeding switches deterministic algorithms on; both settings are given back.
+    assert torch.get_num_threads() == threads
+    assert torch.are_deterministic_algorithms_enabled() == deterministic
     assert again["episode_return_mean"] == summary["episode_return_mean"]
     first, second = (
         _module(out, "shared").state_dict(),
@@ -235,6 +238,7 @@ def test_an_existing_directory_that_is_not_a_checkpoint_is_kept(tmp_path):
         ({"iterations": 0}, "RLlibPPOConfig.iterations must be at least 1, got 0"),
         ({"minibatch_size": 0}, "RLlibPPOConfig.minibatch_size must be at least 1, got 0"),
         ({"num_env_runners": -1}, "RLlibPPOConfig.num_env_runners must be at least 0"),
+        ({"torch_threads": 0}, "RLlibPPOConfig.torch_threads must be at least 1, got 0"),
         ({"policies": "both"}, "RLlibPPOConfig.policies must be one of"),
         ({"train_batch_size": 10, "minibatch_size": 20}, "minibatch_size \\(20\\) must not"),
         ({"hidden_sizes": ()}, "RLlibPPOConfig.hidden_sizes must be one or more"),
