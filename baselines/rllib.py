@@ -555,6 +555,27 @@ def read_rllib_metadata(path: Path | str) -> dict[str, Any]:
     return metadata
 
 
+def check_rllib_checkpoint(path: Path | str, layout: ObservationLayout) -> dict[str, Any]:
+    """The metadata of the RLlib checkpoint at ``path``, checked against ``layout``.
+
+    Needs neither Ray nor torch.
+
+    Raises:
+        FileNotFoundError: no such directory.
+        ValueError: not a checkpoint of this project, or one trained for another layout.
+    """
+    path = Path(path)
+    metadata = read_rllib_metadata(path)
+    trained = metadata["layout"]
+    try:
+        check_trained_layout(
+            ObservationLayout(int(trained["max_team_size"]), int(trained["max_obstacles"])), layout
+        )
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
+    return metadata
+
+
 def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Controller]:
     """One controller per agent of ``env`` from an RLlib checkpoint of :func:`train_rllib_ppo`.
 
@@ -574,13 +595,7 @@ def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Control
         ImportError: Ray or RLlib is not installed.
     """
     path = Path(path)
-    metadata = read_rllib_metadata(path)
-    layout = metadata["layout"]
-    trained = ObservationLayout(int(layout["max_team_size"]), int(layout["max_obstacles"]))
-    try:
-        check_trained_layout(trained, env.layout)
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from error
+    metadata = check_rllib_checkpoint(path, env.layout)
     mapping: dict[str, str] = metadata["agent_to_module"]
     if metadata["policies"] == "shared":
         wanted = {agent: SHARED_MODULE_ID for agent in env.possible_agents}
@@ -603,5 +618,5 @@ def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Control
         if not module_dir.is_dir():
             raise ValueError(f"{path}: no RLModule {module_id!r} at {module_dir}")
         module = RLModule.from_checkpoint(module_dir.resolve())
-        policies[module_id] = RLlibPolicy(module, trained, {**metadata, "module_id": module_id})
+        policies[module_id] = RLlibPolicy(module, env.layout, {**metadata, "module_id": module_id})
     return {agent: policies[module_id] for agent, module_id in wanted.items()}

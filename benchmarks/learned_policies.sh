@@ -3,7 +3,12 @@
 # PPO-from-BC on each scenario, then evaluate them beside the NMPFC and the potential field on
 # held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override, and
 # BENCHMARK=0 trains without benchmarking (e.g. one scenario per machine), STEPS="bc ppo" runs
-# only the steps named (collect bc dagger ppo ppo_from_bc benchmark).
+# only the steps named (collect bc dagger ppo ppo_from_bc rllib_ppo benchmark).
+#
+# rllib_ppo (RLlib multi-agent PPO, 25 iterations of 4,000 env steps) needs the ray extra: it
+# runs with $RLLIB_PY (default .venv-ray/bin/python, `make setup-ray`) when that exists, and the
+# benchmark then runs there too, so that it can load the RLlib checkpoints; without it the step
+# and the table's rllib_ppo rows are left out.
 #
 # Every step is skipped when its output exists, so an interrupted run resumes; each step's
 # wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s (the experts
@@ -13,6 +18,7 @@
 set -euo pipefail
 
 PY=${PY:-.venv/bin/python}
+RLLIB_PY=${RLLIB_PY:-.venv-ray/bin/python}
 OUT=${OUT:-runs/learned}
 SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target"}
 EPISODES=${EPISODES:-50}
@@ -63,13 +69,22 @@ for scenario in $SCENARIOS; do
     step "$scenario" ppo_from_bc "$dir/ppo_from_bc.zip" -- \
         $PY -m train ppo "${common[@]}" --timesteps 200000 --value-warmup-timesteps 50000 \
         --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.zip"
+    if [ -x "$RLLIB_PY" ]; then
+        step "$scenario" rllib_ppo "$dir/rllib_ppo" -- \
+            $RLLIB_PY -m train rllib_ppo "${common[@]}" --iterations 25 --out "$dir/rllib_ppo"
+    fi
 done
 
 if [ "${BENCHMARK:-1}" = 0 ]; then
     exit 0
 fi
+POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.zip,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.zip"
+BENCH_PY=$PY
+if [ -x "$RLLIB_PY" ]; then
+    POLICIES="$POLICIES,rllib_ppo=$OUT/{scenario}/rllib_ppo"
+    BENCH_PY=$RLLIB_PY
+fi
 step all benchmark "$OUT/benchmark/benchmark.json" -- \
-    $PY -m train benchmark --scenarios "${SCENARIOS// /,}" --episodes "$EPISODES" \
-    --policies "nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.zip,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.zip" \
-    --out "$OUT/benchmark" --no-progress
+    $BENCH_PY -m train benchmark --scenarios "${SCENARIOS// /,}" --episodes "$EPISODES" \
+    --policies "$POLICIES" --out "$OUT/benchmark" --no-progress ${BENCHMARK_OPTIONS:-}
 cat "$OUT/budget.tsv"

@@ -1,4 +1,6 @@
-"""Command lines: ``python -m train demo|evaluate|ablation|benchmark|collect|bc|dagger|ppo``.
+"""Command lines: ``python -m train <command>``.
+
+Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo.
 
 ``python -m train --help`` lists them; ``python -m train <command> --help`` gives the options.
 """

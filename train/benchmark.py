@@ -173,18 +173,19 @@ class _LoadedPolicy:
     spec: PolicySpec
     scenario: str
     controller: Controller | None
-    """The trained policy, shared by every robot (None for built-ins)."""
+    """The trained policy, shared by every robot (None for built-ins and RLlib checkpoints,
+    whose controllers are built per environment)."""
     training: dict[str, Any] | None
     training_seeds_known: bool
 
     @property
     def source(self) -> str:
-        return self.spec.source if self.controller is None else self.spec.path(self.scenario)
+        return self.spec.source if self.spec.builtin else self.spec.path(self.scenario)
 
     def factory(self, env: TargetTrackingEnv) -> dict[str, Controller]:
-        """One controller per agent: the built-in's, or the trained policy shared by all."""
+        """One controller per agent: the loaded policy shared by all, or built from source."""
         if self.controller is None:
-            return make_controllers(self.spec.source, env)
+            return make_controllers(self.source, env)
         return dict.fromkeys(env.possible_agents, self.controller)
 
     def policy_source(self, backend: BackendOptions) -> PolicySource:
@@ -216,7 +217,8 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
     """Find and load every policy file, and check that no evaluation seed was a training seed.
 
     Raises:
-        FileNotFoundError: a policy file does not exist (all missing files are named).
+        FileNotFoundError: a policy file or RLlib checkpoint directory does not exist (all
+            missing ones are named).
         ValueError: a file does not load for ``args.env``'s observation layout, or the
             evaluation seeds overlap a policy's recorded training seeds.
     """
@@ -227,21 +229,26 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
             f"{spec.label}: {spec.path(scenario)}"
             for spec in specs
             for scenario in scenarios
-            if not spec.builtin and not Path(spec.path(scenario)).is_file()
+            if not spec.builtin and not Path(spec.path(scenario)).exists()
         }
     )
     if missing:
         raise FileNotFoundError(f"BenchmarkArgs.policies: no policy file at {'; '.join(missing)}")
     holder = _LayoutOnly(ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed))
     loaded = []
-    files: dict[str, tuple[Controller, dict[str, Any], set[int] | None]] = {}
+    files: dict[str, tuple[Controller | None, dict[str, Any], set[int] | None]] = {}
     for spec in specs:
         for scenario in scenarios:
             if spec.builtin:
                 loaded.append(_LoadedPolicy(spec, scenario, None, None, False))
                 continue
             path = spec.path(scenario)
-            if path not in files:
+            if path not in files and Path(path).is_dir():
+                from baselines.rllib import check_rllib_checkpoint
+
+                metadata = check_rllib_checkpoint(path, holder.layout)
+                files[path] = (None, metadata, recorded_training_seeds(metadata))
+            elif path not in files:
                 controller = load_policy(path, holder)
                 metadata = controller.metadata if isinstance(controller, LearnedPolicy) else {}
                 files[path] = (controller, metadata, recorded_training_seeds(metadata))

@@ -31,6 +31,7 @@ from baselines.rllib import (  # noqa: E402
 from envs import EnvConfig, get_scenario, target_tracking_v0  # noqa: E402
 from train.__main__ import main  # noqa: E402
 from train.backends import BackendOptions  # noqa: E402
+from train.benchmark import BenchmarkArgs, benchmark  # noqa: E402
 from train.evaluation import EvaluateArgs, evaluate, make_controllers  # noqa: E402
 from train.rllib_ppo import RLlibPPOArgs  # noqa: E402
 
@@ -165,6 +166,25 @@ def test_evaluate_runs_the_checkpoint_on_the_harness_locally_and_on_ray(shared):
     for result in (local, on_ray):
         del result["action_time_ms"]  # wall-clock: differs between any two runs
     assert on_ray == local
+
+
+def test_the_benchmark_takes_a_checkpoint_directory(shared, tmp_path):
+    out, _ = shared
+    args = BenchmarkArgs(
+        scenarios=("paper_wall",),
+        policies=("zero", f"rllib_ppo={out}"),
+        episodes=1,
+        time_limit_s=0.8,
+        progress=False,
+        out=tmp_path,
+    )
+    report = benchmark(args)
+    row = report["rows"][1]
+    assert row["policy"] == "rllib_ppo" and row["source"] == str(out)
+    assert report["policies"][1]["training"]["kind"] == "rllib_ppo"
+    assert "rllib_ppo" in (tmp_path / "benchmark.md").read_text()
+    with pytest.raises(FileNotFoundError, match="no policy file at rllib_ppo"):
+        benchmark(dataclasses.replace(args, policies=(f"rllib_ppo={tmp_path / 'missing'}",)))
 
 
 def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, capsys):
