@@ -249,9 +249,9 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
                 metadata = check_rllib_checkpoint(path, holder.layout)
                 files[path] = (None, metadata, recorded_training_seeds(metadata))
             elif path not in files:
-                controller = load_policy(path, holder)
-                metadata = controller.metadata if isinstance(controller, LearnedPolicy) else {}
-                files[path] = (controller, metadata, recorded_training_seeds(metadata))
+                policy = load_policy(path, holder)
+                metadata = policy.metadata if isinstance(policy, LearnedPolicy) else {}
+                files[path] = (policy, metadata, recorded_training_seeds(metadata))
             controller, metadata, training_seeds = files[path]
             shared = sorted(set(args.seeds) & (training_seeds or set()))
             if shared:
