@@ -169,6 +169,22 @@ def action_gaussian(policy: ActorCriticPolicy, observations: torch.Tensor) -> No
     return distribution
 
 
+def observation_rows(
+    observation: NDArray[np.floating], layout: ObservationLayout
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """An observation ``(size,)`` or batch ``(B, size)`` as float32, and as rows ``(B, size)``.
+
+    Raises:
+        ValueError: another shape.
+    """
+    obs = np.ascontiguousarray(observation, dtype=np.float32)
+    if obs.ndim not in (1, 2) or obs.shape[-1] != layout.size:
+        raise ValueError(
+            f"expected an observation ({layout.size},) or (B, {layout.size}), got {obs.shape}"
+        )
+    return obs, obs.reshape(-1, layout.size)
+
+
 def check_trained_layout(trained: ObservationLayout, layout: ObservationLayout) -> None:
     """Raise ``ValueError`` when a policy ``trained`` for one observation layout is given
     another (``layout``, the environment's)."""
@@ -243,13 +259,7 @@ class LearnedPolicy:
         recurrent. A non-finite observation raises ``ValueError`` naming its row.
         """
         del state, episode_start
-        obs = np.ascontiguousarray(observation, dtype=np.float32)
-        if obs.ndim not in (1, 2) or obs.shape[-1] != self.layout.size:
-            raise ValueError(
-                f"expected an observation ({self.layout.size},) or (B, {self.layout.size}), "
-                f"got {obs.shape}"
-            )
-        batch = obs.reshape(-1, self.layout.size)
+        obs, batch = observation_rows(observation, self.layout)
         if deterministic:
             actions = self._mean(batch)
         else:

@@ -50,7 +50,7 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from baselines.policy import check_trained_layout
+from baselines.policy import check_trained_layout, observation_rows
 from controllers.protocol import ACTION_SIZE, Controller
 from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
 
@@ -478,13 +478,7 @@ class RLlibPolicy:
         recurrent. A non-finite observation raises ``ValueError`` naming its row.
         """
         del state, episode_start
-        obs = np.ascontiguousarray(observation, dtype=np.float32)
-        if obs.ndim not in (1, 2) or obs.shape[-1] != self.layout.size:
-            raise ValueError(
-                f"expected an observation ({self.layout.size},) or (B, {self.layout.size}), "
-                f"got {obs.shape}"
-            )
-        batch = obs.reshape(-1, self.layout.size)
+        obs, batch = observation_rows(observation, self.layout)
         bad = np.flatnonzero(~np.isfinite(batch).all(axis=1))
         if bad.size:
             raise ValueError(f"observation row {int(bad[0])} holds NaN or inf")
