@@ -209,3 +209,16 @@ def test_without_retries_a_dead_worker_is_an_error_and_nothing_is_written(tmp_pa
     with pytest.raises(ray.exceptions.RayError):
         evaluate(args, PolicySource("nmpfc", factory=_DiesOnce(21, marker)))
     assert marker.exists() and not (tmp_path / "result.json").exists()
+
+
+def test_bad_rollout_arguments_are_refused_before_any_task(tmp_path):
+    from envs import EnvConfig, get_scenario
+    from train.collect import roll_out_on
+
+    scenario = get_scenario("paper_wall", time_limit_s=0.4)
+    with pytest.raises(ValueError, match=r"beta must lie in \[0, 1\]"):
+        roll_out_on(RAY, scenario, EnvConfig(), [0, 1], beta=2.0)
+    with pytest.raises(ValueError, match="num_envs must be at least 1"):
+        roll_out_on(RAY, scenario, EnvConfig(), [0, 1], num_envs=0)
+    with pytest.raises(ValueError, match="seeds must name at least one episode"):
+        roll_out_on(RAY, scenario, EnvConfig(), [])
