@@ -21,10 +21,11 @@ ray = pytest.importorskip(
 
 from baselines import BCConfig, DAggerConfig, LearnedPolicy, load_demonstrations  # noqa: E402
 from controllers import NMPFC  # noqa: E402
+from envs import EnvConfig, get_scenario  # noqa: E402
 from train.backends import BackendOptions, run_jobs  # noqa: E402
 from train.bc import BCArgs, bc  # noqa: E402
 from train.benchmark import BenchmarkArgs, benchmark  # noqa: E402
-from train.collect import CollectArgs, collect  # noqa: E402
+from train.collect import CollectArgs, collect, roll_out_on  # noqa: E402
 from train.dagger import DAggerArgs, dagger  # noqa: E402
 from train.evaluation import EvaluateArgs, PolicySource, evaluate  # noqa: E402
 
@@ -212,9 +213,6 @@ def test_without_retries_a_dead_worker_is_an_error_and_nothing_is_written(tmp_pa
 
 
 def test_bad_rollout_arguments_are_refused_before_any_task(tmp_path):
-    from envs import EnvConfig, get_scenario
-    from train.collect import roll_out_on
-
     scenario = get_scenario("paper_wall", time_limit_s=0.4)
     with pytest.raises(ValueError, match=r"beta must lie in \[0, 1\]"):
         roll_out_on(RAY, scenario, EnvConfig(), [0, 1], beta=2.0)
