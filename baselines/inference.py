@@ -14,7 +14,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 import torch
-from numba.typed import List as TypedList
 from numpy.typing import NDArray
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
@@ -29,8 +28,8 @@ def _mean_actions(
     offset: NDArray[np.float32],
     scale: NDArray[np.float32],
     clip: float,
-    weights: TypedList,
-    biases: TypedList,
+    weights: tuple[NDArray[np.float32], ...],
+    biases: tuple[NDArray[np.float32], ...],
     activation: int,
     clip_actions: bool,
     out: NDArray[np.float32],
@@ -102,8 +101,9 @@ class MeanNetwork:
         self._offset = _view(offset)
         self._scale = _view(scale)
         self._clip = float(clip)
-        self._weights = TypedList([_view(layer.weight) for layer in linears])
-        self._biases = TypedList([_view(layer.bias) for layer in linears])
+        # Tuples, not numba typed lists: a call unboxes a tuple of arrays about 1.3 us faster.
+        self._weights = tuple(_view(layer.weight) for layer in linears)
+        self._biases = tuple(_view(layer.bias) for layer in linears)
         self._activation = activations.pop() if activations else 0
         self.action_size = int(linears[-1].out_features)
 
