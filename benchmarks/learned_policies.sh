@@ -18,12 +18,15 @@
 set -euo pipefail
 
 PY=${PY:-.venv/bin/python}
+# One torch thread per process: these networks are small, and PPO ran 15x slower on two threads
+# while other jobs loaded the two cores. (BC and RLlib PPO set one thread themselves.)
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1}
 RLLIB_PY=${RLLIB_PY:-.venv-ray/bin/python}
 OUT=${OUT:-runs/learned}
 SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target"}
 EPISODES=${EPISODES:-50}
 TRAIN_LIMIT_S=15
-# ReLU 256 x 256: 9 us per action here (benchmarks/bench_policy.py), 70x under the NMPFC's
+# ReLU 256 x 256: 8.5 us per action here (benchmarks/bench_policy.py), 65x under the NMPFC's
 # median; tanh 128 x 128 is as fast but imitated open_field less well (about 70% against 100%
 # validation success for BC on the same data).
 NET=(--architecture.hidden-sizes 256 256 --architecture.activation relu)
