@@ -164,7 +164,10 @@ def unpack_path(payload: bytes, directory: Path) -> Path:
     """Extract :func:`pack_path`'s archive into ``directory``; the file or directory's path."""
     with tarfile.open(fileobj=io.BytesIO(payload), mode="r") as archive:
         (top,) = {Path(name).parts[0] for name in archive.getnames()}
-        archive.extractall(directory, filter="data")
+        if hasattr(tarfile, "data_filter"):  # Python 3.10.12, 3.11.4 and later
+            archive.extractall(directory, filter="data")
+        else:  # our own archive (pack_path), so no path leaves ``directory``
+            archive.extractall(directory)  # noqa: S202
     return Path(directory) / top
 
 
