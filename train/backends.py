@@ -167,7 +167,7 @@ def unpack_path(payload: bytes, directory: Path) -> Path:
         if hasattr(tarfile, "data_filter"):  # Python 3.10.12, 3.11.4 and later
             archive.extractall(directory, filter="data")
         else:  # our own archive (pack_path), so no path leaves ``directory``
-            archive.extractall(directory)  # noqa: S202
+            archive.extractall(directory)
     return Path(directory) / top
 
 
