@@ -22,6 +22,7 @@ ray = pytest.importorskip(
 from baselines import BCConfig, DAggerConfig, LearnedPolicy, load_demonstrations  # noqa: E402
 from controllers import NMPFC  # noqa: E402
 from envs import EnvConfig, get_scenario  # noqa: E402
+from train.__main__ import main  # noqa: E402
 from train.backends import BackendOptions, run_jobs  # noqa: E402
 from train.bc import BCArgs, bc  # noqa: E402
 from train.benchmark import BenchmarkArgs, benchmark  # noqa: E402
@@ -220,3 +221,15 @@ def test_bad_rollout_arguments_are_refused_before_any_task(tmp_path):
         roll_out_on(RAY, scenario, EnvConfig(), [0, 1], num_envs=0)
     with pytest.raises(ValueError, match="seeds must name at least one episode"):
         roll_out_on(RAY, scenario, EnvConfig(), [])
+
+
+def test_the_command_line_takes_the_backend(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "demos.npz"
+    monkeypatch.setattr(
+        sys, "argv",
+        ["train", "collect", "--episodes", "2", "--time-limit-s", "0.4", "--num-envs", "1",
+         "--out", str(out), "--no-progress", "--backend", "ray", "--ray-max-retries", "1"],
+    )  # fmt: skip
+    main()
+    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+    assert load_demonstrations(out).n_episodes == 2
