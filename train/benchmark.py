@@ -37,15 +37,14 @@ from matplotlib.figure import Figure
 from baselines import LearnedPolicy, load_demonstrations, load_policy
 from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
-from envs.env import TargetTrackingEnv
 from envs.physics import CONTACT_KINDS
 from train.backends import BackendOptions
 from train.evaluation import (
     BUILTIN_POLICIES,
     EvaluateArgs,
     PolicySource,
+    SharedPolicy,
     evaluate,
-    make_controllers,
 )
 from train.metrics import ConvergenceCriteria
 
@@ -182,17 +181,11 @@ class _LoadedPolicy:
     def source(self) -> str:
         return self.spec.source if self.spec.builtin else self.spec.path(self.scenario)
 
-    def factory(self, env: TargetTrackingEnv) -> dict[str, Controller]:
-        """One controller per agent: the loaded policy shared by all, or built from source."""
-        if self.controller is None:
-            return make_controllers(self.source, env)
-        return dict.fromkeys(env.possible_agents, self.controller)
-
     def policy_source(self, backend: BackendOptions) -> PolicySource:
         """How the episodes get the policy: the loaded one here, its file's content on Ray."""
         if self.controller is None or not backend.is_local:
             return PolicySource.of(self.source, backend)
-        return PolicySource(self.source, factory=self.factory)
+        return PolicySource(self.source, factory=SharedPolicy(self.controller))
 
 
 def recorded_training_seeds(metadata: dict[str, Any]) -> set[int] | None:

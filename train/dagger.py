@@ -33,12 +33,10 @@ from baselines import (
     save_demonstrations,
 )
 from baselines.dagger import SEED_STRIDE
-from controllers import Controller
 from envs import EnvConfig, ObservationLayout, Scenario
-from envs.env import TargetTrackingEnv
 from train.backends import LOCAL, BackendOptions
 from train.collect import roll_out_on
-from train.evaluation import EpisodeSetup, PolicySource, play_episodes
+from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
 
@@ -133,7 +131,7 @@ def seeds_measure(
         if isinstance(policy, str):
             source = PolicySource.of(policy, backend)
         elif backend.is_local:
-            source = PolicySource("student", factory=_SharedPolicy(policy))
+            source = PolicySource("student", factory=SharedPolicy(policy))
         else:
             with tempfile.TemporaryDirectory() as directory:
                 path = Path(directory) / "student.pt"
@@ -154,16 +152,6 @@ def seeds_measure(
         }
 
     return measure
-
-
-@dataclass(frozen=True)
-class _SharedPolicy:
-    """Controllers of one policy shared by every robot."""
-
-    policy: Controller
-
-    def __call__(self, env: TargetTrackingEnv) -> dict[str, Controller]:
-        return dict.fromkeys(env.possible_agents, self.policy)
 
 
 def _report(label: str, result: dict[str, Any]) -> None:

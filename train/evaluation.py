@@ -184,6 +184,16 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
 ControllerFactory = Callable[[TargetTrackingEnv], dict[str, Controller]]
 
 
+@dataclass(frozen=True)
+class SharedPolicy:
+    """A :data:`ControllerFactory`: one policy shared by every robot."""
+
+    policy: Controller
+
+    def __call__(self, env: TargetTrackingEnv) -> dict[str, Controller]:
+        return dict.fromkeys(env.possible_agents, self.policy)
+
+
 @dataclass(frozen=True, eq=False)
 class PolicySource:
     """A policy as any process can rebuild it.
