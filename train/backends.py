@@ -29,9 +29,12 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from tqdm import tqdm
+
+if TYPE_CHECKING:
+    from baselines import LearnedPolicy
 
 Setup = TypeVar("Setup")
 Job = TypeVar("Job")
@@ -158,6 +161,18 @@ def pack_path(path: Path) -> bytes:
     with tarfile.open(fileobj=buffer, mode="w") as archive:
         archive.add(path, arcname=path.name)
     return buffer.getvalue()
+
+
+STUDENT_FILE = "student.pt"
+"""The file name under which :func:`pack_learned_policy` packs a policy."""
+
+
+def pack_learned_policy(policy: LearnedPolicy) -> bytes:
+    """A trained policy in memory as :func:`pack_path` packs its checkpoint, ``student.pt``."""
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / STUDENT_FILE
+        policy.save(path, kind=str(policy.metadata.get("kind", "student")))
+        return pack_path(path)
 
 
 def unpack_path(payload: bytes, directory: Path) -> Path:

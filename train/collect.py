@@ -8,7 +8,6 @@ file is byte for byte the one the local backend writes.
 
 from __future__ import annotations
 
-import tempfile
 import time
 import uuid
 from collections.abc import Sequence
@@ -23,7 +22,7 @@ from baselines import Demonstrations, LearnedPolicy, roll_out, save_demonstratio
 from baselines.rollout import check_roll_out_arguments
 from controllers import Controller
 from envs import EnvConfig, Scenario
-from train.backends import BackendOptions, ShippedPath, pack_path, run_jobs
+from train.backends import BackendOptions, ShippedPath, pack_learned_policy, run_jobs
 from train.scenario_options import ScenarioOptions
 
 
@@ -154,10 +153,7 @@ def roll_out_on(
     check_roll_out_arguments(seeds, student, beta, num_envs)
     shipped: Controller | bytes | None = student
     if isinstance(student, LearnedPolicy) and beta < 1.0:
-        with tempfile.TemporaryDirectory() as directory:
-            path = Path(directory) / "student.pt"
-            student.save(path, kind=str(student.metadata.get("kind", "student")))
-            shipped = pack_path(path)
+        shipped = pack_learned_policy(student)
     setup = RolloutSetup(
         scenario=scenario,
         env_config=env_config,

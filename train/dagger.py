@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import functools
 import json
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -34,7 +33,7 @@ from baselines import (
 )
 from baselines.dagger import SEED_STRIDE
 from envs import EnvConfig, ObservationLayout, Scenario
-from train.backends import LOCAL, BackendOptions
+from train.backends import LOCAL, STUDENT_FILE, BackendOptions, pack_learned_policy
 from train.collect import roll_out_on
 from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
 from train.metrics import ConvergenceCriteria
@@ -133,10 +132,7 @@ def seeds_measure(
         elif backend.is_local:
             source = PolicySource("student", factory=SharedPolicy(policy))
         else:
-            with tempfile.TemporaryDirectory() as directory:
-                path = Path(directory) / "student.pt"
-                policy.save(path, kind="dagger")
-                source = PolicySource.of(str(path), backend)
+            source = PolicySource(STUDENT_FILE, payload=pack_learned_policy(policy))
         setup = EpisodeSetup(
             scenario=scenario, env_config=env_config, policy=source, criteria=criteria
         )
