@@ -186,6 +186,24 @@ def unpack_path(payload: bytes, directory: Path) -> Path:
     return Path(directory) / top
 
 
+_kept: dict[str, Any] = {}
+"""This process's object of the latest setup that :func:`built_once` built (by token)."""
+
+
+def built_once(token: str, build: Callable[[], Result]) -> Result:
+    """``build()``, called once per setup ``token`` in this process (a worker reuses it across
+    the jobs of a setup); only the latest setup's object is kept."""
+    if token not in _kept:
+        _kept.clear()
+        _kept[token] = build()
+    return _kept[token]
+
+
+def release(token: str) -> None:
+    """Drop what :func:`built_once` keeps for ``token`` in this process."""
+    _kept.pop(token, None)
+
+
 class ShippedPath:
     """A packed file or directory unpacked into a private temporary directory of this process.
 

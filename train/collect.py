@@ -22,7 +22,13 @@ from baselines import Demonstrations, LearnedPolicy, roll_out, save_demonstratio
 from baselines.rollout import check_roll_out_arguments
 from controllers import Controller
 from envs import EnvConfig, Scenario
-from train.backends import BackendOptions, ShippedPath, pack_learned_policy, run_jobs
+from train.backends import (
+    BackendOptions,
+    ShippedPath,
+    built_once,
+    pack_learned_policy,
+    run_jobs,
+)
 from train.scenario_options import ScenarioOptions
 
 
@@ -92,18 +98,16 @@ class RolloutSetup:
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
-_students: dict[str, tuple[Controller, ShippedPath]] = {}
-"""This process's student of the last setup that shipped one (by token)."""
-
-
 def _student(setup: RolloutSetup) -> Controller | None:
     if not isinstance(setup.student, bytes):
         return setup.student
-    if setup.token not in _students:
-        _students.clear()
-        shipped = ShippedPath(setup.student)
-        _students[setup.token] = (LearnedPolicy.load(shipped.path), shipped)
-    return _students[setup.token][0]
+    payload = setup.student
+
+    def load() -> tuple[Controller, ShippedPath]:
+        shipped = ShippedPath(payload)
+        return LearnedPolicy.load(shipped.path), shipped
+
+    return built_once(setup.token, load)[0]
 
 
 def roll_out_chunk(setup: RolloutSetup, seeds: tuple[int, ...]) -> Demonstrations:

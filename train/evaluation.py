@@ -24,7 +24,15 @@ import tyro
 from controllers import Controller, RandomPolicy, ZeroPolicy
 from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
 from envs.env import TargetTrackingEnv
-from train.backends import LOCAL, BackendOptions, ShippedPath, pack_path, run_jobs
+from train.backends import (
+    LOCAL,
+    BackendOptions,
+    ShippedPath,
+    built_once,
+    pack_path,
+    release,
+    run_jobs,
+)
 from train.metrics import (
     ConvergenceCriteria,
     EpisodeRecord,
@@ -228,27 +236,18 @@ class EpisodeSetup:
     """Identifies the setup in the processes that build it once for all its episodes."""
 
 
-_built: dict[str, tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]] = {}
-"""This process's environment and controllers of the last setup it played (by token)."""
-
-
 def _environment_and_controllers(
     setup: EpisodeSetup,
-) -> tuple[TargetTrackingEnv, dict[str, Controller]]:
-    if setup.token not in _built:
-        _built.clear()
-        env = target_tracking_v0.parallel_env(scenario=setup.scenario, config=setup.env_config)
-        source = setup.policy
-        shipped = None if source.payload is None else ShippedPath(source.payload)
-        if source.factory is not None:
-            controllers = source.factory(env)
-        else:
-            controllers = make_controllers(
-                source.spec if shipped is None else str(shipped.path), env
-            )
-        _built[setup.token] = (env, controllers, shipped)
-    env, controllers, _ = _built[setup.token]
-    return env, controllers
+) -> tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]:
+    """Build the setup's environment and controllers (the shipped policy kept with them)."""
+    env = target_tracking_v0.parallel_env(scenario=setup.scenario, config=setup.env_config)
+    source = setup.policy
+    shipped = None if source.payload is None else ShippedPath(source.payload)
+    if source.factory is not None:
+        controllers = source.factory(env)
+    else:
+        controllers = make_controllers(source.spec if shipped is None else str(shipped.path), env)
+    return env, controllers, shipped
 
 
 def play_episode(setup: EpisodeSetup, seed: int) -> tuple[EpisodeSummary, list[float]]:
@@ -257,7 +256,7 @@ def play_episode(setup: EpisodeSetup, seed: int) -> tuple[EpisodeSummary, list[f
     The environment and controllers are built once per setup and process, and reset for
     every episode (:func:`run_episode`).
     """
-    env, controllers = _environment_and_controllers(setup)
+    env, controllers, _ = built_once(setup.token, lambda: _environment_and_controllers(setup))
     record = run_episode(env, controllers, seed)
     desired_distance_m = env.config.reward.cost.desired_distance_m
     return summarise(record, desired_distance_m, setup.criteria), record.action_time_s
@@ -281,7 +280,7 @@ def play_episodes(
         results = run_jobs(play_episode, setup, list(seeds), backend, progress)
     finally:
         # Nothing of this setup is kept in this process past its evaluation.
-        _built.pop(setup.token, None)
+        release(setup.token)
     summaries = [summary for summary, _ in results]
     action_times = [t for _, times in results for t in times]
     return aggregate(summaries, action_times)
