@@ -206,6 +206,21 @@ def recorded_training_seeds(metadata: dict[str, Any]) -> set[int] | None:
     return seeds if known else None
 
 
+def _load_trained(
+    path: str, holder: _LayoutOnly
+) -> tuple[Controller | None, dict[str, Any], set[int] | None]:
+    """A trained policy, its metadata and its recorded training seeds. An RLlib checkpoint
+    directory is only checked here (controller None): its controllers are built per env."""
+    if Path(path).is_dir():
+        from baselines.rllib import check_rllib_checkpoint
+
+        metadata = check_rllib_checkpoint(path, holder.layout)
+        return None, metadata, recorded_training_seeds(metadata)
+    policy = load_policy(path, holder)
+    metadata = policy.metadata if isinstance(policy, LearnedPolicy) else {}
+    return policy, metadata, recorded_training_seeds(metadata)
+
+
 def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
     """Find and load every policy file, and check that no evaluation seed was a training seed.
 
@@ -236,15 +251,8 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
                 loaded.append(_LoadedPolicy(spec, scenario, None, None, False))
                 continue
             path = spec.path(scenario)
-            if path not in files and Path(path).is_dir():
-                from baselines.rllib import check_rllib_checkpoint
-
-                metadata = check_rllib_checkpoint(path, holder.layout)
-                files[path] = (None, metadata, recorded_training_seeds(metadata))
-            elif path not in files:
-                policy = load_policy(path, holder)
-                metadata = policy.metadata if isinstance(policy, LearnedPolicy) else {}
-                files[path] = (policy, metadata, recorded_training_seeds(metadata))
+            if path not in files:
+                files[path] = _load_trained(path, holder)
             controller, metadata, training_seeds = files[path]
             shared = sorted(set(args.seeds) & (training_seeds or set()))
             if shared:
