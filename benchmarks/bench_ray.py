@@ -32,10 +32,15 @@ def _nothing(setup: None, job: int) -> int:
     return job
 
 
+ROW_ARRAYS = (
+    "observations", "actions", "expert_executed", "episode", "seed", "scenario", "agent", "step",
+    "iteration", "cost_terms",
+)  # fmt: skip
+"""Every per-row array of :class:`baselines.Demonstrations` (what a task sends back)."""
+
+
 def _bytes_per_row(demos: Demonstrations) -> float:
-    names = ("observations", "actions", "expert_executed", "episode", "seed", "agent", "step")
-    total = sum(getattr(demos, name).nbytes for name in (*names, "iteration", "cost_terms"))
-    return (total + demos.scenario.nbytes) / len(demos)
+    return sum(getattr(demos, name).nbytes for name in ROW_ARRAYS) / len(demos)
 
 
 def _same_rows(first: Demonstrations, second: Demonstrations) -> bool:
