@@ -9,7 +9,8 @@ export MPLBACKEND ?= Agg
 RAY_VENV := .venv-ray
 RAY_STAMP := $(RAY_VENV)/.setup-stamp
 
-.PHONY: setup setup-ray test test-ray test-all demo lint format bench bench-ray learned clean
+.PHONY: setup setup-ray test test-ray test-all demo lint format bench bench-ray learned clean \
+	check-behaviour
 
 setup: $(STAMP)
 
@@ -55,6 +56,10 @@ bench: setup
 	$(PY) benchmarks/bench_env.py
 	$(PY) benchmarks/bench_nmpfc.py
 	$(PY) benchmarks/bench_policy.py
+
+# SHA-256 of what the env, the experts and a student return, against benchmarks/behaviour_digests.json.
+check-behaviour: setup
+	$(PY) benchmarks/behaviour_digests.py --check
 
 # Expert-data collection throughput, local and on Ray with 1 and 2 workers.
 bench-ray: setup-ray
