@@ -2,10 +2,15 @@
 
 numba keys a cached kernel on its own file only, so after an edit (or a ``git pull``) to a
 kernel that another one calls, the caller's stale machine code would be loaded and could crash.
-Pointing ``NUMBA_CACHE_DIR`` at a folder named by a hash of every source file of ``envs``,
-``controllers`` and ``baselines`` (and the numba and numpy versions) makes any change start a
-fresh cache. A ``NUMBA_CACHE_DIR`` set by the user is respected. This runs before any kernel is
-defined.
+The project's kernels are therefore cached in a folder named by a hash of every source file of
+``envs``, ``controllers`` and ``baselines`` (and the numba and numpy versions), so any change
+starts a fresh cache.
+
+This is scoped to the project's own files: a cache locator, put first in numba's list, answers
+only for functions defined under the project's packages and leaves every other function (the
+user's, other libraries') to numba's own locators. ``numba.config.CACHE_DIR`` is not touched, so
+importing ``envs`` does not move the user's cache. A ``NUMBA_CACHE_DIR`` set by the user wins for
+the project's kernels too. This runs before any kernel is defined.
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ import hashlib
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 _PACKAGES = ("envs", "controllers", "baselines")
+_ROOT = Path(__file__).resolve().parent.parent
 
 
 def _source_hash(root: Path) -> str:
@@ -31,18 +38,46 @@ def _source_hash(root: Path) -> str:
     return digest.hexdigest()[:16]
 
 
-def configure() -> None:
-    """Point numba's cache at a folder specific to this version of the source."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    root = Path(__file__).resolve().parent.parent
+def cache_folder() -> Path:
+    """The folder of this source version's kernels (created on first use)."""
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "nmpfc-tracking"
-    folder = base / f"numba-{_source_hash(root)}"
+    folder = base / f"numba-{_source_hash(_ROOT)}"
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         folder = Path(tempfile.gettempdir()) / "nmpfc-tracking" / folder.name
         folder.mkdir(parents=True, exist_ok=True)
-    import numba
+    return folder
 
-    numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
+
+def _is_project_file(py_file: str) -> bool:
+    path = Path(py_file).resolve()
+    return any(path.is_relative_to(_ROOT / package) for package in _PACKAGES)
+
+
+def configure() -> None:
+    """Cache the project's kernels in :func:`cache_folder`, and nothing else there."""
+    from numba.core import caching, config
+
+    if any(getattr(c, "_nmpfc_tracking", False) for c in caching.CacheImpl._locator_classes):
+        return
+    folder = str(cache_folder())
+
+    class ProjectCacheLocator(caching.UserProvidedCacheLocator):
+        """numba's user-directory locator, pointed at ``folder``, for the project's files only."""
+
+        _nmpfc_tracking = True
+
+        def __init__(self, py_func: Any, py_file: str) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = os.path.join(folder, self.get_suitable_cache_subpath(py_file))
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if getattr(config, "CACHE_DIR", "") or not _is_project_file(py_file):
+                return None
+            # The source-file mixin's checks (the file exists, the folder is writable).
+            return super(caching.UserProvidedCacheLocator, cls).from_function(py_func, py_file)
+
+    caching.CacheImpl._locator_classes.insert(0, ProjectCacheLocator)
