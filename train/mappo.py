@@ -1,0 +1,205 @@
+"""MAPPO and IPPO: ``python -m train mappo --scenario open_field``, with a learning curve.
+
+Trains :func:`baselines.mappo.train_mappo` (``--mappo.critic-input observation`` for IPPO),
+evaluates the actor on *validation* seeds (from 5e8, never the benchmark's held-out seeds) every
+``--eval-every`` robot-steps, and writes the actor as a ``.pt`` student (playable by ``python -m
+train evaluate --policy FILE``), the learning curve as ``<curves>.csv`` and ``<curves>.png``
+(success rate, mean return and episodes with contact against robot-steps) and the iteration
+log as ``<curves>_iterations.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+import tyro
+
+from baselines import LearnedPolicy
+from baselines.mappo import IterationStats, MAPPOConfig, train_mappo
+from envs import ObservationLayout
+from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
+from train.metrics import ConvergenceCriteria
+from train.scenario_options import ScenarioOptions
+
+VALIDATION_SEED = 500_000_000
+"""First reset seed of the validation episodes (DAgger's too)."""
+
+CURVE_COLUMNS = (
+    "robot_steps",
+    "wall_time_s",
+    "success_rate",
+    "episodes_with_contact_share",
+    "mean_return",
+    "distance_error_m",
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MAPPOArgs(ScenarioOptions):
+    """Train a shared actor with MAPPO (critic on env.state()) or IPPO (critic on the
+    observation), with a learning curve on validation seeds."""
+
+    out: Path = Path("runs/mappo.pt")
+    """The trained actor (a .pt student)."""
+    curves: Path | None = None
+    """Write the learning curve to this path with .csv and .png (and _iterations.csv); default:
+    beside ``out``, named ``curves_<scenario>``."""
+    init_from: Path | None = None
+    """A BC or DAgger checkpoint (.pt) to start the actor from."""
+    eval_every: int = 250_000
+    """Evaluate on validation seeds every this many robot-steps (and at the start and end)."""
+    eval_episodes: int = 20
+    """Validation episodes per evaluation."""
+    eval_seed: int = VALIDATION_SEED
+    """Reset seed of the first validation episode."""
+    torch_threads: int = 1
+    """torch threads while training (one is fastest for these small networks)."""
+    progress: bool = True
+    """Show a progress bar."""
+    mappo: Annotated[MAPPOConfig, tyro.conf.arg(name="mappo")] = field(default_factory=MAPPOConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("eval_every", "eval_episodes", "torch_threads"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"MAPPOArgs.{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.eval_seed, int) or self.eval_seed < 0:
+            raise ValueError(
+                f"MAPPOArgs.eval_seed must be a non-negative integer, got {self.eval_seed!r}"
+            )
+        if self.out.suffix != ".pt":
+            raise ValueError(f"MAPPOArgs.out must be a .pt file, got {self.out}")
+
+
+def mappo(args: MAPPOArgs) -> dict[str, Any]:
+    """Train, write the actor and the curves, and return a summary."""
+    import torch
+
+    start = time.perf_counter()
+    scenario = args.build_scenario()
+    curves = args.curves or args.out.with_name(f"curves_{scenario.name}")
+    for path in (args.out, curves):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(path.parent, os.W_OK):
+            raise ValueError(f"cannot write to {path.parent}")
+    layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
+    init = None if args.init_from is None else LearnedPolicy.load(args.init_from, layout)
+    criteria = ConvergenceCriteria()
+    seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+
+    def evaluate(student: LearnedPolicy) -> dict[str, Any]:
+        setup = EpisodeSetup(
+            scenario=scenario,
+            env_config=args.env,
+            policy=PolicySource(spec=args.mappo.algorithm, factory=SharedPolicy(student)),
+            criteria=criteria,
+        )
+        metrics = play_episodes(setup, seeds)
+        episodes = int(metrics["episodes"])
+        return {
+            "wall_time_s": time.perf_counter() - start,
+            "success_rate": float(metrics["success_rate"]),
+            "episodes_with_contact_share": int(metrics["episodes_with_contact"]) / episodes,
+            "mean_return": float("nan"),
+            "distance_error_m": metrics["distance_error_m"],
+        }
+
+    iterations: list[IterationStats] = []
+    threads = torch.get_num_threads()
+    torch.set_num_threads(args.torch_threads)
+    try:
+        result = train_mappo(
+            scenario,
+            args.env,
+            args.mappo,
+            init_from=init,
+            evaluate=evaluate,
+            evaluate_every_robot_steps=args.eval_every,
+            progress=args.progress,
+            log=iterations.append,
+        )
+    finally:
+        torch.set_num_threads(threads)
+    rows = _with_training_returns(result.evaluations, iterations)
+    result.policy.save(args.out, kind=args.mappo.algorithm)
+    _write_csv(curves.with_suffix(".csv"), CURVE_COLUMNS, rows)
+    _write_csv(
+        curves.with_name(f"{curves.name}_iterations.csv"),
+        tuple(IterationStats.__dataclass_fields__),
+        [vars(stats) for stats in iterations],
+    )
+    _plot_curves(curves.with_suffix(".png"), rows, f"{args.mappo.algorithm} on {scenario.name}")
+    final = rows[-1]
+    return {
+        "out": str(args.out),
+        "curves": str(curves.with_suffix(".csv")),
+        "algorithm": args.mappo.algorithm,
+        "robot_steps": result.policy.metadata["robot_steps"],
+        "final_validation_success_rate": final["success_rate"],
+        "final_validation_episodes_with_contact_share": final["episodes_with_contact_share"],
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _with_training_returns(
+    evaluations: list[dict[str, Any]], iterations: list[IterationStats]
+) -> list[dict[str, Any]]:
+    """Each evaluation with the mean return of the training episodes that ended since the
+    previous one (the return of the exploring policy, per robot)."""
+    rows = []
+    previous = -1
+    for evaluation in evaluations:
+        steps = evaluation["robot_steps"]
+        window = [
+            s.mean_episode_return
+            for s in iterations
+            if previous < s.robot_steps <= steps and not math.isnan(s.mean_episode_return)
+        ]
+        rows.append(
+            {**evaluation, "mean_return": sum(window) / len(window) if window else math.nan}
+        )
+        previous = steps
+    return rows
+
+
+def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    with tempfile.NamedTemporaryFile(
+        "w", dir=path.parent, prefix=f".{path.name}.", delete=False, newline=""
+    ) as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(handle.name, path)
+
+
+def _plot_curves(path: Path, rows: list[dict[str, Any]], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [row["robot_steps"] / 1e6 for row in rows]
+    figure, axes = plt.subplots(1, 3, figsize=(13, 3.6), constrained_layout=True)
+    axes[0].plot(steps, [100 * row["success_rate"] for row in rows], marker="o")
+    axes[0].set_ylabel("validation success (%)")
+    axes[0].set_ylim(-5, 105)
+    axes[1].plot(steps, [row["mean_return"] for row in rows], marker="o")
+    axes[1].set_ylabel("training return per robot")
+    axes[2].plot(steps, [100 * row["episodes_with_contact_share"] for row in rows], marker="o")
+    axes[2].set_ylabel("validation episodes with contact (%)")
+    axes[2].set_ylim(-5, 105)
+    for axis in axes:
+        axis.set_xlabel("robot-steps (millions)")
+        axis.grid(alpha=0.3)
+    figure.suptitle(title)
+    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
+    figure.savefig(temporary, dpi=110)
+    plt.close(figure)
+    os.replace(temporary, path)
