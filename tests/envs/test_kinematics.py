@@ -1,0 +1,88 @@
+"""envs/kinematics.py: the omni platform's kinematics, saturation and action mapping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from envs.kinematics import OmniModel
+
+MODEL = OmniModel()
+commands = arrays(np.float64, 3, elements=st.floats(-5.0, 5.0, allow_nan=False))
+actions = arrays(np.float64, 3, elements=st.floats(-1.0, 1.0, allow_nan=False))
+
+
+def test_wheel_speeds_follow_the_rim_speed_formula():
+    v, vn, w = 0.7, -0.4, 1.3
+    expected = [
+        -np.sin(a) * v + np.cos(a) * vn + MODEL.wheel_base_m * w for a in MODEL.wheel_angles_rad
+    ]
+    assert np.allclose(MODEL.wheel_speeds(np.array([v, vn, w])), expected)
+
+
+@given(commands)
+def test_forward_and_inverse_kinematics_are_inverses(command):
+    back = MODEL.command_from_wheels(MODEL.wheel_speeds(command))
+    assert np.allclose(back, command, atol=1e-12)
+
+
+@settings(max_examples=300)
+@given(commands)
+def test_saturation_keeps_the_box_the_wheel_limit_and_the_direction(command):
+    saturated = MODEL.saturate(command)
+    assert np.all(saturated >= MODEL.lower - 1e-12) and np.all(saturated <= MODEL.upper + 1e-12)
+    assert np.max(np.abs(MODEL.wheel_speeds(saturated))) <= MODEL.max_wheel_speed_mps + 1e-9
+    boxed = np.clip(command, MODEL.lower, MODEL.upper)
+    # Scaled down, never turned: parallel to the boxed command, with a factor in [0, 1].
+    norm = np.linalg.norm(boxed)
+    if norm > 1e-9:
+        factor = float(saturated @ boxed) / norm**2
+        assert -1e-12 <= factor <= 1.0 + 1e-12
+        assert np.allclose(saturated, factor * boxed, atol=1e-9)
+    assert np.allclose(MODEL.saturate(saturated), saturated, atol=1e-12)
+
+
+def test_a_feasible_command_is_left_alone():
+    command = np.array([0.3, -0.2, 0.5])
+    assert np.array_equal(MODEL.saturate(command), command)
+
+
+def test_saturate_rows_is_saturate_row_by_row_bit_for_bit():
+    rng = np.random.default_rng(1)
+    rows = rng.uniform(-4, 4, (64, 3))
+    assert np.array_equal(MODEL.saturate_rows(rows), MODEL.saturate(rows))
+
+
+@given(actions)
+def test_actions_map_linearly_onto_the_command_box(action):
+    command = MODEL.action_to_command(action)
+    assert np.allclose(MODEL.command_to_action(command), action, atol=1e-12)
+    assert np.array_equal(MODEL.action_to_command(-np.ones(3)), MODEL.lower)
+    assert np.array_equal(MODEL.action_to_command(np.ones(3)), MODEL.upper)
+
+
+def test_action_rows_zero_the_rows_not_kept():
+    rng = np.random.default_rng(2)
+    rows = rng.uniform(-1, 1, (5, 3))
+    keep = np.array([True, False, True, True, False])
+    out = MODEL.action_rows_to_command(rows, keep)
+    assert np.array_equal(out[keep], MODEL.action_to_command(rows[keep]))
+    assert not out[~keep].any()
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("wheel_base_m", 0.0),
+        ("max_wheel_speed_mps", float("nan")),
+        ("lag_tau_s", -1.0),
+        ("control_lower", (2.0, 0.0, 0.0)),
+        ("wheel_angles_rad", (0.0, 0.0, 0.0)),
+    ],
+)
+def test_a_bad_model_is_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=f"OmniModel.{field}"):
+        OmniModel(**{field: value})
