@@ -24,12 +24,9 @@ import tyro
 from baselines import LearnedPolicy
 from baselines.mappo import IterationStats, MAPPOConfig, train_mappo
 from envs import ObservationLayout
-from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
+from train.dagger import VALIDATION_SEED, seeds_measure
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
-
-VALIDATION_SEED = 500_000_000
-"""First reset seed of the validation episodes (DAgger's too)."""
 
 CURVE_COLUMNS = (
     "robot_steps",
@@ -91,23 +88,15 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
             raise ValueError(f"cannot write to {path.parent}")
     layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
     init = None if args.init_from is None else LearnedPolicy.load(args.init_from, layout)
-    criteria = ConvergenceCriteria()
-    seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+    seeds = list(range(args.eval_seed, args.eval_seed + args.eval_episodes))
+    measure = seeds_measure(scenario, args.env, seeds, ConvergenceCriteria())
 
     def evaluate(student: LearnedPolicy) -> dict[str, Any]:
-        setup = EpisodeSetup(
-            scenario=scenario,
-            env_config=args.env,
-            policy=PolicySource(spec=args.mappo.algorithm, factory=SharedPolicy(student)),
-            criteria=criteria,
-        )
-        metrics = play_episodes(setup, seeds)
-        episodes = int(metrics["episodes"])
+        metrics = measure(student)
         return {
             "wall_time_s": time.perf_counter() - start,
             "success_rate": float(metrics["success_rate"]),
-            "episodes_with_contact_share": int(metrics["episodes_with_contact"]) / episodes,
-            "mean_return": float("nan"),
+            "episodes_with_contact_share": int(metrics["episodes_with_contact"]) / len(seeds),
             "distance_error_m": metrics["distance_error_m"],
         }
 
