@@ -175,7 +175,7 @@ class TargetTrackingEnv(ParallelEnv):
         if seed is not None or self.world is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         rng = self.np_random
-        robot_xy, robot_theta, discs = self._draw_start(rng)
+        robot_xy, robot_theta, discs = draw_start(self.scenario, rng)
         self.random_discs = discs
         self.world = World(self.scenario, self.config, robot_xy, robot_theta, discs, rng)
         self.rtdb = RTDB(self.config.rtdb, rng)
@@ -357,57 +357,6 @@ class TargetTrackingEnv(ParallelEnv):
         np.minimum(out, 1.0, out=out)
         return out
 
-    def _draw_start(
-        self, rng: np.random.Generator
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc, ...]]:
-        scenario = self.scenario
-        base = np.array([[r.x, r.y] for r in scenario.robots])
-        theta = np.array([r.theta for r in scenario.robots])
-        target = np.asarray(scenario.target_start)
-        xy = base
-        if scenario.start_jitter_m > 0:
-            for _ in range(MAX_PLACEMENT_TRIES):
-                radius = scenario.start_jitter_m * np.sqrt(rng.random(len(base)))
-                angle = rng.uniform(0.0, 2 * np.pi, len(base))
-                xy = base + np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
-                if scenario.placement_problem(xy, target) is None:
-                    break
-            else:
-                raise RuntimeError(
-                    f"could not place the robots of {scenario.name!r} with start_jitter_m="
-                    f"{scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} tries"
-                )
-        discs: list[Disc] = []
-        spec = scenario.random_obstacles
-        if spec is not None:
-            hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
-            keep_clear = np.concatenate([xy, target[None]], axis=0)
-            clear_radius = np.array(
-                [scenario.robot_radius_m] * len(xy) + [scenario.target_radius_m]
-            )
-            static_capsules = np.concatenate(
-                [scenario.static_capsules(), scenario.mover_start_capsules()], axis=0
-            )
-            for _ in range(spec.count):
-                for _ in range(MAX_PLACEMENT_TRIES):
-                    r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
-                    c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
-                    gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
-                    others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
-                    static = capsule_clearance(c, static_capsules, r)
-                    if (
-                        np.all(gaps >= spec.clearance_m)
-                        and all(g >= spec.clearance_m for g in others)
-                        and np.all(static >= spec.clearance_m)
-                    ):
-                        discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
-                        break
-                else:
-                    raise RuntimeError(
-                        f"could not place {spec.count} random obstacles in {scenario.name!r}"
-                    )
-        return xy, theta, tuple(discs)
-
     def _sense(self) -> Publication:
         """Camera observations of this period and the RTDB publication that carries them."""
         world = self.world
@@ -536,6 +485,57 @@ class TargetTrackingEnv(ParallelEnv):
                 strict=True,
             )
         }
+
+
+def draw_start(
+    scenario: Scenario, rng: np.random.Generator
+) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc, ...]]:
+    """Robot starts ``(N, 2)``, headings ``(N,)`` and random discs of one episode, drawn from
+    ``rng`` (the start jitter first, then the discs), as every reset draws them."""
+    base = np.array([[r.x, r.y] for r in scenario.robots])
+    theta = np.array([r.theta for r in scenario.robots])
+    target = np.asarray(scenario.target_start)
+    xy = base
+    if scenario.start_jitter_m > 0:
+        for _ in range(MAX_PLACEMENT_TRIES):
+            radius = scenario.start_jitter_m * np.sqrt(rng.random(len(base)))
+            angle = rng.uniform(0.0, 2 * np.pi, len(base))
+            xy = base + np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+            if scenario.placement_problem(xy, target) is None:
+                break
+        else:
+            raise RuntimeError(
+                f"could not place the robots of {scenario.name!r} with start_jitter_m="
+                f"{scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} tries"
+            )
+    discs: list[Disc] = []
+    spec = scenario.random_obstacles
+    if spec is not None:
+        hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
+        keep_clear = np.concatenate([xy, target[None]], axis=0)
+        clear_radius = np.array([scenario.robot_radius_m] * len(xy) + [scenario.target_radius_m])
+        static_capsules = np.concatenate(
+            [scenario.static_capsules(), scenario.mover_start_capsules()], axis=0
+        )
+        for _ in range(spec.count):
+            for _ in range(MAX_PLACEMENT_TRIES):
+                r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
+                c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
+                gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
+                others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
+                static = capsule_clearance(c, static_capsules, r)
+                if (
+                    np.all(gaps >= spec.clearance_m)
+                    and all(g >= spec.clearance_m for g in others)
+                    and np.all(static >= spec.clearance_m)
+                ):
+                    discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
+                    break
+            else:
+                raise RuntimeError(
+                    f"could not place {spec.count} random obstacles in {scenario.name!r}"
+                )
+    return xy, theta, tuple(discs)
 
 
 def _is_array_like(value: Any) -> bool:

@@ -13,15 +13,22 @@ with a weaker drive. Contacts are counted by kind through ``Space.on_collision``
 from __future__ import annotations
 
 import math
+import platform
+import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pymunk
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _chipmunk
 
 from envs.config import EnvConfig
+from envs.kinematics import _action_rows_to_command, _saturate_rows
 from envs.scenario import (
     BOUNDARY_THICKNESS_M,
     Disc,
@@ -397,3 +404,632 @@ class World:
             )
         ]
         return np.array(seen, dtype=bool)
+
+    def handles(self) -> WorldHandles:
+        """Addresses of this world's chipmunk objects, for :class:`WorldBatch`'s compiled loop."""
+        return WorldHandles(
+            space=_address(self._space_handle),
+            robots=[_address(h) for h in self._robot_handles],
+            controls=[_address(h) for h in self._control_handles],
+            target=_address(self._target_handle),
+            target_control=(
+                0 if self._target_control_handle is None else _address(self._target_control_handle)
+            ),
+            movers=[_address(m.body._body) for m in self._movers],
+            filters=[_filter_words(f) for f in self._query_filters],
+        )
+
+    def take_contacts(self, out: NDArray[np.int64]) -> None:
+        """Add the pairs touched since the last call to ``out`` ``(N, 3)`` and forget them (the
+        counting of :meth:`step`, for worlds stepped by :class:`WorldBatch`)."""
+        touching = self._touching
+        if touching:
+            for i, kind, _ in touching:
+                out[i, kind] += 1
+            touching.clear()
+
+
+@dataclass
+class WorldHandles:
+    """Integer addresses of one world's chipmunk space, bodies and query filters."""
+
+    space: int
+    robots: list[int]
+    controls: list[int]
+    target: int
+    target_control: int
+    """0 for a ball that is not scripted."""
+    movers: list[int]
+    filters: list[tuple[int, int]]
+    """Per robot, its line-of-sight query filter as the two machine words chipmunk takes."""
+
+
+def _address(cdata: Any) -> int:
+    return int(_ffi.cast("uintptr_t", cdata))
+
+
+def _filter_words(shape_filter: pymunk.ShapeFilter) -> tuple[int, int]:
+    # cpShapeFilter is {uintptr_t group; uint32 categories; uint32 mask}: two 8-byte words, the
+    # second holding categories in its low half and mask in its high half (little-endian).
+    group, categories, mask = shape_filter
+    return int(group), int(categories) | (int(mask) << 32)
+
+
+# -- chipmunk from compiled code ------------------------------------------------------------
+#
+# WorldBatch steps every world's space in one numba loop. numba cannot type pymunk's cffi
+# functions (cpBody is opaque in its cdef and cpVect is passed by value), so the loop calls the
+# same C functions through their addresses, declared with the LLVM types a C compiler gives
+# them: a cpVect {double, double} returned as an LLVM struct and passed as two doubles, a
+# cpShapeFilter as two 64-bit integers. That is how the System V x86-64 and AAPCS64 ABIs pass
+# these structs; other ABIs (Windows x64 passes them by reference) are refused, and a probe at
+# first use checks the calls against pymunk's own.
+
+_CHIPMUNK_FUNCTIONS = (
+    "cpBodyGetPosition",
+    "cpBodyGetVelocity",
+    "cpBodyGetAngle",
+    "cpBodyGetAngularVelocity",
+    "cpBodySetVelocity",
+    "cpBodySetAngularVelocity",
+    "cpSpaceStep",
+    "cpSpaceSegmentQueryFirst",
+)
+_GET_POSITION, _GET_VELOCITY, _GET_ANGLE, _GET_ANGULAR_VELOCITY = 0, 1, 2, 3
+_SET_VELOCITY, _SET_ANGULAR_VELOCITY, _SPACE_STEP, _SEGMENT_QUERY_FIRST = 4, 5, 6, 7
+
+_DOUBLE = ir.DoubleType()
+_POINTER = ir.IntType(8).as_pointer()
+_WORD = ir.IntType(64)
+
+
+def compiled_chipmunk_supported() -> bool:
+    """Whether this platform's C ABI passes cpVect and cpShapeFilter as the compiled loop
+    declares them."""
+    return sys.platform != "win32" and platform.machine().lower() in (
+        "x86_64",
+        "amd64",
+        "aarch64",
+        "arm64",
+    )
+
+
+def chipmunk_function_table() -> NDArray[np.uint64]:
+    """Addresses of :data:`_CHIPMUNK_FUNCTIONS` in this process (they move with ASLR, so they
+    are passed to the cached kernels as data, never compiled in)."""
+    return np.array(
+        [_address(_ffi.addressof(_chipmunk, name)) for name in _CHIPMUNK_FUNCTIONS],
+        dtype=np.uint64,
+    )
+
+
+def _function(builder: Any, address: Any, result: Any, arguments: list[Any]) -> Any:
+    return builder.inttoptr(address, ir.FunctionType(result, arguments).as_pointer())
+
+
+@intrinsic
+def _compiled_get_vect(typingctx: Any, function: Any, handle: Any) -> Any:
+    signature = types.UniTuple(types.float64, 2)(types.uint64, types.uint64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        callee = _function(builder, args[0], ir.LiteralStructType([_DOUBLE, _DOUBLE]), [_POINTER])
+        result = builder.call(callee, [builder.inttoptr(args[1], _POINTER)])
+        parts = [builder.extract_value(result, 0), builder.extract_value(result, 1)]
+        return context.make_tuple(builder, sig.return_type, parts)
+
+    return signature, codegen
+
+
+@intrinsic
+def _compiled_get_double(typingctx: Any, function: Any, handle: Any) -> Any:
+    signature = types.float64(types.uint64, types.uint64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        callee = _function(builder, args[0], _DOUBLE, [_POINTER])
+        return builder.call(callee, [builder.inttoptr(args[1], _POINTER)])
+
+    return signature, codegen
+
+
+@intrinsic
+def _compiled_set_vect(typingctx: Any, function: Any, handle: Any, x: Any, y: Any) -> Any:
+    signature = types.void(types.uint64, types.uint64, types.float64, types.float64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        callee = _function(builder, args[0], ir.VoidType(), [_POINTER, _DOUBLE, _DOUBLE])
+        builder.call(callee, [builder.inttoptr(args[1], _POINTER), args[2], args[3]])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+@intrinsic
+def _compiled_set_double(typingctx: Any, function: Any, handle: Any, value: Any) -> Any:
+    """Also ``cpSpaceStep(space, dt)``, which has the same C signature."""
+    signature = types.void(types.uint64, types.uint64, types.float64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        callee = _function(builder, args[0], ir.VoidType(), [_POINTER, _DOUBLE])
+        builder.call(callee, [builder.inttoptr(args[1], _POINTER), args[2]])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+@intrinsic
+def _compiled_segment_query(
+    typingctx: Any,
+    function: Any,
+    space: Any,
+    ax: Any,
+    ay: Any,
+    bx: Any,
+    by: Any,
+    group: Any,
+    categories_and_mask: Any,
+) -> Any:
+    """``cpSpaceSegmentQueryFirst(space, a, b, 0, filter, NULL)``: the first shape hit, or 0."""
+    signature = types.uint64(
+        types.uint64,
+        types.uint64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.uint64,
+        types.uint64,
+    )
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        arguments = [_POINTER, _DOUBLE, _DOUBLE, _DOUBLE, _DOUBLE, _DOUBLE, _WORD, _WORD, _POINTER]
+        callee = _function(builder, args[0], _POINTER, arguments)
+        values = [
+            builder.inttoptr(args[1], _POINTER),
+            *args[2:6],
+            ir.Constant(_DOUBLE, 0.0),
+            args[6],
+            args[7],
+            ir.Constant(_POINTER, None),
+        ]
+        return builder.ptrtoint(builder.call(callee, values), _WORD)
+
+    return signature, codegen
+
+
+_TARGET_FREE, _TARGET_CONSTANT_VELOCITY, _TARGET_WAYPOINTS, _TARGET_RANDOM_WALK = 0, 1, 2, 3
+_TARGET_KIND_CODES = {
+    "static": _TARGET_FREE,
+    "kicked": _TARGET_FREE,
+    "constant_velocity": _TARGET_CONSTANT_VELOCITY,
+    "waypoints": _TARGET_WAYPOINTS,
+    "random_walk": _TARGET_RANDOM_WALK,
+}
+
+
+class WorldBatch:
+    """``num_envs`` worlds of one scenario, every space stepped in one compiled call.
+
+    Each world is a :class:`World` built as the single env builds it (so a world reset with the
+    same generator holds the same space); :meth:`step` then does what :meth:`World.step` and
+    :meth:`World.line_of_sight` do, for every active world, in one numba loop that calls the
+    same chipmunk functions in the same order. Contacts are counted by the worlds' own pymunk
+    callbacks, which chipmunk calls from inside that loop. The batch owns the state arrays;
+    the :class:`World` objects only own their spaces (their own pose attributes go stale).
+    """
+
+    def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int) -> None:
+        if not compiled_chipmunk_supported():
+            raise NotImplementedError(
+                f"WorldBatch calls chipmunk from compiled code with the System V / AAPCS64 "
+                f"struct-passing ABI, which {sys.platform} on {platform.machine()} does not use"
+            )
+        self.scenario = scenario
+        self.config = config
+        self.num_envs = num_envs
+        e, n = num_envs, scenario.n_robots
+        movers = scenario.moving_obstacles
+        self.n_robots = n
+        self.worlds: list[World | None] = [None] * e
+        self._functions = chipmunk_function_table()
+        self._space = np.zeros(e, dtype=np.uint64)
+        self._robot = np.zeros((e, n), dtype=np.uint64)
+        self._control = np.zeros((e, n), dtype=np.uint64)
+        self._target = np.zeros(e, dtype=np.uint64)
+        self._target_control = np.zeros(e, dtype=np.uint64)
+        self._mover = np.zeros((e, len(movers)), dtype=np.uint64)
+        self._filter = np.zeros((e, n, 2), dtype=np.uint64)
+        self.robot_pose = np.zeros((e, n, 3))
+        self.robot_velocity = np.zeros((e, n, 3))
+        self.target_xy = np.zeros((e, 2))
+        self.target_velocity = np.zeros((e, 2))
+        self.command = np.zeros((e, n, 3))
+        self.lagged_command = np.zeros((e, n, 3))
+        self.contacts = np.zeros((e, n, 3), dtype=np.int64)
+        self.visible = np.zeros((e, n), dtype=bool)
+        self.capsules = np.zeros((e, 0, 5))
+        self.capsule_velocity = np.zeros((e, 0, 2))
+        self._desired_target_velocity = np.zeros((e, 2))
+        self._waypoint_index = np.zeros(e, dtype=np.int64)
+        self._mover_next = np.zeros((e, len(movers)), dtype=np.int64)
+        self._mover_direction = np.ones((e, len(movers)), dtype=np.int64)
+        self._raw_command = np.zeros((e, n, 3))
+        longest = max((len(m.path) for m in movers), default=1)
+        self._mover_path = np.zeros((len(movers), longest, 2))
+        for m, spec in enumerate(movers):
+            self._mover_path[m, : len(spec.path)] = spec.path
+        self._mover_path_length = np.array([len(m.path) for m in movers], dtype=np.int64)
+        self._mover_speed = np.array([m.speed_mps for m in movers], dtype=np.float64)
+        self._mover_loops = np.array([m.mode == "loop" for m in movers], dtype=np.bool_)
+        self._mover_radius = np.array([m.radius_m for m in movers], dtype=np.float64)
+        motion = scenario.target_motion
+        self._target_kind = _TARGET_KIND_CODES[motion.kind]
+        self._waypoints = np.asarray(motion.waypoints, dtype=np.float64).reshape(-1, 2)
+        half_field = np.array([scenario.field_width_m / 2, scenario.field_height_m / 2])
+        self._bounce_limit = half_field - BOUNDARY_THICKNESS_M / 2 - scenario.target_radius_m - 0.05
+        model = config.robot.model
+        substep_s = config.control_period_s / config.physics_substeps
+        self._constants = np.array(
+            [
+                substep_s,
+                1.0 - math.exp(-substep_s / model.lag_tau_s),
+                config.target.rolling_deceleration_mps2 * substep_s,
+                motion.speed_mps,
+                motion.max_speed_mps,
+                config.control_period_s,
+            ]
+        )
+        self._model = model
+        self._probe()
+
+    def install(self, index: int, world: World) -> None:
+        """Make ``world`` (freshly built, not stepped) the world in slot ``index``."""
+        handles = world.handles()
+        self.worlds[index] = world
+        self._space[index] = handles.space
+        self._robot[index] = handles.robots
+        self._control[index] = handles.controls
+        self._target[index] = handles.target
+        self._target_control[index] = handles.target_control
+        self._mover[index] = handles.movers
+        self._filter[index] = handles.filters
+        if self.capsules.shape[1] != len(world.capsules):
+            if any(w is not None for i, w in enumerate(self.worlds) if i != index):
+                raise ValueError(
+                    f"world {index} has {len(world.capsules)} obstacle capsules, the batch "
+                    f"{self.capsules.shape[1]}: every world of a batch needs as many"
+                )
+            self.capsules = np.zeros((self.num_envs, len(world.capsules), 5))
+            self.capsule_velocity = np.zeros((self.num_envs, len(world.capsules), 2))
+        self.robot_pose[index] = world.robot_pose
+        self.robot_velocity[index] = world.robot_velocity
+        self.target_xy[index] = world.target_xy
+        self.target_velocity[index] = world.target_velocity
+        self.capsules[index] = world.capsules
+        self.capsule_velocity[index] = world.capsule_velocity
+        self.command[index] = world.command
+        self.lagged_command[index] = world.lagged_command
+        self.contacts[index] = world.contacts
+        self._desired_target_velocity[index] = world._desired_target_velocity
+        self._waypoint_index[index] = world._waypoint_index
+        self._mover_next[index] = [m.next_index for m in world._movers]
+        self._mover_direction[index] = [m.direction for m in world._movers]
+
+    def step(
+        self,
+        actions: NDArray[np.float64],
+        alive: NDArray[np.bool_],
+        walk_noise: NDArray[np.float64],
+        active: NDArray[np.bool_],
+    ) -> None:
+        """Advance every active world one control period, as :meth:`World.step` then
+        :meth:`World.line_of_sight` of the robots within camera range that are alive.
+
+        Args:
+            actions: ``(E, N, 3)`` normalised actions, clipped to [-1, 1].
+            alive: ``(E, N)`` robots not done (the others get a zero command).
+            walk_noise: ``(E, 2)`` the random walk's velocity draw of this period (m/s),
+                ignored for other target motions.
+            active: ``(E,)`` worlds to step.
+        """
+        model = self._model
+        _step_worlds(
+            self._functions,
+            self._space,
+            self._robot,
+            self._control,
+            self._target,
+            self._target_control,
+            self._mover,
+            self._filter,
+            actions,
+            alive,
+            walk_noise,
+            active,
+            model.lower,
+            model.upper,
+            model.wheel_jacobian,
+            model.max_wheel_speed_mps,
+            self.config.physics_substeps,
+            self._constants,
+            self._target_kind,
+            self._waypoints,
+            self._bounce_limit,
+            self._mover_path,
+            self._mover_path_length,
+            self._mover_speed,
+            self._mover_loops,
+            self._mover_radius,
+            self._raw_command,
+            self.command,
+            self.lagged_command,
+            self._desired_target_velocity,
+            self._waypoint_index,
+            self._mover_next,
+            self._mover_direction,
+            self.robot_pose,
+            self.robot_velocity,
+            self.target_xy,
+            self.target_velocity,
+            self.capsules,
+            self.capsule_velocity,
+        )
+        self.see(alive, active)
+        contacts = self.contacts
+        contacts[active] = 0
+        for index in np.flatnonzero(active).tolist():
+            world = self.worlds[index]
+            assert world is not None
+            world.take_contacts(contacts[index])
+
+    def see(self, alive: NDArray[np.bool_], active: NDArray[np.bool_]) -> None:
+        """:attr:`visible` of the active worlds: :meth:`World.line_of_sight` of the robots that
+        are alive and within camera range (the distance measured as the camera measures it)."""
+        _line_of_sight(
+            self._functions,
+            self._space,
+            self._filter,
+            self.robot_pose,
+            self.target_xy,
+            alive,
+            active,
+            self.config.sensor.range_m,
+            self.visible,
+        )
+
+    def _probe(self) -> None:
+        """Check the compiled calls against pymunk's on a throwaway body and space."""
+        space = pymunk.Space()
+        body = pymunk.Body(1.0, 1.0)
+        body.position = (0.25, -1.5)
+        body.velocity = (0.125, 2.0)
+        body.angle = 0.75
+        shape = pymunk.Circle(body, 0.5)
+        space.add(body, shape)
+        functions = self._functions
+        words = np.array(_filter_words(pymunk.ShapeFilter()), dtype=np.uint64)
+        got = _probe_calls(functions, _address(space._space), _address(body._body), words)
+        expected = (0.25, -1.5, 0.125, 2.0, 0.75, _address(shape._shape))
+        if got != expected:
+            raise RuntimeError(
+                f"compiled chipmunk calls disagree with pymunk on this platform: {got} against "
+                f"{expected}"
+            )
+
+
+@njit(cache=True)
+def _probe_calls(
+    functions: NDArray[np.uint64], space: int, body: int, words: NDArray[np.uint64]
+) -> tuple[float, float, float, float, float, int]:  # pragma: no cover - compiled
+    x, y = _compiled_get_vect(functions[_GET_POSITION], np.uint64(body))
+    vx, vy = _compiled_get_vect(functions[_GET_VELOCITY], np.uint64(body))
+    angle = _compiled_get_double(functions[_GET_ANGLE], np.uint64(body))
+    hit = _compiled_segment_query(
+        functions[_SEGMENT_QUERY_FIRST],
+        np.uint64(space),
+        -3.0,
+        -1.5,
+        3.0,
+        -1.5,
+        words[0],
+        words[1],
+    )
+    return x, y, vx, vy, angle, int(hit)
+
+
+@njit(cache=True)
+def _step_worlds(
+    functions: NDArray[np.uint64],
+    space: NDArray[np.uint64],
+    robot: NDArray[np.uint64],
+    control: NDArray[np.uint64],
+    target: NDArray[np.uint64],
+    target_control: NDArray[np.uint64],
+    mover: NDArray[np.uint64],
+    query_filter: NDArray[np.uint64],
+    actions: NDArray[np.float64],
+    alive: NDArray[np.bool_],
+    walk_noise: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    wheel_jacobian: NDArray[np.float64],
+    max_wheel_speed_mps: float,
+    substeps: int,
+    constants: NDArray[np.float64],
+    target_kind: int,
+    waypoints: NDArray[np.float64],
+    bounce_limit: NDArray[np.float64],
+    mover_path: NDArray[np.float64],
+    mover_path_length: NDArray[np.int64],
+    mover_speed: NDArray[np.float64],
+    mover_loops: NDArray[np.bool_],
+    mover_radius: NDArray[np.float64],
+    raw_command: NDArray[np.float64],
+    command: NDArray[np.float64],
+    lagged: NDArray[np.float64],
+    desired: NDArray[np.float64],
+    waypoint_index: NDArray[np.int64],
+    mover_next: NDArray[np.int64],
+    mover_direction: NDArray[np.int64],
+    robot_pose: NDArray[np.float64],
+    robot_velocity: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_velocity: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """:meth:`WorldBatch.step`; each line mirrors the Python of :class:`World` it replaces."""
+    substep_s, alpha, rolling_slowdown = constants[0], constants[1], constants[2]
+    target_speed, target_max_speed, period_s = constants[3], constants[4], constants[5]
+    get_position, get_velocity = functions[_GET_POSITION], functions[_GET_VELOCITY]
+    get_angle, get_angular_velocity = functions[_GET_ANGLE], functions[_GET_ANGULAR_VELOCITY]
+    set_velocity, set_angular_velocity = functions[_SET_VELOCITY], functions[_SET_ANGULAR_VELOCITY]
+    space_step = functions[_SPACE_STEP]
+    n_robots, n_movers = robot.shape[1], mover.shape[1]
+    first_mover = capsules.shape[1] - n_movers
+    for e in range(space.shape[0]):
+        if not active[e]:
+            continue
+        _action_rows_to_command(actions[e], alive[e], lower, upper, raw_command[e])
+        _saturate_rows(
+            raw_command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps, command[e]
+        )
+        # World._update_target_plan
+        if target_kind == _TARGET_WAYPOINTS:
+            k = waypoint_index[e]
+            dx = waypoints[k, 0] - target_xy[e, 0]
+            dy = waypoints[k, 1] - target_xy[e, 1]
+            distance = math.hypot(dx, dy)
+            if distance <= target_speed * period_s + 1e-9:
+                k = (k + 1) % waypoints.shape[0]
+                waypoint_index[e] = k
+                dx = waypoints[k, 0] - target_xy[e, 0]
+                dy = waypoints[k, 1] - target_xy[e, 1]
+                distance = math.hypot(dx, dy)
+            if distance > 1e-9:
+                desired[e, 0] = target_speed * dx / distance
+                desired[e, 1] = target_speed * dy / distance
+            else:
+                desired[e, 0] = 0.0
+                desired[e, 1] = 0.0
+        elif target_kind == _TARGET_RANDOM_WALK:
+            vx = desired[e, 0] + walk_noise[e, 0]
+            vy = desired[e, 1] + walk_noise[e, 1]
+            speed = math.hypot(vx, vy)
+            if speed > target_max_speed:
+                scale = target_max_speed / speed
+                vx *= scale
+                vy *= scale
+            desired[e, 0] = vx
+            desired[e, 1] = vy
+        if target_kind == _TARGET_CONSTANT_VELOCITY or target_kind == _TARGET_RANDOM_WALK:
+            for axis in range(2):
+                position, velocity = target_xy[e, axis], desired[e, axis]
+                if abs(position) >= bounce_limit[axis] and np.sign(position) == np.sign(velocity):
+                    desired[e, axis] = -velocity
+        # World.step's substeps
+        for _ in range(substeps):
+            for i in range(n_robots):
+                v = lagged[e, i, 0]
+                vn = lagged[e, i, 1]
+                w = lagged[e, i, 2]
+                v += alpha * (command[e, i, 0] - v)
+                vn += alpha * (command[e, i, 1] - vn)
+                w += alpha * (command[e, i, 2] - w)
+                lagged[e, i, 0] = v
+                lagged[e, i, 1] = vn
+                lagged[e, i, 2] = w
+                angle = _compiled_get_double(get_angle, robot[e, i])
+                c, s = math.cos(angle), math.sin(angle)
+                _compiled_set_vect(set_velocity, control[e, i], c * v - s * vn, s * v + c * vn)
+                _compiled_set_double(set_angular_velocity, control[e, i], w)
+            if target_control[e] != 0:
+                _compiled_set_vect(set_velocity, target_control[e], desired[e, 0], desired[e, 1])
+            else:
+                # World._roll_target
+                x, y = _compiled_get_vect(get_velocity, target[e])
+                speed = math.sqrt(x**2 + y**2)
+                if speed > 0.0:
+                    scale = max(0.0, speed - rolling_slowdown) / speed
+                    _compiled_set_vect(set_velocity, target[e], x * scale, y * scale)
+                spin = _compiled_get_double(get_angular_velocity, target[e])
+                if spin != 0.0:
+                    _compiled_set_double(set_angular_velocity, target[e], 0.9 * spin)
+            for m in range(n_movers):
+                # World._drive_mover
+                px, py = _compiled_get_vect(get_position, mover[e, m])
+                k = mover_next[e, m]
+                dx, dy = mover_path[m, k, 0] - px, mover_path[m, k, 1] - py
+                distance = math.hypot(dx, dy)
+                length = mover_path_length[m]
+                if distance <= mover_speed[m] * substep_s + 1e-9 and length > 1:
+                    if mover_loops[m]:
+                        k = (k + 1) % length
+                    else:
+                        if not 0 <= k + mover_direction[e, m] < length:
+                            mover_direction[e, m] = -mover_direction[e, m]
+                        k += mover_direction[e, m]
+                    mover_next[e, m] = k
+                    dx, dy = mover_path[m, k, 0] - px, mover_path[m, k, 1] - py
+                    distance = math.hypot(dx, dy)
+                if distance > 1e-9:
+                    vx, vy = mover_speed[m] * dx / distance, mover_speed[m] * dy / distance
+                else:
+                    vx, vy = 0.0, 0.0
+                _compiled_set_vect(set_velocity, mover[e, m], vx, vy)
+            _compiled_set_double(space_step, space[e], substep_s)
+        # World._read_state
+        for i in range(n_robots):
+            x, y = _compiled_get_vect(get_position, robot[e, i])
+            vx, vy = _compiled_get_vect(get_velocity, robot[e, i])
+            robot_pose[e, i, 0], robot_pose[e, i, 1] = x, y
+            robot_pose[e, i, 2] = _compiled_get_double(get_angle, robot[e, i])
+            robot_velocity[e, i, 0], robot_velocity[e, i, 1] = vx, vy
+            robot_velocity[e, i, 2] = _compiled_get_double(get_angular_velocity, robot[e, i])
+        tx, ty = _compiled_get_vect(get_position, target[e])
+        target_xy[e, 0], target_xy[e, 1] = tx, ty
+        target_velocity[e, 0], target_velocity[e, 1] = _compiled_get_vect(get_velocity, target[e])
+        for m in range(n_movers):
+            x, y = _compiled_get_vect(get_position, mover[e, m])
+            row = capsules[e, first_mover + m]
+            row[0], row[1], row[2], row[3], row[4] = x, y, x, y, mover_radius[m]
+            vx, vy = _compiled_get_vect(get_velocity, mover[e, m])
+            capsule_velocity[e, first_mover + m, 0] = vx
+            capsule_velocity[e, first_mover + m, 1] = vy
+
+
+@njit(cache=True)
+def _line_of_sight(
+    functions: NDArray[np.uint64],
+    space: NDArray[np.uint64],
+    query_filter: NDArray[np.uint64],
+    robot_pose: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    alive: NDArray[np.bool_],
+    active: NDArray[np.bool_],
+    range_m: float,
+    visible: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    segment_query = functions[_SEGMENT_QUERY_FIRST]
+    for e in range(space.shape[0]):
+        if not active[e]:
+            continue
+        tx, ty = target_xy[e, 0], target_xy[e, 1]
+        for i in range(robot_pose.shape[1]):
+            dx, dy = tx - robot_pose[e, i, 0], ty - robot_pose[e, i, 1]
+            seen = False
+            if alive[e, i] and math.sqrt(dx * dx + dy * dy) <= range_m:
+                seen = (
+                    _compiled_segment_query(
+                        segment_query,
+                        space[e],
+                        robot_pose[e, i, 0],
+                        robot_pose[e, i, 1],
+                        tx,
+                        ty,
+                        query_filter[e, i, 0],
+                        query_filter[e, i, 1],
+                    )
+                    == 0
+                )
+            visible[e, i] = seen

@@ -1,4 +1,30 @@
-"""Parameter sharing for Stable-Baselines3: the team as one SB3 ``VecEnv`` through SuperSuit.
+"""Many worlds at once: :class:`BatchedTargetTracking`, and the team as one SB3 ``VecEnv``.
+
+## BatchedTargetTracking
+``num_envs`` independent worlds of one scenario in one object, stepped together: every pymunk
+space in one compiled loop (:class:`envs.physics.WorldBatch`), then sensing, RTDB, CTE, reward
+and observation of every world in one compiled call (:func:`envs.batch.perceive_and_score`).
+World ``i`` of ``reset(seed=s)`` plays exactly as ``TargetTrackingEnv`` reset with seed
+``s + i``, bit for bit, including its later episodes (each world keeps its own generator, as
+the single env keeps its own across ``reset()`` calls without a seed).
+
+- ``reset(seed=None)`` returns observations ``(num_envs, n_robots, obs_size)`` float32 and
+  infos.
+- ``step(actions)`` takes ``(num_envs, n_robots, 3)`` normalised actions and returns
+  observations, rewards ``(num_envs, n_robots)``, terminations and truncations
+  ``(num_envs, n_robots)`` bool, and infos: a dict of arrays with leading axes
+  ``(num_envs, n_robots)`` keyed by the single env's flat info names (:data:`INFO_KEYS`).
+- **Autoreset: Gymnasium 1.x's same-step mode.** A world whose episode ends in a step is reset
+  within that step: the observation returned for it is the first of its next episode, its last
+  observation is in ``infos["final_obs"]`` (``(num_envs, n_robots, obs_size)``, rows valid
+  where the mask ``infos["_final_obs"]`` ``(num_envs,)`` is true; both keys appear only on
+  steps where some world ended). Rewards, dones and every other info array are those of the
+  step just taken, so for a finished world they describe its final step, not the reset.
+- Scenarios with random obstacles draw them per world, from that world's generator.
+- ``RewardConfig.terminate_on_contact`` (robots leaving a world one by one) is not supported:
+  a world has a fixed number of rows.
+
+## SB3 through SuperSuit
 
 SuperSuit's ``pettingzoo_env_to_vec_env_v1`` turns the N robots of a ParallelEnv into N rows of a
 vector env, so one SB3 policy drives every robot (parameter sharing); ``concat_vec_envs_v1``
@@ -17,11 +43,299 @@ from typing import Any
 
 import numpy as np
 import supersuit as ss
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
+from envs.batch import perceive_and_score
 from envs.config import EnvConfig
-from envs.env import TargetTrackingEnv
+from envs.cost_terms import TERM_KEYS
+from envs.cte import CooperativeTargetEstimator
+from envs.env import TargetTrackingEnv, draw_start
+from envs.physics import CONTACT_KINDS, World, WorldBatch
 from envs.scenario import Scenario
+
+INFO_KEYS: tuple[str, ...] = (
+    *(f"cost_{key}" for key in TERM_KEYS),
+    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
+    "distance_to_target_m",
+    "merged_covariance_det",
+    "target_visible",
+    "time_s",
+    "TimeLimit.truncated",
+)
+"""Keys of :class:`BatchedTargetTracking`'s infos: the single env's flat info names."""
+
+
+class BatchedTargetTracking:
+    """``num_envs`` worlds of one scenario, stepped together; see the module docstring.
+
+    Args:
+        scenario: registered name or Scenario.
+        num_envs: number of worlds.
+        config: environment configuration (every world shares it).
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_wall",
+        num_envs: int = 1,
+        config: EnvConfig | None = None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer of at least 1, got {num_envs!r}")
+        # The single env validates the arguments and holds the constants every world shares.
+        template = TargetTrackingEnv(scenario=scenario, config=config)
+        config = template.config
+        if config.reward.terminate_on_contact:
+            raise ValueError(
+                "RewardConfig.terminate_on_contact is not supported by BatchedTargetTracking: "
+                "a world keeps all its robots until its episode ends"
+            )
+        self.scenario = template.scenario
+        self.config = config
+        self.num_envs = e = int(num_envs)
+        self.n_robots = n = template.n_robots
+        self.layout = template.layout
+        self.max_steps = template.max_steps
+        self.possible_agents = list(template.possible_agents)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
+        """One robot's observation space (every row of every world)."""
+        self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        """One robot's action space."""
+        self._template = template
+        self._batch = WorldBatch(self.scenario, config, e)
+        self._generators: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(e)]
+        self._random_walk = self.scenario.target_motion.kind == "random_walk"
+        motion = self.scenario.target_motion
+        self._walk_std = motion.accel_std_mps2 * config.control_period_s
+        history = config.rtdb.latency_steps + 1
+        self._alive = np.ones((e, n), dtype=bool)
+        self._all = np.ones(e, dtype=bool)
+        self._actions = np.zeros((e, n, 3))
+        self._walk_noise = np.zeros((e, 2))
+        self._draws = np.zeros((e, n, 2))
+        self._message_draws = np.zeros((e, n, n))
+        self._steps = np.zeros(e, dtype=np.int64)
+        self._time_s = np.zeros(e)
+        self._previous_command = np.zeros((e, n, 3))
+        self._last_action = np.zeros((e, n, 3))
+        self._history_head = np.zeros(e, dtype=np.int64)
+        self._history_time_s = np.zeros((e, history))
+        self._history_pose = np.zeros((e, history, n, 3))
+        self._history_velocity = np.zeros((e, history, n, 3))
+        self._history_observed = np.zeros((e, history, n), dtype=bool)
+        self._history_observation = np.zeros((e, history, n, 2))
+        self._history_covariance = np.zeros((e, history, n, 2, 2))
+        self._rtdb_time_s = np.zeros((e, n, n))
+        self._rtdb_pose = np.zeros((e, n, n, 3))
+        self._rtdb_velocity = np.zeros((e, n, n, 3))
+        self._rtdb_observed = np.zeros((e, n, n), dtype=bool)
+        self._rtdb_observation = np.zeros((e, n, n, 2))
+        self._rtdb_covariance = np.zeros((e, n, n, 2, 2))
+        self._rtdb_fresh = np.zeros((e, n, n), dtype=bool)
+        self._cte_known = np.zeros((e, n), dtype=bool)
+        self._cte_state = np.zeros((e, n, 4))
+        self._cte_covariance = np.zeros((e, n, 4, 4))
+        self._cte_unseen_time_s = np.zeros((e, n))
+        # The filter matrices as the single env's estimator builds them.
+        estimator = CooperativeTargetEstimator(n, config.cte, config.control_period_s)
+        self._cte_transition = estimator._transition
+        self._cte_process = estimator._process
+        self._cte_numbers = np.array(
+            [
+                config.cte.max_position_variance_m2,
+                config.control_period_s,
+                config.cte.gate_sigma**2,
+                config.cte.initial_velocity_std_mps**2,
+            ]
+        )
+        self._measured_distance = np.zeros((e, n))
+        self._measured_position = np.zeros((e, n, 2))
+        self._measured_covariance = np.zeros((e, n, 2, 2))
+        self._terms = np.zeros((e, n, len(TERM_KEYS)))
+        self._clearance = np.zeros((e, n, 0))
+        self._target_distance = np.zeros((e, n))
+        self._merged_covariance_det = np.zeros(e)
+        self._observations = np.zeros((e, n, self.layout.size), dtype=np.float32)
+        self._rewards = np.zeros((e, n))
+        self._started = False
+
+    # -- the batched API ---------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None) -> tuple[NDArray[np.float32], dict[str, NDArray[Any]]]:
+        """Reset every world; world ``i`` is seeded with ``seed + i`` (fresh entropy if None)."""
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
+            raise ValueError(f"seed must be an integer or None, got {seed!r}")
+        self._generators = [
+            seeding.np_random(None if seed is None else int(seed) + i)[0]
+            for i in range(self.num_envs)
+        ]
+        self._reset_worlds(self._all)
+        self._started = True
+        return self._observations.copy(), self._infos(
+            np.zeros((self.num_envs, self.n_robots), bool)
+        )
+
+    def step(
+        self, actions: NDArray[np.floating]
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, NDArray[Any]],
+    ]:
+        """Step every world with ``actions`` ``(num_envs, n_robots, 3)`` (clipped to [-1, 1])."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        self._validate_actions(actions)
+        for index, generator in enumerate(self._generators):
+            # The single env's draws of one step, in its order: the random walk (in
+            # World.step), the camera noise (_sense), the message drops (RTDB).
+            if self._random_walk:
+                self._walk_noise[index] = generator.normal(0.0, self._walk_std, size=2)
+            generator.standard_normal(out=self._draws[index])
+            generator.random(out=self._message_draws[index])
+        self._last_action[:] = self._actions
+        self._batch.step(self._actions, self._alive, self._walk_noise, self._all)
+        self._steps += 1
+        np.multiply(self._steps, self.config.control_period_s, out=self._time_s)
+        self._perceive(self._all, first=False)
+        rewards = self._rewards.copy()
+        truncated = np.repeat((self._steps >= self.max_steps)[:, None], self.n_robots, axis=1)
+        terminated = np.zeros_like(truncated)
+        infos = self._infos(truncated & ~terminated)
+        done = truncated.any(axis=1)
+        if done.any():
+            final = np.zeros_like(self._observations)
+            final[done] = self._observations[done]
+            infos["final_obs"] = final
+            infos["_final_obs"] = done
+            self._reset_worlds(done)
+        return self._observations.copy(), rewards, terminated, truncated, infos
+
+    def close(self) -> None:
+        """Nothing to release: the worlds are dropped with the object."""
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _validate_actions(self, actions: NDArray[np.floating]) -> None:
+        shape = (self.num_envs, self.n_robots, 3)
+        try:
+            values = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be a numeric array of shape {shape}") from None
+        if values.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {values.shape}")
+        finite = np.isfinite(values)
+        if not finite.all():
+            world, robot = np.argwhere(~finite.all(axis=2))[0].tolist()
+            raise ValueError(
+                f"actions[{world}, {robot}] has NaN or infinite entries: {values[world, robot]}"
+            )
+        np.clip(values, -1.0, 1.0, out=self._actions)
+
+    def _reset_worlds(self, which: NDArray[np.bool_]) -> None:
+        """Build new worlds where ``which`` is true, as ``TargetTrackingEnv.reset`` builds its
+        world, and compute their first observations."""
+        batch = self._batch
+        for index in np.flatnonzero(which).tolist():
+            generator = self._generators[index]
+            robot_xy, robot_theta, discs = draw_start(self.scenario, generator)
+            world = World(self.scenario, self.config, robot_xy, robot_theta, discs, generator)
+            batch.install(index, world)
+            generator.standard_normal(out=self._draws[index])
+        if self._clearance.shape[2] != batch.capsules.shape[1]:
+            self._clearance = np.zeros((self.num_envs, self.n_robots, batch.capsules.shape[1]))
+        self._steps[which] = 0
+        self._time_s[which] = 0.0
+        self._last_action[which] = 0.0
+        self._previous_command[which] = 0.0
+        batch.see(self._alive, which)
+        self._perceive(which, first=True)
+
+    def _perceive(self, which: NDArray[np.bool_], first: bool) -> None:
+        batch, template, config = self._batch, self._template, self.config
+        perceive_and_score(
+            which,
+            first,
+            self._time_s,
+            batch.robot_pose,
+            batch.robot_velocity,
+            batch.target_xy,
+            batch.target_velocity,
+            batch.capsules,
+            batch.capsule_velocity,
+            batch.visible,
+            batch.contacts,
+            batch.command,
+            self._previous_command,
+            self._last_action,
+            self._alive,
+            self._draws,
+            self._message_draws,
+            template._noise_coefficients,
+            config.sensor.noise_enabled,
+            config.rtdb.drop_probability,
+            self._history_head,
+            self._history_time_s,
+            self._history_pose,
+            self._history_velocity,
+            self._history_observed,
+            self._history_observation,
+            self._history_covariance,
+            self._rtdb_time_s,
+            self._rtdb_pose,
+            self._rtdb_velocity,
+            self._rtdb_observed,
+            self._rtdb_observation,
+            self._rtdb_covariance,
+            self._rtdb_fresh,
+            self._cte_known,
+            self._cte_state,
+            self._cte_covariance,
+            self._cte_unseen_time_s,
+            self._cte_transition,
+            self._cte_process,
+            self._cte_numbers,
+            self.scenario.robot_radius_m,
+            template._cost_constants,
+            template._single_robot_determinant,
+            config.reward.cost_scale,
+            config.reward.contact_penalty,
+            template._field_offsets,
+            self.layout.n_mates,
+            self.layout.max_obstacles,
+            template._mate_index,
+            config.max_time_since_seen_s,
+            self._measured_distance,
+            self._measured_position,
+            self._measured_covariance,
+            self._terms,
+            self._clearance,
+            self._target_distance,
+            self._merged_covariance_det,
+            self._observations,
+            self._rewards,
+        )
+
+    def _infos(self, time_limit_truncated: NDArray[np.bool_]) -> dict[str, NDArray[Any]]:
+        batch, shape = self._batch, (self.num_envs, self.n_robots)
+        infos: dict[str, NDArray[Any]] = {
+            f"cost_{key}": self._terms[:, :, t].copy() for t, key in enumerate(TERM_KEYS)
+        }
+        for k, kind in enumerate(CONTACT_KINDS):
+            infos[f"contacts_{kind}"] = batch.contacts[:, :, k].copy()
+        infos["distance_to_target_m"] = self._target_distance.copy()
+        infos["merged_covariance_det"] = np.repeat(
+            self._merged_covariance_det[:, None], self.n_robots, axis=1
+        )
+        infos["target_visible"] = batch.visible.copy()
+        infos["time_s"] = np.broadcast_to(self._time_s[:, None], shape).copy()
+        infos["TimeLimit.truncated"] = time_limit_truncated
+        return infos
 
 
 class SeededSB3VecEnv(SB3VecEnvWrapper):

@@ -1,0 +1,169 @@
+"""BatchedTargetTracking: world i seeded with seed + i plays as TargetTrackingEnv, bit for bit."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from envs import EnvConfig, RTDBConfig, Scenario, TargetMotion, get_scenario, list_scenarios
+from envs.env import TargetTrackingEnv
+from envs.vector import INFO_KEYS, BatchedTargetTracking
+
+NUM_ENVS = 3
+SEED = 7
+TIME_LIMIT_S = 2.4
+STEPS = 150  # two episode ends of 60 steps in the window, and part of a third episode
+
+
+def _flat_infos(info: dict) -> dict:
+    """The single env's per-agent info under the flat names (a no-op once it is flat)."""
+    flat = {key: value for key, value in info.items() if key not in ("cost_terms", "contacts")}
+    for key, value in info.get("cost_terms", {}).items():
+        flat[f"cost_{key}"] = value
+    for key, value in info.get("contacts", {}).items():
+        flat[f"contacts_{key}"] = value
+    flat.setdefault("TimeLimit.truncated", False)
+    return flat
+
+
+def _chase(layout, observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Full speed at the estimated ball (contacts), with a random turn and some random rows."""
+    fields = layout.unpack(observations)
+    c, s = fields["self_heading"][..., 0], fields["self_heading"][..., 1]
+    dx, dy = fields["target_position"][..., 0], fields["target_position"][..., 1]
+    forward, sideways = c * dx + s * dy, -s * dx + c * dy
+    norm = np.maximum(np.hypot(forward, sideways), 1e-9)
+    actions = np.stack(
+        [forward / norm, sideways / norm, rng.uniform(-0.2, 0.2, norm.shape)], axis=-1
+    )
+    random_rows = rng.random(norm.shape) < 0.2
+    actions[random_rows] = rng.uniform(-1.2, 1.2, (int(random_rows.sum()), 3))
+    return actions
+
+
+CASES = [(name, None) for name in list_scenarios()] + [
+    ("paper_wall", EnvConfig(rtdb=RTDBConfig(latency_steps=2, drop_probability=0.3))),
+    ("open_field", EnvConfig(rtdb=RTDBConfig(latency_steps=0))),
+    ("random_walk", None),
+    ("constant_velocity", None),
+]
+
+
+def _scenario(name: str) -> Scenario:
+    if name in ("random_walk", "constant_velocity"):
+        base = get_scenario("open_field")
+        motion = TargetMotion(kind=name, velocity_mps=(0.6, -0.4), accel_std_mps2=2.0)
+        return dataclasses.replace(base, name=name, target_motion=motion)
+    return get_scenario(name)
+
+
+@pytest.mark.parametrize(
+    ("name", "config"), CASES, ids=[f"{n}-{i}" for i, (n, _) in enumerate(CASES)]
+)
+def test_each_world_plays_as_the_single_env(name: str, config: EnvConfig | None) -> None:
+    scenario = dataclasses.replace(_scenario(name), time_limit_s=TIME_LIMIT_S)
+    batched = BatchedTargetTracking(scenario, NUM_ENVS, config=config)
+    singles = [TargetTrackingEnv(scenario, config=config) for _ in range(NUM_ENVS)]
+    observations, infos = batched.reset(seed=SEED)
+    assert observations.shape == (NUM_ENVS, batched.n_robots, batched.layout.size)
+    assert observations.dtype == np.float32
+    assert set(infos) == set(INFO_KEYS)
+    agents = singles[0].possible_agents
+    for i, single in enumerate(singles):
+        single_obs, single_infos = single.reset(seed=SEED + i)
+        for r, agent in enumerate(agents):
+            np.testing.assert_array_equal(observations[i, r], single_obs[agent])
+            for key, value in _flat_infos(single_infos[agent]).items():
+                assert infos[key][i, r] == value, (key, i, r)
+    rng = np.random.default_rng(0)
+    contacts = 0
+    episode_ends = 0
+    for step in range(STEPS):
+        actions = _chase(batched.layout, observations, rng)
+        observations, rewards, terminations, truncations, infos = batched.step(actions)
+        for i, single in enumerate(singles):
+            out = single.step({agent: actions[i, r] for r, agent in enumerate(agents)})
+            single_obs, single_rewards, single_term, single_trunc, single_infos = out
+            for r, agent in enumerate(agents):
+                where = (name, step, i, r)
+                assert rewards[i, r] == single_rewards[agent], where
+                assert terminations[i, r] == single_term[agent], where
+                assert truncations[i, r] == single_trunc[agent], where
+                flat = _flat_infos(single_infos[agent])
+                assert set(flat) == set(INFO_KEYS)
+                for key, value in flat.items():
+                    assert infos[key][i, r] == value, (key, *where)
+                contacts += sum(
+                    flat[f"contacts_{k}"] for k in ("robot_obstacle", "robot_robot", "robot_target")
+                )
+            if not single.agents:
+                episode_ends += 1
+                assert infos["_final_obs"][i]
+                for r, agent in enumerate(agents):
+                    np.testing.assert_array_equal(infos["final_obs"][i, r], single_obs[agent])
+                single_obs, _ = single.reset()
+            elif "_final_obs" in infos:
+                assert not infos["_final_obs"][i]
+            for r, agent in enumerate(agents):
+                np.testing.assert_array_equal(observations[i, r], single_obs[agent])
+    assert episode_ends == 2 * NUM_ENVS
+    assert contacts > 0, f"no contact in the window of {name}"
+
+
+def test_random_obstacles_are_drawn_per_world() -> None:
+    batched = BatchedTargetTracking("cluttered", 3)
+    batched.reset(seed=0)
+    capsules = batched._batch.capsules
+    assert not np.array_equal(capsules[0], capsules[1])
+    assert not np.array_equal(capsules[1], capsules[2])
+
+
+def test_same_seed_same_trajectory() -> None:
+    runs = []
+    for _ in range(2):
+        batched = BatchedTargetTracking("paper_wall", 2)
+        observations, _ = batched.reset(seed=3)
+        rng = np.random.default_rng(1)
+        trace = [observations]
+        for _ in range(20):
+            observations, rewards, *_ = batched.step(rng.uniform(-1, 1, (2, 2, 3)))
+            trace += [observations, rewards]
+        runs.append(trace)
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.zeros((2, 2, 2)), "shape"),
+        (np.full((2, 2, 3), np.nan), r"actions\[0, 0\]"),
+        ([["a"]], "numeric"),
+    ],
+)
+def test_bad_actions_raise_and_keep_state(actions, message) -> None:
+    batched = BatchedTargetTracking("paper_wall", 2)
+    observations, _ = batched.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        batched.step(actions)
+    again, *_ = batched.step(np.zeros((2, 2, 3)))
+    reference = BatchedTargetTracking("paper_wall", 2)
+    reference.reset(seed=0)
+    expected, *_ = reference.step(np.zeros((2, 2, 3)))
+    np.testing.assert_array_equal(again, expected)
+
+
+@pytest.mark.parametrize("num_envs", [0, -1, 1.5, True])
+def test_bad_num_envs(num_envs) -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        BatchedTargetTracking("paper_wall", num_envs)
+
+
+def test_terminate_on_contact_is_refused() -> None:
+    from envs import RewardConfig
+
+    config = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
+    with pytest.raises(ValueError, match="terminate_on_contact"):
+        BatchedTargetTracking("paper_wall", 2, config=config)
