@@ -507,8 +507,7 @@ def _function(builder: Any, address: Any, result: Any, arguments: list[Any]) -> 
     return builder.inttoptr(address, ir.FunctionType(result, arguments).as_pointer())
 
 
-@intrinsic
-def _compiled_get_vect(typingctx: Any, function: Any, handle: Any) -> Any:
+def _type_get_vect(typingctx: Any, function: Any, handle: Any) -> Any:
     signature = types.UniTuple(types.float64, 2)(types.uint64, types.uint64)
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
@@ -520,8 +519,10 @@ def _compiled_get_vect(typingctx: Any, function: Any, handle: Any) -> Any:
     return signature, codegen
 
 
-@intrinsic
-def _compiled_get_double(typingctx: Any, function: Any, handle: Any) -> Any:
+_compiled_get_vect: Any = intrinsic(_type_get_vect)
+
+
+def _type_get_double(typingctx: Any, function: Any, handle: Any) -> Any:
     signature = types.float64(types.uint64, types.uint64)
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
@@ -531,8 +532,10 @@ def _compiled_get_double(typingctx: Any, function: Any, handle: Any) -> Any:
     return signature, codegen
 
 
-@intrinsic
-def _compiled_set_vect(typingctx: Any, function: Any, handle: Any, x: Any, y: Any) -> Any:
+_compiled_get_double: Any = intrinsic(_type_get_double)
+
+
+def _type_set_vect(typingctx: Any, function: Any, handle: Any, x: Any, y: Any) -> Any:
     signature = types.void(types.uint64, types.uint64, types.float64, types.float64)
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
@@ -543,8 +546,10 @@ def _compiled_set_vect(typingctx: Any, function: Any, handle: Any, x: Any, y: An
     return signature, codegen
 
 
-@intrinsic
-def _compiled_set_double(typingctx: Any, function: Any, handle: Any, value: Any) -> Any:
+_compiled_set_vect: Any = intrinsic(_type_set_vect)
+
+
+def _type_set_double(typingctx: Any, function: Any, handle: Any, value: Any) -> Any:
     """Also ``cpSpaceStep(space, dt)``, which has the same C signature."""
     signature = types.void(types.uint64, types.uint64, types.float64)
 
@@ -556,8 +561,10 @@ def _compiled_set_double(typingctx: Any, function: Any, handle: Any, value: Any)
     return signature, codegen
 
 
-@intrinsic
-def _compiled_segment_query(
+_compiled_set_double: Any = intrinsic(_type_set_double)
+
+
+def _type_segment_query(
     typingctx: Any,
     function: Any,
     space: Any,
@@ -594,6 +601,9 @@ def _compiled_segment_query(
         return builder.ptrtoint(builder.call(callee, values), _WORD)
 
     return signature, codegen
+
+
+_compiled_segment_query: Any = intrinsic(_type_segment_query)
 
 
 _TARGET_FREE, _TARGET_CONSTANT_VELOCITY, _TARGET_WAYPOINTS, _TARGET_RANDOM_WALK = 0, 1, 2, 3

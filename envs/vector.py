@@ -46,6 +46,7 @@ import supersuit as ss
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from envs.batch import perceive_and_score
@@ -207,7 +208,7 @@ class BatchedTargetTracking:
         truncated = np.repeat((self._steps >= self.max_steps)[:, None], self.n_robots, axis=1)
         terminated = np.zeros_like(truncated)
         infos = self._infos(truncated & ~terminated)
-        done = truncated.any(axis=1)
+        done: NDArray[np.bool_] = np.asarray(truncated.any(axis=1))
         if done.any():
             final = np.zeros_like(self._observations)
             final[done] = self._observations[done]
@@ -374,3 +375,94 @@ def make_sb3_vec_env(
     vec = ss.pettingzoo_env_to_vec_env_v1(parallel)
     concatenated = ss.concat_vec_envs_v1(vec, num_envs, num_cpus=0, base_class="gymnasium")
     return SeededSB3VecEnv(concatenated)
+
+
+class BatchedSB3VecEnv(VecEnv):
+    """:class:`BatchedTargetTracking` as an SB3 ``VecEnv``: every robot of every world a row
+    (parameter sharing), world-major, as SuperSuit orders them.
+
+    Rows carry what :func:`make_sb3_vec_env` gives SB3: float32 rewards, ``dones`` per row, and
+    for the rows of a world that ended, ``terminal_observation`` and ``TimeLimit.truncated``
+    in its info dict; the other rows' info dicts are empty (the per-robot cost terms and
+    contacts are in :attr:`last_infos`, as arrays). ``seed(s)`` then ``reset()`` seeds world
+    ``i`` with ``s + i``, as SuperSuit's ``concat_vec_envs_v1`` does, so the two adapters give
+    the same rows.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_wall",
+        num_envs: int = 1,
+        config: EnvConfig | None = None,
+    ) -> None:
+        self.batched = BatchedTargetTracking(scenario, num_envs, config)
+        self.n_worlds = num_envs
+        rows = num_envs * self.batched.n_robots
+        super().__init__(rows, self.batched.observation_space, self.batched.action_space)
+        self.last_infos: dict[str, NDArray[Any]] = {}
+        self._actions: NDArray[np.float64] | None = None
+        self._next_seed: int | None = None
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:  # type: ignore[override]
+        self._next_seed = seed
+        return [None if seed is None else seed + i for i in range(self.n_worlds)]
+
+    def reset(self) -> NDArray[np.float32]:
+        seed, self._next_seed = self._next_seed, None
+        observations, self.last_infos = self.batched.reset(seed=seed)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return observations.reshape(self.num_envs, -1)
+
+    def step_async(self, actions: NDArray[np.floating]) -> None:
+        self._actions = np.asarray(actions).reshape(self.n_worlds, self.batched.n_robots, 3)
+
+    def step_wait(
+        self,
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_], list[dict[str, Any]]]:
+        if self._actions is None:
+            raise RuntimeError("step_async() must come before step_wait()")
+        observations, rewards, terminations, truncations, infos = self.batched.step(self._actions)
+        self._actions = None
+        self.last_infos = infos
+        dones = (terminations | truncations).reshape(-1)
+        row_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if "_final_obs" in infos:
+            final = infos["final_obs"].reshape(self.num_envs, -1)
+            timeout = infos["TimeLimit.truncated"].reshape(-1)
+            for row in np.flatnonzero(dones).tolist():
+                row_infos[row]["terminal_observation"] = final[row]
+                if timeout[row]:
+                    row_infos[row]["TimeLimit.truncated"] = True
+        return (
+            observations.reshape(self.num_envs, -1),
+            rewards.reshape(-1).astype(np.float32),
+            dones,
+            row_infos,
+        )
+
+    def close(self) -> None:
+        self.batched.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.batched, attr_name, None) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        raise AttributeError(f"BatchedSB3VecEnv rows share one world batch: cannot set {attr_name}")
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        raise AttributeError(f"BatchedSB3VecEnv rows are not separate envs: no {method_name}()")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+def make_batched_sb3_vec_env(
+    scenario: str | Scenario = "paper_wall",
+    num_envs: int = 1,
+    config: EnvConfig | None = None,
+) -> VecMonitor:
+    """:class:`BatchedSB3VecEnv` under SB3's ``VecMonitor`` (episode return and length per
+    row in ``info["episode"]``, and so in SB3's ``ep_info_buffer``)."""
+    return VecMonitor(BatchedSB3VecEnv(scenario, num_envs, config))

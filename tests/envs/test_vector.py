@@ -6,10 +6,17 @@ import dataclasses
 
 import numpy as np
 import pytest
+import torch
 
 from envs import EnvConfig, RTDBConfig, Scenario, TargetMotion, get_scenario, list_scenarios
 from envs.env import TargetTrackingEnv
-from envs.vector import INFO_KEYS, BatchedTargetTracking
+from envs.vector import (
+    INFO_KEYS,
+    BatchedSB3VecEnv,
+    BatchedTargetTracking,
+    make_batched_sb3_vec_env,
+    make_sb3_vec_env,
+)
 
 NUM_ENVS = 3
 SEED = 7
@@ -167,3 +174,52 @@ def test_terminate_on_contact_is_refused() -> None:
     config = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
     with pytest.raises(ValueError, match="terminate_on_contact"):
         BatchedTargetTracking("paper_wall", 2, config=config)
+
+
+def test_sb3_adapter_gives_the_rows_supersuit_gives() -> None:
+    scenario = get_scenario("paper_wall", time_limit_s=0.4)  # 10 steps
+    ours, theirs = BatchedSB3VecEnv(scenario, 2), make_sb3_vec_env(scenario, 2)
+    assert ours.num_envs == theirs.num_envs == 4
+    ours.seed(11)
+    theirs.seed(11)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(25):
+        actions = rng.uniform(-1, 1, (4, 3)).astype(np.float32)
+        mine, reference = ours.step(actions), theirs.step(actions)
+        for a, b in zip(mine[:3], reference[:3], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert mine[0].dtype == reference[0].dtype and mine[1].dtype == reference[1].dtype
+        for row, (info, expected) in enumerate(zip(mine[3], reference[3], strict=True)):
+            assert ("terminal_observation" in info) == ("terminal_observation" in expected)
+            if "terminal_observation" in info:
+                ends += 1
+                np.testing.assert_array_equal(
+                    info["terminal_observation"], expected["terminal_observation"]
+                )
+                assert info["TimeLimit.truncated"] == expected["TimeLimit.truncated"], row
+    assert ends == 2 * 4
+
+
+def test_ppo_through_the_batched_adapter_learns_what_it_learns_through_supersuit() -> None:
+    from stable_baselines3 import PPO
+
+    scenario = get_scenario("paper_wall", time_limit_s=1.0)
+    parameters = []
+    for venv in (make_batched_sb3_vec_env(scenario, 2), make_sb3_vec_env(scenario, 2)):
+        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=3, device="cpu")
+        model.learn(total_timesteps=256)
+        parameters.append([p.detach().clone() for p in model.policy.parameters()])
+    for a, b in zip(*parameters, strict=True):
+        assert torch.equal(a, b)
+
+
+def test_vec_monitor_reports_episodes() -> None:
+    venv = make_batched_sb3_vec_env(get_scenario("open_field", time_limit_s=0.2), 2)  # 5 steps
+    venv.seed(0)
+    venv.reset()
+    for _ in range(5):
+        _, _, dones, infos = venv.step(np.zeros((venv.num_envs, 3), dtype=np.float32))
+    assert dones.all()
+    assert all(info["episode"]["l"] == 5 for info in infos)
