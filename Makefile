@@ -9,7 +9,10 @@ export MPLBACKEND ?= Agg
 RAY_VENV := .venv-ray
 RAY_STAMP := $(RAY_VENV)/.setup-stamp
 
-.PHONY: setup setup-ray test test-ray test-all demo lint format bench bench-ray learned clean \
+BENCH_VENV := .venv-bench
+BENCH_STAMP := $(BENCH_VENV)/.setup-stamp
+
+.PHONY: setup setup-ray setup-bench test test-ray test-all demo lint format bench bench-ray bench-vector learned clean \
 	check-behaviour
 
 setup: $(STAMP)
@@ -65,9 +68,22 @@ check-behaviour: setup
 bench-ray: setup-ray
 	$(RAY_VENV)/bin/python benchmarks/bench_ray.py
 
+# Batched-env throughput beside VMAS navigation, in a third environment with the bench extra.
+setup-bench: $(BENCH_STAMP)
+
+$(BENCH_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/pip install --quiet --upgrade pip
+	$(BENCH_VENV)/bin/pip install --quiet torch==2.13.0
+	$(BENCH_VENV)/bin/pip install --quiet -e '.[dev,bench]'
+	touch $(BENCH_STAMP)
+
+bench-vector: setup-bench
+	$(BENCH_VENV)/bin/python benchmarks/bench_vector.py
+
 # The learned-policy benchmark table of the README (hours on two cores; resumable).
 learned: setup
 	PY=$(PY) bash benchmarks/learned_policies.sh
 
 clean:
-	rm -rf $(VENV) $(RAY_VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(RAY_VENV) $(BENCH_VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -1,7 +1,12 @@
 """PPO with parameter sharing (one policy for every robot), optionally started from BC or DAgger.
 
-The team runs as an SB3 ``VecEnv`` through :func:`envs.vector.make_sb3_vec_env` (every robot a
-row). The policy is built like the imitation students (:class:`baselines.policy.PolicyArchitecture`
+The team runs as an SB3 ``VecEnv``, every robot a row: by default the batched env
+(:func:`envs.vector.make_batched_sb3_vec_env`, all worlds stepped in compiled loops), else
+SuperSuit's chain (:func:`envs.vector.make_sb3_vec_env`). Both give the same rows, so the same
+seed trains the same weights through either; ``PPOConfig.vec_env`` chooses, and
+:func:`chosen_vec_env` says which ``auto`` takes.
+
+The policy is built like the imitation students (:class:`baselines.policy.PolicyArchitecture`
 with the :class:`~baselines.policy.ObservationScaler` features extractor), so ``init_from``
 copies a BC or DAgger ``state_dict`` into it unchanged, observation statistics included.
 
@@ -15,7 +20,7 @@ from __future__ import annotations
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -25,7 +30,10 @@ from tqdm import tqdm
 
 from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture, check_trained_layout
 from envs import EnvConfig, ObservationLayout, Scenario
-from envs.vector import make_sb3_vec_env
+from envs.physics import compiled_chipmunk_supported
+from envs.vector import make_batched_sb3_vec_env, make_sb3_vec_env
+
+VecEnvKind = Literal["auto", "batched", "supersuit"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,8 +62,17 @@ class PPOConfig:
     """Robot-steps, counted within ``timesteps``, during which only the value network learns
     (the policy and its log std frozen). A policy from BC or DAgger arrives with an untrained
     critic, whose advantages would otherwise push the policy about at random at first."""
+    vec_env: VecEnvKind = "auto"
+    """``batched`` (:class:`envs.vector.BatchedSB3VecEnv`), ``supersuit``, or ``auto``: the
+    batched env wherever it runs (it is the faster, README "Many worlds at once"), SuperSuit
+    where it cannot (a platform whose C ABI the compiled physics loop does not support, or
+    ``RewardConfig.terminate_on_contact``)."""
 
     def __post_init__(self) -> None:
+        if self.vec_env not in ("auto", "batched", "supersuit"):
+            raise ValueError(
+                f"PPOConfig.vec_env must be 'auto', 'batched' or 'supersuit', got {self.vec_env!r}"
+            )
         if (
             not isinstance(self.value_warmup_timesteps, int)
             or not 0 <= self.value_warmup_timesteps < self.timesteps
@@ -125,9 +142,11 @@ def make_ppo(
                 f"environment's is {layout.size}"
             )
         architecture = init_from.architecture
+    kind = chosen_vec_env(env_config, config)
+    make_vec_env = make_batched_sb3_vec_env if kind == "batched" else make_sb3_vec_env
     model = PPO(
         "MlpPolicy",
-        make_sb3_vec_env(scenario, config.num_envs, env_config),
+        make_vec_env(scenario, config.num_envs, env_config),
         learning_rate=config.learning_rate,
         n_steps=config.n_steps,
         batch_size=config.batch_size,
@@ -148,6 +167,15 @@ def make_ppo(
         "size": layout.size,
     }
     return model
+
+
+def chosen_vec_env(env_config: EnvConfig, config: PPOConfig) -> Literal["batched", "supersuit"]:
+    """The vector env :func:`make_ppo` uses for ``config.vec_env``."""
+    if config.vec_env != "auto":
+        return config.vec_env
+    if compiled_chipmunk_supported() and not env_config.reward.terminate_on_contact:
+        return "batched"
+    return "supersuit"
 
 
 def train_ppo(

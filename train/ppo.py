@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 import tyro
 
-from baselines import LearnedPolicy, PPOConfig, train_ppo
+from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, train_ppo
 from envs import ObservationLayout
 from train.scenario_options import ScenarioOptions
 
@@ -52,5 +52,6 @@ def ppo(args: PPOArgs) -> dict[str, Any]:
         "out": str(args.out),
         "init_from": None if args.init_from is None else str(args.init_from),
         "timesteps": model.num_timesteps,
+        "vec_env": chosen_vec_env(args.env, args.ppo),
         "seconds": time.perf_counter() - start,
     }

@@ -1,0 +1,240 @@
+"""Batched env throughput against VMAS ``navigation`` (3 agents) at the same num_envs, one thread.
+
+Prints figures; asserts nothing. Needs the ``bench`` extra (vmas, torch pinned): ``make
+bench-vector`` builds ``.venv-bench`` and runs ``python benchmarks/bench_vector.py``. Without
+vmas the VMAS rows are skipped.
+
+For each num_envs: env-steps/s and robot-steps/s of :class:`envs.vector.BatchedTargetTracking`
+on open_field (3 robots) and paper_wall (2 robots) under uniform random actions drawn every
+step, VMAS navigation (3 agents, LIDAR, torch on CPU, random actions drawn every step) in the
+same process, and the single ``TargetTrackingEnv`` for reference. Best of ``repeats``. Then
+memory per world (RSS of a batch of ``memory_envs`` worlds) and RSS over ``memory_env_steps``
+env-steps of open_field at ``memory_run_envs`` worlds (autoresets included), with the rate of
+that long run.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _variable in (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+):
+    os.environ.setdefault(_variable, "1")
+
+import gc  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+import tyro  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Args:
+    num_envs: tuple[int, ...] = (1, 16, 64, 256, 1024)
+    """Batch sizes measured."""
+    world_steps: int = 20_000
+    """Env-steps (worlds x steps) per measurement, steps clamped to [20, 2000]."""
+    repeats: int = 3
+    """Timing repeats; the best is reported (the least disturbed by other load)."""
+    scenarios: tuple[str, ...] = ("open_field", "paper_wall")
+    memory_envs: int = 1024
+    """Worlds in the batch whose RSS per world is reported (0 skips it)."""
+    memory_run_envs: int = 256
+    """Worlds in the long memory run."""
+    memory_env_steps: int = 1_000_000
+    """Env-steps of the long memory run (0 skips it)."""
+    seed: int = 0
+    vmas: bool = True
+    """Measure VMAS navigation too (skipped if vmas is not installed)."""
+
+
+def _rss_mib() -> float:
+    with open(f"/proc/{os.getpid()}/statm") as f:
+        pages = int(f.read().split()[1])
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _steps_for(num_envs: int, world_steps: int) -> int:
+    return int(min(2000, max(20, world_steps // num_envs)))
+
+
+def _ours_rate(scenario: str, num_envs: int, steps: int, repeats: int, seed: int) -> float:
+    from envs.vector import BatchedTargetTracking
+
+    env = BatchedTargetTracking(scenario, num_envs)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    shape = (num_envs, env.n_robots, 3)
+    env.step(rng.uniform(-1.0, 1.0, shape))
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(rng.uniform(-1.0, 1.0, shape))
+        best = max(best, num_envs * steps / (time.perf_counter() - start))
+    return best
+
+
+def _single_rate(scenario: str, steps: int, repeats: int, seed: int) -> float:
+    from envs.env import TargetTrackingEnv
+
+    env = TargetTrackingEnv(scenario)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            if not env.agents:
+                env.reset()
+            env.step({a: rng.uniform(-1.0, 1.0, 3) for a in env.agents})
+        best = max(best, steps / (time.perf_counter() - start))
+    return best
+
+
+def _vmas_rate(num_envs: int, steps: int, repeats: int, seed: int) -> float:
+    import torch
+    import vmas
+
+    torch.set_num_threads(1)
+    env = vmas.make_env(
+        scenario="navigation",
+        num_envs=num_envs,
+        device="cpu",
+        continuous_actions=True,
+        seed=seed,
+        n_agents=3,
+    )
+    env.reset()
+    generator = torch.Generator().manual_seed(seed)
+
+    def actions() -> list[Any]:
+        return [
+            (torch.rand((num_envs, 2), generator=generator) * 2.0 - 1.0) * agent.u_range
+            for agent in env.agents
+        ]
+
+    env.step(actions())
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions())
+        best = max(best, num_envs * steps / (time.perf_counter() - start))
+    return best
+
+
+def _have_vmas() -> bool:
+    try:
+        import vmas  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def main(args: Args) -> dict[str, Any]:
+    from envs import get_scenario
+
+    results: dict[str, Any] = {"rates": {}}
+    with_vmas = args.vmas and _have_vmas()
+    print(
+        f"env-steps/s (robot-steps/s), one thread, random actions, best of {args.repeats}, "
+        f"{args.world_steps} env-steps per measurement"
+    )
+    singles = {name: _single_rate(name, 2000, args.repeats, args.seed) for name in args.scenarios}
+    for name, rate in singles.items():
+        n = get_scenario(name).n_robots
+        print(f"  single TargetTrackingEnv {name:12s} {rate:10.0f} ({rate * n:.0f})")
+    results["single"] = singles
+    header = f"  {'num_envs':>8s}"
+    for name in args.scenarios:
+        header += f" {name:>24s}"
+    header += f" {'vmas navigation (3)':>24s}" if with_vmas else ""
+    for name in args.scenarios:
+        header += f" {name + ' / vmas':>18s}"
+    print(header)
+    for num_envs in args.num_envs:
+        steps = _steps_for(num_envs, args.world_steps)
+        row: dict[str, float] = {}
+        line = f"  {num_envs:8d}"
+        for name in args.scenarios:
+            rate = _ours_rate(name, num_envs, steps, args.repeats, args.seed)
+            row[name] = rate
+            n = get_scenario(name).n_robots
+            line += f" {rate:12.0f} ({rate * n:9.0f})"
+        if with_vmas:
+            rate = _vmas_rate(num_envs, steps, args.repeats, args.seed)
+            row["vmas_navigation"] = rate
+            line += f" {rate:12.0f} ({rate * 3:9.0f})"
+            for name in args.scenarios:
+                line += f" {row[name] / rate:17.2f}x"
+        print(line, flush=True)
+        results["rates"][num_envs] = row
+    for name in args.scenarios:
+        if 256 in results["rates"]:
+            print(
+                f"  {name} at 256 worlds / single env: "
+                f"{results['rates'][256][name] / singles[name]:.1f}x"
+            )
+
+    if args.memory_envs > 0:
+        from envs.vector import BatchedTargetTracking
+
+        gc.collect()
+        before = _rss_mib()
+        env = BatchedTargetTracking("open_field", args.memory_envs)
+        env.reset(seed=args.seed)
+        rng = np.random.default_rng(args.seed)
+        for _ in range(10):
+            env.step(rng.uniform(-1.0, 1.0, (args.memory_envs, env.n_robots, 3)))
+        gc.collect()
+        per_world = (_rss_mib() - before) / args.memory_envs
+        results["rss_mib_per_world"] = per_world
+        print(
+            f"memory: {args.memory_envs} open_field worlds add {per_world * 1024:.0f} KiB RSS "
+            f"per world"
+        )
+        del env
+        gc.collect()
+
+    if args.memory_env_steps > 0:
+        from envs.vector import BatchedTargetTracking
+
+        num_envs = args.memory_run_envs
+        env = BatchedTargetTracking("open_field", num_envs)
+        env.reset(seed=args.seed)
+        rng = np.random.default_rng(args.seed)
+        shape = (num_envs, env.n_robots, 3)
+        steps = max(1, args.memory_env_steps // num_envs)
+        checkpoints = set(np.linspace(0, steps, 11).astype(int)[1:].tolist())
+        print(
+            f"memory over {steps * num_envs} env-steps of open_field at {num_envs} worlds "
+            f"(each world resets every 750 steps)"
+        )
+        print(f"  {'env-steps':>10s} {'RSS MiB':>9s}")
+        start = time.perf_counter()
+        first = last = 0.0
+        for step in range(1, steps + 1):
+            env.step(rng.uniform(-1.0, 1.0, shape))
+            if step in checkpoints:
+                last = _rss_mib()
+                first = first or last
+                print(f"  {step * num_envs:10d} {last:9.1f}", flush=True)
+        elapsed = time.perf_counter() - start
+        results["long_run_rate"] = steps * num_envs / elapsed
+        results["rss_growth_mib"] = last - first
+        print(
+            f"  RSS growth from the first checkpoint: {last - first:+.1f} MiB; rate over the run, "
+            f"resets included: {steps * num_envs / elapsed:.0f} env-steps/s"
+        )
+    return results
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
