@@ -30,6 +30,8 @@ from controllers.nmpfc.controller import STATUS_OK
 from controllers.nmpfc.solver import shift_controls
 from envs import TERM_KEYS, EnvConfig, Scenario, target_tracking_v0
 from envs.env import TargetTrackingEnv
+from envs.physics import compiled_chipmunk_supported
+from envs.vector import BatchedTargetTracking
 
 
 class ExpertLabeller:
@@ -118,6 +120,10 @@ def roll_out(
         target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
         for _ in range(min(num_envs, len(seeds)))
     ]
+    # Every world of a chunk in one BatchedTargetTracking, which plays each as the single env
+    # does; the single envs remain for what it does not run (robots terminated one by one).
+    batched: dict[int, BatchedTargetTracking] = {}
+    use_batched = compiled_chipmunk_supported() and not env_config.reward.terminate_on_contact
     labeller = ExpertLabeller(NMPFC.from_env(envs[0]), len(envs) * envs[0].n_robots)
     mixing = _Mixing(student, beta, mixing_seed)
     seed_array = np.asarray(seeds, dtype=np.int64)
@@ -131,14 +137,24 @@ def roll_out(
     with bar:
         for first in range(0, len(seeds), len(envs)):
             episodes = np.arange(first, min(first + len(envs), len(seeds)))
-            chunk = envs[: len(episodes)]
-            observations = [
-                env.reset(seed=int(seed_array[episode]))[0]
-                for env, episode in zip(chunk, episodes, strict=True)
-            ]
             labeller.reset()
             mixing.reset(seed_array[episodes])
-            for rows in _lockstep(chunk, observations, labeller, mixing, bar):
+            if use_batched:
+                if len(episodes) not in batched:
+                    batched[len(episodes)] = BatchedTargetTracking(
+                        scenario, len(episodes), env_config
+                    )
+                world_batch = batched[len(episodes)]
+                world_observations, _ = world_batch.reset(seed=seed_array[episodes].tolist())
+                steps = _lockstep_batched(world_batch, world_observations, labeller, mixing, bar)
+            else:
+                chunk = envs[: len(episodes)]
+                observations = [
+                    env.reset(seed=int(seed_array[episode]))[0]
+                    for env, episode in zip(chunk, episodes, strict=True)
+                ]
+                steps = _lockstep(chunk, observations, labeller, mixing, bar)
+            for rows in steps:
                 rows["seed"] = seed_array[episodes[rows["episode"]]]
                 rows["episode"] = episodes[rows["episode"]]
                 parts.append(rows)
@@ -244,3 +260,35 @@ def _lockstep(
         }
     # Environments that ended early would leave the bar short of its total.
     bar.update(sum(env.max_steps - env.step_count for env in chunk))
+
+
+def _lockstep_batched(
+    batched: BatchedTargetTracking,
+    observations: NDArray[np.float32],
+    labeller: ExpertLabeller,
+    mixing: _Mixing,
+    bar: tqdm,
+) -> Iterator[dict[str, NDArray[np.generic]]]:
+    """:func:`_lockstep` on the worlds of a freshly reset batch: the same rows, each step's
+    robots of every world labelled in one solve and the worlds stepped in one call."""
+    n_worlds, n_robots = batched.num_envs, batched.n_robots
+    env_index = np.repeat(np.arange(n_worlds, dtype=np.int64), n_robots)
+    agent_index = np.tile(np.arange(n_robots, dtype=np.int64), n_worlds)
+    streams = env_index * n_robots + agent_index
+    for _ in range(batched.max_steps):
+        obs = observations.reshape(n_worlds * n_robots, -1)
+        step = np.repeat(batched.step_count, n_robots)
+        labels = labeller.label(streams, obs)
+        executed, expert_executed = mixing.choose(obs, labels, env_index)
+        observations, _, _, _, infos = batched.step(executed.reshape(n_worlds, n_robots, 3))
+        cost_terms = np.stack([infos[f"cost_{key}"].reshape(-1) for key in TERM_KEYS], axis=1)
+        bar.update(n_worlds)
+        yield {
+            "observations": obs.astype(np.float32),
+            "actions": labels,
+            "expert_executed": expert_executed,
+            "episode": env_index,
+            "agent": agent_index,
+            "step": step,
+            "cost_terms": cost_terms,
+        }

@@ -165,14 +165,24 @@ class BatchedTargetTracking:
 
     # -- the batched API ---------------------------------------------------------------------
 
-    def reset(self, seed: int | None = None) -> tuple[NDArray[np.float32], dict[str, NDArray[Any]]]:
-        """Reset every world; world ``i`` is seeded with ``seed + i`` (fresh entropy if None)."""
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
-            raise ValueError(f"seed must be an integer or None, got {seed!r}")
-        self._generators = [
-            seeding.np_random(None if seed is None else int(seed) + i)[0]
-            for i in range(self.num_envs)
-        ]
+    def reset(
+        self, seed: int | Sequence[int] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, NDArray[Any]]]:
+        """Reset every world: world ``i`` is seeded with ``seed + i``, or with ``seed[i]`` for a
+        sequence of ``num_envs`` seeds (fresh entropy for None)."""
+        if seed is None or isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        elif (
+            isinstance(seed, Sequence)
+            and len(seed) == self.num_envs
+            and all(isinstance(s, int | np.integer) and not isinstance(s, bool) for s in seed)
+        ):
+            seeds = [int(s) for s in seed]
+        else:
+            raise ValueError(
+                f"seed must be an integer, None, or {self.num_envs} integers, got {seed!r}"
+            )
+        self._generators = [seeding.np_random(s)[0] for s in seeds]
         self._reset_worlds(self._all)
         self._started = True
         return self._observations.copy(), self._infos(
@@ -216,6 +226,11 @@ class BatchedTargetTracking:
             infos["_final_obs"] = done
             self._reset_worlds(done)
         return self._observations.copy(), rewards, terminated, truncated, infos
+
+    @property
+    def step_count(self) -> NDArray[np.int64]:
+        """``(num_envs,)`` steps taken in each world's current episode."""
+        return self._steps.copy()
 
     def close(self) -> None:
         """Nothing to release: the worlds are dropped with the object."""

@@ -65,6 +65,14 @@ def test_collection_is_deterministic_and_independent_of_lockstep_width(tiny_demo
     assert len(tiny_demos) == 4 * 20 * 2
 
 
+def test_batched_worlds_give_the_rows_of_single_envs(tiny_demos, tiny_scenario, monkeypatch):
+    import baselines.rollout
+
+    monkeypatch.setattr(baselines.rollout, "compiled_chipmunk_supported", lambda: False)
+    singles = roll_out(tiny_scenario, EnvConfig(), [0, 1, 2, 3], num_envs=4)
+    _assert_same(tiny_demos, singles)
+
+
 def test_save_load_round_trip(tiny_demos, tmp_path):
     path = tmp_path / "demos.npz"
     save_demonstrations(tiny_demos, path)
