@@ -91,6 +91,7 @@ def roll_out(
     num_envs: int = 4,
     iteration: int = 0,
     progress: bool = False,
+    batched_worlds: bool = True,
 ) -> Demonstrations:
     """Play one episode per seed and return every agent-step labelled by the expert.
 
@@ -110,6 +111,9 @@ def roll_out(
         num_envs: environments run in lockstep (their robots form one batched solve).
         iteration: stored in the ``iteration`` column.
         progress: show a progress bar over environment steps.
+        batched_worlds: step each chunk's worlds as one
+            :class:`envs.vector.BatchedTargetTracking` where it runs (same rows, faster),
+            else as single envs.
 
     Raises:
         ValueError: no seeds, ``num_envs < 1``, ``beta`` outside ``[0, 1]``, or ``beta < 1``
@@ -123,7 +127,11 @@ def roll_out(
     # Every world of a chunk in one BatchedTargetTracking, which plays each as the single env
     # does; the single envs remain for what it does not run (robots terminated one by one).
     batched: dict[int, BatchedTargetTracking] = {}
-    use_batched = compiled_chipmunk_supported() and not env_config.reward.terminate_on_contact
+    use_batched = (
+        batched_worlds
+        and compiled_chipmunk_supported()
+        and not env_config.reward.terminate_on_contact
+    )
     labeller = ExpertLabeller(NMPFC.from_env(envs[0]), len(envs) * envs[0].n_robots)
     mixing = _Mixing(student, beta, mixing_seed)
     seed_array = np.asarray(seeds, dtype=np.int64)

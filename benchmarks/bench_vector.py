@@ -52,6 +52,12 @@ class Args:
     seed: int = 0
     vmas: bool = True
     """Measure VMAS navigation too (skipped if vmas is not installed)."""
+    collect_episodes: int = 16
+    """Expert episodes collected per ``train collect`` measurement (0 skips them)."""
+    collect_num_envs: tuple[int, ...] = (4, 16)
+    """Worlds in lockstep for the collection measurements."""
+    collect_time_limit_s: float = 10.0
+    """Episode length of the collection measurements (s)."""
 
 
 def _rss_mib() -> float:
@@ -181,6 +187,38 @@ def main(args: Args) -> dict[str, Any]:
             print(
                 f"  {name} at 256 worlds / single env: "
                 f"{results['rates'][256][name] / singles[name]:.1f}x"
+            )
+
+    if args.collect_episodes > 0:
+        from baselines import roll_out
+        from envs import EnvConfig
+
+        scenario = get_scenario("paper_wall", time_limit_s=args.collect_time_limit_s)
+        seeds = list(range(args.collect_episodes))
+        roll_out(scenario, EnvConfig(), seeds[:1], num_envs=1)
+        roll_out(scenario, EnvConfig(), seeds[:1], num_envs=1, batched_worlds=False)
+        print(
+            f"train collect (NMPFC labels, paper_wall, {args.collect_episodes} episodes of "
+            f"{args.collect_time_limit_s:g} s): transitions/s"
+        )
+        print(f"  {'num_envs':>8s} {'single envs':>12s} {'batched worlds':>15s} {'ratio':>6s}")
+        results["collect"] = {}
+        for num_envs in args.collect_num_envs:
+            rates = []
+            for batched_worlds in (False, True):
+                start = time.perf_counter()
+                demos = roll_out(
+                    scenario,
+                    EnvConfig(),
+                    seeds,
+                    num_envs=num_envs,
+                    batched_worlds=batched_worlds,
+                )
+                rates.append(len(demos) / (time.perf_counter() - start))
+            results["collect"][num_envs] = rates
+            print(
+                f"  {num_envs:8d} {rates[0]:12.0f} {rates[1]:15.0f} {rates[1] / rates[0]:5.2f}x",
+                flush=True,
             )
 
     if args.memory_envs > 0:

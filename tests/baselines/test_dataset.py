@@ -65,11 +65,8 @@ def test_collection_is_deterministic_and_independent_of_lockstep_width(tiny_demo
     assert len(tiny_demos) == 4 * 20 * 2
 
 
-def test_batched_worlds_give_the_rows_of_single_envs(tiny_demos, tiny_scenario, monkeypatch):
-    import baselines.rollout
-
-    monkeypatch.setattr(baselines.rollout, "compiled_chipmunk_supported", lambda: False)
-    singles = roll_out(tiny_scenario, EnvConfig(), [0, 1, 2, 3], num_envs=4)
+def test_batched_worlds_give_the_rows_of_single_envs(tiny_demos, tiny_scenario):
+    singles = roll_out(tiny_scenario, EnvConfig(), [0, 1, 2, 3], num_envs=4, batched_worlds=False)
     _assert_same(tiny_demos, singles)
 
 
