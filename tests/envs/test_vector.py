@@ -168,6 +168,22 @@ def test_bad_num_envs(num_envs) -> None:
         BatchedTargetTracking("paper_wall", num_envs)
 
 
+@pytest.mark.parametrize("seed", [[1, 2], "7", 1.5, [1, 2, 3, 4]])
+def test_bad_seeds(seed) -> None:
+    batched = BatchedTargetTracking("paper_wall", 3)
+    with pytest.raises(ValueError, match="seed"):
+        batched.reset(seed=seed)
+
+
+def test_per_world_seeds() -> None:
+    batched = BatchedTargetTracking("open_field", 2)
+    by_list, _ = batched.reset(seed=[9, 4])
+    single = TargetTrackingEnv("open_field")
+    for i, seed in enumerate((9, 4)):
+        observations, _ = single.reset(seed=seed)
+        np.testing.assert_array_equal(by_list[i, 0], observations["robot_0"])
+
+
 def test_terminate_on_contact_is_refused() -> None:
     from envs import RewardConfig
 
