@@ -66,6 +66,7 @@ def perceive_and_score(
     cte_transition: NDArray[np.float64],
     cte_process: NDArray[np.float64],
     cte_numbers: NDArray[np.float64],
+    closed_form_estimator: bool,
     robot_radius_m: float,
     cost_constants: NDArray[np.float64],
     single_robot_determinant: float,
@@ -94,7 +95,8 @@ def perceive_and_score(
     (``N`` robots, ``H`` = latency + 1 publications of history, ``K`` capsules). ``draws`` and
     ``message_draws`` are the world's ``standard_normal((N, 2))`` and ``random((N, N))`` of
     this period. ``cte_numbers`` is ``[max position variance, period, gate^2, initial velocity
-    variance]``.
+    variance]``; ``closed_form_estimator`` fuses with the CTE's closed-form linear algebra
+    instead of LAPACK's (equal to about 1e-15, not to the bit; see :mod:`envs.cte`).
     """
     n = robot_pose.shape[1]
     slots = history_time_s.shape[1]
@@ -210,6 +212,7 @@ def perceive_and_score(
             rtdb_time_s[e],
             gate_sq,
             initial_velocity_var,
+            closed_form_estimator,
         )
         # TargetTrackingEnv._weighted_terms
         team_c = team_weighted_terms(

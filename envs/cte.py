@@ -162,10 +162,13 @@ def _predict(
     transition: NDArray[np.float64],
     process: NDArray[np.float64],
     max_position_variance: float,
+    closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
     product = np.empty((4, 4))
+    predicted = np.empty(4)
     for n in range(state.shape[0]):
-        state[n] = transition @ state[n]
+        _multiply(transition, state[n], predicted, closed_form)
+        state[n] = predicted
         # F P F^T by hand: BLAS calls cost more than the arithmetic at this size.
         for i in range(4):
             for j in range(4):
@@ -198,7 +201,14 @@ def _update(
     gate_sq: float,
     initial_velocity_var: float,
     fused: NDArray[np.bool_],
+    closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
+    prior_info = np.empty((4, 4))
+    prior_vec = np.empty(4)
+    posterior = np.empty((4, 4))
+    position_cov = np.empty((2, 2))
+    r_inv = np.empty((2, 2))
+    r_inv_z = np.empty(2)
     for n in range(state.shape[0]):
         info = np.zeros((2, 2))
         info_vec = np.zeros(2)
@@ -213,27 +223,28 @@ def _update(
             if known[n]:
                 innovation = z - state[n, 0:2]
                 s_cov = r + covariance[n, 0:2, 0:2]
-                if innovation @ np.linalg.solve(s_cov, innovation) > gate_sq:
+                if _mahalanobis_sq(s_cov, innovation, closed_form) > gate_sq:
                     continue
-            r_inv = np.linalg.inv(r)
+            _invert(r, r_inv, closed_form)
             info += r_inv
-            info_vec += r_inv @ z
+            _multiply(r_inv, z, r_inv_z, closed_form)
+            info_vec += r_inv_z
             fused[n, s] = True
             count += 1
         if count == 0:
             continue
         if known[n]:
-            prior_info = np.linalg.inv(covariance[n])
-            prior_vec = prior_info @ state[n]
+            _invert(covariance[n], prior_info, closed_form)
+            _multiply(prior_info, state[n], prior_vec, closed_form)
             prior_info[0:2, 0:2] += info
             prior_vec[0:2] += info_vec
-            posterior = np.linalg.inv(prior_info)
+            _invert(prior_info, posterior, closed_form)
             covariance[n] = 0.5 * (posterior + posterior.T)
-            state[n] = posterior @ prior_vec
+            _multiply(posterior, prior_vec, state[n], closed_form)
         else:
             # A new track starts at the fused position, velocity unknown.
-            position_cov = np.linalg.inv(info)
-            state[n, 0:2] = position_cov @ info_vec
+            _invert(info, position_cov, closed_form)
+            _multiply(position_cov, info_vec, state[n, 0:2], closed_form)
             state[n, 2:4] = 0.0
             covariance[n] = 0.0
             covariance[n, 0:2, 0:2] = position_cov
@@ -264,10 +275,11 @@ def _predict_and_fuse(
     received_time_s: NDArray[np.float64],
     gate_sq: float,
     initial_velocity_var: float,
+    closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
     n = state.shape[0]
     if predict:
-        _predict(state, covariance, transition, process, max_position_variance)
+        _predict(state, covariance, transition, process, max_position_variance, closed_form)
         for i in range(n):
             unseen_time_s[i] += period_s
     valid = np.empty((n, n), dtype=np.bool_)
@@ -299,4 +311,78 @@ def _predict_and_fuse(
         gate_sq,
         initial_velocity_var,
         fused,
+        closed_form,
     )
+
+
+# The filter's linear algebra, two ways. ``closed_form=False`` is the env's: LAPACK and BLAS
+# through numpy, whose last bits depend on the library's kernels. ``closed_form=True`` is
+# Gauss-Jordan elimination and plain loops, the same quantities without a library call each:
+# several times faster on these 2x2 and 4x4 matrices, equal to about 1e-15 relative, not to
+# the bit (the batched env's opt-in ``closed_form_estimator``).
+
+
+@njit(cache=True)
+def _mahalanobis_sq(
+    covariance: NDArray[np.float64], deviation: NDArray[np.float64], closed_form: bool
+) -> float:  # pragma: no cover - compiled
+    """``deviation^T covariance^-1 deviation`` for a 2x2 ``covariance``."""
+    if not closed_form:
+        return float(deviation @ np.linalg.solve(covariance, deviation))
+    a, b = covariance[0, 0], covariance[0, 1]
+    c, d = covariance[1, 0], covariance[1, 1]
+    x, y = deviation[0], deviation[1]
+    return (x * (d * x - b * y) + y * (a * y - c * x)) / (a * d - b * c)
+
+
+@njit(cache=True)
+def _invert(
+    matrix: NDArray[np.float64], out: NDArray[np.float64], closed_form: bool
+) -> None:  # pragma: no cover - compiled
+    """``out = matrix^-1``."""
+    if not closed_form:
+        out[:] = np.linalg.inv(matrix)
+        return
+    size = matrix.shape[0]
+    work = matrix.copy()
+    out[:] = 0.0
+    for i in range(size):
+        out[i, i] = 1.0
+    for column in range(size):
+        pivot = column
+        for row in range(column + 1, size):
+            if abs(work[row, column]) > abs(work[pivot, column]):
+                pivot = row
+        if pivot != column:
+            for k in range(size):
+                work[column, k], work[pivot, k] = work[pivot, k], work[column, k]
+                out[column, k], out[pivot, k] = out[pivot, k], out[column, k]
+        scale = 1.0 / work[column, column]
+        for k in range(size):
+            work[column, k] *= scale
+            out[column, k] *= scale
+        for row in range(size):
+            if row != column:
+                factor = work[row, column]
+                if factor != 0.0:
+                    for k in range(size):
+                        work[row, k] -= factor * work[column, k]
+                        out[row, k] -= factor * out[column, k]
+
+
+@njit(cache=True)
+def _multiply(
+    matrix: NDArray[np.float64],
+    vector: NDArray[np.float64],
+    out: NDArray[np.float64],
+    closed_form: bool,
+) -> None:  # pragma: no cover - compiled
+    """``out = matrix @ vector``."""
+    if not closed_form:
+        out[:] = matrix @ vector
+        return
+    for i in range(matrix.shape[0]):
+        total = 0.0
+        for k in range(matrix.shape[1]):
+            total += matrix[i, k] * vector[k]
+        out[i] = total

@@ -76,6 +76,10 @@ class BatchedTargetTracking:
         scenario: registered name or Scenario.
         num_envs: number of worlds.
         config: environment configuration (every world shares it).
+        closed_form_estimator: fuse each robot's CTE with closed-form 2x2 / 4x4 algebra
+            instead of LAPACK and BLAS calls: faster, and equal to the single env to about
+            1e-15 relative instead of bit for bit (the physics, which does not read the
+            estimate, stays bit for bit equal under the same actions).
     """
 
     def __init__(
@@ -83,7 +87,12 @@ class BatchedTargetTracking:
         scenario: str | Scenario = "paper_wall",
         num_envs: int = 1,
         config: EnvConfig | None = None,
+        *,
+        closed_form_estimator: bool = False,
     ) -> None:
+        if not isinstance(closed_form_estimator, bool):
+            raise ValueError(f"closed_form_estimator must be a bool, got {closed_form_estimator!r}")
+        self.closed_form_estimator = closed_form_estimator
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer of at least 1, got {num_envs!r}")
         # The single env validates the arguments and holds the constants every world shares.
@@ -316,6 +325,7 @@ class BatchedTargetTracking:
             self._cte_transition,
             self._cte_process,
             self._cte_numbers,
+            self.closed_form_estimator,
             self.scenario.robot_radius_m,
             template._cost_constants,
             template._single_robot_determinant,

@@ -239,3 +239,44 @@ def test_vec_monitor_reports_episodes() -> None:
         _, _, dones, infos = venv.step(np.zeros((venv.num_envs, 3), dtype=np.float32))
     assert dones.all()
     assert all(info["episode"]["l"] == 5 for info in infos)
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_closed_form_estimator_stays_within_1e_9_of_the_single_env(name: str) -> None:
+    """Random actions (not read from the observation), so the physics is the single env's bit
+    for bit and only the estimate may differ; rewards and infos do not read it."""
+    scenario = dataclasses.replace(_scenario(name), time_limit_s=TIME_LIMIT_S)
+    batched = BatchedTargetTracking(scenario, NUM_ENVS, closed_form_estimator=True)
+    singles = [TargetTrackingEnv(scenario) for _ in range(NUM_ENVS)]
+    batched.reset(seed=SEED)
+    for i, single in enumerate(singles):
+        single.reset(seed=SEED + i)
+    agents = singles[0].possible_agents
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(STEPS):
+        actions = rng.uniform(-1, 1, (NUM_ENVS, batched.n_robots, 3))
+        observations, rewards, _, _, infos = batched.step(actions)
+        for i, single in enumerate(singles):
+            single_obs, single_rewards, _, _, single_infos = single.step(
+                {agent: actions[i, r] for r, agent in enumerate(agents)}
+            )
+            for r, agent in enumerate(agents):
+                assert rewards[i, r] == single_rewards[agent]
+                for key, value in _flat_infos(single_infos[agent]).items():
+                    assert infos[key][i, r] == value, key
+            if not single.agents:
+                single.reset()
+                continue
+            scale = 1.0 + np.abs(single.cte.state)
+            worst = max(
+                worst, float(np.max(np.abs(batched._cte_state[i] - single.cte.state) / scale))
+            )
+            np.testing.assert_allclose(
+                batched._cte_covariance[i], single.cte.covariance, rtol=1e-9, atol=1e-12
+            )
+            for r, agent in enumerate(agents):
+                np.testing.assert_allclose(
+                    observations[i, r], single_obs[agent], rtol=1e-5, atol=1e-6
+                )
+    assert worst < 1e-9
