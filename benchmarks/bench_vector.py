@@ -6,8 +6,9 @@ vmas the VMAS rows are skipped.
 
 For each num_envs: env-steps/s and robot-steps/s of :class:`envs.vector.BatchedTargetTracking`
 on open_field (3 robots) and paper_wall (2 robots) under uniform random actions drawn every
-step, VMAS navigation (3 agents, LIDAR, torch on CPU, random actions drawn every step) in the
-same process, and the single ``TargetTrackingEnv`` for reference. Best of ``repeats``. Then
+step (and open_field with ``closed_form_estimator=True``), VMAS navigation (3 agents, LIDAR,
+torch on CPU, random actions drawn every step) in the same process, and the single
+``TargetTrackingEnv`` for reference. Best of ``repeats``. Then
 memory per world (RSS of a batch of ``memory_envs`` worlds) and RSS over ``memory_env_steps``
 env-steps of open_field at ``memory_run_envs`` worlds (autoresets included), with the rate of
 that long run.
@@ -70,10 +71,12 @@ def _steps_for(num_envs: int, world_steps: int) -> int:
     return int(min(2000, max(20, world_steps // num_envs)))
 
 
-def _ours_rate(scenario: str, num_envs: int, steps: int, repeats: int, seed: int) -> float:
+def _ours_rate(
+    scenario: str, num_envs: int, steps: int, repeats: int, seed: int, closed_form: bool = False
+) -> float:
     from envs.vector import BatchedTargetTracking
 
-    env = BatchedTargetTracking(scenario, num_envs)
+    env = BatchedTargetTracking(scenario, num_envs, closed_form_estimator=closed_form)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     shape = (num_envs, env.n_robots, 3)
@@ -161,8 +164,9 @@ def main(args: Args) -> dict[str, Any]:
     header = f"  {'num_envs':>8s}"
     for name in args.scenarios:
         header += f" {name:>24s}"
+    header += f" {'open_field, closed-form CTE':>28s}"
     header += f" {'vmas navigation (3)':>24s}" if with_vmas else ""
-    for name in args.scenarios:
+    for name in (*args.scenarios, "closed-form"):
         header += f" {name + ' / vmas':>18s}"
     print(header)
     for num_envs in args.num_envs:
@@ -174,11 +178,14 @@ def main(args: Args) -> dict[str, Any]:
             row[name] = rate
             n = get_scenario(name).n_robots
             line += f" {rate:12.0f} ({rate * n:9.0f})"
+        rate = _ours_rate("open_field", num_envs, steps, args.repeats, args.seed, closed_form=True)
+        row["open_field_closed_form"] = rate
+        line += f" {rate:16.0f} ({rate * 3:9.0f})"
         if with_vmas:
             rate = _vmas_rate(num_envs, steps, args.repeats, args.seed)
             row["vmas_navigation"] = rate
             line += f" {rate:12.0f} ({rate * 3:9.0f})"
-            for name in args.scenarios:
+            for name in (*args.scenarios, "open_field_closed_form"):
                 line += f" {row[name] / rate:17.2f}x"
         print(line, flush=True)
         results["rates"][num_envs] = row
