@@ -203,11 +203,13 @@ def _update(
     fused: NDArray[np.bool_],
     closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
-    prior_info = np.empty((4, 4))
+    # Column-major, as np.linalg.inv returns its result: the products below then make the
+    # same BLAS calls, bit for bit, as on the arrays inv returns.
+    prior_info = np.empty((4, 4)).T
     prior_vec = np.empty(4)
-    posterior = np.empty((4, 4))
-    position_cov = np.empty((2, 2))
-    r_inv = np.empty((2, 2))
+    posterior = np.empty((4, 4)).T
+    position_cov = np.empty((2, 2)).T
+    r_inv = np.empty((2, 2)).T
     r_inv_z = np.empty(2)
     for n in range(state.shape[0]):
         info = np.zeros((2, 2))
