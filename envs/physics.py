@@ -8,6 +8,9 @@ overlap, so a robot hitting a wall at top speed sinks in by at most one substep 
 (1.8 m/s x 10 ms = 1.8 cm) before it is pushed back out; at rest against a wall it overlaps by
 about the collision slop (1 mm). A scripted ball follows its path the same way,
 with a weaker drive. Contacts are counted by kind through ``Space.on_collision`` callbacks.
+
+:class:`WorldBatch` steps many such worlds in one numba loop that calls chipmunk by address (see
+"chipmunk from compiled code" below); :class:`envs.vector.BatchedTargetTracking` is built on it.
 """
 
 from __future__ import annotations
