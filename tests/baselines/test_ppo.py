@@ -76,3 +76,25 @@ def test_value_warmup_trains_the_critic_before_the_policy(tiny_policy, monkeypat
 def test_value_warmup_must_leave_time_to_train_the_policy():
     with pytest.raises(ValueError, match="PPOConfig.value_warmup_timesteps"):
         PPOConfig(timesteps=100, value_warmup_timesteps=100)
+
+
+def test_vec_env_choice(monkeypatch):
+    from baselines import chosen_vec_env
+    from envs import RewardConfig
+    from envs.vector import BatchedSB3VecEnv, SeededSB3VecEnv
+
+    scenario = get_scenario("paper_wall", time_limit_s=0.4)
+    assert chosen_vec_env(EnvConfig(), PPOConfig()) == "batched"
+    refused = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
+    assert chosen_vec_env(refused, PPOConfig()) == "supersuit"
+    assert chosen_vec_env(EnvConfig(), PPOConfig(vec_env="supersuit")) == "supersuit"
+    model = make_ppo(scenario, EnvConfig(), PPOConfig(num_envs=1))
+    assert isinstance(model.get_env().unwrapped, BatchedSB3VecEnv)
+    model = make_ppo(scenario, EnvConfig(), PPOConfig(num_envs=1, vec_env="supersuit"))
+    assert isinstance(model.get_env(), SeededSB3VecEnv)
+    import baselines.ppo
+
+    monkeypatch.setattr(baselines.ppo, "compiled_chipmunk_supported", lambda: False)
+    assert chosen_vec_env(EnvConfig(), PPOConfig()) == "supersuit"
+    with pytest.raises(ValueError, match="vec_env"):
+        PPOConfig(vec_env="gpu")  # type: ignore[arg-type]
