@@ -204,30 +204,40 @@ def _update(
     closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
     # Column-major, as np.linalg.inv returns its result: the products below then make the
-    # same BLAS calls, bit for bit, as on the arrays inv returns.
+    # same BLAS calls, bit for bit, as on the arrays inv returns. Every buffer is allocated
+    # once per call, not per robot or measurement.
     prior_info = np.empty((4, 4)).T
     prior_vec = np.empty(4)
     posterior = np.empty((4, 4)).T
     position_cov = np.empty((2, 2)).T
     r_inv = np.empty((2, 2)).T
     r_inv_z = np.empty(2)
+    z = np.empty(2)
+    innovation = np.empty(2)
+    s_cov = np.empty((2, 2))
+    info = np.empty((2, 2))
+    info_vec = np.empty(2)
+    work = np.empty((4, 4))
     for n in range(state.shape[0]):
-        info = np.zeros((2, 2))
-        info_vec = np.zeros(2)
+        info[:] = 0.0
+        info_vec[:] = 0.0
         count = 0
         for s in range(valid.shape[1]):
             if not valid[n, s]:
                 continue
-            z = measurement[n, s].copy()
-            if known[n]:
-                z += state[n, 2:4] * age_s[n, s]
+            for k in range(2):
+                z[k] = measurement[n, s, k]
+                if known[n]:
+                    z[k] += state[n, 2 + k] * age_s[n, s]
             r = measurement_covariance[n, s]
             if known[n]:
-                innovation = z - state[n, 0:2]
-                s_cov = r + covariance[n, 0:2, 0:2]
+                for i in range(2):
+                    innovation[i] = z[i] - state[n, i]
+                    for j in range(2):
+                        s_cov[i, j] = r[i, j] + covariance[n, i, j]
                 if _mahalanobis_sq(s_cov, innovation, closed_form) > gate_sq:
                     continue
-            _invert(r, r_inv, closed_form)
+            _invert(r, r_inv, work, closed_form)
             info += r_inv
             _multiply(r_inv, z, r_inv_z, closed_form)
             info_vec += r_inv_z
@@ -236,16 +246,18 @@ def _update(
         if count == 0:
             continue
         if known[n]:
-            _invert(covariance[n], prior_info, closed_form)
+            _invert(covariance[n], prior_info, work, closed_form)
             _multiply(prior_info, state[n], prior_vec, closed_form)
             prior_info[0:2, 0:2] += info
             prior_vec[0:2] += info_vec
-            _invert(prior_info, posterior, closed_form)
-            covariance[n] = 0.5 * (posterior + posterior.T)
+            _invert(prior_info, posterior, work, closed_form)
+            for i in range(4):
+                for j in range(4):
+                    covariance[n, i, j] = 0.5 * (posterior[i, j] + posterior[j, i])
             _multiply(posterior, prior_vec, state[n], closed_form)
         else:
             # A new track starts at the fused position, velocity unknown.
-            _invert(info, position_cov, closed_form)
+            _invert(info, position_cov, work, closed_form)
             _multiply(position_cov, info_vec, state[n, 0:2], closed_form)
             state[n, 2:4] = 0.0
             covariance[n] = 0.0
@@ -339,14 +351,18 @@ def _mahalanobis_sq(
 
 @njit(cache=True)
 def _invert(
-    matrix: NDArray[np.float64], out: NDArray[np.float64], closed_form: bool
+    matrix: NDArray[np.float64],
+    out: NDArray[np.float64],
+    scratch: NDArray[np.float64],
+    closed_form: bool,
 ) -> None:  # pragma: no cover - compiled
-    """``out = matrix^-1``."""
+    """``out = matrix^-1``; ``scratch`` is a buffer at least as large as ``matrix``."""
     if not closed_form:
         out[:] = np.linalg.inv(matrix)
         return
     size = matrix.shape[0]
-    work = matrix.copy()
+    work = scratch[:size, :size]
+    work[:] = matrix
     out[:] = 0.0
     for i in range(size):
         out[i, i] = 1.0
