@@ -1,0 +1,824 @@
+"""Obstacle-aware distance to the ring: a fast-marching distance field over one robot's map.
+
+The NMPFC's distance term and the APF's attraction pull straight at the target, so a wall
+between the robot and the target, a U round the target or a door in a wall is a local minimum
+that no short horizon escapes (the paper's open problem: "singularities, where algorithms of path
+planner can be used in order to exit entrapment situations"). This module replaces the straight
+distance by the length of the shortest collision-free path through the obstacles the robot knows
+(the capsules of its own observation: each robot plans on what it knows).
+
+What is computed, per robot and control step, in the observation's frame (positions relative to
+the robot, world axes):
+
+- A grid of spacing ``resolution_m`` over the box round the robot, the target and the known
+  capsules, clipped to ``max_extent_m``.
+- Each node's clearance from a disc of the robot's radius to the capsules. Nodes with clearance
+  below ``0.75 * resolution_m`` are *blocked*: a segment between two 8-neighbours, both clear by
+  that much, keeps a clearance of at least 0, so a path along the grid never brings the robot's
+  centre closer than its radius to a capsule. Nodes clear by less than ``margin_m`` are crossed at
+  ``penalty`` times the cost, so paths keep the margin where there is room and still use a door
+  where there is not.
+- The *goal*: nodes that see the target (the segment to it crosses no capsule) take the value of
+  the straight distance term ``|D_val - d|``: from there the robot reaches the ring along the
+  line of sight. The ring is where the robot must be, and a ring point behind a wall is no
+  use to a camera.
+- Fast marching (Sethian's first-order upwind scheme, 4-neighbour, one heap) from the goal
+  solves the eikonal equation ``|grad T| = cost`` outwards, so ``T(x)`` is the length of the
+  shortest path from ``x`` to the ring with the final straight leg. Unlike an 8-connected
+  Dijkstra, whose distances overestimate by up to 8% off the grid's axes, its error does not
+  grow with the angle.
+- Blocked nodes are filled afterwards from the free ones (never the other way), so a robot that
+  drifts close to a wall still reads a finite value that leads it out; nodes inside a capsule
+  stay unknown.
+
+The field is only needed where something can hide the target from the robot's reach: when no
+known capsule comes within ``trigger_distance_m`` of the segment from the robot to the target, the
+straight distance is exact and no field is built (status ``straight``). Where every corner of a
+grid cell sees the target, :func:`field_value` returns the straight term itself, so a robot in the
+open is steered exactly as the paper's cost steers it.
+
+Statuses (:data:`PLAN_STATUSES`): ``straight`` (no field needed), ``ok``, ``unreachable`` (the
+robot's node is not connected to the goal in its map) and ``no_goal`` (no free node sees the
+target). The last two fall back to the straight distance, and a caller can tell them apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from envs.geometry import point_capsule_clearance
+
+STATUS_STRAIGHT = 0
+STATUS_OK = 1
+STATUS_UNREACHABLE = 2
+STATUS_NO_GOAL = 3
+PLAN_STATUSES: tuple[str, ...] = ("straight", "ok", "unreachable", "no_goal")
+"""Names of the plan statuses, indexed by their code."""
+
+_BOX_ROUNDS = 3
+"""Rounds of growing a grid's box by the capsules near it."""
+_FAR = 0
+_TRIAL = 1
+_KNOWN = 2
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerConfig:
+    """Grid and costs of the distance field."""
+
+    resolution_m: float = 0.1
+    """Grid spacing (m)."""
+    margin_m: float = 0.15
+    """Clearance from the robot's surface below which a node costs ``penalty`` times more (m)."""
+    penalty: float = 3.0
+    """Cost factor of nodes within ``margin_m`` of a capsule (>= 1)."""
+    box_margin_m: float = 1.0
+    """Free space added round the robot, the target and the capsules near them when sizing the
+    grid, room for a path round an obstacle's end (m)."""
+    max_extent_m: float = 10.0
+    """Largest side of the grid's box (m); the box is clipped round the robot and the target."""
+    trigger_distance_m: float = 0.6
+    """A field is built when a known capsule comes this close to the segment from the robot to
+    the target, plus the robot's reach over the horizon (m)."""
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_m", "box_margin_m", "max_extent_m"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"PlannerConfig.{name} must be a positive number, got {value!r}")
+        for name in ("margin_m", "trigger_distance_m"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise ValueError(
+                    f"PlannerConfig.{name} must be a non-negative number, got {value!r}"
+                )
+        if not isinstance(self.penalty, int | float) or not 1.0 <= self.penalty < math.inf:
+            raise ValueError(f"PlannerConfig.penalty must be a number >= 1, got {self.penalty!r}")
+        if self.max_extent_m < 4 * self.resolution_m:
+            raise ValueError(
+                "PlannerConfig.max_extent_m must be at least 4 * resolution_m, got "
+                f"{self.max_extent_m!r} with resolution_m {self.resolution_m!r}"
+            )
+
+    @property
+    def max_nodes_per_side(self) -> int:
+        """Nodes along the longest side of a grid."""
+        return int(math.ceil(self.max_extent_m / self.resolution_m)) + 1
+
+
+@dataclass(frozen=True)
+class DistanceFields:
+    """The distance fields of ``B`` robots, each in its own robot's frame.
+
+    Node ``(iy, ix)`` of row ``b`` sits at ``origin[b] + resolution_m * (ix, iy)``.
+    """
+
+    values: NDArray[np.float64]
+    """``(B, NY, NX)`` path length to the ring (m; inf where unknown)."""
+    sees_target: NDArray[np.bool_]
+    """``(B, NY, NX)`` nodes in the goal: free and in sight of the target."""
+    free: NDArray[np.bool_]
+    """``(B, NY, NX)`` nodes a path may use (clear of every capsule by ``0.75 h``)."""
+    origin: NDArray[np.float64]
+    """``(B, 2)`` position of node ``(0, 0)`` (m)."""
+    shape: NDArray[np.int64]
+    """``(B, 2)`` nodes used along x and y."""
+    status: NDArray[np.int64]
+    """``(B,)`` plan status code, see :data:`PLAN_STATUSES`."""
+    resolution_m: float
+    """Grid spacing (m)."""
+    target_xy: NDArray[np.float64]
+    """``(B, 2)`` the target the field leads to (m)."""
+    desired_distance_m: float
+    """D_val (m)."""
+
+    @property
+    def size(self) -> int:
+        return int(self.status.shape[0])
+
+    def status_names(self) -> tuple[str, ...]:
+        """Per-row status, as words."""
+        return tuple(PLAN_STATUSES[int(code)] for code in self.status)
+
+    def rows(self, index: NDArray[np.intp]) -> DistanceFields:
+        """The fields of the given robots only."""
+        return DistanceFields(
+            self.values[index],
+            self.sees_target[index],
+            self.free[index],
+            self.origin[index],
+            self.shape[index],
+            self.status[index],
+            self.resolution_m,
+            self.target_xy[index],
+            self.desired_distance_m,
+        )
+
+    def value(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Path length ``(B, ...)`` to the ring from points ``(B, ..., 2)`` (robot frame, m)."""
+        points = np.asarray(points, dtype=np.float64)
+        flat = np.ascontiguousarray(points.reshape(self.size, -1, 2))
+        out = np.empty(flat.shape[:2])
+        _values_kernel(
+            flat,
+            self.values,
+            self.sees_target,
+            self.origin,
+            self.shape,
+            self.status,
+            self.resolution_m,
+            self.target_xy,
+            self.desired_distance_m,
+            out,
+        )
+        return out.reshape(points.shape[:-1])
+
+    def gradient(self, points: NDArray[np.float64], step_m: float = 1e-3) -> NDArray[np.float64]:
+        """Central-difference gradient ``(B, ..., 2)`` of :meth:`value` at ``points``."""
+        points = np.asarray(points, dtype=np.float64)
+        dx = np.array([step_m, 0.0])
+        dy = np.array([0.0, step_m])
+        gx = self.value(points + dx) - self.value(points - dx)
+        gy = self.value(points + dy) - self.value(points - dy)
+        return np.stack([gx, gy], axis=-1) / (2.0 * step_m)
+
+    def path(self, start: NDArray[np.float64], row: int = 0) -> NDArray[np.float64]:
+        """The grid path ``(P, 2)`` from ``start`` (robot frame) to the goal, by steepest descent
+        over 8-neighbours; empty when the start's node is blocked or unknown."""
+        h = self.resolution_m
+        nx, ny = int(self.shape[row, 0]), int(self.shape[row, 1])
+        values = self.values[row]
+        ix = int(round((start[0] - self.origin[row, 0]) / h))
+        iy = int(round((start[1] - self.origin[row, 1]) / h))
+        free = self.free[row]
+        if not (0 <= ix < nx and 0 <= iy < ny) or not (
+            free[iy, ix] and math.isfinite(values[iy, ix])
+        ):
+            return np.zeros((0, 2))
+        points = [(ix, iy)]
+        while not self.sees_target[row, iy, ix]:
+            best, best_value = (ix, iy), values[iy, ix]
+            for oy in (-1, 0, 1):
+                for ox in (-1, 0, 1):
+                    jx, jy = ix + ox, iy + oy
+                    if (
+                        (ox or oy)
+                        and 0 <= jx < nx
+                        and 0 <= jy < ny
+                        and free[jy, jx]
+                        and values[jy, jx] < best_value
+                    ):
+                        best, best_value = (jx, jy), values[jy, jx]
+            if best == (ix, iy):
+                break
+            ix, iy = best
+            points.append(best)
+        grid = np.asarray(points, dtype=np.float64)
+        return self.origin[row] + h * grid
+
+
+def build_fields(
+    config: PlannerConfig,
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_mask: NDArray[np.bool_],
+    *,
+    robot_radius_m: float,
+    desired_distance_m: float,
+    reach_m: NDArray[np.float64] | None = None,
+    force: bool = False,
+) -> DistanceFields:
+    """Distance fields of ``B`` robots from what each knows.
+
+    Args:
+        config: grid and costs.
+        target_xy: ``(B, 2)`` target relative to each robot (m).
+        capsules: ``(B, K, 5)`` obstacle capsules relative to each robot (m).
+        capsule_mask: ``(B, K)`` which capsule slots are real.
+        robot_radius_m: the robot's radius (m).
+        desired_distance_m: D_val, the ring's radius (m).
+        reach_m: ``(B,)`` how far each robot can move over the horizon (m), for the trigger;
+            ``None`` is 0.
+        force: build every row's field even where the straight distance is exact.
+    """
+    target_xy = np.ascontiguousarray(target_xy, dtype=np.float64)
+    capsules = np.ascontiguousarray(capsules, dtype=np.float64)
+    mask = np.ascontiguousarray(capsule_mask, dtype=np.bool_)
+    n = target_xy.shape[0]
+    reach = np.zeros(n) if reach_m is None else np.asarray(reach_m, dtype=np.float64)
+    needed = np.ones(n, dtype=np.bool_) if force else _needs_field(
+        target_xy, capsules, mask, reach + config.trigger_distance_m + robot_radius_m
+    )
+    origin = np.zeros((n, 2))
+    shape = np.ones((n, 2), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    if needed.any():
+        _boxes_kernel(
+            target_xy,
+            capsules,
+            mask,
+            needed,
+            robot_radius_m,
+            config.resolution_m,
+            config.margin_m,
+            config.box_margin_m,
+            config.max_extent_m,
+            origin,
+            shape,
+        )
+    # One array for the batch, as large as the largest grid in it.
+    values = np.full((n, int(shape[:, 1].max()), int(shape[:, 0].max())), np.inf)
+    sees = np.zeros(values.shape, dtype=np.bool_)
+    free = np.zeros(values.shape, dtype=np.bool_)
+    if needed.any():
+        _fields_kernel(
+            target_xy,
+            capsules,
+            mask,
+            needed,
+            robot_radius_m,
+            desired_distance_m,
+            config.resolution_m,
+            config.margin_m,
+            config.penalty,
+            values,
+            sees,
+            free,
+            origin,
+            shape,
+            status,
+        )
+    return DistanceFields(
+        values, sees, free, origin, shape, status, config.resolution_m, target_xy, desired_distance_m
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _segment_capsule_gap(
+    ax: float, ay: float, bx: float, by: float, capsule: NDArray[np.float64]
+) -> float:  # pragma: no cover - compiled
+    """Distance from segment a-b to a capsule's surface (negative inside; 0 on a crossing)."""
+    cx, cy, dx, dy = capsule[0], capsule[1], capsule[2], capsule[3]
+    ux, uy = bx - ax, by - ay
+    vx, vy = dx - cx, dy - cy
+    denominator = ux * vy - uy * vx
+    if denominator != 0.0:
+        s = ((cx - ax) * vy - (cy - ay) * vx) / denominator
+        t = ((cx - ax) * uy - (cy - ay) * ux) / denominator
+        if 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0:
+            return -capsule[4]
+    segment = (ax, ay, bx, by, 0.0)
+    gap = min(
+        point_capsule_clearance(ax, ay, capsule, 0.0),
+        point_capsule_clearance(bx, by, capsule, 0.0),
+    )
+    gap = min(gap, point_capsule_clearance(cx, cy, segment, capsule[4]))
+    return min(gap, point_capsule_clearance(dx, dy, segment, capsule[4]))
+
+
+@njit(cache=True, error_model="numpy")
+def _needs_field_kernel(
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    trigger_m: NDArray[np.float64],
+    out: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    for b in range(target_xy.shape[0]):
+        out[b] = False
+        for k in range(capsules.shape[1]):
+            if mask[b, k]:
+                gap = _segment_capsule_gap(0.0, 0.0, target_xy[b, 0], target_xy[b, 1], capsules[b, k])
+                if gap < trigger_m[b]:
+                    out[b] = True
+                    break
+
+
+def _needs_field(
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    trigger_m: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    out = np.zeros(target_xy.shape[0], dtype=np.bool_)
+    _needs_field_kernel(target_xy, capsules, mask, np.ascontiguousarray(trigger_m), out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _ray_capsule_hit(
+    px: float, py: float, ux: float, uy: float, capsule: NDArray[np.float64]
+) -> float:  # pragma: no cover - compiled
+    """Distance along the unit ray ``p + t u`` (t >= 0) to a capsule, inf on a miss."""
+    r = capsule[4]
+    best = np.inf
+    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
+    # The two end discs.
+    for cx, cy in ((ax, ay), (bx, by)):
+        mx, my = px - cx, py - cy
+        along = mx * ux + my * uy
+        c = mx * mx + my * my - r * r
+        disc = along * along - c
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            t = 0.0 if c < 0.0 else -along - root
+            if t >= 0.0 and t < best:
+                best = t
+    # The two flat sides, offset by r from the segment.
+    sx, sy = bx - ax, by - ay
+    length = math.sqrt(sx * sx + sy * sy)
+    if length > 0.0:
+        sx, sy = sx / length, sy / length
+        nx, ny = -sy, sx
+        for side in (-1.0, 1.0):
+            qx, qy = ax + side * r * nx, ay + side * r * ny
+            # Solve p + t u = q + s (b - a) / length for t, s.
+            cross_u_s = ux * sy - uy * sx
+            if cross_u_s != 0.0:
+                wx, wy = qx - px, qy - py
+                t = (wx * sy - wy * sx) / cross_u_s
+                s = (wx * uy - wy * ux) / cross_u_s
+                if t >= 0.0 and 0.0 <= s <= length and t < best:
+                    best = t
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _heap_push(
+    keys: NDArray[np.float64], items: NDArray[np.int64], size: int, key: float, item: int
+) -> int:  # pragma: no cover - compiled
+    i = size
+    keys[i], items[i] = key, item
+    while i > 0:
+        parent = (i - 1) // 2
+        if keys[parent] <= keys[i]:
+            break
+        keys[parent], keys[i] = keys[i], keys[parent]
+        items[parent], items[i] = items[i], items[parent]
+        i = parent
+    return size + 1
+
+
+@njit(cache=True, error_model="numpy")
+def _heap_pop(
+    keys: NDArray[np.float64], items: NDArray[np.int64], size: int
+) -> int:  # pragma: no cover - compiled
+    """Move the smallest entry to index ``size - 1``; return the new size."""
+    size -= 1
+    keys[0], keys[size] = keys[size], keys[0]
+    items[0], items[size] = items[size], items[0]
+    i = 0
+    while True:
+        left, right, smallest = 2 * i + 1, 2 * i + 2, i
+        if left < size and keys[left] < keys[smallest]:
+            smallest = left
+        if right < size and keys[right] < keys[smallest]:
+            smallest = right
+        if smallest == i:
+            break
+        keys[smallest], keys[i] = keys[i], keys[smallest]
+        items[smallest], items[i] = items[i], items[smallest]
+        i = smallest
+    return size
+
+
+@njit(cache=True, error_model="numpy")
+def _eikonal_update(
+    values: NDArray[np.float64],
+    state: NDArray[np.int8],
+    ix: int,
+    iy: int,
+    nx: int,
+    ny: int,
+    step: float,
+) -> float:  # pragma: no cover - compiled
+    """First-order upwind solution at node (ix, iy) from its known 4-neighbours."""
+    a = np.inf
+    if ix > 0 and state[iy, ix - 1] == _KNOWN:
+        a = values[iy, ix - 1]
+    if ix < nx - 1 and state[iy, ix + 1] == _KNOWN:
+        a = min(a, values[iy, ix + 1])
+    b = np.inf
+    if iy > 0 and state[iy - 1, ix] == _KNOWN:
+        b = values[iy - 1, ix]
+    if iy < ny - 1 and state[iy + 1, ix] == _KNOWN:
+        b = min(b, values[iy + 1, ix])
+    if a > b:
+        a, b = b, a
+    if not a < np.inf:
+        return np.inf
+    if b - a >= step:
+        return a + step
+    return 0.5 * (a + b + math.sqrt(2.0 * step * step - (a - b) * (a - b)))
+
+
+@njit(cache=True, error_model="numpy")
+def _march(
+    values: NDArray[np.float64],
+    state: NDArray[np.int8],
+    cost: NDArray[np.float64],
+    allowed: NDArray[np.bool_],
+    nx: int,
+    ny: int,
+    h: float,
+    keys: NDArray[np.float64],
+    items: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """Fast marching from the known nodes into the ``allowed`` ones."""
+    size = 0
+    for iy in range(ny):
+        for ix in range(nx):
+            if state[iy, ix] == _KNOWN:
+                for ox, oy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                    jx, jy = ix + ox, iy + oy
+                    if 0 <= jx < nx and 0 <= jy < ny and state[jy, jx] == _FAR and allowed[jy, jx]:
+                        state[jy, jx] = _TRIAL
+                        values[jy, jx] = _eikonal_update(values, state, jx, jy, nx, ny, h * cost[jy, jx])
+                        size = _heap_push(keys, items, size, values[jy, jx], jy * nx + jx)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        key, item = keys[size], items[size]
+        iy, ix = item // nx, item % nx
+        if state[iy, ix] == _KNOWN or key > values[iy, ix]:
+            continue
+        state[iy, ix] = _KNOWN
+        for ox, oy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            jx, jy = ix + ox, iy + oy
+            if 0 <= jx < nx and 0 <= jy < ny and state[jy, jx] != _KNOWN and allowed[jy, jx]:
+                update = _eikonal_update(values, state, jx, jy, nx, ny, h * cost[jy, jx])
+                if update < values[jy, jx]:
+                    values[jy, jx] = update
+                    state[jy, jx] = _TRIAL
+                    if size == keys.shape[0]:
+                        # Lazy deletion leaves stale entries; compact them when full.
+                        kept = 0
+                        for e in range(size):
+                            ey, ex = items[e] // nx, items[e] % nx
+                            if state[ey, ex] != _KNOWN and keys[e] <= values[ey, ex]:
+                                keys[kept], items[kept] = keys[e], items[e]
+                                kept += 1
+                        size = 0
+                        for e in range(kept):
+                            size = _heap_push(keys, items, size, keys[e], items[e])
+                    size = _heap_push(keys, items, size, update, jy * nx + jx)
+
+
+@njit(cache=True, error_model="numpy")
+def _clip_segment(
+    ax: float, ay: float, bx: float, by: float, lo_x: float, hi_x: float, lo_y: float, hi_y: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Parameters ``(t0, t1)`` of the part of segment a-b inside the box (Liang-Barsky);
+    ``t0 > t1`` when it misses the box."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax - lo_x), (dx, hi_x - ax), (-dy, ay - lo_y), (dy, hi_y - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return 1.0, 0.0
+        elif p < 0.0:
+            t0 = max(t0, q / p)
+        else:
+            t1 = min(t1, q / p)
+    return t0, t1
+
+
+@njit(cache=True, error_model="numpy")
+def _boxes_kernel(
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    needed: NDArray[np.bool_],
+    robot_radius: float,
+    h: float,
+    margin: float,
+    box_margin: float,
+    max_extent: float,
+    origin: NDArray[np.float64],
+    shape: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """Each needed row's grid: the box round the robot, the target and the capsules near them."""
+    side = int(math.ceil(max_extent / h)) + 1
+    for b in range(target_xy.shape[0]):
+        if not needed[b]:
+            continue
+        tx, ty = target_xy[b, 0], target_xy[b, 1]
+        lo_x, hi_x = min(0.0, tx) - box_margin, max(0.0, tx) + box_margin
+        lo_y, hi_y = min(0.0, ty) - box_margin, max(0.0, ty) + box_margin
+        reach = robot_radius + margin + h
+        # Grow the box by the parts of capsules near it, with room to go round their ends. A
+        # long boundary wall adds only its stretch by the box, so the growth stops after a few
+        # rounds instead of spreading along the wall to the whole field.
+        for _ in range(_BOX_ROUNDS):
+            grown = False
+            for k in range(capsules.shape[1]):
+                if not mask[b, k]:
+                    continue
+                r = capsules[b, k, 4] + reach
+                near = r
+                ax, ay = capsules[b, k, 0], capsules[b, k, 1]
+                bx, by = capsules[b, k, 2], capsules[b, k, 3]
+                t0, t1 = _clip_segment(
+                    ax, ay, bx, by, lo_x - near, hi_x + near, lo_y - near, hi_y + near
+                )
+                if t0 > t1:
+                    continue
+                dx, dy = bx - ax, by - ay
+                cx0, cx1 = ax + t0 * dx, ax + t1 * dx
+                cy0, cy1 = ay + t0 * dy, ay + t1 * dy
+                room = r + box_margin
+                new_lo_x = min(lo_x, min(cx0, cx1) - room)
+                new_hi_x = max(hi_x, max(cx0, cx1) + room)
+                new_lo_y = min(lo_y, min(cy0, cy1) - room)
+                new_hi_y = max(hi_y, max(cy0, cy1) + room)
+                if (
+                    new_lo_x < lo_x - 1e-9
+                    or new_hi_x > hi_x + 1e-9
+                    or new_lo_y < lo_y - 1e-9
+                    or new_hi_y > hi_y + 1e-9
+                ):
+                    grown = True
+                lo_x, hi_x, lo_y, hi_y = new_lo_x, new_hi_x, new_lo_y, new_hi_y
+            if not grown:
+                break
+        half = 0.5 * max_extent
+        mid_x, mid_y = 0.5 * tx, 0.5 * ty
+        lo_x, hi_x = max(lo_x, mid_x - half), min(hi_x, mid_x + half)
+        lo_y, hi_y = max(lo_y, mid_y - half), min(hi_y, mid_y + half)
+        nx = min(side, int(math.ceil((hi_x - lo_x) / h)) + 1)
+        ny = min(side, int(math.ceil((hi_y - lo_y) / h)) + 1)
+        ox, oy = lo_x, lo_y
+        origin[b, 0], origin[b, 1] = ox, oy
+        shape[b, 0], shape[b, 1] = nx, ny
+
+
+@njit(cache=True, error_model="numpy")
+def _fields_kernel(
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    needed: NDArray[np.bool_],
+    robot_radius: float,
+    desired: float,
+    h: float,
+    margin: float,
+    penalty: float,
+    values: NDArray[np.float64],
+    sees: NDArray[np.bool_],
+    free_out: NDArray[np.bool_],
+    origin: NDArray[np.float64],
+    shape: NDArray[np.int64],
+    status: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    side_y, side_x = values.shape[1], values.shape[2]
+    blocked_below = 0.75 * h
+    # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
+    # than one grid step, which the 4-neighbour fill of blocked nodes cannot jump.
+    inside_below = -robot_radius - 0.6 * h
+    clearance = np.empty((side_y, side_x))
+    cost = np.empty((side_y, side_x))
+    free = np.empty((side_y, side_x), dtype=np.bool_)
+    fillable = np.empty((side_y, side_x), dtype=np.bool_)
+    state = np.empty((side_y, side_x), dtype=np.int8)
+    capacity = 4 * side_y * side_x
+    keys = np.empty(capacity)
+    items = np.empty(capacity, dtype=np.int64)
+    n_bins = 720
+    bin_width = 2.0 * math.pi / n_bins
+    hit = np.empty(n_bins)
+    clipped = np.empty(5)
+    bin_cos = np.empty(n_bins)
+    bin_sin = np.empty(n_bins)
+    for i in range(n_bins):
+        bin_cos[i] = math.cos((i + 0.5) * bin_width - math.pi)
+        bin_sin[i] = math.sin((i + 0.5) * bin_width - math.pi)
+    for b in range(target_xy.shape[0]):
+        if not needed[b]:
+            continue
+        tx, ty = target_xy[b, 0], target_xy[b, 1]
+        ox, oy = origin[b, 0], origin[b, 1]
+        nx, ny = shape[b, 0], shape[b, 1]
+        reach = robot_radius + margin + h
+        clearance[:ny, :nx] = np.inf
+        for k in range(capsules.shape[1]):
+            if not mask[b, k]:
+                continue
+            capsule = capsules[b, k]
+            r = capsule[4] + reach
+            x0 = max(0, int(math.floor((min(capsule[0], capsule[2]) - r - ox) / h)))
+            x1 = min(nx - 1, int(math.ceil((max(capsule[0], capsule[2]) + r - ox) / h)))
+            y0 = max(0, int(math.floor((min(capsule[1], capsule[3]) - r - oy) / h)))
+            y1 = min(ny - 1, int(math.ceil((max(capsule[1], capsule[3]) + r - oy) / h)))
+            for iy in range(y0, y1 + 1):
+                for ix in range(x0, x1 + 1):
+                    c = point_capsule_clearance(ox + ix * h, oy + iy * h, capsule, robot_radius)
+                    if c < clearance[iy, ix]:
+                        clearance[iy, ix] = c
+
+        # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
+        # the bins each capsule spans as seen from the target.
+        hit[:] = np.inf
+        for k in range(capsules.shape[1]):
+            if not mask[b, k]:
+                continue
+            # Only the part of a capsule inside the grid's box can hide a node of the box from
+            # the target (the box is convex), and a long boundary wall clipped spans few bins.
+            capsule = clipped
+            r = capsules[b, k, 4]
+            t0, t1 = _clip_segment(
+                capsules[b, k, 0],
+                capsules[b, k, 1],
+                capsules[b, k, 2],
+                capsules[b, k, 3],
+                ox - r,
+                ox + (nx - 1) * h + r,
+                oy - r,
+                oy + (ny - 1) * h + r,
+            )
+            if t0 > t1:
+                continue
+            sx, sy = capsules[b, k, 2] - capsules[b, k, 0], capsules[b, k, 3] - capsules[b, k, 1]
+            capsule[0] = capsules[b, k, 0] + t0 * sx
+            capsule[1] = capsules[b, k, 1] + t0 * sy
+            capsule[2] = capsules[b, k, 0] + t1 * sx
+            capsule[3] = capsules[b, k, 1] + t1 * sy
+            capsule[4] = r
+            ax, ay = capsule[0] - tx, capsule[1] - ty
+            bx, by = capsule[2] - tx, capsule[3] - ty
+            da, db = math.sqrt(ax * ax + ay * ay), math.sqrt(bx * bx + by * by)
+            if point_capsule_clearance(tx, ty, capsule, 0.0) <= 0.0:
+                hit[:] = 0.0
+                continue
+            first = math.atan2(ay, ax)
+            width = (math.atan2(by, bx) - first + math.pi) % (2.0 * math.pi) - math.pi
+            if width < 0.0:
+                first, width = first + width, -width
+            widen = math.asin(min(1.0, r / max(min(da, db), 1e-9))) + bin_width
+            if width + 2.0 * widen >= math.pi:
+                # The nearest point of the capsule may lie between the ends: scan every bin.
+                first, width, widen = -math.pi, 2.0 * math.pi, 0.0
+            start = int(math.floor((first - widen + math.pi) / bin_width))
+            stop = int(math.ceil((first + width + widen + math.pi) / bin_width))
+            for j in range(start, min(stop, start + n_bins) + 1):
+                i = j % n_bins
+                t = _ray_capsule_hit(tx, ty, bin_cos[i], bin_sin[i], capsule)
+                if t < hit[i]:
+                    hit[i] = t
+
+        goal = 0
+        for iy in range(ny):
+            for ix in range(nx):
+                c = clearance[iy, ix]
+                free[iy, ix] = c >= blocked_below
+                free_out[b, iy, ix] = free[iy, ix]
+                fillable[iy, ix] = (not free[iy, ix]) and c >= inside_below
+                cost[iy, ix] = penalty if c < margin else 1.0
+                values[b, iy, ix] = np.inf
+                state[iy, ix] = _FAR
+                sees[b, iy, ix] = False
+                if free[iy, ix]:
+                    dx, dy = ox + ix * h - tx, oy + iy * h - ty
+                    d = math.sqrt(dx * dx + dy * dy)
+                    i = int((math.atan2(dy, dx) + math.pi) * (n_bins / (2.0 * math.pi)))
+                    i = min(max(i, 0), n_bins - 1)
+                    # A node on a bin's edge may be hidden in the next bin: take the nearer hit.
+                    nearest = min(hit[i], hit[(i + 1) % n_bins], hit[(i - 1) % n_bins])
+                    if d <= nearest:
+                        sees[b, iy, ix] = True
+                        values[b, iy, ix] = abs(desired - d)
+                        state[iy, ix] = _KNOWN
+                        goal += 1
+        if goal == 0:
+            status[b] = STATUS_NO_GOAL
+            continue
+        _march(values[b], state, cost, free, nx, ny, h, keys, items)
+        _march(values[b], state, cost, fillable, nx, ny, h, keys, items)
+        rx = min(max(int(round(-ox / h)), 0), nx - 1)
+        ry = min(max(int(round(-oy / h)), 0), ny - 1)
+        status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def field_value(
+    values: NDArray[np.float64],
+    sees: NDArray[np.bool_],
+    ox: float,
+    oy: float,
+    nx: int,
+    ny: int,
+    h: float,
+    x: float,
+    y: float,
+    target_x: float,
+    target_y: float,
+    desired: float,
+) -> float:  # pragma: no cover - compiled
+    """The distance term at ``(x, y)`` from one robot's field (its row of the arrays).
+
+    Where every corner of the cell sees the target, the straight term ``|D_val - d|`` itself;
+    else the bilinear interpolation of the field, with unknown corners left out; the straight
+    term where no corner is known.
+    """
+    dx, dy = target_x - x, target_y - y
+    straight = abs(desired - math.sqrt(dx * dx + dy * dy))
+    fx = (x - ox) / h
+    fy = (y - oy) / h
+    ix = int(math.floor(fx))
+    iy = int(math.floor(fy))
+    if ix < 0 or iy < 0 or ix >= nx - 1 or iy >= ny - 1:
+        return straight
+    if sees[iy, ix] and sees[iy, ix + 1] and sees[iy + 1, ix] and sees[iy + 1, ix + 1]:
+        return straight
+    wx, wy = fx - ix, fy - iy
+    total = 0.0
+    weight = 0.0
+    for cy in range(2):
+        for cx in range(2):
+            v = values[iy + cy, ix + cx]
+            if v < np.inf:
+                w = (wx if cx else 1.0 - wx) * (wy if cy else 1.0 - wy)
+                total += w * v
+                weight += w
+    if weight <= 1e-9:
+        return straight
+    return total / weight
+
+
+@njit(cache=True, error_model="numpy")
+def _values_kernel(
+    points: NDArray[np.float64],
+    values: NDArray[np.float64],
+    sees: NDArray[np.bool_],
+    origin: NDArray[np.float64],
+    shape: NDArray[np.int64],
+    status: NDArray[np.int64],
+    h: float,
+    target_xy: NDArray[np.float64],
+    desired: float,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    for b in range(points.shape[0]):
+        for p in range(points.shape[1]):
+            x, y = points[b, p, 0], points[b, p, 1]
+            if status[b] == STATUS_OK:
+                out[b, p] = field_value(
+                    values[b],
+                    sees[b],
+                    origin[b, 0],
+                    origin[b, 1],
+                    shape[b, 0],
+                    shape[b, 1],
+                    h,
+                    x,
+                    y,
+                    target_xy[b, 0],
+                    target_xy[b, 1],
+                    desired,
+                )
+            else:
+                dx, dy = target_xy[b, 0] - x, target_xy[b, 1] - y
+                out[b, p] = abs(desired - math.sqrt(dx * dx + dy * dy))

@@ -1,0 +1,207 @@
+"""The planner's distance field against a brute-force fine-grid Dijkstra, and its guarantees."""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+
+import numpy as np
+import pytest
+
+from controllers.planning import PlannerConfig, build_fields
+from envs.geometry import capsule_clearance
+
+ROBOT_RADIUS_M = 0.25
+D_VAL_M = 1.0
+
+
+def _random_map(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A target and 3-6 walls or discs round the robot at the origin, in a 6 m box."""
+    capsules = []
+    for _ in range(rng.integers(3, 7)):
+        a = rng.uniform(-3.0, 3.0, 2)
+        if rng.random() < 0.7:
+            angle = rng.uniform(0, math.pi)
+            b = a + rng.uniform(0.8, 2.5) * np.array([math.cos(angle), math.sin(angle)])
+            capsules.append([*a, *b, 0.05])
+        else:
+            capsules.append([*a, *a, rng.uniform(0.1, 0.4)])
+    caps = np.array(capsules)
+    while True:
+        target = rng.uniform(-3.0, 3.0, 2)
+        if np.all(capsule_clearance(target, caps, 0.11) > 0):
+            return target, caps
+
+
+def _segment_hits(p: np.ndarray, q: np.ndarray, caps: np.ndarray) -> bool:
+    samples = p + np.linspace(0.0, 1.0, 200)[:, None] * (q - p)
+    return bool(np.any(capsule_clearance(samples, caps, 0.0) < 0.0))
+
+
+def _reference(
+    target: np.ndarray, caps: np.ndarray, blocked_below: float, fine: float, half: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Brute force: 16-connected Dijkstra on a grid of spacing ``fine`` over ``[-half, half]^2``
+    from every free node in sight of the target (exact segment tests), valued |D_val - d|."""
+    axis = np.arange(-half, half + 1e-9, fine)
+    xx, yy = np.meshgrid(axis, axis)
+    nodes = np.stack([xx, yy], axis=-1)
+    free = capsule_clearance(nodes, caps, ROBOT_RADIUS_M).min(axis=-1) >= blocked_below
+    dist = np.full(xx.shape, np.inf)
+    heap: list[tuple[float, int, int]] = []
+    for iy, ix in zip(*np.nonzero(free), strict=True):
+        point = nodes[iy, ix]
+        if not _segment_hits(target, point, caps):
+            dist[iy, ix] = abs(D_VAL_M - float(np.hypot(*(point - target))))
+            heap.append((dist[iy, ix], iy, ix))
+    heapq.heapify(heap)
+    moves = [
+        (dy, dx)
+        for dy in range(-2, 3)
+        for dx in range(-2, 3)
+        if (dx or dy) and math.gcd(abs(dx), abs(dy)) == 1
+    ]
+    while heap:
+        d, iy, ix = heapq.heappop(heap)
+        if d > dist[iy, ix]:
+            continue
+        for dy, dx in moves:
+            jy, jx = iy + dy, ix + dx
+            if 0 <= jy < free.shape[0] and 0 <= jx < free.shape[1] and free[jy, jx]:
+                step = fine * math.hypot(dx, dy)
+                if d + step < dist[jy, jx]:
+                    dist[jy, jx] = d + step
+                    heapq.heappush(heap, (d + step, jy, jx))
+    return axis, dist
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    target, caps = _random_map(rng)
+    config = PlannerConfig(margin_m=0.0, penalty=1.0, box_margin_m=3.5, max_extent_m=8.0)
+    h = config.resolution_m
+    fine = h / 4
+    axis, reference = _reference(target, caps, 0.75 * h, fine, 3.0)
+    fields = build_fields(
+        config,
+        target[None],
+        caps[None],
+        np.ones((1, len(caps)), dtype=bool),
+        robot_radius_m=ROBOT_RADIUS_M,
+        desired_distance_m=D_VAL_M,
+        force=True,
+    )
+    # Starts clear of the obstacles by more than a cell, where neither grid is at its edge.
+    candidates = rng.uniform(-2.5, 2.5, (400, 2))
+    clear = capsule_clearance(candidates, caps, ROBOT_RADIUS_M).min(axis=-1) > 0.75 * h + 2 * h
+    index = np.rint((candidates + 3.0) / fine).astype(int)
+    expected = reference[index[:, 1], index[:, 0]]
+    got = fields.value(candidates[None])[0]
+    finite = clear & np.isfinite(expected)
+    assert finite.sum() > 100
+    # 16-connected Dijkstra overestimates off its axes by up to 2.7%; fast marching's
+    # first-order error is a few cells. Both are allowed, nothing more.
+    error = np.abs(got[finite] - expected[finite])
+    assert np.all(error <= 2 * h + 0.03 * expected[finite]), error.max()
+
+
+def test_the_straight_distance_where_nothing_hides_the_target() -> None:
+    config = PlannerConfig()
+    target = np.array([[2.0, 0.5]])
+    caps = np.array([[[-3.0, -3.0, -3.0, 3.0, 0.05]]])
+    fields = build_fields(
+        config, target, caps, np.ones((1, 1), bool), robot_radius_m=0.25, desired_distance_m=1.0
+    )
+    assert fields.status_names() == ("straight",)
+    points = np.array([[[0.0, 0.0], [1.0, 0.2], [-0.5, 1.0]]])
+    straight = np.abs(1.0 - np.hypot(*(target[:, None] - points).transpose(2, 0, 1)))
+    np.testing.assert_array_equal(fields.value(points), straight)
+
+
+def test_the_field_leads_round_a_wall() -> None:
+    """Behind a wall the field is the way to where the target comes into sight, then to the
+    ring: longer than the straight term, shorter than the way through the wall's end."""
+    target = np.array([[-2.0, 0.0]])
+    caps = np.array([[[-1.0, -1.5, -1.0, 1.0, 0.05]]])
+    fields = build_fields(
+        PlannerConfig(margin_m=0.0, penalty=1.0), target, caps, np.ones((1, 1), bool),
+        robot_radius_m=0.25, desired_distance_m=1.0,
+    )
+    assert fields.status_names() == ("ok",)
+    value = float(fields.value(np.zeros((1, 1, 2)))[0, 0])
+    corner = np.array([-1.0, 1.0 + 0.05 + 0.25])
+    through_the_end = np.hypot(*corner) + np.hypot(*(target[0] - corner)) - 1.0
+    # The target comes into sight beyond the line from it past the wall's upper end, the
+    # nearer one from the robot.
+    end = np.array([-1.0, 1.05])
+    toward = (end - target[0]) / np.hypot(*(end - target[0]))
+    to_sight = abs(float(target[0, 0] * toward[1] - target[0, 1] * toward[0]))
+    # Within the tolerance of the Dijkstra comparison above: first-order fast marching is
+    # least accurate next to a corner, where the front is not smooth.
+    assert to_sight < value < through_the_end + 2 * 0.1 + 0.03 * through_the_end
+    gradient = fields.gradient(np.zeros((1, 2)))[0]
+    assert gradient[1] < 0  # downhill is upwards, round the nearer end
+
+
+def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
+    box = [(-3.0, -1.0, -1.0, -1.0), (-1.0, -1.0, -1.0, 1.0), (-1.0, 1.0, -3.0, 1.0),
+           (-3.0, 1.0, -3.0, -1.0)]
+    caps = np.array([[[*segment, 0.05] for segment in box]])
+    target = np.array([[-2.0, 0.0]])
+    start = time.perf_counter()
+    fields = build_fields(
+        PlannerConfig(), target, caps, np.ones((1, 4), bool), robot_radius_m=0.25,
+        desired_distance_m=1.0,
+    )
+    assert time.perf_counter() - start < 30.0  # the first call compiles; a hang never returns
+    assert fields.status_names() == ("unreachable",)
+    # The caller falls back to the straight distance.
+    assert fields.value(np.zeros((1, 1, 2)))[0, 0] == pytest.approx(abs(1.0 - 2.0))
+    assert len(fields.path(np.zeros(2))) == 0
+
+
+def test_a_target_inside_an_obstacle_has_no_goal() -> None:
+    caps = np.array([[[1.5, 0.0, 1.5, 0.0, 0.5]]])
+    fields = build_fields(
+        PlannerConfig(), np.array([[1.5, 0.0]]), caps, np.ones((1, 1), bool),
+        robot_radius_m=0.25, desired_distance_m=1.0,
+    )
+    assert fields.status_names() == ("no_goal",)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    target, caps = _random_map(rng)
+    config = PlannerConfig(box_margin_m=3.5, max_extent_m=8.0)
+    h = config.resolution_m
+    fields = build_fields(
+        config, target[None], caps[None], np.ones((1, len(caps)), bool),
+        robot_radius_m=ROBOT_RADIUS_M, desired_distance_m=D_VAL_M, force=True,
+    )
+    starts = rng.uniform(-2.5, 2.5, (40, 2))
+    starts = starts[capsule_clearance(starts, caps, ROBOT_RADIUS_M).min(axis=-1) > h]
+    walked = 0
+    for start in starts:
+        path = fields.path(start)
+        if len(path) < 2:
+            continue
+        walked += 1
+        dense = (path[:-1, None] + np.linspace(0, 1, 20)[None, :, None] * np.diff(path, axis=0)[
+            :, None
+        ]).reshape(-1, 2)
+        assert capsule_clearance(dense, caps, ROBOT_RADIUS_M).min() >= 0.0
+        # It ends where the target is in sight.
+        assert not _segment_hits(target, path[-1], caps)
+    assert walked > 0
+
+
+def test_planner_config_names_the_bad_field() -> None:
+    with pytest.raises(ValueError, match="PlannerConfig.resolution_m"):
+        PlannerConfig(resolution_m=0.0)
+    with pytest.raises(ValueError, match="PlannerConfig.penalty"):
+        PlannerConfig(penalty=0.5)
+    with pytest.raises(ValueError, match="PlannerConfig.max_extent_m"):
+        PlannerConfig(max_extent_m=0.2)
