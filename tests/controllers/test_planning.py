@@ -131,7 +131,8 @@ def test_the_field_leads_round_a_wall() -> None:
     )
     assert fields.status_names() == ("ok",)
     value = float(fields.value(np.zeros((1, 1, 2)))[0, 0])
-    corner = np.array([-1.0, 1.0 + 0.05 + 0.25])
+    # Nodes are free from a clearance of 0.75 h = 0.075 m.
+    corner = np.array([-1.0, 1.0 + 0.05 + 0.25 + 0.075])
     through_the_end = np.hypot(*corner) + np.hypot(*(target[0] - corner)) - 1.0
     # The target comes into sight beyond the line from it past the wall's upper end, the
     # nearer one from the robot.
