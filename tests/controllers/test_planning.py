@@ -182,8 +182,10 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
         config, target[None], caps[None], np.ones((1, len(caps)), bool),
         robot_radius_m=ROBOT_RADIUS_M, desired_distance_m=D_VAL_M, force=True,
     )
-    starts = rng.uniform(-2.5, 2.5, (40, 2))
+    starts = rng.uniform(-2.5, 2.5, (400, 2))
     starts = starts[capsule_clearance(starts, caps, ROBOT_RADIUS_M).min(axis=-1) > h]
+    # Starts the target is hidden from, where a path has somewhere to go.
+    starts = [start for start in starts if _segment_hits(target, start, caps)][:30]
     walked = 0
     for start in starts:
         path = fields.path(start)
