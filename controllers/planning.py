@@ -1,4 +1,4 @@
-"""Obstacle-aware distance to the ring: a fast-marching distance field over one robot's map.
+"""Obstacle-aware distance to the ring: a grid distance field over one robot's map.
 
 The NMPFC's distance term and the APF's attraction pull straight at the target, so a wall
 between the robot and the target, a U round the target or a door in a wall is a local minimum
@@ -13,20 +13,20 @@ the robot, world axes):
 - A grid of spacing ``resolution_m`` over the box round the robot, the target and the known
   capsules, clipped to ``max_extent_m``.
 - Each node's clearance from a disc of the robot's radius to the capsules. Nodes with clearance
-  below ``0.75 * resolution_m`` are *blocked*: a segment between two 8-neighbours, both clear by
-  that much, keeps a clearance of at least 0, so a path along the grid never brings the robot's
-  centre closer than its radius to a capsule. Nodes clear by less than ``margin_m`` are crossed at
-  ``penalty`` times the cost, so paths keep the margin where there is room and still use a door
-  where there is not.
+  below ``1.12 * resolution_m`` are *blocked*: a move of the search is at most ``sqrt(5)`` cells
+  long, so a segment between two free nodes keeps a clearance of at least 0, and a path along
+  the grid never brings the robot's centre closer than its radius to a capsule. Nodes clear by
+  less than ``margin_m`` cost ``penalty`` times more, so paths keep the margin where there is
+  room and still use a door where there is not.
 - The *goal*: nodes that see the target (the segment to it crosses no capsule) take the value of
   the straight distance term ``|D_val - d|``: from there the robot reaches the ring along the
   line of sight. The ring is where the robot must be, and a ring point behind a wall is no
   use to a camera.
-- Fast marching (Sethian's first-order upwind scheme, 4-neighbour, one heap) from the goal
-  solves the eikonal equation ``|grad T| = cost`` outwards, so ``T(x)`` is the length of the
-  shortest path from ``x`` to the ring with the final straight leg. Unlike an 8-connected
-  Dijkstra, whose distances overestimate by up to 8% off the grid's axes, its error does not
-  grow with the angle.
+- A 16-connected Dijkstra from the goal outwards, so ``T(x)`` is the length of the shortest path
+  from ``x`` to the ring with the final straight leg. Its moves overestimate a straight line by
+  at most 2.7% (8-connected: 8.2%). First-order fast marching was tried first: near an
+  obstacle's end, where the front starts as from a point, it overestimated by 5 cells at
+  0.1 m against a fine-grid reference, so the simpler search is also the more accurate here.
 - Blocked nodes are filled afterwards from the free ones (never the other way), so a robot that
   drifts close to a wall still reads a finite value that leads it out; nodes inside a capsule
   stay unknown.
@@ -62,6 +62,9 @@ PLAN_STATUSES: tuple[str, ...] = ("straight", "ok", "unreachable", "no_goal")
 
 _BOX_ROUNDS = 3
 """Rounds of growing a grid's box by the capsules near it."""
+_FREE_CLEARANCE_CELLS = 1.12
+"""Nodes are free from this clearance, in cells: more than half the longest move (sqrt(5) / 2),
+so a move between two free nodes never brings the robot into contact."""
 _FAR = 0
 _TRIAL = 1
 _KNOWN = 2
@@ -123,7 +126,7 @@ class DistanceFields:
     sees_target: NDArray[np.bool_]
     """``(B, NY, NX)`` nodes in the goal: free and in sight of the target."""
     free: NDArray[np.bool_]
-    """``(B, NY, NX)`` nodes a path may use (clear of every capsule by ``0.75 h``)."""
+    """``(B, NY, NX)`` nodes a path may use (clear of every capsule by ``1.12 h``)."""
     origin: NDArray[np.float64]
     """``(B, 2)`` position of node ``(0, 0)`` (m)."""
     shape: NDArray[np.int64]
@@ -189,7 +192,7 @@ class DistanceFields:
 
     def path(self, start: NDArray[np.float64], row: int = 0) -> NDArray[np.float64]:
         """The grid path ``(P, 2)`` from ``start`` (robot frame) to the goal, by steepest descent
-        over 8-neighbours; empty when the start's node is blocked or unknown."""
+        over the search's moves; empty when the start's node is blocked or unknown."""
         h = self.resolution_m
         nx, ny = int(self.shape[row, 0]), int(self.shape[row, 1])
         values = self.values[row]
@@ -203,17 +206,10 @@ class DistanceFields:
         points = [(ix, iy)]
         while not self.sees_target[row, iy, ix]:
             best, best_value = (ix, iy), values[iy, ix]
-            for oy in (-1, 0, 1):
-                for ox in (-1, 0, 1):
-                    jx, jy = ix + ox, iy + oy
-                    if (
-                        (ox or oy)
-                        and 0 <= jx < nx
-                        and 0 <= jy < ny
-                        and free[jy, jx]
-                        and values[jy, jx] < best_value
-                    ):
-                        best, best_value = (jx, jy), values[jy, jx]
+            for ox, oy in _MOVES:
+                jx, jy = ix + int(ox), iy + int(oy)
+                if 0 <= jx < nx and 0 <= jy < ny and free[jy, jx] and values[jy, jx] < best_value:
+                    best, best_value = (jx, jy), values[jy, jx]
             if best == (ix, iy):
                 break
             ix, iy = best
@@ -427,38 +423,26 @@ def _heap_pop(
     return size
 
 
-@njit(cache=True, error_model="numpy")
-def _eikonal_update(
-    values: NDArray[np.float64],
-    state: NDArray[np.int8],
-    ix: int,
-    iy: int,
-    nx: int,
-    ny: int,
-    step: float,
-) -> float:  # pragma: no cover - compiled
-    """First-order upwind solution at node (ix, iy) from its known 4-neighbours."""
-    a = np.inf
-    if ix > 0 and state[iy, ix - 1] == _KNOWN:
-        a = values[iy, ix - 1]
-    if ix < nx - 1 and state[iy, ix + 1] == _KNOWN:
-        a = min(a, values[iy, ix + 1])
-    b = np.inf
-    if iy > 0 and state[iy - 1, ix] == _KNOWN:
-        b = values[iy - 1, ix]
-    if iy < ny - 1 and state[iy + 1, ix] == _KNOWN:
-        b = min(b, values[iy + 1, ix])
-    if a > b:
-        a, b = b, a
-    if not a < np.inf:
-        return np.inf
-    if b - a >= step:
-        return a + step
-    return 0.5 * (a + b + math.sqrt(2.0 * step * step - (a - b) * (a - b)))
+# 16-connected moves (every step to a node within two cells whose offset is not a multiple of
+# a shorter one): the path length along them overestimates a straight line by at most 2.7%
+# (midway between two move directions 26.6 degrees apart), where 8-connected Dijkstra
+# overestimates by up to 8.2%.
+_MOVES = np.array(
+    [
+        (dx, dy)
+        for dy in range(-2, 3)
+        for dx in range(-2, 3)
+        if (dx or dy) and math.gcd(abs(dx), abs(dy)) == 1
+    ],
+    dtype=np.int64,
+)
+_MOVE_LENGTHS = np.hypot(_MOVES[:, 0], _MOVES[:, 1])
+_STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
+_STEP_LENGTHS = np.ones(4)
 
 
 @njit(cache=True, error_model="numpy")
-def _march(
+def _dijkstra(
     values: NDArray[np.float64],
     state: NDArray[np.int8],
     cost: NDArray[np.float64],
@@ -466,20 +450,19 @@ def _march(
     nx: int,
     ny: int,
     h: float,
+    moves: NDArray[np.int64],
+    lengths: NDArray[np.float64],
     keys: NDArray[np.float64],
     items: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
-    """Fast marching from the known nodes into the ``allowed`` ones."""
+    """Dijkstra from the known nodes into the ``allowed`` ones; a move costs its length times
+    the mean cost factor of its two ends."""
     size = 0
     for iy in range(ny):
         for ix in range(nx):
             if state[iy, ix] == _KNOWN:
-                for ox, oy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                    jx, jy = ix + ox, iy + oy
-                    if 0 <= jx < nx and 0 <= jy < ny and state[jy, jx] == _FAR and allowed[jy, jx]:
-                        state[jy, jx] = _TRIAL
-                        values[jy, jx] = _eikonal_update(values, state, jx, jy, nx, ny, h * cost[jy, jx])
-                        size = _heap_push(keys, items, size, values[jy, jx], jy * nx + jx)
+                size = _heap_push(keys, items, size, values[iy, ix], iy * nx + ix)
+                state[iy, ix] = _TRIAL
     while size > 0:
         size = _heap_pop(keys, items, size)
         key, item = keys[size], items[size]
@@ -487,25 +470,28 @@ def _march(
         if state[iy, ix] == _KNOWN or key > values[iy, ix]:
             continue
         state[iy, ix] = _KNOWN
-        for ox, oy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            jx, jy = ix + ox, iy + oy
-            if 0 <= jx < nx and 0 <= jy < ny and state[jy, jx] != _KNOWN and allowed[jy, jx]:
-                update = _eikonal_update(values, state, jx, jy, nx, ny, h * cost[jy, jx])
-                if update < values[jy, jx]:
-                    values[jy, jx] = update
-                    state[jy, jx] = _TRIAL
-                    if size == keys.shape[0]:
-                        # Lazy deletion leaves stale entries; compact them when full.
-                        kept = 0
-                        for e in range(size):
-                            ey, ex = items[e] // nx, items[e] % nx
-                            if state[ey, ex] != _KNOWN and keys[e] <= values[ey, ex]:
-                                keys[kept], items[kept] = keys[e], items[e]
-                                kept += 1
-                        size = 0
-                        for e in range(kept):
-                            size = _heap_push(keys, items, size, keys[e], items[e])
-                    size = _heap_push(keys, items, size, update, jy * nx + jx)
+        for m in range(moves.shape[0]):
+            jx, jy = ix + moves[m, 0], iy + moves[m, 1]
+            if not (0 <= jx < nx and 0 <= jy < ny) or state[jy, jx] == _KNOWN:
+                continue
+            if not allowed[jy, jx]:
+                continue
+            update = key + h * lengths[m] * 0.5 * (cost[iy, ix] + cost[jy, jx])
+            if update < values[jy, jx]:
+                values[jy, jx] = update
+                state[jy, jx] = _TRIAL
+                if size == keys.shape[0]:
+                    # Lazy deletion leaves stale entries; drop them when the heap is full.
+                    kept = 0
+                    for e in range(size):
+                        ey, ex = items[e] // nx, items[e] % nx
+                        if state[ey, ex] != _KNOWN and keys[e] <= values[ey, ex]:
+                            keys[kept], items[kept] = keys[e], items[e]
+                            kept += 1
+                    size = 0
+                    for e in range(kept):
+                        size = _heap_push(keys, items, size, keys[e], items[e])
+                size = _heap_push(keys, items, size, update, jy * nx + jx)
 
 
 @njit(cache=True, error_model="numpy")
@@ -615,7 +601,7 @@ def _fields_kernel(
     status: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
     side_y, side_x = values.shape[1], values.shape[2]
-    blocked_below = 0.75 * h
+    blocked_below = _FREE_CLEARANCE_CELLS * h
     # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
     # than one grid step, which the 4-neighbour fill of blocked nodes cannot jump.
     inside_below = -robot_radius - 0.6 * h
@@ -624,7 +610,7 @@ def _fields_kernel(
     free = np.empty((side_y, side_x), dtype=np.bool_)
     fillable = np.empty((side_y, side_x), dtype=np.bool_)
     state = np.empty((side_y, side_x), dtype=np.int8)
-    capacity = 4 * side_y * side_x
+    capacity = 16 * side_y * side_x
     keys = np.empty(capacity)
     items = np.empty(capacity, dtype=np.int64)
     n_bins = 720
@@ -735,8 +721,11 @@ def _fields_kernel(
         if goal == 0:
             status[b] = STATUS_NO_GOAL
             continue
-        _march(values[b], state, cost, free, nx, ny, h, keys, items)
-        _march(values[b], state, cost, fillable, nx, ny, h, keys, items)
+        _dijkstra(values[b], state, cost, free, nx, ny, h, _MOVES, _MOVE_LENGTHS, keys, items)
+        # Blocked nodes are filled by single steps only, which cannot cross a capsule's core.
+        _dijkstra(
+            values[b], state, cost, fillable, nx, ny, h, _STEPS, _STEP_LENGTHS, keys, items
+        )
         rx = min(max(int(round(-ox / h)), 0), nx - 1)
         ry = min(max(int(round(-oy / h)), 0), ny - 1)
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE

@@ -17,10 +17,24 @@ D_VAL_M = 1.0
 
 
 def _random_map(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A target and 3-6 walls or discs round the robot at the origin, in a 6 m box."""
+    """A target and 3-6 walls or discs round the robot at the origin, in a 6 m box, and a wall
+    across the middle of the straight way from the robot to the target."""
+    while True:
+        target, caps = _random_obstacles(rng)
+        middle = target / 2
+        across = np.array([-target[1], target[0]]) / np.hypot(*target)
+        half = rng.uniform(0.6, 1.4)
+        wall = [*(middle - half * across), *(middle + half * across), 0.05]
+        caps = np.concatenate([caps, [wall]])
+        clear = capsule_clearance(np.stack([np.zeros(2), target]), caps, 0.0).min(axis=-1)
+        if np.hypot(*target) > 1.5 and clear[0] > 0.5 and clear[1] > 0.11:
+            return target, caps
+
+
+def _random_obstacles(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     capsules = []
     for _ in range(rng.integers(3, 7)):
-        a = rng.uniform(-3.0, 3.0, 2)
+        a = rng.uniform(-2.5, 2.5, 2)
         if rng.random() < 0.7:
             angle = rng.uniform(0, math.pi)
             b = a + rng.uniform(0.8, 2.5) * np.array([math.cos(angle), math.sin(angle)])
@@ -29,9 +43,15 @@ def _random_map(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
             capsules.append([*a, *a, rng.uniform(0.1, 0.4)])
     caps = np.array(capsules)
     while True:
-        target = rng.uniform(-3.0, 3.0, 2)
+        target = rng.uniform(-2.3, 2.3, 2)
         if np.all(capsule_clearance(target, caps, 0.11) > 0):
             return target, caps
+
+
+_BOX = np.array(
+    [[-2.9, -2.9, 2.9, -2.9, 0.05], [2.9, -2.9, 2.9, 2.9, 0.05], [2.9, 2.9, -2.9, 2.9, 0.05],
+     [-2.9, 2.9, -2.9, -2.9, 0.05]]
+)
 
 
 def _segment_hits(p: np.ndarray, q: np.ndarray, caps: np.ndarray) -> bool:
@@ -78,12 +98,18 @@ def _reference(
 
 @pytest.mark.parametrize("seed", range(4))
 def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
+    """Between two brute-force references on a grid four times finer: one with the planner's
+    clearance (a lower bound: it also passes gaps narrower than a coarse cell), one with a cell
+    more (an upper bound: every gap it passes holds a coarse node)."""
     rng = np.random.default_rng(seed)
     target, caps = _random_map(rng)
+    # Closed by walls, as the field is, so that both grids cover the whole free space.
+    caps = np.concatenate([caps, _BOX])
     config = PlannerConfig(margin_m=0.0, penalty=1.0, box_margin_m=3.5, max_extent_m=8.0)
     h = config.resolution_m
     fine = h / 4
-    axis, reference = _reference(target, caps, 0.75 * h, fine, 3.0)
+    _, loose = _reference(target, caps, 1.12 * h, fine, 3.0)
+    _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0)
     fields = build_fields(
         config,
         target[None],
@@ -93,18 +119,27 @@ def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
         desired_distance_m=D_VAL_M,
         force=True,
     )
-    # Starts clear of the obstacles by more than a cell, where neither grid is at its edge.
-    candidates = rng.uniform(-2.5, 2.5, (400, 2))
-    clear = capsule_clearance(candidates, caps, ROBOT_RADIUS_M).min(axis=-1) > 0.75 * h + 2 * h
+    candidates = rng.uniform(-2.4, 2.4, (400, 2))
+    clear = capsule_clearance(candidates, caps, ROBOT_RADIUS_M).min(axis=-1) > 1.12 * h + 2 * h
     index = np.rint((candidates + 3.0) / fine).astype(int)
-    expected = reference[index[:, 1], index[:, 0]]
+    lower = loose[index[:, 1], index[:, 0]]
+    upper = tight[index[:, 1], index[:, 0]]
     got = fields.value(candidates[None])[0]
-    finite = clear & np.isfinite(expected)
-    assert finite.sum() > 100
-    # 16-connected Dijkstra overestimates off its axes by up to 2.7%; fast marching's
-    # first-order error is a few cells. Both are allowed, nothing more.
-    error = np.abs(got[finite] - expected[finite])
-    assert np.all(error <= 2 * h + 0.03 * expected[finite]), error.max()
+    reached = fields.status_names()[0] == "ok"
+    robot = int(round(3.0 / fine))
+    # Where the robot's way to the ring needs a gap of about one cell, either answer is right.
+    if np.isfinite(tight[robot, robot]):
+        assert reached
+    if not np.isfinite(loose[robot, robot]):
+        assert fields.status_names()[0] == "unreachable"
+    if not reached:
+        return
+    compared = clear & np.isfinite(upper)
+    assert compared.sum() > 100
+    # The grid's resolution: a cell, plus the 2.7% a 16-connected search allows off its axes.
+    tolerance = h + 0.03 * upper[compared]
+    assert np.all(got[compared] >= lower[compared] - tolerance)
+    assert np.all(got[compared] <= upper[compared] + tolerance)
 
 
 def test_the_straight_distance_where_nothing_hides_the_target() -> None:
@@ -131,8 +166,8 @@ def test_the_field_leads_round_a_wall() -> None:
     )
     assert fields.status_names() == ("ok",)
     value = float(fields.value(np.zeros((1, 1, 2)))[0, 0])
-    # Nodes are free from a clearance of 0.75 h = 0.075 m.
-    corner = np.array([-1.0, 1.0 + 0.05 + 0.25 + 0.075])
+    # Nodes are free from a clearance of 1.12 h = 0.112 m.
+    corner = np.array([-1.0, 1.0 + 0.05 + 0.25 + 0.112])
     through_the_end = np.hypot(*corner) + np.hypot(*(target[0] - corner)) - 1.0
     # The target comes into sight beyond the line from it past the wall's upper end, the
     # nearer one from the robot.
@@ -185,7 +220,7 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
     starts = rng.uniform(-2.5, 2.5, (400, 2))
     starts = starts[capsule_clearance(starts, caps, ROBOT_RADIUS_M).min(axis=-1) > h]
     # Starts the target is hidden from, where a path has somewhere to go.
-    starts = [start for start in starts if _segment_hits(target, start, caps)][:30]
+    starts = [np.zeros(2)] + [s for s in starts if _segment_hits(target, s, caps)][:30]
     walked = 0
     for start in starts:
         path = fields.path(start)
