@@ -3,9 +3,9 @@
 ``python -m train ablation --scenario paper_wall --episodes N`` evaluates the NMPFC with the mate
 and obstacle terms in the linear form (eq. 5, 6: the paper's proposal), the inverse-square form
 (eq. 4) and the classic repulsive potential (eq. 2), each with protection zones on and off, plus
-the paper's pure cost without the detour (see ``controllers.nmpfc``), and writes a markdown
-table. The paper claims the linear form keeps robots apart better than eq. (4); the table says
-what we find.
+the distance term measured three ways (``NMPFCConfig.distance_path``: the planner's geodesic,
+the one-obstacle detour, the paper's straight distance), and writes a markdown table. The paper
+claims the linear form keeps robots apart better than eq. (4); the table says what we find.
 """
 
 from __future__ import annotations
@@ -47,17 +47,21 @@ class Variant:
     name: str
     avoidance_form: AvoidanceForm
     protection_zones: bool
-    detour: bool = True
+    distance_path: str = "geodesic"
 
 
 def variants() -> list[Variant]:
-    """Every form with protection zones on and off, and the paper's cost without the detour."""
+    """Every form with protection zones on and off (geodesic distance), then the linear form
+    with the detour and with the paper's straight distance."""
     out = [
         Variant(f"{form}, zones {'on' if zones else 'off'}", form, zones)
         for form in AVOIDANCE_FORMS
         for zones in (True, False)
     ]
-    out.append(Variant("linear, zones on, no detour (paper's cost only)", "linear", True, False))
+    out.append(Variant("linear, zones on, detour (one obstacle)", "linear", True, "detour"))
+    out.append(
+        Variant("linear, zones on, straight distance (paper's cost only)", "linear", True, "straight")
+    )
     return out
 
 
@@ -85,8 +89,8 @@ def ablation(args: AblationArgs) -> list[dict[str, Any]]:
             criteria=args.criteria,
         )
 
-        def factory(env: TargetTrackingEnv, detour: bool = variant.detour) -> dict[str, Any]:
-            return {a: NMPFC.from_env(env, detour=detour) for a in env.possible_agents}
+        def factory(env: TargetTrackingEnv, path: str = variant.distance_path) -> dict[str, Any]:
+            return {a: NMPFC.from_env(env, distance_path=path) for a in env.possible_agents}
 
         result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
         rows.append({"variant": variant.name, **result})

@@ -6,9 +6,15 @@ protection-zone weights from the clearances now, minimises eq. (1) over the ``Nc
 iRprop- warm-started from its previous solution shifted by one period, and applies the first
 control. Build once, then step cheaply: the rollout plan and the compiled kernels are reused.
 
+Search (``search`` status, through :meth:`NMPFC.predict`): when the CTE has no track of the
+target (``target_known == 0``), the robot drives to a search goal (:mod:`controllers.search`:
+its last estimate, then its share of a lattice over the field) with the same cost, the target
+replaced by the goal and the covariance and position terms off, until anyone sees the target.
+
 Safe stops instead of an optimised command (the zero command, counted in :attr:`NMPFC.stats`):
 
-- ``no_target``: the CTE has no track of the target (``target_known == 0``); the robot holds still.
+- ``no_target``: the CTE has no track of the target and no search goal was given (a bare
+  :meth:`NMPFC.solve_batch`, or ``search=None``); the robot holds still.
 - ``nonfinite_observation``: the observation holds NaN or inf. The controller does not raise,
   because one robot's corrupted message must not stop a team's episode; it stops that robot.
 - ``nonfinite_solution``: the solver's cost or controls are not finite.
@@ -17,22 +23,25 @@ Safe stops instead of an optimised command (the zero command, counted in :attr:`
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from controllers.nmpfc.cost import Objective
-from controllers.nmpfc.model import Predictor, Scene
+from controllers.nmpfc.model import DISTANCE_PATHS, Predictor, Scene
 from controllers.nmpfc.solver import BatchObjective, RpropSettings, irprop_minus, shift_controls
+from controllers.planning import PlannerConfig
+from controllers.search import SearchConfig, SearchMemory
 from envs.config import EnvConfig
-from envs.cost_terms import CostParams
+from envs.cost_terms import TERM_KEYS, CostParams
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
 from envs.scenario import Scenario
 from envs.sensing import NoiseModel
 
 STATUS_OK = "ok"
+STATUS_SEARCH = "search"
 STATUS_NO_TARGET = "no_target"
 STATUS_NONFINITE_OBSERVATION = "nonfinite_observation"
 STATUS_NONFINITE_SOLUTION = "nonfinite_solution"
@@ -89,11 +98,18 @@ class NMPFCConfig:
     all_starts_iterations: int = 3
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""
-    detour: bool = True
-    """Measure the distance term along a detour round an obstacle blocking the straight way to
-    the target (choice, see :mod:`controllers.nmpfc.model`); ``False`` is the paper's form."""
+    distance_path: Literal["geodesic", "detour", "straight"] = "geodesic"
+    """How the distance term measures the way to the ring (choice, see
+    :mod:`controllers.nmpfc.model`): ``geodesic`` along the shortest collision-free path through
+    the obstacles the robot observes (:mod:`controllers.planning`), ``detour`` round the nearer
+    end of the one obstacle blocking the straight way, ``straight`` the paper's form."""
     detour_margin_m: float = 0.3
     """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The distance field's grid and costs, for ``distance_path="geodesic"``."""
+    search: SearchConfig | None = field(default_factory=SearchConfig)
+    """How :meth:`NMPFC.predict` searches while nobody has a track; ``None`` holds still
+    instead."""
 
     def __post_init__(self) -> None:
         for name, kind in (
@@ -101,10 +117,17 @@ class NMPFCConfig:
             ("model", OmniModel),
             ("noise", NoiseModel),
             ("start_from_stop", bool),
-            ("detour", bool),
+            ("planner", PlannerConfig),
         ):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"NMPFCConfig.{name} must be a {kind.__name__}")
+        if self.distance_path not in DISTANCE_PATHS:
+            raise ValueError(
+                f"NMPFCConfig.distance_path must be one of {DISTANCE_PATHS}, "
+                f"got {self.distance_path!r}"
+            )
+        if self.search is not None and not isinstance(self.search, SearchConfig):
+            raise ValueError("NMPFCConfig.search must be a SearchConfig or None")
         for name in (
             "prediction_start",
             "prediction_horizon",
@@ -266,13 +289,16 @@ class NMPFC:
             control_horizon=config.control_horizon,
             robot_radius_m=config.robot_radius_m,
             desired_distance_m=config.cost.desired_distance_m,
-            detour_margin_m=config.detour_margin_m if config.detour else None,
+            distance_path=config.distance_path,
+            detour_margin_m=config.detour_margin_m,
+            planner=config.planner,
         )
         self.objective = Objective(
             params=config.cost,
             noise=config.noise,
             robot_radius_m=config.robot_radius_m,
             prediction_start=config.prediction_start,
+            field_resolution_m=config.planner.resolution_m,
         )
         self._settings = config.rprop
         self._lower = np.tile(config.control_lower, config.control_horizon)
@@ -287,6 +313,7 @@ class NMPFC:
             np.float32
         )
         self._warm_starts: NDArray[np.float64] | None = None
+        self._search: SearchMemory | None = None
         self.stats = NMPFCStats()
 
     @classmethod
@@ -308,14 +335,20 @@ class NMPFC:
             "physics_substeps": env.config.physics_substeps,
             "robot_radius_m": env.scenario.robot_radius_m,
             "noise": env.config.sensor.noise,
+            "search": SearchConfig(
+                field_width_m=env.scenario.field_width_m,
+                field_height_m=env.scenario.field_height_m,
+            ),
         }
         values.update(overrides)
         return cls(NMPFCConfig(**values), env.layout)
 
     def reset(self, seed: int | None = None) -> None:
-        """Forget the warm starts (the NMPFC is deterministic: ``seed`` is unused)."""
+        """Forget the warm starts and the search (the NMPFC is deterministic: ``seed`` is
+        unused)."""
         del seed
         self._warm_starts = None
+        self._search = None
 
     def predict(
         self,
@@ -337,16 +370,50 @@ class NMPFC:
         warm = self._warm_starts
         if warm is not None and warm.shape[0] != batch.shape[0]:
             warm = None
-        if warm is not None and episode_start is not None:
-            fresh = np.asarray(episode_start, dtype=bool).reshape(-1)
+        fresh = (
+            np.zeros(batch.shape[0], dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, dtype=bool).reshape(-1)
+        )
+        if warm is not None:
             warm = np.where(fresh[:, None, None], np.nan, warm)
-        result = self.solve_batch(batch, warm)
+        result = self.solve_batch(batch, warm, search=self._search_goals(batch, fresh))
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
-        planned = np.array([status == STATUS_OK for status in result.status])
+        planned = np.array([status in (STATUS_OK, STATUS_SEARCH) for status in result.status])
         self._warm_starts = np.where(
             planned[:, None, None], shift_controls(result.controls), np.nan
         )
         return (result.actions[0] if single else result.actions), None
+
+    def _search_goals(
+        self, observations: NDArray[np.floating], fresh: NDArray[np.bool_]
+    ) -> NDArray[np.float64] | None:
+        """Each row's search goal relative to the robot (NaN where the target is known), from
+        the controller's search memory; ``None`` when searching is off."""
+        if self.config.search is None:
+            return None
+        memory = self._search
+        if memory is None or memory.size != observations.shape[0]:
+            memory = SearchMemory(
+                self.config.search, observations.shape[0], self.config.robot_radius_m
+            )
+            self._search = memory
+        memory.forget(fresh)
+        obs = np.asarray(observations, dtype=np.float64)
+        finite = np.all(np.isfinite(obs), axis=1)
+        named = cast(
+            dict[str, NDArray[np.float64]], self.layout.unpack(np.where(finite[:, None], obs, 0.0))
+        )
+        goals = memory.goals(
+            named["self_position"],
+            named["target_known"][:, 0] > 0.5,
+            named["target_position"],
+            named["mate_position"],
+            named["mate_mask"] > 0.5,
+            named["obstacle_capsule"],
+            named["obstacle_mask"] > 0.5,
+        )
+        return np.where(finite[:, None], goals, np.nan)
 
     def solve(
         self, observation: NDArray[np.floating], warm_start: NDArray[np.float64] | None = None
@@ -366,6 +433,7 @@ class NMPFC:
         self,
         observations: NDArray[np.floating],
         warm_starts: NDArray[np.float64] | None = None,
+        search: NDArray[np.float64] | None = None,
     ) -> BatchSolveResult:
         """Solve ``B`` robots' observations ``(B, size)`` in one vectorised call.
 
@@ -376,23 +444,34 @@ class NMPFC:
             warm_starts: ``(B, Nc, 3)`` controls to start from (physical units); ``None``, or
                 a row holding NaN, starts cold from the last command held. With
                 ``start_from_stop`` the stop command is a second start.
+            search: ``(B, 2)`` search goals relative to each robot (m), used by the rows whose
+                target is unknown (status ``search``); ``None``, or a NaN row, stops those rows
+                (status ``no_target``).
         """
         nc = self.config.control_horizon
+        observations = np.asarray(observations)
+        searching = np.zeros(observations.shape[0], dtype=bool)
+        if search is not None:
+            searching = np.all(np.isfinite(search), axis=1)
+            if searching.any():
+                observations = self._with_search_goals(observations, search, searching)
         scene = self.predictor.decode(observations)
         n = scene.size
+        searching &= scene.finite
         controls = np.zeros((n, nc, 3))
         cost = np.full(n, np.nan)
         iterations = np.zeros(n, dtype=np.int64)
         status = np.full(n, STATUS_OK, dtype=object)
         status[~scene.target_known] = STATUS_NO_TARGET
+        status[searching] = STATUS_SEARCH
         status[~scene.finite] = STATUS_NONFINITE_OBSERVATION
 
-        active = np.flatnonzero(status == STATUS_OK)
+        active = np.flatnonzero((status == STATUS_OK) | (status == STATUS_SEARCH))
         if active.size:
             # Selecting every row would only copy the scene.
             sub = scene if active.size == n else scene.rows(active)
             warm = None if warm_starts is None else np.asarray(warm_starts)[active]
-            x, value, iters = self._minimise(sub, warm)
+            x, value, iters = self._minimise(sub, warm, searching[active])
             solved = x.reshape(-1, nc, 3)
             good = np.isfinite(value) & np.all(np.isfinite(x), axis=1)
             controls[active[good]] = solved[good]
@@ -400,7 +479,7 @@ class NMPFC:
             iterations[active] = iters
             status[active[~good]] = STATUS_NONFINITE_SOLUTION
 
-        stops = status != STATUS_OK
+        stops = (status != STATUS_OK) & (status != STATUS_SEARCH)
         planned = np.clip(self.config.model.command_to_action(controls[:, 0]), -1.0, 1.0)
         actions = np.where(stops[:, None], self._stop_action, planned).astype(np.float32)
         nonfinite = int(
@@ -411,6 +490,21 @@ class NMPFC:
         self.stats.nonfinite += nonfinite
         self.stats.no_target += int(np.sum(status == STATUS_NO_TARGET))
         return BatchSolveResult(controls, actions, cost, iterations, tuple(status.tolist()))
+
+    def _with_search_goals(
+        self,
+        observations: NDArray[np.floating],
+        goals: NDArray[np.float64],
+        searching: NDArray[np.bool_],
+    ) -> NDArray[np.floating]:
+        """Observations whose searching rows hold their goal as a known, still target."""
+        out = np.array(observations, copy=True)
+        slices = self.layout.slices
+        rows = np.flatnonzero(searching)
+        out[rows, slices["target_position"]] = goals[rows]
+        out[rows, slices["target_velocity"]] = 0.0
+        out[rows, slices["target_known"]] = 1.0
+        return out
 
     def cost(self, observation: NDArray[np.floating], controls: NDArray[np.float64]) -> float:
         """The cost the solver minimises, for any controls ``(Nc, 3)`` (robot frame, SI units).
@@ -432,10 +526,16 @@ class NMPFC:
         values = self._batch_objective(self.predictor.decode(obs))(points)[0]
         return values.reshape(candidates.shape[:-2])
 
-    def _batch_objective(self, scene: Scene) -> BatchObjective:
-        """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``."""
+    def _batch_objective(
+        self, scene: Scene, searching: NDArray[np.bool_] | None = None
+    ) -> BatchObjective:
+        """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``;
+        ``searching`` rows drive to their goal, without the covariance and position terms."""
         clearance = self.predictor.obstacle_clearance_now(scene)
         weights = self.objective.weights(scene, clearance)
+        if searching is not None and searching.any():
+            # The goal is no target: there is nothing to see from it or to trail behind.
+            weights[np.ix_(searching, [TERM_KEYS.index("C"), TERM_KEYS.index("P")])] = 0.0
         relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
         pruned = scene.keep_obstacles(relevant)
         nc = self.config.control_horizon
@@ -448,7 +548,10 @@ class NMPFC:
         return objective
 
     def _minimise(
-        self, scene: Scene, warm_starts: NDArray[np.float64] | None
+        self,
+        scene: Scene,
+        warm_starts: NDArray[np.float64] | None,
+        searching: NDArray[np.bool_] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
         """Run iRprop- from the warm start (or the last command held), the stop and the
         direction starts."""
@@ -458,7 +561,7 @@ class NMPFC:
             warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
         chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
-        objective = self._batch_objective(scene)
+        objective = self._batch_objective(scene, searching)
         if self._direction_moves:
             # Screen the direction starts by their cost alone (one evaluation each) and give
             # iRprop- only the best of them: most of their benefit at a fraction of the work.

@@ -23,6 +23,8 @@ from numba import njit
 from numpy.typing import NDArray
 
 from controllers.nmpfc.model import Scene
+from controllers.planning import STATUS_OK as PLAN_OK
+from controllers.planning import field_value
 from envs.cost_terms import (
     TERM_KEYS,
     CostParams,
@@ -59,6 +61,16 @@ class StageInputs(NamedTuple):
     """``(B, Np, 2)`` the detour point where blocked, else the target (m)."""
     detour_remaining_m: NDArray[np.float64]
     """``(B, Np)`` path length left after the detour point (m)."""
+    field_values: NDArray[np.float64]
+    """``(B, NY, NX)`` distance fields to the ring (m)."""
+    field_sees: NDArray[np.bool_]
+    """``(B, NY, NX)`` field nodes in sight of the target."""
+    field_origin: NDArray[np.float64]
+    """``(B, 2)`` field node ``(0, 0)`` (m)."""
+    field_shape: NDArray[np.int64]
+    """``(B, 2)`` field nodes along x and y."""
+    field_status: NDArray[np.int64]
+    """``(B,)`` plan status; the field is read where it is ``ok``."""
     mates_xy: NDArray[np.float64]
     """``(B, Np, M, 2)`` predicted mates (m)."""
     mate_mask: NDArray[np.bool_]
@@ -81,6 +93,7 @@ class StageInputs(NamedTuple):
     avoidance_form: int
     min_clearance_m: float
     robot_radius_m: float
+    field_resolution_m: float
 
 
 @dataclass(frozen=True)
@@ -95,6 +108,8 @@ class Objective:
     """Robot radius: clearances are measured from the robot's surface (m)."""
     prediction_start: int
     """N1: the first predicted step summed (1-based)."""
+    field_resolution_m: float = 0.1
+    """Grid spacing of the scenes' distance fields (m)."""
 
     def weights(
         self, scene: Scene, obstacle_clearance_now: NDArray[np.float64]
@@ -133,6 +148,7 @@ class Objective:
             avoidance_form_index(params),
             params.min_clearance_m,
             self.robot_radius_m,
+            self.field_resolution_m,
         )
 
     def stage_inputs(self, scene: Scene) -> StageInputs:
@@ -143,6 +159,11 @@ class Objective:
             scene.blocked,
             scene.attraction_anchor,
             scene.detour_remaining_m,
+            scene.field_values,
+            scene.field_sees,
+            scene.field_origin,
+            scene.field_shape,
+            scene.field_status,
             scene.mates_xy,
             scene.mate_mask,
             scene.capsules,
@@ -216,15 +237,33 @@ def _stage_values(
         dx, dy, mates_information, stage.noise_coefficients, stage.single_robot_determinant
     )
 
-    # Where the way is blocked (see controllers.nmpfc.model) the path runs through the detour
-    # point g: the point on the ray from the robot through g at distance |g - x| + |target - g|
-    # stands for the target, so distance_value measures abs(D_val - path length).
-    point_x, point_y = stage.attraction_anchor[b, i, 0], stage.attraction_anchor[b, i, 1]
-    if stage.blocked[b]:
-        away_x, away_y = point_x - x, point_y - y
-        scale = stage.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
-        point_x, point_y = point_x + away_x * scale, point_y + away_y * scale
-    distance = distance_value(point_x - x, point_y - y, stage.desired_distance_m)
+    if stage.field_status[b] == PLAN_OK:
+        # The geodesic distance term, read from the robot's field (controllers.planning).
+        distance = field_value(
+            stage.field_values[b],
+            stage.field_sees[b],
+            stage.field_origin[b, 0],
+            stage.field_origin[b, 1],
+            stage.field_shape[b, 0],
+            stage.field_shape[b, 1],
+            stage.field_resolution_m,
+            x,
+            y,
+            stage.target_xy[b, i, 0],
+            stage.target_xy[b, i, 1],
+            stage.desired_distance_m,
+        )
+    else:
+        # Where the way is blocked (see controllers.nmpfc.model) the path runs through the
+        # detour point g: the point on the ray from the robot through g at distance
+        # |g - x| + |target - g| stands for the target, so distance_value measures
+        # abs(D_val - path length).
+        point_x, point_y = stage.attraction_anchor[b, i, 0], stage.attraction_anchor[b, i, 1]
+        if stage.blocked[b]:
+            away_x, away_y = point_x - x, point_y - y
+            scale = stage.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
+            point_x, point_y = point_x + away_x * scale, point_y + away_y * scale
+        distance = distance_value(point_x - x, point_y - y, stage.desired_distance_m)
 
     orientation = orientation_value(theta, dx, dy)
     position = position_value(

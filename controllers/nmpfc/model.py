@@ -11,14 +11,23 @@ world axes. Over the prediction horizon (steps ``1..Np`` of ``control_period_s``
 - the target moves at its CTE velocity;
 - obstacles are static during the horizon, as in the paper (section 4.2).
 
-Detour (choice, ``NMPFCConfig.detour``): the attraction of eq. (1) pulls straight at the target,
-so a wall between robot and target is a local minimum of the cost that no short horizon escapes
-(the APF trap; the paper leaves "path planner" escapes to future work). When the straight path to
-the ring at ``D_val`` around the target is blocked by an obstacle, the predictor picks the shorter
-way round that obstacle's nearer end, a *detour point* ``g`` kept ``detour_margin_m`` clear of
-it, and the distance term then measures the path length ``|g - x| + |target - g|`` instead of
-``|target - x|`` (see :mod:`controllers.nmpfc.cost`). Only the nearest blocking obstacle is
-rounded; a fully enclosed target can still trap the robot.
+The distance term's path (choice, ``NMPFCConfig.distance_path``): the attraction of eq. (1) pulls
+straight at the target, so a wall between robot and target is a local minimum of the cost that
+no short horizon escapes (the APF trap; the paper leaves "path planner" escapes to future work).
+
+- ``geodesic`` (the default): the predictor builds the robot's distance field to the ring
+  (:mod:`controllers.planning`) once per control step from the capsules it observes, and the
+  distance term reads it at every predicted position: the length of the shortest collision-free
+  path to where the robot sees the target, then along the line of sight to the ring. Concave
+  walls, corners and doors are handled alike; where nothing can hide the target it is the
+  paper's term exactly.
+- ``detour``: when the straight path to the ring at ``D_val`` around the target is blocked by an
+  obstacle, the predictor picks the shorter way round that obstacle's nearer end, a *detour
+  point* ``g`` kept ``detour_margin_m`` clear of it, and the distance term then measures the
+  path length ``|g - x| + |target - g|`` instead of ``|target - x|`` (see
+  :mod:`controllers.nmpfc.cost`). Only the nearest blocking obstacle is rounded, so the inside
+  of a U or an L traps the robot; kept for the ablation.
+- ``straight``: the paper's term, ``|D_val - |target - x||``.
 
 Mate and obstacle slots are compacted (real slots first, the batch cut to the most any row needs)
 so padded slots cost nothing; masked slots contribute exactly zero to every term, so compaction
@@ -34,6 +43,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from controllers.planning import PlannerConfig, build_fields
 from envs.geometry import capsule_clearance
 from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate
 from envs.layout import ObservationLayout
@@ -78,6 +88,18 @@ class Scene:
     """``(B, Np)`` ``|target - g|`` at each step where blocked, else 0 (m)."""
     attraction_anchor: NDArray[np.float64]
     """``(B, Np, 2)`` ``g`` where blocked, else the predicted target (m)."""
+    field_values: NDArray[np.float64]
+    """``(B, NY, NX)`` each robot's distance field to the ring (m), see
+    :class:`controllers.planning.DistanceFields`."""
+    field_sees: NDArray[np.bool_]
+    """``(B, NY, NX)`` the field's nodes in sight of the target."""
+    field_origin: NDArray[np.float64]
+    """``(B, 2)`` the field's node ``(0, 0)`` (m)."""
+    field_shape: NDArray[np.int64]
+    """``(B, 2)`` the field's nodes along x and y."""
+    field_status: NDArray[np.int64]
+    """``(B,)`` plan status code (:data:`controllers.planning.PLAN_STATUSES`); the distance term
+    reads the field only where it is ``ok``."""
 
     @property
     def size(self) -> int:
@@ -130,6 +152,10 @@ def _segment_gap(first: NDArray[np.float64], second: NDArray[np.float64]) -> NDA
     return np.where(crossing, 0.0, ends)
 
 
+DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
+"""Ways the distance term measures the way to the ring (see the module docstring)."""
+
+
 class Predictor:
     """Decodes observations and predicts the robot's poses over the horizon.
 
@@ -145,8 +171,9 @@ class Predictor:
         control_horizon: Nc (steps).
         robot_radius_m: robot radius, for the detour's clearances (m).
         desired_distance_m: D_val, the ring the detour leads to (m).
-        detour_margin_m: clearance kept when rounding an obstacle end (m); ``None`` turns
-            detours off.
+        distance_path: ``geodesic``, ``detour`` or ``straight`` (see the module docstring).
+        detour_margin_m: clearance kept when rounding an obstacle end (m), for ``detour``.
+        planner: the distance field's grid, for ``geodesic``.
     """
 
     def __init__(
@@ -160,13 +187,21 @@ class Predictor:
         control_horizon: int,
         robot_radius_m: float,
         desired_distance_m: float,
-        detour_margin_m: float | None,
+        distance_path: str,
+        detour_margin_m: float,
+        planner: PlannerConfig,
     ) -> None:
+        if distance_path not in DISTANCE_PATHS:
+            raise ValueError(
+                f"distance_path must be one of {DISTANCE_PATHS}, got {distance_path!r}"
+            )
         self.layout = layout
         self.model = model
         self.robot_radius_m = robot_radius_m
         self.desired_distance_m = desired_distance_m
-        self.detour_margin_m = detour_margin_m
+        self.distance_path = distance_path
+        self.detour_margin_m = detour_margin_m if distance_path == "detour" else None
+        self.planner = planner
         self.plan = RolloutPlan.build(
             model, prediction_horizon, control_horizon, control_period_s, physics_substeps
         )
@@ -223,13 +258,33 @@ class Predictor:
         onward = target_xy - detour_xy[:, None, :]
         remaining = np.where(blocked[:, None], np.hypot(onward[..., 0], onward[..., 1]), 0.0)
         anchor = np.where(blocked[:, None, None], detour_xy[:, None, :], target_xy)
+        known = named["target_known"][:, 0] > 0.5
+        if self.distance_path == "geodesic":
+            reach = self._reach(body_velocity)
+            fields = build_fields(
+                self.planner,
+                target_now,
+                capsules,
+                capsule_mask,
+                robot_radius_m=self.robot_radius_m,
+                desired_distance_m=self.desired_distance_m,
+                reach_m=np.where(known & finite, reach, -np.inf),
+            )
+            field_values, field_sees = fields.values, fields.sees_target
+            field_origin, field_shape, field_status = fields.origin, fields.shape, fields.status
+        else:
+            field_values = np.full((obs.shape[0], 1, 1), np.inf)
+            field_sees = np.zeros((obs.shape[0], 1, 1), dtype=bool)
+            field_origin = np.zeros((obs.shape[0], 2))
+            field_shape = np.ones((obs.shape[0], 2), dtype=np.int64)
+            field_status = np.zeros(obs.shape[0], dtype=np.int64)
 
         return Scene(
             heading=heading,
             body_velocity=body_velocity,
             previous_command=previous_command,
             finite=finite,
-            target_known=named["target_known"][:, 0] > 0.5,
+            target_known=known,
             target_xy=target_xy,
             target_velocity=target_velocity,
             mates_now=mates_now,
@@ -241,6 +296,11 @@ class Predictor:
             detour_xy=detour_xy,
             detour_remaining_m=remaining,
             attraction_anchor=anchor,
+            field_values=field_values,
+            field_sees=field_sees,
+            field_origin=field_origin,
+            field_shape=field_shape,
+            field_status=field_status,
         )
 
     def _detour(
@@ -285,9 +345,11 @@ class Predictor:
 
     def reach_m(self, scene: Scene) -> NDArray[np.float64]:
         """``(B,)`` upper bound on how far each robot can move over the horizon (m)."""
+        return self._reach(scene.body_velocity)
+
+    def _reach(self, body_velocity: NDArray[np.float64]) -> NDArray[np.float64]:
         speed = np.maximum(
-            np.hypot(scene.body_velocity[:, 0], scene.body_velocity[:, 1]),
-            self._max_command_speed,
+            np.hypot(body_velocity[:, 0], body_velocity[:, 1]), self._max_command_speed
         )
         return speed * self.step_times_s[-1]
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 
 from controllers import NMPFC, NMPFCConfig
@@ -119,8 +120,11 @@ def assert_converged(run: Run) -> None:
         np.testing.assert_array_less(np.abs(gaps - 360.0 / n), 20.0)
 
 
-def test_paper_wall_robot_one_rounds_the_wall_without_contact(layout, make_observation):
-    run = simulate(layout, make_observation, "paper_wall", steps=250)
+@pytest.mark.parametrize("distance_path", ["geodesic", "detour"])
+def test_paper_wall_robot_one_rounds_the_wall_without_contact(
+    layout, make_observation, distance_path
+):
+    run = simulate(layout, make_observation, "paper_wall", steps=250, distance_path=distance_path)
     robot_one = run.poses[:, 0]
     assert robot_one[-1, 0] < 1.1 - RADIUS_M, "robot 1 must end on the ball's side of the wall"
     assert robot_one[:, 1].min() < -0.55 - RADIUS_M, "it goes round the lower, nearer end"
@@ -129,9 +133,9 @@ def test_paper_wall_robot_one_rounds_the_wall_without_contact(layout, make_obser
     assert_converged(run)
 
 
-def test_without_the_detour_the_wall_traps_robot_one(layout, make_observation):
-    # Why the detour exists: the straight pull and the wall's push balance in front of it.
-    run = simulate(layout, make_observation, "paper_wall", steps=100, detour=False)
+def test_with_the_straight_distance_the_wall_traps_robot_one(layout, make_observation):
+    # Why the planner exists: the straight pull and the wall's push balance in front of it.
+    run = simulate(layout, make_observation, "paper_wall", steps=100, distance_path="straight")
     assert run.poses[-1, 0, 0] > 1.1
     assert run.min_obstacle_clearance_m > 0.0
 

@@ -83,21 +83,23 @@ def test_non_finite_rows_decode_as_zeros(controller, make_observation):
 WALL = (1.1, -0.55, 1.1, 0.85, 0.05)
 
 
-def test_detour_rounds_the_nearer_end_of_a_blocking_wall(controller, make_observation):
+def test_detour_rounds_the_nearer_end_of_a_blocking_wall(layout, make_observation):
     # The paper's wall between robot 1 and the ball: the lower end is the shorter way.
     observation = make_observation(
         position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )
+    controller = NMPFC(NMPFCConfig(distance_path="detour"), layout)
     scene = controller.predictor.decode(observation[None])
     assert scene.blocked[0]
     # 0.05 wall radius + 0.25 robot radius + 0.3 margin past the end at y = -0.55.
     np.testing.assert_allclose(scene.detour_xy[0] + (2.2, -0.2), [1.1, -1.15], atol=1e-6)
 
 
-def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(controller, make_observation):
+def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(layout, make_observation):
     clear = make_observation(position=(2.2, -2.0), target=(0.0, -0.2), capsules=[WALL])
     # The ring at D_val = 1 m is reached before the wall would be: nothing to round.
     inside = make_observation(position=(0.5, -0.2), target=(0.0, -0.2), capsules=[WALL])
+    controller = NMPFC(NMPFCConfig(distance_path="detour"), layout)
     scene = controller.predictor.decode(np.stack([clear, inside]))
     assert not scene.blocked.any()
 
@@ -107,10 +109,11 @@ def test_detour_lengthens_the_distance_term(layout, make_observation):
         position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )
     stop = np.zeros((1, 1, 2, 3))
-    straight = NMPFC(NMPFCConfig(detour=False), layout)
-    routed = NMPFC(NMPFCConfig(), layout)
+    straight = NMPFC(NMPFCConfig(distance_path="straight"), layout)
+    routed = NMPFC(NMPFCConfig(distance_path="detour"), layout)
+    geodesic = NMPFC(NMPFCConfig(), layout)
     terms = {}
-    for name, controller in (("straight", straight), ("routed", routed)):
+    for name, controller in (("straight", straight), ("routed", routed), ("geodesic", geodesic)):
         scene = controller.predictor.decode(observation[None])
         poses = controller.predictor.robot_poses(scene, stop)
         terms[name] = controller.objective.stage_terms(scene, poses)["D"][0, 0, 0]
@@ -118,3 +121,22 @@ def test_detour_lengthens_the_distance_term(layout, make_observation):
     path = np.hypot(*(detour - (2.2, -0.2))) + np.hypot(*(detour - (0.0, -0.2)))
     assert terms["straight"] == pytest.approx(2.2 - 1.0, abs=1e-6)
     assert terms["routed"] == pytest.approx(path - 1.0, abs=1e-6)
+    # The geodesic term ends where the ball comes into sight below the wall, then runs along
+    # the line of sight: longer than the straight term, shorter than the detour's two legs.
+    assert terms["straight"] < terms["geodesic"] < terms["routed"]
+
+
+def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(
+    layout, make_observation
+):
+    observation = make_observation(
+        position=(2.2, -2.0), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+    )
+    controls = np.random.default_rng(0).uniform(-1.0, 1.0, (1, 16, 2, 3))
+    terms = {}
+    for path in ("straight", "geodesic"):
+        controller = NMPFC(NMPFCConfig(distance_path=path), layout)
+        scene = controller.predictor.decode(observation[None])
+        poses = controller.predictor.robot_poses(scene, controls)
+        terms[path] = controller.objective.stage_terms(scene, poses)["D"]
+    np.testing.assert_array_equal(terms["geodesic"], terms["straight"])
