@@ -68,6 +68,7 @@ so a move between two free nodes never brings the robot into contact."""
 _FAR = 0
 _TRIAL = 1
 _KNOWN = 2
+_PENDING = 3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,7 +125,7 @@ class DistanceFields:
     values: NDArray[np.float64]
     """``(B, NY, NX)`` path length to the ring (m; inf where unknown)."""
     sees_target: NDArray[np.bool_]
-    """``(B, NY, NX)`` nodes in the goal: free and in sight of the target."""
+    """``(B, NY, NX)`` nodes in sight of the target; the free ones are the goal."""
     free: NDArray[np.bool_]
     """``(B, NY, NX)`` nodes a path may use (clear of every capsule by ``1.12 h``)."""
     origin: NDArray[np.float64]
@@ -706,7 +707,7 @@ def _fields_kernel(
                 values[b, iy, ix] = np.inf
                 state[iy, ix] = _FAR
                 sees[b, iy, ix] = False
-                if free[iy, ix]:
+                if free[iy, ix] or fillable[iy, ix]:
                     dx, dy = ox + ix * h - tx, oy + iy * h - ty
                     d = math.sqrt(dx * dx + dy * dy)
                     i = int((math.atan2(dy, dx) + math.pi) * (n_bins / (2.0 * math.pi)))
@@ -716,12 +717,21 @@ def _fields_kernel(
                     if d <= nearest:
                         sees[b, iy, ix] = True
                         values[b, iy, ix] = abs(desired - d)
-                        state[iy, ix] = _KNOWN
-                        goal += 1
+                        if free[iy, ix]:
+                            state[iy, ix] = _KNOWN
+                            goal += 1
+                        else:
+                            # In sight but blocked: exact for the look-up, and a start of the
+                            # fill, never of the search through free space.
+                            state[iy, ix] = _PENDING
         if goal == 0:
             status[b] = STATUS_NO_GOAL
             continue
         _dijkstra(values[b], state, cost, free, nx, ny, h, _MOVES, _MOVE_LENGTHS, keys, items)
+        for iy in range(ny):
+            for ix in range(nx):
+                if state[iy, ix] == _PENDING:
+                    state[iy, ix] = _KNOWN
         # Blocked nodes are filled by single steps only, which cannot cross a capsule's core.
         _dijkstra(
             values[b], state, cost, fillable, nx, ny, h, _STEPS, _STEP_LENGTHS, keys, items
