@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -86,9 +87,10 @@ class PlannerConfig:
     grid, room for a path round an obstacle's end (m)."""
     max_extent_m: float = 10.0
     """Largest side of the grid's box (m); the box is clipped round the robot and the target."""
-    trigger_distance_m: float = 0.6
+    trigger_distance_m: float = 0.1
     """A field is built when a known capsule comes this close to the segment from the robot to
-    the target, plus the robot's reach over the horizon (m)."""
+    the target, plus the robot's reach over the horizon (m): only then can a predicted position
+    lose sight of the target."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "box_margin_m", "max_extent_m"):
@@ -239,8 +241,10 @@ def build_fields(
         capsule_mask: ``(B, K)`` which capsule slots are real.
         robot_radius_m: the robot's radius (m).
         desired_distance_m: D_val, the ring's radius (m).
-        reach_m: ``(B,)`` how far each robot can move over the horizon (m), for the trigger;
-            ``None`` is 0.
+        reach_m: ``(B,)`` how far each robot can move over the horizon (m). The field is
+            built where a capsule comes within ``reach + trigger_distance_m`` of the segment
+            from the robot to the target, and only as far as the robot's reach. ``None``
+            builds every needed field whole (for paths and tests), with a reach of 0.
         force: build every row's field even where the straight distance is exact.
     """
     target_xy = np.ascontiguousarray(target_xy, dtype=np.float64)
@@ -248,9 +252,72 @@ def build_fields(
     mask = np.ascontiguousarray(capsule_mask, dtype=np.bool_)
     n = target_xy.shape[0]
     reach = np.zeros(n) if reach_m is None else np.asarray(reach_m, dtype=np.float64)
-    needed = np.ones(n, dtype=np.bool_) if force else _needs_field(
-        target_xy, capsules, mask, reach + config.trigger_distance_m + robot_radius_m
+    needed = (
+        np.ones(n, dtype=np.bool_)
+        if force
+        else _needs_field(target_xy, capsules, mask, reach + config.trigger_distance_m)
     )
+    watch = np.full(n, np.inf) if reach_m is None else reach + config.resolution_m
+    fields = _build(
+        config, target_xy, capsules, mask, needed, False, robot_radius_m, desired_distance_m, watch
+    )
+    retry = fields.status == STATUS_UNREACHABLE
+    if retry.any():
+        # The way may leave the box round robot and target (a door beyond it): try once more
+        # on the largest grid.
+        wider = _build(
+            config,
+            target_xy,
+            capsules,
+            mask,
+            retry,
+            True,
+            robot_radius_m,
+            desired_distance_m,
+            watch,
+        )
+        fields = _merge(fields, wider, retry)
+    return fields
+
+
+def _merge(
+    first: DistanceFields, second: DistanceFields, rows: NDArray[np.bool_]
+) -> DistanceFields:
+    """``first`` with the given rows taken from ``second``."""
+    ny = max(first.values.shape[1], second.values.shape[1])
+    nx = max(first.values.shape[2], second.values.shape[2])
+
+    def pad(a: NDArray[Any], fill: Any) -> NDArray[Any]:
+        out = np.full((a.shape[0], ny, nx), fill, dtype=a.dtype)
+        out[:, : a.shape[1], : a.shape[2]] = a
+        return out
+
+    pick = rows[:, None, None]
+    return DistanceFields(
+        np.where(pick, pad(second.values, np.inf), pad(first.values, np.inf)),
+        np.where(pick, pad(second.sees_target, False), pad(first.sees_target, False)),
+        np.where(pick, pad(second.free, False), pad(first.free, False)),
+        np.where(rows[:, None], second.origin, first.origin),
+        np.where(rows[:, None], second.shape, first.shape),
+        np.where(rows, second.status, first.status),
+        first.resolution_m,
+        first.target_xy,
+        first.desired_distance_m,
+    )
+
+
+def _build(
+    config: PlannerConfig,
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    needed: NDArray[np.bool_],
+    whole: bool,
+    robot_radius_m: float,
+    desired_distance_m: float,
+    watch: NDArray[np.float64],
+) -> DistanceFields:
+    n = target_xy.shape[0]
     origin = np.zeros((n, 2))
     shape = np.ones((n, 2), dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
@@ -265,6 +332,7 @@ def build_fields(
             config.margin_m,
             config.box_margin_m,
             config.max_extent_m,
+            whole,
             origin,
             shape,
         )
@@ -289,9 +357,18 @@ def build_fields(
             origin,
             shape,
             status,
+            watch,
         )
     return DistanceFields(
-        values, sees, free, origin, shape, status, config.resolution_m, target_xy, desired_distance_m
+        values,
+        sees,
+        free,
+        origin,
+        shape,
+        status,
+        config.resolution_m,
+        target_xy,
+        desired_distance_m,
     )
 
 
@@ -330,7 +407,9 @@ def _needs_field_kernel(
         out[b] = False
         for k in range(capsules.shape[1]):
             if mask[b, k]:
-                gap = _segment_capsule_gap(0.0, 0.0, target_xy[b, 0], target_xy[b, 1], capsules[b, k])
+                gap = _segment_capsule_gap(
+                    0.0, 0.0, target_xy[b, 0], target_xy[b, 1], capsules[b, k]
+                )
                 if gap < trigger_m[b]:
                     out[b] = True
                     break
@@ -455,21 +534,42 @@ def _dijkstra(
     lengths: NDArray[np.float64],
     keys: NDArray[np.float64],
     items: NDArray[np.int64],
+    box: tuple[int, int, int, int],
 ) -> None:  # pragma: no cover - compiled
     """Dijkstra from the known nodes into the ``allowed`` ones; a move costs its length times
-    the mean cost factor of its two ends."""
+    the mean cost factor of its two ends. It stops once every allowed node of ``box``
+    ``(x0, x1, y0, y1)`` is settled: nothing beyond the robot's reach is looked up."""
+    x0, x1, y0, y1 = box
+    remaining = 0
+    for iy in range(y0, y1 + 1):
+        for ix in range(x0, x1 + 1):
+            if allowed[iy, ix] and state[iy, ix] != _KNOWN:
+                remaining += 1
     size = 0
     for iy in range(ny):
         for ix in range(nx):
-            if state[iy, ix] == _KNOWN:
+            if state[iy, ix] != _KNOWN:
+                continue
+            # Only known nodes on the edge of the known region can improve anything: inside
+            # it, the values are the straight term, which no path through it can beat.
+            edge = False
+            for m in range(moves.shape[0]):
+                jx, jy = ix + moves[m, 0], iy + moves[m, 1]
+                if 0 <= jx < nx and 0 <= jy < ny and allowed[jy, jx] and state[jy, jx] != _KNOWN:
+                    edge = True
+                    break
+            if edge:
                 size = _heap_push(keys, items, size, values[iy, ix], iy * nx + ix)
-                state[iy, ix] = _TRIAL
-    while size > 0:
+    for e in range(size):
+        state[items[e] // nx, items[e] % nx] = _TRIAL
+    while size > 0 and remaining > 0:
         size = _heap_pop(keys, items, size)
         key, item = keys[size], items[size]
         iy, ix = item // nx, item % nx
         if state[iy, ix] == _KNOWN or key > values[iy, ix]:
             continue
+        if allowed[iy, ix] and x0 <= ix <= x1 and y0 <= iy <= y1:
+            remaining -= 1
         state[iy, ix] = _KNOWN
         for m in range(moves.shape[0]):
             jx, jy = ix + moves[m, 0], iy + moves[m, 1]
@@ -525,10 +625,12 @@ def _boxes_kernel(
     margin: float,
     box_margin: float,
     max_extent: float,
+    whole: bool,
     origin: NDArray[np.float64],
     shape: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
-    """Each needed row's grid: the box round the robot, the target and the capsules near them."""
+    """Each needed row's grid: the box round the robot, the target and the capsules near them,
+    or with ``whole`` the largest box, centred between robot and target."""
     side = int(math.ceil(max_extent / h)) + 1
     for b in range(target_xy.shape[0]):
         if not needed[b]:
@@ -537,41 +639,57 @@ def _boxes_kernel(
         lo_x, hi_x = min(0.0, tx) - box_margin, max(0.0, tx) + box_margin
         lo_y, hi_y = min(0.0, ty) - box_margin, max(0.0, ty) + box_margin
         reach = robot_radius + margin + h
-        # Grow the box by the parts of capsules near it, with room to go round their ends. A
-        # long boundary wall adds only its stretch by the box, so the growth stops after a few
-        # rounds instead of spreading along the wall to the whole field.
-        for _ in range(_BOX_ROUNDS):
-            grown = False
-            for k in range(capsules.shape[1]):
-                if not mask[b, k]:
-                    continue
-                r = capsules[b, k, 4] + reach
-                near = r
-                ax, ay = capsules[b, k, 0], capsules[b, k, 1]
-                bx, by = capsules[b, k, 2], capsules[b, k, 3]
-                t0, t1 = _clip_segment(
-                    ax, ay, bx, by, lo_x - near, hi_x + near, lo_y - near, hi_y + near
-                )
-                if t0 > t1:
-                    continue
-                dx, dy = bx - ax, by - ay
-                cx0, cx1 = ax + t0 * dx, ax + t1 * dx
-                cy0, cy1 = ay + t0 * dy, ay + t1 * dy
-                room = r + box_margin
-                new_lo_x = min(lo_x, min(cx0, cx1) - room)
-                new_hi_x = max(hi_x, max(cx0, cx1) + room)
-                new_lo_y = min(lo_y, min(cy0, cy1) - room)
-                new_hi_y = max(hi_y, max(cy0, cy1) + room)
-                if (
-                    new_lo_x < lo_x - 1e-9
-                    or new_hi_x > hi_x + 1e-9
-                    or new_lo_y < lo_y - 1e-9
-                    or new_hi_y > hi_y + 1e-9
-                ):
-                    grown = True
-                lo_x, hi_x, lo_y, hi_y = new_lo_x, new_hi_x, new_lo_y, new_hi_y
-            if not grown:
-                break
+        # Grow the box by room to go round the free ends of every capsule that reaches into it,
+        # a few rounds, as new capsules come in. A wall whose ends are all joined to others,
+        # such as a boundary wall, adds nothing, so the box does not spread to the whole field.
+        if not whole:
+            for _ in range(_BOX_ROUNDS):
+                grown = False
+                for k in range(capsules.shape[1]):
+                    if not mask[b, k]:
+                        continue
+                    r = capsules[b, k, 4] + reach
+                    room = r + box_margin
+                    t0, t1 = _clip_segment(
+                        capsules[b, k, 0],
+                        capsules[b, k, 1],
+                        capsules[b, k, 2],
+                        capsules[b, k, 3],
+                        lo_x - r,
+                        hi_x + r,
+                        lo_y - r,
+                        hi_y + r,
+                    )
+                    if t0 > t1:
+                        continue
+                    for e in range(2):
+                        px, py = capsules[b, k, 2 * e], capsules[b, k, 2 * e + 1]
+                        # An end joined to another capsule (a corner of the U, of the field)
+                        # is no way round.
+                        joined = False
+                        for j in range(capsules.shape[1]):
+                            if j != k and mask[b, j]:
+                                gap = point_capsule_clearance(px, py, capsules[b, j], 0.0)
+                                if gap < capsules[b, k, 4]:
+                                    joined = True
+                                    break
+                        if joined:
+                            continue
+                        if (
+                            px - room < lo_x - 1e-9
+                            or px + room > hi_x + 1e-9
+                            or py - room < lo_y - 1e-9
+                            or py + room > hi_y + 1e-9
+                        ):
+                            grown = True
+                        lo_x, hi_x = min(lo_x, px - room), max(hi_x, px + room)
+                        lo_y, hi_y = min(lo_y, py - room), max(hi_y, py + room)
+                if not grown:
+                    break
+        else:
+            half = 0.5 * max_extent
+            lo_x, hi_x = 0.5 * tx - half, 0.5 * tx + half
+            lo_y, hi_y = 0.5 * ty - half, 0.5 * ty + half
         half = 0.5 * max_extent
         mid_x, mid_y = 0.5 * tx, 0.5 * ty
         lo_x, hi_x = max(lo_x, mid_x - half), min(hi_x, mid_x + half)
@@ -600,6 +718,7 @@ def _fields_kernel(
     origin: NDArray[np.float64],
     shape: NDArray[np.int64],
     status: NDArray[np.int64],
+    watch: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     side_y, side_x = values.shape[1], values.shape[2]
     blocked_below = _FREE_CLEARANCE_CELLS * h
@@ -727,17 +846,31 @@ def _fields_kernel(
         if goal == 0:
             status[b] = STATUS_NO_GOAL
             continue
-        _dijkstra(values[b], state, cost, free, nx, ny, h, _MOVES, _MOVE_LENGTHS, keys, items)
+        rx = min(max(int(round(-ox / h)), 0), nx - 1)
+        ry = min(max(int(round(-oy / h)), 0), ny - 1)
+        if watch[b] < np.inf:
+            cells = int(math.ceil(watch[b] / h)) + 1
+            box = (
+                max(rx - cells, 0),
+                min(rx + cells, nx - 1),
+                max(ry - cells, 0),
+                min(ry + cells, ny - 1),
+            )
+        else:
+            box = (0, nx - 1, 0, ny - 1)
+        _dijkstra(values[b], state, cost, free, nx, ny, h, _MOVES, _MOVE_LENGTHS, keys, items, box)
         for iy in range(ny):
             for ix in range(nx):
                 if state[iy, ix] == _PENDING:
                     state[iy, ix] = _KNOWN
+                elif state[iy, ix] == _TRIAL:
+                    # Left by the early stop, outside the watched box: only an upper bound.
+                    values[b, iy, ix] = np.inf
+                    state[iy, ix] = _FAR
         # Blocked nodes are filled by single steps only, which cannot cross a capsule's core.
         _dijkstra(
-            values[b], state, cost, fillable, nx, ny, h, _STEPS, _STEP_LENGTHS, keys, items
+            values[b], state, cost, fillable, nx, ny, h, _STEPS, _STEP_LENGTHS, keys, items, box
         )
-        rx = min(max(int(round(-ox / h)), 0), nx - 1)
-        ry = min(max(int(round(-oy / h)), 0), ny - 1)
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
 
 
