@@ -1,0 +1,100 @@
+"""The NMPFC on the navigation scenarios, and the distance term's ablation: the README's
+"Reaching the ring round obstacles, and searching" section.
+
+``python benchmarks/navigation_table.py --out docs/results/navigation`` evaluates the expert with
+the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door,
+lost_ball) and on paper_wall, then the same scenarios with the distance term measured three ways
+(``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes ``navigation.md`` and
+``navigation.json``. Robot starts are perturbed by up to ``--start-jitter-m`` (0.3 m); episode k
+of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on seeds from 5e8).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import tyro
+
+from controllers import NMPFC
+from envs.env import TargetTrackingEnv
+from train.evaluation import EvaluateArgs, PolicySource, evaluate
+
+SCENARIOS: tuple[str, ...] = ("u_trap", "l_corner", "door", "lost_ball", "paper_wall")
+DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
+
+
+@dataclass(frozen=True)
+class Args:
+    episodes: int = 20
+    """Episodes per scenario and variant (paper_wall's geodesic row uses paper_wall_episodes)."""
+    paper_wall_episodes: int = 200
+    ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "paper_wall")
+    start_jitter_m: float = 0.3
+    seed: int = 1000
+    out: Path = Path("runs/navigation")
+    progress: bool = False
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
+    evaluate_args = EvaluateArgs(
+        policy=f"nmpfc ({path})",
+        scenario=scenario,
+        start_jitter_m=args.start_jitter_m,
+        episodes=episodes,
+        seed=args.seed,
+        progress=args.progress,
+    )
+
+    def factory(env: TargetTrackingEnv, distance_path: str = path) -> dict[str, Any]:
+        return {a: NMPFC.from_env(env, distance_path=distance_path) for a in env.possible_agents}
+
+    start = time.perf_counter()
+    result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
+    result.update(scenario=scenario, distance_path=path, wall_clock_s=time.perf_counter() - start)
+    print(f"{scenario} {path}: {result['success_rate']:.0%}", flush=True)
+    return result
+
+
+def main(args: Args) -> list[dict[str, Any]]:
+    rows = []
+    for scenario in SCENARIOS:
+        episodes = args.paper_wall_episodes if scenario == "paper_wall" else args.episodes
+        rows.append(_run(args, scenario, "geodesic", episodes))
+    for scenario in args.ablation_scenarios:
+        for path in DISTANCE_PATHS[1:]:
+            rows.append(_run(args, scenario, path, args.episodes))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "navigation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    lines = [
+        "| scenario | distance term | episodes | success | episodes with contact | "
+        "converge median (s) | distance error (m) | target seen | min obstacle gap (m) | "
+        "action ms median / p95 | failed seeds |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        failed = r["failed_seeds"]
+        failed_text = ", ".join(map(str, failed[:8])) + (" ..." if len(failed) > 8 else "")
+        lines.append(
+            f"| {r['scenario']} | {r['distance_path']} | {r['episodes']} | "
+            f"{r['success_rate']:.1%} | {r['episodes_with_contact']} | "
+            f"{_fmt(r['time_to_converge_s']['median'])} | {_fmt(r['distance_error_m'], 3)} | "
+            f"{r['target_seen_fraction']:.0%} | {_fmt(r['min_obstacle_clearance_m'])} | "
+            f"{_fmt(r['action_time_ms']['median'], 3)} / {_fmt(r['action_time_ms']['p95'], 3)} | "
+            f"{failed_text or '-'} |"
+        )
+    table = "\n".join(lines) + "\n"
+    (args.out / "navigation.md").write_text(table)
+    print(table)
+    return rows
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
