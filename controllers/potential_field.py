@@ -8,19 +8,24 @@ The robot descends ``U = U_att + U_rep`` and turns its heading toward the target
   surfaces (mates) or from the robot's surface to the obstacle (eq. 3).
 
 The velocity command is ``-grad U``, capped in speed, rotated into the robot frame; the angular
-command is proportional to the heading error. It has no prediction and no coordination, and it
-stops in the local minima the NMPFC's detour avoids, which is what a baseline is for. With no
-target track, or a non-finite observation, it commands the stop.
+command is proportional to the heading error. It has no prediction and no coordination. With
+``distance_path="geodesic"`` (the default) the distance ``d - D_val`` in ``U_att`` is the
+planner's path length to the ring (:mod:`controllers.planning`, the same field as the NMPFC's),
+so the attraction leads round the walls the robot observes instead of into them; with
+``"straight"`` it is the classic field, which stops in front of a wall between robot and target.
+With no target track, or a non-finite observation, it commands the stop.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from controllers.planning import STATUS_OK as PLAN_OK
+from controllers.planning import PlannerConfig, build_fields
 from controllers.protocol import ACTION_SIZE
 from envs.cost_terms import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
@@ -55,6 +60,10 @@ class PotentialFieldConfig:
     """Robot radius, for clearances (m)."""
     model: OmniModel = field(default_factory=OmniModel)
     """Command bounds and the command-to-action map."""
+    distance_path: Literal["geodesic", "straight"] = "geodesic"
+    """How the attraction measures the way to the ring: the planner's path or straight."""
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The distance field's grid and costs, for ``distance_path="geodesic"``."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -79,6 +88,13 @@ class PotentialFieldConfig:
             )
         if not isinstance(self.model, OmniModel):
             raise ValueError("PotentialFieldConfig.model must be an OmniModel")
+        if self.distance_path not in ("geodesic", "straight"):
+            raise ValueError(
+                "PotentialFieldConfig.distance_path must be 'geodesic' or 'straight', "
+                f"got {self.distance_path!r}"
+            )
+        if not isinstance(self.planner, PlannerConfig):
+            raise ValueError("PotentialFieldConfig.planner must be a PlannerConfig")
 
 
 class PotentialField:
@@ -145,7 +161,10 @@ class PotentialField:
         distance = np.hypot(target[:, 0], target[:, 1])
         toward = target / np.maximum(distance, 1e-9)[:, None]
         velocity = (cfg.attraction_gain_per_s * (distance - cfg.desired_distance_m))[:, None]
-        velocity = velocity * toward + self._repulsion(fields)
+        velocity = velocity * toward
+        if cfg.distance_path == "geodesic":
+            velocity = self._geodesic_attraction(fields, velocity, finite)
+        velocity = velocity + self._repulsion(fields)
         speed = np.hypot(velocity[:, 0], velocity[:, 1])
         velocity *= np.minimum(1.0, cfg.max_speed_mps / np.maximum(speed, 1e-12))[:, None]
 
@@ -163,6 +182,36 @@ class PotentialField:
         commands = np.clip(commands, cfg.model.lower, cfg.model.upper)
         go = finite & (fields["target_known"][:, 0] > 0.5)
         return np.where(go[:, None], commands, np.zeros(ACTION_SIZE))
+
+    def _geodesic_attraction(
+        self,
+        fields: dict[str, NDArray[np.float64]],
+        straight: NDArray[np.float64],
+        finite: NDArray[np.bool_],
+    ) -> NDArray[np.float64]:
+        """``-k F grad F / |grad F|`` ``(B, 2)`` with ``F`` the planner's distance term, where a
+        field was needed and reaches the robot; ``straight`` elsewhere."""
+        cfg = self.config
+        known = finite & (fields["target_known"][:, 0] > 0.5)
+        probe = 2.0 * cfg.planner.resolution_m
+        distances = build_fields(
+            cfg.planner,
+            fields["target_position"],
+            fields["obstacle_capsule"],
+            fields["obstacle_mask"] > 0.5,
+            robot_radius_m=cfg.robot_radius_m,
+            desired_distance_m=cfg.desired_distance_m,
+            reach_m=np.where(known, probe, -np.inf),
+        )
+        planned = distances.status == PLAN_OK
+        if not planned.any():
+            return straight
+        origin = np.zeros((len(planned), 1, 2))
+        value = distances.value(origin)[:, 0]
+        gradient = distances.gradient(origin[:, 0], step_m=0.5 * cfg.planner.resolution_m)
+        norm = np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-9)
+        geodesic = -(cfg.attraction_gain_per_s * value / norm)[:, None] * gradient
+        return np.where(planned[:, None], geodesic, straight)
 
     def _repulsion(self, fields: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """``-grad U_rep`` ``(B, 2)`` of eq. (2), summed over mates and obstacles (m/s)."""

@@ -88,3 +88,20 @@ def test_config_rejects_bad_values_naming_the_field():
         PotentialFieldConfig(max_speed_mps=0.0)
     with pytest.raises(ValueError, match="repulsion_gain"):
         PotentialFieldConfig(repulsion_gain=-1.0)
+
+
+@pytest.mark.parametrize("distance_path", ["geodesic", "straight"])
+def test_the_planner_takes_the_field_round_the_paper_wall(distance_path):
+    from envs import target_tracking_v0
+
+    env = target_tracking_v0.parallel_env(scenario="paper_wall")
+    observations, _ = env.reset(seed=500_000_000)
+    robot = PotentialField.from_env(env, distance_path=distance_path)
+    for _ in range(250):
+        actions = {a: robot.predict(observations[a])[0] for a in env.agents}
+        observations, _, _, _, infos = env.step(actions)
+    x = env.layout.unpack(observations["robot_0"])["self_position"][0]
+    assert sum(infos["robot_0"]["contacts"].values()) == 0
+    # The wall stands at x = 1.1: the geodesic attraction leads round it, the straight one
+    # parks robot 0 in front of it.
+    assert (x < 1.1) == (distance_path == "geodesic")
