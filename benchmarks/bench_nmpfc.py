@@ -5,7 +5,11 @@ Prints, on synthetic states (random poses, targets, mates, walls and discs):
 - single-robot solve time, median and p95 (ms), cold and warm-started;
 - batched robot-solves per second through ``NMPFC.solve_batch``;
 - solution quality: the NMPFC's cost over the best of 20 random starts of
-  ``scipy.optimize.minimize(method="L-BFGS-B")`` on the same ``NMPFC.cost``.
+  ``scipy.optimize.minimize(method="L-BFGS-B")`` on the same ``NMPFC.cost``;
+- the planner (:mod:`controllers.planning`): time per robot per control step to build one
+  robot's distance field from its own observation, as the predictor does, over closed-loop
+  episodes of the navigation scenarios (median and p95 over every robot-step, and over the
+  steps that need a field).
 
 Targets are printed next to the figures and never asserted. Run:
 ``.venv/bin/python benchmarks/bench_nmpfc.py [--states 200] [--quality-states 30]``.
@@ -25,12 +29,17 @@ from scipy.optimize import minimize
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
+from controllers.planning import build_fields
+from envs import target_tracking_v0
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
+from envs.scenarios import get_scenario
 
 TARGET_MEDIAN_MS = 1.0
 TARGET_SOLVES_PER_S = 5000.0
 TARGET_QUALITY_RATIO = 1.01
+TARGET_PLANNER_MS = 0.3
+PLANNER_SCENARIOS = ("paper_wall", "u_trap", "l_corner", "door", "lost_ball")
 
 
 @dataclass(frozen=True)
@@ -180,7 +189,52 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
     )
 
 
+def planner_times(
+    scenarios: Sequence[str], seed: int
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Per robot-step planner time (ms) and whether a field was built, over one closed-loop
+    episode of each scenario (starts jittered by 0.3 m, reset with ``seed``)."""
+    times: list[float] = []
+    built: list[bool] = []
+    for name in scenarios:
+        env = target_tracking_v0.parallel_env(scenario=get_scenario(name, start_jitter_m=0.3))
+        observations, _ = env.reset(seed=seed)
+        controller = NMPFC.from_env(env)
+        predictor = controller.predictor
+        agents = env.possible_agents
+        while env.agents:
+            batch = np.stack([observations[a] for a in agents])
+            scene = predictor.decode(batch)
+            named = env.layout.unpack(batch.astype(np.float64))
+            reach = np.where(scene.target_known, predictor.reach_m(scene), -np.inf)
+            for row in range(len(agents)):
+                start = time.perf_counter()
+                fields = build_fields(
+                    predictor.planner,
+                    named["target_position"][row : row + 1],
+                    scene.capsules[row : row + 1],
+                    scene.capsule_mask[row : row + 1],
+                    robot_radius_m=predictor.robot_radius_m,
+                    desired_distance_m=predictor.desired_distance_m,
+                    reach_m=reach[row : row + 1],
+                )
+                times.append((time.perf_counter() - start) * 1e3)
+                built.append(bool(fields.status[0] != 0))
+            actions, _ = controller.predict(batch)
+            observations, *_ = env.step({a: actions[i] for i, a in enumerate(agents)})
+    return np.asarray(times), np.asarray(built)
+
+
 def main(args: argparse.Namespace) -> Figures:
+    if args.planner_episodes_seed is not None:
+        times, built = planner_times(PLANNER_SCENARIOS, args.planner_episodes_seed)
+        print(
+            f"planner, per robot-step over {len(times)} robot-steps of "
+            f"{', '.join(PLANNER_SCENARIOS)}: median {np.median(times):.3f} ms, "
+            f"p95 {np.percentile(times, 95):.3f} ms (target <= {TARGET_PLANNER_MS} ms); "
+            f"a field is built on {built.mean():.0%} of them: median "
+            f"{np.median(times[built]):.3f} ms, p95 {np.percentile(times[built], 95):.3f} ms"
+        )
     figures = run(args.states, args.quality_states, args.batch, args.seed)
     print(
         f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
@@ -209,4 +263,10 @@ if __name__ == "__main__":
     parser.add_argument("--quality-states", type=int, default=30)
     parser.add_argument("--batch", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--planner-episodes-seed",
+        type=int,
+        default=500_000_000,
+        help="reset seed of the planner's closed-loop episodes (one per scenario)",
+    )
     main(parser.parse_args())

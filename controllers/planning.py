@@ -386,13 +386,25 @@ def _segment_capsule_gap(
         t = ((cx - ax) * uy - (cy - ay) * ux) / denominator
         if 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0:
             return -capsule[4]
-    segment = (ax, ay, bx, by, 0.0)
     gap = min(
         point_capsule_clearance(ax, ay, capsule, 0.0),
         point_capsule_clearance(bx, by, capsule, 0.0),
     )
-    gap = min(gap, point_capsule_clearance(cx, cy, segment, capsule[4]))
-    return min(gap, point_capsule_clearance(dx, dy, segment, capsule[4]))
+    gap = min(gap, _point_segment_distance(cx, cy, ax, ay, bx, by) - capsule[4])
+    return min(gap, _point_segment_distance(dx, dy, ax, ay, bx, by) - capsule[4])
+
+
+@njit(cache=True, error_model="numpy")
+def _point_segment_distance(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> float:  # pragma: no cover - compiled
+    ux, uy = bx - ax, by - ay
+    length_sq = ux * ux + uy * uy
+    t = 0.0
+    if length_sq > 0.0:
+        t = min(1.0, max(0.0, ((px - ax) * ux + (py - ay) * uy) / length_sq))
+    dx, dy = px - ax - t * ux, py - ay - t * uy
+    return math.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True, error_model="numpy")

@@ -128,7 +128,8 @@ class SearchMemory:
             mates = mates_xy[b][mate_mask[b]]
             if len(mates):
                 to_mates = np.hypot(
-                    relative[:, None, 0] - mates[None, :, 0], relative[:, None, 1] - mates[None, :, 1]
+                    relative[:, None, 0] - mates[None, :, 0],
+                    relative[:, None, 1] - mates[None, :, 1],
                 )
                 mine = distance <= to_mates.min(axis=1)
             else:

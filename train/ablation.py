@@ -60,7 +60,9 @@ def variants() -> list[Variant]:
     ]
     out.append(Variant("linear, zones on, detour (one obstacle)", "linear", True, "detour"))
     out.append(
-        Variant("linear, zones on, straight distance (paper's cost only)", "linear", True, "straight")
+        Variant(
+            "linear, zones on, straight distance (paper's cost only)", "linear", True, "straight"
+        )
     )
     return out
 

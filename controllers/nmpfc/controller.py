@@ -535,7 +535,8 @@ class NMPFC:
         weights = self.objective.weights(scene, clearance)
         if searching is not None and searching.any():
             # The goal is no target: there is nothing to see from it or to trail behind.
-            weights[np.ix_(searching, [TERM_KEYS.index("C"), TERM_KEYS.index("P")])] = 0.0
+            terms = np.array([TERM_KEYS.index("C"), TERM_KEYS.index("P")])
+            weights[np.ix_(np.flatnonzero(searching), terms)] = 0.0
         relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
         pruned = scene.keep_obstacles(relevant)
         nc = self.config.control_horizon

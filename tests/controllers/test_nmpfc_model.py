@@ -126,9 +126,7 @@ def test_detour_lengthens_the_distance_term(layout, make_observation):
     assert terms["straight"] < terms["geodesic"] < terms["routed"]
 
 
-def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(
-    layout, make_observation
-):
+def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, make_observation):
     observation = make_observation(
         position=(2.2, -2.0), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )

@@ -49,8 +49,12 @@ def _random_obstacles(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]
 
 
 _BOX = np.array(
-    [[-2.9, -2.9, 2.9, -2.9, 0.05], [2.9, -2.9, 2.9, 2.9, 0.05], [2.9, 2.9, -2.9, 2.9, 0.05],
-     [-2.9, 2.9, -2.9, -2.9, 0.05]]
+    [
+        [-2.9, -2.9, 2.9, -2.9, 0.05],
+        [2.9, -2.9, 2.9, 2.9, 0.05],
+        [2.9, 2.9, -2.9, 2.9, 0.05],
+        [-2.9, 2.9, -2.9, -2.9, 0.05],
+    ]
 )
 
 
@@ -161,8 +165,12 @@ def test_the_field_leads_round_a_wall() -> None:
     target = np.array([[-2.0, 0.0]])
     caps = np.array([[[-1.0, -1.5, -1.0, 1.0, 0.05]]])
     fields = build_fields(
-        PlannerConfig(margin_m=0.0, penalty=1.0), target, caps, np.ones((1, 1), bool),
-        robot_radius_m=0.25, desired_distance_m=1.0,
+        PlannerConfig(margin_m=0.0, penalty=1.0),
+        target,
+        caps,
+        np.ones((1, 1), bool),
+        robot_radius_m=0.25,
+        desired_distance_m=1.0,
     )
     assert fields.status_names() == ("ok",)
     value = float(fields.value(np.zeros((1, 1, 2)))[0, 0])
@@ -182,13 +190,21 @@ def test_the_field_leads_round_a_wall() -> None:
 
 
 def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
-    box = [(-3.0, -1.0, -1.0, -1.0), (-1.0, -1.0, -1.0, 1.0), (-1.0, 1.0, -3.0, 1.0),
-           (-3.0, 1.0, -3.0, -1.0)]
+    box = [
+        (-3.0, -1.0, -1.0, -1.0),
+        (-1.0, -1.0, -1.0, 1.0),
+        (-1.0, 1.0, -3.0, 1.0),
+        (-3.0, 1.0, -3.0, -1.0),
+    ]
     caps = np.array([[[*segment, 0.05] for segment in box]])
     target = np.array([[-2.0, 0.0]])
     start = time.perf_counter()
     fields = build_fields(
-        PlannerConfig(), target, caps, np.ones((1, 4), bool), robot_radius_m=0.25,
+        PlannerConfig(),
+        target,
+        caps,
+        np.ones((1, 4), bool),
+        robot_radius_m=0.25,
         desired_distance_m=1.0,
     )
     assert time.perf_counter() - start < 30.0  # the first call compiles; a hang never returns
@@ -201,8 +217,12 @@ def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
 def test_a_target_inside_an_obstacle_has_no_goal() -> None:
     caps = np.array([[[1.5, 0.0, 1.5, 0.0, 0.5]]])
     fields = build_fields(
-        PlannerConfig(), np.array([[1.5, 0.0]]), caps, np.ones((1, 1), bool),
-        robot_radius_m=0.25, desired_distance_m=1.0,
+        PlannerConfig(),
+        np.array([[1.5, 0.0]]),
+        caps,
+        np.ones((1, 1), bool),
+        robot_radius_m=0.25,
+        desired_distance_m=1.0,
     )
     assert fields.status_names() == ("no_goal",)
 
@@ -214,8 +234,13 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
     config = PlannerConfig(box_margin_m=3.5, max_extent_m=8.0)
     h = config.resolution_m
     fields = build_fields(
-        config, target[None], caps[None], np.ones((1, len(caps)), bool),
-        robot_radius_m=ROBOT_RADIUS_M, desired_distance_m=D_VAL_M, force=True,
+        config,
+        target[None],
+        caps[None],
+        np.ones((1, len(caps)), bool),
+        robot_radius_m=ROBOT_RADIUS_M,
+        desired_distance_m=D_VAL_M,
+        force=True,
     )
     starts = rng.uniform(-2.5, 2.5, (400, 2))
     starts = starts[capsule_clearance(starts, caps, ROBOT_RADIUS_M).min(axis=-1) > h]
@@ -227,9 +252,9 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
         if len(path) < 2:
             continue
         walked += 1
-        dense = (path[:-1, None] + np.linspace(0, 1, 20)[None, :, None] * np.diff(path, axis=0)[
-            :, None
-        ]).reshape(-1, 2)
+        dense = (
+            path[:-1, None] + np.linspace(0, 1, 20)[None, :, None] * np.diff(path, axis=0)[:, None]
+        ).reshape(-1, 2)
         assert capsule_clearance(dense, caps, ROBOT_RADIUS_M).min() >= 0.0
         # It ends where the target is in sight.
         assert not _segment_hits(target, path[-1], caps)
