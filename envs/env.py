@@ -94,7 +94,7 @@ from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
 from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
-from envs.scenario import Disc, Scenario
+from envs.scenario import Disc, Scenario, Wall
 from envs.scenarios import get_scenario
 from envs.sensing import camera_readings
 
@@ -489,9 +489,10 @@ class TargetTrackingEnv(ParallelEnv):
 
 def draw_start(
     scenario: Scenario, rng: np.random.Generator
-) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc, ...]]:
-    """Robot starts ``(N, 2)``, headings ``(N,)`` and random discs of one episode, drawn from
-    ``rng`` (the start jitter first, then the discs), as every reset draws them."""
+) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc | Wall, ...]]:
+    """Robot starts ``(N, 2)``, headings ``(N,)`` and random obstacles of one episode (maze
+    walls, discs), drawn from ``rng`` (the start jitter first, then the maze, then the discs),
+    as every reset draws them."""
     base = np.array([[r.x, r.y] for r in scenario.robots])
     theta = np.array([r.theta for r in scenario.robots])
     target = np.asarray(scenario.target_start)
@@ -508,7 +509,16 @@ def draw_start(
                 f"could not place the robots of {scenario.name!r} with start_jitter_m="
                 f"{scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} tries"
             )
-    discs: list[Disc] = []
+    discs: list[Disc | Wall] = []
+    if scenario.random_maze is not None:
+        # Drawn only for maze scenarios, so no other scenario's random stream moves.
+        walls = scenario.random_maze.draw(scenario.field_width_m, scenario.field_height_m, rng)
+        problem = scenario.placement_problem(
+            xy, target, np.concatenate([w.capsules() for w in walls], axis=0)
+        )
+        if problem:
+            raise RuntimeError(f"the maze of {scenario.name!r} blocks a start: {problem}")
+        discs.extend(walls)
     spec = scenario.random_obstacles
     if spec is not None:
         hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
@@ -522,7 +532,11 @@ def draw_start(
                 r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
                 c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
                 gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
-                others = [np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r for d in discs]
+                others = [
+                    np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r
+                    for d in discs
+                    if isinstance(d, Disc)
+                ]
                 static = capsule_clearance(c, static_capsules, r)
                 if (
                     np.all(gaps >= spec.clearance_m)

@@ -79,7 +79,7 @@ class World:
         config: EnvConfig,
         robot_xy: NDArray[np.float64],
         robot_theta: NDArray[np.float64],
-        extra_discs: tuple[Disc, ...],
+        extra_discs: tuple[Disc | Wall, ...],
         rng: np.random.Generator,
     ) -> None:
         self.scenario = scenario
@@ -147,7 +147,7 @@ class World:
         shape.elasticity = 0.5
         self.space.add(shape)
 
-    def _build_static(self, scenario: Scenario, extra_discs: tuple[Disc, ...]) -> None:
+    def _build_static(self, scenario: Scenario, extra_discs: tuple[Disc | Wall, ...]) -> None:
         body = self.space.static_body
         for obstacle in (*scenario.obstacles, *extra_discs):
             if isinstance(obstacle, Wall):

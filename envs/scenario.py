@@ -232,6 +232,114 @@ class RandomObstacles:
 
 
 @dataclass(frozen=True, kw_only=True)
+class RandomMaze:
+    """Walls on the edges of a lattice of cells over the field, drawn at every reset from the
+    reset seed (the ``maze`` scenario).
+
+    Every interior edge of the ``columns`` x ``rows`` lattice holds a wall. The edges of a random
+    spanning tree of the cells, and ``extra_doors`` more, get a door of ``door_width_m`` at a
+    random place along the edge, so every cell is connected to every other: the maze is always
+    solvable for a robot that fits through a door.
+    """
+
+    columns: int = 3
+    """Cells along x."""
+    rows: int = 2
+    """Cells along y."""
+    door_width_m: float = 1.4
+    """Width of each door (m)."""
+    extra_doors: int = 1
+    """Doors beyond the spanning tree's, which make loops."""
+    thickness_m: float = 0.1
+    """Wall thickness (m)."""
+    door_end_clearance_m: float = 0.3
+    """Least wall kept between a door and the end of its edge (m)."""
+
+    def __post_init__(self) -> None:
+        for name in ("columns", "rows"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"RandomMaze.{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.extra_doors, int) or self.extra_doors < 0:
+            raise ValueError(
+                f"RandomMaze.extra_doors must be a non-negative integer, got {self.extra_doors!r}"
+            )
+        for name in ("door_width_m", "thickness_m"):
+            value = getattr(self, name)
+            if not _finite(value) or value <= 0:
+                raise ValueError(f"RandomMaze.{name} must be positive, got {value!r}")
+        if not _finite(self.door_end_clearance_m) or self.door_end_clearance_m < 0:
+            raise ValueError(
+                "RandomMaze.door_end_clearance_m must be non-negative, got "
+                f"{self.door_end_clearance_m!r}"
+            )
+
+    def edges(self, width_m: float, height_m: float) -> list[tuple[int, int, Point, Point]]:
+        """Interior edges ``(cell, cell, a, b)`` of the lattice over a field of this size."""
+        cw, ch = width_m / self.columns, height_m / self.rows
+        x0, y0 = -width_m / 2, -height_m / 2
+        out = []
+        for r in range(self.rows):
+            for c in range(self.columns):
+                cell = r * self.columns + c
+                if c + 1 < self.columns:
+                    x = x0 + (c + 1) * cw
+                    out.append((cell, cell + 1, (x, y0 + r * ch), (x, y0 + (r + 1) * ch)))
+                if r + 1 < self.rows:
+                    y = y0 + (r + 1) * ch
+                    out.append(
+                        (cell, cell + self.columns, (x0 + c * cw, y), (x0 + (c + 1) * cw, y))
+                    )
+        return out
+
+    def draw(self, width_m: float, height_m: float, rng: np.random.Generator) -> tuple[Wall, ...]:
+        """The walls of one maze over a field of this size, drawn from ``rng``."""
+        edges = self.edges(width_m, height_m)
+        cells = self.columns * self.rows
+        # A random spanning tree: Kruskal's algorithm over the edges in a random order.
+        parent = list(range(cells))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        doors = np.zeros(len(edges), dtype=bool)
+        order = rng.permutation(len(edges))
+        for e in order:
+            a, b = root(edges[e][0]), root(edges[e][1])
+            if a != b:
+                parent[a] = b
+                doors[e] = True
+        closed = np.flatnonzero(~doors)
+        extra = rng.permutation(closed)[: self.extra_doors]
+        doors[extra] = True
+        walls: list[Wall] = []
+        for e, (_, _, a, b) in enumerate(edges):
+            pa, pb = np.asarray(a), np.asarray(b)
+            length = float(np.hypot(*(pb - pa)))
+            if not doors[e]:
+                walls.append(Wall(a=a, b=b, thickness_m=self.thickness_m))
+                continue
+            lo = self.door_end_clearance_m + self.door_width_m / 2
+            centre = rng.uniform(lo, max(lo, length - lo))
+            unit = (pb - pa) / length
+            start, stop = centre - self.door_width_m / 2, centre + self.door_width_m / 2
+            for t0, t1 in ((0.0, start), (stop, length)):
+                if t1 - t0 > 1e-9:
+                    p, q = pa + t0 * unit, pa + t1 * unit
+                    walls.append(
+                        Wall(
+                            a=(float(p[0]), float(p[1])),
+                            b=(float(q[0]), float(q[1])),
+                            thickness_m=self.thickness_m,
+                        )
+                    )
+        return tuple(walls)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """One tracking task. Validated on construction; errors name the field."""
 
@@ -246,6 +354,7 @@ class Scenario:
     obstacles: tuple[Obstacle, ...] = ()
     moving_obstacles: tuple[MovingObstacle, ...] = ()
     random_obstacles: RandomObstacles | None = None
+    random_maze: RandomMaze | None = None
     time_limit_s: float = 30.0
     """Episodes are truncated at this time (s)."""
     start_jitter_m: float = 0.0
@@ -277,6 +386,8 @@ class Scenario:
         for i, robot in enumerate(self.robots):
             if not isinstance(robot, RobotStart):
                 raise ValueError(f"Scenario.robots[{i}] must be a RobotStart, got {robot!r}")
+        if self.random_maze is not None and not isinstance(self.random_maze, RandomMaze):
+            raise ValueError(f"Scenario.random_maze must be a RandomMaze, got {self.random_maze!r}")
         for i, obstacle in enumerate(self.obstacles):
             if not isinstance(obstacle, Wall | Disc | Polygon):
                 raise ValueError(
@@ -384,6 +495,8 @@ class Scenario:
             values["target_motion"] = _build(
                 TargetMotion, data["target_motion"], "Scenario.target_motion"
             )
+        if data.get("random_maze") is not None:
+            values["random_maze"] = _build(RandomMaze, data["random_maze"], "Scenario.random_maze")
         if data.get("random_obstacles") is not None:
             values["random_obstacles"] = _build(
                 RandomObstacles, data["random_obstacles"], "Scenario.random_obstacles"

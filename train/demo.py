@@ -134,16 +134,22 @@ def _bearing_gap_deg(bearings: NDArray[np.float64]) -> float | None:
     return float(gap)
 
 
+def _static_capsules(env: TargetTrackingEnv) -> NDArray[np.float64]:
+    """The scenario's static capsules and those drawn at reset (random discs, maze walls)."""
+    drawn = [obstacle.capsules() for obstacle in env.random_discs]
+    return np.concatenate([env.scenario.static_capsules(), *drawn], axis=0)
+
+
 def _min_obstacle_clearance(record: EpisodeRecord, env: TargetTrackingEnv) -> float:
     from envs.geometry import capsule_clearance
 
     xy = np.asarray(record.robot_xy)
-    capsules = env.scenario.static_capsules()
+    capsules = _static_capsules(env)
     return float(capsule_clearance(xy, capsules, env.scenario.robot_radius_m).min())
 
 
 def _draw_scene(ax: Any, env: TargetTrackingEnv) -> None:
-    for ax_, ay, bx, by, radius in env.scenario.static_capsules():
+    for ax_, ay, bx, by, radius in _static_capsules(env):
         ax.plot(
             [ax_, bx],
             [ay, by],

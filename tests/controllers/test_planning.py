@@ -268,3 +268,32 @@ def test_planner_config_names_the_bad_field() -> None:
         PlannerConfig(penalty=0.5)
     with pytest.raises(ValueError, match="PlannerConfig.max_extent_m"):
         PlannerConfig(max_extent_m=0.2)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_every_maze_is_solvable_for_the_planner(seed: int) -> None:
+    """From every robot's start, with the whole maze known, the ring is reachable."""
+    from envs import get_scenario, target_tracking_v0
+
+    env = target_tracking_v0.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
+    env.reset(seed=seed)
+    capsules = np.concatenate(
+        [env.scenario.static_capsules(), *[w.capsules() for w in env.random_discs]]
+    )
+    assert len(env.random_discs) >= 7  # a wall or two on every interior edge
+    starts = env.world.robot_pose[:, :2].copy()
+    target = np.asarray(env.scenario.target_start)
+    for start in starts:
+        relative = capsules.copy()
+        relative[:, 0:4] -= np.tile(start, 2)
+        fields = build_fields(
+            PlannerConfig(),
+            (target - start)[None],
+            relative[None],
+            np.ones((1, len(capsules)), bool),
+            robot_radius_m=0.25,
+            desired_distance_m=1.0,
+            force=True,
+        )
+        assert fields.status_names() == ("ok",)
+        assert len(fields.path(np.zeros(2))) >= 1  # ends where the ball is in sight

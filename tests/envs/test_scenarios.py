@@ -370,3 +370,47 @@ def test_moving_obstacles_move_and_report_their_velocity(make_env, actions_for, 
     moved = np.hypot(*(env.world.capsules[-2:, 0:2] - start).T)
     np.testing.assert_allclose(moved, 0.4, atol=0.02)
     np.testing.assert_allclose(np.hypot(*env.world.capsule_velocity[-2:].T), 0.4, atol=1e-6)
+
+
+# -- the maze ---------------------------------------------------------------------------------
+
+
+def test_the_maze_is_drawn_from_the_reset_seed():
+    from envs import target_tracking_v0
+
+    env = target_tracking_v0.parallel_env(scenario="maze")
+    env.reset(seed=3)
+    first = env.random_discs
+    env.reset(seed=4)
+    other = env.random_discs
+    env.reset(seed=3)
+    assert env.random_discs == first
+    assert other != first
+
+
+@pytest.mark.parametrize(
+    ("build", "field"),
+    [
+        (lambda: envs.RandomMaze(columns=0), "RandomMaze.columns"),
+        (lambda: envs.RandomMaze(door_width_m=-1.0), "RandomMaze.door_width_m"),
+        (lambda: envs.RandomMaze(extra_doors=-1), "RandomMaze.extra_doors"),
+        (
+            lambda: envs.RandomMaze(door_end_clearance_m=float("nan")),
+            "RandomMaze.door_end_clearance_m",
+        ),
+    ],
+)
+def test_random_maze_names_the_bad_field(build, field):
+    with pytest.raises(ValueError, match=field):
+        build()
+
+
+def test_a_maze_scenario_round_trips_through_json(tmp_path):
+    scenario = get_scenario("maze")
+    path = tmp_path / "maze.json"
+    scenario.to_json(path)
+    assert Scenario.from_json(path) == scenario
+    data = json.loads(path.read_text())
+    data["random_maze"]["rows"] = "two"
+    with pytest.raises(ValueError, match="RandomMaze.rows"):
+        Scenario.from_dict(data)
