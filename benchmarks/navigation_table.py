@@ -2,7 +2,7 @@
 "Reaching the ring round obstacles, and searching" section.
 
 ``python benchmarks/navigation_table.py --out docs/results/navigation`` evaluates the expert with
-the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door,
+the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door, maze,
 lost_ball) and on paper_wall, then the same scenarios with the distance term measured three ways
 (``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes ``navigation.md`` and
 ``navigation.json``. Robot starts are perturbed by up to ``--start-jitter-m`` (0.3 m); episode k
@@ -23,7 +23,7 @@ from controllers import NMPFC
 from envs.env import TargetTrackingEnv
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
 
-SCENARIOS: tuple[str, ...] = ("u_trap", "l_corner", "door", "lost_ball", "paper_wall")
+SCENARIOS: tuple[str, ...] = ("u_trap", "l_corner", "door", "maze", "lost_ball", "paper_wall")
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 
 

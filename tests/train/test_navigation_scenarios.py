@@ -1,7 +1,8 @@
 """The expert solves the navigation scenarios: round a U, into an L's corner, through a door,
 and after a search for a ball nobody sees at the start.
 
-One validation seed each in the default run; five under ``-m slow``. The README's table reports
+One validation seed each in the default run; five under ``-m slow``. The maze is drawn from
+the reset seed. The README's table reports
 held-out seeds (1000 + k).
 """
 
@@ -15,7 +16,7 @@ from envs import target_tracking_v0
 from envs.scenarios import get_scenario
 from train.evaluation import EvaluateArgs, evaluate
 
-SCENARIOS = ("u_trap", "l_corner", "door", "lost_ball")
+SCENARIOS = ("u_trap", "l_corner", "door", "maze", "lost_ball")
 VALIDATION_SEED = 500_000_000
 
 
