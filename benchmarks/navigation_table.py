@@ -3,8 +3,8 @@
 
 ``python benchmarks/navigation_table.py --out docs/results/navigation`` evaluates the expert with
 the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door,
-maze, lost_ball) and on paper_wall, then the same scenarios with the distance term measured three ways
-(``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes ``navigation.md`` and
+maze, lost_ball) and on paper_wall, then the same scenarios with the distance term measured three
+ways (``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes ``navigation.md`` and
 ``navigation.json``. Robot starts are perturbed by up to ``--start-jitter-m`` (0.3 m); episode k
 of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on seeds from 5e8).
 """

@@ -308,9 +308,9 @@ class RandomMaze:
         doors = np.zeros(len(edges), dtype=bool)
         order = rng.permutation(len(edges))
         for e in order:
-            a, b = root(edges[e][0]), root(edges[e][1])
-            if a != b:
-                parent[a] = b
+            first, second = root(edges[e][0]), root(edges[e][1])
+            if first != second:
+                parent[first] = second
                 doors[e] = True
         closed = np.flatnonzero(~doors)
         extra = rng.permutation(closed)[: self.extra_doors]
