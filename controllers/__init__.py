@@ -1,19 +1,25 @@
 """The experts: the paper's NMPFC and the classic potential field, behind one protocol."""
 
 from controllers.nmpfc import NMPFC, BatchSolveResult, NMPFCConfig, NMPFCStats, SolveResult
+from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from controllers.potential_field import PotentialField, PotentialFieldConfig
 from controllers.protocol import Controller, RandomPolicy, ZeroPolicy, run_per_agent
+from controllers.search import SearchConfig
 
 __all__ = [
     "NMPFC",
     "BatchSolveResult",
     "Controller",
+    "DistanceFields",
     "NMPFCConfig",
     "NMPFCStats",
+    "PlannerConfig",
     "PotentialField",
     "PotentialFieldConfig",
     "RandomPolicy",
+    "SearchConfig",
     "SolveResult",
     "ZeroPolicy",
+    "build_fields",
     "run_per_agent",
 ]
