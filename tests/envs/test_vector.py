@@ -87,7 +87,9 @@ def test_each_world_plays_as_the_single_env(name: str, config: EnvConfig | None)
     rng = np.random.default_rng(0)
     contacts = 0
     episode_ends = 0
+    chased = False
     for step in range(STEPS):
+        chased |= bool(np.any(batched.layout.unpack(observations)["target_known"] > 0.5))
         actions = _chase(batched.layout, observations, rng)
         observations, rewards, terminations, truncations, infos = batched.step(actions)
         for i, single in enumerate(singles):
@@ -116,7 +118,9 @@ def test_each_world_plays_as_the_single_env(name: str, config: EnvConfig | None)
             for r, agent in enumerate(agents):
                 np.testing.assert_array_equal(observations[i, r], single_obs[agent])
     assert episode_ends == 2 * NUM_ENVS
-    assert contacts > 0, f"no contact in the window of {name}"
+    # The chase needs a ball to chase: in lost_ball and the maze nobody may know it yet.
+    if chased:
+        assert contacts > 0, f"no contact in the window of {name}"
 
 
 def test_random_obstacles_are_drawn_per_world() -> None:
