@@ -7,27 +7,28 @@ with :func:`dataclasses.replace` or set from the command line through tyro.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from envs.cost_terms import CostParams
 from envs.kinematics import OmniModel
 from envs.sensing import NoiseModel
-
-
-def _number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+from envs.validation import is_real_number
 
 
 def _check(owner: object, name: str, ok: object, what: str) -> None:
     """Raise unless ``ok`` holds: a bool, or a predicate applied to the field if it is a number."""
     value = getattr(owner, name)
     if callable(ok):
-        ok = _number(value) and ok(value)
+        ok = is_real_number(value) and ok(value)
     if not ok:
         raise ValueError(
             f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}"
         )
+
+
+def _boolean(owner: object, *names: str) -> None:
+    for name in names:
+        _check(owner, name, type(getattr(owner, name)) is bool, "True or False")
 
 
 def _positive(owner: object, *names: str) -> None:
@@ -52,6 +53,7 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
+        _check(self, "model", isinstance(self.model, OmniModel), "an OmniModel")
         _check(self, "friction", lambda v: v >= 0, "non-negative")
 
 
@@ -89,6 +91,8 @@ class SensorConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "range_m")
+        _boolean(self, "robots_occlude", "noise_enabled")
+        _check(self, "noise", isinstance(self.noise, NoiseModel), "a NoiseModel")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -149,6 +153,8 @@ class RewardConfig:
     def __post_init__(self) -> None:
         _positive(self, "cost_scale")
         _check(self, "contact_penalty", lambda v: v >= 0, "non-negative")
+        _boolean(self, "terminate_on_contact")
+        _check(self, "cost", isinstance(self.cost, CostParams), "a CostParams")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,3 +190,12 @@ class EnvConfig:
         ):
             value = getattr(self, name)
             _check(self, name, type(value) is int and value >= 1, "an integer of at least 1")
+        for name, kind in (
+            ("robot", RobotConfig),
+            ("target", TargetConfig),
+            ("sensor", SensorConfig),
+            ("rtdb", RTDBConfig),
+            ("cte", CTEConfig),
+            ("reward", RewardConfig),
+        ):
+            _check(self, name, isinstance(getattr(self, name), kind), f"a {kind.__name__}")

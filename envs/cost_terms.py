@@ -48,6 +48,7 @@ from envs.geometry import (
     wrapped_angle,
 )
 from envs.sensing import NoiseModel, aligned_entries
+from envs.validation import is_real_number
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
 """Cost term keys in the order of eq. (1): covariance, distance, orientation, position, mates,
@@ -152,7 +153,7 @@ class CostParams:
 
 def _require(owner: object, name: str, ok: object, what: str) -> None:
     value = getattr(owner, name)
-    if not isinstance(value, int | float) or not np.isfinite(value) or not ok(value):  # type: ignore[operator]
+    if not is_real_number(value) or not ok(value):  # type: ignore[operator]
         raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {value!r}")
 
 

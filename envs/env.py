@@ -79,6 +79,7 @@ true positions: the quantity the C term minimises), ``target_visible``, ``time_s
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -92,9 +93,9 @@ from envs.cost_terms import TERM_KEYS, team_constants, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
-from envs.physics import CONTACT_KINDS, World
+from envs.physics import CONTACT_KINDS, World, substep_problem
 from envs.rtdb import RTDB, Publication
-from envs.scenario import Disc, Scenario, Wall
+from envs.scenario import RANDOM_OBSTACLE_EDGE_MARGIN_M, Disc, Scenario, Wall
 from envs.scenarios import get_scenario
 from envs.sensing import camera_readings
 
@@ -129,6 +130,9 @@ class TargetTrackingEnv(ParallelEnv):
                 f"scenario {scenario.name!r} has {scenario.n_robots} robots but "
                 f"EnvConfig.max_team_size is {config.max_team_size}"
             )
+        problem = substep_problem(scenario, config)
+        if problem is not None:
+            raise ValueError(problem)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -144,8 +148,14 @@ class TargetTrackingEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
         self.agents: list[str] = []
         self.max_steps = int(round(scenario.time_limit_s / config.control_period_s))
-        self._observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
-        self._action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        # One space object per agent, so that each is seeded with its own stream at reset.
+        self._observation_spaces = {
+            agent: spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
+            for agent in self.possible_agents
+        }
+        self._action_spaces = {
+            agent: spaces.Box(-1.0, 1.0, (3,), np.float32) for agent in self.possible_agents
+        }
         n = self.n_robots
         # Mate slots of each observer: the other robots in index order.
         self._mate_index = np.array(
@@ -163,17 +173,39 @@ class TargetTrackingEnv(ParallelEnv):
 
     def observation_space(self, agent: str) -> spaces.Box:
         self._check_agent_name(agent)
-        return self._observation_space
+        return self._observation_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Box:
         self._check_agent_name(agent)
-        return self._action_space
+        return self._action_spaces[agent]
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise ValueError(f"reset seed must be a non-negative integer or None, got {seed!r}")
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ValueError(f"reset options must be a dict or None, got {options!r}")
+            if options:
+                # PettingZoo's own API tests pass made-up options, so they cannot be refused.
+                warnings.warn(
+                    f"reset options {sorted(map(str, options))} are ignored: this env takes no "
+                    "reset options (the start state comes from the scenario and the seed)",
+                    stacklevel=2,
+                )
         if seed is not None or self.world is None:
-            self.np_random, self.np_random_seed = seeding.np_random(seed)
+            self.np_random, self.np_random_seed = seeding.np_random(
+                None if seed is None else int(seed)
+            )
+        if seed is not None:
+            # As PettingZoo's seed test does: agent i's spaces sample from seed + i. Their
+            # generators are their own, so the episode's draws do not depend on sampling.
+            for i, agent in enumerate(self.possible_agents):
+                self._action_spaces[agent].seed(int(seed) + i)
+                self._observation_spaces[agent].seed(int(seed) + i)
         rng = self.np_random
         robot_xy, robot_theta, discs = draw_start(self.scenario, rng)
         self.random_discs = discs
@@ -332,23 +364,24 @@ class TargetTrackingEnv(ParallelEnv):
             if not alive:
                 continue
             action = actions[agent]
-            # The common case, a numeric array of the right shape, skips the checks below.
-            if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiub":
+            # The common case, a real array of the right shape, skips the checks below.
+            if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiu":
                 out[i] = action
                 continue
             try:
-                out[i] = action
+                array = np.asarray(action)
             except (TypeError, ValueError):
-                shape = np.shape(action) if _is_array_like(action) else None
-                if shape is not None and shape != (3,):
-                    raise ValueError(
-                        f"action for {agent!r} must have shape (3,), got {shape}"
-                    ) from None
                 raise ValueError(f"action for {agent!r} is not numeric: {action!r}") from None
-            if np.shape(action) != (3,):
+            # Refused by kind rather than cast: numpy would parse strings, drop imaginary parts
+            # and turn bools into 0 and 1 without a word.
+            if array.dtype.kind not in "fiu":
                 raise ValueError(
-                    f"action for {agent!r} must have shape (3,), got {np.shape(action)}"
+                    f"action for {agent!r} must be real numbers (float or int), got dtype "
+                    f"{array.dtype}: {action!r}"
                 )
+            if array.shape != (3,):
+                raise ValueError(f"action for {agent!r} must have shape (3,), got {array.shape}")
+            out[i] = array
         if not np.isfinite(out).all():
             agent = self.possible_agents[int(np.argmin(np.isfinite(out).all(axis=1)))]
             raise ValueError(f"action for {agent!r} has NaN or infinite entries: {actions[agent]}")
@@ -505,9 +538,10 @@ def draw_start(
             if scenario.placement_problem(xy, target) is None:
                 break
         else:
-            raise RuntimeError(
-                f"could not place the robots of {scenario.name!r} with start_jitter_m="
-                f"{scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} tries"
+            raise ValueError(
+                f"could not place the robots of {scenario.name!r} with "
+                f"Scenario.start_jitter_m={scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} "
+                "tries: the starts leave too little room; lower it"
             )
     discs: list[Disc | Wall] = []
     if scenario.random_maze is not None:
@@ -527,10 +561,19 @@ def draw_start(
         static_capsules = np.concatenate(
             [scenario.static_capsules(), scenario.mover_start_capsules()], axis=0
         )
+        # Room for a robot or the ball between a disc and a mover's path, as
+        # Scenario._mover_problem keeps between the paths and the fixed obstacles.
+        swept = np.concatenate(
+            [m.swept_capsules() for m in scenario.moving_obstacles] or [np.zeros((0, 5))]
+        )
+        swept_clearance = max(spec.clearance_m, scenario.robot_radius_m, scenario.target_radius_m)
+        margin = RANDOM_OBSTACLE_EDGE_MARGIN_M
         for _ in range(spec.count):
             for _ in range(MAX_PLACEMENT_TRIES):
                 r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
-                c = rng.uniform([-hx + r + 0.3, -hy + r + 0.3], [hx - r - 0.3, hy - r - 0.3])
+                c = rng.uniform(
+                    [-hx + r + margin, -hy + r + margin], [hx - r - margin, hy - r - margin]
+                )
                 gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
                 others = [
                     np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r
@@ -542,19 +585,15 @@ def draw_start(
                     np.all(gaps >= spec.clearance_m)
                     and all(g >= spec.clearance_m for g in others)
                     and np.all(static >= spec.clearance_m)
+                    and np.all(capsule_clearance(c, swept, r) >= swept_clearance)
                 ):
                     discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
                     break
             else:
-                raise RuntimeError(
-                    f"could not place {spec.count} random obstacles in {scenario.name!r}"
+                raise ValueError(
+                    f"could not place Scenario.random_obstacles.count={spec.count} random "
+                    f"obstacles in {scenario.name!r} in {MAX_PLACEMENT_TRIES} tries each: "
+                    "lower the count, radius_max_m or clearance_m"
                 )
     return xy, theta, tuple(discs)
 
-
-def _is_array_like(value: Any) -> bool:
-    try:
-        np.shape(value)
-    except (TypeError, ValueError):
-        return False
-    return True

@@ -25,14 +25,20 @@ import numpy as np
 from numba import guvectorize, njit
 from numpy.typing import NDArray
 
+from envs.validation import is_real_number
+
 
 def _validate_positive(owner: object, names: tuple[str, ...]) -> None:
     for name in names:
         value = getattr(owner, name)
-        if not np.isfinite(value) or value <= 0:
+        if not is_real_number(value) or value <= 0:  # type: ignore[operator]
             raise ValueError(
                 f"{type(owner).__name__}.{name} must be a positive number, got {value!r}"
             )
+
+
+def _is_triple(value: object) -> bool:
+    return isinstance(value, tuple | list) and len(value) == 3 and all(map(is_real_number, value))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,11 +61,11 @@ class OmniModel:
 
     def __post_init__(self) -> None:
         _validate_positive(self, ("wheel_base_m", "max_wheel_speed_mps", "lag_tau_s"))
-        if len(self.wheel_angles_rad) != 3:
-            raise ValueError("OmniModel.wheel_angles_rad must hold three angles")
-        for name in ("control_lower", "control_upper"):
-            if len(getattr(self, name)) != 3 or not np.all(np.isfinite(getattr(self, name))):
-                raise ValueError(f"OmniModel.{name} must be three finite numbers")
+        for name in ("wheel_angles_rad", "control_lower", "control_upper"):
+            if not _is_triple(getattr(self, name)):
+                raise ValueError(
+                    f"OmniModel.{name} must be three finite numbers, got {getattr(self, name)!r}"
+                )
         if not np.all(np.asarray(self.control_lower) < np.asarray(self.control_upper)):
             raise ValueError("OmniModel.control_lower must be below control_upper in every entry")
         a = np.asarray(self.wheel_angles_rad, dtype=np.float64)
@@ -67,6 +73,21 @@ class OmniModel:
         if abs(np.linalg.det(jac)) < 1e-6:
             raise ValueError("OmniModel.wheel_angles_rad give a singular wheel layout")
         object.__setattr__(self, "wheel_jacobian", jac)
+
+    @cached_property
+    def top_speed_mps(self) -> float:
+        """An upper bound on the body's translational speed under any command (m/s).
+
+        The saturated command is a box point scaled towards zero until no wheel exceeds its
+        limit, so its speed is bounded both by the box's farthest corner and by the farthest
+        corner of the set of wheel speeds within the limit, mapped back to a command.
+        """
+        corners = np.array(np.meshgrid(*[(-1.0, 1.0)] * 3)).reshape(3, -1).T
+        box = np.where(corners < 0, self.lower, self.upper)
+        wheels = self.command_from_wheels(corners * self.max_wheel_speed_mps)
+        return float(
+            min(np.hypot(box[:, 0], box[:, 1]).max(), np.hypot(wheels[:, 0], wheels[:, 1]).max())
+        )
 
     @cached_property
     def inverse_wheel_jacobian(self) -> NDArray[np.float64]:

@@ -3,11 +3,14 @@
 This is the only module of the project that imports pymunk. Each robot is a dynamic disc driven
 through a kinematic *control body* by a PivotJoint and a GearJoint with finite ``max_force``
 (pymunk's ``tank.py`` pattern): the wheels ask for a velocity, and walls, mates and the ball push
-back with real contact forces, so nothing tunnels. pymunk reacts to a contact once the shapes
-overlap, so a robot hitting a wall at top speed sinks in by at most one substep of travel
-(1.8 m/s x 10 ms = 1.8 cm) before it is pushed back out; at rest against a wall it overlaps by
-about the collision slop (1 mm). A scripted ball follows its path the same way,
-with a weaker drive. Contacts are counted by kind through ``Space.on_collision`` callbacks.
+back with real contact forces. pymunk reacts to a contact once the shapes overlap, so a body
+hitting an obstacle sinks in by up to one substep of travel before it is pushed back out (at rest
+against a wall a robot overlaps by about the collision slop, 1 mm); one that sinks past the
+obstacle's middle is pushed out on the far side. :func:`substep_problem` therefore refuses any
+configuration whose substep lets two bodies close by more than the thinnest obstacle, the robot
+radius or the ball radius: with what it accepts, nothing tunnels. A scripted ball follows its
+path the same way, with a weaker drive. Contacts are counted by kind through
+``Space.on_collision`` callbacks.
 
 :class:`WorldBatch` steps many such worlds in one numba loop that calls chipmunk by address (see
 "chipmunk from compiled code" below); :class:`envs.vector.BatchedTargetTracking` is built on it.
@@ -58,6 +61,58 @@ _set_velocity = _chipmunk.cpBodySetVelocity
 _set_angular_velocity = _chipmunk.cpBodySetAngularVelocity
 _space_step = _chipmunk.cpSpaceStep
 _segment_query_first = _chipmunk.cpSpaceSegmentQueryFirst
+
+
+def substep_problem(scenario: Scenario, config: EnvConfig) -> str | None:
+    """Why one physics substep of ``config`` is too long for ``scenario``, or ``None``.
+
+    Two bodies close on each other by at most (fastest body + fastest moving obstacle) x
+    substep in one substep. That must not exceed the thinnest obstacle (walls, discs, polygons,
+    moving and random obstacles, the field boundary), the robot radius or the ball radius, so that
+    no body can sink past the middle of what it hits. The fastest body is a robot at its
+    command-and-wheel limit, a moving obstacle, or the ball: its scripted speed, or a robot or
+    moving obstacle hitting it, which restitution at most doubles.
+    """
+    robot_mps = config.robot.model.top_speed_mps
+    mover_mps = max((m.speed_mps for m in scenario.moving_obstacles), default=0.0)
+    bounce = 1.0 + config.target.elasticity
+    speeds = [
+        (robot_mps, "a robot (EnvConfig.robot.model: control bounds and max_wheel_speed_mps)"),
+        (mover_mps, "a moving obstacle (Scenario.moving_obstacles[].speed_mps)"),
+        (
+            bounce * max(robot_mps, mover_mps),
+            "the ball struck by a robot or moving obstacle (x (1 + EnvConfig.target.elasticity))",
+        ),
+        (scenario.target_motion.top_speed_mps, "the ball's own motion (Scenario.target_motion)"),
+    ]
+    widths = [(BOUNDARY_THICKNESS_M, "the field boundary")]
+    widths += [(o.thinnest_m, f"Scenario.obstacles[{i}]") for i, o in enumerate(scenario.obstacles)]
+    widths += [
+        (2.0 * m.radius_m, f"Scenario.moving_obstacles[{i}].radius_m")
+        for i, m in enumerate(scenario.moving_obstacles)
+    ]
+    spec = scenario.random_obstacles
+    if spec is not None and spec.count > 0:
+        widths.append((2.0 * spec.radius_min_m, "Scenario.random_obstacles.radius_min_m"))
+    widths += [
+        (scenario.robot_radius_m, "Scenario.robot_radius_m"),
+        (scenario.target_radius_m, "Scenario.target_radius_m"),
+    ]
+    fastest_mps, fastest = max(speeds, key=lambda item: item[0])
+    closing_mps = fastest_mps + mover_mps
+    limit_m, thinnest = min(widths, key=lambda item: item[0])
+    substep_s = config.control_period_s / config.physics_substeps
+    if closing_mps * substep_s <= limit_m:
+        return None
+    needed = math.ceil(closing_mps * config.control_period_s / limit_m)
+    return (
+        f"EnvConfig.control_period_s / EnvConfig.physics_substeps = {config.control_period_s:g} "
+        f"s / {config.physics_substeps} is a {substep_s:.4g} s substep, in which bodies can close "
+        f"by {closing_mps * substep_s:.3g} m (the fastest, {fastest}, at {fastest_mps:.3g} m/s"
+        f"{f', plus a moving obstacle at {mover_mps:.3g} m/s' if mover_mps else ''}): more than "
+        f"{thinnest}, {limit_m:.3g} m across, so a body could pass through it. Use at least "
+        f"{needed} physics substeps, a shorter control period or lower speeds."
+    )
 
 
 @dataclass

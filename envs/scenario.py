@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.geometry import CAPSULE_WIDTH, capsule_clearance, polygon_edges_as_capsules
+from envs.validation import is_real_number
 
 Point = tuple[float, float]
 
@@ -35,11 +36,26 @@ BOUNDARY_THICKNESS_M = 0.1
 """Thickness of the field's boundary walls, centred on the field edge (m)."""
 
 
-def _finite(*values: float) -> bool:
-    return all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+MAX_FIELD_SIZE_M = 1000.0
+"""Largest field width or height (m): positions, relative positions and squared distances then
+stay far inside float32's range, the observation's dtype."""
+
+MAX_TIME_LIMIT_S = 3600.0
+"""Longest episode (s). The evaluator records every step of an episode (its metrics read hold
+windows and the last seconds of the trajectory), so its memory grows with the episode's length;
+one hour at the default 25 Hz is 90,000 steps."""
+
+RANDOM_OBSTACLE_EDGE_MARGIN_M = 0.3
+"""Free space kept between a random obstacle and the field's edge (m)."""
+
+
+def _finite(*values: Any) -> bool:
+    return all(map(is_real_number, values))
 
 
 def _point(value: Any, where: str) -> Point:
+    if isinstance(value, str | bytes | dict):
+        raise ValueError(f"{where} must be a pair (x, y), got {value!r}")
     try:
         x, y = value
     except (TypeError, ValueError):
@@ -47,6 +63,53 @@ def _point(value: Any, where: str) -> Point:
     if not _finite(x, y):
         raise ValueError(f"{where} must be finite numbers, got {value!r}")
     return (float(x), float(y))
+
+
+def _xy(point: NDArray[np.float64]) -> Point:
+    return (float(point[0]), float(point[1]))
+
+
+def _points(value: Any, where: str) -> tuple[Point, ...]:
+    """A sequence of points, each checked by :func:`_point` (``where[i]`` names a bad one)."""
+    if isinstance(value, str | bytes | dict) or not isinstance(value, list | tuple):
+        raise ValueError(f"{where} must be a list of points (x, y), got {value!r}")
+    return tuple(_point(p, f"{where}[{i}]") for i, p in enumerate(value))
+
+
+def _segment_distance(
+    p: NDArray[np.float64], q: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> float:
+    """Distance between segments p-q and a-b (0 where they cross)."""
+    if _segments_cross(p, q, a, b):
+        return 0.0
+    return float(
+        min(
+            _point_segment_distance(p, a, b),
+            _point_segment_distance(q, a, b),
+            _point_segment_distance(a, p, q),
+            _point_segment_distance(b, p, q),
+        )
+    )
+
+
+def _point_segment_distance(
+    x: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> float:
+    ab = b - a
+    length_sq = float(ab @ ab)
+    t = 0.0 if length_sq == 0.0 else min(1.0, max(0.0, float((x - a) @ ab) / length_sq))
+    return float(np.hypot(*(x - a - t * ab)))
+
+
+def _segments_cross(
+    p: NDArray[np.float64], q: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> bool:
+    def side(o: NDArray[np.float64], u: NDArray[np.float64], v: NDArray[np.float64]) -> float:
+        return float((u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0]))
+
+    d1, d2 = side(a, b, p), side(a, b, q)
+    d3, d4 = side(p, q, a), side(p, q, b)
+    return d1 * d2 < 0 and d3 * d4 < 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,8 +124,11 @@ class RobotStart:
     """Heading (rad), 0 along +x."""
 
     def __post_init__(self) -> None:
-        if not _finite(self.x, self.y, self.theta):
-            raise ValueError(f"RobotStart must be finite, got {self!r}")
+        for name in ("x", "y", "theta"):
+            if not _finite(getattr(self, name)):
+                raise ValueError(
+                    f"RobotStart.{name} must be a finite number, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -79,6 +145,11 @@ class Wall:
         object.__setattr__(self, "b", _point(self.b, "Wall.b"))
         if not _finite(self.thickness_m) or self.thickness_m <= 0:
             raise ValueError(f"Wall.thickness_m must be positive, got {self.thickness_m!r}")
+
+    @property
+    def thinnest_m(self) -> float:
+        """The obstacle's smallest extent, what a body must not cross in one substep (m)."""
+        return float(self.thickness_m)
 
     def capsules(self) -> NDArray[np.float64]:
         return np.array([[*self.a, *self.b, self.thickness_m / 2.0]])
@@ -97,6 +168,11 @@ class Disc:
         if not _finite(self.radius_m) or self.radius_m <= 0:
             raise ValueError(f"Disc.radius_m must be positive, got {self.radius_m!r}")
 
+    @property
+    def thinnest_m(self) -> float:
+        """The obstacle's smallest extent, what a body must not cross in one substep (m)."""
+        return 2.0 * float(self.radius_m)
+
     def capsules(self) -> NDArray[np.float64]:
         return np.array([[*self.center, *self.center, self.radius_m]])
 
@@ -109,18 +185,36 @@ class Polygon:
     kind: Literal["polygon"] = "polygon"
 
     def __post_init__(self) -> None:
-        vertices = tuple(_point(v, f"Polygon.vertices[{i}]") for i, v in enumerate(self.vertices))
+        vertices = _points(self.vertices, "Polygon.vertices")
         object.__setattr__(self, "vertices", vertices)
         if len(vertices) < 3:
             raise ValueError(f"Polygon.vertices needs at least 3 points, got {len(vertices)}")
         v = np.asarray(vertices)
         edges = np.roll(v, -1, axis=0) - v
-        cross = (
-            edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
-            - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
-        )
+        following = np.roll(edges, -1, axis=0)
+        cross = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
         if not (np.all(cross > 1e-12) or np.all(cross < -1e-12)):
             raise ValueError("Polygon.vertices must describe a convex polygon with non-zero area")
+        # Turns of one sign also describe stars (a pentagram turns twice): pymunk would build
+        # their convex hull while the capsules and contains() follow the star's edges.
+        dot = edges[:, 0] * following[:, 0] + edges[:, 1] * following[:, 1]
+        winding = float(np.sum(np.arctan2(cross, dot))) / (2.0 * math.pi)
+        if abs(abs(winding) - 1.0) > 1e-6:
+            raise ValueError(
+                "Polygon.vertices must go round once (winding number +-1), got winding number "
+                f"{winding:.0f}: the edges cross each other"
+            )
+
+    @property
+    def thinnest_m(self) -> float:
+        """The polygon's width: the smallest distance between parallel lines enclosing it (m).
+
+        For a convex polygon it is reached with one line along an edge."""
+        v = np.asarray(self.vertices)
+        edges = np.roll(v, -1, axis=0) - v
+        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.hypot(*edges.T)[:, None]
+        heights = np.abs((v[None, :, :] - v[:, None, :]) @ normals[:, :, None])[..., 0]
+        return float(heights.max(axis=1).min())
 
     def capsules(self) -> NDArray[np.float64]:
         return polygon_edges_as_capsules(np.asarray(self.vertices))
@@ -152,7 +246,7 @@ class MovingObstacle:
     """``loop`` goes from the last waypoint back to the first; ``pingpong`` reverses."""
 
     def __post_init__(self) -> None:
-        path = tuple(_point(p, f"MovingObstacle.path[{i}]") for i, p in enumerate(self.path))
+        path = _points(self.path, "MovingObstacle.path")
         object.__setattr__(self, "path", path)
         if not path:
             raise ValueError("MovingObstacle.path needs at least one waypoint")
@@ -162,8 +256,21 @@ class MovingObstacle:
             raise ValueError(
                 f"MovingObstacle.speed_mps must be non-negative, got {self.speed_mps!r}"
             )
-        if self.mode not in ("loop", "pingpong"):
+        if not isinstance(self.mode, str) or self.mode not in ("loop", "pingpong"):
             raise ValueError(f"MovingObstacle.mode must be 'loop' or 'pingpong', got {self.mode!r}")
+
+    def swept_capsules(self) -> NDArray[np.float64]:
+        """Capsules ``(S, 5)`` covering every place the disc goes: its path's legs, radius
+        ``radius_m`` (one capsule for a single waypoint)."""
+        path = np.asarray(self.path, dtype=np.float64)
+        if len(path) == 1:
+            ends = np.concatenate([path, path], axis=1)
+        else:
+            following = np.roll(path, -1, axis=0)
+            ends = np.concatenate([path, following], axis=1)
+            if self.mode == "pingpong":
+                ends = ends[:-1]
+        return np.concatenate([ends, np.full((len(ends), 1), float(self.radius_m))], axis=1)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -183,16 +290,14 @@ class TargetMotion:
     """Speed cap of the random walk (m/s)."""
 
     def __post_init__(self) -> None:
-        if self.kind not in TARGET_MOTION_KINDS:
+        if not isinstance(self.kind, str) or self.kind not in TARGET_MOTION_KINDS:
             raise ValueError(
                 f"TargetMotion.kind must be one of {TARGET_MOTION_KINDS}, got {self.kind!r}"
             )
         object.__setattr__(
             self, "velocity_mps", _point(self.velocity_mps, "TargetMotion.velocity_mps")
         )
-        waypoints = tuple(
-            _point(p, f"TargetMotion.waypoints[{i}]") for i, p in enumerate(self.waypoints)
-        )
+        waypoints = _points(self.waypoints, "TargetMotion.waypoints")
         object.__setattr__(self, "waypoints", waypoints)
         if self.kind == "waypoints" and not waypoints:
             raise ValueError("TargetMotion.waypoints must not be empty for kind 'waypoints'")
@@ -200,6 +305,16 @@ class TargetMotion:
             value = getattr(self, name)
             if not _finite(value) or value < 0:
                 raise ValueError(f"TargetMotion.{name} must be non-negative, got {value!r}")
+
+    @property
+    def top_speed_mps(self) -> float:
+        """The fastest this motion drives the ball by itself (m/s); pushes come on top."""
+        start = float(np.hypot(*self.velocity_mps))
+        return {
+            "static": 0.0,
+            "waypoints": float(self.speed_mps),
+            "random_walk": max(start, float(self.max_speed_mps)),
+        }.get(self.kind, start)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -214,7 +329,7 @@ class RandomObstacles:
     obstacle (m)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.count, int) or self.count < 0:
+        if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 0:
             raise ValueError(
                 f"RandomObstacles.count must be a non-negative integer, got {self.count!r}"
             )
@@ -363,6 +478,13 @@ class Scenario:
     target_radius_m: float = 0.11
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"Scenario.name must be a non-empty string, got {self.name!r}")
+        limits = {
+            "field_width_m": MAX_FIELD_SIZE_M,
+            "field_height_m": MAX_FIELD_SIZE_M,
+            "time_limit_s": MAX_TIME_LIMIT_S,
+        }
         for name in (
             "field_width_m",
             "field_height_m",
@@ -372,14 +494,18 @@ class Scenario:
         ):
             value = getattr(self, name)
             if not _finite(value) or value <= 0:
-                raise ValueError(f"Scenario.{name} must be positive, got {value!r}")
+                raise ValueError(f"Scenario.{name} must be a positive number, got {value!r}")
+            if name in limits and value > limits[name]:
+                raise ValueError(f"Scenario.{name} must be at most {limits[name]}, got {value!r}")
         if not _finite(self.start_jitter_m) or self.start_jitter_m < 0:
             raise ValueError(
                 f"Scenario.start_jitter_m must be non-negative, got {self.start_jitter_m!r}"
             )
-        object.__setattr__(self, "robots", tuple(self.robots))
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        object.__setattr__(self, "moving_obstacles", tuple(self.moving_obstacles))
+        for name in ("robots", "obstacles", "moving_obstacles"):
+            value = getattr(self, name)
+            if not isinstance(value, list | tuple):
+                raise ValueError(f"Scenario.{name} must be a tuple, got {value!r}")
+            object.__setattr__(self, name, tuple(value))
         object.__setattr__(self, "target_start", _point(self.target_start, "Scenario.target_start"))
         if not self.robots:
             raise ValueError("Scenario.robots must hold at least one RobotStart")
@@ -393,11 +519,96 @@ class Scenario:
                 raise ValueError(
                     f"Scenario.obstacles[{i}] must be a Wall, Disc or Polygon, got {obstacle!r}"
                 )
-        problem = self.placement_problem(
+        for i, mover in enumerate(self.moving_obstacles):
+            if not isinstance(mover, MovingObstacle):
+                raise ValueError(
+                    f"Scenario.moving_obstacles[{i}] must be a MovingObstacle, got {mover!r}"
+                )
+        if not isinstance(self.target_motion, TargetMotion):
+            raise ValueError(
+                f"Scenario.target_motion must be a TargetMotion, got {self.target_motion!r}"
+            )
+        if self.random_obstacles is not None and not isinstance(
+            self.random_obstacles, RandomObstacles
+        ):
+            raise ValueError(
+                "Scenario.random_obstacles must be a RandomObstacles or None, got "
+                f"{self.random_obstacles!r}"
+            )
+        problem = self._layout_problem() or self.placement_problem(
             np.array([[r.x, r.y] for r in self.robots]), np.asarray(self.target_start)
         )
         if problem:
             raise ValueError(problem)
+
+    def _layout_problem(self) -> str | None:
+        """Why the obstacles, the ball's path or the movers' paths do not fit the field."""
+        hx, hy = self.field_width_m / 2, self.field_height_m / 2
+
+        def outside(points: Any, margin: float = 0.0) -> bool:
+            xy = np.abs(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+            return bool(np.any(xy[:, 0] > hx - margin) or np.any(xy[:, 1] > hy - margin))
+
+        for i, obstacle in enumerate(self.obstacles):
+            points = {
+                Wall: lambda o: (o.a, o.b),
+                Disc: lambda o: (o.center,),
+                Polygon: lambda o: o.vertices,
+            }[type(obstacle)](obstacle)
+            if outside(points):
+                return f"Scenario.obstacles[{i}] {obstacle!r} reaches outside the field"
+        # Where the ball's centre can be: inside the boundary walls.
+        ball_margin = BOUNDARY_THICKNESS_M / 2 + self.target_radius_m
+        if outside(self.target_motion.waypoints, ball_margin):
+            return (
+                f"Scenario.target_motion.waypoints {self.target_motion.waypoints} leave the field "
+                f"(the ball's centre must stay {ball_margin} m inside its edges)"
+            )
+        spec = self.random_obstacles
+        if spec is not None:
+            room = min(hx, hy) - RANDOM_OBSTACLE_EDGE_MARGIN_M
+            if spec.count > 0 and spec.radius_max_m > room:
+                return (
+                    f"Scenario.random_obstacles.radius_max_m {spec.radius_max_m} does not fit the "
+                    f"field: at most {room:g} m (half the smaller field side less "
+                    f"{RANDOM_OBSTACLE_EDGE_MARGIN_M} m)"
+                )
+        return self._mover_problem()
+
+    def _mover_problem(self) -> str | None:
+        """Why a moving obstacle's path is not safe: out of the field, or so near an obstacle or
+        another path that it could crush a robot or the ball (kinematic bodies push with
+        unbounded force, and a body pressed deeper than its radius is pushed out on the far
+        side)."""
+        hx, hy = self.field_width_m / 2, self.field_height_m / 2
+        static = self.static_capsules()
+        polygons = [o for o in self.obstacles if isinstance(o, Polygon)]
+        room = max(self.robot_radius_m, self.target_radius_m)
+        swept = [m.swept_capsules() for m in self.moving_obstacles]
+        for i, (mover, capsules) in enumerate(zip(self.moving_obstacles, swept, strict=True)):
+            where = f"Scenario.moving_obstacles[{i}].path"
+            margin = BOUNDARY_THICKNESS_M / 2 + mover.radius_m
+            path = np.asarray(mover.path)
+            if np.any(np.abs(path[:, 0]) > hx - margin) or np.any(np.abs(path[:, 1]) > hy - margin):
+                return f"{where} {mover.path} leaves the field"
+            if any(p.contains(point) for p in polygons for point in path):
+                return f"{where} {mover.path} enters a polygon obstacle"
+            others = np.concatenate([static, *swept[:i]], axis=0)
+            for leg in capsules:
+                for other in others:
+                    gap = (
+                        _segment_distance(leg[0:2], leg[2:4], other[0:2], other[2:4])
+                        - leg[4]
+                        - other[4]
+                    )
+                    if gap < room:
+                        return (
+                            f"{where} {mover.path} comes {gap:.3g} m from an obstacle or another "
+                            f"moving obstacle's path: leave at least {room} m (the larger of "
+                            "Scenario.robot_radius_m and target_radius_m) so that nothing can "
+                            "be crushed through it"
+                        )
+        return None
 
     @property
     def n_robots(self) -> int:
@@ -442,18 +653,20 @@ class Scenario:
         hx, hy = self.field_width_m / 2, self.field_height_m / 2
         for i, xy in enumerate(robot_xy):
             if abs(xy[0]) > hx or abs(xy[1]) > hy:
-                return f"Scenario.robots[{i}] start {tuple(xy)} is outside the field"
+                return f"Scenario.robots[{i}] start {_xy(xy)} is outside the field"
             clearance = capsule_clearance(xy, capsules, self.robot_radius_m)
             if np.any(clearance < 0) or any(p.contains(xy) for p in polygons):
-                return f"Scenario.robots[{i}] start {tuple(xy)} is inside or touching an obstacle"
+                return f"Scenario.robots[{i}] start {_xy(xy)} is inside or touching an obstacle"
             for j in range(i):
                 if np.hypot(*(xy - robot_xy[j])) < 2 * self.robot_radius_m:
-                    return f"Scenario.robots[{i}] start {tuple(xy)} overlaps robots[{j}]"
+                    return f"Scenario.robots[{i}] start {_xy(xy)} overlaps robots[{j}]"
             if np.hypot(*(xy - target_xy)) < self.robot_radius_m + self.target_radius_m:
-                return f"Scenario.robots[{i}] start {tuple(xy)} overlaps the target"
+                return f"Scenario.robots[{i}] start {_xy(xy)} overlaps the target"
+        if abs(target_xy[0]) > hx or abs(target_xy[1]) > hy:
+            return f"Scenario.target_start {_xy(target_xy)} is outside the field"
         clearance = capsule_clearance(target_xy, capsules, self.target_radius_m)
         if np.any(clearance < 0) or any(p.contains(target_xy) for p in polygons):
-            return f"Scenario.target_start {tuple(target_xy)} is inside or touching an obstacle"
+            return f"Scenario.target_start {_xy(target_xy)} is inside or touching an obstacle"
         return None
 
     def to_dict(self) -> dict[str, Any]:
@@ -480,7 +693,7 @@ class Scenario:
         obstacles = []
         for i, o in enumerate(data.get("obstacles", ())):
             kind = o.get("kind") if isinstance(o, dict) else None
-            if kind not in OBSTACLE_TYPES:
+            if not isinstance(kind, str) or kind not in OBSTACLE_TYPES:
                 raise ValueError(
                     f"Scenario.obstacles[{i}].kind must be one of {sorted(OBSTACLE_TYPES)}, "
                     f"got {kind!r}"
@@ -509,10 +722,27 @@ class Scenario:
 
     @classmethod
     def from_json(cls, path: str | Path) -> Scenario:
-        """Read a scenario written by :meth:`to_json` (or by hand)."""
+        """Read a scenario written by :meth:`to_json` (or by hand).
+
+        Raises:
+            FileNotFoundError: no such file.
+            ValueError: not a file, not UTF-8, not JSON (or nested too deeply), or not a valid
+                scenario; the message names the path or the field.
+        """
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no scenario file at {path}")
+        if not path.is_file():
+            raise ValueError(f"{path} is not a file: give the path of a scenario JSON file")
         try:
-            data = json.loads(Path(path).read_text())
-        except json.JSONDecodeError as error:
+            data = json.loads(path.read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as error:
+            raise ValueError(
+                f"{path}: not UTF-8 text ({error.reason} at byte {error.start})"
+            ) from None
+        except RecursionError:
+            raise ValueError(f"{path}: JSON nested too deeply to be a scenario") from None
+        except ValueError as error:  # json.JSONDecodeError, or an integer with too many digits
             raise ValueError(f"{path}: not valid JSON ({error})") from None
         return cls.from_dict(data)
 
@@ -525,10 +755,6 @@ def _build(kind: type, data: Any, where: str) -> Any:
     if unknown:
         raise ValueError(f"{where} has no field(s) {unknown}; known fields: {sorted(known)}")
     try:
-        values = {
-            k: tuple(map(tuple, v)) if k in ("vertices", "path", "waypoints") else v
-            for k, v in data.items()
-        }
-        return kind(**values)
+        return kind(**data)
     except (TypeError, ValueError) as error:
         raise ValueError(f"{where}: {error}") from None

@@ -16,6 +16,8 @@ import numpy as np
 from numba import guvectorize, njit
 from numpy.typing import NDArray
 
+from envs.validation import is_real_number
+
 
 @dataclass(frozen=True, kw_only=True)
 class NoiseModel:
@@ -32,10 +34,10 @@ class NoiseModel:
 
     def __post_init__(self) -> None:
         for name in ("radial_std_m", "tangential_std_m"):
-            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
+            if not is_real_number(getattr(self, name)) or getattr(self, name) <= 0:
                 raise ValueError(f"NoiseModel.{name} must be positive, got {getattr(self, name)!r}")
         for name in ("radial_std_per_m", "tangential_std_per_m"):
-            if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
+            if not is_real_number(getattr(self, name)) or getattr(self, name) < 0:
                 raise ValueError(
                     f"NoiseModel.{name} must be non-negative, got {getattr(self, name)!r}"
                 )
