@@ -23,7 +23,7 @@ from baselines.policy import (
     build_policy,
     load_policy,
 )
-from baselines.ppo import PPOConfig, chosen_vec_env, load_ppo, make_ppo, train_ppo
+from baselines.ppo import PPOConfig, chosen_vec_env, load_ppo, make_ppo, ppo_student, train_ppo
 from baselines.rllib import RLlibPolicy, RLlibPPOConfig, load_rllib_policy, train_rllib_ppo
 from baselines.rollout import ExpertLabeller, roll_out
 
@@ -50,6 +50,7 @@ __all__ = [
     "load_rllib_policy",
     "chosen_vec_env",
     "make_ppo",
+    "ppo_student",
     "roll_out",
     "run_dagger",
     "save_demonstrations",

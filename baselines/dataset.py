@@ -31,8 +31,6 @@ matches; each failure is a ``ValueError`` naming the file and the problem.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -43,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from envs.cost_terms import TERM_KEYS
+from envs.files import replace_atomically
 from envs.layout import ObservationLayout
 
 FORMAT_VERSION = 1
@@ -163,27 +162,19 @@ class Demonstrations:
 
 def save_demonstrations(demos: Demonstrations, path: Path) -> None:
     """Write ``demos`` to ``path`` (the format of the module docstring), atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {name: getattr(demos, name) for name in _ROW_FIELDS}
-    # A run killed mid-write must not leave a truncated file under the final name.
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            _write_npz(
-                stream,
-                {
-                    "format_version": np.int64(FORMAT_VERSION),
-                    "max_team_size": np.int64(demos.max_team_size),
-                    "max_obstacles": np.int64(demos.max_obstacles),
-                    "term_keys": np.array(TERM_KEYS),
-                    **arrays,
-                },
-            )
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    arrays = {
+        "format_version": np.int64(FORMAT_VERSION),
+        "max_team_size": np.int64(demos.max_team_size),
+        "max_obstacles": np.int64(demos.max_obstacles),
+        "term_keys": np.array(TERM_KEYS),
+        **{name: getattr(demos, name) for name in _ROW_FIELDS},
+    }
+
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as stream:
+            _write_npz(stream, arrays)
+
+    replace_atomically(path, write)
 
 
 def _write_npz(stream: BinaryIO, arrays: dict[str, ArrayLike]) -> None:

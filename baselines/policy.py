@@ -12,7 +12,7 @@ dict, format version 1:
 key                content
 =================  =================================================================
 format_version     1 (:data:`CHECKPOINT_VERSION`)
-kind               what trained it: ``behaviour_cloning`` or ``dagger``
+kind               what trained it: ``behaviour_cloning``, ``dagger`` or ``ppo``
 state_dict         the ``ActorCriticPolicy`` state dict (CPU tensors)
 state_dict_sha256  SHA-256 of the state dict's tensors, to detect corrupted bytes
 layout             ``max_team_size``, ``max_obstacles``, ``size`` of the observation
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import pickle
 import zipfile
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ from torch.distributions import Normal
 
 from baselines.inference import MeanNetwork
 from controllers.protocol import ACTION_SIZE, Controller
+from envs.files import replace_atomically
 from envs.layout import ObservationLayout
 
 CHECKPOINT_VERSION = 1
@@ -276,30 +276,23 @@ class LearnedPolicy:
             path: destination ``.pt`` file.
             kind: what trained the policy, e.g. ``behaviour_cloning``.
         """
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         state = {name: tensor.detach().cpu() for name, tensor in self.policy.state_dict().items()}
-        # Written beside the target and renamed: an interrupted save leaves no truncated file.
-        temporary = path.with_name(f".{path.name}.partial")
-        torch.save(
-            {
-                "format_version": CHECKPOINT_VERSION,
-                "kind": kind,
-                "state_dict": state,
-                "state_dict_sha256": _state_digest(state),
-                "layout": {
-                    "max_team_size": self.layout.max_team_size,
-                    "max_obstacles": self.layout.max_obstacles,
-                    "size": self.layout.size,
-                },
-                "net_arch": self.architecture.net_arch,
-                "activation": self.architecture.activation,
-                # Through JSON so that only plain values reach the weights-only unpickler.
-                "metadata": json.loads(json.dumps(self.metadata)),
+        checkpoint = {
+            "format_version": CHECKPOINT_VERSION,
+            "kind": kind,
+            "state_dict": state,
+            "state_dict_sha256": _state_digest(state),
+            "layout": {
+                "max_team_size": self.layout.max_team_size,
+                "max_obstacles": self.layout.max_obstacles,
+                "size": self.layout.size,
             },
-            temporary,
-        )
-        os.replace(temporary, path)
+            "net_arch": self.architecture.net_arch,
+            "activation": self.architecture.activation,
+            # Through JSON so that only plain values reach the weights-only unpickler.
+            "metadata": json.loads(json.dumps(self.metadata)),
+        }
+        replace_atomically(path, lambda temporary: torch.save(checkpoint, temporary))
 
     @classmethod
     def load(cls, path: Path, layout: ObservationLayout | None = None) -> LearnedPolicy:
@@ -326,9 +319,9 @@ class LearnedPolicy:
             pickle.UnpicklingError,
             zipfile.BadZipFile,
         ) as error:
+            first_line = (str(error).splitlines() or [type(error).__name__])[0]
             raise ValueError(
-                f"{path}: not a readable policy checkpoint (truncated or corrupt?): "
-                f"{str(error).splitlines()[0]}"
+                f"{path}: not a readable policy checkpoint (truncated or corrupt?): {first_line}"
             ) from error
         try:
             return cls._from_checkpoint(checkpoint, layout)
@@ -362,6 +355,11 @@ class LearnedPolicy:
         state = checkpoint["state_dict"]
         if _state_digest(state) != checkpoint["state_dict_sha256"]:
             raise ValueError("the weights do not match their checksum: the file is corrupted")
+        # A checksum only proves the bytes are the ones saved; NaN weights (a diverged run)
+        # would otherwise fail later, blamed on the first robot's action.
+        for name, tensor in state.items():
+            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+                raise ValueError(f"the weights {name!r} hold NaN or inf")
         net_arch = checkpoint["net_arch"]
         if net_arch["pi"] != net_arch["vf"]:
             raise ValueError(f"net_arch pi and vf differ: {net_arch}")
@@ -387,23 +385,41 @@ def _state_digest(state: dict[str, torch.Tensor]) -> str:
     return digest.hexdigest()
 
 
-def load_policy(path: Path | str, env: EnvLike) -> Controller:
+PICKLE_REFUSAL = (
+    "is a pickle, which runs arbitrary code when it is loaded. Load it only if you trust its "
+    "origin, with trust_pickle=True (on the command line: --trust-pickle)"
+)
+"""Why a pickled policy format is refused by default (the end of the error message)."""
+
+
+def load_policy(path: Path | str, env: EnvLike, *, trust_pickle: bool = False) -> Controller:
     """The trained policy in ``path`` as a :class:`controllers.Controller` for ``env``.
 
-    ``.pt`` files are BC and DAgger checkpoints (:meth:`LearnedPolicy.load`), ``.zip`` files SB3
-    PPO models (:func:`baselines.ppo.load_ppo`). Either is checked against ``env.layout``.
+    ``.pt`` files are this project's checkpoints (BC, DAgger and PPO students,
+    :meth:`LearnedPolicy.load`), read weights-only: no code in them can run. ``.zip`` files are
+    SB3 PPO models (:func:`baselines.ppo.load_ppo`), which SB3 unpickles: they are refused
+    unless ``trust_pickle``. Either is checked against ``env.layout``.
 
     Raises:
         FileNotFoundError: no such file.
-        ValueError: an unknown suffix, an unreadable file or another observation layout.
+        ValueError: an unknown suffix, a ``.zip`` without ``trust_pickle``, an unreadable file
+            or another observation layout.
     """
     path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no policy file at {path}")
     if path.suffix == ".pt":
         return LearnedPolicy.load(path, env.layout)
     if path.suffix == ".zip":
+        if not trust_pickle:
+            raise ValueError(
+                f"{path}: an SB3 .zip {PICKLE_REFUSAL}. `python -m train ppo --out X.pt` saves "
+                "a student in the safe .pt format."
+            )
         from baselines.ppo import load_ppo  # baselines.ppo imports this module
 
         return load_ppo(path, env.layout)
     raise ValueError(
-        f"{path}: unknown policy file type {path.suffix!r}; expected .pt (BC, DAgger) or .zip (PPO)"
+        f"{path}: unknown policy file type {path.suffix!r}; expected .pt (BC, DAgger, PPO) or "
+        ".zip (SB3 PPO, with trust_pickle)"
     )

@@ -10,9 +10,12 @@ The policy is built like the imitation students (:class:`baselines.policy.Policy
 with the :class:`~baselines.policy.ObservationScaler` features extractor), so ``init_from``
 copies a BC or DAgger ``state_dict`` into it unchanged, observation statistics included.
 
-A saved model is SB3's ``.zip`` with one extra attribute, ``observation_layout``
-(``max_team_size``, ``max_obstacles``, ``size``), checked by :func:`load_ppo`. SB3 unpickles
-parts of a ``.zip`` when loading it: load only files you trust.
+A trained model is saved as a student in this project's weights-only ``.pt`` checkpoint
+(:func:`ppo_student`, then :meth:`~baselines.policy.LearnedPolicy.save`), which loads without
+unpickling anything. SB3's own ``.zip`` (``model.save``) keeps the optimiser and can resume
+training; it carries one extra attribute, ``observation_layout`` (``max_team_size``,
+``max_obstacles``, ``size``), checked by :func:`load_ppo`. SB3 unpickles parts of a ``.zip``
+when loading it, so :func:`baselines.load_policy` refuses one unless told to trust it.
 """
 
 from __future__ import annotations
@@ -279,11 +282,24 @@ def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPoli
             check_trained_layout(mine, layout)
         except ValueError as error:
             raise ValueError(f"{path}: {error}") from error
+    try:
+        return ppo_student(model, mine)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
+
+
+def ppo_student(model: PPO, layout: ObservationLayout) -> LearnedPolicy:
+    """The policy of a PPO model from :func:`make_ppo` as a :class:`LearnedPolicy` (sharing its
+    parameters), which :meth:`~LearnedPolicy.save` writes as a weights-only ``.pt``.
+
+    Raises:
+        ValueError: a network that :func:`make_ppo` did not build.
+    """
     policy = model.policy
     activation = {cls: name for name, cls in ACTIVATIONS.items()}.get(policy.activation_fn)
     net_arch = policy.net_arch
     if activation is None or not isinstance(net_arch, dict) or net_arch["pi"] != net_arch["vf"]:
-        raise ValueError(f"{path}: the network was not built by baselines.ppo.make_ppo")
+        raise ValueError("the network was not built by baselines.ppo.make_ppo")
     architecture = PolicyArchitecture(
         hidden_sizes=tuple(net_arch["pi"]),
         activation=activation,  # type: ignore[arg-type]
@@ -291,5 +307,5 @@ def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPoli
     )
     policy.set_training_mode(False)
     return LearnedPolicy(
-        policy, mine, architecture, {"kind": "ppo", "timesteps": model.num_timesteps}
+        policy, layout, architecture, {"kind": "ppo", "timesteps": model.num_timesteps}
     )

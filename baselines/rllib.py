@@ -50,7 +50,7 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from baselines.policy import check_trained_layout, observation_rows
+from baselines.policy import PICKLE_REFUSAL, check_trained_layout, observation_rows
 from controllers.protocol import ACTION_SIZE, Controller
 from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
 
@@ -570,7 +570,9 @@ def check_rllib_checkpoint(path: Path | str, layout: ObservationLayout) -> dict[
     return metadata
 
 
-def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Controller]:
+def load_rllib_policy(
+    path: Path | str, env: AgentsEnvLike, *, trust_pickle: bool = False
+) -> dict[str, Controller]:
     """One controller per agent of ``env`` from an RLlib checkpoint of :func:`train_rllib_ppo`.
 
     A ``shared`` checkpoint gives its one module to every agent (any team size with the same
@@ -581,15 +583,19 @@ def load_rllib_policy(path: Path | str, env: AgentsEnvLike) -> dict[str, Control
     Args:
         path: the checkpoint directory.
         env: the environment the controllers will act in.
+        trust_pickle: load it although RLlib's modules are pickles, which run arbitrary code
+            when loaded; without it the checkpoint is refused.
 
     Raises:
         FileNotFoundError: no such directory.
-        ValueError: not a checkpoint of this project, one trained for another observation
-            layout or other agents, or a module missing from it.
+        ValueError: no ``trust_pickle``, not a checkpoint of this project, one trained for
+            another observation layout or other agents, or a module missing from it.
         ImportError: Ray or RLlib is not installed.
     """
     path = Path(path)
     metadata = check_rllib_checkpoint(path, env.layout)
+    if not trust_pickle:
+        raise ValueError(f"{path}: an RLlib checkpoint {PICKLE_REFUSAL}")
     mapping: dict[str, str] = metadata["agent_to_module"]
     if metadata["policies"] == "shared":
         wanted = {agent: SHARED_MODULE_ID for agent in env.possible_agents}

@@ -16,6 +16,7 @@ from typing import Any
 
 import tyro
 
+from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, evaluate
 
 ROWS: tuple[tuple[str, int | None], ...] = (
@@ -45,6 +46,7 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 
 def main(args: Args) -> list[dict[str, Any]]:
+    check_output_dir(args.out, "--out")
     rows = []
     for policy in args.policies:
         for scenario, n_robots in ROWS:
@@ -64,8 +66,7 @@ def main(args: Args) -> list[dict[str, Any]]:
             result["row"] = scenario if n_robots is None else f"{scenario} (N={n_robots})"
             result["wall_clock_s"] = time.perf_counter() - start
             rows.append(result)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "expert_table.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_text_atomic(args.out / "expert_table.json", json.dumps(rows, indent=2) + "\n")
     lines = [
         "| policy | scenario | episodes | success | episodes with contact | contacts o/r/t per "
         "episode | converge median (s) | distance error (m) | mean log det cov | target seen | "
@@ -85,7 +86,7 @@ def main(args: Args) -> list[dict[str, Any]]:
             f"{_fmt(r['action_time_ms']['p95'], 3)} | {failed_text or '-'} |"
         )
     table = "\n".join(lines) + "\n"
-    (args.out / "expert_table.md").write_text(table)
+    write_text_atomic(args.out / "expert_table.md", table)
     print(table)
     return rows
 

@@ -67,11 +67,11 @@ for scenario in $SCENARIOS; do
         $PY -m train dagger "${common[@]}" --demos "$dir/demos.npz" --out "$dir/dagger.pt" \
         --eval-episodes 50 --iterations 10 --episodes-per-iteration 20 \
         "${NET[@]/#--/--bc.}" --bc.batch-size 512 --bc.patience 8
-    step "$scenario" ppo "$dir/ppo.zip" -- \
-        $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.zip" "${NET[@]}"
-    step "$scenario" ppo_from_bc "$dir/ppo_from_bc.zip" -- \
+    step "$scenario" ppo "$dir/ppo.pt" -- \
+        $PY -m train ppo "${common[@]}" --timesteps 200000 --out "$dir/ppo.pt" "${NET[@]}"
+    step "$scenario" ppo_from_bc "$dir/ppo_from_bc.pt" -- \
         $PY -m train ppo "${common[@]}" --timesteps 200000 --value-warmup-timesteps 50000 \
-        --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.zip"
+        --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.pt"
     if [ -x "$RLLIB_PY" ]; then
         step "$scenario" rllib_ppo "$dir/rllib_ppo" -- \
             $RLLIB_PY -m train rllib_ppo "${common[@]}" --iterations 25 --out "$dir/rllib_ppo"
@@ -81,7 +81,7 @@ done
 if [ "${BENCHMARK:-1}" = 0 ]; then
     exit 0
 fi
-POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.zip,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.zip"
+POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt"
 BENCH_PY=$PY
 if [ -x "$RLLIB_PY" ]; then
     POLICIES="$POLICIES,rllib_ppo=$OUT/{scenario}/rllib_ppo"

@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from envs.files import write_text_atomic
 from envs.geometry import CAPSULE_WIDTH, capsule_clearance, polygon_edges_as_capsules
 from envs.validation import is_real_number
 
@@ -718,7 +719,7 @@ class Scenario:
 
     def to_json(self, path: str | Path) -> None:
         """Write the scenario as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def from_json(cls, path: str | Path) -> Scenario:

@@ -3,11 +3,14 @@
 Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo.
 
 ``python -m train --help`` lists them; ``python -m train <command> --help`` gives the options.
+A mistake in the input (an option, a file) is reported on one line with exit status 2;
+``--debug`` anywhere on the command line shows its traceback instead (:mod:`train.errors`).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from typing import Annotated
 
 import tyro
@@ -18,12 +21,19 @@ from train.benchmark import BenchmarkArgs, benchmark
 from train.collect import CollectArgs, collect
 from train.dagger import DAggerArgs, dagger
 from train.demo import DemoArgs, demo
+from train.errors import input_errors_reported, split_debug_flag
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
 from train.rllib_ppo import RLlibPPOArgs, rllib_ppo
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argv, debug = split_debug_flag(sys.argv[1:] if argv is None else argv)
+    with input_errors_reported(debug):
+        _run(argv)
+
+
+def _run(argv: list[str]) -> None:
     args = tyro.cli(
         Annotated[DemoArgs, tyro.conf.subcommand("demo")]
         | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
@@ -33,7 +43,8 @@ def main() -> None:
         | Annotated[BCArgs, tyro.conf.subcommand("bc")]
         | Annotated[DAggerArgs, tyro.conf.subcommand("dagger")]
         | Annotated[PPOArgs, tyro.conf.subcommand("ppo")]
-        | Annotated[RLlibPPOArgs, tyro.conf.subcommand("rllib_ppo")]
+        | Annotated[RLlibPPOArgs, tyro.conf.subcommand("rllib_ppo")],
+        args=argv,
     )
     if isinstance(args, DemoArgs):
         demo(args)

@@ -20,6 +20,7 @@ from controllers import NMPFC
 from envs import EnvConfig
 from envs.cost_terms import AVOIDANCE_FORMS, AvoidanceForm
 from envs.env import TargetTrackingEnv
+from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
 from train.metrics import ConvergenceCriteria
 
@@ -69,6 +70,7 @@ def variants() -> list[Variant]:
 
 def ablation(args: AblationArgs) -> list[dict[str, Any]]:
     """Run every variant, write the table and the JSON, return the rows."""
+    check_output_dir(args.out, "--out")
     rows = []
     for variant in variants():
         cost = dataclasses.replace(
@@ -96,10 +98,9 @@ def ablation(args: AblationArgs) -> list[dict[str, Any]]:
 
         result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
         rows.append({"variant": variant.name, **result})
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "ablation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_text_atomic(args.out / "ablation.json", json.dumps(rows, indent=2) + "\n")
     table = markdown_table(rows, args)
-    (args.out / "ablation.md").write_text(table)
+    write_text_atomic(args.out / "ablation.md", table)
     print(table)
     return rows
 

@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import BCConfig, load_demonstrations, train_bc
+from envs.files import check_output_file
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -34,6 +35,7 @@ class BCArgs:
 
 def bc(args: BCArgs) -> dict[str, Any]:
     """Train, write ``args.out`` and return the training summary."""
+    check_output_file(args.out, "--out")
     start = time.perf_counter()
     demos = load_demonstrations(args.demos)
     result = train_bc(demos, args.bc, tensorboard_dir=args.tensorboard, progress=args.progress)

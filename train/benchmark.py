@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 from baselines import LearnedPolicy, load_demonstrations, load_policy
 from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
+from envs.files import check_output_dir, replace_atomically, write_text_atomic
 from envs.physics import CONTACT_KINDS
 from train.backends import BackendOptions
 from train.evaluation import (
@@ -44,6 +45,7 @@ from train.evaluation import (
     EvaluateArgs,
     PolicySource,
     SharedPolicy,
+    check_policy,
     evaluate,
 )
 from train.metrics import ConvergenceCriteria
@@ -74,6 +76,10 @@ class BenchmarkArgs:
     """Writes benchmark.json, benchmark.md and benchmark.png here."""
     progress: bool = True
     """Show progress bars."""
+    trust_pickle: bool = False
+    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
+    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
+    need it."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
@@ -85,6 +91,8 @@ class BenchmarkArgs:
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError(f"BenchmarkArgs.episodes must be at least 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ValueError(f"BenchmarkArgs.seed must be non-negative, got {self.seed}")
         scenarios = self.scenario_names
         if not scenarios:
             raise ValueError("BenchmarkArgs.scenarios names no scenario")
@@ -176,6 +184,7 @@ class _LoadedPolicy:
     whose controllers are built per environment)."""
     training: dict[str, Any] | None
     training_seeds_known: bool
+    trust_pickle: bool = False
 
     @property
     def source(self) -> str:
@@ -184,7 +193,7 @@ class _LoadedPolicy:
     def policy_source(self, backend: BackendOptions) -> PolicySource:
         """How the episodes get the policy: the loaded one here, its file's content on Ray."""
         if self.controller is None or not backend.is_local:
-            return PolicySource.of(self.source, backend)
+            return PolicySource.of(self.source, backend, trust_pickle=self.trust_pickle)
         return PolicySource(self.source, factory=SharedPolicy(self.controller))
 
 
@@ -207,16 +216,17 @@ def recorded_training_seeds(metadata: dict[str, Any]) -> set[int] | None:
 
 
 def _load_trained(
-    path: str, holder: _LayoutOnly
+    path: str, holder: _LayoutOnly, trust_pickle: bool
 ) -> tuple[Controller | None, dict[str, Any], set[int] | None]:
     """A trained policy, its metadata and its recorded training seeds. An RLlib checkpoint
     directory is only checked here (controller None): its controllers are built per env."""
+    check_policy(path, trust_pickle)
     if Path(path).is_dir():
         from baselines.rllib import check_rllib_checkpoint
 
         metadata = check_rllib_checkpoint(path, holder.layout)
         return None, metadata, recorded_training_seeds(metadata)
-    policy = load_policy(path, holder)
+    policy = load_policy(path, holder, trust_pickle=trust_pickle)
     metadata = policy.metadata if isinstance(policy, LearnedPolicy) else {}
     return policy, metadata, recorded_training_seeds(metadata)
 
@@ -252,7 +262,7 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
                 continue
             path = spec.path(scenario)
             if path not in files:
-                files[path] = _load_trained(path, holder)
+                files[path] = _load_trained(path, holder, args.trust_pickle)
             controller, metadata, training_seeds = files[path]
             shared = sorted(set(args.seeds) & (training_seeds or set()))
             if shared:
@@ -263,13 +273,21 @@ def load_policies(args: BenchmarkArgs) -> list[_LoadedPolicy]:
                     "episodes avoid them"
                 )
             loaded.append(
-                _LoadedPolicy(spec, scenario, controller, metadata, training_seeds is not None)
+                _LoadedPolicy(
+                    spec,
+                    scenario,
+                    controller,
+                    metadata,
+                    training_seeds is not None,
+                    args.trust_pickle,
+                )
             )
     return loaded
 
 
 def benchmark(args: BenchmarkArgs) -> dict[str, Any]:
     """Evaluate every policy on every scenario, write the JSON, table and plot; return the JSON."""
+    check_output_dir(args.out, "--out")
     policies = load_policies(args)
     rows = []
     for policy in policies:
@@ -304,10 +322,9 @@ def benchmark(args: BenchmarkArgs) -> dict[str, Any]:
         ],
         "rows": rows,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_text_atomic(args.out / "benchmark.json", json.dumps(report, indent=2) + "\n")
     table = markdown_table(rows, args)
-    (args.out / "benchmark.md").write_text(table)
+    write_text_atomic(args.out / "benchmark.md", table)
     plot(rows, args.out / "benchmark.png")
     print(table)
     return report
@@ -408,4 +425,4 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
             axis.set_yscale("log")
         axis.set_ylim(bottom=panel.lowest, top=panel.highest)
     axes[0].legend()
-    figure.savefig(path, dpi=100)
+    replace_atomically(path, lambda temporary: figure.savefig(temporary, dpi=100))

@@ -22,6 +22,7 @@ from baselines import Demonstrations, LearnedPolicy, roll_out, save_demonstratio
 from baselines.rollout import check_roll_out_arguments
 from controllers import Controller
 from envs import EnvConfig, Scenario
+from envs.files import check_output_file
 from train.backends import (
     BackendOptions,
     ShippedPath,
@@ -60,6 +61,7 @@ class CollectArgs(ScenarioOptions):
 
 def collect(args: CollectArgs) -> dict[str, Any]:
     """Collect, write ``args.out`` and return a summary of the data."""
+    check_output_file(args.out, "--out")
     start = time.perf_counter()
     scenario = args.build_scenario()
     demos = roll_out_on(

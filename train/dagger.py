@@ -33,6 +33,7 @@ from baselines import (
 )
 from baselines.dagger import SEED_STRIDE
 from envs import EnvConfig, ObservationLayout, Scenario
+from envs.files import check_output_file, write_text_atomic
 from train.backends import LOCAL, STUDENT_FILE, BackendOptions, pack_learned_policy
 from train.collect import roll_out_on
 from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
@@ -175,6 +176,10 @@ def _reporting(
 
 def dagger(args: DAggerArgs) -> dict[str, Any]:
     """Run DAgger, write the checkpoint and the log, and return the log."""
+    for path in (args.out, args.out.with_suffix(".json"), args.out.with_suffix(".md")):
+        check_output_file(path, "--out")
+    if args.save_demos is not None:
+        check_output_file(args.save_demos, "--save-demos")
     start = time.perf_counter()
     scenario = args.build_scenario()
     layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
@@ -215,8 +220,8 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
         "iterations": list(result.log),
         "seconds": time.perf_counter() - start,
     }
-    args.out.with_suffix(".json").write_text(json.dumps(log, indent=2) + "\n")
-    args.out.with_suffix(".md").write_text(markdown_table(log))
+    write_text_atomic(args.out.with_suffix(".json"), json.dumps(log, indent=2) + "\n")
+    write_text_atomic(args.out.with_suffix(".md"), markdown_table(log))
     return log
 
 

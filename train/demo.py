@@ -25,6 +25,7 @@ from numpy.typing import NDArray  # noqa: E402
 
 from envs import TERM_KEYS, EnvConfig, target_tracking_v0  # noqa: E402
 from envs.env import TargetTrackingEnv  # noqa: E402
+from envs.files import check_output_dir, replace_atomically, write_text_atomic  # noqa: E402
 from train.evaluation import build_scenario, make_controllers, run_episode  # noqa: E402
 from train.metrics import ConvergenceCriteria, EpisodeRecord, summarise  # noqa: E402
 
@@ -48,6 +49,10 @@ class DemoArgs:
     """Output folder."""
     policy: str = "nmpfc"
     """The policy driving both robots (the paper's is nmpfc)."""
+    trust_pickle: bool = False
+    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
+    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
+    need it."""
     scenario: str = "paper_wall"
     seed: int = 0
     time_limit_s: float | None = None
@@ -62,13 +67,13 @@ class DemoArgs:
 
 def demo(args: DemoArgs) -> dict[str, Any]:
     """Run the experiment, write the figures and return the summary."""
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(args.out, "--out")
     scenario = build_scenario(args.scenario, time_limit_s=args.time_limit_s)
     render_mode = "rgb_array" if args.gif else None
     env = target_tracking_v0.parallel_env(
         scenario=scenario, render_mode=render_mode, config=args.env
     )
-    controllers = make_controllers(args.policy, env)
+    controllers = make_controllers(args.policy, env, trust_pickle=args.trust_pickle)
     frames: list[Any] = []
     step = [0]
 
@@ -90,7 +95,12 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     if args.gif:
         import imageio.v2 as imageio
 
-        imageio.mimsave(args.out / "episode.gif", frames, duration=args.gif_every / 25.0, loop=0)
+        replace_atomically(
+            args.out / "episode.gif",
+            lambda temporary: imageio.mimsave(
+                temporary, frames, duration=args.gif_every / 25.0, loop=0
+            ),
+        )
     costs = np.asarray(record.cost_terms)
     ob_index = TERM_KEYS.index("Ob")
     first_seen = _first_seen_s(record)
@@ -117,7 +127,7 @@ def demo(args: DemoArgs) -> dict[str, Any]:
         },
         "duration_s": len(record.distance_m) * record.period_s - record.period_s,
     }
-    (args.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_text_atomic(args.out / "summary.json", json.dumps(result, indent=2) + "\n")
     _print_table(result)
     return result
 
@@ -199,7 +209,7 @@ def _plot_trajectories(record: EpisodeRecord, env: TargetTrackingEnv, path: Path
     )
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    replace_atomically(path, lambda temporary: fig.savefig(temporary, dpi=120))
     plt.close(fig)
 
 
@@ -231,7 +241,7 @@ def _plot_cost_terms(record: EpisodeRecord, path: Path) -> None:
         ax.legend(fontsize=7, ncol=4)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    replace_atomically(path, lambda temporary: fig.savefig(temporary, dpi=120))
     plt.close(fig)
 
 
@@ -252,7 +262,7 @@ def _plot_distance_det(record: EpisodeRecord, desired_distance_m: float, path: P
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    replace_atomically(path, lambda temporary: fig.savefig(temporary, dpi=120))
     plt.close(fig)
 
 

@@ -24,6 +24,7 @@ import tyro
 from controllers import Controller, RandomPolicy, ZeroPolicy
 from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
 from envs.env import TargetTrackingEnv
+from envs.files import check_output_file, write_text_atomic
 from train.backends import (
     LOCAL,
     BackendOptions,
@@ -65,6 +66,10 @@ class EvaluateArgs:
     seed: int = 0
     json: Path | None = None
     """Write the metrics here as JSON."""
+    trust_pickle: bool = False
+    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
+    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
+    need it."""
     progress: bool = True
     """Show a progress bar."""
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -78,6 +83,8 @@ class EvaluateArgs:
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError(f"EvaluateArgs.episodes must be at least 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ValueError(f"EvaluateArgs.seed must be non-negative, got {self.seed}")
 
 
 def build_scenario(
@@ -102,17 +109,36 @@ def build_scenario(
     return scenario
 
 
-def check_policy(policy: str) -> None:
-    """Raise ``ValueError`` unless ``policy`` is a built-in name or an existing path."""
-    if policy not in BUILTIN_POLICIES and not Path(policy).exists():
+def check_policy(policy: str, trust_pickle: bool = False) -> None:
+    """Raise unless ``policy`` is a built-in name or a loadable policy path.
+
+    Raises:
+        FileNotFoundError: a path (it has a suffix or a folder) where nothing exists.
+        ValueError: an unknown name, or a pickled format (SB3 ``.zip``, RLlib directory)
+            without ``trust_pickle``.
+    """
+    if policy in BUILTIN_POLICIES:
+        return
+    path = Path(policy)
+    if not path.exists():
+        if path.suffix or len(path.parts) > 1:
+            raise FileNotFoundError(f"no policy file at {policy}")
         raise ValueError(
             f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
         )
+    if not trust_pickle and (path.is_dir() or path.suffix == ".zip"):
+        from baselines.policy import PICKLE_REFUSAL
+
+        kind = "an RLlib checkpoint" if path.is_dir() else "an SB3 .zip"
+        raise ValueError(f"{policy}: {kind} {PICKLE_REFUSAL}")
 
 
-def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controller]:
-    """One controller per agent for a policy name or a trained-policy path."""
-    check_policy(policy)
+def make_controllers(
+    policy: str, env: TargetTrackingEnv, trust_pickle: bool = False
+) -> dict[str, Controller]:
+    """One controller per agent for a policy name or a trained-policy path (pickled formats
+    only with ``trust_pickle``: :func:`check_policy`)."""
+    check_policy(policy, trust_pickle)
     agents = env.possible_agents
     if policy == "nmpfc":
         from controllers import NMPFC
@@ -129,10 +155,10 @@ def make_controllers(policy: str, env: TargetTrackingEnv) -> dict[str, Controlle
     if Path(policy).is_dir():
         from baselines.rllib import load_rllib_policy
 
-        return load_rllib_policy(Path(policy), env)
+        return load_rllib_policy(Path(policy), env, trust_pickle=trust_pickle)
     from baselines import load_policy
 
-    shared = load_policy(Path(policy), env)
+    shared = load_policy(Path(policy), env, trust_pickle=trust_pickle)
     return {a: shared for a in agents}
 
 
@@ -214,14 +240,18 @@ class PolicySource:
     spec: str
     payload: bytes | None = None
     factory: ControllerFactory | None = None
+    trust_pickle: bool = False
+    """Load ``spec`` even if it is a pickled format (:func:`check_policy`)."""
 
     @classmethod
-    def of(cls, spec: str, backend: BackendOptions = LOCAL) -> PolicySource:
+    def of(
+        cls, spec: str, backend: BackendOptions = LOCAL, trust_pickle: bool = False
+    ) -> PolicySource:
         """``spec``, with its file's content when ``backend`` runs episodes elsewhere."""
-        check_policy(spec)
+        check_policy(spec, trust_pickle)
         if spec in BUILTIN_POLICIES or backend.is_local:
-            return cls(spec)
-        return cls(spec, payload=pack_path(Path(spec)))
+            return cls(spec, trust_pickle=trust_pickle)
+        return cls(spec, payload=pack_path(Path(spec)), trust_pickle=trust_pickle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,7 +276,9 @@ def _environment_and_controllers(
     if source.factory is not None:
         controllers = source.factory(env)
     else:
-        controllers = make_controllers(source.spec if shipped is None else str(shipped.path), env)
+        controllers = make_controllers(
+            source.spec if shipped is None else str(shipped.path), env, source.trust_pickle
+        )
     return env, controllers, shipped
 
 
@@ -294,10 +326,16 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         policy: the policy to play instead of ``args.policy`` (e.g. variants of a policy, as
             the ablation plays); ``args.policy`` then only names the result.
     """
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     scenario = build_scenario(
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
-    source = PolicySource.of(args.policy, args.backend) if policy is None else policy
+    source = (
+        PolicySource.of(args.policy, args.backend, trust_pickle=args.trust_pickle)
+        if policy is None
+        else policy
+    )
     setup = EpisodeSetup(
         scenario=scenario, env_config=args.env, policy=source, criteria=args.criteria
     )
@@ -309,6 +347,5 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         **play_episodes(setup, seeds, args.backend, progress),
     }
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+        write_text_atomic(args.json, json.dumps(result, indent=2) + "\n")
     return result

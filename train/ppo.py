@@ -1,7 +1,10 @@
-"""PPO: ``python -m train ppo --scenario paper_wall --timesteps 200000 --out ppo.zip``.
+"""PPO: ``python -m train ppo --scenario paper_wall --timesteps 200000 --out ppo.pt``.
 
 Parameter-sharing PPO on the team (:func:`baselines.train_ppo`), optionally started from a BC or
-DAgger checkpoint with ``--init-from bc.pt``.
+DAgger checkpoint with ``--init-from bc.pt``. ``--out X.pt`` writes the trained student in the
+project's weights-only checkpoint format, which loads without unpickling; ``--out X.zip`` writes
+SB3's own model (optimiser included), a pickle that ``evaluate`` and ``benchmark`` load only
+with ``--trust-pickle``.
 """
 
 from __future__ import annotations
@@ -13,8 +16,9 @@ from typing import Annotated, Any
 
 import tyro
 
-from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, train_ppo
+from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, ppo_student, train_ppo
 from envs import ObservationLayout
+from envs.files import check_output_file, replace_atomically
 from train.scenario_options import ScenarioOptions
 
 
@@ -22,8 +26,9 @@ from train.scenario_options import ScenarioOptions
 class PPOArgs(ScenarioOptions):
     """Train a policy with PPO, every robot sharing it."""
 
-    out: Path = Path("runs/ppo.zip")
-    """SB3 model to write."""
+    out: Path = Path("runs/ppo.pt")
+    """Where to write the model: ``.pt``, the student as a weights-only checkpoint (safe to load);
+    ``.zip``, SB3's pickled model (loads only with ``--trust-pickle``)."""
     init_from: Path | None = None
     """A BC or DAgger checkpoint (.pt) to start from."""
     tensorboard: Path | None = None
@@ -35,6 +40,9 @@ class PPOArgs(ScenarioOptions):
 
 def ppo(args: PPOArgs) -> dict[str, Any]:
     """Train, write ``args.out`` and return a summary."""
+    if args.out.suffix not in (".pt", ".zip"):
+        raise ValueError(f"--out must end in .pt (weights only) or .zip (SB3), got {args.out}")
+    check_output_file(args.out, "--out")
     start = time.perf_counter()
     layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
     init = None if args.init_from is None else LearnedPolicy.load(args.init_from, layout)
@@ -46,8 +54,10 @@ def ppo(args: PPOArgs) -> dict[str, Any]:
         tensorboard_dir=args.tensorboard,
         progress=args.progress,
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    model.save(args.out)
+    if args.out.suffix == ".pt":
+        ppo_student(model, layout).save(args.out, kind="ppo")
+    else:
+        replace_atomically(args.out, model.save)
     return {
         "out": str(args.out),
         "init_from": None if args.init_from is None else str(args.init_from),
