@@ -1,0 +1,90 @@
+"""Output files written safely: replaced atomically, and their paths checked before a run.
+
+Every JSON, Markdown, checkpoint and model file the project writes goes through
+:func:`replace_atomically`: the content is written to a temporary file in the destination's own
+folder and renamed over the destination only once it is complete, so a failed write (a full disk,
+a file-size limit, an interrupt) leaves the previous file as it was and no partial file behind.
+Command lines call :func:`check_output_file` and :func:`check_output_dir` on their output paths
+before any work, so a bad path fails in a second rather than after an hour's run.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+
+def replace_atomically(path: str | Path, write: Callable[[Path], object]) -> None:
+    """Create or replace ``path`` with what ``write(temporary_path)`` writes.
+
+    Args:
+        path: the destination; its folder is created if needed.
+        write: writes the whole content to the path it is given (same folder, same suffix).
+
+    Raises:
+        OSError: the write or the rename failed; ``path`` is then unchanged.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=f".partial{path.suffix}"
+    )
+    os.close(descriptor)
+    temporary = Path(name)
+    try:
+        # mkstemp makes the file private; give it the mode a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        write(temporary)
+        with open(temporary, "rb+") as written:
+            os.fsync(written.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Create or replace ``path`` with ``text`` (UTF-8), atomically (:func:`replace_atomically`)."""
+    replace_atomically(path, lambda temporary: temporary.write_text(text, encoding="utf-8"))
+
+
+def check_output_file(path: str | Path, option: str) -> None:
+    """Raise ``ValueError`` naming ``option`` unless a file can be written at ``path``.
+
+    Creates the missing folders above it, as the writer would.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{option}: {path} is a directory; give a file path")
+    _check_folder(path.parent, option)
+
+
+def check_output_dir(path: str | Path, option: str) -> None:
+    """Raise ``ValueError`` naming ``option`` unless ``path`` is or can be made a writable folder.
+
+    Creates it (and the folders above it) if missing.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{option}: {path} is a file; give a directory")
+    _check_folder(path, option)
+
+
+def _check_folder(folder: Path, option: str) -> None:
+    for parent in (folder, *folder.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(
+                    f"{option}: {parent} is a file, so nothing can be written under it"
+                )
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"{option}: cannot create the folder {folder}: {error.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: the folder {folder} is not writable")
