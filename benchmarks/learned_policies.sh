@@ -83,11 +83,14 @@ if [ "${BENCHMARK:-1}" = 0 ]; then
 fi
 POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt"
 BENCH_PY=$PY
+TRUST=""
 if [ -x "$RLLIB_PY" ]; then
     POLICIES="$POLICIES,rllib_ppo=$OUT/{scenario}/rllib_ppo"
     BENCH_PY=$RLLIB_PY
+    # RLlib checkpoints are pickles; these ones were written by this script.
+    TRUST="--trust-pickle"
 fi
 step all benchmark "$OUT/benchmark/benchmark.json" -- \
     $BENCH_PY -m train benchmark --scenarios "${SCENARIOS// /,}" --episodes "$EPISODES" \
-    --policies "$POLICIES" --out "$OUT/benchmark" --no-progress ${BENCHMARK_OPTIONS:-}
+    --policies "$POLICIES" --out "$OUT/benchmark" --no-progress $TRUST ${BENCHMARK_OPTIONS:-}
 cat "$OUT/budget.tsv"

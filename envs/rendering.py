@@ -76,6 +76,9 @@ class RenderConfig:
     """Border around the field, where the time is written (px)."""
     fps: int = 25
     """Frames per second of the human window: ``TargetTrackingEnv.metadata["render_fps"]``."""
+    max_frame_px: int = 4096
+    """Largest frame width or height (px): a field too large for ``pixels_per_metre`` is drawn
+    at the scale that fits (a frame is width x height x 3 bytes, twice over in pygame)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.pixels_per_metre) and self.pixels_per_metre > 0):
@@ -88,6 +91,15 @@ class RenderConfig:
             )
         if not (isinstance(self.fps, int) and self.fps >= 1):
             raise ValueError(f"RenderConfig.fps must be a positive int, got {self.fps!r}")
+        if not (
+            isinstance(self.max_frame_px, int)
+            and not isinstance(self.max_frame_px, bool)
+            and self.max_frame_px > 2 * self.margin_px
+        ):
+            raise ValueError(
+                "RenderConfig.max_frame_px must be an int larger than twice margin_px, got "
+                f"{self.max_frame_px!r}"
+            )
 
 
 class Renderer:
@@ -122,8 +134,12 @@ class Renderer:
         import pygame
 
         self._pygame = pygame
-        scale = self.render_config.pixels_per_metre
         margin = self.render_config.margin_px
+        room_px = self.render_config.max_frame_px - 2 * margin
+        largest_side_m = max(scenario.field_width_m, scenario.field_height_m)
+        self.pixels_per_metre = min(self.render_config.pixels_per_metre, room_px / largest_side_m)
+        """The drawing's scale (px/m): ``RenderConfig.pixels_per_metre`` unless capped."""
+        scale = self.pixels_per_metre
         self.size = (
             int(round(scenario.field_width_m * scale)) + 2 * margin,
             int(round(scenario.field_height_m * scale)) + 2 * margin,
@@ -151,7 +167,7 @@ class Renderer:
     def world_to_screen(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pixel coordinates ``(..., 2)`` of world points ``(..., 2)``; screen y points down."""
         xy = np.asarray(xy, dtype=np.float64)
-        scale = self.render_config.pixels_per_metre
+        scale = self.pixels_per_metre
         margin = self.render_config.margin_px
         column = margin + (xy[..., 0] + self.scenario.field_width_m / 2) * scale
         row = margin + (self.scenario.field_height_m / 2 - xy[..., 1]) * scale
@@ -192,7 +208,7 @@ class Renderer:
     # -- drawing -----------------------------------------------------------------------------
 
     def _px(self, metres: float) -> int:
-        return int(round(metres * self.render_config.pixels_per_metre))
+        return int(round(metres * self.pixels_per_metre))
 
     def _point(self, xy: NDArray[np.float64]) -> tuple[int, int]:
         column, row = self.world_to_screen(xy)
@@ -236,7 +252,7 @@ class Renderer:
         for ax, ay, bx, by, radius in capsules:
             a = self.world_to_screen(np.array([ax, ay]))
             b = self.world_to_screen(np.array([bx, by]))
-            radius_px = radius * self.render_config.pixels_per_metre
+            radius_px = radius * self.pixels_per_metre
             if radius_px < 1.0:
                 draw.line(surface, OBSTACLE_COLOUR, tuple(np.rint(a)), tuple(np.rint(b)), 2)
                 continue

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from baselines import CHECKPOINT_VERSION, LearnedPolicy, load_policy
+from baselines.policy import _state_digest
 from controllers import Controller
 from envs import EnvConfig, target_tracking_v0
 
@@ -147,3 +148,31 @@ def test_unknown_files_are_refused(tmp_path):
         load_policy(tmp_path / "policy.onnx", env)
     with pytest.raises(FileNotFoundError):
         load_policy(tmp_path / "missing.pt", env)
+
+
+def test_nan_weights_with_a_correct_checksum_are_refused_naming_the_file(checkpoint_path, tmp_path):
+    def poison(checkpoint):
+        state = checkpoint["state_dict"]
+        state["action_net.weight"][0, 0] = float("nan")
+        checkpoint["state_dict_sha256"] = _state_digest(state)
+
+    path = _edited(checkpoint_path, tmp_path, poison)
+    with pytest.raises(ValueError, match=rf"{path}.*action_net.weight.*NaN or inf"):
+        load_policy(path, target_tracking_v0.parallel_env(scenario="paper_wall"))
+
+
+def test_an_empty_checkpoint_is_refused_as_unreadable(tmp_path):
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(ValueError, match="empty.pt: not a readable policy checkpoint"):
+        LearnedPolicy.load(tmp_path / "empty.pt")
+
+
+def test_a_failed_save_keeps_the_previous_checkpoint_and_leaves_no_partial_file(
+    tiny_policy, checkpoint_path, file_size_limit_zero
+):
+    before = checkpoint_path.read_bytes()
+    # torch reports the failed write as a RuntimeError of its zip writer.
+    with file_size_limit_zero(), pytest.raises((OSError, RuntimeError)):
+        tiny_policy.save(checkpoint_path, kind="behaviour_cloning")
+    assert checkpoint_path.read_bytes() == before
+    assert sorted(p.name for p in checkpoint_path.parent.iterdir()) == [checkpoint_path.name]

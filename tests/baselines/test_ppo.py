@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import base64
 import dataclasses
+import json
+import os
+import pickle
+import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from stable_baselines3 import PPO
 
-from baselines import PPOConfig, load_policy, make_ppo, train_ppo
+from baselines import PPOConfig, load_policy, make_ppo, ppo_student, train_ppo
 from envs import EnvConfig, get_scenario, target_tracking_v0
 
 TINY_PPO = PPOConfig(timesteps=32, n_steps=16, batch_size=32, n_epochs=1, num_envs=1)
@@ -31,16 +37,53 @@ def test_init_from_copies_the_student(tiny_policy, tiny_demos):
 def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tiny_demos, tmp_path):
     model = train_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
     model.save(tmp_path / "ppo.zip")
-    policy = load_policy(tmp_path / "ppo.zip", target_tracking_v0.parallel_env())
+    env = target_tracking_v0.parallel_env()
+    policy = load_policy(tmp_path / "ppo.zip", env, trust_pickle=True)
     expected, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
     np.testing.assert_allclose(policy.predict(tiny_demos.observations)[0], expected, atol=1e-6)
     small = target_tracking_v0.parallel_env(config=EnvConfig(max_team_size=4))
     with pytest.raises(ValueError, match="trained for observation size 140"):
-        load_policy(tmp_path / "ppo.zip", small)
+        load_policy(tmp_path / "ppo.zip", small, trust_pickle=True)
     raw = (tmp_path / "ppo.zip").read_bytes()
     (tmp_path / "truncated.zip").write_bytes(raw[: len(raw) // 2])
     with pytest.raises(ValueError, match="not a readable SB3 PPO model"):
-        load_policy(tmp_path / "truncated.zip", small)
+        load_policy(tmp_path / "truncated.zip", small, trust_pickle=True)
+    # The project's own format: the same actions, loaded weights-only.
+    ppo_student(model, env.layout).save(tmp_path / "ppo.pt", kind="ppo")
+    student = load_policy(tmp_path / "ppo.pt", env)
+    np.testing.assert_allclose(student.predict(tiny_demos.observations)[0], expected, atol=1e-6)
+    assert student.metadata["kind"] == "ppo"
+
+
+class _RunsCode:
+    """Unpickled, it creates the file at ``marker``: what a hostile model file can do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_zip_is_refused_without_trust_pickle_and_its_code_never_runs(tmp_path):
+    model = make_ppo(SCENARIO, EnvConfig(), TINY_PPO)
+    model.save(tmp_path / "ppo.zip")
+    marker = tmp_path / "pwned"
+    hostile = tmp_path / "hostile.zip"
+    with zipfile.ZipFile(tmp_path / "ppo.zip") as source, zipfile.ZipFile(hostile, "w") as out:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                payload = base64.b64encode(pickle.dumps(_RunsCode(marker))).decode()
+                data["policy_class"][":serialized:"] = payload
+                content = json.dumps(data).encode()
+            out.writestr(item, content)
+    env = target_tracking_v0.parallel_env()
+    for path in (hostile, tmp_path / "ppo.zip"):
+        with pytest.raises(ValueError, match="trust-pickle"):
+            load_policy(path, env)
+    assert not marker.exists()
 
 
 def test_init_from_another_layout_is_refused(tiny_policy):

@@ -10,6 +10,7 @@ import pytest
 
 from envs import EnvConfig, Scenario, SensorConfig, target_tracking_v0
 from envs.env import TargetTrackingEnv
+from envs.geometry import capsule_clearance
 
 NOISE_OFF = EnvConfig(sensor=SensorConfig(noise_enabled=False))
 """Exact camera observations: for tests that compare positions."""
@@ -61,3 +62,22 @@ def pose_of() -> Callable[[TargetTrackingEnv, np.ndarray], np.ndarray]:
 def noise_off() -> EnvConfig:
     """An EnvConfig with exact camera observations."""
     return NOISE_OFF
+
+
+def unsound_state(env: TargetTrackingEnv) -> str | None:
+    """What is physically wrong with the env's world now, or ``None``: a robot or the ball
+    outside the field, or a robot's centre inside an obstacle (it tunnelled into it)."""
+    world = env.world
+    assert world is not None
+    scenario = env.scenario
+    half = np.array([scenario.field_width_m, scenario.field_height_m]) / 2
+    polygons = [o for o in scenario.obstacles if hasattr(o, "contains")]
+    for i, xy in enumerate(world.robot_pose[:, 0:2]):
+        if np.any(np.abs(xy) > half):
+            return f"robot_{i} at {xy} is outside the field"
+        inside = capsule_clearance(xy, world.capsules) < 0
+        if np.any(inside) or any(p.contains(xy) for p in polygons):
+            return f"robot_{i} at {xy} has its centre inside an obstacle"
+    if np.any(np.abs(world.target_xy) > half):
+        return f"the ball at {world.target_xy} is outside the field"
+    return None
