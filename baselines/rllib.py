@@ -594,8 +594,6 @@ def load_rllib_policy(
     """
     path = Path(path)
     metadata = check_rllib_checkpoint(path, env.layout)
-    if not trust_pickle:
-        raise ValueError(f"{path}: an RLlib checkpoint {PICKLE_REFUSAL}")
     mapping: dict[str, str] = metadata["agent_to_module"]
     if metadata["policies"] == "shared":
         wanted = {agent: SHARED_MODULE_ID for agent in env.possible_agents}
@@ -607,6 +605,9 @@ def load_rllib_policy(
                 f"was trained (per_robot) for {sorted(mapping)}"
             )
         wanted = {agent: mapping[agent] for agent in env.possible_agents}
+    # Everything above read JSON only; what follows unpickles.
+    if not trust_pickle:
+        raise ValueError(f"{path}: an RLlib checkpoint {PICKLE_REFUSAL}")
     _require_rllib()
     from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE
     from ray.rllib.core.rl_module.rl_module import RLModule

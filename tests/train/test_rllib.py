@@ -102,7 +102,9 @@ def test_one_seed_trains_the_same_weights(shared, tmp_path):
 
 def test_the_shared_module_acts_like_its_rlmodule(shared, observations):
     out, _ = shared
-    controllers = load_rllib_policy(out, target_tracking_v0.parallel_env(scenario=SCENARIO))
+    controllers = load_rllib_policy(
+        out, target_tracking_v0.parallel_env(scenario=SCENARIO), trust_pickle=True
+    )
     assert set(controllers) == {"robot_0", "robot_1"}
     policy = controllers["robot_0"]
     assert policy is controllers["robot_1"] and isinstance(policy, RLlibPolicy)
@@ -143,7 +145,8 @@ def _means(module, observations):
 
 def test_stochastic_actions_follow_the_seed(shared, observations):
     out, _ = shared
-    policy = load_rllib_policy(out, target_tracking_v0.parallel_env(scenario=SCENARIO))["robot_0"]
+    env = target_tracking_v0.parallel_env(scenario=SCENARIO)
+    policy = load_rllib_policy(out, env, trust_pickle=True)["robot_0"]
     policy.reset(3)
     first = policy.predict(observations, deterministic=False)[0]
     policy.reset(3)
@@ -158,7 +161,9 @@ def test_stochastic_actions_follow_the_seed(shared, observations):
 
 def test_evaluate_runs_the_checkpoint_on_the_harness_locally_and_on_ray(shared):
     out, _ = shared
-    args = EvaluateArgs(policy=str(out), episodes=2, time_limit_s=0.8, progress=False)
+    args = EvaluateArgs(
+        policy=str(out), episodes=2, time_limit_s=0.8, progress=False, trust_pickle=True
+    )
     local = evaluate(args)
     assert local["episodes"] == 2 and local["policy"] == str(out)
     # Ray tasks receive the checkpoint directory packed with the setup.
@@ -173,6 +178,7 @@ def test_the_benchmark_takes_a_checkpoint_directory(shared, tmp_path):
     args = BenchmarkArgs(
         scenarios=("paper_wall",),
         policies=("zero", f"rllib_ppo={out}"),
+        trust_pickle=True,
         episodes=1,
         time_limit_s=0.8,
         progress=False,
@@ -200,7 +206,7 @@ def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, cap
     summary = json.loads(capsys.readouterr().out)
     assert summary["modules"] == ["robot_0", "robot_1"] and summary["iterations"] == 2
     env = target_tracking_v0.parallel_env(scenario=SCENARIO)
-    controllers = make_controllers(str(out), env)
+    controllers = make_controllers(str(out), env, trust_pickle=True)
     assert controllers["robot_0"] is not controllers["robot_1"]
     assert [c.metadata["module_id"] for c in controllers.values()] == ["robot_0", "robot_1"]
     obs, _ = env.reset(seed=0)
@@ -214,7 +220,11 @@ def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, cap
     # A shared module serves any team with the same observation layout.
     shared_out = tmp_path / "shared"
     train_rllib_ppo(SCENARIO, EnvConfig(), TINY, shared_out)
-    assert set(load_rllib_policy(shared_out, three)) == {"robot_0", "robot_1", "robot_2"}
+    assert set(load_rllib_policy(shared_out, three, trust_pickle=True)) == {
+        "robot_0",
+        "robot_1",
+        "robot_2",
+    }
 
 
 def test_another_layout_or_directory_is_refused(shared, tmp_path):
@@ -224,7 +234,7 @@ def test_another_layout_or_directory_is_refused(shared, tmp_path):
         load_rllib_policy(out, small)
     env = target_tracking_v0.parallel_env(scenario=SCENARIO)
     with pytest.raises(ValueError, match=f"no {RLLIB_METADATA_FILE}: not an RLlib checkpoint"):
-        make_controllers(str(tmp_path), env)
+        make_controllers(str(tmp_path), env, trust_pickle=True)
     with pytest.raises(FileNotFoundError, match="no RLlib checkpoint directory"):
         load_rllib_policy(tmp_path / "missing", env)
     metadata = json.loads((out / RLLIB_METADATA_FILE).read_text())
@@ -296,3 +306,12 @@ def test_without_ray_the_modules_import_and_training_names_the_extra():
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO, check=True
     )
     assert "pip install -e '.[ray]'" in done.stdout
+
+
+def test_a_checkpoint_is_refused_without_trust_pickle(shared):
+    out, _ = shared
+    env = target_tracking_v0.parallel_env(scenario=SCENARIO)
+    with pytest.raises(ValueError, match="trust-pickle"):
+        load_rllib_policy(out, env)
+    with pytest.raises(ValueError, match="trust-pickle"):
+        make_controllers(str(out), env)
