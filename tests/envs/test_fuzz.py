@@ -156,7 +156,7 @@ def env_config(draw: st.DrawFn, h: Hostility) -> EnvConfig:
         control_upper=tuple(-v for v in lower),
     )
     return EnvConfig(
-        control_period_s=draw(h(st.floats(0.005, 0.1))),
+        control_period_s=draw(h(st.floats(0.005, 0.5))),
         physics_substeps=draw(h(st.integers(1, 10))),
         solver_iterations=draw(h(st.integers(1, 20))),
         max_team_size=draw(h(st.integers(4, 8))),
@@ -221,7 +221,7 @@ FUZZ_SETTINGS = {
 }
 
 
-@settings(max_examples=40, **FUZZ_SETTINGS)
+@settings(max_examples=100, **FUZZ_SETTINGS)
 @given(fuzz_inputs(), st.data())
 def test_fuzzed_scenarios_and_configs_run_soundly_or_are_refused_by_name(inputs, draw):
     run_fuzz_case(inputs, draw)
