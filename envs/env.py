@@ -14,7 +14,9 @@ Nascimento et al., *Multi-Robot Systems Formation Control with Obstacle Avoidanc
 mapped linearly onto ``[control_lower, control_upper]`` of ``EnvConfig.robot.model`` (default
 +-1.5 m/s, +-1.5 m/s, +-3 rad/s), then scaled down by wheel-speed saturation (direction kept) and
 passed through the first-order lag of the wheel controllers. Out-of-range values are clipped;
-NaN or infinite values raise ``ValueError`` naming the agent.
+NaN or infinite values, and values that are not real numbers (complex, string, bool dtypes),
+raise ``ValueError`` naming the agent. Each agent has its own space object, seeded by
+``reset(seed)`` with ``seed + i`` for agent i.
 
 ## Observation Space
 A flat ``float32`` Box per robot; the layout is :class:`envs.layout.ObservationLayout`
@@ -64,7 +66,10 @@ Truncation when the scenario's ``time_limit_s`` is reached (default 30 s, 750 st
 ## Arguments
 ``parallel_env(scenario="paper_wall", render_mode=None, config=EnvConfig())``: ``scenario`` is a
 registered name (:func:`envs.list_scenarios`) or an :class:`envs.Scenario`; ``render_mode`` is
-``None``, ``"rgb_array"`` or ``"human"``; ``config`` an :class:`envs.EnvConfig`.
+``None``, ``"rgb_array"`` or ``"human"``; ``config`` an :class:`envs.EnvConfig`. A config whose
+physics substep is too long for the scenario's speeds and thinnest obstacle is refused
+(:func:`envs.physics.substep_problem`). ``reset(seed, options)``: ``seed`` a non-negative integer
+or None; the env takes no options (a non-dict is refused, unknown keys warn).
 
 ## Infos
 ``cost_terms`` (weighted, keyed C, D, Or, P, M, Ob, CE), ``contacts`` (counts this step keyed
@@ -75,6 +80,9 @@ true positions: the quantity the C term minimises), ``target_visible``, ``time_s
 
 ## Version History
 * v0: initial version.
+* v0 (unchanged for accepted input): configs whose substep lets bodies tunnel, unsound
+  scenarios, negative seeds and non-real actions are refused with errors naming the field;
+  the spaces are per agent and seeded by ``reset``.
 """
 
 from __future__ import annotations
