@@ -252,7 +252,7 @@ def test_another_layout_or_directory_is_refused(shared, tmp_path):
     bad.mkdir()
     (bad / RLLIB_METADATA_FILE).write_text(json.dumps(metadata))
     with pytest.raises(ValueError, match="no RLModule 'shared'"):
-        load_rllib_policy(bad, env)
+        load_rllib_policy(bad, env, trust_pickle=True)
 
 
 def test_an_existing_directory_that_is_not_a_checkpoint_is_kept(tmp_path):
