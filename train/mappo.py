@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +22,7 @@ import tyro
 from baselines import LearnedPolicy
 from baselines.mappo import IterationStats, MAPPOConfig, train_mappo
 from envs import ObservationLayout
+from envs.files import check_output_file, replace_atomically
 from train.dagger import VALIDATION_SEED, seeds_measure
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
@@ -82,10 +81,8 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
     start = time.perf_counter()
     scenario = args.build_scenario()
     curves = args.curves or args.out.with_name(f"curves_{scenario.name}")
-    for path in (args.out, curves):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if not os.access(path.parent, os.W_OK):
-            raise ValueError(f"cannot write to {path.parent}")
+    check_output_file(args.out, "--out")
+    check_output_file(curves.with_suffix(".csv"), "--curves")
     layout = ObservationLayout(args.env.max_team_size, args.env.max_obstacles_observed)
     init = None if args.init_from is None else LearnedPolicy.load(args.init_from, layout)
     seeds = list(range(args.eval_seed, args.eval_seed + args.eval_episodes))
@@ -159,13 +156,13 @@ def _with_training_returns(
 
 
 def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    with tempfile.NamedTemporaryFile(
-        "w", dir=path.parent, prefix=f".{path.name}.", delete=False, newline=""
-    ) as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(columns), extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(handle.name, path)
+    def write(temporary: Path) -> None:
+        with open(temporary, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(columns), extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(rows)
+
+    replace_atomically(path, write)
 
 
 def _plot_curves(path: Path, rows: list[dict[str, Any]], title: str) -> None:
@@ -188,7 +185,7 @@ def _plot_curves(path: Path, rows: list[dict[str, Any]], title: str) -> None:
         axis.set_xlabel("robot-steps (millions)")
         axis.grid(alpha=0.3)
     figure.suptitle(title)
-    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
-    figure.savefig(temporary, dpi=110)
-    plt.close(figure)
-    os.replace(temporary, path)
+    try:
+        replace_atomically(path, lambda temporary: figure.savefig(temporary, dpi=110))
+    finally:
+        plt.close(figure)
