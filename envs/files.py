@@ -55,7 +55,7 @@ def write_text_atomic(path: str | Path, text: str) -> None:
 def check_output_file(path: str | Path, option: str) -> None:
     """Raise ``ValueError`` naming ``option`` unless a file can be written at ``path``.
 
-    Creates the missing folders above it, as the writer would.
+    Nothing is created: a refused command leaves no trace.
     """
     path = Path(path)
     if path.is_dir():
@@ -66,7 +66,7 @@ def check_output_file(path: str | Path, option: str) -> None:
 def check_output_dir(path: str | Path, option: str) -> None:
     """Raise ``ValueError`` naming ``option`` unless ``path`` is or can be made a writable folder.
 
-    Creates it (and the folders above it) if missing.
+    Nothing is created: a refused command leaves no trace.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -75,16 +75,12 @@ def check_output_dir(path: str | Path, option: str) -> None:
 
 
 def _check_folder(folder: Path, option: str) -> None:
-    for parent in (folder, *folder.parents):
-        if parent.exists():
-            if not parent.is_dir():
-                raise ValueError(
-                    f"{option}: {parent} is a file, so nothing can be written under it"
-                )
-            break
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ValueError(f"{option}: cannot create the folder {folder}: {error.strerror}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"{option}: the folder {folder} is not writable")
+    """The nearest existing folder at or above ``folder`` must be a writable directory (the
+    writers create the missing ones)."""
+    existing = next((parent for parent in (folder, *folder.parents) if parent.exists()), None)
+    if existing is None:
+        return
+    if not existing.is_dir():
+        raise ValueError(f"{option}: {existing} is a file, so nothing can be written under it")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: the folder {existing} is not writable")
