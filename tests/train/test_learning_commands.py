@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 
@@ -127,8 +128,9 @@ def test_dagger_keeping_the_best_needs_validation_episodes():
     DAggerArgs(eval_episodes=0, keep="last")
 
 
-def test_ppo_from_a_bc_checkpoint_then_evaluate(workdir, bc_checkpoint):
-    out = workdir / "ppo.zip"
+@pytest.mark.parametrize("suffix", [".pt", ".zip"])
+def test_ppo_from_a_bc_checkpoint_then_evaluate(workdir, bc_checkpoint, suffix):
+    out = workdir / f"ppo{suffix}"
     summary = ppo(
         PPOArgs(
             out=out,
@@ -139,8 +141,13 @@ def test_ppo_from_a_bc_checkpoint_then_evaluate(workdir, bc_checkpoint):
         )
     )
     assert summary["timesteps"] == 32
-    result = evaluate(EvaluateArgs(policy=str(out), episodes=1, time_limit_s=0.4, progress=False))
-    assert result["episodes"] == 1
+    args = EvaluateArgs(policy=str(out), episodes=1, time_limit_s=0.4, progress=False)
+    if suffix == ".zip":
+        # SB3's model is a pickle: refused unless trusted.
+        with pytest.raises(ValueError, match="--trust-pickle"):
+            evaluate(args)
+        args = dataclasses.replace(args, trust_pickle=True)
+    assert evaluate(args)["episodes"] == 1
 
 
 def test_help_lists_the_learning_commands(monkeypatch, capsys):
