@@ -1,16 +1,17 @@
 """Benchmark every policy on every scenario on held-out seeds: the issue-4 comparison table.
 
 ``python -m train benchmark --scenarios paper_wall,open_field,moving_target --episodes N
---policies nmpfc,apf,bc=runs/bc.pt,dagger=runs/dagger.pt,ppo=runs/ppo.zip --out runs/benchmark``
+--policies nmpfc,apf,bc=runs/bc.pt,dagger=runs/dagger.pt,ppo=runs/ppo.pt --out runs/benchmark``
 runs :func:`train.evaluation.evaluate` for each (policy, scenario) pair and writes
 ``benchmark.json`` (every row, and each trained policy's recorded training metadata),
 ``benchmark.md`` (the table, also printed) and ``benchmark.png`` (one bar panel per metric).
 
 Policies are built-in names (``nmpfc``, ``apf``, ``zero``, ``random``), labelled by that name, or
-``label=path`` of a trained policy file (``.pt`` from ``bc``/``dagger``, ``.zip`` from ``ppo``),
-labelled ``label``. A path holding ``{scenario}`` names one file per scenario (e.g.
-``dagger=runs/dagger_{scenario}.pt``: a student trained on each scenario is evaluated on its
-own). Every file is found and loaded before the first episode is played.
+``label=path`` of a trained policy file (``.pt`` from ``bc``, ``dagger`` or ``ppo``; an SB3
+``.zip`` or an RLlib checkpoint directory only with ``--trust-pickle``), labelled ``label``. A
+path holding ``{scenario}`` names one file per scenario (e.g. ``dagger=runs/dagger_{scenario}.pt``:
+a student trained on each scenario is evaluated on its own). Every file is found and loaded
+before the first episode is played.
 
 Held-out seeds: episode k of every scenario is reset with seed ``seed + k``; the default
 ``seed`` is :data:`HELD_OUT_SEED`. The training commands use these reset seeds, all far below
