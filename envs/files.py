@@ -16,6 +16,17 @@ from collections.abc import Callable
 from pathlib import Path
 
 
+def _read_umask() -> int:
+    # os.umask can only be read by setting it; done once, at import, rather than on every write
+    # (a thread creating a file in between would get the wrong mode).
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return umask
+
+
+_UMASK = _read_umask()
+
+
 def replace_atomically(path: str | Path, write: Callable[[Path], object]) -> None:
     """Create or replace ``path`` with what ``write(temporary_path)`` writes.
 
@@ -35,9 +46,7 @@ def replace_atomically(path: str | Path, write: Callable[[Path], object]) -> Non
     temporary = Path(name)
     try:
         # mkstemp makes the file private; give it the mode a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
+        os.chmod(temporary, 0o666 & ~_UMASK)
         write(temporary)
         with open(temporary, "rb+") as written:
             os.fsync(written.fileno())

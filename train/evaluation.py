@@ -331,6 +331,8 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
     scenario = build_scenario(
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
+    # The env's own checks of the scenario against the config, before any episode starts.
+    target_tracking_v0.parallel_env(scenario=scenario, config=args.env).close()
     source = (
         PolicySource.of(args.policy, args.backend, trust_pickle=args.trust_pickle)
         if policy is None
