@@ -44,6 +44,11 @@ from train.metrics import (
 
 BUILTIN_POLICIES = ("nmpfc", "apf", "zero", "random")
 
+MAX_RECORDED_STEPS = 100_000
+"""Longest episode the recorder takes (steps). It keeps every step (the metrics read hold windows
+and the last seconds), about 1 KB per step for two robots (README, "What is refused"), so an
+episode must be bounded in steps as well as in seconds (``Scenario.time_limit_s``)."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class EvaluateArgs:
@@ -162,13 +167,29 @@ def make_controllers(
     return {a: shared for a in agents}
 
 
+def check_recordable(env: TargetTrackingEnv) -> None:
+    """Raise ``ValueError`` naming the fields when ``env``'s episodes are too long to record."""
+    if env.max_steps > MAX_RECORDED_STEPS:
+        raise ValueError(
+            f"Scenario.time_limit_s = {env.scenario.time_limit_s:g} s at EnvConfig."
+            f"control_period_s = {env.config.control_period_s:g} s is {env.max_steps} steps; the "
+            f"evaluation records every step and takes at most {MAX_RECORDED_STEPS}: shorten the "
+            "episode or lengthen the control period"
+        )
+
+
 def run_episode(
     env: TargetTrackingEnv,
     controllers: dict[str, Controller],
     seed: int,
     on_step: Callable[[TargetTrackingEnv], None] | None = None,
 ) -> EpisodeRecord:
-    """Play one episode from ``env.reset(seed=seed)`` and record it."""
+    """Play one episode from ``env.reset(seed=seed)`` and record it.
+
+    Raises:
+        ValueError: an episode longer than :data:`MAX_RECORDED_STEPS`.
+    """
+    check_recordable(env)
     observations, _ = env.reset(seed=seed)
     for k, controller in enumerate(controllers.values()):
         controller.reset(seed + 7919 * k)
@@ -332,7 +353,9 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
     # The env's own checks of the scenario against the config, before any episode starts.
-    target_tracking_v0.parallel_env(scenario=scenario, config=args.env).close()
+    env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
+    check_recordable(env)
+    env.close()
     source = (
         PolicySource.of(args.policy, args.backend, trust_pickle=args.trust_pickle)
         if policy is None

@@ -25,6 +25,10 @@ QUICK = {"policy": "zero", "time_limit_s": 0.2, "episodes": 1, "progress": False
         (["evaluate", "--scenario-file", "missing.json"], "no scenario file at missing.json"),
         (["evaluate", "--time-limit-s", "1e9"], "Scenario.time_limit_s"),
         (
+            ["evaluate", "--time-limit-s", "3600", "--env.control-period-s", "0.01"],
+            "360000 steps",
+        ),
+        (
             ["evaluate", "--env.control-period-s", "5", "--time-limit-s", "10"],
             "EnvConfig.physics_substeps",
         ),
