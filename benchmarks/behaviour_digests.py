@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from envs import EnvConfig, get_scenario, target_tracking_v0
 from envs.config import RewardConfig, RTDBConfig, SensorConfig
 from envs.env import TargetTrackingEnv
+from envs.files import write_text_atomic
 
 DIGESTS_PATH = Path(__file__).with_name("behaviour_digests.json")
 STUDENT_PATH = Path(__file__).resolve().parent.parent / "docs/results/learned/dagger_paper_wall.pt"
@@ -365,9 +366,7 @@ def main(argv: list[str] | None = None) -> int:
         stored["written_with"] = _versions()
         stored["cases"].update(results)
         stored["cases"] = dict(sorted(stored["cases"].items()))
-        temporary = args.digests.with_name(f".{args.digests.name}.partial")
-        temporary.write_text(json.dumps(stored, indent=1) + "\n")
-        temporary.replace(args.digests)
+        write_text_atomic(args.digests, json.dumps(stored, indent=1) + "\n")
         print(f"wrote {len(results)} cases to {args.digests}")
         return 0
     if not args.digests.exists():
