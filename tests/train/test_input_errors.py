@@ -105,3 +105,12 @@ def test_a_failed_scenario_write_keeps_the_previous_file(tmp_path, file_size_lim
         get_scenario("open_field").to_json(path)
     assert path.read_bytes() == before
     assert [p.name for p in Path(tmp_path).iterdir()] == ["scenario.json"]
+
+
+def test_a_negative_seed_is_refused_by_the_command_line_with_status_2(capsys):
+    # tyro reports a refused dataclass itself (in a box), with the status argparse uses.
+    with pytest.raises(SystemExit) as exit_:
+        main(["evaluate", "--seed", "-1"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "EvaluateArgs.seed must be non-negative" in err and "Traceback" not in err
