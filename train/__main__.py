@@ -21,7 +21,7 @@ from train.benchmark import BenchmarkArgs, benchmark
 from train.collect import CollectArgs, collect
 from train.dagger import DAggerArgs, dagger
 from train.demo import DemoArgs, demo
-from train.errors import input_errors_reported, split_debug_flag
+from train.errors import DEBUG_FLAG, input_errors_reported, split_debug_flag
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
 from train.rllib_ppo import RLlibPPOArgs, rllib_ppo
@@ -45,6 +45,10 @@ def _run(argv: list[str]) -> None:
         | Annotated[PPOArgs, tyro.conf.subcommand("ppo")]
         | Annotated[RLlibPPOArgs, tyro.conf.subcommand("rllib_ppo")],
         args=argv,
+        description=(
+            "The project's command lines. An input error is one line on stderr and exit "
+            f"status 2; add {DEBUG_FLAG} anywhere for its traceback."
+        ),
     )
     if isinstance(args, DemoArgs):
         demo(args)
