@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
 
+import envs.env
 from envs import EnvConfig, RobotStart, Scenario, TargetMotion, get_scenario, target_tracking_v0
 from envs.physics import substep_problem
 from envs.scenarios.paper_wall import WALL
@@ -67,13 +69,34 @@ def _crosses_wall(before: np.ndarray, after: np.ndarray) -> bool:
     )
 
 
-def test_at_the_bound_robots_driven_flat_out_never_leave_the_field_or_cross_the_wall():
+def _flat_out_on_paper_wall(substep_factor: float) -> tuple[Any, float]:
+    """paper_wall with a substep ``substep_factor`` times the bound, reset; and the bound (s)."""
     scenario = get_scenario("paper_wall", time_limit_s=3600.0)
     bound = _bound_s(scenario, EnvConfig())
-    config = EnvConfig(control_period_s=bound, physics_substeps=1)
-    assert substep_problem(scenario, dataclasses.replace(config, control_period_s=bound * 1.01))
+    config = EnvConfig(control_period_s=bound * substep_factor, physics_substeps=1)
     env = target_tracking_v0.parallel_env(scenario=scenario, config=config)
     env.reset(seed=0)
+    return env, bound
+
+
+def test_far_beyond_the_bound_the_same_drive_does_tunnel(monkeypatch):
+    """The check below can fail: with the refusal lifted, 8 x the bound lets robots through."""
+    monkeypatch.setattr(envs.env, "substep_problem", lambda scenario, config: None)
+    env, _ = _flat_out_on_paper_wall(8.0)
+    rng = np.random.default_rng(0)
+    problems = []
+    for step in range(1000):
+        if step % 40 == 0:
+            held = {a: rng.choice([-1.0, 1.0], size=3).astype(np.float32) for a in env.agents}
+        env.step(held)
+        problems.append(unsound_state(env))
+    assert any(problems)
+
+
+def test_at_the_bound_robots_driven_flat_out_never_leave_the_field_or_cross_the_wall():
+    env, bound = _flat_out_on_paper_wall(1.0)
+    scenario = env.scenario
+    assert substep_problem(scenario, EnvConfig(control_period_s=bound * 1.01, physics_substeps=1))
     rng = np.random.default_rng(0)
     before = env.world.robot_pose[:, 0:2].copy()
     contacts = 0
