@@ -604,4 +604,3 @@ def draw_start(
                     "lower the count, radius_max_m or clearance_m"
                 )
     return xy, theta, tuple(discs)
-
