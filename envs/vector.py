@@ -191,6 +191,8 @@ class BatchedTargetTracking:
             raise ValueError(
                 f"seed must be an integer, None, or {self.num_envs} integers, got {seed!r}"
             )
+        if any(s is not None and s < 0 for s in seeds):
+            raise ValueError(f"reset seeds must be non-negative, got {seed!r}")
         self._generators = [seeding.np_random(s)[0] for s in seeds]
         self._reset_worlds(self._all)
         self._started = True
@@ -249,9 +251,14 @@ class BatchedTargetTracking:
     def _validate_actions(self, actions: NDArray[np.floating]) -> None:
         shape = (self.num_envs, self.n_robots, 3)
         try:
-            values = np.asarray(actions, dtype=np.float64)
+            given = np.asarray(actions)
         except (TypeError, ValueError):
             raise ValueError(f"actions must be a numeric array of shape {shape}") from None
+        # Refused by kind rather than cast, as TargetTrackingEnv does: numpy would parse strings,
+        # drop imaginary parts and turn bools into 0 and 1.
+        if given.dtype.kind not in "fiu":
+            raise ValueError(f"actions must be a numeric array of real numbers, not {given.dtype}")
+        values = given.astype(np.float64, copy=False)
         if values.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got {values.shape}")
         finite = np.isfinite(values)

@@ -280,3 +280,16 @@ def test_the_largest_field_gives_finite_observations_and_a_capped_frame():
         "rgb_array",
     )
     assert renderer.pixels_per_metre == 100.0
+
+
+def test_the_batched_env_refuses_non_real_actions_and_negative_seeds():
+    from envs.vector import BatchedTargetTracking
+
+    batch = BatchedTargetTracking("paper_wall", num_envs=2)
+    with pytest.raises(ValueError, match="non-negative"):
+        batch.reset(seed=-1)
+    batch.reset(seed=0)
+    for bad in (np.full((2, 2, 3), "0.1"), np.ones((2, 2, 3), dtype=bool), np.ones((2, 2, 3)) * 1j):
+        with pytest.raises(ValueError, match="real numbers"):
+            batch.step(bad)
+    batch.step(np.zeros((2, 2, 3), dtype=np.float32))
