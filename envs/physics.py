@@ -94,6 +94,8 @@ def substep_problem(scenario: Scenario, config: EnvConfig) -> str | None:
     spec = scenario.random_obstacles
     if spec is not None and spec.count > 0:
         widths.append((2.0 * spec.radius_min_m, "Scenario.random_obstacles.radius_min_m"))
+    if scenario.random_maze is not None:
+        widths.append((scenario.random_maze.thickness_m, "Scenario.random_maze.thickness_m"))
     widths += [
         (scenario.robot_radius_m, "Scenario.robot_radius_m"),
         (scenario.target_radius_m, "Scenario.target_radius_m"),
