@@ -12,8 +12,11 @@ RAY_STAMP := $(RAY_VENV)/.setup-stamp
 BENCH_VENV := .venv-bench
 BENCH_STAMP := $(BENCH_VENV)/.setup-stamp
 
-.PHONY: setup setup-ray setup-bench test test-ray test-all demo lint format bench bench-ray bench-vector learned clean \
-	check-behaviour
+MARL_VENV := .venv-marl
+MARL_STAMP := $(MARL_VENV)/.setup-stamp
+
+.PHONY: setup setup-ray setup-bench setup-marl test test-ray test-marl test-all demo lint format \
+	bench bench-ray bench-vector learned clean check-behaviour
 
 setup: $(STAMP)
 
@@ -41,6 +44,21 @@ $(RAY_STAMP): pyproject.toml
 
 test-ray: setup-ray
 	$(RAY_VENV)/bin/python -m pytest -q
+
+# The same suite in a third environment with the marl extra (TorchRL, BenchMARL, Minari), where
+# the TorchRL, BenchMARL and Minari tests run instead of being skipped. torch goes in first, so that
+# nothing the extra pulls can replace the CPU build.
+setup-marl: $(MARL_STAMP)
+
+$(MARL_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(MARL_VENV)
+	$(MARL_VENV)/bin/pip install --quiet --upgrade pip
+	$(MARL_VENV)/bin/pip install --quiet torch==2.13.0
+	$(MARL_VENV)/bin/pip install --quiet -e '.[dev,marl]'
+	touch $(MARL_STAMP)
+
+test-marl: setup-marl
+	$(MARL_VENV)/bin/python -m pytest -q
 
 test-all: setup
 	$(PY) -m pytest -q -m ""
@@ -86,4 +104,4 @@ learned: setup
 	PY=$(PY) bash benchmarks/learned_policies.sh
 
 clean:
-	rm -rf $(VENV) $(RAY_VENV) $(BENCH_VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(RAY_VENV) $(BENCH_VENV) $(MARL_VENV) runs .pytest_cache .mypy_cache .ruff_cache .hypothesis

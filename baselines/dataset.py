@@ -21,7 +21,7 @@ agent                (N,), int64     agent index (``robot_<agent>``)
 step                 (N,), int64     control step of the observation (0 after reset)
 iteration            (N,), int64     DAgger iteration that added the row (0: expert rollouts)
 cost_terms           (N, 7), f64     weighted cost terms of the step that executed the action
-                                     (``infos[agent]["cost_terms"]`` of ``env.step``)
+                                     (``infos[agent]["cost_<term>"]`` of ``env.step``)
 ===================  ==============  ============================================================
 
 Loading checks the version, every key, shapes and dtypes, that observations, actions and cost

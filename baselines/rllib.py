@@ -52,7 +52,7 @@ from tqdm import tqdm
 
 from baselines.policy import check_trained_layout, observation_rows
 from controllers.protocol import ACTION_SIZE, Controller
-from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v0
+from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v1
 
 if TYPE_CHECKING:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
@@ -63,7 +63,7 @@ RLLIB_METADATA_FILE = "nmpfc_tracking_rllib.json"
 RLLIB_FORMAT_VERSION = 1
 """Version of the metadata format this module writes and reads."""
 
-ENV_NAME = "nmpfc_target_tracking_v0"
+ENV_NAME = "nmpfc_target_tracking_v1"
 """Name under which the environment is registered with ``ray.tune.registry.register_env``."""
 
 SHARED_MODULE_ID = "shared"
@@ -184,7 +184,7 @@ def make_rllib_env(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     return ParallelPettingZooEnv(
-        target_tracking_v0.parallel_env(
+        target_tracking_v1.parallel_env(
             scenario=env_config["scenario"], config=env_config["config"]
         )
     )
@@ -225,7 +225,7 @@ def build_rllib_ppo(scenario: Scenario, env_config: EnvConfig, config: RLlibPPOC
     from ray.tune.registry import register_env
 
     register_env(ENV_NAME, make_rllib_env)
-    agents = target_tracking_v0.parallel_env(scenario=scenario, config=env_config).possible_agents
+    agents = target_tracking_v1.parallel_env(scenario=scenario, config=env_config).possible_agents
     module_ids = sorted(set(agent_to_module(agents, config.policies).values()))
     return (
         PPOConfig()
@@ -318,7 +318,7 @@ def train_rllib_ppo(
         raise FileExistsError(
             f"{out} exists and is not an RLlib checkpoint written here: choose another out"
         )
-    env = target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
+    env = target_tracking_v1.parallel_env(scenario=scenario, config=env_config)
     mapping = agent_to_module(env.possible_agents, config.policies)
     algorithm_config = build_rllib_ppo(scenario, env_config, config)
     started_ray = not ray.is_initialized()

@@ -28,7 +28,7 @@ from baselines.dataset import Demonstrations
 from controllers import NMPFC, Controller
 from controllers.nmpfc.controller import STATUS_OK
 from controllers.nmpfc.solver import shift_controls
-from envs import TERM_KEYS, EnvConfig, Scenario, target_tracking_v0
+from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, Scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from envs.physics import compiled_chipmunk_supported
 from envs.vector import BatchedTargetTracking
@@ -121,7 +121,7 @@ def roll_out(
     """
     check_roll_out_arguments(seeds, student, beta, num_envs)
     envs = [
-        target_tracking_v0.parallel_env(scenario=scenario, config=env_config)
+        target_tracking_v1.parallel_env(scenario=scenario, config=env_config)
         for _ in range(min(num_envs, len(seeds)))
     ]
     # Every world of a chunk in one BatchedTargetTracking, which plays each as the single env
@@ -255,7 +255,7 @@ def _lockstep(
             observations[k], _, _, _, infos = env.step(
                 dict(zip(agents, executed[rows], strict=True))
             )
-            cost_terms[rows] = [[infos[a]["cost_terms"][key] for key in TERM_KEYS] for a in agents]
+            cost_terms[rows] = [[infos[a][key] for key in COST_INFO_KEYS] for a in agents]
             bar.update(1)
         yield {
             "observations": obs.astype(np.float32),

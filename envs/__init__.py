@@ -1,8 +1,12 @@
 """The simulated world and each robot's perception: omni robots, a ball, walls, cameras, RTDB, CTE.
 
-Entry points: :mod:`envs.target_tracking_v0` (PettingZoo), ``gymnasium.make("TargetTracking-v0")``
-(one learned robot, teammates driven by a given policy), :class:`Scenario` and the scenario
-registry (:func:`list_scenarios`, :func:`get_scenario`), :class:`EnvConfig`.
+Entry points: :mod:`envs.target_tracking_v1` (PettingZoo's module API), the PettingZoo registry
+(``pettingzoo.make("parallel", "nmpfc/target_tracking-v1")``, also ``"aec"``),
+``gymnasium.make("TargetTracking-v1")`` (one learned robot, teammates driven by a given policy;
+``"envs:TargetTracking-v1"`` imports this package first, so it works from a fresh interpreter),
+:class:`Scenario` and the scenario registry (:func:`list_scenarios`, :func:`get_scenario`),
+:class:`EnvConfig`. Old versions (``target_tracking_v0``, ``TargetTracking-v0``) raise an error
+naming the current one, as PettingZoo and Gymnasium do for their own environments.
 """
 
 from __future__ import annotations
@@ -11,9 +15,13 @@ from envs import _numba_cache
 
 _numba_cache.configure()  # before any module below defines a compiled kernel
 
-import gymnasium
+import re
 
-from envs import target_tracking_v0
+import gymnasium
+import pettingzoo
+from pettingzoo.utils.deprecated_module import DeprecatedModule
+
+from envs import target_tracking_v1
 from envs.config import (
     CTEConfig,
     EnvConfig,
@@ -24,7 +32,7 @@ from envs.config import (
     TargetConfig,
 )
 from envs.cost_terms import AVOIDANCE_FORMS, TERM_KEYS, CostParams
-from envs.env import TargetTrackingEnv
+from envs.env import CONTACT_INFO_KEYS, COST_INFO_KEYS, INFO_KEYS, TargetTrackingEnv
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
 from envs.scenario import (
@@ -38,14 +46,37 @@ from envs.scenario import (
     TargetMotion,
     Wall,
 )
-from envs.scenarios import get_scenario, list_scenarios
+from envs.scenarios import get_scenario, list_scenarios, resolve_scenario
 from envs.sensing import NoiseModel
+from envs.state import StateLayout
 
-if "TargetTracking-v0" not in gymnasium.registry:
-    gymnasium.register(id="TargetTracking-v0", entry_point="envs.gym_env:TargetTrackingGymEnv")
+GYMNASIUM_ID = "TargetTracking-v1"
+PETTINGZOO_ID = "nmpfc/target_tracking-v1"
+
+if GYMNASIUM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYMNASIUM_ID, entry_point="envs.gym_env:TargetTrackingGymEnv")
+if PETTINGZOO_ID not in pettingzoo.parallel_registry:
+    pettingzoo.register(
+        "parallel", PETTINGZOO_ID, entry_point="envs.target_tracking_v1:parallel_env"
+    )
+if PETTINGZOO_ID not in pettingzoo.aec_registry:
+    pettingzoo.register("aec", PETTINGZOO_ID, entry_point="envs.target_tracking_v1:env")
+
+
+def __getattr__(name: str) -> object:
+    # PettingZoo's convention: an older ``target_tracking_vN`` raises naming the current one.
+    if re.fullmatch(r"target_tracking_v[0-9]+", name):
+        return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 1)
+    raise AttributeError(f"module 'envs' has no attribute {name!r}")
+
 
 __all__ = [
     "AVOIDANCE_FORMS",
+    "CONTACT_INFO_KEYS",
+    "COST_INFO_KEYS",
+    "GYMNASIUM_ID",
+    "INFO_KEYS",
+    "PETTINGZOO_ID",
     "CTEConfig",
     "CostParams",
     "Disc",
@@ -63,6 +94,7 @@ __all__ = [
     "RobotStart",
     "Scenario",
     "SensorConfig",
+    "StateLayout",
     "TERM_KEYS",
     "TargetConfig",
     "TargetMotion",
@@ -70,5 +102,6 @@ __all__ = [
     "Wall",
     "get_scenario",
     "list_scenarios",
-    "target_tracking_v0",
+    "resolve_scenario",
+    "target_tracking_v1",
 ]

@@ -165,6 +165,8 @@ class EnvConfig:
     """Team size the observation is padded to (mate slots are max_team_size - 1)."""
     max_obstacles_observed: int = 8
     """Nearest obstacle capsules (walls, discs, polygon edges, boundary) in the observation."""
+    max_obstacles_in_state: int = 32
+    """Capsule slots of the global state (``env.state()``): every capsule of the world must fit."""
     max_time_since_seen_s: float = 30.0
     """Cap on the time-since-seen entry of the observation (s)."""
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -181,6 +183,7 @@ class EnvConfig:
             "solver_iterations",
             "max_team_size",
             "max_obstacles_observed",
+            "max_obstacles_in_state",
         ):
             value = getattr(self, name)
             _check(self, name, type(value) is int and value >= 1, "an integer of at least 1")

@@ -1,6 +1,6 @@
 """The terms of the NMPFC cost, eq. (1) of the paper, as vectorised functions.
 
-One implementation serves the environment's reward and ``infos["cost_terms"]``, the NMPFC's
+One implementation serves the environment's reward and ``infos["cost_<term>"]``, the NMPFC's
 objective (summed over its prediction horizon) and the plots. Every function broadcasts over
 leading axes, so the same code evaluates one state or a batch of candidates x horizon steps.
 Each is a compiled gufunc over a compiled one-state form (``*_value``), which compiled callers

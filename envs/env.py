@@ -48,8 +48,8 @@ obstacle_velocity     16     capsule velocity (m/s)
 ## Rewards
 Per robot, ``-(stage cost of eq. (1)) / cost_scale - contact_penalty * contacts``, the stage
 cost being the weighted terms C, D, Or, P, M, Ob, CE of :mod:`envs.cost_terms` evaluated at the
-true current state (with the protection-zone weights). ``infos[agent]["cost_terms"]`` gives the
-weighted terms.
+true current state (with the protection-zone weights). ``infos[agent]["cost_C"]`` to
+``["cost_CE"]`` give the weighted terms.
 
 ## Starting State
 The scenario's robot starts, each moved by up to ``Scenario.start_jitter_m`` (uniform in a disc,
@@ -62,18 +62,49 @@ Truncation when the scenario's ``time_limit_s`` is reached (default 30 s, 750 st
 ``RewardConfig.terminate_on_contact`` a robot is terminated at its first contact.
 
 ## Arguments
-``parallel_env(scenario="paper_wall", render_mode=None, config=EnvConfig())``: ``scenario`` is a
-registered name (:func:`envs.list_scenarios`) or an :class:`envs.Scenario`; ``render_mode`` is
-``None``, ``"rgb_array"`` or ``"human"``; ``config`` an :class:`envs.EnvConfig`.
+``parallel_env(scenario="paper_wall", render_mode=None, config=EnvConfig(), max_cycles=None,
+n_robots=None)``: ``scenario`` is a registered name (:func:`envs.list_scenarios`), a scenario
+JSON path, a dict (:meth:`envs.Scenario.to_dict`) or an :class:`envs.Scenario`; ``render_mode``
+is ``None``, ``"rgb_array"`` or ``"human"``; ``config`` an :class:`envs.EnvConfig`;
+``max_cycles`` (PettingZoo's keyword) the steps before truncation, replacing the scenario's
+``time_limit_s``; ``n_robots`` the team size, for scenarios whose builder takes one
+(``team_of_n``).
 
 ## Infos
-``cost_terms`` (weighted, keyed C, D, Or, P, M, Ob, CE), ``contacts`` (counts this step keyed
-robot_obstacle, robot_robot, robot_target), ``distance_to_target_m`` (true),
-``merged_covariance_det``
-(m^4, det of the information-form fusion of all robots' predicted observation covariances at the
-true positions: the quantity the C term minimises), ``target_visible``, ``time_s``.
+Flat: every key below is present for every live agent at reset and on every step, with a fixed
+type, so that tensor-based libraries (TorchRL's ``PettingZooWrapper``) can build their specs from
+the first infos. The keys are :data:`INFO_KEYS`:
+
+=========================  =====  ==============================================================
+key                        type   content
+=========================  =====  ==============================================================
+cost_C ... cost_CE         float  weighted stage-cost terms C, D, Or, P, M, Ob, CE (reward units
+                                  times ``cost_scale``), in :data:`envs.cost_terms.TERM_KEYS` order
+contacts_robot_obstacle    int    this robot's contacts with obstacles this step
+contacts_robot_robot       int    this robot's contacts with teammates this step
+contacts_robot_target      int    this robot's contacts with the ball this step
+distance_to_target_m       float  true distance from the robot centre to the ball (m)
+merged_covariance_det      float  det of the information-form fusion of all robots' predicted
+                                  observation covariances at the true positions (m^4): what the
+                                  C term minimises
+target_visible             bool   the robot's camera sees the ball now
+time_s                     float  simulated time since reset (s)
+TimeLimit.truncated        bool   True on the step the time limit ends a robot's episode without
+                                  a termination (SB3's convention: bootstrap, not terminal)
+=========================  =====  ==============================================================
+
+## State
+``state()`` and ``state_space``: PettingZoo's global state, the true world (robot poses and
+velocities, ball, every obstacle capsule, the clock) as a flat float32 vector of
+``state_layout.size`` entries (:mod:`envs.state`, 334 with the default ``max_team_size=8`` and
+``max_obstacles_in_state=32``), for centralised critics. Policies that run on a robot must not
+read it.
 
 ## Version History
+* v1: infos flattened to fixed keys present on every step (``cost_terms`` and ``contacts``
+  dicts became ``cost_<term>`` and ``contacts_<kind>``; ``TimeLimit.truncated`` is on every
+  step, False until the time limit), ``state()`` and ``state_space``; ``max_cycles`` and
+  ``n_robots`` arguments. Observations, rewards and dynamics are unchanged from v0.
 * v0: initial version.
 """
 
@@ -95,17 +126,33 @@ from envs.layout import ObservationLayout, field_offsets, fill_observations
 from envs.physics import CONTACT_KINDS, World
 from envs.rtdb import RTDB, Publication
 from envs.scenario import Disc, Scenario, Wall
-from envs.scenarios import get_scenario
+from envs.scenarios import ScenarioSpec, resolve_scenario
 from envs.sensing import camera_readings
+from envs.state import StateLayout
 
 MAX_PLACEMENT_TRIES = 200
+
+COST_INFO_KEYS: tuple[str, ...] = tuple(f"cost_{term}" for term in TERM_KEYS)
+"""Info keys of the weighted cost terms, in :data:`envs.cost_terms.TERM_KEYS` order."""
+CONTACT_INFO_KEYS: tuple[str, ...] = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
+"""Info keys of this step's contact counts, in :data:`envs.physics.CONTACT_KINDS` order."""
+INFO_KEYS: tuple[str, ...] = (
+    *COST_INFO_KEYS,
+    *CONTACT_INFO_KEYS,
+    "distance_to_target_m",
+    "merged_covariance_det",
+    "target_visible",
+    "time_s",
+    "TimeLimit.truncated",
+)
+"""Every key of ``infos[agent]``, present on every step (see the module docstring)."""
 
 
 class TargetTrackingEnv(ParallelEnv):
     """See the module docstring."""
 
     metadata: dict[str, Any] = {
-        "name": "target_tracking_v0",
+        "name": "target_tracking_v1",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 25,
         "is_parallelizable": True,
@@ -113,17 +160,23 @@ class TargetTrackingEnv(ParallelEnv):
 
     def __init__(
         self,
-        scenario: str | Scenario = "paper_wall",
+        scenario: ScenarioSpec = "paper_wall",
         render_mode: str | None = None,
         config: EnvConfig | None = None,
+        max_cycles: int | None = None,
+        n_robots: int | None = None,
     ) -> None:
-        if isinstance(scenario, str):
-            scenario = get_scenario(scenario)
-        if not isinstance(scenario, Scenario):
-            raise ValueError(f"scenario must be a registered name or a Scenario, got {scenario!r}")
         config = EnvConfig() if config is None else config
         if not isinstance(config, EnvConfig):
             raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
+        overrides: dict[str, Any] = {}
+        if n_robots is not None:
+            overrides["n_robots"] = n_robots
+        if max_cycles is not None:
+            if type(max_cycles) is not int or max_cycles < 1:
+                raise ValueError(f"max_cycles must be an integer of at least 1, got {max_cycles!r}")
+            overrides["time_limit_s"] = max_cycles * config.control_period_s
+        scenario = resolve_scenario(scenario, **overrides)
         if scenario.n_robots > config.max_team_size:
             raise ValueError(
                 f"scenario {scenario.name!r} has {scenario.n_robots} robots but "
@@ -139,6 +192,14 @@ class TargetTrackingEnv(ParallelEnv):
         self.render_mode = render_mode
         self.layout = ObservationLayout(config.max_team_size, config.max_obstacles_observed)
         self._field_offsets = field_offsets(self.layout)
+        n_capsules = scenario.capsule_count()
+        if n_capsules > config.max_obstacles_in_state:
+            raise ValueError(
+                f"scenario {scenario.name!r} has {n_capsules} obstacle capsules but "
+                f"EnvConfig.max_obstacles_in_state is {config.max_obstacles_in_state}"
+            )
+        self.state_layout = StateLayout(config.max_team_size, config.max_obstacles_in_state)
+        self.state_space = spaces.Box(-np.inf, np.inf, (self.state_layout.size,), np.float32)
         self.model = config.robot.model
         self.n_robots = scenario.n_robots
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
@@ -253,9 +314,8 @@ class TargetTrackingEnv(ParallelEnv):
             terminations[agent] = terminated
             truncations[agent] = truncated
             infos_out[agent] = infos[agent]
-            if truncated and not terminated:
-                # SB3's convention, so a timeout is bootstrapped rather than taken as terminal.
-                infos[agent]["TimeLimit.truncated"] = True
+            # SB3's convention, so a timeout is bootstrapped rather than taken as terminal.
+            infos[agent]["TimeLimit.truncated"] = truncated and not terminated
             if terminated or truncated:
                 self._alive[i] = False
         if truncated or any(terminations.values()):
@@ -284,6 +344,26 @@ class TargetTrackingEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def state(self) -> NDArray[np.float32]:
+        """The true world state, ``(state_layout.size,)`` float32 (:mod:`envs.state`).
+
+        For centralised critics and logging: it holds what no robot observes.
+        """
+        world = self.world
+        if world is None:
+            raise RuntimeError("call reset() before state()")
+        return self.state_layout.build(
+            world.robot_pose,
+            world.robot_velocity,
+            self._alive,
+            world.target_xy,
+            world.target_velocity,
+            world.capsules,
+            world.capsule_velocity,
+            world.time_s,
+            (self.max_steps - self.step_count) * self.config.control_period_s,
+        )
 
     # -- helpers used by renderers, controllers and evaluation --------------------------------
 
@@ -469,12 +549,13 @@ class TargetTrackingEnv(ParallelEnv):
         time_s = float(world.time_s)
         return {
             agent: {
-                "cost_terms": dict(zip(TERM_KEYS, terms, strict=True)),
-                "contacts": dict(zip(CONTACT_KINDS, contacts, strict=True)),
+                **dict(zip(COST_INFO_KEYS, terms, strict=True)),
+                **dict(zip(CONTACT_INFO_KEYS, contacts, strict=True)),
                 "distance_to_target_m": distance_m,
                 "merged_covariance_det": merged_det,
                 "target_visible": visible,
                 "time_s": time_s,
+                "TimeLimit.truncated": False,
             }
             for agent, terms, contacts, distance_m, visible in zip(
                 self.possible_agents,

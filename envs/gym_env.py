@@ -1,9 +1,15 @@
 """A Gymnasium single-agent view of the team: one robot learns, its teammates follow a policy.
 
-``gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_0")`` gives a
-standard ``gymnasium.Env`` whose observation and action are those of the learner in the
-multi-robot env. Teammates act through ``teammate_policy``: ``"nmpfc"`` (the default: the NMPFC
-expert, one instance per teammate), ``"zero"`` (hold still) or any object with an SB3-style
+``gymnasium.make("TargetTracking-v1", scenario="paper_wall", learner="robot_0")`` gives a
+standard ``gymnasium.Env`` whose observation, action, reward and infos are those of the learner
+in the multi-robot env; ``state()`` and ``state_space`` are the team's global state
+(:mod:`envs.state`). ``scenario`` may be a registered name, a scenario JSON path or a dict (what
+a saved spec, such as a Minari dataset's, holds), ``n_robots`` and ``max_cycles`` as in
+:func:`envs.target_tracking_v1.parallel_env`. ``gymnasium.make("envs:TargetTracking-v1", ...)``
+imports this package first, so it works without ``import envs``.
+
+Teammates act through ``teammate_policy``: ``"nmpfc"`` (the default: the NMPFC expert, one
+instance per teammate), ``"zero"`` (hold still) or any object with an SB3-style
 ``predict(observation, deterministic=True) -> (action, state)`` and ``reset(seed)``.
 """
 
@@ -17,7 +23,7 @@ from numpy.typing import NDArray
 
 from envs.config import EnvConfig
 from envs.env import TargetTrackingEnv
-from envs.scenario import Scenario
+from envs.scenarios import ScenarioSpec
 
 TEAMMATE_POLICIES = ("zero", "nmpfc")
 
@@ -29,19 +35,28 @@ class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32
 
     def __init__(
         self,
-        scenario: str | Scenario = "paper_wall",
+        scenario: ScenarioSpec = "paper_wall",
         learner: str = "robot_0",
         teammate_policy: Any = "nmpfc",
         render_mode: str | None = None,
         config: EnvConfig | None = None,
+        max_cycles: int | None = None,
+        n_robots: int | None = None,
     ) -> None:
-        self.team = TargetTrackingEnv(scenario=scenario, render_mode=render_mode, config=config)
+        self.team = TargetTrackingEnv(
+            scenario=scenario,
+            render_mode=render_mode,
+            config=config,
+            max_cycles=max_cycles,
+            n_robots=n_robots,
+        )
         if learner not in self.team.possible_agents:
             raise ValueError(f"learner must be one of {self.team.possible_agents}, got {learner!r}")
         self.learner = learner
         self.render_mode = render_mode
         self.observation_space = self.team.observation_space(learner)  # type: ignore[assignment]
         self.action_space = self.team.action_space(learner)  # type: ignore[assignment]
+        self.state_space = self.team.state_space
         self.teammates = [a for a in self.team.possible_agents if a != learner]
         self._policies = {a: _make_policy(teammate_policy, self.team) for a in self.teammates}
         self._observations: dict[str, NDArray[np.float32]] = {}
@@ -78,6 +93,10 @@ class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32
             truncations[self.learner],
             infos[self.learner],
         )
+
+    def state(self) -> NDArray[np.float32]:
+        """The team's true world state (:meth:`envs.env.TargetTrackingEnv.state`)."""
+        return self.team.state()
 
     def render(self) -> NDArray[np.uint8] | None:
         return self.team.render()

@@ -77,14 +77,10 @@ class ObservationLayout:
             "obstacle_capsule": (k, CAPSULE_WIDTH),
             "obstacle_velocity": (k, 2),
         }
-        slices, start = {}, 0
-        for name, shape in shapes.items():
-            n = int(np.prod(shape))
-            slices[name] = slice(start, start + n)
-            start += n
+        slices, size = named_slices(shapes)
         object.__setattr__(self, "shapes", shapes)
         object.__setattr__(self, "slices", slices)
-        object.__setattr__(self, "size", start)
+        object.__setattr__(self, "size", size)
 
     @property
     def n_mates(self) -> int:
@@ -92,22 +88,53 @@ class ObservationLayout:
 
     def unpack(self, observation: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
         """Split observations ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
-        obs = np.asarray(observation)
-        if obs.shape[-1] != self.size:
-            raise ValueError(
-                f"observation has {obs.shape[-1]} entries, this layout expects {self.size} "
-                f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})"
-            )
-        lead = obs.shape[:-1]
-        return {
-            name: obs[..., self.slices[name]].reshape(*lead, *shape)
-            for name, shape in self.shapes.items()
-        }
+        return unpack_named(
+            observation,
+            self.shapes,
+            self.slices,
+            f"observation has {{}} entries, this layout expects {self.size} "
+            f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})",
+        )
 
     def pack(self, fields: dict[str, NDArray[np.floating]], out: NDArray[np.float32]) -> None:
         """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
-        for name, value in fields.items():
-            out[self.slices[name]] = np.asarray(value).reshape(-1)
+        pack_named(fields, self.slices, out)
+
+
+def named_slices(shapes: dict[str, tuple[int, ...]]) -> tuple[dict[str, slice], int]:
+    """Consecutive slices of a flat vector for fields of the given shapes, and its size."""
+    slices, start = {}, 0
+    for name, shape in shapes.items():
+        n = int(np.prod(shape))
+        slices[name] = slice(start, start + n)
+        start += n
+    return slices, start
+
+
+def unpack_named(
+    flat: NDArray[np.floating],
+    shapes: dict[str, tuple[int, ...]],
+    slices: dict[str, slice],
+    size_error: str,
+) -> dict[str, NDArray[np.floating]]:
+    """Split ``(..., size)`` into named views ``(..., *shape)``.
+
+    ``size_error`` is the ``ValueError`` message for a wrong last axis, with ``{}`` for its size.
+    """
+    array = np.asarray(flat)
+    size = max((s.stop for s in slices.values()), default=0)
+    if array.ndim == 0 or array.shape[-1] != size:
+        raise ValueError(size_error.format(array.shape[-1] if array.ndim else "no"))
+    lead = array.shape[:-1]
+    return {name: array[..., slices[name]].reshape(*lead, *shape) for name, shape in shapes.items()}
+
+
+def pack_named(
+    fields: dict[str, NDArray[np.floating]], slices: dict[str, slice], out: NDArray[np.floating]
+) -> None:
+    """Write named arrays into the flat ``out``; names not given are left as they are."""
+    for name, value in fields.items():
+        out[slices[name]] = np.asarray(value).reshape(-1)
 
 
 FIELD_ORDER: tuple[str, ...] = (

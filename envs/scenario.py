@@ -403,6 +403,11 @@ class Scenario:
     def n_robots(self) -> int:
         return len(self.robots)
 
+    def capsule_count(self) -> int:
+        """Capsules of the world at every reset: static ones, boundary, random discs, movers."""
+        random_discs = 0 if self.random_obstacles is None else self.random_obstacles.count
+        return len(self.static_capsules()) + random_discs + len(self.moving_obstacles)
+
     def static_capsules(self, include_boundary: bool = True) -> NDArray[np.float64]:
         """Capsules ``(K, 5)`` of the static obstacles, and of the field boundary walls."""
         parts = [o.capsules() for o in self.obstacles]

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from envs import TERM_KEYS, EnvConfig, target_tracking_v0  # noqa: E402
+from envs import TERM_KEYS, EnvConfig, target_tracking_v1  # noqa: E402
 from envs.env import TargetTrackingEnv  # noqa: E402
 from train.evaluation import build_scenario, make_controllers, run_episode  # noqa: E402
 from train.metrics import ConvergenceCriteria, EpisodeRecord, summarise  # noqa: E402
@@ -65,7 +65,7 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     args.out.mkdir(parents=True, exist_ok=True)
     scenario = build_scenario(args.scenario, time_limit_s=args.time_limit_s)
     render_mode = "rgb_array" if args.gif else None
-    env = target_tracking_v0.parallel_env(
+    env = target_tracking_v1.parallel_env(
         scenario=scenario, render_mode=render_mode, config=args.env
     )
     controllers = make_controllers(args.policy, env)

@@ -22,7 +22,7 @@ import numpy as np
 import tyro
 
 from controllers import Controller, RandomPolicy, ZeroPolicy
-from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
+from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from train.backends import (
     LOCAL,
@@ -185,7 +185,7 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
     all_infos = env.last_infos
     record.merged_covariance_det.append(all_infos[env.possible_agents[0]]["merged_covariance_det"])
     record.cost_terms.append(
-        np.array([list(all_infos[a]["cost_terms"].values()) for a in env.possible_agents])
+        np.array([[all_infos[a][key] for key in COST_INFO_KEYS] for a in env.possible_agents])
     )
 
 
@@ -240,7 +240,7 @@ def _environment_and_controllers(
     setup: EpisodeSetup,
 ) -> tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]:
     """Build the setup's environment and controllers (the shipped policy kept with them)."""
-    env = target_tracking_v0.parallel_env(scenario=setup.scenario, config=setup.env_config)
+    env = target_tracking_v1.parallel_env(scenario=setup.scenario, config=setup.env_config)
     source = setup.policy
     shipped = None if source.payload is None else ShippedPath(source.payload)
     if source.factory is not None:

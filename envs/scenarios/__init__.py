@@ -13,11 +13,14 @@ import importlib
 import inspect
 import pkgutil
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from envs.scenario import Scenario
 
 ScenarioBuilder = Callable[..., Scenario]
+ScenarioSpec = str | Path | dict[str, Any] | Scenario
+"""What the env constructors take as ``scenario`` (see :func:`resolve_scenario`)."""
 _REGISTRY: dict[str, ScenarioBuilder] = {}
 _MODULE_OF: dict[str, str] = {}
 _loaded = False
@@ -77,3 +80,38 @@ def get_scenario(name: str, **overrides: Any) -> Scenario:
     scenario = builder(**{k: v for k, v in overrides.items() if k in builder_params})
     rest = {k: v for k, v in overrides.items() if k not in builder_params}
     return dataclasses.replace(scenario, **rest) if rest else scenario
+
+
+def resolve_scenario(spec: ScenarioSpec, **overrides: Any) -> Scenario:
+    """The scenario a user or a saved spec names, in any form the env constructors take.
+
+    Args:
+        spec: a registered name, the path of a scenario JSON file (``.json``), a dict as
+            :meth:`Scenario.to_dict` writes it (what Gymnasium and Minari specs store), or a
+            :class:`Scenario`.
+        **overrides: builder options or Scenario fields, as :func:`get_scenario` takes them;
+            builder options (``n_robots``) apply to registered names only.
+    """
+    if isinstance(spec, Scenario):
+        scenario = spec
+    elif isinstance(spec, dict):
+        scenario = Scenario.from_dict(spec)
+    elif isinstance(spec, Path) or (isinstance(spec, str) and spec.endswith(".json")):
+        if not Path(spec).is_file():
+            raise ValueError(f"scenario file {str(spec)!r} does not exist")
+        scenario = Scenario.from_json(spec)
+    elif isinstance(spec, str):
+        return get_scenario(spec, **overrides)
+    else:
+        raise ValueError(
+            "scenario must be a registered name, a scenario JSON path, a dict or a Scenario, "
+            f"got {spec!r}"
+        )
+    scenario_fields = {f.name for f in dataclasses.fields(Scenario)}
+    unknown = sorted(set(overrides) - scenario_fields)
+    if unknown:
+        raise ValueError(
+            f"scenario {scenario.name!r} is not a registered builder, so it takes no option(s) "
+            f"{unknown}; Scenario fields: {sorted(scenario_fields)}"
+        )
+    return dataclasses.replace(scenario, **overrides) if overrides else scenario

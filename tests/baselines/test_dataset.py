@@ -16,7 +16,7 @@ from baselines import (
 )
 from baselines.dataset import _ROW_FIELDS
 from controllers import NMPFC
-from envs import TERM_KEYS, EnvConfig, ObservationLayout, target_tracking_v0
+from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, ObservationLayout, target_tracking_v1
 
 
 def _arrays(demos: Demonstrations) -> dict[str, np.ndarray]:
@@ -30,7 +30,7 @@ def _assert_same(first: Demonstrations, second: Demonstrations) -> None:
 
 def test_rows_replay_the_expert_episode_exactly(tiny_demos, tiny_scenario):
     """Stepping a fresh env with the stored actions gives the stored observations and costs."""
-    env = target_tracking_v0.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v1.parallel_env(scenario=tiny_scenario)
     episode = tiny_demos.subset(tiny_demos.episode == 2)
     observations, _ = env.reset(seed=int(episode.seed[0]))
     for step in range(env.max_steps):
@@ -43,14 +43,15 @@ def test_rows_replay_the_expert_episode_exactly(tiny_demos, tiny_scenario):
             actions[agent] = episode.actions[row]
         observations, _, _, _, infos = env.step(actions)
         for row in rows:
-            terms = infos[env.possible_agents[episode.agent[row]]]["cost_terms"]
-            np.testing.assert_array_equal([terms[k] for k in TERM_KEYS], episode.cost_terms[row])
+            info = infos[env.possible_agents[episode.agent[row]]]
+            terms = [info[k] for k in COST_INFO_KEYS]
+            np.testing.assert_array_equal(terms, episode.cost_terms[row])
     assert np.all(episode.expert_executed) and np.all(episode.iteration == 0)
     assert set(episode.scenario.tolist()) == {"paper_wall"}
 
 
 def test_labels_are_the_nmpfc_run_on_each_robot_s_observations(tiny_demos, tiny_scenario):
-    env = target_tracking_v0.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v1.parallel_env(scenario=tiny_scenario)
     for episode in range(2):
         for agent in range(2):
             rows = np.flatnonzero((tiny_demos.episode == episode) & (tiny_demos.agent == agent))

@@ -8,7 +8,7 @@ import torch
 
 from baselines import CHECKPOINT_VERSION, LearnedPolicy, load_policy
 from controllers import Controller
-from envs import EnvConfig, target_tracking_v0
+from envs import EnvConfig, target_tracking_v1
 
 
 def test_is_a_controller_with_batched_and_single_predict(tiny_policy, tiny_demos):
@@ -73,7 +73,7 @@ def test_checkpoint_round_trip_gives_identical_actions(tiny_policy, tiny_demos, 
     assert checkpoint["format_version"] == CHECKPOINT_VERSION
     assert checkpoint["layout"] == {"max_team_size": 8, "max_obstacles": 8, "size": 140}
     assert checkpoint["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
-    env = target_tracking_v0.parallel_env(scenario="paper_wall")
+    env = target_tracking_v1.parallel_env(scenario="paper_wall")
     loaded = load_policy(path, env)
     assert isinstance(loaded, LearnedPolicy)
     np.testing.assert_array_equal(
@@ -121,7 +121,7 @@ def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, t
     with pytest.raises(ValueError, match="format version 2; this library reads version 1"):
         LearnedPolicy.load(_edited(checkpoint_path, tmp_path, new_version))
 
-    small = target_tracking_v0.parallel_env(
+    small = target_tracking_v1.parallel_env(
         scenario="paper_wall", config=EnvConfig(max_team_size=4)
     )
     with pytest.raises(ValueError, match="trained for observation size 140 .* has 108"):
@@ -141,7 +141,7 @@ def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, t
 
 
 def test_unknown_files_are_refused(tmp_path):
-    env = target_tracking_v0.parallel_env(scenario="paper_wall")
+    env = target_tracking_v1.parallel_env(scenario="paper_wall")
     (tmp_path / "policy.onnx").write_bytes(b"")
     with pytest.raises(ValueError, match="unknown policy file type '.onnx'"):
         load_policy(tmp_path / "policy.onnx", env)

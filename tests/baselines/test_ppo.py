@@ -10,7 +10,7 @@ import torch
 from stable_baselines3 import PPO
 
 from baselines import PPOConfig, load_policy, make_ppo, train_ppo
-from envs import EnvConfig, get_scenario, target_tracking_v0
+from envs import EnvConfig, get_scenario, target_tracking_v1
 
 TINY_PPO = PPOConfig(timesteps=32, n_steps=16, batch_size=32, n_epochs=1, num_envs=1)
 SCENARIO = get_scenario("paper_wall", time_limit_s=0.4)
@@ -31,10 +31,10 @@ def test_init_from_copies_the_student(tiny_policy, tiny_demos):
 def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tiny_demos, tmp_path):
     model = train_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
     model.save(tmp_path / "ppo.zip")
-    policy = load_policy(tmp_path / "ppo.zip", target_tracking_v0.parallel_env())
+    policy = load_policy(tmp_path / "ppo.zip", target_tracking_v1.parallel_env())
     expected, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
     np.testing.assert_allclose(policy.predict(tiny_demos.observations)[0], expected, atol=1e-6)
-    small = target_tracking_v0.parallel_env(config=EnvConfig(max_team_size=4))
+    small = target_tracking_v1.parallel_env(config=EnvConfig(max_team_size=4))
     with pytest.raises(ValueError, match="trained for observation size 140"):
         load_policy(tmp_path / "ppo.zip", small)
     raw = (tmp_path / "ppo.zip").read_bytes()

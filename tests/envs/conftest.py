@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from envs import EnvConfig, Scenario, SensorConfig, target_tracking_v0
+from envs import EnvConfig, Scenario, SensorConfig, target_tracking_v1
 from envs.env import TargetTrackingEnv
 
 NOISE_OFF = EnvConfig(sensor=SensorConfig(noise_enabled=False))
@@ -35,7 +35,7 @@ def make_env() -> Callable[..., tuple[TargetTrackingEnv, dict, dict]]:
     def make(
         scenario: str | Scenario = "paper_wall", config: EnvConfig | None = None, seed: int = 0
     ) -> tuple[TargetTrackingEnv, dict, dict]:
-        env = target_tracking_v0.parallel_env(scenario=scenario, config=config)
+        env = target_tracking_v1.parallel_env(scenario=scenario, config=config)
         created.append(env)
         observations, infos = env.reset(seed=seed)
         return env, observations, infos

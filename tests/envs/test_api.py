@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 import pytest
 from gymnasium import spaces
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test
 
 from envs import (
+    CONTACT_INFO_KEYS,
+    COST_INFO_KEYS,
+    INFO_KEYS,
     TERM_KEYS,
     EnvConfig,
     RewardConfig,
@@ -18,20 +19,28 @@ from envs import (
     Wall,
     get_scenario,
     list_scenarios,
-    target_tracking_v0,
+    target_tracking_v1,
 )
 from envs.cost_terms import merged_covariance
 
-INFO_KEYS = {
-    "cost_terms",
-    "contacts",
+# Written out, not imported: another module builds batched envs keyed by these exact names.
+DOCUMENTED_INFO_KEYS = (
+    "cost_C",
+    "cost_D",
+    "cost_Or",
+    "cost_P",
+    "cost_M",
+    "cost_Ob",
+    "cost_CE",
+    "contacts_robot_obstacle",
+    "contacts_robot_robot",
+    "contacts_robot_target",
     "distance_to_target_m",
     "merged_covariance_det",
     "target_visible",
     "time_s",
-}
-COST_KEYS = {"C", "D", "Or", "P", "M", "Ob", "CE"}
-CONTACT_KEYS = {"robot_obstacle", "robot_robot", "robot_target"}
+    "TimeLimit.truncated",
+)
 # PettingZoo warns about unbounded Boxes; ours is unbounded on purpose (relative positions, ages).
 UNBOUNDED_BOX_WARNING = "ignore:Agent's m.* observation space value is .*infinity"
 
@@ -44,40 +53,86 @@ UNBOUNDED_BOX_WARNING = "ignore:Agent's m.* observation space value is .*infinit
     ],
 )
 def test_parallel_api(scenario):
-    parallel_api_test(target_tracking_v0.parallel_env(scenario=scenario), num_cycles=100)
+    parallel_api_test(target_tracking_v1.parallel_env(scenario=scenario), num_cycles=100)
 
 
 @pytest.mark.parametrize("name", list_scenarios())
 def test_parallel_api_every_scenario(name):
-    parallel_api_test(target_tracking_v0.parallel_env(scenario=name), num_cycles=30)
+    parallel_api_test(target_tracking_v1.parallel_env(scenario=name), num_cycles=30)
 
 
 @pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
 def test_aec_api():
-    api_test(target_tracking_v0.env(), num_cycles=100)
+    api_test(target_tracking_v1.env(), num_cycles=100)
 
 
-def _short_episode_module(name: str) -> types.SimpleNamespace:
-    """A module-like adapter for max_cycles_test: our episode length is Scenario.time_limit_s."""
-
-    def scenario(max_cycles: int):
-        return get_scenario(name, time_limit_s=max_cycles * 0.04)
-
-    return types.SimpleNamespace(
-        parallel_env=lambda max_cycles: target_tracking_v0.parallel_env(
-            scenario=scenario(max_cycles)
-        ),
-        env=lambda max_cycles: target_tracking_v0.env(scenario=scenario(max_cycles)),
-    )
+def test_max_cycles():
+    # PettingZoo's own test calls the module's parallel_env and env with max_cycles=N.
+    max_cycles_test(target_tracking_v1)
 
 
-@pytest.mark.parametrize("name", ["paper_wall", "open_field"])
-def test_max_cycles(name):
-    max_cycles_test(_short_episode_module(name))
+def test_max_cycles_keyword_sets_the_truncation_step():
+    env = target_tracking_v1.parallel_env(scenario="open_field", max_cycles=7)
+    assert env.max_steps == 7
+    env.reset(seed=0)
+    for _ in range(6):
+        *_, truncations, _ = env.step({a: np.zeros(3, dtype=np.float32) for a in env.agents})
+        assert not any(truncations.values())
+    *_, truncations, _ = env.step({a: np.zeros(3, dtype=np.float32) for a in env.agents})
+    assert all(truncations.values()) and env.agents == []
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, "10"])
+def test_max_cycles_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="max_cycles"):
+        target_tracking_v1.parallel_env(max_cycles=bad)
+
+
+def test_n_robots_goes_to_scenarios_that_take_it():
+    env = target_tracking_v1.parallel_env(scenario="team_of_n", n_robots=5)
+    assert env.possible_agents == [f"robot_{i}" for i in range(5)]
+    aec = target_tracking_v1.env(scenario="team_of_n", n_robots=3)
+    assert aec.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    with pytest.raises(ValueError, match="n_robots"):
+        target_tracking_v1.parallel_env(scenario="paper_wall", n_robots=3)
+
+
+def test_scenario_as_dict_or_json_path(tmp_path):
+    scenario = get_scenario("open_field")
+    path = tmp_path / "field.json"
+    scenario.to_json(path)
+    for spec in (scenario.to_dict(), str(path), path):
+        assert target_tracking_v1.parallel_env(scenario=spec).scenario == scenario
+    with pytest.raises(ValueError, match="does not exist"):
+        target_tracking_v1.parallel_env(scenario=str(tmp_path / "missing.json"))
+    with pytest.raises(ValueError, match="n_robots"):
+        target_tracking_v1.parallel_env(scenario=scenario.to_dict(), n_robots=4)
+
+
+def test_pettingzoo_registry_makes_both_forms():
+    import pettingzoo
+
+    parallel = pettingzoo.make("parallel", "nmpfc/target_tracking-v1", scenario="open_field")
+    assert isinstance(parallel, pettingzoo.ParallelEnv)
+    assert parallel.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    aec = pettingzoo.make("aec", "nmpfc/target_tracking_v1", max_cycles=5)
+    assert isinstance(aec, pettingzoo.AECEnv)
+    assert aec.unwrapped.max_steps == 5
+
+
+def test_old_version_raises_naming_the_new_one():
+    from pettingzoo.utils.deprecated_module import DeprecatedEnv
+
+    import envs
+
+    with pytest.raises(DeprecatedEnv, match="target_tracking_v1"):
+        envs.target_tracking_v0.parallel_env()
+    with pytest.raises(AttributeError):
+        envs.no_such_thing  # noqa: B018
 
 
 def test_spaces_are_returned_by_identity():
-    env = target_tracking_v0.parallel_env()
+    env = target_tracking_v1.parallel_env()
     for agent in env.possible_agents:
         assert env.observation_space(agent) is env.observation_space(agent)
         assert env.action_space(agent) is env.action_space(agent)
@@ -88,7 +143,7 @@ def test_spaces_are_returned_by_identity():
 
 
 def test_space_of_unknown_agent_raises():
-    env = target_tracking_v0.parallel_env()
+    env = target_tracking_v1.parallel_env()
     with pytest.raises(ValueError, match="robot_7"):
         env.observation_space("robot_7")
     with pytest.raises(ValueError, match="robot_7"):
@@ -96,7 +151,7 @@ def test_space_of_unknown_agent_raises():
 
 
 def test_action_space_is_normalised_box():
-    env = target_tracking_v0.parallel_env()
+    env = target_tracking_v1.parallel_env()
     space = env.action_space("robot_0")
     assert isinstance(space, spaces.Box)
     assert space.shape == (3,)
@@ -106,9 +161,9 @@ def test_action_space_is_normalised_box():
 
 
 def test_agent_names_and_metadata():
-    env = target_tracking_v0.parallel_env(scenario=get_scenario("team_of_n", n_robots=5))
+    env = target_tracking_v1.parallel_env(scenario=get_scenario("team_of_n", n_robots=5))
     assert env.possible_agents == [f"robot_{i}" for i in range(5)]
-    assert env.metadata["name"] == "target_tracking_v0"
+    assert env.metadata["name"] == "target_tracking_v1"
     assert env.agents == []
     env.reset(seed=0)
     assert env.agents == env.possible_agents
@@ -127,16 +182,23 @@ def test_observation_dtype_shape_and_space(make_env, actions_for):
         observations, *_ = env.step(actions_for(env, (0.5, 0.2, -0.3)))
 
 
+def test_info_keys_are_the_documented_flat_keys():
+    assert INFO_KEYS == DOCUMENTED_INFO_KEYS
+    assert COST_INFO_KEYS == tuple(f"cost_{term}" for term in TERM_KEYS)
+    assert CONTACT_INFO_KEYS == DOCUMENTED_INFO_KEYS[7:10]
+
+
 def _check_info(info: dict) -> None:
-    assert INFO_KEYS <= set(info)
-    assert set(info["cost_terms"]) == COST_KEYS == set(TERM_KEYS)
-    assert set(info["contacts"]) == CONTACT_KEYS
-    assert all(isinstance(v, float) and np.isfinite(v) for v in info["cost_terms"].values())
-    assert all(isinstance(v, int) and v >= 0 for v in info["contacts"].values())
-    assert isinstance(info["distance_to_target_m"], float)
-    assert isinstance(info["merged_covariance_det"], float)
+    # Exactly these keys, in this order, with these types: specs are built from the first infos.
+    assert tuple(info) == DOCUMENTED_INFO_KEYS
+    assert all(type(info[k]) is float and np.isfinite(info[k]) for k in COST_INFO_KEYS)
+    assert all(type(info[k]) is int and info[k] >= 0 for k in CONTACT_INFO_KEYS)
+    assert type(info["distance_to_target_m"]) is float
+    assert type(info["merged_covariance_det"]) is float
     assert info["merged_covariance_det"] > 0
-    assert isinstance(info["target_visible"], bool)
+    assert type(info["target_visible"]) is bool
+    assert type(info["time_s"]) is float
+    assert type(info["TimeLimit.truncated"]) is bool
 
 
 def test_infos_from_reset_and_step_have_the_documented_keys(make_env, actions_for):
@@ -179,15 +241,19 @@ def test_truncation_at_the_time_limit(make_env, actions_for):
     assert env.scenario.time_limit_s == 30.0
     steps = 0
     while True:
-        _, _, terminations, truncations, _ = env.step(actions_for(env))
+        _, _, terminations, truncations, infos = env.step(actions_for(env))
         steps += 1
         assert not any(terminations.values())
+        for info in infos.values():
+            _check_info(info)
         if steps < 750:
             assert not any(truncations.values()), f"truncated early at step {steps}"
+            assert not any(info["TimeLimit.truncated"] for info in infos.values())
             assert env.agents == env.possible_agents
         else:
             assert all(truncations.values())
             assert set(truncations) == set(env.possible_agents)
+            assert all(info["TimeLimit.truncated"] for info in infos.values())
             break
     assert steps == 750
     assert env.agents == []
@@ -202,7 +268,7 @@ TERMINATE = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
 
 def test_parallel_api_with_terminate_on_contact():
     # Eight robots under random actions touch each other soon: agents leave one by one.
-    env = target_tracking_v0.parallel_env(
+    env = target_tracking_v1.parallel_env(
         scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE
     )
     parallel_api_test(env, num_cycles=300)
@@ -210,7 +276,7 @@ def test_parallel_api_with_terminate_on_contact():
 
 @pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
 def test_aec_api_with_terminate_on_contact():
-    env = target_tracking_v0.env(scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE)
+    env = target_tracking_v1.env(scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE)
     api_test(env, num_cycles=300)
 
 
@@ -228,7 +294,9 @@ def test_contact_terminates_only_that_robot(make_env, actions_for):
         if terminations["robot_0"]:
             break
     assert terminations == {"robot_0": True, "robot_1": False, "robot_2": False}
-    assert infos["robot_0"]["contacts"]["robot_obstacle"] > 0
+    assert infos["robot_0"]["contacts_robot_obstacle"] > 0
+    # A termination is not a timeout, whatever the step.
+    assert infos["robot_0"]["TimeLimit.truncated"] is False
     assert env.agents == ["robot_1", "robot_2"]
     observations, rewards, terminations, truncations, infos = env.step(actions_for(env))
     assert set(observations) == set(rewards) == set(terminations) == {"robot_1", "robot_2"}

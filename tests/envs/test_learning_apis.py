@@ -13,7 +13,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
-from envs import get_scenario, target_tracking_v0
+from envs import INFO_KEYS, get_scenario, target_tracking_v1
 from envs.gym_env import TargetTrackingGymEnv
 from envs.vector import make_sb3_vec_env
 
@@ -26,16 +26,16 @@ def _quiet_unbounded_box_warnings():
 
 
 def test_gymnasium_make_gives_the_learner_view():
-    env = gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_1")
+    env = gymnasium.make("TargetTracking-v1", scenario="paper_wall", learner="robot_1")
     observation, info = env.reset(seed=3)
     assert observation.shape == env.observation_space.shape
-    assert "cost_terms" in info
+    assert set(info) == set(INFO_KEYS)
     observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert np.isfinite(reward) and not terminated and not truncated
 
 
 def test_gymnasium_env_checker_passes():
-    gym_check_env(gymnasium.make("TargetTracking-v0", scenario="paper_wall").unwrapped)
+    gym_check_env(gymnasium.make("TargetTracking-v1", scenario="paper_wall").unwrapped)
 
 
 def test_sb3_env_checker_passes():
@@ -58,7 +58,7 @@ def _vec_env(time_limit_s: float, num_envs: int = 1):
 
 def test_plain_supersuit_chain_gives_sb3_the_truncation_flag():
     scenario = get_scenario("paper_wall", time_limit_s=0.2)
-    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v0.parallel_env(scenario=scenario))
+    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v1.parallel_env(scenario=scenario))
     vec = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
     vec.reset()
     for _ in range(5):
@@ -97,4 +97,4 @@ def test_gymnasium_registration_is_idempotent():
     import importlib
 
     importlib.reload(envs)
-    assert "TargetTracking-v0" in gymnasium.registry
+    assert "TargetTracking-v1" in gymnasium.registry

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs import EnvConfig, OmniModel, RobotStart, Scenario, Wall
+from envs import CONTACT_INFO_KEYS, COST_INFO_KEYS, EnvConfig, OmniModel, RobotStart, Scenario, Wall
 from envs.geometry import capsule_clearance
 from envs.kinematics import RolloutPlan, rollout
 
@@ -106,7 +106,7 @@ def test_rollout_one_step_matches_the_world(make_env, noise_off, pose_of, warmup
         plan, env.model, pose, _body_velocity(pose, world_velocity), command[None]
     )
     observations, _, _, _, infos = _step(env, ACTION)
-    assert sum(infos["robot_0"]["contacts"].values()) == 0
+    assert sum(infos["robot_0"][k] for k in CONTACT_INFO_KEYS) == 0
     actual = pose_of(env, observations["robot_0"])
     np.testing.assert_allclose(predicted[0, 0:2], actual[0:2], atol=1e-3)
     assert abs(predicted[0, 2] - actual[2]) < 1e-3
@@ -157,8 +157,8 @@ def _drive_at_the_wall(make_env, action, config=None):
     closest = np.inf
     for _ in range(75):
         _, _, _, _, infos = _step(env, np.asarray(action, dtype=np.float32))
-        robot_obstacle += infos["robot_0"]["contacts"]["robot_obstacle"]
-        assert infos["robot_1"]["contacts"]["robot_obstacle"] == 0
+        robot_obstacle += infos["robot_0"]["contacts_robot_obstacle"]
+        assert infos["robot_1"]["contacts_robot_obstacle"] == 0
         centre = env.world.robot_pose[0, 0:2]
         # Centre to wall surface, i.e. centre distance minus the wall's half-thickness.
         closest = min(closest, float(capsule_clearance(centre, WALL.capsules())[0]))
@@ -208,7 +208,7 @@ def test_full_speed_into_the_field_boundary_does_not_tunnel(make_env):
     contacts = 0
     for _ in range(75):
         _, _, _, _, infos = _step(env, np.array([1.0, 0.0, 0.0], dtype=np.float32))
-        contacts += infos["robot_0"]["contacts"]["robot_obstacle"]
+        contacts += infos["robot_0"]["contacts_robot_obstacle"]
         # Field edge x = 4 m, boundary wall half-thickness 0.05 m.
         assert env.world.robot_pose[0, 0] <= 4.0 - 0.05 - scenario.robot_radius_m + 0.01
     assert contacts > 0
@@ -217,7 +217,7 @@ def test_full_speed_into_the_field_boundary_does_not_tunnel(make_env):
 def test_no_contact_is_counted_in_the_open(make_env, actions_for):
     env, _, infos = make_env("open_field")
     for _ in range(10):
-        assert all(sum(i["contacts"].values()) == 0 for i in infos.values())
+        assert all(sum(i[k] for k in CONTACT_INFO_KEYS) == 0 for i in infos.values())
         *_, infos = env.step(actions_for(env, (0.2, 0.0, 0.0)))
 
 
@@ -232,14 +232,14 @@ def test_robot_robot_contact_is_counted_for_both(make_env):
         _, rewards, _, _, infos = env.step(
             {a: np.array([1.0, 0.0, 0.0], np.float32) for a in env.agents}
         )
-        step_counts = [infos[a]["contacts"]["robot_robot"] for a in env.possible_agents]
+        step_counts = [infos[a]["contacts_robot_robot"] for a in env.possible_agents]
         counts += step_counts
         assert step_counts[0] == step_counts[1]
         gap = np.hypot(*(env.world.robot_pose[0, 0:2] - env.world.robot_pose[1, 0:2]))
         # Closing at 3 m/s, discrete contact detection at 10 ms substeps: allow 2 cm.
         assert gap >= 2 * scenario.robot_radius_m - 0.02
     assert counts[0] > 0 and counts[1] > 0
-    assert all(infos[a]["contacts"]["robot_obstacle"] == 0 for a in env.possible_agents)
+    assert all(infos[a]["contacts_robot_obstacle"] == 0 for a in env.possible_agents)
 
 
 def test_robot_target_contact_is_counted_and_pushes_the_ball(make_env):
@@ -248,13 +248,13 @@ def test_robot_target_contact_is_counted_and_pushes_the_ball(make_env):
     touches = 0
     for _ in range(50):
         _, rewards, _, _, infos = _step(env, np.array([0.5, 0.0, 0.0], dtype=np.float32))
-        touches += infos["robot_0"]["contacts"]["robot_target"]
+        touches += infos["robot_0"]["contacts_robot_target"]
         for agent in env.possible_agents:
             # Reward = -(stage cost) / cost_scale - contact_penalty * contacts.
-            cost = sum(infos[agent]["cost_terms"].values()) / env.config.reward.cost_scale
-            contacts = sum(infos[agent]["contacts"].values())
+            cost = sum(infos[agent][k] for k in COST_INFO_KEYS) / env.config.reward.cost_scale
+            contacts = sum(infos[agent][k] for k in CONTACT_INFO_KEYS)
             penalty = env.config.reward.contact_penalty * contacts
             assert rewards[agent] == pytest.approx(-cost - penalty, abs=1e-9)
     assert touches > 0
     assert env.world.target_xy[0] > 0.1, "the ball was not pushed"
-    assert infos["robot_1"]["contacts"]["robot_target"] == 0
+    assert infos["robot_1"]["contacts_robot_target"] == 0

@@ -7,7 +7,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from envs import Scenario, TargetMotion, get_scenario, list_scenarios, target_tracking_v0
+from envs import (
+    COST_INFO_KEYS,
+    Scenario,
+    TargetMotion,
+    get_scenario,
+    list_scenarios,
+    target_tracking_v1,
+)
 
 STEPS = 40
 OPEN_ROBOTS = get_scenario("open_field").robots
@@ -46,7 +53,7 @@ def _check_step_outputs(env, observations, rewards, infos):
     for agent, reward in rewards.items():
         assert np.isfinite(reward), f"{agent}: non-finite reward"
     for agent, info in infos.items():
-        terms = np.array(list(info["cost_terms"].values()))
+        terms = np.array([info[k] for k in COST_INFO_KEYS])
         assert np.all(np.isfinite(terms)) and np.all(terms >= 0.0), f"{agent}: terms {terms}"
         assert np.isfinite(info["merged_covariance_det"])
         assert np.isfinite(info["distance_to_target_m"])
@@ -62,7 +69,7 @@ def test_no_nan_and_observations_in_space(scenario, seed, data):
     actions = data.draw(
         arrays(np.float64, (STEPS, scenario.n_robots, 3), elements=action_values), label="actions"
     )
-    env = target_tracking_v0.parallel_env(scenario=scenario)
+    env = target_tracking_v1.parallel_env(scenario=scenario)
     observations, infos = env.reset(seed=seed)
     _check_step_outputs(env, observations, {}, infos)
     for step in range(STEPS):
@@ -78,7 +85,7 @@ def test_no_nan_and_observations_in_space(scenario, seed, data):
 @settings(max_examples=10, deadline=None)
 @given(name=st.sampled_from(list_scenarios()), seed=st.integers(0, 2**31 - 1))
 def test_robots_stay_inside_the_field(name, seed):
-    env = target_tracking_v0.parallel_env(scenario=name)
+    env = target_tracking_v1.parallel_env(scenario=name)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     half = np.array([env.scenario.field_width_m, env.scenario.field_height_m]) / 2

@@ -1,0 +1,120 @@
+"""The global state: the true world, flat and fixed-size, for centralised critics.
+
+``env.state()`` (PettingZoo's global state) is what no robot can observe: the true poses and
+velocities of every robot, the true ball, every obstacle capsule and the clock. It is meant for
+a centralised critic (MAPPO) or for logging, never for a policy that must run on a robot. It is
+read through :class:`StateLayout` (``env.state_layout.unpack(state)``), like the observation.
+
+=================== ====================== ===============================================
+name                shape                  meaning (units)
+=================== ====================== ===============================================
+robot_mask          (R,)                   1 where the slot holds a robot of the team
+robot_active        (R,)                   1 while that robot's episode runs
+robot_position      (R, 2)                 x, y in the world (m)
+robot_heading       (R, 2)                 cos(theta), sin(theta)
+robot_velocity      (R, 3)                 vx, vy (m/s, world), omega (rad/s)
+target_position     (2,)                   ball x, y in the world (m)
+target_velocity     (2,)                   ball vx, vy (m/s)
+obstacle_mask       (K,)                   1 where the slot holds a capsule
+obstacle_capsule    (K, 5)                 ax, ay, bx, by in the world (m), radius (m)
+obstacle_velocity   (K, 2)                 capsule velocity (m/s; zero for static ones)
+time                (2,)                   time since reset, time left until truncation (s)
+=================== ====================== ===============================================
+
+``R = max_team_size`` robot slots in agent order; ``K = max_obstacles_in_state`` capsule slots
+in the world's order (scenario obstacles, boundary walls, random discs, moving obstacles).
+Positions are absolute (world frame), unlike the observation's, because no robot is the
+reference. Unused slots are zero with mask 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.geometry import CAPSULE_WIDTH
+from envs.layout import named_slices, pack_named, unpack_named
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Named slices of the flat state: ``max_team_size`` robots, ``max_obstacles`` capsules."""
+
+    max_team_size: int
+    max_obstacles: int
+    shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
+    slices: dict[str, slice] = field(init=False, repr=False)
+    size: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.max_team_size < 1 or self.max_obstacles < 1:
+            raise ValueError("StateLayout needs max_team_size >= 1 and max_obstacles >= 1")
+        r, k = self.max_team_size, self.max_obstacles
+        shapes: dict[str, tuple[int, ...]] = {
+            "robot_mask": (r,),
+            "robot_active": (r,),
+            "robot_position": (r, 2),
+            "robot_heading": (r, 2),
+            "robot_velocity": (r, 3),
+            "target_position": (2,),
+            "target_velocity": (2,),
+            "obstacle_mask": (k,),
+            "obstacle_capsule": (k, CAPSULE_WIDTH),
+            "obstacle_velocity": (k, 2),
+            "time": (2,),
+        }
+        slices, size = named_slices(shapes)
+        object.__setattr__(self, "shapes", shapes)
+        object.__setattr__(self, "slices", slices)
+        object.__setattr__(self, "size", size)
+
+    def unpack(self, state: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
+        """Split states ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
+        return unpack_named(
+            state,
+            self.shapes,
+            self.slices,
+            f"state has {{}} entries, this layout expects {self.size} "
+            f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})",
+        )
+
+    def pack(self, fields: dict[str, NDArray[np.floating]], out: NDArray[np.float32]) -> None:
+        """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
+        pack_named(fields, self.slices, out)
+
+    def build(
+        self,
+        robot_pose: NDArray[np.float64],
+        robot_velocity: NDArray[np.float64],
+        active: NDArray[np.bool_],
+        target_xy: NDArray[np.float64],
+        target_velocity: NDArray[np.float64],
+        capsules: NDArray[np.float64],
+        capsule_velocity: NDArray[np.float64],
+        time_s: float,
+        time_left_s: float,
+    ) -> NDArray[np.float32]:
+        """The flat state of one world (arguments in world units, as the world holds them)."""
+        n, k = len(robot_pose), len(capsules)
+        if n > self.max_team_size or k > self.max_obstacles:
+            raise ValueError(
+                f"a world of {n} robots and {k} capsules does not fit a StateLayout of "
+                f"max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles}"
+            )
+        out = np.zeros(self.size, dtype=np.float32)
+        v = self.unpack(out)
+        v["robot_mask"][:n] = 1.0
+        v["robot_active"][:n] = active
+        v["robot_position"][:n] = robot_pose[:, 0:2]
+        v["robot_heading"][:n, 0] = np.cos(robot_pose[:, 2])
+        v["robot_heading"][:n, 1] = np.sin(robot_pose[:, 2])
+        v["robot_velocity"][:n] = robot_velocity
+        v["target_position"][:] = target_xy
+        v["target_velocity"][:] = target_velocity
+        v["obstacle_mask"][:k] = 1.0
+        v["obstacle_capsule"][:k] = capsules
+        v["obstacle_velocity"][:k] = capsule_velocity
+        v["time"][:] = (time_s, time_left_s)
+        return out
