@@ -28,12 +28,19 @@ the single env keeps its own across ``reset()`` calls without a seed).
 
 SuperSuit's ``pettingzoo_env_to_vec_env_v1`` turns the N robots of a ParallelEnv into N rows of a
 vector env, so one SB3 policy drives every robot (parameter sharing); ``concat_vec_envs_v1``
-stacks several copies. Two gaps between SuperSuit 3.11 and SB3 2.x are closed here:
+stacks several copies. Three gaps between SuperSuit 3.11 and SB3 2.x are closed here:
 
 - SB3 calls ``env.seed(seed)`` when an algorithm is given a seed, which SuperSuit's
   ``ConcatVecEnv`` lacks: the seed is kept and passed to the next ``reset``.
-- Timeouts: the env marks a truncation with ``infos["TimeLimit.truncated"]``, SuperSuit adds the
-  ``terminal_observation``, so SB3 bootstraps timeouts instead of treating them as terminal.
+- Timeouts: the env marks a truncation with ``infos["TimeLimit.truncated"]`` and SuperSuit adds
+  the ``terminal_observation``, so SB3 bootstraps timeouts instead of treating them as terminal.
+  But at an automatic reset SuperSuit's ``MarkovVectorEnv`` merges the reset's infos over the
+  last step's, and the reset's infos carry every key (``TimeLimit.truncated`` False among them,
+  so that tensor libraries can build their specs at reset): :class:`StepInfosVecEnv` keeps the
+  last step's infos instead. The plain SuperSuit chain loses the timeout flag; use
+  :func:`make_sb3_vec_env`.
+- Episode statistics: SB3's ``VecMonitor`` is on top, so ``ep_info_buffer`` and
+  ``rollout/ep_rew_mean`` (per robot: every robot is an SB3 environment) are logged.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from envs.batch import perceive_and_score
@@ -364,6 +372,28 @@ class BatchedTargetTracking:
         return infos
 
 
+class StepInfosVecEnv(MarkovVectorEnv):
+    """SuperSuit's robots-as-rows vector env, keeping the last step's infos at an auto-reset."""
+
+    def __init__(self, par_env: Any) -> None:
+        super().__init__(par_env)
+        self._stepping = False
+
+    def step(self, actions: Any) -> Any:
+        self._stepping = True
+        try:
+            return super().step(actions)
+        finally:
+            self._stepping = False
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        observations, infos = super().reset(seed=seed, options=options)
+        if self._stepping:
+            # SuperSuit merges these over the final step's infos; an empty dict leaves them be.
+            return observations, [{} for _ in infos]
+        return observations, infos
+
+
 class SeededSB3VecEnv(SB3VecEnvWrapper):
     """SuperSuit's SB3 wrapper with SB3's ``seed`` then ``reset`` protocol."""
 
@@ -386,8 +416,10 @@ def make_sb3_vec_env(
     scenario: str | Scenario = "paper_wall",
     num_envs: int = 1,
     config: EnvConfig | None = None,
-) -> SeededSB3VecEnv:
-    """``num_envs`` copies of the team, every robot a row, as one SB3 ``VecEnv``.
+) -> VecMonitor:
+    """``num_envs`` copies of the team, every robot a row, as one SB3 ``VecEnv`` (monitored).
+
+    ``.venv`` is the :class:`SeededSB3VecEnv` under SB3's ``VecMonitor``.
 
     Args:
         scenario: registered name or Scenario.
@@ -397,9 +429,9 @@ def make_sb3_vec_env(
     if num_envs < 1:
         raise ValueError(f"num_envs must be at least 1, got {num_envs}")
     parallel = TargetTrackingEnv(scenario=scenario, config=config)
-    vec = ss.pettingzoo_env_to_vec_env_v1(parallel)
+    vec = StepInfosVecEnv(parallel)
     concatenated = ss.concat_vec_envs_v1(vec, num_envs, num_cpus=0, base_class="gymnasium")
-    return SeededSB3VecEnv(concatenated)
+    return VecMonitor(SeededSB3VecEnv(concatenated))
 
 
 class BatchedSB3VecEnv(VecEnv):

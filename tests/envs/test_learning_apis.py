@@ -56,14 +56,30 @@ def _vec_env(time_limit_s: float, num_envs: int = 1):
     return make_sb3_vec_env(get_scenario("paper_wall", time_limit_s=time_limit_s), num_envs)
 
 
-def test_plain_supersuit_chain_gives_sb3_the_truncation_flag():
+def test_plain_supersuit_chain_lets_the_reset_infos_hide_the_timeout():
+    # Why make_sb3_vec_env replaces SuperSuit's vector env: at an automatic reset, SuperSuit
+    # merges the reset's infos (which carry every key) over the final step's.
     scenario = get_scenario("paper_wall", time_limit_s=0.2)
     vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v1.parallel_env(scenario=scenario))
     vec = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
     vec.reset()
     for _ in range(5):
         _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
-    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    assert dones.all() and not any(info["TimeLimit.truncated"] for info in infos)
+    assert all(info["time_s"] == 0.0 for info in infos)
+
+
+def test_sb3_vec_env_keeps_the_final_step_infos_at_an_auto_reset():
+    vec = _vec_env(time_limit_s=0.2)  # 5 steps
+    vec.reset()
+    for _ in range(5):
+        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
+    assert dones.all()
+    for info in infos:
+        assert set(INFO_KEYS) <= set(info)
+        assert info["TimeLimit.truncated"] is True
+        assert info["time_s"] == pytest.approx(0.2)
+        assert info["episode"]["l"] == 5  # VecMonitor's episode record
 
 
 def test_truncation_reaches_sb3_as_timelimit_truncated():
@@ -81,6 +97,9 @@ def test_supersuit_parameter_sharing_trains_with_ppo():
     assert vec.num_envs == 4  # 2 copies x 2 robots
     model = PPO("MlpPolicy", vec, n_steps=64, batch_size=128, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=512)
+    # VecMonitor fills the buffer behind rollout/ep_rew_mean (2 s = 50-step episodes).
+    assert len(model.ep_info_buffer) > 0
+    assert all(episode["l"] == 50 for episode in model.ep_info_buffer)
     action, _ = model.predict(vec.reset(), deterministic=True)
     assert action.shape == (vec.num_envs, 3)
     assert np.all(np.isfinite(action))
