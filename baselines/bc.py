@@ -151,8 +151,8 @@ def train_bc(
         init_from: continue from this policy's weights and observation statistics (DAgger's
             warm start); otherwise a fresh network whose statistics are fitted to the training
             observations.
-        tensorboard_dir: write TensorBoard scalars here (skipped with a warning when
-            TensorBoard is not installed).
+        tensorboard_dir: write TensorBoard scalars here (``ValueError`` when TensorBoard is
+            not installed).
         progress: show a progress bar over epochs.
 
     Returns:

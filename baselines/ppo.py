@@ -29,6 +29,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
 from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture, check_trained_layout
+from baselines.scalars import check_tensorboard
 from envs import EnvConfig, ObservationLayout, Scenario
 from envs.physics import compiled_chipmunk_supported
 from envs.vector import make_batched_sb3_vec_env, make_sb3_vec_env
@@ -125,7 +126,7 @@ def make_ppo(
         init_from: a BC or DAgger student whose weights (policy, value net, log std and
             observation statistics) PPO starts from; its architecture replaces
             ``config.architecture``.
-        tensorboard_dir: SB3's ``tensorboard_log`` (skipped when TensorBoard is missing).
+        tensorboard_dir: SB3's ``tensorboard_log`` (``ValueError`` when TensorBoard is missing).
 
     Raises:
         ValueError: ``init_from`` was trained for another observation layout.
@@ -234,14 +235,8 @@ def policy_parameters(model: PPO) -> list[torch.nn.Parameter]:
 
 
 def _tensorboard_log(directory: Path | None) -> str | None:
-    """SB3 raises when asked for TensorBoard logs without TensorBoard installed: skip them."""
-    if directory is None:
-        return None
-    try:
-        import torch.utils.tensorboard  # noqa: F401
-    except ImportError:
-        return None
-    return str(directory)
+    check_tensorboard(directory, "tensorboard_dir")
+    return None if directory is None else str(directory)
 
 
 def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPolicy:

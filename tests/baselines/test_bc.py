@@ -77,6 +77,20 @@ def test_tensorboard_scalars_are_written(tiny_demos, tmp_path):
     assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
 
 
+def test_tensorboard_logs_without_tensorboard_are_refused(tiny_demos, tmp_path, monkeypatch):
+    import importlib.util
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "tensorboard" else real_find_spec(name, *a),
+    )
+    with pytest.raises(ValueError, match="pip install tensorboard"):
+        train_bc(tiny_demos, BCConfig(epochs=1), tensorboard_dir=tmp_path / "tb")
+    assert not (tmp_path / "tb").exists()
+
+
 @pytest.mark.parametrize(
     ("field", "value"),
     [("epochs", 0), ("batch_size", -1), ("learning_rate", 0.0), ("validation_fraction", 1.0)],
