@@ -45,9 +45,9 @@ $(RAY_STAMP): pyproject.toml
 test-ray: setup-ray
 	$(RAY_VENV)/bin/python -m pytest -q
 
-# The same suite in a third environment with the marl extra (TorchRL, BenchMARL, Minari), where
-# the TorchRL, BenchMARL and Minari tests run instead of being skipped. torch goes in first, so that
-# nothing the extra pulls can replace the CPU build.
+# A third environment with the marl extra (TorchRL, BenchMARL, Minari), where the TorchRL,
+# BenchMARL and Minari tests run instead of being skipped. torch goes in first, so that nothing
+# the extra pulls can replace the CPU build.
 setup-marl: $(MARL_STAMP)
 
 $(MARL_STAMP): pyproject.toml
@@ -57,8 +57,12 @@ $(MARL_STAMP): pyproject.toml
 	$(MARL_VENV)/bin/pip install --quiet -e '.[dev,marl]'
 	touch $(MARL_STAMP)
 
+# Only the tests that need the extra: the rest of the suite is the base install's.
+MARL_TESTS := tests/envs/test_torchrl.py tests/baselines/test_benchmarl.py \
+	tests/train/test_export_minari.py
+
 test-marl: setup-marl
-	$(MARL_VENV)/bin/python -m pytest -q
+	$(MARL_VENV)/bin/python -m pytest -q $(MARL_TESTS)
 
 test-all: setup
 	$(PY) -m pytest -q -m ""

@@ -7,6 +7,8 @@ is a :class:`LearnedPolicy` (an SB3 ``ActorCriticPolicy`` behind the
 environment. Command lines: ``python -m train collect|bc|dagger|ppo``.
 """
 
+__distribution__ = "nmpfc-tracking"  # read by train.check_package_names
+
 from baselines.bc import BCConfig, BCResult, EpochStats, split_episodes, train_bc
 from baselines.dagger import DAggerConfig, DAggerResult, run_dagger
 from baselines.dataset import (

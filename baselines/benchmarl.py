@@ -1,6 +1,6 @@
 """The environment as a BenchMARL task: MAPPO, IPPO, MASAC... on any scenario, no user code.
 
-Needs the ``marl`` extra (``pip install 'nmpfc-tracking[marl]'``, after torch; ``make setup-marl``)::
+Needs the ``marl`` extra (``pip install 'nmpfc-tracking[marl]'`` after torch; ``make setup-marl``)::
 
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig

@@ -1,5 +1,7 @@
 """The experts: the paper's NMPFC and the classic potential field, behind one protocol."""
 
+__distribution__ = "nmpfc-tracking"  # read by train.check_package_names
+
 from controllers.nmpfc import NMPFC, BatchSolveResult, NMPFCConfig, NMPFCStats, SolveResult
 from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from controllers.potential_field import PotentialField, PotentialFieldConfig

@@ -11,6 +11,8 @@ naming the current one, as PettingZoo and Gymnasium do for their own environment
 
 from __future__ import annotations
 
+__distribution__ = "nmpfc-tracking"  # read by train.check_package_names
+
 from envs import _numba_cache
 
 _numba_cache.configure()  # before any module below defines a compiled kernel

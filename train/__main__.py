@@ -1,58 +1,107 @@
-"""Command lines: ``python -m train <command>``.
+"""Command lines: ``nmpfc-tracking <command>`` (console script), ``python -m train <command>``.
 
-Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo.
+Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo,
+export-minari.
 
-``python -m train --help`` lists them; ``python -m train <command> --help`` gives the options.
+``--help`` lists them; ``<command> --help`` gives the options. Only the chosen command's module is
+imported (torch, SB3 and matplotlib are not loaded to list the commands), and the command list
+is read from the modules' source, so that the list and the commands cannot drift apart.
 """
 
 from __future__ import annotations
 
+import ast
+import importlib
+import importlib.util
 import json
-from typing import Annotated
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-import tyro
-
-from train.ablation import AblationArgs, ablation
-from train.bc import BCArgs, bc
-from train.benchmark import BenchmarkArgs, benchmark
-from train.collect import CollectArgs, collect
-from train.dagger import DAggerArgs, dagger
-from train.demo import DemoArgs, demo
-from train.evaluation import EvaluateArgs, evaluate
-from train.ppo import PPOArgs, ppo
-from train.rllib_ppo import RLlibPPOArgs, rllib_ppo
+import train
 
 
-def main() -> None:
-    args = tyro.cli(
-        Annotated[DemoArgs, tyro.conf.subcommand("demo")]
-        | Annotated[EvaluateArgs, tyro.conf.subcommand("evaluate")]
-        | Annotated[AblationArgs, tyro.conf.subcommand("ablation")]
-        | Annotated[BenchmarkArgs, tyro.conf.subcommand("benchmark")]
-        | Annotated[CollectArgs, tyro.conf.subcommand("collect")]
-        | Annotated[BCArgs, tyro.conf.subcommand("bc")]
-        | Annotated[DAggerArgs, tyro.conf.subcommand("dagger")]
-        | Annotated[PPOArgs, tyro.conf.subcommand("ppo")]
-        | Annotated[RLlibPPOArgs, tyro.conf.subcommand("rllib_ppo")]
-    )
-    if isinstance(args, DemoArgs):
-        demo(args)
-    elif isinstance(args, AblationArgs):
-        ablation(args)
-    elif isinstance(args, BenchmarkArgs):
-        benchmark(args)
-    elif isinstance(args, CollectArgs):
-        print(json.dumps(collect(args), indent=2))
-    elif isinstance(args, BCArgs):
-        print(json.dumps(bc(args), indent=2))
-    elif isinstance(args, DAggerArgs):
-        print(json.dumps(dagger(args), indent=2))
-    elif isinstance(args, PPOArgs):
-        print(json.dumps(ppo(args), indent=2))
-    elif isinstance(args, RLlibPPOArgs):
-        print(json.dumps(rllib_ppo(args), indent=2))
-    else:
-        print(json.dumps(evaluate(args), indent=2))
+@dataclass(frozen=True)
+class Command:
+    """Where a command lives: ``module.args_class`` is its tyro dataclass, ``module.function``
+    runs it, and its result is printed as JSON when ``prints_json``."""
+
+    module: str
+    args_class: str
+    function: str
+    prints_json: bool = True
+
+
+COMMANDS: dict[str, Command] = {
+    "demo": Command("train.demo", "DemoArgs", "demo", prints_json=False),
+    "evaluate": Command("train.evaluation", "EvaluateArgs", "evaluate"),
+    "ablation": Command("train.ablation", "AblationArgs", "ablation", prints_json=False),
+    "benchmark": Command("train.benchmark", "BenchmarkArgs", "benchmark", prints_json=False),
+    "collect": Command("train.collect", "CollectArgs", "collect"),
+    "bc": Command("train.bc", "BCArgs", "bc"),
+    "dagger": Command("train.dagger", "DAggerArgs", "dagger"),
+    "ppo": Command("train.ppo", "PPOArgs", "ppo"),
+    "rllib_ppo": Command("train.rllib_ppo", "RLlibPPOArgs", "rllib_ppo"),
+    "export-minari": Command("train.export_minari", "ExportMinariArgs", "export_minari"),
+}
+
+
+def program_name() -> str:
+    """How the user called us: ``python -m train`` or the console script's name."""
+    invoked = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    return "python -m train" if invoked in ("", "__main__.py", "-m", "-c") else invoked
+
+
+def summary_line(command: Command) -> str:
+    """First docstring line of the command's dataclass, read without importing its module."""
+    spec = importlib.util.find_spec(command.module)
+    if spec is None or spec.origin is None:
+        return ""
+    with open(spec.origin, encoding="utf-8") as source:
+        tree = ast.parse(source.read())
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef) and node.name == command.args_class:
+            doc = ast.get_docstring(node) or ""
+            return doc.splitlines()[0] if doc else ""
+    return ""
+
+
+def usage(prog: str) -> str:
+    width = max(len(name) for name in COMMANDS)
+    lines = [
+        f"usage: {prog} [-h] COMMAND [OPTIONS]",
+        "",
+        "Multi-robot active target tracking: the NMPFC expert, learned policies, evaluation.",
+        "",
+        "commands:",
+        *(f"  {name:<{width}}  {summary_line(c)}" for name, c in COMMANDS.items()),
+        "",
+        f"Run '{prog} COMMAND --help' for the options of a command.",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the command, print its result."""
+    train.check_package_names()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    prog = program_name()
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage(prog))
+        raise SystemExit(0 if argv else 2)
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"{prog}: unknown command {name!r}; commands: {', '.join(COMMANDS)}", file=sys.stderr)
+        raise SystemExit(2)
+    command = COMMANDS[name]
+    import tyro
+
+    module = importlib.import_module(command.module)
+    args = tyro.cli(getattr(module, command.args_class), args=rest, prog=f"{prog} {name}")
+    result = getattr(module, command.function)(args)
+    if command.prints_json:
+        print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
