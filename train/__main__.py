@@ -63,7 +63,7 @@ def summary_line(command: Command) -> str:
     for node in tree.body:
         if isinstance(node, ast.ClassDef) and node.name == command.args_class:
             doc = ast.get_docstring(node) or ""
-            return doc.splitlines()[0] if doc else ""
+            return doc.splitlines()[0].replace("``", "") if doc else ""
     return ""
 
 

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 from envs import TERM_KEYS, EnvConfig, target_tracking_v1  # noqa: E402
 from envs.env import TargetTrackingEnv  # noqa: E402
@@ -56,6 +58,8 @@ class DemoArgs:
     """Write episode.gif (the slowest part)."""
     gif_every: int = 3
     """Keep one frame in this many for the GIF (25 Hz / 3 = about 8 fps of sim time)."""
+    progress: bool = True
+    """Show a progress bar over the episode's steps, and each stage after it, on stderr."""
     env: EnvConfig = field(default_factory=EnvConfig)
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
 
@@ -71,6 +75,13 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     controllers = make_controllers(args.policy, env)
     frames: list[Any] = []
     step = [0]
+    bar = tqdm(
+        total=env.max_steps + 1,
+        desc=f"{args.policy} on {scenario.name}",
+        unit="step",
+        disable=not args.progress,
+        file=sys.stderr,
+    )
 
     def grab(env_: TargetTrackingEnv) -> None:
         if args.gif and step[0] % args.gif_every == 0:
@@ -78,10 +89,13 @@ def demo(args: DemoArgs) -> dict[str, Any]:
             assert frame is not None
             frames.append(frame)
         step[0] += 1
+        bar.update(1)
 
     record = run_episode(env, controllers, args.seed, on_step=grab)
+    bar.close()
     env.close()
     summary = summarise(record, args.env.reward.cost.desired_distance_m, args.criteria)
+    _stage(args, f"writing the figures to {args.out}")
     _plot_trajectories(record, env, args.out / "trajectories.png")
     _plot_cost_terms(record, args.out / "cost_terms.png")
     _plot_distance_det(
@@ -90,6 +104,7 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     if args.gif:
         import imageio.v2 as imageio
 
+        _stage(args, f"writing {args.out / 'episode.gif'} ({len(frames)} frames)")
         imageio.mimsave(args.out / "episode.gif", frames, duration=args.gif_every / 25.0, loop=0)
     costs = np.asarray(record.cost_terms)
     ob_index = TERM_KEYS.index("Ob")
@@ -120,6 +135,11 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     (args.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     _print_table(result)
     return result
+
+
+def _stage(args: DemoArgs, message: str) -> None:
+    if args.progress:
+        print(message, file=sys.stderr, flush=True)
 
 
 def _first_seen_s(record: EpisodeRecord) -> float | None:
@@ -259,12 +279,12 @@ def _plot_distance_det(record: EpisodeRecord, desired_distance_m: float, path: P
 def _print_table(result: dict[str, Any]) -> None:
     rows = [
         ("success", result["success"]),
-        ("time to converge (s)", result["time_to_converge_s"]),
+        ("time to converge (s)", _rounded(result["time_to_converge_s"], 2)),
         ("final distances (m)", ", ".join(f"{d:.3f}" for d in result["final_distance_m"])),
-        ("final bearing gap (deg)", result["final_bearing_gap_deg"]),
-        ("contacts", result["contacts"]),
+        ("final bearing gap (deg)", _rounded(result["final_bearing_gap_deg"], 1)),
+        ("contacts", ", ".join(f"{k} {v}" for k, v in result["contacts"].items())),
         ("min clearance to obstacles (m)", f"{result['min_clearance_to_obstacles_m']:.3f}"),
-        ("robot 1 first sees the ball (s)", result["robot_1_first_sees_ball_s"]),
+        ("robot 1 first sees the ball (s)", _rounded(result["robot_1_first_sees_ball_s"], 2)),
         (
             "robot 1 obstacle term max / final",
             (
@@ -281,5 +301,10 @@ def _print_table(result: dict[str, Any]) -> None:
         ),
     ]
     width = max(len(k) for k, _ in rows)
+    print()
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
+
+
+def _rounded(value: float | None, digits: int) -> str:
+    return "none" if value is None else f"{value:.{digits}f}"

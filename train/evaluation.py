@@ -65,6 +65,8 @@ class EvaluateArgs:
     seed: int = 0
     json: Path | None = None
     """Write the metrics here as JSON."""
+    video: Path | None = None
+    """Write an MP4 of the first episode here (replayed in this process with rendering)."""
     progress: bool = True
     """Show a progress bar."""
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -78,6 +80,8 @@ class EvaluateArgs:
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError(f"EvaluateArgs.episodes must be at least 1, got {self.episodes}")
+        if self.video is not None and self.video.suffix.lower() != ".mp4":
+            raise ValueError(f"EvaluateArgs.video must end in .mp4, got {str(self.video)!r}")
 
 
 def build_scenario(
@@ -308,7 +312,35 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         "scenario": scenario.name,
         **play_episodes(setup, seeds, args.backend, progress),
     }
+    if args.video is not None:
+        result["video"] = str(args.video)
+        result["video_frames"] = write_video(setup, args.seed, args.video)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + "\n")
     return result
+
+
+def write_video(setup: EpisodeSetup, seed: int, path: Path) -> int:
+    """Play the episode of ``seed`` with rendering and write it to ``path`` as MP4; frame count.
+
+    The episode is the one :func:`play_episode` plays for ``seed`` (rendering draws no random
+    numbers, and the controllers are reset with the same seeds).
+    """
+    import imageio.v2 as imageio
+
+    env = target_tracking_v1.parallel_env(
+        scenario=setup.scenario, render_mode="rgb_array", config=setup.env_config
+    )
+    source = setup.policy
+    controllers = (
+        source.factory(env) if source.factory is not None else make_controllers(source.spec, env)
+    )
+    frames: list[Any] = []
+    run_episode(env, controllers, seed, on_step=lambda e: frames.append(e.render()))
+    env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fps = round(1.0 / setup.env_config.control_period_s)
+    # macro_block_size=1: keep the renderer's frame size instead of rounding it up to 16.
+    imageio.mimsave(path, frames, fps=fps, macro_block_size=1)  # type: ignore[arg-type]
+    return len(frames)

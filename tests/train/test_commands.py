@@ -141,11 +141,83 @@ def test_evaluation_is_deterministic():
 
 
 def test_module_entry_point_help_lists_the_commands():
+    from train.__main__ import COMMANDS
+
     completed = subprocess.run(
         [sys.executable, "-m", "train", "--help"], capture_output=True, text=True, check=True
     )
-    for command in ("demo", "evaluate", "ablation"):
-        assert command in completed.stdout
+    assert completed.stdout.startswith("usage: python -m train ")
+    for name in COMMANDS:
+        assert f"\n  {name} " in completed.stdout
+
+
+def test_help_imports_no_command_module():
+    # What keeps --help fast: neither torch, SB3, matplotlib nor our env is loaded to list commands.
+    script = (
+        "import sys; from train.__main__ import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "heavy = [m for m in ('torch', 'stable_baselines3', 'matplotlib', 'envs') if m in sys.modules]\n"
+        "print(heavy)"
+    )
+    completed = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert completed.stdout.strip().splitlines()[-1] == "[]", completed.stdout
+
+
+def test_every_command_has_its_class_function_and_summary():
+    import importlib
+
+    from train.__main__ import COMMANDS, summary_line
+
+    for name, command in COMMANDS.items():
+        module = importlib.import_module(command.module)
+        assert callable(getattr(module, command.function)), name
+        assert summary_line(command) == getattr(module, command.args_class).__doc__.splitlines()[
+            0
+        ].replace("``", ""), name
+
+
+def test_unknown_command_exits_2_naming_the_commands():
+    completed = subprocess.run(
+        [sys.executable, "-m", "train", "evaluat"], capture_output=True, text=True
+    )
+    assert completed.returncode == 2
+    assert "unknown command 'evaluat'" in completed.stderr and "evaluate" in completed.stderr
+
+
+def test_console_script_usage_reads_as_the_command(monkeypatch, capsys):
+    from train.__main__ import main
+
+    monkeypatch.setattr(sys, "argv", ["/usr/local/bin/nmpfc-tracking", "--help"])
+    with pytest.raises(SystemExit) as stop:
+        main()
+    assert stop.value.code == 0
+    assert capsys.readouterr().out.startswith("usage: nmpfc-tracking [-h] COMMAND")
+
+
+def test_a_foreign_envs_package_is_named(tmp_path, monkeypatch):
+    import train
+
+    (tmp_path / "envs").mkdir()
+    (tmp_path / "envs" / "__init__.py").write_text("print('someone else')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "envs", raising=False)
+    with pytest.raises(ImportError, match=r"'envs' is taken by .*envs/__init__.py"):
+        train.check_package_names()
+
+
+def test_evaluate_writes_an_mp4_of_the_first_episode(tmp_path):
+    import imageio.v2 as imageio
+
+    out = tmp_path / "video" / "first.mp4"
+    result = evaluate(
+        EvaluateArgs(policy="zero", episodes=2, time_limit_s=0.4, video=out, progress=False)
+    )
+    assert result["video_frames"] == 11  # the reset and 10 steps
+    reader = imageio.get_reader(out)
+    assert reader.count_frames() == 11
+    assert reader.get_meta_data()["fps"] == 25
+    with pytest.raises(ValueError, match="EvaluateArgs.video"):
+        EvaluateArgs(video=Path("clip.gif"))
 
 
 def test_scenario_file_is_accepted(tmp_path):
