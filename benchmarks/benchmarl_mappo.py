@@ -110,11 +110,15 @@ def _logged(folder: Path, name: str) -> list[float]:
     return values
 
 
+def _rounded(value: float | None) -> str:
+    return "none" if value is None else f"{value:.1f}"
+
+
 if __name__ == "__main__":
     cli_args = tyro.cli(MappoArgs)
     result = main(cli_args)
-    reward_first, reward_last = result.episode_reward_mean_first, result.episode_reward_mean_last
     print(
         f"{cli_args.scenario}: MAPPO {result.frames} frames in {result.seconds:.1f} s; "
-        f"episode reward mean, first batch {reward_first}, last batch {reward_last}"
+        f"episode reward mean, first batch {_rounded(result.episode_reward_mean_first)}, "
+        f"last batch {_rounded(result.episode_reward_mean_last)}"
     )

@@ -51,9 +51,7 @@ def export_minari(args: ExportMinariArgs) -> dict[str, Any]:
         import minari
         from minari.storage import get_dataset_path
     except ImportError:
-        raise ValueError(
-            "export-minari needs Minari: pip install 'nmpfc-tracking[marl]'"
-        ) from None
+        raise ValueError("export-minari needs Minari: pip install 'nmpfc-tracking[marl]'") from None
     import gymnasium
 
     from controllers import NMPFC

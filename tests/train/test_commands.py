@@ -156,8 +156,8 @@ def test_help_imports_no_command_module():
     script = (
         "import sys; from train.__main__ import main\n"
         "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-        "heavy = [m for m in ('torch', 'stable_baselines3', 'matplotlib', 'envs') if m in sys.modules]\n"
-        "print(heavy)"
+        "heavy = ('torch', 'stable_baselines3', 'matplotlib', 'envs')\n"
+        "print([m for m in heavy if m in sys.modules])"
     )
     completed = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert completed.stdout.strip().splitlines()[-1] == "[]", completed.stdout
