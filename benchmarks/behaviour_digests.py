@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import EnvConfig, get_scenario, target_tracking_v0
+from envs import EnvConfig, get_scenario, target_tracking_v1
 from envs.config import RewardConfig, RTDBConfig, SensorConfig
 from envs.env import TargetTrackingEnv
 
@@ -258,7 +258,7 @@ def run_case(case: Case) -> dict[str, Any]:
         time_limit_s=case.time_limit_s,
         start_jitter_m=case.start_jitter_m,
     )
-    env = target_tracking_v0.parallel_env(scenario=scenario, config=case.config)
+    env = target_tracking_v1.parallel_env(scenario=scenario, config=case.config)
     act, reset_controllers = _action_source(case, env)
     hashes = _Hashes()
     seed = case.seed

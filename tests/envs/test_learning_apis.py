@@ -112,6 +112,34 @@ def test_seeded_vec_env_resets_reproducibly():
     np.testing.assert_array_equal(first.reset(), second.reset())
 
 
+def test_namespaced_gymnasium_id_works_in_a_fresh_interpreter():
+    import subprocess
+    import sys
+
+    script = (
+        "import gymnasium\n"
+        "env = gymnasium.make('envs:TargetTracking-v1', scenario='open_field', "
+        "teammate_policy='zero', max_cycles=3)\n"
+        "env.reset(seed=0)\n"
+        "print(env.unwrapped.team.max_steps, env.unwrapped.state().shape)"
+    )
+    completed = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    )
+    assert completed.stdout.split() == ["3", "(334,)"]
+
+
+def test_old_gymnasium_version_names_the_new_one():
+    with pytest.raises(gymnasium.error.DeprecatedEnv, match="TargetTracking-v1"):
+        gymnasium.make("TargetTracking-v0")
+
+
+def test_gymnasium_view_takes_the_scenario_as_a_dict():
+    scenario = get_scenario("open_field", time_limit_s=0.4)
+    env = gymnasium.make("TargetTracking-v1", scenario=scenario.to_dict(), teammate_policy="zero")
+    assert env.unwrapped.team.scenario == scenario
+
+
 def test_gymnasium_registration_is_idempotent():
     import importlib
 
