@@ -1,6 +1,6 @@
 """Command lines: ``nmpfc-tracking <command>`` (console script), ``python -m train <command>``.
 
-Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo,
+Commands: demo, evaluate, ablation, benchmark, collect, bc, dagger, ppo, rllib_ppo, mappo,
 export-minari.
 
 ``--help`` lists them; ``<command> --help`` gives the options. Only the chosen command's module is
@@ -43,6 +43,7 @@ COMMANDS: dict[str, Command] = {
     "dagger": Command("train.dagger", "DAggerArgs", "dagger"),
     "ppo": Command("train.ppo", "PPOArgs", "ppo"),
     "rllib_ppo": Command("train.rllib_ppo", "RLlibPPOArgs", "rllib_ppo"),
+    "mappo": Command("train.mappo", "MAPPOArgs", "mappo"),
     "export-minari": Command("train.export_minari", "ExportMinariArgs", "export_minari"),
 }
 
