@@ -78,8 +78,14 @@ the first infos. The keys are :data:`INFO_KEYS`:
 =========================  =====  ==============================================================
 key                        type   content
 =========================  =====  ==============================================================
-cost_C ... cost_CE         float  weighted stage-cost terms C, D, Or, P, M, Ob, CE (reward units
-                                  times ``cost_scale``), in :data:`envs.cost_terms.TERM_KEYS` order
+cost_C                     float  weighted covariance term C
+cost_D                     float  weighted distance term D
+cost_Or                    float  weighted orientation term Or
+cost_P                     float  weighted position (angle to the ball's velocity) term P
+cost_M                     float  weighted mates term M
+cost_Ob                    float  weighted obstacles term Ob
+cost_CE                    float  weighted control-effort term CE
+                                  (the seven sum to the stage cost of Rewards above)
 contacts_robot_obstacle    int    this robot's contacts with obstacles this step
 contacts_robot_robot       int    this robot's contacts with teammates this step
 contacts_robot_target      int    this robot's contacts with the ball this step
