@@ -35,6 +35,8 @@ class MappoArgs:
     """PPO minibatch size (environment steps)."""
     minibatch_iters: int = 10
     """Minibatches per iteration."""
+    torch_threads: int | None = None
+    """torch's intra-op threads; None keeps torch's default (one per core)."""
     seed: int = 0
     out: Path = Path("runs/benchmarl")
     """BenchMARL's save folder (CSV logs)."""
@@ -43,6 +45,8 @@ class MappoArgs:
         for name in ("frames", "frames_per_batch", "max_cycles", "minibatch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"MappoArgs.{name} must be at least 1")
+        if self.torch_threads is not None and self.torch_threads < 1:
+            raise ValueError("MappoArgs.torch_threads must be at least 1 or None")
         if self.frames % self.frames_per_batch:
             raise ValueError("MappoArgs.frames must be a multiple of frames_per_batch")
 
@@ -62,6 +66,10 @@ def main(args: MappoArgs) -> MappoResult:
 
     from baselines.benchmarl import TargetTrackingTask
 
+    if args.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(args.torch_threads)
     args.out.mkdir(parents=True, exist_ok=True)
     experiment_config = dataclasses.replace(
         ExperimentConfig.get_from_yaml(),
