@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import BCConfig, load_demonstrations, train_bc
+from baselines.scalars import check_tensorboard
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -30,6 +31,9 @@ class BCArgs:
     progress: bool = True
     """Show a progress bar."""
     bc: Annotated[BCConfig, tyro.conf.arg(name="")] = field(default_factory=BCConfig)
+
+    def __post_init__(self) -> None:
+        check_tensorboard(self.tensorboard, "BCArgs.tensorboard")
 
 
 def bc(args: BCArgs) -> dict[str, Any]:

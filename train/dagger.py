@@ -32,6 +32,7 @@ from baselines import (
     save_demonstrations,
 )
 from baselines.dagger import SEED_STRIDE
+from baselines.scalars import check_tensorboard
 from envs import EnvConfig, ObservationLayout, Scenario
 from train.backends import LOCAL, STUDENT_FILE, BackendOptions, pack_learned_policy
 from train.collect import roll_out_on
@@ -91,6 +92,7 @@ class DAggerArgs(ScenarioOptions):
     dagger: Annotated[DAggerConfig, tyro.conf.arg(name="")] = field(default_factory=DAggerConfig)
 
     def __post_init__(self) -> None:
+        check_tensorboard(self.tensorboard, "DAggerArgs.tensorboard")
         if self.eval_episodes < 0:
             raise ValueError(f"DAggerArgs.eval_episodes must be >= 0, got {self.eval_episodes}")
         if self.keep == "best" and self.eval_episodes == 0:

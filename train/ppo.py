@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, train_ppo
+from baselines.scalars import check_tensorboard
 from envs import ObservationLayout
 from train.scenario_options import ScenarioOptions
 
@@ -31,6 +32,9 @@ class PPOArgs(ScenarioOptions):
     progress: bool = True
     """Show a progress bar."""
     ppo: Annotated[PPOConfig, tyro.conf.arg(name="")] = field(default_factory=PPOConfig)
+
+    def __post_init__(self) -> None:
+        check_tensorboard(self.tensorboard, "PPOArgs.tensorboard")
 
 
 def ppo(args: PPOArgs) -> dict[str, Any]:

@@ -89,6 +89,15 @@ def test_tensorboard_logs_without_tensorboard_are_refused(tiny_demos, tmp_path, 
     with pytest.raises(ValueError, match="pip install tensorboard"):
         train_bc(tiny_demos, BCConfig(epochs=1), tensorboard_dir=tmp_path / "tb")
     assert not (tmp_path / "tb").exists()
+    # The command lines refuse before any work, naming the option.
+    from train.bc import BCArgs
+    from train.dagger import DAggerArgs
+    from train.ppo import PPOArgs
+
+    for args in (BCArgs, DAggerArgs, PPOArgs):
+        kwargs = {"demos": tmp_path / "d.npz"} if args is BCArgs else {}
+        with pytest.raises(ValueError, match=f"{args.__name__}.tensorboard"):
+            args(tensorboard=tmp_path / "tb", **kwargs)
 
 
 @pytest.mark.parametrize(
