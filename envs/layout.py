@@ -43,10 +43,57 @@ from numpy.typing import NDArray
 from envs.geometry import CAPSULE_WIDTH
 
 
+class NamedSlices:
+    """Reading and writing a flat vector by field name: the base of the layout dataclasses.
+
+    A subclass is a frozen dataclass with ``max_team_size`` and ``max_obstacles`` that calls
+    :meth:`_lay_out` with its field shapes in ``__post_init__``; ``what`` names the vector in
+    error messages.
+    """
+
+    what = "vector"
+    max_team_size: int
+    max_obstacles: int
+    shapes: dict[str, tuple[int, ...]]
+    slices: dict[str, slice]
+    size: int
+
+    def _lay_out(self, shapes: dict[str, tuple[int, ...]]) -> None:
+        slices, start = {}, 0
+        for name, shape in shapes.items():
+            n = int(np.prod(shape))
+            slices[name] = slice(start, start + n)
+            start += n
+        object.__setattr__(self, "shapes", shapes)
+        object.__setattr__(self, "slices", slices)
+        object.__setattr__(self, "size", start)
+
+    def unpack(self, flat: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
+        """Split ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
+        array = np.asarray(flat)
+        if array.ndim == 0 or array.shape[-1] != self.size:
+            entries = array.shape[-1] if array.ndim else "no"
+            raise ValueError(
+                f"{self.what} has {entries} entries, this layout expects {self.size} "
+                f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})"
+            )
+        lead = array.shape[:-1]
+        return {
+            name: array[..., self.slices[name]].reshape(*lead, *shape)
+            for name, shape in self.shapes.items()
+        }
+
+    def pack(self, fields: dict[str, NDArray[np.floating]], out: NDArray[np.float32]) -> None:
+        """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
+        for name, value in fields.items():
+            out[self.slices[name]] = np.asarray(value).reshape(-1)
+
+
 @dataclass(frozen=True)
-class ObservationLayout:
+class ObservationLayout(NamedSlices):
     """Named slices of the flat observation for a team of at most ``max_team_size`` robots."""
 
+    what = "observation"
     max_team_size: int
     max_obstacles: int
     shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
@@ -57,84 +104,32 @@ class ObservationLayout:
         if self.max_team_size < 1 or self.max_obstacles < 1:
             raise ValueError("ObservationLayout needs max_team_size >= 1 and max_obstacles >= 1")
         m, k = self.max_team_size - 1, self.max_obstacles
-        shapes: dict[str, tuple[int, ...]] = {
-            "self_position": (2,),
-            "self_heading": (2,),
-            "self_velocity": (3,),
-            "last_action": (3,),
-            "mate_mask": (m,),
-            "mate_position": (m, 2),
-            "mate_velocity": (m, 2),
-            "mate_heading": (m, 2),
-            "mate_age": (m,),
-            "target_known": (1,),
-            "target_position": (2,),
-            "target_velocity": (2,),
-            "target_covariance": (3,),
-            "target_visible": (1,),
-            "target_unseen_time": (1,),
-            "obstacle_mask": (k,),
-            "obstacle_capsule": (k, CAPSULE_WIDTH),
-            "obstacle_velocity": (k, 2),
-        }
-        slices, size = named_slices(shapes)
-        object.__setattr__(self, "shapes", shapes)
-        object.__setattr__(self, "slices", slices)
-        object.__setattr__(self, "size", size)
+        self._lay_out(
+            {
+                "self_position": (2,),
+                "self_heading": (2,),
+                "self_velocity": (3,),
+                "last_action": (3,),
+                "mate_mask": (m,),
+                "mate_position": (m, 2),
+                "mate_velocity": (m, 2),
+                "mate_heading": (m, 2),
+                "mate_age": (m,),
+                "target_known": (1,),
+                "target_position": (2,),
+                "target_velocity": (2,),
+                "target_covariance": (3,),
+                "target_visible": (1,),
+                "target_unseen_time": (1,),
+                "obstacle_mask": (k,),
+                "obstacle_capsule": (k, CAPSULE_WIDTH),
+                "obstacle_velocity": (k, 2),
+            }
+        )
 
     @property
     def n_mates(self) -> int:
         return self.max_team_size - 1
-
-    def unpack(self, observation: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
-        """Split observations ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
-        return unpack_named(
-            observation,
-            self.shapes,
-            self.slices,
-            f"observation has {{}} entries, this layout expects {self.size} "
-            f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})",
-        )
-
-    def pack(self, fields: dict[str, NDArray[np.floating]], out: NDArray[np.float32]) -> None:
-        """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
-        pack_named(fields, self.slices, out)
-
-
-def named_slices(shapes: dict[str, tuple[int, ...]]) -> tuple[dict[str, slice], int]:
-    """Consecutive slices of a flat vector for fields of the given shapes, and its size."""
-    slices, start = {}, 0
-    for name, shape in shapes.items():
-        n = int(np.prod(shape))
-        slices[name] = slice(start, start + n)
-        start += n
-    return slices, start
-
-
-def unpack_named(
-    flat: NDArray[np.floating],
-    shapes: dict[str, tuple[int, ...]],
-    slices: dict[str, slice],
-    size_error: str,
-) -> dict[str, NDArray[np.floating]]:
-    """Split ``(..., size)`` into named views ``(..., *shape)``.
-
-    ``size_error`` is the ``ValueError`` message for a wrong last axis, with ``{}`` for its size.
-    """
-    array = np.asarray(flat)
-    size = max((s.stop for s in slices.values()), default=0)
-    if array.ndim == 0 or array.shape[-1] != size:
-        raise ValueError(size_error.format(array.shape[-1] if array.ndim else "no"))
-    lead = array.shape[:-1]
-    return {name: array[..., slices[name]].reshape(*lead, *shape) for name, shape in shapes.items()}
-
-
-def pack_named(
-    fields: dict[str, NDArray[np.floating]], slices: dict[str, slice], out: NDArray[np.floating]
-) -> None:
-    """Write named arrays into the flat ``out``; names not given are left as they are."""
-    for name, value in fields.items():
-        out[slices[name]] = np.asarray(value).reshape(-1)
 
 
 FIELD_ORDER: tuple[str, ...] = (

@@ -35,13 +35,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.geometry import CAPSULE_WIDTH
-from envs.layout import named_slices, pack_named, unpack_named
+from envs.layout import NamedSlices
 
 
 @dataclass(frozen=True)
-class StateLayout:
+class StateLayout(NamedSlices):
     """Named slices of the flat state: ``max_team_size`` robots, ``max_obstacles`` capsules."""
 
+    what = "state"
     max_team_size: int
     max_obstacles: int
     shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
@@ -52,37 +53,21 @@ class StateLayout:
         if self.max_team_size < 1 or self.max_obstacles < 1:
             raise ValueError("StateLayout needs max_team_size >= 1 and max_obstacles >= 1")
         r, k = self.max_team_size, self.max_obstacles
-        shapes: dict[str, tuple[int, ...]] = {
-            "robot_mask": (r,),
-            "robot_active": (r,),
-            "robot_position": (r, 2),
-            "robot_heading": (r, 2),
-            "robot_velocity": (r, 3),
-            "target_position": (2,),
-            "target_velocity": (2,),
-            "obstacle_mask": (k,),
-            "obstacle_capsule": (k, CAPSULE_WIDTH),
-            "obstacle_velocity": (k, 2),
-            "time": (2,),
-        }
-        slices, size = named_slices(shapes)
-        object.__setattr__(self, "shapes", shapes)
-        object.__setattr__(self, "slices", slices)
-        object.__setattr__(self, "size", size)
-
-    def unpack(self, state: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
-        """Split states ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
-        return unpack_named(
-            state,
-            self.shapes,
-            self.slices,
-            f"state has {{}} entries, this layout expects {self.size} "
-            f"(max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles})",
+        self._lay_out(
+            {
+                "robot_mask": (r,),
+                "robot_active": (r,),
+                "robot_position": (r, 2),
+                "robot_heading": (r, 2),
+                "robot_velocity": (r, 3),
+                "target_position": (2,),
+                "target_velocity": (2,),
+                "obstacle_mask": (k,),
+                "obstacle_capsule": (k, CAPSULE_WIDTH),
+                "obstacle_velocity": (k, 2),
+                "time": (2,),
+            }
         )
-
-    def pack(self, fields: dict[str, NDArray[np.floating]], out: NDArray[np.float32]) -> None:
-        """Write named arrays into ``out`` (``(size,)``); missing names are left as they are."""
-        pack_named(fields, self.slices, out)
 
     def build(
         self,
