@@ -61,20 +61,10 @@ from envs.batch import perceive_and_score
 from envs.config import EnvConfig
 from envs.cost_terms import TERM_KEYS
 from envs.cte import CooperativeTargetEstimator
+from envs.env import INFO_KEYS as INFO_KEYS  # the batched infos' keys: the single env's
 from envs.env import TargetTrackingEnv, draw_start
 from envs.physics import CONTACT_KINDS, World, WorldBatch
 from envs.scenario import Scenario
-
-INFO_KEYS: tuple[str, ...] = (
-    *(f"cost_{key}" for key in TERM_KEYS),
-    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
-    "distance_to_target_m",
-    "merged_covariance_det",
-    "target_visible",
-    "time_s",
-    "TimeLimit.truncated",
-)
-"""Keys of :class:`BatchedTargetTracking`'s infos: the single env's flat info names."""
 
 
 class BatchedTargetTracking:

@@ -91,7 +91,7 @@ def test_vec_env_choice(monkeypatch):
     model = make_ppo(scenario, EnvConfig(), PPOConfig(num_envs=1))
     assert isinstance(model.get_env().unwrapped, BatchedSB3VecEnv)
     model = make_ppo(scenario, EnvConfig(), PPOConfig(num_envs=1, vec_env="supersuit"))
-    assert isinstance(model.get_env(), SeededSB3VecEnv)
+    assert isinstance(model.get_env().venv, SeededSB3VecEnv)  # under VecMonitor, as batched
     import baselines.ppo
 
     monkeypatch.setattr(baselines.ppo, "compiled_chipmunk_supported", lambda: False)

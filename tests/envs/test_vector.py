@@ -24,17 +24,6 @@ TIME_LIMIT_S = 2.4
 STEPS = 150  # two episode ends of 60 steps in the window, and part of a third episode
 
 
-def _flat_infos(info: dict) -> dict:
-    """The single env's per-agent info under the flat names (a no-op once it is flat)."""
-    flat = {key: value for key, value in info.items() if key not in ("cost_terms", "contacts")}
-    for key, value in info.get("cost_terms", {}).items():
-        flat[f"cost_{key}"] = value
-    for key, value in info.get("contacts", {}).items():
-        flat[f"contacts_{key}"] = value
-    flat.setdefault("TimeLimit.truncated", False)
-    return flat
-
-
 def _chase(layout, observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Full speed at the estimated ball (contacts), with a random turn and some random rows."""
     fields = layout.unpack(observations)
@@ -82,7 +71,7 @@ def test_each_world_plays_as_the_single_env(name: str, config: EnvConfig | None)
         single_obs, single_infos = single.reset(seed=SEED + i)
         for r, agent in enumerate(agents):
             np.testing.assert_array_equal(observations[i, r], single_obs[agent])
-            for key, value in _flat_infos(single_infos[agent]).items():
+            for key, value in single_infos[agent].items():
                 assert infos[key][i, r] == value, (key, i, r)
     rng = np.random.default_rng(0)
     contacts = 0
@@ -100,7 +89,7 @@ def test_each_world_plays_as_the_single_env(name: str, config: EnvConfig | None)
                 assert rewards[i, r] == single_rewards[agent], where
                 assert terminations[i, r] == single_term[agent], where
                 assert truncations[i, r] == single_trunc[agent], where
-                flat = _flat_infos(single_infos[agent])
+                flat = single_infos[agent]
                 assert set(flat) == set(INFO_KEYS)
                 for key, value in flat.items():
                     assert infos[key][i, r] == value, (key, *where)
@@ -267,7 +256,7 @@ def test_closed_form_estimator_stays_within_1e_9_of_the_single_env(name: str) ->
             )
             for r, agent in enumerate(agents):
                 assert rewards[i, r] == single_rewards[agent]
-                for key, value in _flat_infos(single_infos[agent]).items():
+                for key, value in single_infos[agent].items():
                     assert infos[key][i, r] == value, key
             if not single.agents:
                 single.reset()
