@@ -30,7 +30,7 @@ from scipy.optimize import minimize
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
-from envs import target_tracking_v0
+from envs import target_tracking_v1
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
@@ -197,7 +197,7 @@ def planner_times(
     times: list[float] = []
     built: list[bool] = []
     for name in scenarios:
-        env = target_tracking_v0.parallel_env(scenario=get_scenario(name, start_jitter_m=0.3))
+        env = target_tracking_v1.parallel_env(scenario=get_scenario(name, start_jitter_m=0.3))
         observations, _ = env.reset(seed=seed)
         controller = NMPFC.from_env(env)
         predictor = controller.predictor
