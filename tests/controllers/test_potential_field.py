@@ -92,7 +92,7 @@ def test_config_rejects_bad_values_naming_the_field():
 
 @pytest.mark.parametrize("distance_path", ["geodesic", "straight"])
 def test_the_planner_takes_the_field_round_the_paper_wall(distance_path):
-    from envs import target_tracking_v1
+    from envs import CONTACT_INFO_KEYS, target_tracking_v1
 
     env = target_tracking_v1.parallel_env(scenario="paper_wall")
     observations, _ = env.reset(seed=500_000_000)
@@ -101,7 +101,7 @@ def test_the_planner_takes_the_field_round_the_paper_wall(distance_path):
         actions = {a: robot.predict(observations[a])[0] for a in env.agents}
         observations, _, _, _, infos = env.step(actions)
     x = env.layout.unpack(observations["robot_0"])["self_position"][0]
-    assert sum(infos["robot_0"]["contacts"].values()) == 0
+    assert sum(infos["robot_0"][key] for key in CONTACT_INFO_KEYS) == 0
     # The wall stands at x = 1.1: the geodesic attraction leads round it, the straight one
     # parks robot 0 in front of it.
     assert (x < 1.1) == (distance_path == "geodesic")
