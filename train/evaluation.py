@@ -22,7 +22,7 @@ import numpy as np
 import tyro
 
 from controllers import Controller, RandomPolicy, ZeroPolicy
-from envs import EnvConfig, Scenario, get_scenario, target_tracking_v0
+from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_file, write_text_atomic
 from train.backends import (
@@ -75,6 +75,8 @@ class EvaluateArgs:
     """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
     which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
     need it."""
+    video: Path | None = None
+    """Write an MP4 of the first episode here (replayed in this process with rendering)."""
     progress: bool = True
     """Show a progress bar."""
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -90,6 +92,8 @@ class EvaluateArgs:
             raise ValueError(f"EvaluateArgs.episodes must be at least 1, got {self.episodes}")
         if self.seed < 0:
             raise ValueError(f"EvaluateArgs.seed must be non-negative, got {self.seed}")
+        if self.video is not None and self.video.suffix.lower() != ".mp4":
+            raise ValueError(f"EvaluateArgs.video must end in .mp4, got {str(self.video)!r}")
 
 
 def build_scenario(
@@ -232,7 +236,7 @@ def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
     all_infos = env.last_infos
     record.merged_covariance_det.append(all_infos[env.possible_agents[0]]["merged_covariance_det"])
     record.cost_terms.append(
-        np.array([list(all_infos[a]["cost_terms"].values()) for a in env.possible_agents])
+        np.array([[all_infos[a][key] for key in COST_INFO_KEYS] for a in env.possible_agents])
     )
 
 
@@ -291,7 +295,7 @@ def _environment_and_controllers(
     setup: EpisodeSetup,
 ) -> tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]:
     """Build the setup's environment and controllers (the shipped policy kept with them)."""
-    env = target_tracking_v0.parallel_env(scenario=setup.scenario, config=setup.env_config)
+    env = target_tracking_v1.parallel_env(scenario=setup.scenario, config=setup.env_config)
     source = setup.policy
     shipped = None if source.payload is None else ShippedPath(source.payload)
     if source.factory is not None:
@@ -353,7 +357,7 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
     # The env's own checks of the scenario against the config, before any episode starts.
-    env = target_tracking_v0.parallel_env(scenario=scenario, config=args.env)
+    env = target_tracking_v1.parallel_env(scenario=scenario, config=args.env)
     check_recordable(env)
     env.close()
     source = (
@@ -371,6 +375,34 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         "scenario": scenario.name,
         **play_episodes(setup, seeds, args.backend, progress),
     }
+    if args.video is not None:
+        result["video"] = str(args.video)
+        result["video_frames"] = write_video(setup, args.seed, args.video)
     if args.json is not None:
         write_text_atomic(args.json, json.dumps(result, indent=2) + "\n")
     return result
+
+
+def write_video(setup: EpisodeSetup, seed: int, path: Path) -> int:
+    """Play the episode of ``seed`` with rendering and write it to ``path`` as MP4; frame count.
+
+    The episode is the one :func:`play_episode` plays for ``seed`` (rendering draws no random
+    numbers, and the controllers are reset with the same seeds).
+    """
+    import imageio.v2 as imageio
+
+    env = target_tracking_v1.parallel_env(
+        scenario=setup.scenario, render_mode="rgb_array", config=setup.env_config
+    )
+    source = setup.policy
+    controllers = (
+        source.factory(env) if source.factory is not None else make_controllers(source.spec, env)
+    )
+    frames: list[Any] = []
+    run_episode(env, controllers, seed, on_step=lambda e: frames.append(e.render()))
+    env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fps = round(1.0 / setup.env_config.control_period_s)
+    # macro_block_size=1: keep the renderer's frame size instead of rounding it up to 16.
+    imageio.mimsave(path, frames, fps=fps, macro_block_size=1)  # type: ignore[arg-type]
+    return len(frames)

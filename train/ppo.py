@@ -17,6 +17,7 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, ppo_student, train_ppo
+from baselines.scalars import check_tensorboard
 from envs import ObservationLayout
 from envs.files import check_output_file, replace_atomically
 from train.scenario_options import ScenarioOptions
@@ -36,6 +37,9 @@ class PPOArgs(ScenarioOptions):
     progress: bool = True
     """Show a progress bar."""
     ppo: Annotated[PPOConfig, tyro.conf.arg(name="")] = field(default_factory=PPOConfig)
+
+    def __post_init__(self) -> None:
+        check_tensorboard(self.tensorboard, "PPOArgs.tensorboard")
 
 
 def ppo(args: PPOArgs) -> dict[str, Any]:

@@ -13,7 +13,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
-from envs import get_scenario, target_tracking_v0
+from envs import INFO_KEYS, get_scenario, target_tracking_v1
 from envs.gym_env import TargetTrackingGymEnv
 from envs.vector import make_sb3_vec_env
 
@@ -26,16 +26,16 @@ def _quiet_unbounded_box_warnings():
 
 
 def test_gymnasium_make_gives_the_learner_view():
-    env = gymnasium.make("TargetTracking-v0", scenario="paper_wall", learner="robot_1")
+    env = gymnasium.make("TargetTracking-v1", scenario="paper_wall", learner="robot_1")
     observation, info = env.reset(seed=3)
     assert observation.shape == env.observation_space.shape
-    assert "cost_terms" in info
+    assert set(info) == set(INFO_KEYS)
     observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert np.isfinite(reward) and not terminated and not truncated
 
 
 def test_gymnasium_env_checker_passes():
-    gym_check_env(gymnasium.make("TargetTracking-v0", scenario="paper_wall").unwrapped)
+    gym_check_env(gymnasium.make("TargetTracking-v1", scenario="paper_wall").unwrapped)
 
 
 def test_sb3_env_checker_passes():
@@ -56,14 +56,30 @@ def _vec_env(time_limit_s: float, num_envs: int = 1):
     return make_sb3_vec_env(get_scenario("paper_wall", time_limit_s=time_limit_s), num_envs)
 
 
-def test_plain_supersuit_chain_gives_sb3_the_truncation_flag():
+def test_plain_supersuit_chain_lets_the_reset_infos_hide_the_timeout():
+    # Why make_sb3_vec_env replaces SuperSuit's vector env: at an automatic reset, SuperSuit
+    # merges the reset's infos (which carry every key) over the final step's.
     scenario = get_scenario("paper_wall", time_limit_s=0.2)
-    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v0.parallel_env(scenario=scenario))
+    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v1.parallel_env(scenario=scenario))
     vec = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
     vec.reset()
     for _ in range(5):
         _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
-    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    assert dones.all() and not any(info["TimeLimit.truncated"] for info in infos)
+    assert all(info["time_s"] == 0.0 for info in infos)
+
+
+def test_sb3_vec_env_keeps_the_final_step_infos_at_an_auto_reset():
+    vec = _vec_env(time_limit_s=0.2)  # 5 steps
+    vec.reset()
+    for _ in range(5):
+        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
+    assert dones.all()
+    for info in infos:
+        assert set(INFO_KEYS) <= set(info)
+        assert info["TimeLimit.truncated"] is True
+        assert info["time_s"] == pytest.approx(0.2)
+        assert info["episode"]["l"] == 5  # VecMonitor's episode record
 
 
 def test_truncation_reaches_sb3_as_timelimit_truncated():
@@ -81,6 +97,9 @@ def test_supersuit_parameter_sharing_trains_with_ppo():
     assert vec.num_envs == 4  # 2 copies x 2 robots
     model = PPO("MlpPolicy", vec, n_steps=64, batch_size=128, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=512)
+    # VecMonitor fills the buffer behind rollout/ep_rew_mean (2 s = 50-step episodes).
+    assert len(model.ep_info_buffer) > 0
+    assert all(episode["l"] == 50 for episode in model.ep_info_buffer)
     action, _ = model.predict(vec.reset(), deterministic=True)
     assert action.shape == (vec.num_envs, 3)
     assert np.all(np.isfinite(action))
@@ -93,8 +112,36 @@ def test_seeded_vec_env_resets_reproducibly():
     np.testing.assert_array_equal(first.reset(), second.reset())
 
 
+def test_namespaced_gymnasium_id_works_in_a_fresh_interpreter():
+    import subprocess
+    import sys
+
+    script = (
+        "import gymnasium\n"
+        "env = gymnasium.make('envs:TargetTracking-v1', scenario='open_field', "
+        "teammate_policy='zero', max_cycles=3)\n"
+        "env.reset(seed=0)\n"
+        "print(env.unwrapped.team.max_steps, env.unwrapped.state().shape)"
+    )
+    completed = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    )
+    assert completed.stdout.split() == ["3", "(334,)"]
+
+
+def test_old_gymnasium_version_names_the_new_one():
+    with pytest.raises(gymnasium.error.DeprecatedEnv, match="TargetTracking-v1"):
+        gymnasium.make("TargetTracking-v0")
+
+
+def test_gymnasium_view_takes_the_scenario_as_a_dict():
+    scenario = get_scenario("open_field", time_limit_s=0.4)
+    env = gymnasium.make("TargetTracking-v1", scenario=scenario.to_dict(), teammate_policy="zero")
+    assert env.unwrapped.team.scenario == scenario
+
+
 def test_gymnasium_registration_is_idempotent():
     import importlib
 
     importlib.reload(envs)
-    assert "TargetTracking-v0" in gymnasium.registry
+    assert "TargetTracking-v1" in gymnasium.registry
