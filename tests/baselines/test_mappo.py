@@ -123,3 +123,23 @@ def test_a_student_start_keeps_the_students_weights_before_training():
     before = student.predict(np.ones(student.layout.size, np.float32))[0]
     assert np.array_equal(evaluated[0], before)
     assert not np.array_equal(evaluated[-1], before)
+
+
+def test_mappos_critic_reads_the_state_with_the_robots_index():
+    teams = Teams("open_field", 2, None, "state")
+    env = teams.envs[0]
+    assert teams.critic_size == env.state_space.shape[0] + teams.n_robots
+    _, critic_inputs = teams.reset(seed=0)
+    state_size = env.state_space.shape[0]
+    for e, world in enumerate(teams.envs):
+        assert np.array_equal(critic_inputs[e, :, :state_size], np.stack([world.state()] * 3))
+        assert np.array_equal(critic_inputs[e, :, state_size:], np.eye(3, dtype=np.float32))
+
+
+def test_mappo_trains_on_the_state_and_differs_from_ippo():
+    mappo = train_mappo("open_field", None, MAPPOConfig(critic_input="state", **TINY))
+    ippo = train_mappo("open_field", None, MAPPOConfig(critic_input="observation", **TINY))
+    assert mappo.policy.metadata["kind"] == "mappo"
+    assert mappo.critic.net[0].in_features == Teams("open_field", 1, None, "state").critic_size
+    first, other = _weights(mappo), _weights(ippo)
+    assert not all(torch.equal(first[k], other[k]) for k in first)
