@@ -17,13 +17,13 @@ from baselines.dataset import (
     load_demonstrations,
     save_demonstrations,
 )
+from baselines.loading import load_policy
 from baselines.policy import (
     CHECKPOINT_VERSION,
     LearnedPolicy,
     ObservationScaler,
     PolicyArchitecture,
     build_policy,
-    load_policy,
 )
 from baselines.ppo import PPOConfig, chosen_vec_env, load_ppo, make_ppo, ppo_student, train_ppo
 from baselines.rllib import RLlibPolicy, RLlibPPOConfig, load_rllib_policy, train_rllib_ppo

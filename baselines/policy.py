@@ -42,7 +42,7 @@ from torch import nn
 from torch.distributions import Normal
 
 from baselines.inference import MeanNetwork
-from controllers.protocol import ACTION_SIZE, Controller
+from controllers.protocol import ACTION_SIZE
 from envs.files import replace_atomically
 from envs.layout import ObservationLayout
 
@@ -390,36 +390,3 @@ PICKLE_REFUSAL = (
     "origin, with trust_pickle=True (on the command line: --trust-pickle)"
 )
 """Why a pickled policy format is refused by default (the end of the error message)."""
-
-
-def load_policy(path: Path | str, env: EnvLike, *, trust_pickle: bool = False) -> Controller:
-    """The trained policy in ``path`` as a :class:`controllers.Controller` for ``env``.
-
-    ``.pt`` files are this project's checkpoints (BC, DAgger and PPO students,
-    :meth:`LearnedPolicy.load`), read weights-only: no code in them can run. ``.zip`` files are
-    SB3 PPO models (:func:`baselines.ppo.load_ppo`), which SB3 unpickles: they are refused
-    unless ``trust_pickle``. Either is checked against ``env.layout``.
-
-    Raises:
-        FileNotFoundError: no such file.
-        ValueError: an unknown suffix, a ``.zip`` without ``trust_pickle``, an unreadable file
-            or another observation layout.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no policy file at {path}")
-    if path.suffix == ".pt":
-        return LearnedPolicy.load(path, env.layout)
-    if path.suffix == ".zip":
-        if not trust_pickle:
-            raise ValueError(
-                f"{path}: an SB3 .zip {PICKLE_REFUSAL}. `python -m train ppo --out X.pt` saves "
-                "a student in the safe .pt format."
-            )
-        from baselines.ppo import load_ppo  # baselines.ppo imports this module
-
-        return load_ppo(path, env.layout)
-    raise ValueError(
-        f"{path}: unknown policy file type {path.suffix!r}; expected .pt (BC, DAgger, PPO) or "
-        ".zip (SB3 PPO, with trust_pickle)"
-    )

@@ -8,13 +8,23 @@ a saved spec, such as a Minari dataset's, holds), ``n_robots`` and ``max_cycles`
 :func:`envs.target_tracking_v1.parallel_env`. ``gymnasium.make("envs:TargetTracking-v1", ...)``
 imports this package first, so it works without ``import envs``.
 
-Teammates act through ``teammate_policy``: ``"nmpfc"`` (the default: the NMPFC expert, one
-instance per teammate), ``"zero"`` (hold still) or any object with an SB3-style
-``predict(observation, deterministic=True) -> (action, state)`` and ``reset(seed)``.
+Teammates act through ``teammate_policy``:
+
+- a name: ``"zero"`` (hold still), or a factory registered in the entry-point group
+  :data:`TEAMMATE_POLICY_GROUP`: this package registers ``"nmpfc"`` (the default: the NMPFC
+  expert) and ``"apf"`` (the potential field), and any installed package can add its own;
+- a factory, a callable ``(team_env) -> policy``;
+- a policy, any object with an SB3-style ``predict(observation, deterministic=True) -> (action,
+  state)`` and ``reset(seed)``, shared by every teammate.
+
+A name or a factory builds one policy per teammate (the NMPFC keeps a warm start per robot).
+Names are resolved through package metadata, not imports, so this module, like all of
+``envs``, imports nothing from the controllers above it.
 """
 
 from __future__ import annotations
 
+from importlib.metadata import entry_points
 from typing import Any
 
 import gymnasium
@@ -25,7 +35,14 @@ from envs.config import EnvConfig
 from envs.env import TargetTrackingEnv
 from envs.scenarios import ScenarioSpec
 
-TEAMMATE_POLICIES = ("zero", "nmpfc")
+TEAMMATE_POLICY_GROUP = "nmpfc_tracking.teammate_policies"
+"""Entry-point group of named teammate policies; each entry is a factory ``(team_env) -> policy``
+(``pyproject.toml``'s ``[project.entry-points."nmpfc_tracking.teammate_policies"]``)."""
+
+
+def teammate_policy_names() -> list[str]:
+    """The names ``teammate_policy`` takes: ``zero`` and every registered factory."""
+    return sorted({"zero", *(entry.name for entry in entry_points(group=TEAMMATE_POLICY_GROUP))})
 
 
 class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -106,16 +123,18 @@ class TargetTrackingGymEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32
 
 
 def _make_policy(spec: Any, team: TargetTrackingEnv) -> Any:
-    if spec == "zero":
-        return None
-    if spec == "nmpfc":
-        from controllers import NMPFC
-
-        return NMPFC.from_env(team)
     if isinstance(spec, str):
-        raise ValueError(
-            f"teammate_policy must be one of {TEAMMATE_POLICIES} or a policy, got {spec!r}"
-        )
+        if spec == "zero":
+            return None
+        entries = [e for e in entry_points(group=TEAMMATE_POLICY_GROUP) if e.name == spec]
+        if not entries:
+            raise ValueError(
+                f"teammate_policy must be one of {teammate_policy_names()}, a factory or a "
+                f"policy, got {spec!r}"
+            )
+        spec = entries[0].load()
+    if callable(spec) and not hasattr(spec, "predict"):
+        spec = spec(team)
     if not hasattr(spec, "predict"):
         raise ValueError("teammate_policy must have a predict(observation, ...) method")
     return spec

@@ -145,3 +145,21 @@ def test_gymnasium_registration_is_idempotent():
 
     importlib.reload(envs)
     assert "TargetTracking-v1" in gymnasium.registry
+
+
+def test_teammate_policies_by_registered_name_or_factory():
+    from envs.gym_env import teammate_policy_names
+
+    assert {"zero", "nmpfc", "apf"} <= set(teammate_policy_names())
+    by_name = TargetTrackingGymEnv(scenario="open_field", teammate_policy="apf")
+    assert {type(p).__name__ for p in by_name._policies.values()} == {"PotentialField"}
+    built = []
+
+    def factory(team):
+        built.append(team)
+        return by_name._policies["robot_1"]
+
+    view = TargetTrackingGymEnv(scenario="open_field", teammate_policy=factory)
+    assert len(built) == 2 and all(team is view.team for team in built)
+    view.reset(seed=0)
+    view.step(view.action_space.sample())
