@@ -3,27 +3,56 @@
 ``python benchmarks/expert_table.py --episodes 20 --out runs/expert`` evaluates every policy on
 every scenario row with the same harness as ``python -m train evaluate`` and writes
 ``expert_table.md`` and ``expert_table.json``. Robot starts are perturbed by up to
-``--start-jitter-m`` (0.3 m), so every episode differs.
+``--start-jitter-m`` (0.3 m), so every episode differs. The metrics are those of DESIGN.md
+section 6 (:mod:`train.metrics`); each failed seed is listed with the criterion it missed.
+``--rows`` picks rows by label (e.g. ``--rows paper_wall "team_of_n (N=4)"``).
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import tyro
 
+from envs import EnvConfig, RTDBConfig
 from train.evaluation import EvaluateArgs, evaluate
 
-ROWS: tuple[tuple[str, int | None], ...] = (
-    ("paper_wall", None),
-    ("open_field", None),
-    ("moving_target", None),
-    ("team_of_n", 3),
-    ("team_of_n", 4),
+
+@dataclass(frozen=True)
+class Row:
+    """One row of the table: a scenario, its team size and the environment it runs in."""
+
+    scenario: str
+    n_robots: int | None = None
+    env: EnvConfig = field(default_factory=EnvConfig)
+    note: str = ""
+    """Appended to the label, for a row whose environment differs from the default."""
+
+    @property
+    def label(self) -> str:
+        label = self.scenario if self.n_robots is None else f"{self.scenario} (N={self.n_robots})"
+        return f"{label}, {self.note}" if self.note else label
+
+
+ROWS: tuple[Row, ...] = (
+    Row("paper_wall"),
+    Row(
+        "paper_wall",
+        env=EnvConfig(rtdb=RTDBConfig(latency_steps=5, drop_probability=0.3)),
+        note="RTDB drop 0.3, latency 5",
+    ),
+    Row("open_field"),
+    Row("moving_target"),
+    Row("moving_ball", 2),
+    Row("moving_ball", 3),
+    Row("moving_ball", 4),
+    Row("moving_obstacles"),
+    Row("cluttered"),
+    *(Row("team_of_n", n) for n in (2, 3, 4, 5, 6, 8)),
 )
 
 
@@ -32,10 +61,13 @@ class Args:
     episodes: int = 20
     """Episodes per scenario row (paper_wall uses ``paper_wall_episodes``)."""
     paper_wall_episodes: int = 200
+    """Episodes of the plain paper_wall row."""
     policies: tuple[str, ...] = ("nmpfc", "apf")
     start_jitter_m: float = 0.3
     seed: int = 1000
     """Episode k of a row is reset with seed + k."""
+    rows: tuple[str, ...] = ()
+    """Labels of the rows to run (empty: all)."""
     out: Path = Path("runs/expert")
     progress: bool = True
 
@@ -44,50 +76,68 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
 
+def _failures(result: dict[str, Any], shown: int = 8) -> str:
+    """Failed seeds with the criterion each missed, e.g. ``1003 (efficiency)``."""
+    missed = result["missed"]
+    items = [f"{seed} ({missed[str(seed)]})" for seed in result["failed_seeds"]]
+    text = ", ".join(items[:shown])
+    if len(items) > shown:
+        text += f" ... ({len(items)} in all)"
+    return text or "-"
+
+
 def main(args: Args) -> list[dict[str, Any]]:
-    rows = []
+    known = [row.label for row in ROWS]
+    unknown = sorted(set(args.rows) - set(known))
+    if unknown:
+        raise ValueError(f"Args.rows: unknown row(s) {unknown}; rows: {known}")
+    chosen = [row for row in ROWS if not args.rows or row.label in args.rows]
+    results = []
     for policy in args.policies:
-        for scenario, n_robots in ROWS:
-            episodes = args.paper_wall_episodes if scenario == "paper_wall" else args.episodes
+        for row in chosen:
+            plain_paper_wall = row.scenario == "paper_wall" and not row.note
+            episodes = args.paper_wall_episodes if plain_paper_wall else args.episodes
             start = time.perf_counter()
             result = evaluate(
                 EvaluateArgs(
                     policy=policy,
-                    scenario=scenario,
-                    n_robots=n_robots,
+                    scenario=row.scenario,
+                    n_robots=row.n_robots,
                     start_jitter_m=args.start_jitter_m,
                     episodes=episodes,
                     seed=args.seed,
                     progress=args.progress,
+                    env=row.env,
                 )
             )
-            result["row"] = scenario if n_robots is None else f"{scenario} (N={n_robots})"
+            result["row"] = row.label
             result["wall_clock_s"] = time.perf_counter() - start
-            rows.append(result)
+            results.append(result)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "expert_table.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (args.out / "expert_table.json").write_text(json.dumps(results, indent=2) + "\n")
     lines = [
-        "| policy | scenario | episodes | success | episodes with contact | contacts o/r/t per "
-        "episode | converge median (s) | distance error (m) | mean log det cov | target seen | "
-        "action ms median / p95 | failed seeds |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| policy | scenario | episodes | success | episodes with contact | converge median (s) "
+        "| cov. efficiency mean / min after conv. | criterion held, last 5 s | distance error (m) "
+        "| path at rest, mean / max (m) | command std at rest | action ms median / p95 "
+        "| failed seeds (criterion missed) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        c = r["contacts"]
-        failed = r["failed_seeds"]
-        failed_text = ", ".join(map(str, failed[:8])) + (" ..." if len(failed) > 8 else "")
+    for r in results:
+        efficiency, path = r["cov_efficiency"], r["path_at_rest_m"]
         lines.append(
             f"| {r['policy']} | {r['row']} | {r['episodes']} | {r['success_rate']:.1%} | "
-            f"{r['episodes_with_contact']} | {c['robot_obstacle']:.2f} / {c['robot_robot']:.2f} / "
-            f"{c['robot_target']:.2f} | {_fmt(r['time_to_converge_s']['median'])} | "
-            f"{_fmt(r['distance_error_m'], 3)} | {_fmt(r['logdet_cov_mean'])} | "
-            f"{r['target_seen_fraction']:.0%} | {_fmt(r['action_time_ms']['median'], 3)} / "
-            f"{_fmt(r['action_time_ms']['p95'], 3)} | {failed_text or '-'} |"
+            f"{r['episodes_with_contact']} | {_fmt(r['time_to_converge_s']['median'])} | "
+            f"{_fmt(efficiency['mean'], 3)} / {_fmt(efficiency['min'], 3)} | "
+            f"{_fmt(r['final_window_share'], 3)} | {_fmt(r['distance_error_m'], 3)} | "
+            f"{_fmt(path['mean'])} / {_fmt(path['max'])} | "
+            f"{_fmt(r['command_std_at_rest']['mean'], 3)} | "
+            f"{_fmt(r['action_time_ms']['median'])} / {_fmt(r['action_time_ms']['p95'])} | "
+            f"{_failures(r)} |"
         )
     table = "\n".join(lines) + "\n"
     (args.out / "expert_table.md").write_text(table)
     print(table)
-    return rows
+    return results
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from train.metrics import (
     EpisodeRecord,
     EpisodeSummary,
     aggregate,
+    covariance_efficiency,
     summarise,
 )
 
@@ -159,6 +160,9 @@ def run_episode(
             actions[agent], _ = controllers[agent].predict(obs, deterministic=True)
             record.action_time_s.append(time.perf_counter() - start)
         observations, *_ = env.step(actions)
+        record.actions.append(
+            np.clip([actions.get(a, np.zeros(3)) for a in env.possible_agents], -1.0, 1.0)
+        )
         _record_step(record, env)
         if on_step is not None:
             on_step(env)
@@ -166,16 +170,18 @@ def run_episode(
 
 
 def _record_step(record: EpisodeRecord, env: TargetTrackingEnv) -> None:
-    world = env.world
-    assert world is not None
-    robot_xy = world.robot_pose[:, 0:2].copy()
-    delta = robot_xy - world.target_xy
+    scene = env.snapshot()
+    robot_xy = scene["robot_pose"][:, 0:2]
+    delta = robot_xy - scene["target_xy"]
+    distance = np.hypot(delta[:, 0], delta[:, 1])
+    bearing = np.arctan2(delta[:, 1], delta[:, 0])
     record.robot_xy.append(robot_xy)
-    record.target_xy.append(world.target_xy.copy())
-    record.distance_m.append(np.hypot(delta[:, 0], delta[:, 1]))
-    record.bearing_rad.append(np.arctan2(delta[:, 1], delta[:, 0]))
-    record.contacts.append(world.contacts.copy())
-    record.visible.append(env.visible.copy())
+    record.target_xy.append(scene["target_xy"])
+    record.distance_m.append(distance)
+    record.bearing_rad.append(bearing)
+    record.cov_efficiency.append(covariance_efficiency(distance, bearing, env.config.sensor.noise))
+    record.contacts.append(scene["contacts"])
+    record.visible.append(scene["visible"])
     radius = env.scenario.robot_radius_m
     gaps = np.hypot(*(robot_xy[:, None] - robot_xy[None]).transpose(2, 0, 1)) - 2 * radius
     gaps[np.diag_indices(len(robot_xy))] = np.inf
