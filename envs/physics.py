@@ -334,6 +334,8 @@ class World:
             limit = (
                 self._half_field - BOUNDARY_THICKNESS_M / 2 - self.scenario.target_radius_m - 0.05
             )
+            if motion.bounce_half_extent_m is not None:
+                limit = np.minimum(limit, motion.bounce_half_extent_m)
             outward = (np.abs(position) >= limit) & (
                 np.sign(position) == np.sign(self._desired_target_velocity)
             )

@@ -181,6 +181,9 @@ class TargetMotion:
     """Standard deviation of the random walk's acceleration (m/s^2)."""
     max_speed_mps: float = 1.0
     """Speed cap of the random walk (m/s)."""
+    bounce_half_extent_m: Point | None = None
+    """Half sizes ``(x, y)`` of the box, centred on the origin, that the constant-velocity and
+    random-walk target bounces in (m); None: the whole field inside its boundary walls."""
 
     def __post_init__(self) -> None:
         if self.kind not in TARGET_MOTION_KINDS:
@@ -196,6 +199,13 @@ class TargetMotion:
         object.__setattr__(self, "waypoints", waypoints)
         if self.kind == "waypoints" and not waypoints:
             raise ValueError("TargetMotion.waypoints must not be empty for kind 'waypoints'")
+        if self.bounce_half_extent_m is not None:
+            extent = _point(self.bounce_half_extent_m, "TargetMotion.bounce_half_extent_m")
+            if min(extent) <= 0:
+                raise ValueError(
+                    f"TargetMotion.bounce_half_extent_m must be positive, got {extent!r}"
+                )
+            object.__setattr__(self, "bounce_half_extent_m", extent)
         for name in ("speed_mps", "accel_std_mps2", "max_speed_mps"):
             value = getattr(self, name)
             if not _finite(value) or value < 0:

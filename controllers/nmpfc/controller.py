@@ -22,7 +22,7 @@ Safe stops instead of an optimised command (the zero command, counted in :attr:`
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal, Protocol, cast
 
 import numpy as np
@@ -69,6 +69,14 @@ class NMPFCConfig:
     """Robot radius, for clearances (m)."""
     noise: NoiseModel = field(default_factory=NoiseModel)
     """Camera noise model behind the covariance term."""
+    information_balance: float = 1.0
+    """kappa: weight of the information balance, relative to the C weight lambda_a
+    (dimensionless; see :mod:`controllers.nmpfc.cost`; 0: the paper's C alone)."""
+    position_coefficient: float | None = -0.7071
+    """P_val of the expert's P term, in [-1, 1]; None takes ``cost.position_coefficient`` (the
+    reward's). -0.7071 trails the target at +-45 degrees from its heading, where two robots'
+    lines of sight are perpendicular; the reward's 0 puts them abeam on either side of the
+    track, on one line of sight."""
     rprop_iterations: int = 10
     """iRprop- iterations per solve (each one batched cost call)."""
     initial_step: float = 0.5
@@ -103,6 +111,17 @@ class NMPFCConfig:
     :mod:`controllers.nmpfc.model`): ``geodesic`` along the shortest collision-free path through
     the obstacles the robot observes (:mod:`controllers.planning`), ``detour`` round the nearer
     end of the one obstacle blocking the straight way, ``straight`` the paper's form."""
+    target_speed_gate_mps: float = 0.25
+    """CTE target speeds below this are taken as a still target: the predictor holds the
+    target where it is and the P term is off (m/s). The CTE's velocity of a still ball is noise,
+    and a target predicted to drift with it drags the whole formation along."""
+    track_settle_s: float = 1.0
+    """For this long after a track starts (the CTE's velocity starts with a large variance),
+    :meth:`NMPFC.predict` takes the target as still whatever its estimated speed (s)."""
+    still_target_smoothing_s: float = 1.0
+    """Time constant of the low-pass filter :meth:`NMPFC.predict` applies to the estimated
+    position of a still target (s; 0: none). At rest the optimum follows every millimetre of
+    the CTE's estimate noise, and the robots drive without getting anywhere."""
     detour_margin_m: float = 0.3
     """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -157,6 +176,22 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
+        for name in (
+            "target_speed_gate_mps",
+            "track_settle_s",
+            "information_balance",
+            "still_target_smoothing_s",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+                raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
+        coefficient = self.position_coefficient
+        if coefficient is not None and (
+            not isinstance(coefficient, int | float) or not -1.0 <= coefficient <= 1.0
+        ):
+            raise ValueError(
+                f"NMPFCConfig.position_coefficient must be None or in [-1, 1], got {coefficient!r}"
+            )
         if not self.step_min <= self.initial_step <= self.step_max:
             raise ValueError(
                 "NMPFCConfig.initial_step must lie in [step_min, step_max], got "
@@ -188,6 +223,13 @@ class NMPFCConfig:
     def control_upper(self) -> NDArray[np.float64]:
         """``(3,)`` upper command bounds ``[v, vn, w]`` (m/s, m/s, rad/s), from the model."""
         return self.model.upper
+
+    @property
+    def expert_cost(self) -> CostParams:
+        """``cost`` with the expert's own P_val (:attr:`position_coefficient`)."""
+        if self.position_coefficient is None:
+            return self.cost
+        return replace(self.cost, position_coefficient=float(self.position_coefficient))
 
     @property
     def rprop(self) -> RpropSettings:
@@ -294,11 +336,12 @@ class NMPFC:
             planner=config.planner,
         )
         self.objective = Objective(
-            params=config.cost,
+            params=config.expert_cost,
             noise=config.noise,
             robot_radius_m=config.robot_radius_m,
             prediction_start=config.prediction_start,
             field_resolution_m=config.planner.resolution_m,
+            information_balance=config.information_balance,
         )
         self._settings = config.rprop
         self._lower = np.tile(config.control_lower, config.control_horizon)
@@ -314,6 +357,12 @@ class NMPFC:
         )
         self._warm_starts: NDArray[np.float64] | None = None
         self._search: SearchMemory | None = None
+        self._track_age_s: NDArray[np.float64] | None = None
+        self._smoothed_target: NDArray[np.float64] | None = None
+        self._target_velocity = layout.slices["target_velocity"]
+        self._target_position = layout.slices["target_position"]
+        self._self_position = layout.slices["self_position"]
+        self._target_known = layout.slices["target_known"]
         self.stats = NMPFCStats()
 
     @classmethod
@@ -349,6 +398,8 @@ class NMPFC:
         del seed
         self._warm_starts = None
         self._search = None
+        self._track_age_s = None
+        self._smoothed_target = None
 
     def predict(
         self,
@@ -367,9 +418,11 @@ class NMPFC:
         obs = np.asarray(observation)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
-        warm = self._warm_starts
+        warm, age, smoothed = self._warm_starts, self._track_age_s, self._smoothed_target
         if warm is not None and warm.shape[0] != batch.shape[0]:
             warm = None
+        if age is None or age.shape[0] != batch.shape[0]:
+            age, smoothed = np.zeros(batch.shape[0]), None
         fresh = (
             np.zeros(batch.shape[0], dtype=bool)
             if episode_start is None
@@ -377,7 +430,19 @@ class NMPFC:
         )
         if warm is not None:
             warm = np.where(fresh[:, None, None], np.nan, warm)
-        result = self.solve_batch(batch, warm, search=self._search_goals(batch, fresh))
+        age = np.where(fresh, 0.0, age)
+        if smoothed is not None:
+            smoothed = np.where(fresh[:, None], np.nan, smoothed)
+        known = np.asarray(batch[:, self._target_known] > 0.5).reshape(-1)
+        velocity = np.asarray(batch[:, self._target_velocity], dtype=np.float64)
+        still = known & (
+            (age < self.config.track_settle_s)
+            | (np.hypot(velocity[:, 0], velocity[:, 1]) < self.config.target_speed_gate_mps)
+        )
+        self._track_age_s = np.where(known, age + self.config.control_period_s, 0.0)
+        search = self._search_goals(batch, fresh)
+        batch = self._smooth_still_target(batch, still, smoothed)
+        result = self.solve_batch(batch, warm, search=search, still_target=still)
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
         planned = np.array([status in (STATUS_OK, STATUS_SEARCH) for status in result.status])
         self._warm_starts = np.where(
@@ -434,6 +499,7 @@ class NMPFC:
         observations: NDArray[np.floating],
         warm_starts: NDArray[np.float64] | None = None,
         search: NDArray[np.float64] | None = None,
+        still_target: NDArray[np.bool_] | None = None,
     ) -> BatchSolveResult:
         """Solve ``B`` robots' observations ``(B, size)`` in one vectorised call.
 
@@ -447,6 +513,8 @@ class NMPFC:
             search: ``(B, 2)`` search goals relative to each robot (m), used by the rows whose
                 target is unknown (status ``search``); ``None``, or a NaN row, stops those rows
                 (status ``no_target``).
+            still_target: ``(B,)`` rows whose target is taken as still whatever its speed
+                (besides those below ``target_speed_gate_mps``).
         """
         nc = self.config.control_horizon
         observations = np.asarray(observations)
@@ -455,7 +523,7 @@ class NMPFC:
             searching = np.all(np.isfinite(search), axis=1)
             if searching.any():
                 observations = self._with_search_goals(observations, search, searching)
-        scene = self.predictor.decode(observations)
+        scene = self.predictor.decode(self._gate_target_velocity(observations, still_target))
         n = scene.size
         searching &= scene.finite
         controls = np.zeros((n, nc, 3))
@@ -506,6 +574,46 @@ class NMPFC:
         out[rows, slices["target_known"]] = 1.0
         return out
 
+    def _smooth_still_target(
+        self,
+        batch: NDArray[np.floating],
+        still: NDArray[np.bool_],
+        smoothed: NDArray[np.float64] | None,
+    ) -> NDArray[np.floating]:
+        """``batch`` with the target position of still rows low-passed in the world frame;
+        keeps the filter state. Rows whose target moves (or is unknown) restart the filter."""
+        time_constant = self.config.still_target_smoothing_s
+        if time_constant <= 0.0:
+            return batch
+        own = np.asarray(batch[:, self._self_position], dtype=np.float64)
+        target = own + np.asarray(batch[:, self._target_position], dtype=np.float64)
+        if smoothed is None:
+            smoothed = np.full_like(target, np.nan)
+        alpha = self.config.control_period_s / (time_constant + self.config.control_period_s)
+        restart = ~still[:, None] | ~np.isfinite(smoothed)
+        smoothed = np.where(restart, target, smoothed + alpha * (target - smoothed))
+        self._smoothed_target = smoothed
+        if not still.any():
+            return batch
+        out = np.array(batch, copy=True)
+        out[still, self._target_position] = (smoothed - own)[still]
+        return out
+
+    def _gate_target_velocity(
+        self, observations: NDArray[np.floating], still_target: NDArray[np.bool_] | None
+    ) -> NDArray[np.floating]:
+        """``observations`` with the target velocity zeroed in rows taken as a still target."""
+        obs = np.asarray(observations)
+        velocity = obs[:, self._target_velocity]
+        still = np.hypot(velocity[:, 0], velocity[:, 1]) < self.config.target_speed_gate_mps
+        if still_target is not None:
+            still |= np.asarray(still_target, dtype=bool)
+        if not still.any():
+            return obs
+        gated = obs.copy()
+        gated[still, self._target_velocity] = 0.0
+        return gated
+
     def cost(self, observation: NDArray[np.floating], controls: NDArray[np.float64]) -> float:
         """The cost the solver minimises, for any controls ``(Nc, 3)`` (robot frame, SI units).
 
@@ -523,7 +631,8 @@ class NMPFC:
         points = candidates.reshape(1, -1, self._lower.size)
         if not np.all(np.isfinite(obs)):
             return np.full(candidates.shape[:-2], np.nan)
-        values = self._batch_objective(self.predictor.decode(obs))(points)[0]
+        scene = self.predictor.decode(self._gate_target_velocity(obs, None))
+        values = self._batch_objective(scene)(points)[0]
         return values.reshape(candidates.shape[:-2])
 
     def _batch_objective(

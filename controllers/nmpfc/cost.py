@@ -9,6 +9,14 @@ candidate control sequences per robot in one compiled kernel that calls the term
 forms (``envs.cost_terms.*_value``) state by state, so no temporaries are built per term. What
 does not depend on the candidate, the mates' share of the merged information, is summed once
 per robot and step.
+
+Information balance (choice, the expert's addition, ``information_balance`` = kappa): the C term
+is ``lambda_a (C + kappa I)`` with ``I = |A|^2 / (T/2)^2`` of the merged information
+``T/2 Id + [[Re A, Im A], [Im A, -Re A]]``, i.e. one minus the covariance efficiency of
+DESIGN.md section 6 wherever the layout can balance. det alone shrinks as the robots close in
+on the target, and for three or more robots its slope along the ring is small next to the
+other terms; ``I`` does not depend on the team's scale and is zero on every layout of best
+information, so it pulls the spread without pulling the robots into the target.
 """
 
 from __future__ import annotations
@@ -42,10 +50,12 @@ from envs.cost_terms import (
     protection_weights,
 )
 from envs.geometry import point_capsule_clearance
-from envs.sensing import NoiseModel
+from envs.sensing import NoiseModel, aligned_entries
 
 STATE_KEYS: tuple[str, ...] = TERM_KEYS[:6]
 """The terms summed over the prediction horizon; the last key, CE, is summed over Nc."""
+INFORMATION_KEY = "I"
+""":meth:`Objective.stage_terms` key of the information balance, weighted as part of C."""
 
 
 class StageInputs(NamedTuple):
@@ -94,6 +104,7 @@ class StageInputs(NamedTuple):
     min_clearance_m: float
     robot_radius_m: float
     field_resolution_m: float
+    information_balance: float
 
 
 @dataclass(frozen=True)
@@ -110,6 +121,8 @@ class Objective:
     """N1: the first predicted step summed (1-based)."""
     field_resolution_m: float = 0.1
     """Grid spacing of the scenes' distance fields (m)."""
+    information_balance: float = 0.0
+    """kappa: weight of the information balance ``I`` relative to C (see the module)."""
 
     def weights(
         self, scene: Scene, obstacle_clearance_now: NDArray[np.float64]
@@ -149,6 +162,7 @@ class Objective:
             params.min_clearance_m,
             self.robot_radius_m,
             self.field_resolution_m,
+            self.information_balance,
         )
 
     def stage_inputs(self, scene: Scene) -> StageInputs:
@@ -174,7 +188,8 @@ class Objective:
     def stage_terms(
         self, scene: Scene, poses: NDArray[np.float64]
     ) -> dict[str, NDArray[np.float64]]:
-        """Unweighted state terms ``(B, C, n)`` at the summed steps ``N1..Np``.
+        """Unweighted state terms ``(B, C, n)`` at the summed steps ``N1..Np``: those of
+        :data:`STATE_KEYS` and the information balance (:data:`INFORMATION_KEY`).
 
         Args:
             scene: the decoded observations.
@@ -182,9 +197,10 @@ class Objective:
         """
         first = self.prediction_start - 1
         b, c, n = poses.shape[0], poses.shape[1], poses.shape[2] - first
-        terms = np.empty((b, c, n, len(STATE_KEYS)))
+        keys = (*STATE_KEYS, INFORMATION_KEY)
+        terms = np.empty((b, c, n, len(keys)))
         _stage_terms_kernel(poses, first, terms, *self.stage_inputs(scene))
-        return {key: terms[..., k] for k, key in enumerate(STATE_KEYS)}
+        return {key: terms[..., k] for k, key in enumerate(keys)}
 
     def effort(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
         """Unweighted CE ``(B, C)`` of controls ``(B, C, Nc, 3)``."""
@@ -229,13 +245,20 @@ def _stage_values(
     theta: float,
     mates_information: tuple[float, float, float],
     stage: StageInputs,
-) -> tuple[float, float, float, float, float, float]:  # pragma: no cover - compiled
-    """C, D, Or, P, M, Ob of robot ``b`` at pose ``(x, y, theta)`` at step ``i``, given the
-    mates' information then (:func:`_mates_information`)."""
+) -> tuple[float, float, float, float, float, float, float]:  # pragma: no cover - compiled
+    """C, D, Or, P, M, Ob and I of robot ``b`` at pose ``(x, y, theta)`` at step ``i``, given
+    the mates' information then (:func:`_mates_information`)."""
     dx, dy = stage.target_xy[b, i, 0] - x, stage.target_xy[b, i, 1] - y
     covariance = covariance_value(
         dx, dy, mates_information, stage.noise_coefficients, stage.single_robot_determinant
     )
+    own_xx, own_xy, own_yy = aligned_entries(dx, dy, stage.noise_coefficients, True)
+    xx, xy, yy = (
+        mates_information[0] + own_xx,
+        mates_information[1] + own_xy,
+        mates_information[2] + own_yy,
+    )
+    imbalance = ((xx - yy) * (xx - yy) + 4.0 * xy * xy) / ((xx + yy) * (xx + yy))
 
     if stage.field_status[b] == PLAN_OK:
         # The geodesic distance term, read from the robot's field (controllers.planning).
@@ -291,7 +314,7 @@ def _stage_values(
             obstacles += avoidance_value(
                 clearance, stage.obstacle_distance_m, stage.avoidance_form, stage.min_clearance_m
             )
-    return covariance, distance, orientation, position, mates, obstacles
+    return covariance, distance, orientation, position, mates, obstacles, imbalance
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -326,7 +349,7 @@ def _stage_terms_kernel(
                 mates = (information[i, 0], information[i, 1], information[i, 2])
                 x, y, theta = poses[b, c, i, 0], poses[b, c, i, 1], poses[b, c, i, 2]
                 terms = _stage_values(b, i, x, y, theta, mates, stage)
-                for k in range(6):
+                for k in range(7):
                     out[b, c, i - first, k] = terms[k]
 
 
@@ -352,4 +375,5 @@ def _total_cost_kernel(
                 terms = _stage_values(b, i, x, y, theta, mates, stage)
                 for k in range(6):
                     total += weights[b, k] * terms[k]
+                total += weights[b, 0] * stage.information_balance * terms[6]
             out[b, c] = total + weights[b, 6] * effort_value(controls[b, c], previous_command[b])

@@ -200,3 +200,51 @@ def test_tuned_cost_params_pass_through(layout, make_observation):
     doubled = NMPFC(NMPFCConfig(cost=CostParams(weight_distance=2 * 918.0)), layout)
     # Distance gap 1 m at each of the 7 steps, weight 918 per metre.
     assert doubled.cost(observation, np.zeros((2, 3))) == pytest.approx(default + 7 * 918.0)
+
+
+def test_a_slow_target_is_taken_as_still(layout, make_observation):
+    controller = NMPFC(NMPFCConfig(), layout)
+    controls = np.array([[0.5, 0.2, 0.1], [0.5, 0.2, 0.1]])
+    still = controller.cost(make_observation(target=(2.0, 0.5)), controls)
+    slow = controller.cost(
+        make_observation(target=(2.0, 0.5), target_velocity=(0.2, 0.0)), controls
+    )
+    fast = controller.cost(
+        make_observation(target=(2.0, 0.5), target_velocity=(0.5, 0.0)), controls
+    )
+    assert slow == still
+    assert fast != still
+
+
+def test_a_new_track_is_taken_as_still_until_it_settles(layout, make_observation):
+    # At rest in a perpendicular pair, unless the target moves.
+    moving = make_observation(target=(1.0, 0.0), target_velocity=(0.6, 0.0), mates=[(1.0, -1.0)])
+    still = make_observation(target=(1.0, 0.0), mates=[(1.0, -1.0)])
+    controller = NMPFC(NMPFCConfig(), layout)
+    reference = NMPFC(NMPFCConfig(), layout)
+    steps = round(controller.config.track_settle_s / controller.config.control_period_s)
+    for _ in range(steps):
+        action, _ = controller.predict(moving)
+        expected, _ = reference.predict(still)
+        np.testing.assert_array_equal(action, expected)
+    settled, _ = controller.predict(moving)
+    assert not np.array_equal(settled, reference.predict(still)[0])
+
+
+def test_the_estimate_of_a_still_target_is_smoothed(layout, make_observation):
+    # The estimate jumps 5 cm once: an unsmoothed controller answers it in full, the smoothed
+    # one by the filter's share of it.
+    def seen_at(x):
+        return make_observation(target=(x, 0.0), mates=[(1.0, -1.0)])
+
+    smoothed = NMPFC(NMPFCConfig(), layout)
+    raw = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), layout)
+    fresh = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), layout)
+    for controller in (smoothed, raw, fresh):
+        for _ in range(50):
+            controller.predict(seen_at(1.0))
+    config = smoothed.config
+    alpha = config.control_period_s / (config.still_target_smoothing_s + config.control_period_s)
+    answer, _ = smoothed.predict(seen_at(1.05))
+    np.testing.assert_allclose(answer, fresh.predict(seen_at(1.0 + 0.05 * alpha))[0], atol=1e-6)
+    assert not np.allclose(raw.predict(seen_at(1.05))[0], answer, atol=1e-3)

@@ -65,10 +65,27 @@ def test_covariance_term_with_a_perpendicular_mate(controller, make_observation)
     assert terms["C"] == pytest.approx(NP * merged_det / (sr * st) ** 2)
 
 
+def test_information_balance_is_one_minus_the_covariance_efficiency(controller, make_observation):
+    # Alone, a robot's information is unbalanced by (q - p) / (p + q) = 3/5 (st = sr / 2).
+    alone = _terms(controller, make_observation(target=(2.0, 0.0)))
+    assert alone["I"] == pytest.approx(NP * 0.36)
+    # A perpendicular mate balances it; one on the same line of sight does not help.
+    perpendicular = _terms(controller, make_observation(target=(1.0, 0.0), mates=[(1.0, -1.0)]))
+    assert perpendicular["I"] == pytest.approx(0.0, abs=1e-12)
+    opposite = _terms(controller, make_observation(target=(1.0, 0.0), mates=[(2.0, 0.0)]))
+    assert opposite["I"] == pytest.approx(NP * 0.36)
+    # Three robots 60 degrees apart on the ring, from the first one's view.
+    angles = np.radians([180.0, 240.0, 300.0])
+    target = np.array([1.0, 0.0])
+    mates = [tuple(target + (np.cos(a), np.sin(a))) for a in angles[1:]]
+    balanced = _terms(controller, make_observation(target=tuple(target), mates=mates))
+    assert balanced["I"] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_position_term_follows_the_target_velocity(controller, make_observation):
     still = _terms(controller, make_observation(target=(2.0, 0.0)))
     assert still["P"] == 0.0
-    p_val = controller.config.cost.position_coefficient
+    p_val = controller.config.expert_cost.position_coefficient
     # Target ahead moving away along +x at 0.5 m/s: p_hat . v_hat = 1 at every step.
     away = _terms(controller, make_observation(target=(2.0, 0.0), target_velocity=(0.5, 0.0)))
     assert away["P"] == pytest.approx(NP * abs(p_val + 1.0))
@@ -121,9 +138,11 @@ def test_total_cost_is_the_weighted_sum(controller, make_observation):
     )
     # Heading off by pi/2 everywhere, distance gap 1, mate and wall penalties 0.4 each.
     c = ((0.10 * 0.05) / (0.06 * 0.03)) ** 2
-    info = _terms(controller, observation)["C"] / NP
+    terms = _terms(controller, observation)
+    info, imbalance = terms["C"] / NP, terms["I"] / NP
     assert info < c  # the mate's information lowers it; the exact value is tested above
-    stage = 505 * info + 918 * 1.0 + 297 * math.pi / 2 + 500 * 0.4 + 500 * 0.4
+    kappa = controller.config.information_balance
+    stage = 505 * (info + kappa * imbalance) + 918 * 1.0 + 297 * math.pi / 2 + 500 * 0.4 + 500 * 0.4
     expected = NP * stage + 5 * 0.3
     assert controller.cost(observation, STOP) == pytest.approx(expected)
 
@@ -133,10 +152,12 @@ def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_ob
     # Clearance 0.4 - 0.05 - 0.25 = 0.1 m, inside the 0.2 m obstacle protection zone.
     observation = make_observation(target=(2.0, 0.0), capsules=[(-0.4, -1.0, -0.4, 1.0, 0.05)])
     terms = _terms(controller, observation)
-    expected = NP * (0.1 * (505 * terms["C"] / NP + 918 * 1.0) + 5000 * (1 - 0.1 / 0.5))
+    # The information balance is part of C: the zone cuts it with C.
+    covariance = (terms["C"] + controller.config.information_balance * terms["I"]) / NP
+    expected = NP * (0.1 * (505 * covariance + 918 * 1.0) + 5000 * (1 - 0.1 / 0.5))
     assert controller.cost(observation, STOP) == pytest.approx(expected)
     without = NMPFC(NMPFCConfig(cost=CostParams(protection_zones=False)), layout)
-    nominal = NP * (505 * terms["C"] / NP + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
+    nominal = NP * (505 * covariance + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
     assert without.cost(observation, STOP) == pytest.approx(nominal)
 
 
