@@ -11,6 +11,11 @@ Prints, on synthetic states (random poses, targets, mates, walls and discs):
   episodes of the navigation scenarios (median and p95 over every robot-step, and over the
   steps that need a field).
 
+and on states recorded in closed loop (the expert driving the env, every ``--every`` steps of one
+episode of paper_wall, open_field, moving_target and team_of_n with N = 4, each robot's
+observation with the warm start it had): the solve time and the same quality ratio. Closed-loop
+states are what the expert meets, mostly near an equilibrium, where synthetic states flatter it.
+
 Targets are printed next to the figures and never asserted. Run:
 ``.venv/bin/python benchmarks/bench_nmpfc.py [--states 200] [--quality-states 30]``.
 """
@@ -29,17 +34,32 @@ from scipy.optimize import minimize
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
+<<<<<<< HEAD
 from controllers.planning import build_fields
 from envs import target_tracking_v0
+=======
+from envs import get_scenario, target_tracking_v0
+>>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
 
+CLOSED_LOOP_SCENARIOS: tuple[tuple[str, int | None], ...] = (
+    ("paper_wall", None),
+    ("open_field", None),
+    ("moving_target", None),
+    ("team_of_n", 4),
+)
+
 TARGET_MEDIAN_MS = 1.0
 TARGET_SOLVES_PER_S = 5000.0
 TARGET_QUALITY_RATIO = 1.01
+<<<<<<< HEAD
 TARGET_PLANNER_MS = 0.3
 PLANNER_SCENARIOS = ("paper_wall", "u_trap", "l_corner", "door", "lost_ball")
+=======
+TARGET_CLOSED_LOOP_WORST = 1.05
+>>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
 
 
 @dataclass(frozen=True)
@@ -54,6 +74,11 @@ class Figures:
     quality_mean_ratio: float
     quality_max_ratio: float
     reference_ms: float
+    closed_loop_states: int
+    closed_loop_median_ms: float
+    closed_loop_p95_ms: float
+    closed_loop_mean_ratio: float
+    closed_loop_max_ratio: float
 
 
 def synthetic_observations(
@@ -117,7 +142,7 @@ def _timed_ms(call: Callable[[Any], object], items: Sequence[Any]) -> NDArray[np
 
 
 def reference_cost(
-    controller: NMPFC, observation: NDArray[np.float32], starts: int, seed: int
+    controller: NMPFC, observation: NDArray[np.floating], starts: int, seed: int
 ) -> float:
     """Best L-BFGS-B cost over ``starts`` random starts on ``controller.cost``.
 
@@ -149,7 +174,97 @@ def reference_cost(
     return best
 
 
-def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
+@dataclass(frozen=True)
+class ClosedLoopState:
+    """One robot's solve as the expert met it in an episode."""
+
+    scenario: str
+    observation: NDArray[np.float64]
+    """The observation the solver saw (after the controller's target smoothing)."""
+    warm_start: NDArray[np.float64] | None
+    """``(Nc, 3)`` the warm start it had (None: cold)."""
+    still_target: bool
+    """Whether the controller took the target as still."""
+
+
+def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> list[ClosedLoopState]:
+    """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario."""
+    out: list[ClosedLoopState] = []
+    for name, n_robots in CLOSED_LOOP_SCENARIOS:
+        options: dict[str, Any] = {"start_jitter_m": 0.3, "time_limit_s": time_limit_s}
+        if n_robots is not None:
+            options["n_robots"] = n_robots
+        env = target_tracking_v0.parallel_env(scenario=get_scenario(name, **options))
+        controllers = {a: NMPFC.from_env(env) for a in env.possible_agents}
+        recorded: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, bool]] = []
+        for controller in controllers.values():
+            solve_batch = controller.solve_batch
+
+            def recording(
+                observations: Any,
+                warm_starts: Any = None,
+                still_target: Any = None,
+                solve_batch: Any = solve_batch,
+                recorded: list[Any] = recorded,
+            ) -> Any:
+                recorded.append(
+                    (
+                        np.array(observations[0], dtype=np.float64),
+                        None if warm_starts is None else np.array(warm_starts[0]),
+                        bool(still_target is not None and still_target[0]),
+                    )
+                )
+                return solve_batch(observations, warm_starts, still_target)
+
+            controller.solve_batch = recording  # type: ignore[method-assign]
+        observations, _ = env.reset(seed=seed)
+        step = 0
+        while env.agents:
+            recorded.clear()
+            actions = {a: controllers[a].predict(observations[a])[0] for a in env.agents}
+            if step % every == every - 1:
+                out.extend(ClosedLoopState(name, *entry) for entry in recorded)
+            observations, *_ = env.step(actions)
+            step += 1
+    return out
+
+
+def closed_loop_quality(
+    controller: NMPFC, states: Sequence[ClosedLoopState], references: Sequence[float]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Solve time (ms) and cost over the reference of each closed-loop state."""
+    times, ratios = np.empty(len(states)), np.empty(len(states))
+    for i, state in enumerate(states):
+        warm = None if state.warm_start is None else state.warm_start[None]
+        start = time.perf_counter()
+        result = controller.solve_batch(
+            state.observation[None], warm, np.array([state.still_target])
+        )
+        times[i] = (time.perf_counter() - start) * 1e3
+        ratios[i] = result.cost[0] / references[i]
+    return times, ratios
+
+
+def closed_loop_references(
+    controller: NMPFC, states: Sequence[ClosedLoopState], seed: int
+) -> list[float]:
+    """Best of 20 L-BFGS-B starts on each state's cost (the solver's target, as it saw it)."""
+    return [
+        reference_cost(controller, _still_as_seen(controller, state), starts=20, seed=seed + i)
+        for i, state in enumerate(states)
+    ]
+
+
+def _still_as_seen(controller: NMPFC, state: ClosedLoopState) -> NDArray[np.float64]:
+    """The state's observation with the target velocity zeroed if the solver took it as still
+    (``NMPFC.cost`` applies only the speed gate)."""
+    observation = state.observation.copy()
+    if state.still_target:
+        observation[controller.layout.slices["target_velocity"]] = 0.0
+    return observation
+
+
+def run(states: int, quality_states: int, batch: int, seed: int, every: int = 25) -> Figures:
     """Measure every figure on fresh synthetic states."""
     layout = ObservationLayout(max_team_size=8, max_obstacles=8)
     controller = NMPFC(NMPFCConfig(), layout)
@@ -177,6 +292,11 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
         reference = reference_cost(controller, observation, starts=20, seed=seed + i)
         reference_times.append((time.perf_counter() - start) * 1e3)
         ratios.append(ours / reference)
+
+    loop_states = closed_loop_states(every, seed)
+    env_controller = NMPFC.from_env(target_tracking_v0.parallel_env(scenario="paper_wall"))
+    references = closed_loop_references(env_controller, loop_states, seed)
+    loop_times, loop_ratios = closed_loop_quality(env_controller, loop_states, references)
     return Figures(
         cold_median_ms=float(np.median(cold)),
         cold_p95_ms=float(np.percentile(cold, 95)),
@@ -186,6 +306,11 @@ def run(states: int, quality_states: int, batch: int, seed: int) -> Figures:
         quality_mean_ratio=float(np.mean(ratios)),
         quality_max_ratio=float(np.max(ratios)),
         reference_ms=float(np.median(reference_times)),
+        closed_loop_states=len(loop_states),
+        closed_loop_median_ms=float(np.median(loop_times)),
+        closed_loop_p95_ms=float(np.percentile(loop_times, 95)),
+        closed_loop_mean_ratio=float(np.mean(loop_ratios)),
+        closed_loop_max_ratio=float(np.max(loop_ratios)),
     )
 
 
@@ -226,6 +351,7 @@ def planner_times(
 
 
 def main(args: argparse.Namespace) -> Figures:
+<<<<<<< HEAD
     if args.planner_episodes_seed is not None:
         times, built = planner_times(PLANNER_SCENARIOS, args.planner_episodes_seed)
         print(
@@ -236,6 +362,9 @@ def main(args: argparse.Namespace) -> Figures:
             f"{np.median(times[built]):.3f} ms, p95 {np.percentile(times[built], 95):.3f} ms"
         )
     figures = run(args.states, args.quality_states, args.batch, args.seed)
+=======
+    figures = run(args.states, args.quality_states, args.batch, args.seed, args.every)
+>>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
     print(
         f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
         f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)"
@@ -254,6 +383,13 @@ def main(args: argparse.Namespace) -> Figures:
         f"(target mean <= {TARGET_QUALITY_RATIO}); reference {figures.reference_ms:.0f} ms "
         "per state (median)"
     )
+    print(
+        f"closed loop, {figures.closed_loop_states} states: solve median "
+        f"{figures.closed_loop_median_ms:.2f} ms, p95 {figures.closed_loop_p95_ms:.2f} ms; cost "
+        f"ratio mean {figures.closed_loop_mean_ratio:.4f}, worst "
+        f"{figures.closed_loop_max_ratio:.4f} vs L-BFGS-B x 20 starts (target mean <= "
+        f"{TARGET_QUALITY_RATIO}, worst <= {TARGET_CLOSED_LOOP_WORST})"
+    )
     return figures
 
 
@@ -263,10 +399,14 @@ if __name__ == "__main__":
     parser.add_argument("--quality-states", type=int, default=30)
     parser.add_argument("--batch", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
+<<<<<<< HEAD
     parser.add_argument(
         "--planner-episodes-seed",
         type=int,
         default=500_000_000,
         help="reset seed of the planner's closed-loop episodes (one per scenario)",
     )
+=======
+    parser.add_argument("--every", type=int, default=25, help="closed-loop state every N steps")
+>>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
     main(parser.parse_args())
