@@ -34,12 +34,8 @@ from scipy.optimize import minimize
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
-<<<<<<< HEAD
 from controllers.planning import build_fields
-from envs import target_tracking_v0
-=======
 from envs import get_scenario, target_tracking_v0
->>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
@@ -54,12 +50,9 @@ CLOSED_LOOP_SCENARIOS: tuple[tuple[str, int | None], ...] = (
 TARGET_MEDIAN_MS = 1.0
 TARGET_SOLVES_PER_S = 5000.0
 TARGET_QUALITY_RATIO = 1.01
-<<<<<<< HEAD
 TARGET_PLANNER_MS = 0.3
 PLANNER_SCENARIOS = ("paper_wall", "u_trap", "l_corner", "door", "lost_ball")
-=======
 TARGET_CLOSED_LOOP_WORST = 1.05
->>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
 
 
 @dataclass(frozen=True)
@@ -203,6 +196,7 @@ def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> lis
             def recording(
                 observations: Any,
                 warm_starts: Any = None,
+                search: Any = None,
                 still_target: Any = None,
                 solve_batch: Any = solve_batch,
                 recorded: list[Any] = recorded,
@@ -214,7 +208,9 @@ def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> lis
                         bool(still_target is not None and still_target[0]),
                     )
                 )
-                return solve_batch(observations, warm_starts, still_target)
+                return solve_batch(
+                    observations, warm_starts, search=search, still_target=still_target
+                )
 
             controller.solve_batch = recording  # type: ignore[method-assign]
         observations, _ = env.reset(seed=seed)
@@ -238,7 +234,7 @@ def closed_loop_quality(
         warm = None if state.warm_start is None else state.warm_start[None]
         start = time.perf_counter()
         result = controller.solve_batch(
-            state.observation[None], warm, np.array([state.still_target])
+            state.observation[None], warm, still_target=np.array([state.still_target])
         )
         times[i] = (time.perf_counter() - start) * 1e3
         ratios[i] = result.cost[0] / references[i]
@@ -351,7 +347,6 @@ def planner_times(
 
 
 def main(args: argparse.Namespace) -> Figures:
-<<<<<<< HEAD
     if args.planner_episodes_seed is not None:
         times, built = planner_times(PLANNER_SCENARIOS, args.planner_episodes_seed)
         print(
@@ -361,10 +356,7 @@ def main(args: argparse.Namespace) -> Figures:
             f"a field is built on {built.mean():.0%} of them: median "
             f"{np.median(times[built]):.3f} ms, p95 {np.percentile(times[built], 95):.3f} ms"
         )
-    figures = run(args.states, args.quality_states, args.batch, args.seed)
-=======
     figures = run(args.states, args.quality_states, args.batch, args.seed, args.every)
->>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
     print(
         f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
         f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)"
@@ -399,14 +391,11 @@ if __name__ == "__main__":
     parser.add_argument("--quality-states", type=int, default=30)
     parser.add_argument("--batch", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
-<<<<<<< HEAD
     parser.add_argument(
         "--planner-episodes-seed",
         type=int,
         default=500_000_000,
         help="reset seed of the planner's closed-loop episodes (one per scenario)",
     )
-=======
     parser.add_argument("--every", type=int, default=25, help="closed-loop state every N steps")
->>>>>>> d32c1417 (bench_nmpfc: solve time and quality on states recorded in closed loop (paper_wall, open_field, moving_target, team of 4); ablation: --n-robots, --forms, --no-paper-cost for a case where the protection zones trigger; expert_table rows for the moving-ball family)
     main(parser.parse_args())

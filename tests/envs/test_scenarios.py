@@ -414,3 +414,30 @@ def test_a_maze_scenario_round_trips_through_json(tmp_path):
     data["random_maze"]["rows"] = "two"
     with pytest.raises(ValueError, match="RandomMaze.rows"):
         Scenario.from_dict(data)
+
+
+def test_the_random_walk_ball_stays_in_its_box_at_up_to_its_speed(make_env, actions_for):
+    scenario = get_scenario("ball_random_walk", n_robots=2)
+    motion = scenario.target_motion
+    env, _, _ = make_env(scenario, seed=5)
+    box = np.asarray(motion.bounce_half_extent_m)
+    positions, speeds = [], []
+    for _ in range(500):
+        env.step(actions_for(env))
+        positions.append(env.world.target_xy.copy())
+        speeds.append(float(np.hypot(*env.world.target_velocity)))
+    # A bounce turns the ball round at the edge, within one period of travel past it.
+    overshoot = motion.max_speed_mps * env.config.control_period_s
+    assert np.all(np.abs(positions) <= box + overshoot + 1e-6)
+    assert np.max(np.abs(positions), axis=0).min() > 0.5 * box.min()
+    assert max(speeds) <= motion.max_speed_mps + 1e-6
+    assert np.mean(speeds) > 0.3
+
+
+def test_the_moving_ball_family_takes_teams_of_two_to_four():
+    for name in ("ball_waypoints", "ball_random_walk"):
+        assert [get_scenario(name, n_robots=n).n_robots for n in (2, 3, 4)] == [2, 3, 4]
+        with pytest.raises(ValueError, match="n_robots"):
+            get_scenario(name, n_robots=5)
+    with pytest.raises(ValueError, match="bounce_half_extent_m"):
+        TargetMotion(kind="random_walk", bounce_half_extent_m=(1.0, 0.0))

@@ -49,8 +49,6 @@ def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
 
 
 def test_the_expert_reaches_its_goal_in_open_field():
-    # The README's open_field row (seeds 1000..1019, 0.3 m jitter) has 75% success; of its
-    # first five seeds four converge (1003 stalls short of the ideal spread).
     result = evaluate(
         EvaluateArgs(
             policy="nmpfc",
@@ -62,9 +60,29 @@ def test_the_expert_reaches_its_goal_in_open_field():
             progress=False,
         )
     )
-    assert result["success_rate"] >= 0.8, result
+    assert result["success_rate"] == 1.0, result["missed"]
     assert result["episodes_with_contact"] == 0
     assert result["time_to_converge_s"]["median"] < 6.0
+    # Standing still around the still ball once there.
+    assert result["path_at_rest_m"]["max"] < 0.5
+
+
+def test_the_expert_follows_a_moving_ball():
+    result = evaluate(
+        EvaluateArgs(
+            policy="nmpfc",
+            scenario="ball_waypoints",
+            n_robots=2,
+            episodes=3,
+            seed=1000,
+            start_jitter_m=0.3,
+            time_limit_s=12.0,
+            progress=False,
+        )
+    )
+    assert result["success_rate"] == 1.0, result["missed"]
+    assert result["episodes_with_contact"] == 0
+    assert result["cov_efficiency"]["mean"] >= 0.9
 
 
 def test_zero_policy_never_converges_on_paper_wall():
