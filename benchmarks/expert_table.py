@@ -114,6 +114,14 @@ def main(args: Args) -> list[dict[str, Any]]:
             results.append(result)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "expert_table.json").write_text(json.dumps(results, indent=2) + "\n")
+    table = markdown_table(results)
+    (args.out / "expert_table.md").write_text(table)
+    print(table)
+    return results
+
+
+def markdown_table(results: list[dict[str, Any]]) -> str:
+    """The rows of :func:`main` (or of several of its JSON files) as a markdown table."""
     lines = [
         "| policy | scenario | episodes | success | episodes with contact | converge median (s) "
         "| cov. efficiency mean / min after conv. | criterion held, last 5 s | distance error (m) "
@@ -133,10 +141,7 @@ def main(args: Args) -> list[dict[str, Any]]:
             f"{_fmt(r['action_time_ms']['median'])} / {_fmt(r['action_time_ms']['p95'])} | "
             f"{_failures(r)} |"
         )
-    table = "\n".join(lines) + "\n"
-    (args.out / "expert_table.md").write_text(table)
-    print(table)
-    return results
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
