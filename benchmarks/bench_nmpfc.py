@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
-from envs import get_scenario, target_tracking_v0
+from envs import target_tracking_v0
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
