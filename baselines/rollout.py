@@ -48,16 +48,28 @@ class ExpertLabeller:
         self.expert = expert
         shape = (n_streams, expert.config.control_horizon, 3)
         self._warm_starts = np.full(shape, np.nan)
+        self._track_age_s = np.zeros(n_streams)
+        self._smoothed_target = np.full((n_streams, 2), np.nan)
 
     def reset(self) -> None:
         """Every stream starts cold (new episodes)."""
         self._warm_starts[:] = np.nan
+        self._track_age_s[:] = 0.0
+        self._smoothed_target[:] = np.nan
 
     def label(
         self, streams: NDArray[np.intp], observations: NDArray[np.float32]
     ) -> NDArray[np.float32]:
         """Expert actions ``(B, 3)`` for one observation ``(B, size)`` of each of ``streams``."""
-        result = self.expert.solve_batch(observations, self._warm_starts[streams])
+        observations, still, age, smoothed = self.expert.still_target(
+            observations, self._track_age_s[streams], self._smoothed_target[streams]
+        )
+        self._track_age_s[streams] = age
+        if smoothed is not None:
+            self._smoothed_target[streams] = smoothed
+        result = self.expert.solve_batch(
+            observations, self._warm_starts[streams], still_target=still
+        )
         # As NMPFC.predict: after a safe stop there is no plan worth continuing.
         planned = np.array([status == STATUS_OK for status in result.status])
         self._warm_starts[streams] = np.where(

@@ -433,15 +433,10 @@ class NMPFC:
         age = np.where(fresh, 0.0, age)
         if smoothed is not None:
             smoothed = np.where(fresh[:, None], np.nan, smoothed)
-        known = np.asarray(batch[:, self._target_known] > 0.5).reshape(-1)
-        velocity = np.asarray(batch[:, self._target_velocity], dtype=np.float64)
-        still = known & (
-            (age < self.config.track_settle_s)
-            | (np.hypot(velocity[:, 0], velocity[:, 1]) < self.config.target_speed_gate_mps)
-        )
-        self._track_age_s = np.where(known, age + self.config.control_period_s, 0.0)
         search = self._search_goals(batch, fresh)
-        batch = self._smooth_still_target(batch, still, smoothed)
+        batch, still, self._track_age_s, self._smoothed_target = self.still_target(
+            batch, age, smoothed
+        )
         result = self.solve_batch(batch, warm, search=search, still_target=still)
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
         planned = np.array([status in (STATUS_OK, STATUS_SEARCH) for status in result.status])
@@ -574,17 +569,36 @@ class NMPFC:
         out[rows, slices["target_known"]] = 1.0
         return out
 
-    def _smooth_still_target(
+    def still_target(
         self,
         batch: NDArray[np.floating],
-        still: NDArray[np.bool_],
+        track_age_s: NDArray[np.float64],
         smoothed: NDArray[np.float64] | None,
-    ) -> NDArray[np.floating]:
-        """``batch`` with the target position of still rows low-passed in the world frame;
-        keeps the filter state. Rows whose target moves (or is unknown) restart the filter."""
+    ) -> tuple[
+        NDArray[np.floating], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64] | None
+    ]:
+        """The still-target logic of :meth:`predict`, for callers that keep its memory.
+
+        Args:
+            batch: observations ``(B, size)``.
+            track_age_s: ``(B,)`` how long each row's track has been known before this call (s).
+            smoothed: ``(B, 2)`` the low-passed world position of each row's target (NaN or
+                None: none yet).
+
+        Returns:
+            The observations with still rows' target position smoothed, which rows are taken
+            as still, and the track ages and smoothed positions to pass next time.
+        """
+        known = np.asarray(batch[:, self._target_known] > 0.5).reshape(-1)
+        velocity = np.asarray(batch[:, self._target_velocity], dtype=np.float64)
+        still = known & (
+            (track_age_s < self.config.track_settle_s)
+            | (np.hypot(velocity[:, 0], velocity[:, 1]) < self.config.target_speed_gate_mps)
+        )
+        next_age = np.where(known, track_age_s + self.config.control_period_s, 0.0)
         time_constant = self.config.still_target_smoothing_s
         if time_constant <= 0.0:
-            return batch
+            return batch, still, next_age, smoothed
         own = np.asarray(batch[:, self._self_position], dtype=np.float64)
         target = own + np.asarray(batch[:, self._target_position], dtype=np.float64)
         if smoothed is None:
@@ -592,12 +606,11 @@ class NMPFC:
         alpha = self.config.control_period_s / (time_constant + self.config.control_period_s)
         restart = ~still[:, None] | ~np.isfinite(smoothed)
         smoothed = np.where(restart, target, smoothed + alpha * (target - smoothed))
-        self._smoothed_target = smoothed
         if not still.any():
-            return batch
+            return batch, still, next_age, smoothed
         out = np.array(batch, copy=True)
         out[still, self._target_position] = (smoothed - own)[still]
-        return out
+        return out, still, next_age, smoothed
 
     def _gate_target_velocity(
         self, observations: NDArray[np.floating], still_target: NDArray[np.bool_] | None
