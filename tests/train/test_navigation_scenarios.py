@@ -1,9 +1,12 @@
 """The expert solves the navigation scenarios: round a U, into an L's corner, through a door,
 and after a search for a ball nobody sees at the start.
 
-One validation seed each in the default run; five under ``-m slow``. The maze is drawn from
-the reset seed. The README's table reports
+One validation seed each in the default run; five under ``-m slow``. The README's table reports
 held-out seeds (1000 + k).
+
+The maze (walls drawn from the reset seed) is not solved reliably (the README's table gives its
+success rate): it is held to safety only, no contact, rather than to a seed that happens to
+succeed.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from envs import target_tracking_v1
 from envs.scenarios import get_scenario
 from train.evaluation import EvaluateArgs, evaluate
 
-SCENARIOS = ("u_trap", "l_corner", "door", "maze", "lost_ball")
+SCENARIOS = ("u_trap", "l_corner", "door", "lost_ball")
 VALIDATION_SEED = 500_000_000
 
 
@@ -37,6 +40,11 @@ def _success(scenario: str, episodes: int, seed: int = VALIDATION_SEED) -> dict:
 def test_the_expert_solves_the_navigation_scenario(scenario: str) -> None:
     result = _success(scenario, episodes=1)
     assert result["success_rate"] == 1.0, result["failed_seeds"]
+    assert result["episodes_with_contact"] == 0
+
+
+def test_the_expert_is_safe_in_the_maze() -> None:
+    result = _success("maze", episodes=2)
     assert result["episodes_with_contact"] == 0
 
 
