@@ -1,11 +1,11 @@
 """How the command lines report a mistake in what the user gave them: one line, exit status 2.
 
-A ``ValueError`` or ``FileNotFoundError`` that reaches the top of a command comes from its input
-(an option, a scenario file, a policy file, an output path): every check in the library raises
-one of them with a message naming the field or the path. The user gets that message on one line
-of stderr and exit status 2 (the status argparse and tyro use for bad arguments); ``--debug``
-anywhere on the command line shows the traceback instead. Any other exception is a bug and keeps
-its traceback.
+A ``ValueError``, ``FileNotFoundError`` or ``FileExistsError`` that reaches the top of a command
+comes from its input (an option, a scenario file, a policy file, an output path): every check in
+the library raises one of them with a message naming the field or the path. The user gets that
+message on one line of stderr and exit status 2 (the status argparse and tyro use for bad
+arguments); ``--debug`` anywhere on the command line shows the traceback instead. Any other
+exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def input_errors_reported(debug: bool) -> Iterator[None]:
     """
     try:
         yield
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, FileExistsError) as error:
         if debug:
             raise
         message = " ".join(str(error).split()) or type(error).__name__

@@ -13,6 +13,7 @@ from envs import get_scenario
 from train.__main__ import main
 from train.benchmark import BenchmarkArgs, benchmark
 from train.demo import DemoArgs, demo
+from train.errors import input_errors_reported
 from train.evaluation import EvaluateArgs, evaluate
 
 QUICK = {"policy": "zero", "time_limit_s": 0.2, "episodes": 1, "progress": False}
@@ -46,6 +47,23 @@ def test_an_input_error_is_one_line_on_stderr_and_exit_status_2(capsys, argv, me
 def test_debug_shows_the_exception_instead(capsys):
     with pytest.raises(FileNotFoundError, match="no policy file"):
         main(["evaluate", "--policy", "runs/missing.pt", "--debug"])
+
+
+@pytest.mark.parametrize(
+    "error",
+    [ValueError("a"), FileNotFoundError("a"), FileExistsError("a exists: choose another out")],
+)
+def test_every_input_error_kind_is_one_line(capsys, error):
+    # FileExistsError: an output that exists and may not be replaced (rllib_ppo's --out).
+    with pytest.raises(SystemExit) as exit_, input_errors_reported(debug=False):
+        raise error
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_bug_keeps_its_traceback():
+    with pytest.raises(KeyError), input_errors_reported(debug=False):
+        raise KeyError("bug")
 
 
 @pytest.mark.parametrize("kind", ["zip", "rllib_directory"])
