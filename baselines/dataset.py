@@ -40,7 +40,7 @@ from typing import BinaryIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from envs.cost_terms import TERM_KEYS
+from envs.cost import TERM_KEYS
 from envs.files import replace_atomically
 from envs.layout import ObservationLayout
 

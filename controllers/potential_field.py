@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import PlannerConfig, build_fields
 from controllers.protocol import ACTION_SIZE
-from envs.cost_terms import mate_clearance
+from envs.cost import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout

@@ -33,7 +33,7 @@ from envs.config import (
     SensorConfig,
     TargetConfig,
 )
-from envs.cost_terms import AVOIDANCE_FORMS, TERM_KEYS, CostParams
+from envs.cost import AVOIDANCE_FORMS, TERM_KEYS, CostParams
 from envs.env import CONTACT_INFO_KEYS, COST_INFO_KEYS, INFO_KEYS, TargetTrackingEnv
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout

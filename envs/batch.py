@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from envs.cost_terms import team_weighted_terms
+from envs.cost import team_weighted_terms
 from envs.cte import _predict_and_fuse
 from envs.layout import fill_observations
 from envs.rtdb import _deliver

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from envs.cost_terms import CostParams
+from envs.cost import CostParams
 from envs.kinematics import OmniModel
 from envs.sensing import NoiseModel
 from envs.validation import is_real_number

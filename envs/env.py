@@ -49,7 +49,7 @@ obstacle_velocity     16     capsule velocity (m/s)
 
 ## Rewards
 Per robot, ``-(stage cost of eq. (1)) / cost_scale - contact_penalty * contacts``, the stage
-cost being the weighted terms C, D, Or, P, M, Ob, CE of :mod:`envs.cost_terms` evaluated at the
+cost being the weighted terms C, D, Or, P, M, Ob, CE of :mod:`envs.cost` evaluated at the
 true current state (with the protection-zone weights). ``infos[agent]["cost_C"]`` to
 ``["cost_CE"]`` give the weighted terms.
 
@@ -134,7 +134,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
-from envs.cost_terms import TERM_KEYS, team_constants, team_weighted_terms
+from envs.cost import TERM_KEYS, compile_cost, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
@@ -148,7 +148,7 @@ from envs.state import StateLayout
 MAX_PLACEMENT_TRIES = 200
 
 COST_INFO_KEYS: tuple[str, ...] = tuple(f"cost_{term}" for term in TERM_KEYS)
-"""Info keys of the weighted cost terms, in :data:`envs.cost_terms.TERM_KEYS` order."""
+"""Info keys of the weighted cost terms, in :data:`envs.cost.TERM_KEYS` order."""
 CONTACT_INFO_KEYS: tuple[str, ...] = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
 """Info keys of this step's contact counts, in :data:`envs.physics.CONTACT_KINDS` order."""
 INFO_KEYS: tuple[str, ...] = (
@@ -237,7 +237,7 @@ class TargetTrackingEnv(ParallelEnv):
             [[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp
         ).reshape(n, n - 1)
         cost, noise = config.reward.cost, config.sensor.noise
-        self._cost_constants = team_constants(cost, noise)
+        self._cost_constants = compile_cost(cost, noise)
         self._noise_coefficients = noise.coefficients
         self._single_robot_determinant = noise.single_robot_determinant(cost.desired_distance_m)
         self._renderer: Any = None

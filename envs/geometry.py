@@ -19,7 +19,7 @@ CAPSULE_WIDTH = 5
 """Floats per capsule: ax, ay, bx, by, radius."""
 
 
-# error_model="numpy" here and below, as in envs.cost_terms: inf or NaN instead of raising,
+# error_model="numpy" here and below, as in envs.cost.terms: inf or NaN instead of raising,
 # so callers' compiled code can inline these functions.
 @njit(cache=True, error_model="numpy")
 def point_capsule_clearance(

@@ -153,7 +153,7 @@ class OmniModel:
         return 2.0 * (np.asarray(command) - self.lower) / (self.upper - self.lower) - 1.0
 
 
-# error_model="numpy" here and below, as in envs.cost_terms: inf or NaN instead of raising,
+# error_model="numpy" here and below, as in envs.cost.terms: inf or NaN instead of raising,
 # so callers' compiled code can inline these functions.
 @njit(cache=True, error_model="numpy")
 def _clip(value: float, low: float, high: float) -> float:  # pragma: no cover - compiled

@@ -91,7 +91,7 @@ class NoiseModel:
         return float((radial * tangential) ** 2)
 
 
-# error_model="numpy", as in envs.cost_terms: inf or NaN instead of raising, so callers'
+# error_model="numpy", as in envs.cost.terms: inf or NaN instead of raising, so callers'
 # compiled code can inline this function.
 @njit(cache=True, error_model="numpy")
 def aligned_entries(

@@ -59,7 +59,7 @@ from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from envs.batch import perceive_and_score
 from envs.config import EnvConfig
-from envs.cost_terms import TERM_KEYS
+from envs.cost import TERM_KEYS
 from envs.cte import CooperativeTargetEstimator
 from envs.env import INFO_KEYS as INFO_KEYS  # the batched infos' keys: the single env's
 from envs.env import TargetTrackingEnv, draw_start

@@ -21,7 +21,7 @@ from typing import Any
 
 from controllers import NMPFC
 from envs import EnvConfig
-from envs.cost_terms import AVOIDANCE_FORMS, AvoidanceForm
+from envs.cost import AVOIDANCE_FORMS, AvoidanceForm
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, evaluate

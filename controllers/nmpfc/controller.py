@@ -34,7 +34,7 @@ from controllers.nmpfc.solver import BatchObjective, RpropSettings, irprop_minus
 from controllers.planning import PlannerConfig
 from controllers.search import SearchConfig, SearchMemory
 from envs.config import EnvConfig
-from envs.cost_terms import TERM_KEYS, CostParams
+from envs.cost import TERM_KEYS, CostParams
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
 from envs.scenario import Scenario

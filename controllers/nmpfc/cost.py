@@ -2,13 +2,16 @@
 
 ``J = sum_{i=N1..Np} sum_term w_term * term(k + i) + w_CE * CE(U(k) .. U(k + Nc - 1))``
 
-with every term computed by :mod:`envs.cost_terms` (the same code as the environment's reward)
-and the weights ``w`` switched by the protection zones from the clearances *now*
-(:func:`envs.cost_terms.protection_weights`). Evaluation is batched over ``B`` robots and ``C``
-candidate control sequences per robot in one compiled kernel that calls the terms' compiled
-forms (``envs.cost_terms.*_value``) state by state, so no temporaries are built per term. What
-does not depend on the candidate, the mates' share of the merged information, is summed once
-per robot and step.
+with every stage evaluated by :func:`envs.cost.stage_values`, the kernel of the environment's
+reward, and the weights ``w`` switched by the protection zones from the clearances *now*
+(:func:`envs.cost.switched_weights`). Evaluation is batched over ``B`` robots and ``C``
+candidate control sequences per robot in one compiled kernel that calls the stage kernel state
+by state, so no temporaries are built per term. What does not depend on the candidate, the
+mates' share of the merged information, is summed once per robot and step.
+
+The distance term is the expert's own reading: the geodesic distance of the robot's field
+(:mod:`controllers.planning`) where it has one, else the path through the detour point where
+the way is blocked (:mod:`controllers.nmpfc.model`), else the straight line as in the reward.
 
 Information balance (choice, the expert's addition, ``information_balance`` = kappa): the C term
 is ``lambda_a (C + kappa I)`` with ``I = |A|^2 / (T/2)^2`` of the merged information
@@ -33,24 +36,9 @@ from numpy.typing import NDArray
 from controllers.nmpfc.model import Scene
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
-from envs.cost_terms import (
-    TERM_KEYS,
-    CostParams,
-    avoidance_form_index,
-    avoidance_value,
-    covariance_value,
-    distance_value,
-    effort_term,
-    effort_value,
-    information_sum,
-    mate_clearance,
-    mate_clearance_value,
-    orientation_value,
-    position_value,
-    protection_weights,
-)
-from envs.geometry import point_capsule_clearance
-from envs.sensing import NoiseModel, aligned_entries
+from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
+from envs.cost.terms import distance_value, effort_value, information_sum, merged_entries
+from envs.sensing import NoiseModel
 
 STATE_KEYS: tuple[str, ...] = TERM_KEYS[:6]
 """The terms summed over the prediction horizon; the last key, CE, is summed over Nc."""
@@ -58,8 +46,9 @@ INFORMATION_KEY = "I"
 """:meth:`Objective.stage_terms` key of the information balance, weighted as part of C."""
 
 
-class StageInputs(NamedTuple):
-    """What the compiled stage terms read, for robot ``b`` at step ``i`` (see :class:`Scene`)."""
+class SceneArrays(NamedTuple):
+    """What the compiled objective reads of a :class:`Scene`, for robot ``b`` at step ``i``; the
+    parameters come from the cost record (:func:`envs.cost.compile_cost`)."""
 
     target_xy: NDArray[np.float64]
     """``(B, Np, 2)`` predicted target (m)."""
@@ -89,22 +78,25 @@ class StageInputs(NamedTuple):
     """``(B, K, 5)`` obstacles (m)."""
     capsule_mask: NDArray[np.bool_]
     """``(B, K)`` real obstacle slots."""
-    noise_coefficients: NDArray[np.float64]
-    """:attr:`NoiseModel.coefficients`."""
-    single_robot_determinant: float
-    """Normaliser of C: one robot's covariance determinant at ``D_val``."""
-    # The CostParams fields the terms read (avoidance_form as avoidance_form_index gives it) and
-    # the robot radius.
-    desired_distance_m: float
-    position_coefficient: float
-    static_target_speed_mps: float
-    mate_distance_m: float
-    obstacle_distance_m: float
-    avoidance_form: int
-    min_clearance_m: float
-    robot_radius_m: float
-    field_resolution_m: float
-    information_balance: float
+
+    @classmethod
+    def of(cls, scene: Scene) -> SceneArrays:
+        return cls(
+            scene.target_xy,
+            scene.target_velocity,
+            scene.blocked,
+            scene.attraction_anchor,
+            scene.detour_remaining_m,
+            scene.field_values,
+            scene.field_sees,
+            scene.field_origin,
+            scene.field_shape,
+            scene.field_status,
+            scene.mates_xy,
+            scene.mate_mask,
+            scene.capsules,
+            scene.capsule_mask,
+        )
 
 
 @dataclass(frozen=True)
@@ -124,14 +116,26 @@ class Objective:
     information_balance: float = 0.0
     """kappa: weight of the information balance ``I`` relative to C (see the module)."""
 
+    @cached_property
+    def cost_record(self) -> NDArray[np.void]:
+        """The parameters as the compiled kernels read them (:func:`envs.cost.compile_cost`)."""
+        return compile_cost(self.params, self.noise, self.information_balance)
+
     def weights(
         self, scene: Scene, obstacle_clearance_now: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """``(B, 7)`` weights in :data:`TERM_KEYS` order after the protection-zone switch."""
-        mates_now = mate_clearance(np.zeros((scene.size, 2)), scene.mates_now, self.robot_radius_m)
-        return protection_weights(
-            self.params, mates_now, scene.mate_mask, obstacle_clearance_now, scene.capsule_mask
+        out = np.empty((scene.size, len(TERM_KEYS)))
+        switched_weights(
+            self.cost_record,
+            scene.mates_now,
+            scene.mate_mask,
+            obstacle_clearance_now,
+            scene.capsule_mask,
+            self.robot_radius_m,
+            out,
         )
+        return out
 
     def relevant_obstacles(
         self, obstacle_clearance_now: NDArray[np.float64], reach_m: NDArray[np.float64]
@@ -145,45 +149,6 @@ class Objective:
         if self.params.avoidance_form == "inverse_square":
             return np.ones_like(obstacle_clearance_now, dtype=bool)
         return obstacle_clearance_now - reach_m[:, None] <= self.params.obstacle_distance_m
-
-    @cached_property
-    def _constants(self) -> tuple[NDArray[np.float64] | float | int, ...]:
-        """The scalar fields of :class:`StageInputs`, which do not change between scenes."""
-        params = self.params
-        return (
-            self.noise.coefficients,
-            self.noise.single_robot_determinant(params.desired_distance_m),
-            params.desired_distance_m,
-            params.position_coefficient,
-            params.static_target_speed_mps,
-            params.mate_distance_m,
-            params.obstacle_distance_m,
-            avoidance_form_index(params),
-            params.min_clearance_m,
-            self.robot_radius_m,
-            self.field_resolution_m,
-            self.information_balance,
-        )
-
-    def stage_inputs(self, scene: Scene) -> StageInputs:
-        """What the compiled kernels read about ``scene``."""
-        return StageInputs(
-            scene.target_xy,
-            scene.target_velocity,
-            scene.blocked,
-            scene.attraction_anchor,
-            scene.detour_remaining_m,
-            scene.field_values,
-            scene.field_sees,
-            scene.field_origin,
-            scene.field_shape,
-            scene.field_status,
-            scene.mates_xy,
-            scene.mate_mask,
-            scene.capsules,
-            scene.capsule_mask,
-            *self._constants,  # type: ignore[arg-type]
-        )
 
     def stage_terms(
         self, scene: Scene, poses: NDArray[np.float64]
@@ -199,12 +164,16 @@ class Objective:
         b, c, n = poses.shape[0], poses.shape[1], poses.shape[2] - first
         keys = (*STATE_KEYS, INFORMATION_KEY)
         terms = np.empty((b, c, n, len(keys)))
-        _stage_terms_kernel(poses, first, terms, *self.stage_inputs(scene))
+        _stage_terms_kernel(
+            poses,
+            first,
+            self.cost_record,
+            self.robot_radius_m,
+            self.field_resolution_m,
+            terms,
+            *SceneArrays.of(scene),
+        )
         return {key: terms[..., k] for k, key in enumerate(keys)}
-
-    def effort(self, scene: Scene, controls: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Unweighted CE ``(B, C)`` of controls ``(B, C, Nc, 3)``."""
-        return effort_term(controls, scene.previous_command[:, None, :])
 
     def evaluate(
         self,
@@ -228,127 +197,133 @@ class Objective:
             weights,
             scene.previous_command,
             self.prediction_start - 1,
+            self.cost_record,
+            self.robot_radius_m,
+            self.field_resolution_m,
             out,
-            *self.stage_inputs(scene),
+            *SceneArrays.of(scene),
         )
         return out
 
 
-# error_model="numpy" as in envs.cost_terms; the helpers are inlined by numba, since a call
-# would copy the large StageInputs tuple for every state.
+# Inlined by numba: a call would copy the SceneArrays tuple for every state.
 @njit(cache=True, error_model="numpy", inline="always")
-def _stage_values(
+def _stage_at(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
     b: int,
     i: int,
     x: float,
     y: float,
     theta: float,
     mates_information: tuple[float, float, float],
-    stage: StageInputs,
+    scene: SceneArrays,
+    capsule_clearance: NDArray[np.float64],
 ) -> tuple[float, float, float, float, float, float, float]:  # pragma: no cover - compiled
     """C, D, Or, P, M, Ob and I of robot ``b`` at pose ``(x, y, theta)`` at step ``i``, given
     the mates' information then (:func:`_mates_information`)."""
-    dx, dy = stage.target_xy[b, i, 0] - x, stage.target_xy[b, i, 1] - y
-    covariance = covariance_value(
-        dx, dy, mates_information, stage.noise_coefficients, stage.single_robot_determinant
-    )
-    own_xx, own_xy, own_yy = aligned_entries(dx, dy, stage.noise_coefficients, True)
-    xx, xy, yy = (
-        mates_information[0] + own_xx,
-        mates_information[1] + own_xy,
-        mates_information[2] + own_yy,
-    )
-    imbalance = ((xx - yy) * (xx - yy) + 4.0 * xy * xy) / ((xx + yy) * (xx + yy))
-
-    if stage.field_status[b] == PLAN_OK:
+    target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
+    if scene.field_status[b] == PLAN_OK:
         # The geodesic distance term, read from the robot's field (controllers.planning).
         distance = field_value(
-            stage.field_values[b],
-            stage.field_sees[b],
-            stage.field_origin[b, 0],
-            stage.field_origin[b, 1],
-            stage.field_shape[b, 0],
-            stage.field_shape[b, 1],
-            stage.field_resolution_m,
+            scene.field_values[b],
+            scene.field_sees[b],
+            scene.field_origin[b, 0],
+            scene.field_origin[b, 1],
+            scene.field_shape[b, 0],
+            scene.field_shape[b, 1],
+            field_resolution_m,
             x,
             y,
-            stage.target_xy[b, i, 0],
-            stage.target_xy[b, i, 1],
-            stage.desired_distance_m,
+            target_x,
+            target_y,
+            cost.desired_distance_m,
         )
     else:
         # Where the way is blocked (see controllers.nmpfc.model) the path runs through the
         # detour point g: the point on the ray from the robot through g at distance
         # |g - x| + |target - g| stands for the target, so distance_value measures
         # abs(D_val - path length).
-        point_x, point_y = stage.attraction_anchor[b, i, 0], stage.attraction_anchor[b, i, 1]
-        if stage.blocked[b]:
+        point_x, point_y = scene.attraction_anchor[b, i, 0], scene.attraction_anchor[b, i, 1]
+        if scene.blocked[b]:
             away_x, away_y = point_x - x, point_y - y
-            scale = stage.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
+            scale = scene.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
             point_x, point_y = point_x + away_x * scale, point_y + away_y * scale
-        distance = distance_value(point_x - x, point_y - y, stage.desired_distance_m)
-
-    orientation = orientation_value(theta, dx, dy)
-    position = position_value(
-        dx,
-        dy,
-        stage.target_velocity[b, 0],
-        stage.target_velocity[b, 1],
-        stage.position_coefficient,
-        stage.static_target_speed_mps,
+        distance = distance_value(point_x - x, point_y - y, cost.desired_distance_m)
+    c, d, orientation, position, mates, obstacles, imbalance, _, _ = stage_values(
+        cost,
+        x,
+        y,
+        theta,
+        target_x,
+        target_y,
+        scene.target_velocity[b, 0],
+        scene.target_velocity[b, 1],
+        merged_entries(target_x - x, target_y - y, mates_information, cost.noise_coefficients),
+        distance,
+        scene.mates_xy[b, i],
+        scene.mate_mask[b],
+        scene.capsules[b],
+        scene.capsule_mask[b],
+        robot_radius_m,
+        capsule_clearance,
     )
-
-    mates = 0.0
-    for j in range(stage.mate_mask.shape[1]):
-        if stage.mate_mask[b, j]:
-            clearance = mate_clearance_value(
-                stage.mates_xy[b, i, j, 0] - x, stage.mates_xy[b, i, j, 1] - y, stage.robot_radius_m
-            )
-            mates += avoidance_value(
-                clearance, stage.mate_distance_m, stage.avoidance_form, stage.min_clearance_m
-            )
-    obstacles = 0.0
-    for k in range(stage.capsule_mask.shape[1]):
-        if stage.capsule_mask[b, k]:
-            clearance = point_capsule_clearance(x, y, stage.capsules[b, k], stage.robot_radius_m)
-            obstacles += avoidance_value(
-                clearance, stage.obstacle_distance_m, stage.avoidance_form, stage.min_clearance_m
-            )
-    return covariance, distance, orientation, position, mates, obstacles, imbalance
+    return c, d, orientation, position, mates, obstacles, imbalance
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _mates_information(
-    b: int, stage: StageInputs, out: NDArray[np.float64]
+    cost: Any, b: int, scene: SceneArrays, out: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
     """The mates' summed information ``(xx, xy, yy)`` at each step into ``out`` ``(Np, 3)``."""
     for i in range(out.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = information_sum(
-            stage.mates_xy[b, i],
-            stage.mate_mask[b],
-            stage.target_xy[b, i, 0],
-            stage.target_xy[b, i, 1],
-            stage.noise_coefficients,
+            scene.mates_xy[b, i],
+            scene.mate_mask[b],
+            scene.target_xy[b, i, 0],
+            scene.target_xy[b, i, 1],
+            cost.noise_coefficients,
         )
 
 
-# The kernels take the StageInputs fields as separate arguments and rebuild the tuple inside:
+# The kernels take the SceneArrays fields as separate arguments and rebuild the tuple inside:
 # numba types a NamedTuple argument field by field in Python on every call, arrays in C.
 
 
 @njit(cache=True, error_model="numpy")
 def _stage_terms_kernel(
-    poses: NDArray[np.float64], first: int, out: NDArray[np.float64], *fields: Any
+    poses: NDArray[np.float64],
+    first: int,
+    cost_record: NDArray[Any],
+    robot_radius_m: float,
+    field_resolution_m: float,
+    out: NDArray[np.float64],
+    *fields: Any,
 ) -> None:  # pragma: no cover - compiled
-    stage = StageInputs(*fields)
+    cost = cost_record[0]
+    scene = SceneArrays(*fields)
     information = np.empty((poses.shape[2], 3))
+    clearance = np.empty(scene.capsule_mask.shape[1])
     for b in range(poses.shape[0]):
-        _mates_information(b, stage, information)
+        _mates_information(cost, b, scene, information)
         for c in range(poses.shape[1]):
             for i in range(first, poses.shape[2]):
                 mates = (information[i, 0], information[i, 1], information[i, 2])
                 x, y, theta = poses[b, c, i, 0], poses[b, c, i, 1], poses[b, c, i, 2]
-                terms = _stage_values(b, i, x, y, theta, mates, stage)
+                terms = _stage_at(
+                    cost,
+                    robot_radius_m,
+                    field_resolution_m,
+                    b,
+                    i,
+                    x,
+                    y,
+                    theta,
+                    mates,
+                    scene,
+                    clearance,
+                )
                 for k in range(7):
                     out[b, c, i - first, k] = terms[k]
 
@@ -360,20 +335,37 @@ def _total_cost_kernel(
     weights: NDArray[np.float64],
     previous_command: NDArray[np.float64],
     first: int,
+    cost_record: NDArray[Any],
+    robot_radius_m: float,
+    field_resolution_m: float,
     out: NDArray[np.float64],
     *fields: Any,
 ) -> None:  # pragma: no cover - compiled
-    stage = StageInputs(*fields)
+    cost = cost_record[0]
+    scene = SceneArrays(*fields)
     information = np.empty((poses.shape[2], 3))
+    clearance = np.empty(scene.capsule_mask.shape[1])
     for b in range(poses.shape[0]):
-        _mates_information(b, stage, information)
+        _mates_information(cost, b, scene, information)
         for c in range(poses.shape[1]):
             total = 0.0
             for i in range(first, poses.shape[2]):
                 mates = (information[i, 0], information[i, 1], information[i, 2])
                 x, y, theta = poses[b, c, i, 0], poses[b, c, i, 1], poses[b, c, i, 2]
-                terms = _stage_values(b, i, x, y, theta, mates, stage)
+                terms = _stage_at(
+                    cost,
+                    robot_radius_m,
+                    field_resolution_m,
+                    b,
+                    i,
+                    x,
+                    y,
+                    theta,
+                    mates,
+                    scene,
+                    clearance,
+                )
                 for k in range(6):
                     total += weights[b, k] * terms[k]
-                total += weights[b, 0] * stage.information_balance * terms[6]
+                total += weights[b, 0] * cost.information_balance * terms[6]
             out[b, c] = total + weights[b, 6] * effort_value(controls[b, c], previous_command[b])

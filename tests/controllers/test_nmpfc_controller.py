@@ -12,7 +12,7 @@ from controllers import NMPFC, Controller, NMPFCConfig
 from controllers.nmpfc.cost import Objective
 from controllers.nmpfc.solver import shift_controls
 from envs.config import EnvConfig
-from envs.cost_terms import CostParams
+from envs.cost import CostParams
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
-from envs.cost_terms import CostParams
+from envs.cost import CostParams
 from envs.layout import ObservationLayout
 
 NP = 7
