@@ -45,67 +45,6 @@ class CooperativeTargetEstimator:
         self.covariance = np.tile(np.eye(4), (n, 1, 1))
         self.unseen_time_s = np.zeros(n)
 
-    def predict(self) -> None:
-        """Propagate every track one control period."""
-        _predict(
-            self.state,
-            self.covariance,
-            self._transition,
-            self._process,
-            self.config.max_position_variance_m2,
-        )
-        self.unseen_time_s += self.period_s
-
-    def update(
-        self,
-        valid: NDArray[np.bool_],
-        measurement: NDArray[np.float64],
-        measurement_covariance: NDArray[np.float64],
-        age_s: NDArray[np.float64],
-    ) -> NDArray[np.bool_]:
-        """Fuse each robot's measurements of this period.
-
-        Args:
-            valid: ``(N, S)`` which of the S measurement slots each robot has.
-            measurement: ``(N, S, 2)`` observed target positions (m).
-            measurement_covariance: ``(N, S, 2, 2)`` their covariances (m^2).
-            age_s: ``(N, S)`` how old each measurement is (s).
-
-        Returns:
-            ``(N, S)`` the measurements that passed the gate and were fused.
-        """
-        n, slots = np.shape(valid)
-        expected = {
-            "measurement": (n, slots, 2),
-            "measurement_covariance": (n, slots, 2, 2),
-            "age_s": (n, slots),
-        }
-        given = {
-            "measurement": measurement,
-            "measurement_covariance": measurement_covariance,
-            "age_s": age_s,
-        }
-        if n != self.n_robots:
-            raise ValueError(f"valid has {n} rows, the estimator has {self.n_robots} robots")
-        for name, shape in expected.items():
-            if np.shape(given[name]) != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {np.shape(given[name])}")
-        fused = np.zeros(valid.shape, dtype=bool)
-        _update(
-            self.state,
-            self.covariance,
-            self.known,
-            self.unseen_time_s,
-            np.ascontiguousarray(valid, dtype=np.bool_),
-            np.ascontiguousarray(measurement, dtype=np.float64),
-            np.ascontiguousarray(measurement_covariance, dtype=np.float64),
-            np.ascontiguousarray(age_s, dtype=np.float64),
-            self.config.gate_sigma**2,
-            self.config.initial_velocity_std_mps**2,
-            fused,
-        )
-        return fused
-
     def fuse_team(
         self,
         predict: bool,
@@ -118,8 +57,11 @@ class CooperativeTargetEstimator:
         received_covariance: NDArray[np.float64],
         received_time_s: NDArray[np.float64],
     ) -> None:
-        """:meth:`predict` (if asked), then :meth:`update` with each robot's own observation in
-        its own slot and its mates' received ones in theirs, in one compiled call.
+        """Propagate every track one period (if asked), then fuse each robot's own observation
+        and its mates' received ones, in one compiled call.
+
+        A received observation ``age`` seconds old is moved forward by the track's velocity
+        estimate before fusion; measurements beyond the Mahalanobis gate are not fused.
 
         Args:
             predict: propagate every track one period first.

@@ -6,12 +6,12 @@ for a wheel at angle ``a_i`` around the centre at distance ``L``. Wheel-speed sa
 the whole command down so its direction is kept, and a first-order lag with time constant
 ``tau`` stands for the wheels' 100 Hz PID loop.
 
-:func:`rollout` integrates the model exactly as the pymunk world does: the same substeps, the
+:func:`integrate` integrates the model exactly as the pymunk world does: the same substeps, the
 lag applied per substep as a recursion, and pymunk's integration order (each substep first moves
 the body with the velocity the constraint solver gave it in the previous substep, rotated by the
-heading it had when that velocity was set, then solves the new velocity). It is one compiled
-kernel over the horizon, broadcast over any leading axes, so the optimiser can call it on large
-batches.
+heading it had when that velocity was set, then solves the new velocity). It is compiled for
+one robot and one plan and inlined into the callers' loops (the NMPFC's predictor runs it over
+robots x candidates).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-from numba import guvectorize, njit
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.validation import is_real_number
@@ -110,18 +110,13 @@ class OmniModel:
         return np.asarray(wheel_speeds) @ self.inverse_wheel_jacobian.T
 
     def saturate(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Clip to the command box, then scale the command so no wheel exceeds its limit."""
-        return _saturate_kernel(  # type: ignore[no-any-return]
-            np.asarray(command, dtype=np.float64),
-            self.lower,
-            self.upper,
-            self.wheel_jacobian,
-            self.max_wheel_speed_mps,
-        )
+        """Clip to the command box, then scale the command so no wheel exceeds its limit;
+        ``command`` is ``(..., 3)``."""
+        command = np.asarray(command, dtype=np.float64)
+        return self.saturate_rows(command.reshape(-1, 3)).reshape(command.shape)
 
     def saturate_rows(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
-        """:meth:`saturate` of a small ``(N, 3)`` batch (the world's, every control period): a
-        compiled loop without the gufunc's dispatch cost."""
+        """:meth:`saturate` of an ``(N, 3)`` batch (the world's, every control period)."""
         out = np.empty((len(command), 3))
         _saturate_rows(
             np.asarray(command, dtype=np.float64),
@@ -184,23 +179,6 @@ def _saturated(
     return v * scale, vn * scale, w * scale
 
 
-@guvectorize(
-    ["void(float64[:], float64[:], float64[:], float64[:, :], float64, float64[:])"],
-    "(three),(three),(three),(three,three),()->(three)",
-    nopython=True,
-    cache=True,
-)
-def _saturate_kernel(
-    command: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    wheel_jacobian: NDArray[np.float64],
-    max_wheel_speed_mps: float,
-    out: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    out[0], out[1], out[2] = _saturated(command, lower, upper, wheel_jacobian, max_wheel_speed_mps)
-
-
 @njit(cache=True, error_model="numpy")
 def _saturate_rows(
     command: NDArray[np.float64],
@@ -234,7 +212,7 @@ def _action_rows_to_command(
 
 @dataclass(frozen=True)
 class RolloutPlan:
-    """Horizon layout of :func:`rollout`: steps, substeps and the lag per substep."""
+    """Horizon layout of :func:`integrate`: steps, substeps and the lag per substep."""
 
     n_steps: int
     n_controls: int
@@ -284,36 +262,6 @@ class RolloutConstants(NamedTuple):
         )
 
 
-def rollout(
-    plan: RolloutPlan,
-    model: OmniModel,
-    pose: NDArray[np.float64],
-    body_velocity: NDArray[np.float64],
-    controls: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Predict poses over the horizon for a batch of robots and control sequences.
-
-    The leading axes of the three arguments broadcast against each other.
-
-    Args:
-        plan: horizon layout from :meth:`RolloutPlan.build`.
-        model: the omni platform.
-        pose: ``(..., 3)`` current ``[x, y, theta]`` in the world frame.
-        body_velocity: ``(..., 3)`` current lagged robot-frame velocity ``[v, vn, w]``.
-        controls: ``(..., Nc, 3)`` robot-frame commands; the last is held after ``Nc``.
-
-    Returns:
-        ``(poses, velocities)``, each ``(..., n_steps, 3)``: the pose (world frame) and the
-        robot-frame velocity at the end of each control period.
-    """
-    return _rollout_kernel(  # type: ignore[no-any-return]
-        np.asarray(pose, dtype=np.float64),
-        np.asarray(body_velocity, dtype=np.float64),
-        np.asarray(controls, dtype=np.float64),
-        *RolloutConstants.build(plan, model),
-    )
-
-
 # Inlined by numba: a call would copy the constants tuple for every rollout.
 @njit(cache=True, error_model="numpy", inline="always")
 def integrate(
@@ -324,8 +272,10 @@ def integrate(
     poses: NDArray[np.float64],
     velocities: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """:func:`rollout` of one robot and one plan ``(Nc, 3)`` into ``poses`` and ``velocities``
-    ``(n_steps, 3)``, for compiled callers."""
+    """Predict the poses (world frame) and robot-frame velocities at the end of each control
+    period, ``(n_steps, 3)`` each, of one robot from ``pose`` ``[x, y, theta]`` and lagged
+    body velocity ``[v, vn, w]`` under one plan ``(Nc, 3)``, the last control held after ``Nc``;
+    for compiled callers (the NMPFC's predictor)."""
     step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
     x, y, theta = pose[0], pose[1], pose[2]
     v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
@@ -356,40 +306,3 @@ def integrate(
             w += alpha * (uw - w)
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
         velocities[k, 0], velocities[k, 1], velocities[k, 2] = v, vn, w
-
-
-@guvectorize(
-    [
-        "void(float64[:], float64[:], float64[:, :], int64[:], int64, float64, float64, "
-        "float64[:], float64[:], float64[:, :], float64, float64[:, :], float64[:, :])"
-    ],
-    "(three),(three),(nc,three),(n),(),(),(),(three),(three),(three,three),()->(n,three),(n,three)",
-    nopython=True,
-    cache=True,
-)
-def _rollout_kernel(
-    pose: NDArray[np.float64],
-    body_velocity: NDArray[np.float64],
-    controls: NDArray[np.float64],
-    step_control: NDArray[np.int64],
-    substeps: int,
-    lag_alpha: float,
-    substep_s: float,
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    wheel_jacobian: NDArray[np.float64],
-    max_wheel_speed_mps: float,
-    poses: NDArray[np.float64],
-    velocities: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    constants = RolloutConstants(
-        step_control,
-        substeps,
-        lag_alpha,
-        substep_s,
-        lower,
-        upper,
-        wheel_jacobian,
-        max_wheel_speed_mps,
-    )
-    integrate(pose, body_velocity, controls, constants, poses, velocities)

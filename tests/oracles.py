@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import CTEConfig, CostParams, NoiseModel, OmniModel
+from envs import CostParams, CTEConfig, NoiseModel, OmniModel
 from envs.cte import CooperativeTargetEstimator
 
 RTOL = 1e-12
@@ -99,7 +99,9 @@ def team_weighted_terms(
         if speed <= params.static_target_speed_mps:
             position = 0.0
         else:
-            position = abs(params.position_coefficient + to_target @ target_velocity / (distance * speed))
+            position = abs(
+                params.position_coefficient + to_target @ target_velocity / (distance * speed)
+            )
         others = np.delete(xy, i, axis=0)
         mate_clearance = np.linalg.norm(others - xy[i], axis=1) - 2 * robot_radius_m
         clearances[i] = capsule_clearance(xy[i], capsules, robot_radius_m)

@@ -259,7 +259,9 @@ def switched_weights(
         mate_in = False
         for j in range(mate_mask.shape[1]):
             if mate_mask[b, j]:
-                clearance = mate_clearance_value(mates_xy[b, j, 0], mates_xy[b, j, 1], robot_radius_m)
+                clearance = mate_clearance_value(
+                    mates_xy[b, j, 0], mates_xy[b, j, 1], robot_radius_m
+                )
                 mate_in = mate_in or clearance < cost.mate_protection_m
         obstacle_in = False
         for k in range(capsule_mask.shape[1]):

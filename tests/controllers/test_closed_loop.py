@@ -1,6 +1,6 @@
 """Closed-loop kinematic checks: NMPFC robots solve the paper's wall and an open field.
 
-A small pure-numpy world: every robot follows :func:`envs.kinematics.rollout` for one period
+A small pure-numpy world: every robot follows :func:`tests.oracles.rollout` for one period
 with its NMPFC command, the target is static, and information is perfect (each robot's
 observation is built from the true state with ``layout.pack``, mates seen with zero age). Each
 robot's row of the batched ``predict`` sees only its own observation, so the team is
@@ -20,10 +20,10 @@ from numpy.typing import NDArray
 
 from controllers import NMPFC, NMPFCConfig
 from envs.geometry import capsule_clearance
-from envs.kinematics import RolloutPlan, rollout
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
 from envs.sensing import NoiseModel
+from tests import oracles
 from train.metrics import covariance_efficiency
 
 RADIUS_M = 0.25
@@ -52,9 +52,7 @@ def simulate(
     scenario = get_scenario(scenario_name)
     controller = NMPFC(NMPFCConfig(**config), layout)  # type: ignore[arg-type]
     model = controller.config.model
-    plan = RolloutPlan.build(
-        model, 1, 1, controller.config.control_period_s, controller.config.physics_substeps
-    )
+    period_s, substeps = controller.config.control_period_s, controller.config.physics_substeps
     poses = np.array([[r.x, r.y, r.theta] for r in scenario.robots])
     n = len(poses)
     body = np.zeros((n, 3))
@@ -95,7 +93,9 @@ def simulate(
             )
         actions, _ = controller.predict(np.stack(observations))
         commands = model.action_to_command(actions.astype(np.float64))
-        next_poses, next_body = rollout(plan, model, poses, body, commands[:, None, :])
+        next_poses, next_body = oracles.rollout(
+            model, poses, body, commands[:, None, :], 1, period_s, substeps
+        )
         poses, body, last = next_poses[:, 0], next_body[:, 0], actions.astype(np.float64)
         history.append(poses)
         min_obstacle = min(

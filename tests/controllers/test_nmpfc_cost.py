@@ -118,14 +118,17 @@ def test_obstacle_term_is_linear_in_clearance_from_the_robot_surface(controller,
     assert terms["Ob"] == pytest.approx(NP * 0.4)
 
 
-def test_effort_term_is_the_one_norm_of_control_changes(controller, make_observation):
+def test_effort_term_is_the_one_norm_of_control_changes(layout, make_observation):
+    # Only the effort weighs: the cost is lambda_5 times the one-norm of the control changes,
+    # the first one from the command the observation reports as last applied.
+    zero = {f"weight_{name}": 0.0 for name in ("covariance", "distance", "orientation")}
+    zero |= {f"weight_{name}": 0.0 for name in ("position", "mates", "obstacles")}
+    controller = NMPFC(NMPFCConfig(cost=CostParams(**zero), information_balance=0.0), layout)
     observation = make_observation(last_action=(0.2, 0.0, -0.5))
     previous = np.array([0.3, 0.0, -1.5])
     controls = np.array([[0.5, 0.1, 0.0], [0.5, -0.1, 0.0]])
-    scene = controller.predictor.decode(observation[None])
-    effort = controller.objective.effort(scene, controls[None, None])
     expected = np.abs(controls[0] - previous).sum() + np.abs(controls[1] - controls[0]).sum()
-    assert float(effort[0, 0]) == pytest.approx(expected)
+    assert controller.cost(observation, controls) == pytest.approx(5.0 * expected)
 
 
 def test_total_cost_is_the_weighted_sum(controller, make_observation):

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
-from envs.kinematics import OmniModel, RolloutPlan, rollout
+from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
+from tests import oracles
 
 
 @pytest.fixture
@@ -28,10 +29,8 @@ def test_predicted_poses_match_the_world_frame_rollout(controller, make_observat
     scene = controller.predictor.decode(observation[None])
     predicted = controller.predictor.robot_poses(scene, controls[None])[0]
 
-    model = OmniModel()
-    plan = RolloutPlan.build(model, 7, 2, 0.04, 4)
     pose = np.broadcast_to([*position, heading], (5, 3))
-    expected, _ = rollout(plan, model, pose, np.broadcast_to(body, (5, 3)), controls)
+    expected, _ = oracles.rollout(OmniModel(), pose, body, controls, 7, 0.04, 4)
     # The observation is float32; the predictor works relative to the robot's own position.
     np.testing.assert_allclose(predicted[..., :2] + position, expected[..., :2], atol=1e-5)
     np.testing.assert_allclose(predicted[..., 2], expected[..., 2], atol=1e-5)

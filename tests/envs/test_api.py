@@ -21,7 +21,7 @@ from envs import (
     list_scenarios,
     target_tracking_v1,
 )
-from envs.cost_terms import merged_covariance
+from tests import oracles
 
 # Written out, not imported: another module builds batched envs keyed by these exact names.
 DOCUMENTED_INFO_KEYS = (
@@ -222,9 +222,7 @@ def test_info_distance_and_merged_covariance_are_true_state(make_env, actions_fo
     for i, agent in enumerate(env.possible_agents):
         expected = float(np.hypot(*(target_xy - robot_xy[i])))
         assert infos[agent]["distance_to_target_m"] == pytest.approx(expected, abs=1e-9)
-    merged = merged_covariance(
-        robot_xy[0], robot_xy[1:], np.ones(2, dtype=bool), target_xy, env.config.sensor.noise
-    )
+    merged = oracles.merged_covariance(robot_xy, target_xy, env.config.sensor.noise)
     for agent in env.possible_agents:
         assert infos[agent]["merged_covariance_det"] == pytest.approx(np.linalg.det(merged))
 

@@ -14,24 +14,56 @@ TARGET = np.array([1.0, -0.5])
 MEASUREMENT_STD = 0.05
 
 
-def _measure(cte, value, std=MEASUREMENT_STD, age=0.0):
-    """Fuse one measurement into a one-robot filter; returns whether it passed the gate."""
-    gated = cte.update(
-        np.array([[True]]),
-        np.asarray(value, dtype=float).reshape(1, 1, 2),
-        (std**2 * np.eye(2)).reshape(1, 1, 2, 2),
-        np.array([[age]]),
+def _fuse(cte, observed, observation, std=MEASUREMENT_STD, predict=False, received=None):
+    """One period of :meth:`fuse_team`: robot ``i`` sees ``observation[i]`` where ``observed[i]``;
+    ``received`` is ``(reader, writer, value, age_s)``, one observation delivered by the RTDB.
+
+    Returns which robots' covariance changed: after a prediction, every known track's; else,
+    the robots that fused something.
+    """
+    n = cte.n_robots
+    covariance = std**2 * np.eye(2)
+    received_valid = np.zeros((n, n), dtype=bool)
+    received_observation = np.zeros((n, n, 2))
+    received_time_s = np.zeros((n, n))
+    if received is not None:
+        reader, writer, value, age_s = received
+        received_valid[reader, writer] = True
+        received_observation[reader, writer] = value
+        received_time_s[reader, writer] = -age_s
+    before = cte.covariance.copy()
+    cte.fuse_team(
+        predict,
+        np.asarray(observed, dtype=bool),
+        np.asarray(observation, dtype=float).reshape(n, 2),
+        np.broadcast_to(covariance, (n, 2, 2)).copy(),
+        0.0,
+        received_valid,
+        received_observation,
+        np.broadcast_to(covariance, (n, n, 2, 2)).copy(),
+        received_time_s,
     )
-    return bool(gated[0, 0])
+    return ~np.all(cte.covariance == before, axis=(1, 2))
 
 
-def _converged(steps=200, seed=0, velocity=(0.0, 0.0)):
+def _measure(cte, value, std=MEASUREMENT_STD):
+    """Fuse one measurement into robot 0 (the others see nothing); whether it passed the gate."""
+    observed = np.arange(cte.n_robots) == 0
+    observation = np.broadcast_to(np.asarray(value, dtype=float), (cte.n_robots, 2))
+    return bool(_fuse(cte, observed, observation, std)[0])
+
+
+def _predict(cte):
+    _fuse(cte, np.zeros(cte.n_robots, dtype=bool), np.zeros((cte.n_robots, 2)), predict=True)
+
+
+def _converged(steps=200, seed=0, velocity=(0.0, 0.0), n_robots=1):
     rng = np.random.default_rng(seed)
-    cte = CooperativeTargetEstimator(1, CTEConfig(), PERIOD)
+    cte = CooperativeTargetEstimator(n_robots, CTEConfig(), PERIOD)
     for k in range(steps):
         truth = TARGET + np.asarray(velocity) * k * PERIOD
         if k:
-            cte.predict()
+            _predict(cte)
         _measure(cte, truth + rng.normal(0.0, MEASUREMENT_STD, 2))
     return cte, truth
 
@@ -42,14 +74,8 @@ def _converged(steps=200, seed=0, velocity=(0.0, 0.0)):
 def test_first_measurement_starts_a_track():
     cte = CooperativeTargetEstimator(2, CTEConfig(), PERIOD)
     assert not cte.known.any()
-    cov = MEASUREMENT_STD**2 * np.eye(2)
-    gated = cte.update(
-        np.array([[True], [False]]),
-        np.stack([TARGET, TARGET + 10.0])[:, None],
-        np.stack([cov, cov])[:, None],
-        np.zeros((2, 1)),
-    )
-    np.testing.assert_array_equal(gated, [[True], [False]])
+    fused = _fuse(cte, [True, False], np.stack([TARGET, TARGET + 10.0]))
+    np.testing.assert_array_equal(fused, [True, False])
     assert cte.known[0] and not cte.known[1]
     np.testing.assert_allclose(cte.state[0], [*TARGET, 0.0, 0.0])
     np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], MEASUREMENT_STD**2 * np.eye(2))
@@ -72,24 +98,22 @@ def test_moving_target_velocity_is_estimated():
 
 
 def test_two_equal_measurements_halve_the_first_variance():
-    cte = CooperativeTargetEstimator(1, CTEConfig(), PERIOD)
-    cov = MEASUREMENT_STD**2 * np.eye(2)
-    cte.update(
-        np.array([[True, True]]),
-        np.stack([TARGET, TARGET])[None],
-        np.stack([cov, cov])[None],
-        np.zeros((1, 2)),
-    )
-    np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], cov / 2)
+    # Robot 0's own observation and the same one received from robot 1, as old as its own.
+    cte = CooperativeTargetEstimator(2, CTEConfig(), PERIOD)
+    _fuse(cte, [True, False], np.stack([TARGET, TARGET]), received=(0, 1, TARGET, 0.0))
+    np.testing.assert_allclose(cte.covariance[0, 0:2, 0:2], MEASUREMENT_STD**2 * np.eye(2) / 2)
 
 
 def test_old_measurement_is_moved_forward_by_the_velocity_estimate():
-    cte, truth = _converged(steps=300, velocity=(0.5, 0.0))
-    cte.predict()
+    cte, truth = _converged(steps=300, velocity=(0.5, 0.0), n_robots=2)
+    _predict(cte)
     now = truth + np.array([0.5 * PERIOD, 0.0])
     before = cte.state[0, 0:2].copy()
-    # A measurement of where the target was 0.2 s ago, fused as a very precise one.
-    _measure(cte, now - np.array([0.5 * 0.2, 0.0]), std=1e-4, age=0.2)
+    # Robot 1's report of where the target was 0.2 s ago, fused by robot 0 as a very precise one.
+    nobody = np.zeros(2, dtype=bool)
+    old = now - np.array([0.5 * 0.2, 0.0])
+    fused = _fuse(cte, nobody, np.zeros((2, 2)), std=1e-4, received=(0, 1, old, 0.2))
+    assert fused.tolist() == [True, False]
     assert np.hypot(*(cte.state[0, 0:2] - now)) < 0.03
     assert np.hypot(*(cte.state[0, 0:2] - now)) <= np.hypot(*(before - now)) + 0.01
 
@@ -98,7 +122,7 @@ def test_covariance_grows_while_nothing_is_observed():
     cte, _ = _converged()
     traces = []
     for _ in range(100):
-        cte.predict()
+        _predict(cte)
         traces.append(np.trace(cte.covariance[0, 0:2, 0:2]))
     assert np.all(np.diff(traces) > 0)
     assert cte.unseen_time_s[0] == pytest.approx(100 * PERIOD)
@@ -108,7 +132,7 @@ def test_covariance_stays_below_the_cap_while_nothing_is_observed():
     config = CTEConfig()
     cte, _ = _converged()
     for _ in range(750):  # a whole 30 s episode without a sighting
-        cte.predict()
+        _predict(cte)
         variances = np.diag(cte.covariance[0])[0:2]
         assert np.all(variances <= config.max_position_variance_m2 * 1.01), variances
 
@@ -116,7 +140,7 @@ def test_covariance_stays_below_the_cap_while_nothing_is_observed():
 def test_unseen_time_resets_on_fusion():
     cte, _ = _converged(steps=20)
     for _ in range(10):
-        cte.predict()
+        _predict(cte)
     assert cte.unseen_time_s[0] == pytest.approx(10 * PERIOD)
     _measure(cte, TARGET)
     assert cte.unseen_time_s[0] == 0.0

@@ -1,8 +1,9 @@
-"""The env's one-call kernels give bit for bit what the term-by-term functions give.
+"""The env's one-call kernels against the forms they replace.
 
-The env computes its reward, camera readings, RTDB delivery and CTE fusion in a few compiled
-calls for speed; these tests pin each to the public, vectorised forms it replaces, with exact
-equality (the env's outputs must not depend on which path computed them).
+The env computes its camera readings, RTDB delivery and CTE fusion in a few compiled calls for
+speed. The camera and the RTDB are pinned bit for bit to their public, vectorised forms; the
+CTE's fusion to the numpy Kalman filter of tests/oracles.py at ``rtol`` 1e-12. The reward kernel
+is tested in tests/envs/test_cost.py.
 """
 
 from __future__ import annotations
@@ -10,97 +11,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs import CostParams, NoiseModel
+from envs import NoiseModel
 from envs.config import CTEConfig, RTDBConfig
-from envs.cost_terms import (
-    avoidance_penalty,
-    covariance_term,
-    distance_term,
-    effort_term,
-    mate_clearance,
-    orientation_term,
-    position_term,
-    protection_weights,
-    team_constants,
-    team_weighted_terms,
-)
 from envs.cte import CooperativeTargetEstimator
-from envs.geometry import capsule_clearance
 from envs.kinematics import OmniModel
 from envs.rtdb import RTDB, Publication
 from envs.sensing import camera_readings
+from tests import oracles
 
 NOISE = NoiseModel()
-PARAM_SETS = [
-    CostParams(),
-    CostParams(protection_zones=False),
-    CostParams(avoidance_form="inverse_square"),
-    CostParams(avoidance_form="repulsive", position_coefficient=-0.7071),
-]
-
-
-def _reference_terms(pose, target, target_velocity, capsules, command, previous, params):
-    """The env's stage-cost terms as the vectorised term functions compute them."""
-    n, radius = len(pose), 0.25
-    xy = pose[:, 0:2]
-    mate_index = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp)
-    mate_index = mate_index.reshape(n, n - 1)
-    clearance = capsule_clearance(xy, capsules, radius)
-    capsule_mask = np.ones(clearance.shape, dtype=bool)
-    mates = mate_clearance(xy, xy[mate_index], radius)
-    mate_mask = np.ones(mates.shape, dtype=bool)
-    c = covariance_term(xy[0], xy[1:], mate_mask[0], target, NOISE, params)
-    terms = np.empty((n, 7))
-    terms[:, 0] = c
-    terms[:, 1] = distance_term(xy, target, params)
-    terms[:, 2] = orientation_term(xy, pose[:, 2], target)
-    terms[:, 3] = position_term(xy, target, target_velocity, params)
-    terms[:, 4] = avoidance_penalty(mates, mate_mask, params.mate_distance_m, params)
-    terms[:, 5] = avoidance_penalty(clearance, capsule_mask, params.obstacle_distance_m, params)
-    terms[:, 6] = effort_term(command[:, None, :], previous)
-    weights = protection_weights(params, mates, mate_mask, clearance, capsule_mask)
-    return terms * weights, clearance, float(c)
-
-
-@pytest.mark.parametrize("params", PARAM_SETS)
-@pytest.mark.parametrize("n_robots", [1, 2, 3, 8])
-def test_team_weighted_terms_equal_the_term_functions(params, n_robots):
-    rng = np.random.default_rng(n_robots)
-    constants = team_constants(params, NOISE)
-    for _ in range(50):
-        # Crowded scenes, so protection zones and contacts occur.
-        pose = np.concatenate(
-            [rng.uniform(-2, 2, (n_robots, 2)), rng.uniform(-4, 4, (n_robots, 1))], axis=1
-        )
-        target = rng.uniform(-2, 2, 2)
-        target_velocity = rng.uniform(-0.5, 0.5, 2)
-        capsules = np.concatenate(
-            [rng.uniform(-3, 3, (5, 4)), rng.uniform(0.0, 0.4, (5, 1))], axis=1
-        )
-        command, previous = rng.uniform(-1.5, 1.5, (2, n_robots, 3))
-        expected, expected_clearance, expected_c = _reference_terms(
-            pose, target, target_velocity, capsules, command, previous, params
-        )
-        terms = np.empty((n_robots, 7))
-        clearance = np.empty((n_robots, len(capsules)))
-        distance = np.empty(n_robots)
-        c = team_weighted_terms(
-            pose,
-            target,
-            target_velocity,
-            capsules,
-            command,
-            previous,
-            0.25,
-            constants,
-            terms,
-            clearance,
-            distance,
-        )
-        np.testing.assert_array_equal(terms, expected)
-        np.testing.assert_array_equal(clearance, expected_clearance)
-        np.testing.assert_array_equal(distance, np.hypot(*(target - pose[:, 0:2]).T))
-        assert c == expected_c
 
 
 @pytest.mark.parametrize("noise_enabled", [True, False])
@@ -159,7 +78,7 @@ def _publication(rng, k, n):
 
 
 def test_rtdb_delivery_and_team_fusion_equal_the_array_forms():
-    """RTDB in place + fuse_team against np.where delivery + CTE.update, over an episode."""
+    """RTDB in place + fuse_team against np.where delivery + the numpy CTE, over an episode."""
     n, rng = 3, np.random.default_rng(0)
     config = RTDBConfig(latency_steps=2, drop_probability=0.3)
     rtdb = RTDB(config, np.random.default_rng(1))
@@ -204,14 +123,21 @@ def test_rtdb_delivery_and_team_fusion_equal_the_array_forms():
             rtdb.covariance,
             rtdb.time_s,
         )
-        slow.predict()
+        oracles.cte_predict(slow)
         valid = rtdb.fresh.copy()
         np.fill_diagonal(valid, publication.observed)
-        slow.update(
+        oracles.cte_update(
+            slow,
             valid,
             np.where(own_slot[..., None], publication.observation[None], rtdb.observation),
             np.where(own_slot[..., None, None], publication.covariance[None], rtdb.covariance),
             np.where(own_slot, 0.0, publication.time_s - rtdb.time_s),
         )
-        for name in ("state", "covariance", "known", "unseen_time_s"):
-            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
+        np.testing.assert_array_equal(fast.known, slow.known)
+        np.testing.assert_array_equal(fast.unseen_time_s, slow.unseen_time_s)
+        for name in ("state", "covariance"):
+            np.testing.assert_allclose(
+                getattr(fast, name), getattr(slow, name), rtol=oracles.RTOL, atol=1e-15
+            )
+        # Both trajectories continue from the fast one, so that rounding cannot accumulate.
+        slow.state[:], slow.covariance[:] = fast.state, fast.covariance

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from envs.kinematics import OmniModel
+from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate
+from tests import oracles
 
 MODEL = OmniModel()
 commands = arrays(np.float64, 3, elements=st.floats(-5.0, 5.0, allow_nan=False))
@@ -50,10 +51,31 @@ def test_a_feasible_command_is_left_alone():
     assert np.array_equal(MODEL.saturate(command), command)
 
 
-def test_saturate_rows_is_saturate_row_by_row_bit_for_bit():
+def test_saturation_equals_the_numpy_reference():
     rng = np.random.default_rng(1)
     rows = rng.uniform(-4, 4, (64, 3))
-    assert np.array_equal(MODEL.saturate_rows(rows), MODEL.saturate(rows))
+    expected = oracles.saturate(MODEL, rows)
+    np.testing.assert_allclose(MODEL.saturate_rows(rows), expected, rtol=oracles.RTOL, atol=1e-15)
+    np.testing.assert_array_equal(
+        MODEL.saturate(rows.reshape(4, 16, 3)), MODEL.saturate_rows(rows).reshape(4, 16, 3)
+    )
+
+
+def test_integrate_equals_the_numpy_rollout():
+    rng = np.random.default_rng(2)
+    plan = RolloutPlan.build(MODEL, 7, 2, 0.04, 4)
+    constants = RolloutConstants.build(plan, MODEL)
+    for _ in range(20):
+        pose = rng.uniform(-3, 3, 3)
+        body = rng.uniform(-1, 1, 3)
+        controls = rng.uniform(-2, 2, (2, 3))
+        poses, velocities = np.empty((7, 3)), np.empty((7, 3))
+        integrate(pose, body, controls, constants, poses, velocities)
+        expected_poses, expected_velocities = oracles.rollout(
+            MODEL, pose, body, controls, 7, 0.04, 4
+        )
+        np.testing.assert_allclose(poses, expected_poses, rtol=oracles.RTOL, atol=1e-13)
+        np.testing.assert_allclose(velocities, expected_velocities, rtol=oracles.RTOL, atol=1e-13)
 
 
 @given(actions)

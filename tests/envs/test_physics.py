@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from envs import CONTACT_INFO_KEYS, COST_INFO_KEYS, EnvConfig, OmniModel, RobotStart, Scenario, Wall
 from envs.geometry import capsule_clearance
-from envs.kinematics import RolloutPlan, rollout
+from envs.kinematics import RolloutConstants, RolloutPlan, integrate
 
 MODEL = OmniModel()
 PARKED = RobotStart(x=-3.3, y=2.4)
@@ -91,6 +91,14 @@ def _step(env, action):
     return env.step({"robot_0": action, "robot_1": np.zeros(3, dtype=np.float32)})
 
 
+def _predicted_poses(plan, model, pose, body_velocity, command):
+    """The predictor's kinematics (:func:`envs.kinematics.integrate`) under one held command."""
+    poses, velocities = np.empty((plan.n_steps, 3)), np.empty((plan.n_steps, 3))
+    constants = RolloutConstants.build(plan, model)
+    integrate(pose, body_velocity, command[None], constants, poses, velocities)
+    return poses
+
+
 @pytest.mark.parametrize("warmup_steps", [0, 5])
 def test_rollout_one_step_matches_the_world(make_env, noise_off, pose_of, warmup_steps):
     env, observations, _ = make_env(OPEN, config=noise_off)
@@ -102,8 +110,8 @@ def test_rollout_one_step_matches_the_world(make_env, noise_off, pose_of, warmup
         env.model, 1, 1, env.config.control_period_s, env.config.physics_substeps
     )
     command = env.model.action_to_command(ACTION.astype(np.float64))
-    predicted, _ = rollout(
-        plan, env.model, pose, _body_velocity(pose, world_velocity), command[None]
+    predicted = _predicted_poses(
+        plan, env.model, pose, _body_velocity(pose, world_velocity), command
     )
     observations, _, _, _, infos = _step(env, ACTION)
     assert sum(infos["robot_0"][k] for k in CONTACT_INFO_KEYS) == 0
@@ -119,7 +127,7 @@ def test_rollout_ten_steps_matches_the_world(make_env, noise_off, pose_of):
         env.model, 10, 1, env.config.control_period_s, env.config.physics_substeps
     )
     command = env.model.action_to_command(ACTION.astype(np.float64))
-    predicted, _ = rollout(plan, env.model, pose, np.zeros(3), command[None])
+    predicted = _predicted_poses(plan, env.model, pose, np.zeros(3), command)
     for k in range(10):
         observations, *_ = _step(env, ACTION)
         actual = pose_of(env, observations["robot_0"])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envs import NoiseModel, RobotStart, Scenario
-from envs.cost_terms import merged_covariance
+from envs.cost.terms import covariance_value, information_sum, merged_entries
 
 NOISE = NoiseModel()
 
@@ -52,19 +52,23 @@ def test_env_samples_have_the_model_covariance(make_env):
     np.testing.assert_allclose(np.cov(samples.T), expected, rtol=0.1, atol=2e-4)
 
 
+def _merged_determinant(robot, mates, mask, target):
+    """det of the merged covariance as the compiled cost computes it."""
+    coefficients = NOISE.coefficients
+    mates_information = information_sum(mates, mask, target[0], target[1], coefficients)
+    information = merged_entries(
+        target[0] - robot[0], target[1] - robot[1], mates_information, coefficients
+    )
+    return covariance_value(information, 1.0)
+
+
 def test_merged_covariance_is_smallest_at_perpendicular_bearings():
     target = np.zeros(2)
     robot = np.array([1.0, 0.0])
     angles = np.linspace(0.0, np.pi, 181)
     mates = np.stack([np.cos(angles), np.sin(angles)], axis=1)[:, None, :]
-    merged = merged_covariance(
-        np.broadcast_to(robot, (181, 2)),
-        mates,
-        np.ones((181, 1), dtype=bool),
-        np.broadcast_to(target, (181, 2)),
-        NOISE,
-    )
-    determinant = np.linalg.det(merged)
+    one_mate = np.ones(1, dtype=bool)
+    determinant = np.array([_merged_determinant(robot, m, one_mate, target) for m in mates])
     assert np.degrees(angles[np.argmin(determinant)]) == pytest.approx(90.0)
     assert determinant[0] == pytest.approx(determinant[-1])
     # Two robots on one line at one distance halve the covariance: a quarter of the determinant.
@@ -74,7 +78,7 @@ def test_merged_covariance_is_smallest_at_perpendicular_bearings():
 def test_masked_mates_do_not_count():
     robot, target = np.array([1.0, 0.0]), np.zeros(2)
     mates = np.array([[0.0, 1.0], [-1.0, 0.0]])
-    alone = merged_covariance(robot, mates, np.array([False, False]), target, NOISE)
-    np.testing.assert_allclose(alone, NOISE.covariance(robot, target), rtol=1e-12)
-    one = merged_covariance(robot, mates, np.array([True, False]), target, NOISE)
-    assert np.linalg.det(one) < np.linalg.det(alone) / 4
+    alone = _merged_determinant(robot, mates, np.array([False, False]), target)
+    assert alone == pytest.approx(NOISE.single_robot_determinant(1.0), rel=1e-12)
+    one = _merged_determinant(robot, mates, np.array([True, False]), target)
+    assert one < alone / 4
