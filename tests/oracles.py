@@ -142,7 +142,8 @@ def saturate(model: OmniModel, command: NDArray[np.float64]) -> NDArray[np.float
     """Clip ``(..., 3)`` to the command box, then scale so that no wheel exceeds its limit."""
     clipped = np.clip(command, model.lower, model.upper)
     peak = np.abs(clipped @ model.wheel_jacobian.T).max(axis=-1, keepdims=True)
-    scale = np.where(peak > model.max_wheel_speed_mps, model.max_wheel_speed_mps / peak, 1.0)
+    limit = model.max_wheel_speed_mps
+    scale = np.where(peak > limit, limit / np.maximum(peak, limit), 1.0)
     return np.asarray(clipped * scale)
 
 

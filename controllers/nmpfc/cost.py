@@ -164,13 +164,19 @@ class Objective:
         b, c, n = poses.shape[0], poses.shape[1], poses.shape[2] - first
         keys = (*STATE_KEYS, INFORMATION_KEY)
         terms = np.empty((b, c, n, len(keys)))
-        _stage_terms_kernel(
+        no_controls = np.zeros((b, c, 1, 3))
+        no_weights = np.zeros((b, len(TERM_KEYS)))
+        _horizon_kernel(
             poses,
+            no_controls,
+            no_weights,
+            scene.previous_command,
             first,
             self.cost_record,
             self.robot_radius_m,
             self.field_resolution_m,
             terms,
+            np.empty((b, c)),
             *SceneArrays.of(scene),
         )
         return {key: terms[..., k] for k, key in enumerate(keys)}
@@ -191,7 +197,7 @@ class Objective:
             controls: ``(B, C, Nc, 3)`` the candidate controls (physical units).
         """
         out = np.empty(poses.shape[:2])
-        _total_cost_kernel(
+        _horizon_kernel(
             poses,
             controls,
             weights,
@@ -200,10 +206,15 @@ class Objective:
             self.cost_record,
             self.robot_radius_m,
             self.field_resolution_m,
+            _NO_TERMS,
             out,
             *SceneArrays.of(scene),
         )
         return out
+
+
+_NO_TERMS = np.empty((0, 0, 0, 0))
+"""The ``terms_out`` of :func:`_horizon_kernel` that asks for the total cost."""
 
 
 # Inlined by numba: a call would copy the SceneArrays tuple for every state.
@@ -287,49 +298,12 @@ def _mates_information(
         )
 
 
-# The kernels take the SceneArrays fields as separate arguments and rebuild the tuple inside:
+# The kernel takes the SceneArrays fields as separate arguments and rebuilds the tuple inside:
 # numba types a NamedTuple argument field by field in Python on every call, arrays in C.
 
 
 @njit(cache=True, error_model="numpy")
-def _stage_terms_kernel(
-    poses: NDArray[np.float64],
-    first: int,
-    cost_record: NDArray[Any],
-    robot_radius_m: float,
-    field_resolution_m: float,
-    out: NDArray[np.float64],
-    *fields: Any,
-) -> None:  # pragma: no cover - compiled
-    cost = cost_record[0]
-    scene = SceneArrays(*fields)
-    information = np.empty((poses.shape[2], 3))
-    clearance = np.empty(scene.capsule_mask.shape[1])
-    for b in range(poses.shape[0]):
-        _mates_information(cost, b, scene, information)
-        for c in range(poses.shape[1]):
-            for i in range(first, poses.shape[2]):
-                mates = (information[i, 0], information[i, 1], information[i, 2])
-                x, y, theta = poses[b, c, i, 0], poses[b, c, i, 1], poses[b, c, i, 2]
-                terms = _stage_at(
-                    cost,
-                    robot_radius_m,
-                    field_resolution_m,
-                    b,
-                    i,
-                    x,
-                    y,
-                    theta,
-                    mates,
-                    scene,
-                    clearance,
-                )
-                for k in range(7):
-                    out[b, c, i - first, k] = terms[k]
-
-
-@njit(cache=True, error_model="numpy")
-def _total_cost_kernel(
+def _horizon_kernel(
     poses: NDArray[np.float64],
     controls: NDArray[np.float64],
     weights: NDArray[np.float64],
@@ -338,11 +312,15 @@ def _total_cost_kernel(
     cost_record: NDArray[Any],
     robot_radius_m: float,
     field_resolution_m: float,
-    out: NDArray[np.float64],
+    terms_out: NDArray[np.float64],
+    total_out: NDArray[np.float64],
     *fields: Any,
 ) -> None:  # pragma: no cover - compiled
+    """The stage terms ``(B, C, n, 7)`` into ``terms_out`` where it is not empty, else the total
+    cost ``(B, C)`` of the candidates into ``total_out``."""
     cost = cost_record[0]
     scene = SceneArrays(*fields)
+    write_terms = terms_out.size > 0
     information = np.empty((poses.shape[2], 3))
     clearance = np.empty(scene.capsule_mask.shape[1])
     for b in range(poses.shape[0]):
@@ -365,7 +343,14 @@ def _total_cost_kernel(
                     scene,
                     clearance,
                 )
-                for k in range(6):
-                    total += weights[b, k] * terms[k]
-                total += weights[b, 0] * cost.information_balance * terms[6]
-            out[b, c] = total + weights[b, 6] * effort_value(controls[b, c], previous_command[b])
+                if write_terms:
+                    for k in range(7):
+                        terms_out[b, c, i - first, k] = terms[k]
+                else:
+                    for k in range(6):
+                        total += weights[b, k] * terms[k]
+                    total += weights[b, 0] * cost.information_balance * terms[6]
+            if not write_terms:
+                total_out[b, c] = total + weights[b, 6] * effort_value(
+                    controls[b, c], previous_command[b]
+                )

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import guvectorize, njit
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.geometry import wrapped_angle
@@ -167,27 +167,11 @@ def mate_clearance(
     robot_xy: NDArray[np.float64], mates_xy: NDArray[np.float64], robot_radius_m: float
 ) -> NDArray[np.float64]:
     """Clearance ``(..., M)`` between this robot's surface and each mate's surface (m), for
-    array callers (the potential field); broadcasts over leading axes."""
-    return _mate_clearance_kernel(  # type: ignore[no-any-return]
-        np.asarray(robot_xy, dtype=np.float64),
-        np.asarray(mates_xy, dtype=np.float64),
-        float(robot_radius_m),
+    array callers (the potential field): :func:`mate_clearance_value` over leading axes, with
+    the same operations in the same order."""
+    delta = (
+        np.asarray(mates_xy, dtype=np.float64)
+        - np.asarray(robot_xy, dtype=np.float64)[..., None, :]
     )
-
-
-@guvectorize(
-    ["void(float64[:], float64[:, :], float64, float64[:])"],
-    "(two),(m,two),()->(m)",
-    nopython=True,
-    cache=True,
-)
-def _mate_clearance_kernel(
-    robot_xy: NDArray[np.float64],
-    mates_xy: NDArray[np.float64],
-    robot_radius_m: float,
-    out: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    for j in range(mates_xy.shape[0]):
-        out[j] = mate_clearance_value(
-            mates_xy[j, 0] - robot_xy[0], mates_xy[j, 1] - robot_xy[1], robot_radius_m
-        )
+    dx, dy = delta[..., 0], delta[..., 1]
+    return np.asarray(np.sqrt(dx * dx + dy * dy) - 2.0 * float(robot_radius_m))
