@@ -68,7 +68,7 @@ def perceive_and_score(
     cte_numbers: NDArray[np.float64],
     closed_form_estimator: bool,
     robot_radius_m: float,
-    cost_constants: NDArray[np.float64],
+    cost_constants: NDArray[np.void],
     single_robot_determinant: float,
     cost_scale: float,
     contact_penalty: float,
