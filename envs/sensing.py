@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import guvectorize, njit
+from numba import njit
 from numpy.typing import NDArray
 
 from envs.validation import is_real_number
@@ -51,27 +51,6 @@ class NoiseModel:
             self.radial_std_m + self.radial_std_per_m * d,
             self.tangential_std_m + self.tangential_std_per_m * d,
         )
-
-    def covariance(
-        self, observer: NDArray[np.float64], target: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Observation covariance ``(..., 2, 2)`` of ``target`` seen from ``observer``.
-
-        Both arguments are ``(..., 2)`` positions and broadcast against each other.
-        """
-        return self._aligned(observer, target, inverse=False)
-
-    def information(
-        self, observer: NDArray[np.float64], target: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Inverse of :meth:`covariance`, computed directly (information form)."""
-        return self._aligned(observer, target, inverse=True)
-
-    def _aligned(
-        self, observer: NDArray[np.float64], target: NDArray[np.float64], inverse: bool
-    ) -> NDArray[np.float64]:
-        delta = np.asarray(target, dtype=np.float64) - np.asarray(observer, dtype=np.float64)
-        return _aligned_kernel(delta, self.coefficients, inverse)
 
     @property
     def coefficients(self) -> NDArray[np.float64]:
@@ -115,25 +94,6 @@ def aligned_entries(
     cs = dx * dy * inverse_distance_sq
     spread = along - across
     return across + cc * spread, cs * spread, along - cc * spread
-
-
-@guvectorize(
-    ["void(float64[:], float64[:], boolean, float64[:, :])"],
-    "(two),(four),()->(two,two)",
-    nopython=True,
-    cache=True,
-)
-def _aligned_kernel(
-    delta: NDArray[np.float64],
-    coefficients: NDArray[np.float64],
-    inverse: bool,
-    out: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    xx, xy, yy = aligned_entries(delta[0], delta[1], coefficients, inverse)
-    out[0, 0] = xx
-    out[0, 1] = xy
-    out[1, 0] = xy
-    out[1, 1] = yy
 
 
 @njit(cache=True, error_model="numpy")

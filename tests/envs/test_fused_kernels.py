@@ -1,8 +1,9 @@
 """The env's one-call kernels against the forms they replace.
 
 The env computes its camera readings, RTDB delivery and CTE fusion in a few compiled calls for
-speed. The camera and the RTDB are pinned bit for bit to their public, vectorised forms; the
-CTE's fusion to the numpy Kalman filter of tests/oracles.py at ``rtol`` 1e-12. The reward kernel
+speed. The camera's readings and the RTDB are pinned bit for bit to their public, vectorised
+forms; the camera's covariances and the CTE's fusion to the numpy references of tests/oracles.py
+at ``rtol`` 1e-12. The reward kernel
 is tested in tests/envs/test_cost.py.
 """
 
@@ -52,7 +53,8 @@ def test_camera_readings_equal_the_noise_model(noise_enabled):
             expected[:, 1] += radial_draw * along[:, 1] + tangential_draw * along[:, 0]
         np.testing.assert_array_equal(distance, expected_distance)
         np.testing.assert_array_equal(observation, expected)
-        np.testing.assert_array_equal(covariance, NOISE.covariance(pose[:, 0:2], target))
+        expected_covariance = oracles.observation_covariance(pose[:, 0:2], target, NOISE)
+        np.testing.assert_allclose(covariance, expected_covariance, rtol=oracles.RTOL, atol=1e-18)
 
 
 def test_rows_of_the_omni_model_equal_its_broadcasting_forms():

@@ -7,8 +7,18 @@ import pytest
 
 from envs import NoiseModel, RobotStart, Scenario
 from envs.cost.terms import covariance_value, information_sum, merged_entries
+from envs.sensing import aligned_entries
+from tests import oracles
 
 NOISE = NoiseModel()
+
+
+def _aligned(observer, target, inverse=False):
+    """The compiled covariance (or information) of ``target`` seen from ``observer``, 2x2."""
+    xx, xy, yy = aligned_entries(
+        target[0] - observer[0], target[1] - observer[1], NOISE.coefficients, inverse
+    )
+    return np.array([[xx, xy], [xy, yy]])
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
@@ -17,7 +27,10 @@ NOISE = NoiseModel()
 def test_covariance_is_aligned_with_the_line_of_sight(bearing, distance):
     direction = np.array([np.cos(bearing), np.sin(bearing)])
     observer = np.array([0.3, -0.4])
-    covariance = NOISE.covariance(observer, observer + distance * direction)
+    target = observer + distance * direction
+    covariance = _aligned(observer, target)
+    reference = oracles.observation_covariance(observer, target, NOISE)
+    np.testing.assert_allclose(covariance, reference, rtol=oracles.RTOL, atol=1e-18)
     radial, tangential = NOISE.std(distance)
     np.testing.assert_allclose(covariance, covariance.T)
     if distance > 0:
@@ -36,8 +49,9 @@ def test_standard_deviations_follow_the_design():
 def test_information_is_the_inverse_covariance():
     rng = np.random.default_rng(0)
     observers, targets = rng.uniform(-3, 3, (20, 2)), rng.uniform(-3, 3, (20, 2))
-    product = NOISE.covariance(observers, targets) @ NOISE.information(observers, targets)
-    np.testing.assert_allclose(product, np.broadcast_to(np.eye(2), (20, 2, 2)), atol=1e-9)
+    for observer, target in zip(observers, targets, strict=True):
+        product = _aligned(observer, target) @ _aligned(observer, target, inverse=True)
+        np.testing.assert_allclose(product, np.eye(2), atol=1e-9)
 
 
 def test_env_samples_have_the_model_covariance(make_env):
@@ -47,7 +61,9 @@ def test_env_samples_have_the_model_covariance(make_env):
     )
     env, _, _ = make_env(scenario)
     samples = np.array([env._sense().observation[0] for _ in range(3000)])
-    expected = NOISE.covariance(env.world.robot_pose[0, 0:2], env.world.target_xy)
+    expected = oracles.observation_covariance(
+        env.world.robot_pose[0, 0:2], env.world.target_xy, NOISE
+    )
     np.testing.assert_allclose(samples.mean(axis=0), env.world.target_xy, atol=0.01)
     np.testing.assert_allclose(np.cov(samples.T), expected, rtol=0.1, atol=2e-4)
 

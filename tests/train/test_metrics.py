@@ -7,6 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from envs.sensing import NoiseModel
+from tests import oracles
 from train.metrics import (
     ConvergenceCriteria,
     EpisodeRecord,
@@ -22,7 +23,8 @@ NOISE = NoiseModel()
 def _merged_det(distance, bearing, noise=NOISE):
     """det of (sum_i Sigma_i^-1)^-1 from the noise model's own covariance matrices."""
     observers = np.stack([distance * np.cos(bearing), distance * np.sin(bearing)], axis=1)
-    information = np.linalg.inv(noise.covariance(observers, np.zeros(2))).sum(axis=0)
+    covariance = oracles.observation_covariance(observers, np.zeros(2), noise)
+    information = np.linalg.inv(covariance).sum(axis=0)
     return 1.0 / np.linalg.det(information)
 
 
