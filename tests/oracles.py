@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from envs import CostParams, CTEConfig, NoiseModel, OmniModel
 from envs.cte import CooperativeTargetEstimator
+from envs.kinematics import RolloutPlan
 
 RTOL = 1e-12
 """The tolerance the fast paths are held to against these references."""
@@ -71,18 +72,19 @@ def avoidance(clearance: NDArray[np.float64], influence_m: float, params: CostPa
 
 
 def team_weighted_terms(
-    pose: NDArray[np.float64],
-    target_xy: NDArray[np.float64],
-    target_velocity: NDArray[np.float64],
-    capsules: NDArray[np.float64],
-    command: NDArray[np.float64],
-    previous_command: NDArray[np.float64],
+    scene: tuple[NDArray[np.float64], ...],
     robot_radius_m: float,
     params: CostParams,
     noise: NoiseModel,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """The env's weighted stage terms ``(N, 7)``, the clearances ``(N, K)`` and C, from
-    DESIGN.md section 4's table term by term."""
+    DESIGN.md section 4's table term by term.
+
+    ``scene`` is what the env's kernel takes, in its order: poses ``(N, 3)``, the target's
+    position and velocity ``(2,)``, capsules ``(K, 5)``, this step's and the previous step's
+    commands ``(N, 3)``.
+    """
+    pose, target_xy, target_velocity, capsules, command, previous_command = scene
     n = len(pose)
     xy = pose[:, 0:2]
     c = np.linalg.det(merged_covariance(xy, target_xy, noise)) / (
@@ -148,15 +150,14 @@ def saturate(model: OmniModel, command: NDArray[np.float64]) -> NDArray[np.float
 
 
 def rollout(
+    plan: RolloutPlan,
     model: OmniModel,
     pose: NDArray[np.float64],
     body_velocity: NDArray[np.float64],
     controls: NDArray[np.float64],
-    n_steps: int,
-    control_period_s: float,
-    substeps: int,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Poses and robot-frame velocities ``(..., n_steps, 3)`` at the end of each control period.
+    """Poses and robot-frame velocities ``(..., n_steps, 3)`` at the end of each control period,
+    over the steps and substeps of ``plan``.
 
     The world's substep (DESIGN.md section 2, ``envs.physics``): the body moves with the
     velocity the world set at the previous substep's heading, then the first-order lag moves the
@@ -166,7 +167,7 @@ def rollout(
     pose = np.broadcast_to(pose, (*shape, 3)).astype(np.float64)
     velocity = np.broadcast_to(body_velocity, (*shape, 3)).astype(np.float64)
     controls = np.broadcast_to(controls, (*shape, *controls.shape[-2:]))
-    h = control_period_s / substeps
+    n_steps, substeps, h = plan.n_steps, plan.substeps, plan.substep_s
     alpha = 1.0 - math.exp(-h / model.lag_tau_s)
     set_at = pose[..., 2].copy()
     poses, velocities = np.empty((*shape, n_steps, 3)), np.empty((*shape, n_steps, 3))

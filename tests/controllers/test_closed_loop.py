@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from controllers import NMPFC, NMPFCConfig
 from envs.geometry import capsule_clearance
+from envs.kinematics import RolloutPlan
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
 from envs.sensing import NoiseModel
@@ -52,7 +53,9 @@ def simulate(
     scenario = get_scenario(scenario_name)
     controller = NMPFC(NMPFCConfig(**config), layout)  # type: ignore[arg-type]
     model = controller.config.model
-    period_s, substeps = controller.config.control_period_s, controller.config.physics_substeps
+    plan = RolloutPlan.build(
+        model, 1, 1, controller.config.control_period_s, controller.config.physics_substeps
+    )
     poses = np.array([[r.x, r.y, r.theta] for r in scenario.robots])
     n = len(poses)
     body = np.zeros((n, 3))
@@ -93,9 +96,7 @@ def simulate(
             )
         actions, _ = controller.predict(np.stack(observations))
         commands = model.action_to_command(actions.astype(np.float64))
-        next_poses, next_body = oracles.rollout(
-            model, poses, body, commands[:, None, :], 1, period_s, substeps
-        )
+        next_poses, next_body = oracles.rollout(plan, model, poses, body, commands[:, None, :])
         poses, body, last = next_poses[:, 0], next_body[:, 0], actions.astype(np.float64)
         history.append(poses)
         min_obstacle = min(

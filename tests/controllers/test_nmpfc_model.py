@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
-from envs.kinematics import OmniModel
+from envs.kinematics import OmniModel, RolloutPlan
 from envs.layout import ObservationLayout
 from tests import oracles
 
@@ -30,7 +30,9 @@ def test_predicted_poses_match_the_world_frame_rollout(controller, make_observat
     predicted = controller.predictor.robot_poses(scene, controls[None])[0]
 
     pose = np.broadcast_to([*position, heading], (5, 3))
-    expected, _ = oracles.rollout(OmniModel(), pose, body, controls, 7, 0.04, 4)
+    model = OmniModel()
+    plan = RolloutPlan.build(model, 7, 2, 0.04, 4)
+    expected, _ = oracles.rollout(plan, model, pose, body, controls)
     # The observation is float32; the predictor works relative to the robot's own position.
     np.testing.assert_allclose(predicted[..., :2] + position, expected[..., :2], atol=1e-5)
     np.testing.assert_allclose(predicted[..., 2], expected[..., 2], atol=1e-5)

@@ -83,9 +83,10 @@ def test_the_reward_kernel_equals_the_design_term_by_term(params, n_robots):
     record = compile_cost(params, NOISE)
     zones_seen = 0
     for _ in range(50):
-        pose, target, target_velocity, capsules, command, previous = _crowded_scene(rng, n_robots)
+        scene = _crowded_scene(rng, n_robots)
+        pose, target, target_velocity, capsules, command, previous = scene
         expected, expected_clearance, expected_c = oracles.team_weighted_terms(
-            pose, target, target_velocity, capsules, command, previous, RADIUS_M, params, NOISE
+            scene, RADIUS_M, params, NOISE
         )
         terms = np.empty((n_robots, len(TERM_KEYS)))
         clearance = np.empty((n_robots, len(capsules)))

@@ -71,9 +71,7 @@ def test_integrate_equals_the_numpy_rollout():
         controls = rng.uniform(-2, 2, (2, 3))
         poses, velocities = np.empty((7, 3)), np.empty((7, 3))
         integrate(pose, body, controls, constants, poses, velocities)
-        expected_poses, expected_velocities = oracles.rollout(
-            MODEL, pose, body, controls, 7, 0.04, 4
-        )
+        expected_poses, expected_velocities = oracles.rollout(plan, MODEL, pose, body, controls)
         np.testing.assert_allclose(poses, expected_poses, rtol=oracles.RTOL, atol=1e-13)
         np.testing.assert_allclose(velocities, expected_velocities, rtol=oracles.RTOL, atol=1e-13)
 
