@@ -4,7 +4,7 @@ Everything is decoded from the robot's own observation through :class:`Observati
 predictor works in the observation's frame: positions relative to the robot's current position,
 world axes. Over the prediction horizon (steps ``1..Np`` of ``control_period_s``):
 
-- the robot follows its omni model, :func:`envs.kinematics.rollout` (saturation, lag, substeps),
+- the robot follows its omni model, :func:`envs.kinematics.integrate` (saturation, lag, substeps),
   from its current heading and lagged body velocity;
 - each mate moves at its last known velocity, starting from its RTDB entry extrapolated over the
   entry's age;
@@ -361,7 +361,7 @@ class Predictor:
         """Predicted poses ``(B, C, Np, 3)`` for candidate controls ``(B, C, Nc, 3)``.
 
         Poses are ``[x, y, theta]`` relative to the robot's current position (world axes), as
-        :func:`envs.kinematics.rollout` gives them.
+        :func:`envs.kinematics.integrate` gives them.
         """
         poses = np.empty((*controls.shape[:2], self.plan.n_steps, 3))
         _candidate_poses_kernel(scene.heading, scene.body_velocity, controls, poses, *self._rollout)

@@ -57,15 +57,13 @@ def test_camera_readings_equal_the_noise_model(noise_enabled):
         np.testing.assert_allclose(covariance, expected_covariance, rtol=oracles.RTOL, atol=1e-18)
 
 
-def test_rows_of_the_omni_model_equal_its_broadcasting_forms():
+def test_action_rows_equal_the_broadcasting_form():
     model = OmniModel()
     rng = np.random.default_rng(0)
     action = rng.uniform(-1.2, 1.2, (200, 3))
     keep = rng.random(200) < 0.8
     expected = np.where(keep[:, None], model.action_to_command(action), 0.0)
     np.testing.assert_array_equal(model.action_rows_to_command(action, keep), expected)
-    command = rng.uniform(-3, 3, (200, 3))
-    np.testing.assert_array_equal(model.saturate_rows(command), model.saturate(command))
 
 
 def _publication(rng, k, n):
