@@ -17,13 +17,14 @@ from envs import _numba_cache
 
 _numba_cache.configure()  # before any module below defines a compiled kernel
 
+import importlib
 import re
+from typing import TYPE_CHECKING
 
 import gymnasium
 import pettingzoo
 from pettingzoo.utils.deprecated_module import DeprecatedModule
 
-from envs import target_tracking_v1
 from envs.config import (
     CTEConfig,
     EnvConfig,
@@ -34,7 +35,7 @@ from envs.config import (
     TargetConfig,
 )
 from envs.cost import AVOIDANCE_FORMS, TERM_KEYS, CostParams
-from envs.env import CONTACT_INFO_KEYS, COST_INFO_KEYS, INFO_KEYS, TargetTrackingEnv
+from envs.info_keys import CONTACT_INFO_KEYS, CONTACT_KINDS, COST_INFO_KEYS, INFO_KEYS
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
 from envs.scenario import (
@@ -52,6 +53,14 @@ from envs.scenarios import get_scenario, list_scenarios, resolve_scenario
 from envs.sensing import NoiseModel
 from envs.state import StateLayout
 
+if TYPE_CHECKING:
+    from envs import target_tracking_v1
+    from envs.env import TargetTrackingEnv
+
+# Loaded on first use: they build pymunk worlds, and code that only reads configs, scenarios,
+# layouts or logged infos (train.metrics) should not import pymunk for them.
+_LAZY = {"TargetTrackingEnv": "envs.env", "target_tracking_v1": "envs.target_tracking_v1"}
+
 GYMNASIUM_ID = "TargetTracking-v1"
 PETTINGZOO_ID = "nmpfc/target_tracking-v1"
 
@@ -66,6 +75,11 @@ if PETTINGZOO_ID not in pettingzoo.aec_registry:
 
 
 def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        module = importlib.import_module(_LAZY[name])
+        value = module if module.__name__ == f"envs.{name}" else getattr(module, name)
+        globals()[name] = value
+        return value
     # PettingZoo's convention: an older ``target_tracking_vN`` raises naming the current one.
     if re.fullmatch(r"target_tracking_v[0-9]+", name):
         return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 1)
@@ -75,6 +89,7 @@ def __getattr__(name: str) -> object:
 __all__ = [
     "AVOIDANCE_FORMS",
     "CONTACT_INFO_KEYS",
+    "CONTACT_KINDS",
     "COST_INFO_KEYS",
     "GYMNASIUM_ID",
     "INFO_KEYS",

@@ -138,7 +138,8 @@ from envs.cost import TERM_KEYS, compile_cost, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout, field_offsets, fill_observations
-from envs.physics import CONTACT_KINDS, World, substep_problem
+from envs.info_keys import CONTACT_INFO_KEYS, COST_INFO_KEYS, INFO_KEYS
+from envs.physics import World, substep_problem
 from envs.rtdb import RTDB, Publication
 from envs.scenario import RANDOM_OBSTACLE_EDGE_MARGIN_M, Disc, Scenario, Wall
 from envs.scenarios import ScenarioSpec, resolve_scenario
@@ -147,20 +148,6 @@ from envs.state import StateLayout
 
 MAX_PLACEMENT_TRIES = 200
 
-COST_INFO_KEYS: tuple[str, ...] = tuple(f"cost_{term}" for term in TERM_KEYS)
-"""Info keys of the weighted cost terms, in :data:`envs.cost.TERM_KEYS` order."""
-CONTACT_INFO_KEYS: tuple[str, ...] = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
-"""Info keys of this step's contact counts, in :data:`envs.physics.CONTACT_KINDS` order."""
-INFO_KEYS: tuple[str, ...] = (
-    *COST_INFO_KEYS,
-    *CONTACT_INFO_KEYS,
-    "distance_to_target_m",
-    "merged_covariance_det",
-    "target_visible",
-    "time_s",
-    "TimeLimit.truncated",
-)
-"""Every key of ``infos[agent]``, present on every step (see the module docstring)."""
 
 
 class TargetTrackingEnv(ParallelEnv):

@@ -34,6 +34,7 @@ from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _chipmunk
 
 from envs.config import EnvConfig
+from envs.info_keys import CONTACT_KINDS
 from envs.kinematics import _action_rows_to_command, _saturate_rows
 from envs.scenario import (
     BOUNDARY_THICKNESS_M,
@@ -46,7 +47,12 @@ from envs.scenario import (
 
 ROBOT_TYPE, OBSTACLE_TYPE, TARGET_TYPE = 1, 2, 3
 ROBOT_CATEGORY, OBSTACLE_CATEGORY, TARGET_CATEGORY = 0b001, 0b010, 0b100
-CONTACT_KINDS: tuple[str, ...] = ("robot_obstacle", "robot_robot", "robot_target")
+_CONTACT_PAIRS = {
+    "robot_obstacle": (ROBOT_TYPE, OBSTACLE_TYPE),
+    "robot_robot": (ROBOT_TYPE, ROBOT_TYPE),
+    "robot_target": (ROBOT_TYPE, TARGET_TYPE),
+}
+"""The collision types of each of :data:`envs.info_keys.CONTACT_KINDS`."""
 
 # The substep loop and the line-of-sight queries are the env's hot path. pymunk wraps every
 # chipmunk call in Python (a typing mixin's __setattr__, asserts, a Vec2d per read, Space.step's
@@ -186,10 +192,8 @@ class World:
         self.contacts = np.zeros((self.n_robots, 3), dtype=np.int64)
         self.time_s = 0.0
         self.step_count = 0
-        for kind, pair in enumerate(
-            ((ROBOT_TYPE, OBSTACLE_TYPE), (ROBOT_TYPE, ROBOT_TYPE), (ROBOT_TYPE, TARGET_TYPE))
-        ):
-            space.on_collision(*pair, pre_solve=self._on_touch, data=kind)
+        for kind, name in enumerate(CONTACT_KINDS):
+            space.on_collision(*_CONTACT_PAIRS[name], pre_solve=self._on_touch, data=kind)
         self._read_state()
 
     # -- construction ------------------------------------------------------------------------

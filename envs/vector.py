@@ -61,9 +61,10 @@ from envs.batch import perceive_and_score
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS
 from envs.cte import CooperativeTargetEstimator
-from envs.env import INFO_KEYS as INFO_KEYS  # the batched infos' keys: the single env's
 from envs.env import TargetTrackingEnv, draw_start
-from envs.physics import CONTACT_KINDS, World, WorldBatch
+from envs.info_keys import CONTACT_KINDS
+from envs.info_keys import INFO_KEYS as INFO_KEYS  # the batched infos' keys: the single env's
+from envs.physics import World, WorldBatch
 from envs.scenario import Scenario
 
 

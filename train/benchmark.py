@@ -39,7 +39,7 @@ from baselines import LearnedPolicy, load_demonstrations, load_policy
 from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
 from envs.files import check_output_dir, replace_atomically, write_text_atomic
-from envs.physics import CONTACT_KINDS
+from envs.info_keys import CONTACT_KINDS
 from train.backends import BackendOptions
 from train.evaluation import (
     BUILTIN_POLICIES,

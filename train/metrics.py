@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.physics import CONTACT_KINDS
+from envs.info_keys import CONTACT_KINDS
 from envs.sensing import NoiseModel
 
 
