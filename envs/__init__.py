@@ -28,6 +28,7 @@ from pettingzoo.utils.deprecated_module import DeprecatedModule
 from envs.config import (
     CTEConfig,
     EnvConfig,
+    PhysicsConfig,
     RewardConfig,
     RobotConfig,
     RTDBConfig,
@@ -102,6 +103,7 @@ __all__ = [
     "NoiseModel",
     "ObservationLayout",
     "OmniModel",
+    "PhysicsConfig",
     "Polygon",
     "RTDBConfig",
     "RandomMaze",

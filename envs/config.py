@@ -158,6 +158,55 @@ class RewardConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class PhysicsConfig:
+    """The pymunk world's contact and damping constants (:mod:`envs.physics`).
+
+    The defaults are the values the env has always used, so the default world is unchanged.
+    """
+
+    collision_slop_m: float = 1e-3
+    """Overlap pymunk allows between shapes before it pushes them apart (m)."""
+    obstacle_friction: float = 0.5
+    """Coulomb friction of walls, discs, polygons, the boundary and moving obstacles."""
+    obstacle_elasticity: float = 0.5
+    """Restitution of the static obstacles and the boundary, in [0, 1]."""
+    moving_obstacle_elasticity: float = 0.0
+    """Restitution of the moving obstacles, in [0, 1]."""
+    robot_elasticity: float = 0.2
+    """Restitution of the robots' shells, in [0, 1]."""
+    target_friction: float = 0.3
+    """Coulomb friction of the ball against other shapes."""
+    target_spin_retention: float = 0.9
+    """Share of a free ball's spin kept per physics substep, in (0, 1]. Per substep, so the
+    ball's spin decays faster with more ``EnvConfig.physics_substeps``; set
+    :attr:`target_spin_retention_per_s` for a decay that does not depend on them."""
+    target_spin_retention_per_s: float | None = None
+    """Share of a free ball's spin kept per second, in (0, 1]; replaces
+    :attr:`target_spin_retention` (the per-substep factor becomes this to the power of the
+    substep in seconds). None keeps the per-substep factor."""
+    target_bounce_margin_m: float = 0.05
+    """Clearance from the boundary walls at which a scripted ball (constant velocity, random
+    walk) turns back (m)."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "collision_slop_m")
+        for name in ("obstacle_friction", "target_friction"):
+            _check(self, name, lambda v: v >= 0, "non-negative")
+        for name in ("obstacle_elasticity", "moving_obstacle_elasticity", "robot_elasticity"):
+            _check(self, name, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        _check(self, "target_spin_retention", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        if self.target_spin_retention_per_s is not None:
+            _check(self, "target_spin_retention_per_s", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        _check(self, "target_bounce_margin_m", lambda v: v >= 0, "non-negative")
+
+    def spin_retention_per_substep(self, substep_s: float) -> float:
+        """The factor a free ball's spin is multiplied by in one substep of ``substep_s``."""
+        if self.target_spin_retention_per_s is None:
+            return float(self.target_spin_retention)
+        return float(self.target_spin_retention_per_s**substep_s)
+
+
+@dataclass(frozen=True, kw_only=True)
 class EnvConfig:
     """Everything the environment can be tuned by."""
 
@@ -181,6 +230,8 @@ class EnvConfig:
     rtdb: RTDBConfig = field(default_factory=RTDBConfig)
     cte: CTEConfig = field(default_factory=CTEConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    """Contact and damping constants of the pymunk world."""
 
     def __post_init__(self) -> None:
         _positive(self, "control_period_s", "max_time_since_seen_s")
@@ -200,5 +251,6 @@ class EnvConfig:
             ("rtdb", RTDBConfig),
             ("cte", CTEConfig),
             ("reward", RewardConfig),
+            ("physics", PhysicsConfig),
         ):
             _check(self, name, isinstance(getattr(self, name), kind), f"a {kind.__name__}")

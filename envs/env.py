@@ -137,9 +137,9 @@ from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, compile_cost, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
 from envs.geometry import capsule_clearance
+from envs.info_keys import CONTACT_INFO_KEYS, COST_INFO_KEYS
 from envs.layout import ObservationLayout, field_offsets, fill_observations
-from envs.info_keys import CONTACT_INFO_KEYS, COST_INFO_KEYS, INFO_KEYS
-from envs.physics import World, substep_problem
+from envs.physics import World, WorldBatch, substep_problem
 from envs.rtdb import RTDB, Publication
 from envs.scenario import RANDOM_OBSTACLE_EDGE_MARGIN_M, Disc, Scenario, Wall
 from envs.scenarios import ScenarioSpec, resolve_scenario
@@ -147,7 +147,6 @@ from envs.sensing import camera_readings
 from envs.state import StateLayout
 
 MAX_PLACEMENT_TRIES = 200
-
 
 
 class TargetTrackingEnv(ParallelEnv):
@@ -230,6 +229,13 @@ class TargetTrackingEnv(ParallelEnv):
         self._renderer: Any = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self.world: World | None = None
+        # The single env's world is a batch of one: the same compiled stepping as
+        # envs.vector.BatchedTargetTracking's.
+        self._physics = WorldBatch(scenario, config, 1)
+        self._this_world = np.ones(1, dtype=bool)
+        motion = scenario.target_motion
+        self._walk_std = motion.accel_std_mps2 * config.control_period_s
+        self._walk_noise = np.zeros((1, 2))
 
     # -- PettingZoo API ----------------------------------------------------------------------
 
@@ -272,6 +278,7 @@ class TargetTrackingEnv(ParallelEnv):
         robot_xy, robot_theta, discs = draw_start(self.scenario, rng)
         self.random_discs = discs
         self.world = World(self.scenario, self.config, robot_xy, robot_theta, discs, rng)
+        self._physics.install(0, self.world)
         self.rtdb = RTDB(self.config.rtdb, rng)
         self.cte = CooperativeTargetEstimator(
             self.n_robots, self.config.cte, self.config.control_period_s
@@ -282,6 +289,8 @@ class TargetTrackingEnv(ParallelEnv):
         self.last_action = np.zeros((self.n_robots, 3))
         self.previous_command = np.zeros((self.n_robots, 3))
         self.episode_contacts = np.zeros((self.n_robots, 3), dtype=np.int64)
+        # A step ends with the cameras' line of sight; a reset does it here.
+        self._physics.see(self._alive[None], self._this_world)
         publication = self._sense()
         self.rtdb.reset(publication)
         self._fuse(publication, first=True)
@@ -306,7 +315,11 @@ class TargetTrackingEnv(ParallelEnv):
             raise RuntimeError("the episode is over: every agent is done; call reset()")
         # Rows of robots that are done are zero: their action and their command.
         self.last_action = self._validate_actions(actions)
-        self.world.step(self.model.action_rows_to_command(self.last_action, self._alive))
+        if self.scenario.target_motion.kind == "random_walk":
+            self._walk_noise[0] = self.np_random.normal(0.0, self._walk_std, size=2)
+        self._physics.step(
+            self.last_action[None], self._alive[None], self._walk_noise, self._this_world
+        )
         self.step_count += 1
         publication = self._sense()
         self.rtdb.publish_and_deliver(publication)
@@ -491,7 +504,7 @@ class TargetTrackingEnv(ParallelEnv):
             observation,
             covariance,
         )
-        self.visible = world.line_of_sight(distance <= self.config.sensor.range_m) & self._alive
+        self.visible = self._physics.visible[0].copy()
         return Publication(
             time_s=world.time_s,
             pose=world.robot_pose.copy(),

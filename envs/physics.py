@@ -28,7 +28,7 @@ import numpy as np
 import pymunk
 from llvmlite import ir
 from numba import njit, types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 from numpy.typing import NDArray
 from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _chipmunk
@@ -53,20 +53,6 @@ _CONTACT_PAIRS = {
     "robot_target": (ROBOT_TYPE, TARGET_TYPE),
 }
 """The collision types of each of :data:`envs.info_keys.CONTACT_KINDS`."""
-
-# The substep loop and the line-of-sight queries are the env's hot path. pymunk wraps every
-# chipmunk call in Python (a typing mixin's __setattr__, asserts, a Vec2d per read, Space.step's
-# bookkeeping for bodies added or removed during a step, which this world never does), so they
-# call chipmunk through pymunk's own cffi module: the same C functions with the same arguments,
-# at a third of the cost. Everything else goes through pymunk's public API.
-_get_position = _chipmunk.cpBodyGetPosition
-_get_velocity = _chipmunk.cpBodyGetVelocity
-_get_angle = _chipmunk.cpBodyGetAngle
-_get_angular_velocity = _chipmunk.cpBodyGetAngularVelocity
-_set_velocity = _chipmunk.cpBodySetVelocity
-_set_angular_velocity = _chipmunk.cpBodySetAngularVelocity
-_space_step = _chipmunk.cpSpaceStep
-_segment_query_first = _chipmunk.cpSpaceSegmentQueryFirst
 
 
 def substep_problem(scenario: Scenario, config: EnvConfig) -> str | None:
@@ -125,12 +111,10 @@ def substep_problem(scenario: Scenario, config: EnvConfig) -> str | None:
 
 @dataclass
 class _Mover:
-    """A scripted kinematic disc and where it is on its path."""
+    """A scripted kinematic disc (where it is on its path is the batch's state)."""
 
     spec: MovingObstacle
     body: pymunk.Body
-    next_index: int = 1
-    direction: int = 1
 
 
 class World:
@@ -147,16 +131,13 @@ class World:
     ) -> None:
         self.scenario = scenario
         self.config = config
-        self.model = config.robot.model
         self.rng = rng
         self.n_robots = len(robot_xy)
-        self.substep_s = config.control_period_s / config.physics_substeps
-        self._lag_alpha = 1.0 - math.exp(-self.substep_s / self.model.lag_tau_s)
-        self._half_field = np.array([scenario.field_width_m / 2, scenario.field_height_m / 2])
+        physics = config.physics
 
         space = pymunk.Space()
         space.iterations = config.solver_iterations
-        space.collision_slop = 1e-3
+        space.collision_slop = physics.collision_slop_m
         space.gravity = (0.0, 0.0)
         self.space = space
 
@@ -164,37 +145,17 @@ class World:
         self._build_robots(scenario, config, robot_xy, robot_theta)
         self._build_target(scenario, config)
         self._movers = [self._build_mover(spec) for spec in scenario.moving_obstacles]
-        self._space_handle = space._space
-        self._robot_handles = [body._body for body in self.robot_bodies]
-        self._control_handles = [body._body for body in self.control_bodies]
-        self._target_handle = self.target_body._body
-        self._target_control_handle = (
-            None if self.target_control is None else self.target_control._body
-        )
-        # cffi structs for the queries, built once; the struct views need their owners alive.
-        self._query_filter_owners = [
-            _ffi.new("cpShapeFilter *", tuple(shape_filter)) for shape_filter in self._query_filters
-        ]
-        self._query_filter_structs = [owner[0] for owner in self._query_filter_owners]
-        self._rolling_slowdown = config.target.rolling_deceleration_mps2 * self.substep_s
 
         static = scenario.static_capsules()
         extra = np.array([d.capsules()[0] for d in extra_discs]).reshape(-1, 5)
-        self._static_capsules = np.concatenate([static, extra], axis=0)
-        self._mover_radii = np.array([m.spec.radius_m for m in self._movers])
-        self.capsules = np.zeros((len(self._static_capsules) + len(self._movers), 5))
-        self.capsule_velocity = np.zeros((len(self.capsules), 2))
-        self.capsules[: len(self._static_capsules)] = self._static_capsules
-
-        self.command = np.zeros((self.n_robots, 3))
-        self.lagged_command = np.zeros((self.n_robots, 3))
+        self.static_capsules = np.concatenate([static, extra], axis=0)
+        """``(K_static, 5)`` the capsules of the scenario's obstacles, the boundary and the random
+        discs and maze walls of this episode (the moving obstacles' follow)."""
         self._touching: set[tuple[int, int, int]] = set()
-        self.contacts = np.zeros((self.n_robots, 3), dtype=np.int64)
-        self.time_s = 0.0
-        self.step_count = 0
         for kind, name in enumerate(CONTACT_KINDS):
             space.on_collision(*_CONTACT_PAIRS[name], pre_solve=self._on_touch, data=kind)
-        self._read_state()
+        self._batch: WorldBatch | None = None
+        self._slot = 0
 
     # -- construction ------------------------------------------------------------------------
 
@@ -204,8 +165,8 @@ class World:
     def _add_static(self, shape: pymunk.Shape) -> None:
         shape.collision_type = OBSTACLE_TYPE
         shape.filter = self._obstacle_filter()
-        shape.friction = 0.5
-        shape.elasticity = 0.5
+        shape.friction = self.config.physics.obstacle_friction
+        shape.elasticity = self.config.physics.obstacle_elasticity
         self.space.add(shape)
 
     def _build_static(self, scenario: Scenario, extra_discs: tuple[Disc | Wall, ...]) -> None:
@@ -243,7 +204,7 @@ class World:
             shape = pymunk.Circle(body, radius)
             shape.collision_type = ROBOT_TYPE
             shape.friction = config.robot.friction
-            shape.elasticity = 0.2
+            shape.elasticity = config.physics.robot_elasticity
             # A group per robot lets its own line-of-sight query skip its own body.
             shape.filter = pymunk.ShapeFilter(group=i + 1, categories=ROBOT_CATEGORY)
             control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
@@ -270,13 +231,10 @@ class World:
         shape.collision_type = TARGET_TYPE
         shape.filter = pymunk.ShapeFilter(categories=TARGET_CATEGORY)
         shape.elasticity = config.target.elasticity
-        shape.friction = 0.3
+        shape.friction = config.physics.target_friction
         self.space.add(body, shape)
         self.target_body = body
         motion = scenario.target_motion
-        self._target_kind = motion.kind
-        self._waypoint_index = 0
-        self._desired_target_velocity = np.asarray(motion.velocity_mps, dtype=np.float64)
         self.target_control: pymunk.Body | None = None
         if motion.kind in ("constant_velocity", "waypoints", "random_walk"):
             control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
@@ -295,9 +253,10 @@ class World:
         shape = pymunk.Circle(body, spec.radius_m)
         shape.collision_type = OBSTACLE_TYPE
         shape.filter = self._obstacle_filter()
-        shape.friction = 0.5
+        shape.friction = self.config.physics.obstacle_friction
+        shape.elasticity = self.config.physics.moving_obstacle_elasticity
         self.space.add(body, shape)
-        return _Mover(spec=spec, body=body, next_index=1 if len(spec.path) > 1 else 0)
+        return _Mover(spec=spec, body=body)
 
     # -- contacts ----------------------------------------------------------------------------
 
@@ -309,190 +268,90 @@ class World:
         if kind == 1:
             self._touching.add((self._robot_shape_index[b], kind, id(a)))
 
-    # -- stepping ----------------------------------------------------------------------------
+    # -- the state, kept by the batch this world is installed in ----------------------------
 
-    def step(self, commands: NDArray[np.float64]) -> None:
-        """Advance one control period under robot-frame ``commands`` ``(N, 3)`` (physical units)."""
-        self.command = self.model.saturate_rows(commands)
-        self._touching.clear()
-        self._update_target_plan()
-        alpha, substep_s = self._lag_alpha, self.substep_s
-        space = self._space_handle
-        get_angle, set_velocity, set_angular_velocity = (
-            _get_angle,
-            _set_velocity,
-            _set_angular_velocity,
-        )
-        cos, sin = math.cos, math.sin
-        # Per robot: its body, its control body, the command and the lagged command.
-        drives = [
-            [body, control, *command, *lagged]
-            for body, control, command, lagged in zip(
-                self._robot_handles,
-                self._control_handles,
-                self.command.tolist(),
-                self.lagged_command.tolist(),
-                strict=True,
-            )
-        ]
-        target_control = self._target_control_handle
-        if target_control is not None:
-            desired = tuple(self._desired_target_velocity)
-        for _ in range(self.config.physics_substeps):
-            for drive in drives:
-                body, control, u, un, uw, v, vn, w = drive
-                # As numpy's lagged += alpha * (command - lagged), one entry at a time.
-                v += alpha * (u - v)
-                vn += alpha * (un - vn)
-                w += alpha * (uw - w)
-                drive[5:8] = v, vn, w
-                angle = get_angle(body)
-                c, s = cos(angle), sin(angle)
-                set_velocity(control, (c * v - s * vn, s * v + c * vn))
-                set_angular_velocity(control, w)
-            if target_control is not None:
-                set_velocity(target_control, desired)
-            else:
-                self._roll_target()
-            for mover in self._movers:
-                self._drive_mover(mover)
-            _space_step(space, substep_s)
-        self.lagged_command = np.array([drive[5:8] for drive in drives])
-        self.step_count += 1
-        self.time_s = self.step_count * self.config.control_period_s
-        self.contacts[:] = 0
-        for i, kind, _ in self._touching:
-            self.contacts[i, kind] += 1
-        self._read_state()
+    def _slot_of(self, name: str) -> NDArray[Any]:
+        batch = self._batch
+        if batch is None:
+            raise RuntimeError("the world is not installed in a WorldBatch yet: nothing to read")
+        return np.array(getattr(batch, name)[self._slot])
 
-    def _update_target_plan(self) -> None:
-        """Once per control period: the scripted ball's desired velocity."""
-        if self.target_control is None:
-            return
-        motion = self.scenario.target_motion
-        position = self.target_xy
-        if self._target_kind == "waypoints":
-            goal = np.asarray(motion.waypoints[self._waypoint_index])
-            delta = goal - position
-            distance = float(np.hypot(*delta))
-            if distance <= motion.speed_mps * self.config.control_period_s + 1e-9:
-                self._waypoint_index = (self._waypoint_index + 1) % len(motion.waypoints)
-                delta = np.asarray(motion.waypoints[self._waypoint_index]) - position
-                distance = float(np.hypot(*delta))
-            self._desired_target_velocity = (
-                motion.speed_mps * delta / distance if distance > 1e-9 else np.zeros(2)
-            )
-        elif self._target_kind == "random_walk":
-            velocity = self._desired_target_velocity + self.rng.normal(
-                0.0, motion.accel_std_mps2 * self.config.control_period_s, size=2
-            )
-            speed = float(np.hypot(*velocity))
-            if speed > motion.max_speed_mps:
-                velocity *= motion.max_speed_mps / speed
-            self._desired_target_velocity = velocity
-        if self._target_kind in ("constant_velocity", "random_walk"):
-            # Bounce off the field edges (inside the boundary walls).
-            limit = (
-                self._half_field - BOUNDARY_THICKNESS_M / 2 - self.scenario.target_radius_m - 0.05
-            )
-            if motion.bounce_half_extent_m is not None:
-                limit = np.minimum(limit, motion.bounce_half_extent_m)
-            outward = (np.abs(position) >= limit) & (
-                np.sign(position) == np.sign(self._desired_target_velocity)
-            )
-            self._desired_target_velocity = np.where(
-                outward, -self._desired_target_velocity, self._desired_target_velocity
-            )
+    @property
+    def robot_pose(self) -> NDArray[np.float64]:
+        """``(N, 3)`` x, y (m), heading (rad) of every robot (a copy)."""
+        return self._slot_of("robot_pose")
 
-    def _roll_target(self) -> None:
-        """Floor friction on a free ball, as pymunk's ``velocity * (slowed / speed)``."""
-        body = self._target_handle
-        velocity = _get_velocity(body)
-        x, y = velocity.x, velocity.y
-        speed = math.sqrt(x**2 + y**2)
-        if speed > 0.0:
-            scale = max(0.0, speed - self._rolling_slowdown) / speed
-            _set_velocity(body, (x * scale, y * scale))
-        spin = _get_angular_velocity(body)
-        if spin != 0.0:
-            _set_angular_velocity(body, 0.9 * spin)
+    @property
+    def robot_velocity(self) -> NDArray[np.float64]:
+        """``(N, 3)`` vx, vy (m/s, world), omega (rad/s) of every robot (a copy)."""
+        return self._slot_of("robot_velocity")
 
-    def _drive_mover(self, mover: _Mover) -> None:
-        spec = mover.spec
-        position = np.array(mover.body.position)
-        goal = np.asarray(spec.path[mover.next_index])
-        delta = goal - position
-        distance = float(np.hypot(*delta))
-        if distance <= spec.speed_mps * self.substep_s + 1e-9 and len(spec.path) > 1:
-            if spec.mode == "loop":
-                mover.next_index = (mover.next_index + 1) % len(spec.path)
-            else:
-                if not 0 <= mover.next_index + mover.direction < len(spec.path):
-                    mover.direction = -mover.direction
-                mover.next_index += mover.direction
-            delta = np.asarray(spec.path[mover.next_index]) - position
-            distance = float(np.hypot(*delta))
-        velocity = spec.speed_mps * delta / distance if distance > 1e-9 else np.zeros(2)
-        _set_velocity(mover.body._body, (float(velocity[0]), float(velocity[1])))
+    @property
+    def target_xy(self) -> NDArray[np.float64]:
+        """``(2,)`` the ball's position (m; a copy)."""
+        return self._slot_of("target_xy")
 
-    def _read_state(self) -> None:
-        pose = []
-        velocity = []
-        for body in self._robot_handles:
-            p, v = _get_position(body), _get_velocity(body)
-            pose.append((p.x, p.y, _get_angle(body)))
-            velocity.append((v.x, v.y, _get_angular_velocity(body)))
-        self.robot_pose = np.array(pose)
-        self.robot_velocity = np.array(velocity)
-        p, v = _get_position(self._target_handle), _get_velocity(self._target_handle)
-        self.target_xy = np.array((p.x, p.y))
-        self.target_velocity = np.array((v.x, v.y))
-        start = len(self._static_capsules)
-        for k, mover in enumerate(self._movers):
-            x, y = mover.body.position
-            self.capsules[start + k] = (x, y, x, y, self._mover_radii[k])
-            self.capsule_velocity[start + k] = tuple(mover.body.velocity)
+    @property
+    def target_velocity(self) -> NDArray[np.float64]:
+        """``(2,)`` the ball's velocity (m/s; a copy)."""
+        return self._slot_of("target_velocity")
 
-    # -- perception queries ------------------------------------------------------------------
+    @property
+    def capsules(self) -> NDArray[np.float64]:
+        """``(K, 5)`` every obstacle as a capsule, the moving ones where they are now (a copy)."""
+        return self._slot_of("capsules")
 
-    def line_of_sight(self, candidates: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """Which robots see the target's centre from their own centre, unobstructed.
+    @property
+    def capsule_velocity(self) -> NDArray[np.float64]:
+        """``(K, 2)`` the capsules' velocities (m/s; zero for static ones; a copy)."""
+        return self._slot_of("capsule_velocity")
 
-        Args:
-            candidates: ``(N,)`` the robots to query (the others are reported as not seeing).
-        """
-        space, filters = self._space_handle, self._query_filter_structs
-        target = (float(self.target_xy[0]), float(self.target_xy[1]))
-        seen = [
-            query and not _segment_query_first(space, (x, y), target, 0.0, shape_filter, _ffi.NULL)
-            for query, (x, y, _), shape_filter in zip(
-                candidates.tolist(), self.robot_pose.tolist(), filters, strict=True
-            )
-        ]
-        return np.array(seen, dtype=bool)
+    @property
+    def command(self) -> NDArray[np.float64]:
+        """``(N, 3)`` the saturated robot-frame command of the last period (a copy)."""
+        return self._slot_of("command")
 
-    def handles(self) -> WorldHandles:
-        """Addresses of this world's chipmunk objects, for :class:`WorldBatch`'s compiled loop."""
-        return WorldHandles(
-            space=_address(self._space_handle),
-            robots=[_address(h) for h in self._robot_handles],
-            controls=[_address(h) for h in self._control_handles],
-            target=_address(self._target_handle),
-            target_control=(
-                0 if self._target_control_handle is None else _address(self._target_control_handle)
-            ),
-            movers=[_address(m.body._body) for m in self._movers],
-            filters=[_filter_words(f) for f in self._query_filters],
-        )
+    @property
+    def contacts(self) -> NDArray[np.int64]:
+        """``(N, 3)`` pairs touched in the last period, by kind (:data:`CONTACT_KINDS`; a copy)."""
+        return self._slot_of("contacts")
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the world was built (s)."""
+        return float(self._slot_of("time_s"))
+
+    # -- contacts ----------------------------------------------------------------------------
+
+    def _on_touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: int) -> None:
+        a, b = arbiter.shapes
+        i = self._robot_shape_index[a]
+        other = id(b)
+        self._touching.add((i, kind, other))
+        if kind == 1:
+            self._touching.add((self._robot_shape_index[b], kind, id(a)))
 
     def take_contacts(self, out: NDArray[np.int64]) -> None:
-        """Add the pairs touched since the last call to ``out`` ``(N, 3)`` and forget them (the
-        counting of :meth:`step`, for worlds stepped by :class:`WorldBatch`)."""
+        """Add the pairs touched since the last call to ``out`` ``(N, 3)`` and forget them: a
+        pair touching in several substeps of a period counts once."""
         touching = self._touching
         if touching:
             for i, kind, _ in touching:
                 out[i, kind] += 1
             touching.clear()
+
+    def handles(self) -> WorldHandles:
+        """Addresses of this world's chipmunk objects, for :class:`WorldBatch`'s compiled loop."""
+        address = Chipmunk.address
+        return WorldHandles(
+            space=address(self.space),
+            robots=[address(body) for body in self.robot_bodies],
+            controls=[address(body) for body in self.control_bodies],
+            target=address(self.target_body),
+            target_control=0 if self.target_control is None else address(self.target_control),
+            movers=[address(m.body) for m in self._movers],
+            filters=[Chipmunk.filter_words(f) for f in self._query_filters],
+        )
 
 
 @dataclass
@@ -510,15 +369,62 @@ class WorldHandles:
     """Per robot, its line-of-sight query filter as the two machine words chipmunk takes."""
 
 
-def _address(cdata: Any) -> int:
-    return int(_ffi.cast("uintptr_t", cdata))
+class Chipmunk:
+    """The one door under pymunk's public API: chipmunk's own objects, functions and structs.
 
+    pymunk wraps every chipmunk call in Python (a typing mixin's ``__setattr__``, asserts, a
+    ``Vec2d`` per read, ``Space.step``'s bookkeeping for bodies added or removed during a step,
+    which these worlds never do). The substep loop and the line-of-sight queries are the env's
+    hot path, so :class:`WorldBatch` calls the same C functions with the same arguments from
+    compiled code, by address. Everything that reaches past pymunk's public API for that
+    (``Space._space``, ``Body._body``, ``pymunk._chipmunk``) is here;
+    ``tests/envs/test_chipmunk.py`` plays whole episodes through it and through pymunk's public
+    ``Space.step`` and compares them, and checks :meth:`filter_words` against the C struct.
+    """
 
-def _filter_words(shape_filter: pymunk.ShapeFilter) -> tuple[int, int]:
-    # cpShapeFilter is {uintptr_t group; uint32 categories; uint32 mask}: two 8-byte words, the
-    # second holding categories in its low half and mask in its high half (little-endian).
-    group, categories, mask = shape_filter
-    return int(group), int(categories) | (int(mask) << 32)
+    FUNCTIONS: tuple[str, ...] = (
+        "cpBodyGetPosition",
+        "cpBodyGetVelocity",
+        "cpBodyGetAngle",
+        "cpBodyGetAngularVelocity",
+        "cpBodySetVelocity",
+        "cpBodySetAngularVelocity",
+        "cpSpaceStep",
+        "cpSpaceSegmentQueryFirst",
+    )
+    """The C functions the compiled loop calls, in the order of :meth:`function_table`."""
+
+    @staticmethod
+    def address(thing: pymunk.Space | pymunk.Body) -> int:
+        """The address of the ``cpSpace`` or ``cpBody`` behind a pymunk object."""
+        handle = thing._space if isinstance(thing, pymunk.Space) else thing._body
+        return int(_ffi.cast("uintptr_t", handle))
+
+    @staticmethod
+    def shape_address(shape: pymunk.Shape) -> int:
+        """The address of the ``cpShape`` behind a pymunk shape."""
+        return int(_ffi.cast("uintptr_t", shape._shape))
+
+    @staticmethod
+    def function_table() -> NDArray[np.uint64]:
+        """Addresses of :attr:`FUNCTIONS` in this process (they move with ASLR, so they are
+        passed to the cached kernels as data, never compiled in)."""
+        return np.array(
+            [int(_ffi.cast("uintptr_t", _ffi.addressof(_chipmunk, n))) for n in Chipmunk.FUNCTIONS],
+            dtype=np.uint64,
+        )
+
+    @staticmethod
+    def filter_words(shape_filter: pymunk.ShapeFilter) -> tuple[int, int]:
+        """``cpShapeFilter`` as the two machine words the compiled query passes.
+
+        The struct is ``{uintptr_t group; uint32 categories; uint32 mask}``: two 8-byte words,
+        the second holding categories in its low half and mask in its high half
+        (little-endian). pymunk's ``ShapeFilter`` NamedTuple lists the same fields in the same
+        order; the test checks both against the C declaration.
+        """
+        group, categories, mask = shape_filter
+        return int(group), int(categories) | (int(mask) << 32)
 
 
 # -- chipmunk from compiled code ------------------------------------------------------------
@@ -531,16 +437,6 @@ def _filter_words(shape_filter: pymunk.ShapeFilter) -> tuple[int, int]:
 # these structs; other ABIs (Windows x64 passes them by reference) are refused, and a probe at
 # first use checks the calls against pymunk's own.
 
-_CHIPMUNK_FUNCTIONS = (
-    "cpBodyGetPosition",
-    "cpBodyGetVelocity",
-    "cpBodyGetAngle",
-    "cpBodyGetAngularVelocity",
-    "cpBodySetVelocity",
-    "cpBodySetAngularVelocity",
-    "cpSpaceStep",
-    "cpSpaceSegmentQueryFirst",
-)
 _GET_POSITION, _GET_VELOCITY, _GET_ANGLE, _GET_ANGULAR_VELOCITY = 0, 1, 2, 3
 _SET_VELOCITY, _SET_ANGULAR_VELOCITY, _SPACE_STEP, _SEGMENT_QUERY_FIRST = 4, 5, 6, 7
 
@@ -557,15 +453,6 @@ def compiled_chipmunk_supported() -> bool:
         "amd64",
         "aarch64",
         "arm64",
-    )
-
-
-def chipmunk_function_table() -> NDArray[np.uint64]:
-    """Addresses of :data:`_CHIPMUNK_FUNCTIONS` in this process (they move with ASLR, so they
-    are passed to the cached kernels as data, never compiled in)."""
-    return np.array(
-        [_address(_ffi.addressof(_chipmunk, name)) for name in _CHIPMUNK_FUNCTIONS],
-        dtype=np.uint64,
     )
 
 
@@ -672,6 +559,73 @@ def _type_segment_query(
 _compiled_segment_query: Any = intrinsic(_type_segment_query)
 
 
+# The same calls from Python, through cffi, for platforms whose ABI the compiled declarations do
+# not match: there the kernels below run as plain Python (their ``py_func``), calling these.
+# Inside compiled code each resolves to its intrinsic.
+
+
+def _cp_get_vect(function: int, handle: int) -> tuple[float, float]:
+    callee = _ffi.cast("cpVect (*)(cpBody *)", int(function))
+    vector = callee(_ffi.cast("cpBody *", int(handle)))
+    return float(vector.x), float(vector.y)
+
+
+def _cp_get_double(function: int, handle: int) -> float:
+    callee = _ffi.cast("cpFloat (*)(cpBody *)", int(function))
+    return float(callee(_ffi.cast("cpBody *", int(handle))))
+
+
+def _cp_set_vect(function: int, handle: int, x: float, y: float) -> None:
+    callee = _ffi.cast("void (*)(cpBody *, cpVect)", int(function))
+    callee(_ffi.cast("cpBody *", int(handle)), (float(x), float(y)))
+
+
+def _cp_set_double(function: int, handle: int, value: float) -> None:
+    """Also ``cpSpaceStep(space, dt)``: a pointer and a double, as the setters take."""
+    callee = _ffi.cast("void (*)(void *, cpFloat)", int(function))
+    callee(_ffi.cast("void *", int(handle)), float(value))
+
+
+def _cp_segment_query(
+    function: int,
+    space: int,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    group: int,
+    categories_and_mask: int,
+) -> int:
+    callee = _ffi.cast(
+        "cpShape * (*)(cpSpace *, cpVect, cpVect, cpFloat, cpShapeFilter, cpSegmentQueryInfo *)",
+        int(function),
+    )
+    word = int(categories_and_mask)
+    shape_filter = (int(group), word & 0xFFFFFFFF, word >> 32)
+    hit = callee(
+        _ffi.cast("cpSpace *", int(space)), (ax, ay), (bx, by), 0.0, shape_filter, _ffi.NULL
+    )
+    return int(_ffi.cast("uintptr_t", hit))
+
+
+def _lower_to(compiled: Any) -> Any:
+    # Unannotated: numba compares the typing and implementation signatures, annotations too.
+    def implementation(*args):  # type: ignore[no-untyped-def]
+        return lambda *args: compiled(*args)
+
+    return implementation
+
+
+for _python, _compiled in (
+    (_cp_get_vect, _compiled_get_vect),
+    (_cp_get_double, _compiled_get_double),
+    (_cp_set_vect, _compiled_set_vect),
+    (_cp_set_double, _compiled_set_double),
+    (_cp_segment_query, _compiled_segment_query),
+):
+    overload(_python)(_lower_to(_compiled))
+
+
 _TARGET_FREE, _TARGET_CONSTANT_VELOCITY, _TARGET_WAYPOINTS, _TARGET_RANDOM_WALK = 0, 1, 2, 3
 _TARGET_KIND_CODES = {
     "static": _TARGET_FREE,
@@ -685,20 +639,16 @@ _TARGET_KIND_CODES = {
 class WorldBatch:
     """``num_envs`` worlds of one scenario, every space stepped in one compiled call.
 
-    Each world is a :class:`World` built as the single env builds it (so a world reset with the
-    same generator holds the same space); :meth:`step` then does what :meth:`World.step` and
-    :meth:`World.line_of_sight` do, for every active world, in one numba loop that calls the
-    same chipmunk functions in the same order. Contacts are counted by the worlds' own pymunk
+    The one stepping of the project's physics: the single env is a batch of one. Each world is
+    a :class:`World` (its pymunk space, built as every reset builds it); :meth:`install` puts
+    it in a slot, and :meth:`step` then drives every active world's robots, ball and moving
+    obstacles through their substeps and reads their state back, in one numba loop that calls
+    chipmunk by address (:class:`Chipmunk`). Contacts are counted by the worlds' own pymunk
     callbacks, which chipmunk calls from inside that loop. The batch owns the state arrays;
-    the :class:`World` objects only own their spaces (their own pose attributes go stale).
+    a :class:`World` reads its slot of them.
     """
 
     def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int) -> None:
-        if not compiled_chipmunk_supported():
-            raise NotImplementedError(
-                f"WorldBatch calls chipmunk from compiled code with the System V / AAPCS64 "
-                f"struct-passing ABI, which {sys.platform} on {platform.machine()} does not use"
-            )
         self.scenario = scenario
         self.config = config
         self.num_envs = num_envs
@@ -706,7 +656,7 @@ class WorldBatch:
         movers = scenario.moving_obstacles
         self.n_robots = n
         self.worlds: list[World | None] = [None] * e
-        self._functions = chipmunk_function_table()
+        self._functions = Chipmunk.function_table()
         self._space = np.zeros(e, dtype=np.uint64)
         self._robot = np.zeros((e, n), dtype=np.uint64)
         self._control = np.zeros((e, n), dtype=np.uint64)
@@ -722,6 +672,8 @@ class WorldBatch:
         self.lagged_command = np.zeros((e, n, 3))
         self.contacts = np.zeros((e, n, 3), dtype=np.int64)
         self.visible = np.zeros((e, n), dtype=bool)
+        self.step_count = np.zeros(e, dtype=np.int64)
+        self.time_s = np.zeros(e)
         self.capsules = np.zeros((e, 0, 5))
         self.capsule_velocity = np.zeros((e, 0, 2))
         self._desired_target_velocity = np.zeros((e, 2))
@@ -729,19 +681,32 @@ class WorldBatch:
         self._mover_next = np.zeros((e, len(movers)), dtype=np.int64)
         self._mover_direction = np.ones((e, len(movers)), dtype=np.int64)
         self._raw_command = np.zeros((e, n, 3))
+        self._one = np.zeros(e, dtype=bool)
         longest = max((len(m.path) for m in movers), default=1)
         self._mover_path = np.zeros((len(movers), longest, 2))
         for m, spec in enumerate(movers):
             self._mover_path[m, : len(spec.path)] = spec.path
         self._mover_path_length = np.array([len(m.path) for m in movers], dtype=np.int64)
+        self._mover_first_goal = np.minimum(self._mover_path_length - 1, 1)
         self._mover_speed = np.array([m.speed_mps for m in movers], dtype=np.float64)
         self._mover_loops = np.array([m.mode == "loop" for m in movers], dtype=np.bool_)
         self._mover_radius = np.array([m.radius_m for m in movers], dtype=np.float64)
         motion = scenario.target_motion
         self._target_kind = _TARGET_KIND_CODES[motion.kind]
+        self._target_start_velocity = np.asarray(motion.velocity_mps, dtype=np.float64)
         self._waypoints = np.asarray(motion.waypoints, dtype=np.float64).reshape(-1, 2)
+        physics = config.physics
+        # A scripted ball turns back short of the boundary walls, or of its own box.
         half_field = np.array([scenario.field_width_m / 2, scenario.field_height_m / 2])
-        self._bounce_limit = half_field - BOUNDARY_THICKNESS_M / 2 - scenario.target_radius_m - 0.05
+        limit = (
+            half_field
+            - BOUNDARY_THICKNESS_M / 2
+            - scenario.target_radius_m
+            - physics.target_bounce_margin_m
+        )
+        if motion.bounce_half_extent_m is not None:
+            limit = np.minimum(limit, motion.bounce_half_extent_m)
+        self._bounce_limit = limit
         model = config.robot.model
         substep_s = config.control_period_s / config.physics_substeps
         self._constants = np.array(
@@ -752,15 +717,27 @@ class WorldBatch:
                 motion.speed_mps,
                 motion.max_speed_mps,
                 config.control_period_s,
+                physics.spin_retention_per_substep(substep_s),
             ]
         )
         self._model = model
-        self._probe()
+        if compiled_chipmunk_supported():
+            self._step_worlds, self._line_of_sight = _step_worlds, _line_of_sight
+            self._read_worlds = _read_worlds
+            _probe()
+        else:
+            self._step_worlds = _step_worlds.py_func
+            self._line_of_sight = _line_of_sight.py_func
+            self._read_worlds = _read_worlds.py_func
 
     def install(self, index: int, world: World) -> None:
         """Make ``world`` (freshly built, not stepped) the world in slot ``index``."""
         handles = world.handles()
+        previous = self.worlds[index]
+        if previous is not None:
+            previous._batch = None
         self.worlds[index] = world
+        world._batch, world._slot = self, index
         self._space[index] = handles.space
         self._robot[index] = handles.robots
         self._control[index] = handles.controls
@@ -768,27 +745,44 @@ class WorldBatch:
         self._target_control[index] = handles.target_control
         self._mover[index] = handles.movers
         self._filter[index] = handles.filters
-        if self.capsules.shape[1] != len(world.capsules):
+        n_static = len(world.static_capsules)
+        n_capsules = n_static + len(handles.movers)
+        if self.capsules.shape[1] != n_capsules:
             if any(w is not None for i, w in enumerate(self.worlds) if i != index):
                 raise ValueError(
-                    f"world {index} has {len(world.capsules)} obstacle capsules, the batch "
+                    f"world {index} has {n_capsules} obstacle capsules, the batch "
                     f"{self.capsules.shape[1]}: every world of a batch needs as many"
                 )
-            self.capsules = np.zeros((self.num_envs, len(world.capsules), 5))
-            self.capsule_velocity = np.zeros((self.num_envs, len(world.capsules), 2))
-        self.robot_pose[index] = world.robot_pose
-        self.robot_velocity[index] = world.robot_velocity
-        self.target_xy[index] = world.target_xy
-        self.target_velocity[index] = world.target_velocity
-        self.capsules[index] = world.capsules
-        self.capsule_velocity[index] = world.capsule_velocity
-        self.command[index] = world.command
-        self.lagged_command[index] = world.lagged_command
-        self.contacts[index] = world.contacts
-        self._desired_target_velocity[index] = world._desired_target_velocity
-        self._waypoint_index[index] = world._waypoint_index
-        self._mover_next[index] = [m.next_index for m in world._movers]
-        self._mover_direction[index] = [m.direction for m in world._movers]
+            self.capsules = np.zeros((self.num_envs, n_capsules, 5))
+            self.capsule_velocity = np.zeros((self.num_envs, n_capsules, 2))
+        self.capsules[index, :n_static] = world.static_capsules
+        self.capsule_velocity[index] = 0.0
+        self.command[index] = 0.0
+        self.lagged_command[index] = 0.0
+        self.contacts[index] = 0
+        self.step_count[index] = 0
+        self.time_s[index] = 0.0
+        self._desired_target_velocity[index] = self._target_start_velocity
+        self._waypoint_index[index] = 0
+        self._mover_next[index] = self._mover_first_goal
+        self._mover_direction[index] = 1
+        only = self._one
+        only[index] = True
+        self._read_worlds(
+            self._functions,
+            self._robot,
+            self._target,
+            self._mover,
+            self._mover_radius,
+            only,
+            self.robot_pose,
+            self.robot_velocity,
+            self.target_xy,
+            self.target_velocity,
+            self.capsules,
+            self.capsule_velocity,
+        )
+        only[index] = False
 
     def step(
         self,
@@ -797,8 +791,7 @@ class WorldBatch:
         walk_noise: NDArray[np.float64],
         active: NDArray[np.bool_],
     ) -> None:
-        """Advance every active world one control period, as :meth:`World.step` then
-        :meth:`World.line_of_sight` of the robots within camera range that are alive.
+        """Advance every active world one control period, then :meth:`see`.
 
         Args:
             actions: ``(E, N, 3)`` normalised actions, clipped to [-1, 1].
@@ -808,7 +801,7 @@ class WorldBatch:
             active: ``(E,)`` worlds to step.
         """
         model = self._model
-        _step_worlds(
+        self._step_worlds(
             self._functions,
             self._space,
             self._robot,
@@ -816,7 +809,6 @@ class WorldBatch:
             self._target,
             self._target_control,
             self._mover,
-            self._filter,
             actions,
             alive,
             walk_noise,
@@ -849,18 +841,23 @@ class WorldBatch:
             self.capsules,
             self.capsule_velocity,
         )
+        self.step_count[active] += 1
+        self.time_s[active] = self.step_count[active] * self.config.control_period_s
         self.see(alive, active)
         contacts = self.contacts
         contacts[active] = 0
+        worlds = self.worlds
         for index in np.flatnonzero(active).tolist():
-            world = self.worlds[index]
+            world = worlds[index]
             assert world is not None
             world.take_contacts(contacts[index])
 
     def see(self, alive: NDArray[np.bool_], active: NDArray[np.bool_]) -> None:
-        """:attr:`visible` of the active worlds: :meth:`World.line_of_sight` of the robots that
-        are alive and within camera range (the distance measured as the camera measures it)."""
-        _line_of_sight(
+        """:attr:`visible` of the active worlds: which robots that are alive and within camera
+        range (the distance measured as the camera measures it) see the ball's centre from
+        their own, past every obstacle (and every other robot, with
+        ``SensorConfig.robots_occlude``)."""
+        self._line_of_sight(
             self._functions,
             self._space,
             self._filter,
@@ -872,34 +869,42 @@ class WorldBatch:
             self.visible,
         )
 
-    def _probe(self) -> None:
-        """Check the compiled calls against pymunk's on a throwaway body and space."""
-        space = pymunk.Space()
-        body = pymunk.Body(1.0, 1.0)
-        body.position = (0.25, -1.5)
-        body.velocity = (0.125, 2.0)
-        body.angle = 0.75
-        shape = pymunk.Circle(body, 0.5)
-        space.add(body, shape)
-        functions = self._functions
-        words = np.array(_filter_words(pymunk.ShapeFilter()), dtype=np.uint64)
-        got = _probe_calls(functions, _address(space._space), _address(body._body), words)
-        expected = (0.25, -1.5, 0.125, 2.0, 0.75, _address(shape._shape))
-        if got != expected:
-            raise RuntimeError(
-                f"compiled chipmunk calls disagree with pymunk on this platform: {got} against "
-                f"{expected}"
-            )
+
+_PROBED: list[bool] = []
+
+
+def _probe() -> None:
+    """Check the compiled calls against pymunk's on a throwaway body and space, once."""
+    if _PROBED:
+        return
+    space = pymunk.Space()
+    body = pymunk.Body(1.0, 1.0)
+    body.position = (0.25, -1.5)
+    body.velocity = (0.125, 2.0)
+    body.angle = 0.75
+    shape = pymunk.Circle(body, 0.5)
+    space.add(body, shape)
+    words = np.array(Chipmunk.filter_words(pymunk.ShapeFilter()), dtype=np.uint64)
+    got = _probe_calls(
+        Chipmunk.function_table(), Chipmunk.address(space), Chipmunk.address(body), words
+    )
+    expected = (0.25, -1.5, 0.125, 2.0, 0.75, Chipmunk.shape_address(shape))
+    if got != expected:
+        raise RuntimeError(
+            f"compiled chipmunk calls disagree with pymunk on this platform: {got} against "
+            f"{expected}"
+        )
+    _PROBED.append(True)
 
 
 @njit(cache=True)
 def _probe_calls(
     functions: NDArray[np.uint64], space: int, body: int, words: NDArray[np.uint64]
 ) -> tuple[float, float, float, float, float, int]:  # pragma: no cover - compiled
-    x, y = _compiled_get_vect(functions[_GET_POSITION], np.uint64(body))
-    vx, vy = _compiled_get_vect(functions[_GET_VELOCITY], np.uint64(body))
-    angle = _compiled_get_double(functions[_GET_ANGLE], np.uint64(body))
-    hit = _compiled_segment_query(
+    x, y = _cp_get_vect(functions[_GET_POSITION], np.uint64(body))
+    vx, vy = _cp_get_vect(functions[_GET_VELOCITY], np.uint64(body))
+    angle = _cp_get_double(functions[_GET_ANGLE], np.uint64(body))
+    hit = _cp_segment_query(
         functions[_SEGMENT_QUERY_FIRST],
         np.uint64(space),
         -3.0,
@@ -921,7 +926,6 @@ def _step_worlds(
     target: NDArray[np.uint64],
     target_control: NDArray[np.uint64],
     mover: NDArray[np.uint64],
-    query_filter: NDArray[np.uint64],
     actions: NDArray[np.float64],
     alive: NDArray[np.bool_],
     walk_noise: NDArray[np.float64],
@@ -954,15 +958,21 @@ def _step_worlds(
     capsules: NDArray[np.float64],
     capsule_velocity: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """:meth:`WorldBatch.step`; each line mirrors the Python of :class:`World` it replaces."""
+    """:meth:`WorldBatch.step`: per active world, the command, the scripted ball's plan of
+    this period, then every substep's drives and ``cpSpaceStep``, then the state read back.
+
+    ``constants`` is ``[substep (s), lag factor per substep, rolling slowdown per substep
+    (m/s), scripted ball speed (m/s), random walk's top speed (m/s), control period (s),
+    spin retention per substep]``.
+    """
     substep_s, alpha, rolling_slowdown = constants[0], constants[1], constants[2]
     target_speed, target_max_speed, period_s = constants[3], constants[4], constants[5]
+    spin_retention = constants[6]
     get_position, get_velocity = functions[_GET_POSITION], functions[_GET_VELOCITY]
     get_angle, get_angular_velocity = functions[_GET_ANGLE], functions[_GET_ANGULAR_VELOCITY]
     set_velocity, set_angular_velocity = functions[_SET_VELOCITY], functions[_SET_ANGULAR_VELOCITY]
     space_step = functions[_SPACE_STEP]
     n_robots, n_movers = robot.shape[1], mover.shape[1]
-    first_mover = capsules.shape[1] - n_movers
     for e in range(space.shape[0]):
         if not active[e]:
             continue
@@ -970,7 +980,7 @@ def _step_worlds(
         _saturate_rows(
             raw_command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps, command[e]
         )
-        # World._update_target_plan
+        # The scripted ball's desired velocity, once per control period.
         if target_kind == _TARGET_WAYPOINTS:
             k = waypoint_index[e]
             dx = waypoints[k, 0] - target_xy[e, 0]
@@ -1003,9 +1013,9 @@ def _step_worlds(
                 position, velocity = target_xy[e, axis], desired[e, axis]
                 if abs(position) >= bounce_limit[axis] and np.sign(position) == np.sign(velocity):
                     desired[e, axis] = -velocity
-        # World.step's substeps
         for _ in range(substeps):
             for i in range(n_robots):
+                # The first-order lag of the wheel controllers, one entry at a time.
                 v = lagged[e, i, 0]
                 vn = lagged[e, i, 1]
                 w = lagged[e, i, 2]
@@ -1015,25 +1025,25 @@ def _step_worlds(
                 lagged[e, i, 0] = v
                 lagged[e, i, 1] = vn
                 lagged[e, i, 2] = w
-                angle = _compiled_get_double(get_angle, robot[e, i])
+                angle = _cp_get_double(get_angle, robot[e, i])
                 c, s = math.cos(angle), math.sin(angle)
-                _compiled_set_vect(set_velocity, control[e, i], c * v - s * vn, s * v + c * vn)
-                _compiled_set_double(set_angular_velocity, control[e, i], w)
+                _cp_set_vect(set_velocity, control[e, i], c * v - s * vn, s * v + c * vn)
+                _cp_set_double(set_angular_velocity, control[e, i], w)
             if target_control[e] != 0:
-                _compiled_set_vect(set_velocity, target_control[e], desired[e, 0], desired[e, 1])
+                _cp_set_vect(set_velocity, target_control[e], desired[e, 0], desired[e, 1])
             else:
-                # World._roll_target
-                x, y = _compiled_get_vect(get_velocity, target[e])
+                # Floor friction on a free ball, as pymunk's velocity * (slowed / speed).
+                x, y = _cp_get_vect(get_velocity, target[e])
                 speed = math.sqrt(x**2 + y**2)
                 if speed > 0.0:
                     scale = max(0.0, speed - rolling_slowdown) / speed
-                    _compiled_set_vect(set_velocity, target[e], x * scale, y * scale)
-                spin = _compiled_get_double(get_angular_velocity, target[e])
+                    _cp_set_vect(set_velocity, target[e], x * scale, y * scale)
+                spin = _cp_get_double(get_angular_velocity, target[e])
                 if spin != 0.0:
-                    _compiled_set_double(set_angular_velocity, target[e], 0.9 * spin)
+                    _cp_set_double(set_angular_velocity, target[e], spin_retention * spin)
             for m in range(n_movers):
-                # World._drive_mover
-                px, py = _compiled_get_vect(get_position, mover[e, m])
+                # A moving obstacle heads for the next point of its path.
+                px, py = _cp_get_vect(get_position, mover[e, m])
                 k = mover_next[e, m]
                 dx, dy = mover_path[m, k, 0] - px, mover_path[m, k, 1] - py
                 distance = math.hypot(dx, dy)
@@ -1052,26 +1062,95 @@ def _step_worlds(
                     vx, vy = mover_speed[m] * dx / distance, mover_speed[m] * dy / distance
                 else:
                     vx, vy = 0.0, 0.0
-                _compiled_set_vect(set_velocity, mover[e, m], vx, vy)
-            _compiled_set_double(space_step, space[e], substep_s)
-        # World._read_state
-        for i in range(n_robots):
-            x, y = _compiled_get_vect(get_position, robot[e, i])
-            vx, vy = _compiled_get_vect(get_velocity, robot[e, i])
-            robot_pose[e, i, 0], robot_pose[e, i, 1] = x, y
-            robot_pose[e, i, 2] = _compiled_get_double(get_angle, robot[e, i])
-            robot_velocity[e, i, 0], robot_velocity[e, i, 1] = vx, vy
-            robot_velocity[e, i, 2] = _compiled_get_double(get_angular_velocity, robot[e, i])
-        tx, ty = _compiled_get_vect(get_position, target[e])
-        target_xy[e, 0], target_xy[e, 1] = tx, ty
-        target_velocity[e, 0], target_velocity[e, 1] = _compiled_get_vect(get_velocity, target[e])
-        for m in range(n_movers):
-            x, y = _compiled_get_vect(get_position, mover[e, m])
-            row = capsules[e, first_mover + m]
-            row[0], row[1], row[2], row[3], row[4] = x, y, x, y, mover_radius[m]
-            vx, vy = _compiled_get_vect(get_velocity, mover[e, m])
-            capsule_velocity[e, first_mover + m, 0] = vx
-            capsule_velocity[e, first_mover + m, 1] = vy
+                _cp_set_vect(set_velocity, mover[e, m], vx, vy)
+            _cp_set_double(space_step, space[e], substep_s)
+        _read_world(
+            e,
+            functions,
+            robot,
+            target,
+            mover,
+            mover_radius,
+            robot_pose,
+            robot_velocity,
+            target_xy,
+            target_velocity,
+            capsules,
+            capsule_velocity,
+        )
+
+
+@njit(cache=True)
+def _read_worlds(
+    functions: NDArray[np.uint64],
+    robot: NDArray[np.uint64],
+    target: NDArray[np.uint64],
+    mover: NDArray[np.uint64],
+    mover_radius: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    robot_pose: NDArray[np.float64],
+    robot_velocity: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_velocity: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """:func:`_read_world` of every active world."""
+    for e in range(robot.shape[0]):
+        if active[e]:
+            _read_world(
+                e,
+                functions,
+                robot,
+                target,
+                mover,
+                mover_radius,
+                robot_pose,
+                robot_velocity,
+                target_xy,
+                target_velocity,
+                capsules,
+                capsule_velocity,
+            )
+
+
+@njit(cache=True)
+def _read_world(
+    e: int,
+    functions: NDArray[np.uint64],
+    robot: NDArray[np.uint64],
+    target: NDArray[np.uint64],
+    mover: NDArray[np.uint64],
+    mover_radius: NDArray[np.float64],
+    robot_pose: NDArray[np.float64],
+    robot_velocity: NDArray[np.float64],
+    target_xy: NDArray[np.float64],
+    target_velocity: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    capsule_velocity: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """World ``e``'s robots, ball and moving obstacles, read from chipmunk."""
+    get_position, get_velocity = functions[_GET_POSITION], functions[_GET_VELOCITY]
+    get_angle, get_angular_velocity = functions[_GET_ANGLE], functions[_GET_ANGULAR_VELOCITY]
+    n_robots, n_movers = robot.shape[1], mover.shape[1]
+    first_mover = capsules.shape[1] - n_movers
+    for i in range(n_robots):
+        x, y = _cp_get_vect(get_position, robot[e, i])
+        vx, vy = _cp_get_vect(get_velocity, robot[e, i])
+        robot_pose[e, i, 0], robot_pose[e, i, 1] = x, y
+        robot_pose[e, i, 2] = _cp_get_double(get_angle, robot[e, i])
+        robot_velocity[e, i, 0], robot_velocity[e, i, 1] = vx, vy
+        robot_velocity[e, i, 2] = _cp_get_double(get_angular_velocity, robot[e, i])
+    tx, ty = _cp_get_vect(get_position, target[e])
+    target_xy[e, 0], target_xy[e, 1] = tx, ty
+    target_velocity[e, 0], target_velocity[e, 1] = _cp_get_vect(get_velocity, target[e])
+    for m in range(n_movers):
+        x, y = _cp_get_vect(get_position, mover[e, m])
+        row = capsules[e, first_mover + m]
+        row[0], row[1], row[2], row[3], row[4] = x, y, x, y, mover_radius[m]
+        vx, vy = _cp_get_vect(get_velocity, mover[e, m])
+        capsule_velocity[e, first_mover + m, 0] = vx
+        capsule_velocity[e, first_mover + m, 1] = vy
 
 
 @njit(cache=True)
@@ -1096,7 +1175,7 @@ def _line_of_sight(
             seen = False
             if alive[e, i] and math.sqrt(dx * dx + dy * dy) <= range_m:
                 seen = (
-                    _compiled_segment_query(
+                    _cp_segment_query(
                         segment_query,
                         space[e],
                         robot_pose[e, i, 0],

@@ -126,8 +126,6 @@ class BatchedTargetTracking:
         self._walk_noise = np.zeros((e, 2))
         self._draws = np.zeros((e, n, 2))
         self._message_draws = np.zeros((e, n, n))
-        self._steps = np.zeros(e, dtype=np.int64)
-        self._time_s = np.zeros(e)
         self._previous_command = np.zeros((e, n, 3))
         self._last_action = np.zeros((e, n, 3))
         self._history_head = np.zeros(e, dtype=np.int64)
@@ -221,11 +219,11 @@ class BatchedTargetTracking:
             generator.random(out=self._message_draws[index])
         self._last_action[:] = self._actions
         self._batch.step(self._actions, self._alive, self._walk_noise, self._all)
-        self._steps += 1
-        np.multiply(self._steps, self.config.control_period_s, out=self._time_s)
         self._perceive(self._all, first=False)
         rewards = self._rewards.copy()
-        truncated = np.repeat((self._steps >= self.max_steps)[:, None], self.n_robots, axis=1)
+        truncated = np.repeat(
+            (self._batch.step_count >= self.max_steps)[:, None], self.n_robots, axis=1
+        )
         terminated = np.zeros_like(truncated)
         infos = self._infos(truncated & ~terminated)
         done: NDArray[np.bool_] = np.asarray(truncated.any(axis=1))
@@ -240,7 +238,7 @@ class BatchedTargetTracking:
     @property
     def step_count(self) -> NDArray[np.int64]:
         """``(num_envs,)`` steps taken in each world's current episode."""
-        return self._steps.copy()
+        return self._batch.step_count.copy()
 
     def close(self) -> None:
         """Nothing to release: the worlds are dropped with the object."""
@@ -280,8 +278,6 @@ class BatchedTargetTracking:
             generator.standard_normal(out=self._draws[index])
         if self._clearance.shape[2] != batch.capsules.shape[1]:
             self._clearance = np.zeros((self.num_envs, self.n_robots, batch.capsules.shape[1]))
-        self._steps[which] = 0
-        self._time_s[which] = 0.0
         self._last_action[which] = 0.0
         self._previous_command[which] = 0.0
         batch.see(self._alive, which)
@@ -292,7 +288,7 @@ class BatchedTargetTracking:
         perceive_and_score(
             which,
             first,
-            self._time_s,
+            batch.time_s,
             batch.robot_pose,
             batch.robot_velocity,
             batch.target_xy,
@@ -365,7 +361,7 @@ class BatchedTargetTracking:
             self._merged_covariance_det[:, None], self.n_robots, axis=1
         )
         infos["target_visible"] = batch.visible.copy()
-        infos["time_s"] = np.broadcast_to(self._time_s[:, None], shape).copy()
+        infos["time_s"] = np.broadcast_to(batch.time_s[:, None], shape).copy()
         infos["TimeLimit.truncated"] = time_limit_truncated
         return infos
 
