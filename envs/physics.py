@@ -841,6 +841,20 @@ class WorldBatch:
             self.capsules,
             self.capsule_velocity,
         )
+        self._read_worlds(
+            self._functions,
+            self._robot,
+            self._target,
+            self._mover,
+            self._mover_radius,
+            active,
+            self.robot_pose,
+            self.robot_velocity,
+            self.target_xy,
+            self.target_velocity,
+            self.capsules,
+            self.capsule_velocity,
+        )
         self.step_count[active] += 1
         self.time_s[active] = self.step_count[active] * self.config.control_period_s
         self.see(alive, active)
@@ -1064,20 +1078,6 @@ def _step_worlds(
                     vx, vy = 0.0, 0.0
                 _cp_set_vect(set_velocity, mover[e, m], vx, vy)
             _cp_set_double(space_step, space[e], substep_s)
-        _read_world(
-            e,
-            functions,
-            robot,
-            target,
-            mover,
-            mover_radius,
-            robot_pose,
-            robot_velocity,
-            target_xy,
-            target_velocity,
-            capsules,
-            capsule_velocity,
-        )
 
 
 @njit(cache=True)
@@ -1095,62 +1095,31 @@ def _read_worlds(
     capsules: NDArray[np.float64],
     capsule_velocity: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """:func:`_read_world` of every active world."""
-    for e in range(robot.shape[0]):
-        if active[e]:
-            _read_world(
-                e,
-                functions,
-                robot,
-                target,
-                mover,
-                mover_radius,
-                robot_pose,
-                robot_velocity,
-                target_xy,
-                target_velocity,
-                capsules,
-                capsule_velocity,
-            )
-
-
-@njit(cache=True)
-def _read_world(
-    e: int,
-    functions: NDArray[np.uint64],
-    robot: NDArray[np.uint64],
-    target: NDArray[np.uint64],
-    mover: NDArray[np.uint64],
-    mover_radius: NDArray[np.float64],
-    robot_pose: NDArray[np.float64],
-    robot_velocity: NDArray[np.float64],
-    target_xy: NDArray[np.float64],
-    target_velocity: NDArray[np.float64],
-    capsules: NDArray[np.float64],
-    capsule_velocity: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    """World ``e``'s robots, ball and moving obstacles, read from chipmunk."""
+    """The robots, ball and moving obstacles of every active world, read from chipmunk."""
     get_position, get_velocity = functions[_GET_POSITION], functions[_GET_VELOCITY]
     get_angle, get_angular_velocity = functions[_GET_ANGLE], functions[_GET_ANGULAR_VELOCITY]
     n_robots, n_movers = robot.shape[1], mover.shape[1]
     first_mover = capsules.shape[1] - n_movers
-    for i in range(n_robots):
-        x, y = _cp_get_vect(get_position, robot[e, i])
-        vx, vy = _cp_get_vect(get_velocity, robot[e, i])
-        robot_pose[e, i, 0], robot_pose[e, i, 1] = x, y
-        robot_pose[e, i, 2] = _cp_get_double(get_angle, robot[e, i])
-        robot_velocity[e, i, 0], robot_velocity[e, i, 1] = vx, vy
-        robot_velocity[e, i, 2] = _cp_get_double(get_angular_velocity, robot[e, i])
-    tx, ty = _cp_get_vect(get_position, target[e])
-    target_xy[e, 0], target_xy[e, 1] = tx, ty
-    target_velocity[e, 0], target_velocity[e, 1] = _cp_get_vect(get_velocity, target[e])
-    for m in range(n_movers):
-        x, y = _cp_get_vect(get_position, mover[e, m])
-        row = capsules[e, first_mover + m]
-        row[0], row[1], row[2], row[3], row[4] = x, y, x, y, mover_radius[m]
-        vx, vy = _cp_get_vect(get_velocity, mover[e, m])
-        capsule_velocity[e, first_mover + m, 0] = vx
-        capsule_velocity[e, first_mover + m, 1] = vy
+    for e in range(robot.shape[0]):
+        if not active[e]:
+            continue
+        for i in range(n_robots):
+            x, y = _cp_get_vect(get_position, robot[e, i])
+            vx, vy = _cp_get_vect(get_velocity, robot[e, i])
+            robot_pose[e, i, 0], robot_pose[e, i, 1] = x, y
+            robot_pose[e, i, 2] = _cp_get_double(get_angle, robot[e, i])
+            robot_velocity[e, i, 0], robot_velocity[e, i, 1] = vx, vy
+            robot_velocity[e, i, 2] = _cp_get_double(get_angular_velocity, robot[e, i])
+        tx, ty = _cp_get_vect(get_position, target[e])
+        target_xy[e, 0], target_xy[e, 1] = tx, ty
+        target_velocity[e, 0], target_velocity[e, 1] = _cp_get_vect(get_velocity, target[e])
+        for m in range(n_movers):
+            x, y = _cp_get_vect(get_position, mover[e, m])
+            row = capsules[e, first_mover + m]
+            row[0], row[1], row[2], row[3], row[4] = x, y, x, y, mover_radius[m]
+            vx, vy = _cp_get_vect(get_velocity, mover[e, m])
+            capsule_velocity[e, first_mover + m, 0] = vx
+            capsule_velocity[e, first_mover + m, 1] = vy
 
 
 @njit(cache=True)

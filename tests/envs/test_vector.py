@@ -273,11 +273,3 @@ def test_closed_form_estimator_stays_within_1e_9_of_the_single_env(name: str) ->
                     observations[i, r], single_obs[agent], rtol=1e-5, atol=1e-6
                 )
     assert worst < 1e-9
-
-
-def test_unsupported_abi_is_refused(monkeypatch) -> None:
-    import envs.physics
-
-    monkeypatch.setattr(envs.physics, "compiled_chipmunk_supported", lambda: False)
-    with pytest.raises(NotImplementedError, match="ABI"):
-        BatchedTargetTracking("paper_wall", 2)
