@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from envs import lapack
 from envs.config import CTEConfig
 
 
@@ -108,8 +109,10 @@ def _predict(
 ) -> None:  # pragma: no cover - compiled
     product = np.empty((4, 4))
     predicted = np.empty(4)
+    buffer = np.empty(lapack.WORKSPACE_DOUBLES)
+    integers = np.empty(lapack.INTEGERS, dtype=np.int32)
     for n in range(state.shape[0]):
-        _multiply(transition, state[n], predicted, closed_form)
+        _multiply(transition, state[n], predicted, closed_form, buffer, integers)
         state[n] = predicted
         # F P F^T by hand: BLAS calls cost more than the arithmetic at this size.
         for i in range(4):
@@ -160,6 +163,8 @@ def _update(
     info = np.empty((2, 2))
     info_vec = np.empty(2)
     work = np.empty((4, 4))
+    buffer = np.empty(lapack.WORKSPACE_DOUBLES)
+    integers = np.empty(lapack.INTEGERS, dtype=np.int32)
     for n in range(state.shape[0]):
         info[:] = 0.0
         info_vec[:] = 0.0
@@ -177,30 +182,30 @@ def _update(
                     innovation[i] = z[i] - state[n, i]
                     for j in range(2):
                         s_cov[i, j] = r[i, j] + covariance[n, i, j]
-                if _mahalanobis_sq(s_cov, innovation, closed_form) > gate_sq:
+                if _mahalanobis_sq(s_cov, innovation, closed_form, buffer, integers) > gate_sq:
                     continue
-            _invert(r, r_inv, work, closed_form)
+            _invert(r, r_inv, work, closed_form, buffer, integers)
             info += r_inv
-            _multiply(r_inv, z, r_inv_z, closed_form)
+            _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
             info_vec += r_inv_z
             fused[n, s] = True
             count += 1
         if count == 0:
             continue
         if known[n]:
-            _invert(covariance[n], prior_info, work, closed_form)
-            _multiply(prior_info, state[n], prior_vec, closed_form)
+            _invert(covariance[n], prior_info, work, closed_form, buffer, integers)
+            _multiply(prior_info, state[n], prior_vec, closed_form, buffer, integers)
             prior_info[0:2, 0:2] += info
             prior_vec[0:2] += info_vec
-            _invert(prior_info, posterior, work, closed_form)
+            _invert(prior_info, posterior, work, closed_form, buffer, integers)
             for i in range(4):
                 for j in range(4):
                     covariance[n, i, j] = 0.5 * (posterior[i, j] + posterior[j, i])
-            _multiply(posterior, prior_vec, state[n], closed_form)
+            _multiply(posterior, prior_vec, state[n], closed_form, buffer, integers)
         else:
             # A new track starts at the fused position, velocity unknown.
-            _invert(info, position_cov, work, closed_form)
-            _multiply(position_cov, info_vec, state[n, 0:2], closed_form)
+            _invert(info, position_cov, work, closed_form, buffer, integers)
+            _multiply(position_cov, info_vec, state[n, 0:2], closed_form, buffer, integers)
             state[n, 2:4] = 0.0
             covariance[n] = 0.0
             covariance[n, 0:2, 0:2] = position_cov
@@ -272,7 +277,8 @@ def _predict_and_fuse(
 
 
 # The filter's linear algebra, two ways. ``closed_form=False`` is the env's: LAPACK and BLAS
-# through numpy, whose last bits depend on the library's kernels. ``closed_form=True`` is
+# (:mod:`envs.lapack`: the routines numpy's and numba's linalg call, without their per-call
+# allocations), whose last bits depend on the library's kernels. ``closed_form=True`` is
 # Gauss-Jordan elimination and plain loops, the same quantities without a library call each:
 # several times faster on these 2x2 and 4x4 matrices, equal to about 1e-15 relative, not to
 # the bit (the batched env's opt-in ``closed_form_estimator``).
@@ -280,11 +286,15 @@ def _predict_and_fuse(
 
 @njit(cache=True)
 def _mahalanobis_sq(
-    covariance: NDArray[np.float64], deviation: NDArray[np.float64], closed_form: bool
+    covariance: NDArray[np.float64],
+    deviation: NDArray[np.float64],
+    closed_form: bool,
+    buffer: NDArray[np.float64],
+    integers: NDArray[np.int32],
 ) -> float:  # pragma: no cover - compiled
     """``deviation^T covariance^-1 deviation`` for a 2x2 ``covariance``."""
     if not closed_form:
-        return float(deviation @ np.linalg.solve(covariance, deviation))
+        return lapack.quadratic_form_of_inverse(covariance, deviation, buffer, integers)
     a, b = covariance[0, 0], covariance[0, 1]
     c, d = covariance[1, 0], covariance[1, 1]
     x, y = deviation[0], deviation[1]
@@ -297,10 +307,13 @@ def _invert(
     out: NDArray[np.float64],
     scratch: NDArray[np.float64],
     closed_form: bool,
+    buffer: NDArray[np.float64],
+    integers: NDArray[np.int32],
 ) -> None:  # pragma: no cover - compiled
-    """``out = matrix^-1``; ``scratch`` is a buffer at least as large as ``matrix``."""
+    """``out = matrix^-1``; ``scratch`` is a buffer at least as large as ``matrix``, ``buffer``
+    and ``integers`` :mod:`envs.lapack`'s."""
     if not closed_form:
-        out[:] = np.linalg.inv(matrix)
+        lapack.inverse(matrix, out, buffer, integers)
         return
     size = matrix.shape[0]
     work = scratch[:size, :size]
@@ -336,10 +349,12 @@ def _multiply(
     vector: NDArray[np.float64],
     out: NDArray[np.float64],
     closed_form: bool,
+    buffer: NDArray[np.float64],
+    integers: NDArray[np.int32],
 ) -> None:  # pragma: no cover - compiled
     """``out = matrix @ vector``."""
     if not closed_form:
-        out[:] = matrix @ vector
+        lapack.multiply(matrix, vector, out, buffer, integers)
         return
     for i in range(matrix.shape[0]):
         total = 0.0

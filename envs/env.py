@@ -325,9 +325,10 @@ class TargetTrackingEnv(ParallelEnv):
         self.rtdb.publish_and_deliver(publication)
         self._fuse(publication, first=False)
 
-        terms = self._weighted_terms(self.world.command)
-        self.previous_command = self.world.command.copy()
-        contacts = self.world.contacts
+        physics = self._physics
+        terms = self._weighted_terms(physics.command[0])
+        self.previous_command = physics.command[0].copy()
+        contacts = physics.contacts[0]
         self.episode_contacts += contacts
         term_rows = terms.tolist()
         contact_rows = contacts.tolist()
@@ -486,8 +487,7 @@ class TargetTrackingEnv(ParallelEnv):
 
     def _sense(self) -> Publication:
         """Camera observations of this period and the RTDB publication that carries them."""
-        world = self.world
-        assert world is not None
+        physics = self._physics
         n = self.n_robots
         # Drawn whoever sees the target, so the random stream does not depend on it.
         draws = self.np_random.standard_normal((n, 2))
@@ -495,8 +495,8 @@ class TargetTrackingEnv(ParallelEnv):
         observation = np.empty((n, 2))
         covariance = np.empty((n, 2, 2))
         camera_readings(
-            world.robot_pose,
-            world.target_xy,
+            physics.robot_pose[0],
+            physics.target_xy[0],
             draws,
             self._noise_coefficients,
             self.config.sensor.noise_enabled,
@@ -506,9 +506,9 @@ class TargetTrackingEnv(ParallelEnv):
         )
         self.visible = self._physics.visible[0].copy()
         return Publication(
-            time_s=world.time_s,
-            pose=world.robot_pose.copy(),
-            velocity=world.robot_velocity.copy(),
+            time_s=float(physics.time_s[0]),
+            pose=physics.robot_pose[0].copy(),
+            velocity=physics.robot_velocity[0].copy(),
             observed=self.visible.copy(),
             observation=observation,
             covariance=covariance,
@@ -536,16 +536,15 @@ class TargetTrackingEnv(ParallelEnv):
         Also stores the clearances to every capsule (reused by the observation), the distances to
         the target and the merged covariance determinant (reported in the infos).
         """
-        world = self.world
-        assert world is not None
+        physics = self._physics
         terms = np.empty((self.n_robots, len(TERM_KEYS)))
-        self._capsule_clearance = np.empty((self.n_robots, len(world.capsules)))
+        self._capsule_clearance = np.empty((self.n_robots, len(physics.capsules[0])))
         self._target_distance = np.empty(self.n_robots)
         team_c = team_weighted_terms(
-            world.robot_pose,
-            world.target_xy,
-            world.target_velocity,
-            world.capsules,
+            physics.robot_pose[0],
+            physics.target_xy[0],
+            physics.target_velocity[0],
+            physics.capsules[0],
             command,
             self.previous_command,
             self.scenario.robot_radius_m,
@@ -558,30 +557,29 @@ class TargetTrackingEnv(ParallelEnv):
         return terms
 
     def _observations(self) -> dict[str, NDArray[np.float32]]:
-        world = self.world
-        assert world is not None
+        physics = self._physics
         obs = np.zeros((self.n_robots, self.layout.size), dtype=np.float32)
         fill_observations(
             obs,
             self._field_offsets,
             self.layout.n_mates,
             self.layout.max_obstacles,
-            world.robot_pose,
-            world.robot_velocity,
+            physics.robot_pose[0],
+            physics.robot_velocity[0],
             self.last_action,
             self._mate_index,
             self.rtdb.pose,
             self.rtdb.velocity,
             self.rtdb.time_s,
-            world.time_s,
+            float(physics.time_s[0]),
             self.cte.known,
             self.cte.state,
             self.cte.covariance,
             self.visible,
             self.cte.unseen_time_s,
             self.config.max_time_since_seen_s,
-            world.capsules,
-            world.capsule_velocity,
+            physics.capsules[0],
+            physics.capsule_velocity[0],
             self._capsule_clearance,
         )
         return dict(zip(self.possible_agents, obs, strict=True))
@@ -589,11 +587,10 @@ class TargetTrackingEnv(ParallelEnv):
     def _infos(
         self, term_rows: list[list[float]], contact_rows: list[list[int]]
     ) -> dict[str, dict[str, Any]]:
-        world = self.world
-        assert world is not None
+        physics = self._physics
         distance = self._target_distance.tolist()
         merged_det = self._merged_covariance_det
-        time_s = float(world.time_s)
+        time_s = float(physics.time_s[0])
         return {
             agent: {
                 **dict(zip(COST_INFO_KEYS, terms, strict=True)),

@@ -840,6 +840,9 @@ class WorldBatch:
             self.target_velocity,
             self.capsules,
             self.capsule_velocity,
+            self.step_count,
+            self.time_s,
+            self.contacts,
         )
         self._read_worlds(
             self._functions,
@@ -855,11 +858,8 @@ class WorldBatch:
             self.capsules,
             self.capsule_velocity,
         )
-        self.step_count[active] += 1
-        self.time_s[active] = self.step_count[active] * self.config.control_period_s
         self.see(alive, active)
         contacts = self.contacts
-        contacts[active] = 0
         worlds = self.worlds
         for index in np.flatnonzero(active).tolist():
             world = worlds[index]
@@ -971,6 +971,9 @@ def _step_worlds(
     target_velocity: NDArray[np.float64],
     capsules: NDArray[np.float64],
     capsule_velocity: NDArray[np.float64],
+    step_count: NDArray[np.int64],
+    time_s: NDArray[np.float64],
+    contacts: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
     """:meth:`WorldBatch.step`: per active world, the command, the scripted ball's plan of
     this period, then every substep's drives and ``cpSpaceStep``, then the state read back.
@@ -990,6 +993,9 @@ def _step_worlds(
     for e in range(space.shape[0]):
         if not active[e]:
             continue
+        step_count[e] += 1
+        time_s[e] = step_count[e] * period_s
+        contacts[e] = 0
         _action_rows_to_command(actions[e], alive[e], lower, upper, raw_command[e])
         _saturate_rows(
             raw_command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps, command[e]
