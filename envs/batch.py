@@ -116,26 +116,28 @@ def perceive_and_score(
             measured_position[e],
             measured_covariance[e],
         )
-        # The publication goes into the history slot of the oldest entry.
+        # The publication goes into the history slot of the oldest entry; at a reset it fills
+        # the whole history.
+        head = 0 if first else history_head[e]
+        for slot in range(head, slots if first else head + 1):
+            _publish(
+                e,
+                slot,
+                time_s,
+                robot_pose,
+                robot_velocity,
+                visible,
+                measured_position,
+                measured_covariance,
+                history_time_s,
+                history_pose,
+                history_velocity,
+                history_observed,
+                history_observation,
+                history_covariance,
+            )
         if first:
             history_head[e] = 0
-            for slot in range(slots):
-                _publish(
-                    e,
-                    slot,
-                    time_s,
-                    robot_pose,
-                    robot_velocity,
-                    visible,
-                    measured_position,
-                    measured_covariance,
-                    history_time_s,
-                    history_pose,
-                    history_velocity,
-                    history_observed,
-                    history_observation,
-                    history_covariance,
-                )
             # RTDB.reset: every reader holds every writer's first publication.
             for reader in range(n):
                 for writer in range(n):
@@ -155,23 +157,6 @@ def perceive_and_score(
                 for k in range(4):
                     cte_covariance[e, i, k, k] = 1.0
         else:
-            head = history_head[e]
-            _publish(
-                e,
-                head,
-                time_s,
-                robot_pose,
-                robot_velocity,
-                visible,
-                measured_position,
-                measured_covariance,
-                history_time_s,
-                history_pose,
-                history_velocity,
-                history_observed,
-                history_observation,
-                history_covariance,
-            )
             oldest = (head + 1) % slots
             history_head[e] = oldest
             arrives = message_draws[e] >= drop_probability

@@ -78,27 +78,32 @@ def _codegen(name: str, returns_double: bool) -> Any:
     return codegen
 
 
-@intrinsic
-def _dgetrf(typingctx: Any, m: Any, n: Any, a: Any, lda: Any, ipiv: Any, info: Any) -> Any:
+def _type_dgetrf(typingctx: Any, m: Any, n: Any, a: Any, lda: Any, ipiv: Any, info: Any) -> Any:
     return types.void(*[types.intp] * 6), _codegen("dgetrf", False)
 
 
-@intrinsic
-def _dgetri(
+_dgetrf: Any = intrinsic(_type_dgetrf)
+
+
+def _type_dgetri(
     typingctx: Any, n: Any, a: Any, lda: Any, ipiv: Any, work: Any, lwork: Any, info: Any
 ) -> Any:
     return types.void(*[types.intp] * 7), _codegen("dgetri", False)
 
 
-@intrinsic
-def _dgesv(
+_dgetri: Any = intrinsic(_type_dgetri)
+
+
+def _type_dgesv(
     typingctx: Any, n: Any, nrhs: Any, a: Any, lda: Any, ipiv: Any, b: Any, ldb: Any, info: Any
 ) -> Any:
     return types.void(*[types.intp] * 8), _codegen("dgesv", False)
 
 
-@intrinsic
-def _dgemv(
+_dgesv: Any = intrinsic(_type_dgesv)
+
+
+def _type_dgemv(
     typingctx: Any,
     trans: Any,
     m: Any,
@@ -115,9 +120,14 @@ def _dgemv(
     return types.void(*[types.intp] * 11), _codegen("dgemv", False)
 
 
-@intrinsic
-def _ddot(typingctx: Any, n: Any, x: Any, incx: Any, y: Any, incy: Any) -> Any:
+_dgemv: Any = intrinsic(_type_dgemv)
+
+
+def _type_ddot(typingctx: Any, n: Any, x: Any, incx: Any, y: Any, incy: Any) -> Any:
     return types.float64(*[types.intp] * 5), _codegen("ddot", True)
+
+
+_ddot: Any = intrinsic(_type_ddot)
 
 
 # Slots of the int32 buffer: sizes, status, the trans flag (a char read from an int's low

@@ -43,22 +43,27 @@ from numpy.typing import NDArray
 from envs.geometry import CAPSULE_WIDTH
 
 
+@dataclass(frozen=True)
 class NamedSlices:
     """Reading and writing a flat vector by field name: the base of the layout dataclasses.
 
-    A subclass is a frozen dataclass with ``max_team_size`` and ``max_obstacles`` that calls
-    :meth:`_lay_out` with its field shapes in ``__post_init__``; ``what`` names the vector in
-    error messages.
+    A subclass is a frozen dataclass that gives its field shapes by :meth:`_field_shapes`;
+    ``what`` names the vector in error messages.
     """
 
     what = "vector"
     max_team_size: int
     max_obstacles: int
-    shapes: dict[str, tuple[int, ...]]
-    slices: dict[str, slice]
-    size: int
+    shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
+    slices: dict[str, slice] = field(init=False, repr=False)
+    size: int = field(init=False)
 
-    def _lay_out(self, shapes: dict[str, tuple[int, ...]]) -> None:
+    def __post_init__(self) -> None:
+        if self.max_team_size < 1 or self.max_obstacles < 1:
+            raise ValueError(
+                f"{type(self).__name__} needs max_team_size >= 1 and max_obstacles >= 1"
+            )
+        shapes = self._field_shapes()
         slices, start = {}, 0
         for name, shape in shapes.items():
             n = int(np.prod(shape))
@@ -67,6 +72,10 @@ class NamedSlices:
         object.__setattr__(self, "shapes", shapes)
         object.__setattr__(self, "slices", slices)
         object.__setattr__(self, "size", start)
+
+    def _field_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Every field's shape, in the vector's order."""
+        raise NotImplementedError
 
     def unpack(self, flat: NDArray[np.floating]) -> dict[str, NDArray[np.floating]]:
         """Split ``(..., size)`` into named arrays ``(..., *shape)`` (views)."""
@@ -94,38 +103,29 @@ class ObservationLayout(NamedSlices):
     """Named slices of the flat observation for a team of at most ``max_team_size`` robots."""
 
     what = "observation"
-    max_team_size: int
-    max_obstacles: int
-    shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
-    slices: dict[str, slice] = field(init=False, repr=False)
-    size: int = field(init=False)
 
-    def __post_init__(self) -> None:
-        if self.max_team_size < 1 or self.max_obstacles < 1:
-            raise ValueError("ObservationLayout needs max_team_size >= 1 and max_obstacles >= 1")
+    def _field_shapes(self) -> dict[str, tuple[int, ...]]:
         m, k = self.max_team_size - 1, self.max_obstacles
-        self._lay_out(
-            {
-                "self_position": (2,),
-                "self_heading": (2,),
-                "self_velocity": (3,),
-                "last_action": (3,),
-                "mate_mask": (m,),
-                "mate_position": (m, 2),
-                "mate_velocity": (m, 2),
-                "mate_heading": (m, 2),
-                "mate_age": (m,),
-                "target_known": (1,),
-                "target_position": (2,),
-                "target_velocity": (2,),
-                "target_covariance": (3,),
-                "target_visible": (1,),
-                "target_unseen_time": (1,),
-                "obstacle_mask": (k,),
-                "obstacle_capsule": (k, CAPSULE_WIDTH),
-                "obstacle_velocity": (k, 2),
-            }
-        )
+        return {
+            "self_position": (2,),
+            "self_heading": (2,),
+            "self_velocity": (3,),
+            "last_action": (3,),
+            "mate_mask": (m,),
+            "mate_position": (m, 2),
+            "mate_velocity": (m, 2),
+            "mate_heading": (m, 2),
+            "mate_age": (m,),
+            "target_known": (1,),
+            "target_position": (2,),
+            "target_velocity": (2,),
+            "target_covariance": (3,),
+            "target_visible": (1,),
+            "target_unseen_time": (1,),
+            "obstacle_mask": (k,),
+            "obstacle_capsule": (k, CAPSULE_WIDTH),
+            "obstacle_velocity": (k, 2),
+        }
 
     @property
     def n_mates(self) -> int:

@@ -258,16 +258,6 @@ class World:
         self.space.add(body, shape)
         return _Mover(spec=spec, body=body)
 
-    # -- contacts ----------------------------------------------------------------------------
-
-    def _on_touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: int) -> None:
-        a, b = arbiter.shapes
-        i = self._robot_shape_index[a]
-        other = id(b)
-        self._touching.add((i, kind, other))
-        if kind == 1:
-            self._touching.add((self._robot_shape_index[b], kind, id(a)))
-
     # -- the state, kept by the batch this world is installed in ----------------------------
 
     def _slot_of(self, name: str) -> NDArray[Any]:
@@ -564,37 +554,37 @@ _compiled_segment_query: Any = intrinsic(_type_segment_query)
 # Inside compiled code each resolves to its intrinsic.
 
 
-def _cp_get_vect(function: int, handle: int) -> tuple[float, float]:
+def _cp_get_vect(function: Any, handle: Any) -> tuple[float, float]:
     callee = _ffi.cast("cpVect (*)(cpBody *)", int(function))
     vector = callee(_ffi.cast("cpBody *", int(handle)))
     return float(vector.x), float(vector.y)
 
 
-def _cp_get_double(function: int, handle: int) -> float:
+def _cp_get_double(function: Any, handle: Any) -> float:
     callee = _ffi.cast("cpFloat (*)(cpBody *)", int(function))
     return float(callee(_ffi.cast("cpBody *", int(handle))))
 
 
-def _cp_set_vect(function: int, handle: int, x: float, y: float) -> None:
+def _cp_set_vect(function: Any, handle: Any, x: float, y: float) -> None:
     callee = _ffi.cast("void (*)(cpBody *, cpVect)", int(function))
     callee(_ffi.cast("cpBody *", int(handle)), (float(x), float(y)))
 
 
-def _cp_set_double(function: int, handle: int, value: float) -> None:
+def _cp_set_double(function: Any, handle: Any, value: float) -> None:
     """Also ``cpSpaceStep(space, dt)``: a pointer and a double, as the setters take."""
     callee = _ffi.cast("void (*)(void *, cpFloat)", int(function))
     callee(_ffi.cast("void *", int(handle)), float(value))
 
 
 def _cp_segment_query(
-    function: int,
-    space: int,
+    function: Any,
+    space: Any,
     ax: float,
     ay: float,
     bx: float,
     by: float,
-    group: int,
-    categories_and_mask: int,
+    group: Any,
+    categories_and_mask: Any,
 ) -> int:
     callee = _ffi.cast(
         "cpShape * (*)(cpSpace *, cpVect, cpVect, cpFloat, cpShapeFilter, cpSegmentQueryInfo *)",
@@ -721,6 +711,9 @@ class WorldBatch:
             ]
         )
         self._model = model
+        self._step_worlds: Any
+        self._line_of_sight: Any
+        self._read_worlds: Any
         if compiled_chipmunk_supported():
             self._step_worlds, self._line_of_sight = _step_worlds, _line_of_sight
             self._read_worlds = _read_worlds

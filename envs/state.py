@@ -29,7 +29,7 @@ reference. Unused slots are zero with mask 0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,31 +43,22 @@ class StateLayout(NamedSlices):
     """Named slices of the flat state: ``max_team_size`` robots, ``max_obstacles`` capsules."""
 
     what = "state"
-    max_team_size: int
-    max_obstacles: int
-    shapes: dict[str, tuple[int, ...]] = field(init=False, repr=False)
-    slices: dict[str, slice] = field(init=False, repr=False)
-    size: int = field(init=False)
 
-    def __post_init__(self) -> None:
-        if self.max_team_size < 1 or self.max_obstacles < 1:
-            raise ValueError("StateLayout needs max_team_size >= 1 and max_obstacles >= 1")
+    def _field_shapes(self) -> dict[str, tuple[int, ...]]:
         r, k = self.max_team_size, self.max_obstacles
-        self._lay_out(
-            {
-                "robot_mask": (r,),
-                "robot_active": (r,),
-                "robot_position": (r, 2),
-                "robot_heading": (r, 2),
-                "robot_velocity": (r, 3),
-                "target_position": (2,),
-                "target_velocity": (2,),
-                "obstacle_mask": (k,),
-                "obstacle_capsule": (k, CAPSULE_WIDTH),
-                "obstacle_velocity": (k, 2),
-                "time": (2,),
-            }
-        )
+        return {
+            "robot_mask": (r,),
+            "robot_active": (r,),
+            "robot_position": (r, 2),
+            "robot_heading": (r, 2),
+            "robot_velocity": (r, 3),
+            "target_position": (2,),
+            "target_velocity": (2,),
+            "obstacle_mask": (k,),
+            "obstacle_capsule": (k, CAPSULE_WIDTH),
+            "obstacle_velocity": (k, 2),
+            "time": (2,),
+        }
 
     def build(
         self,
