@@ -154,6 +154,17 @@ def _column_major(
 
 
 @njit(cache=True)
+def _prepare(
+    matrix: NDArray[np.float64], buffer: NDArray[np.float64], integers: NDArray[np.int32]
+) -> tuple[Any, Any]:  # pragma: no cover - compiled
+    """Copy ``matrix`` column-major into ``buffer``, set the sizes; the two buffers' addresses."""
+    _column_major(matrix, buffer)
+    integers[_N] = matrix.shape[0]
+    integers[_ONE] = 1
+    return np.intp(integers.ctypes.data), np.intp(buffer.ctypes.data)
+
+
+@njit(cache=True)
 def _check_status(integers: NDArray[np.int32]) -> None:  # pragma: no cover - compiled
     if integers[_INFO] < 0:
         raise ValueError("LAPACK refused an argument")
@@ -170,10 +181,8 @@ def inverse(
 ) -> None:  # pragma: no cover - compiled
     """``out[:] = np.linalg.inv(matrix)`` for an ``(n, n)`` matrix, n <= 4 (dgetrf, dgetri)."""
     n = matrix.shape[0]
-    _column_major(matrix, buffer)
-    integers[_N] = n
+    ints, data = _prepare(matrix, buffer, integers)
     integers[_LWORK] = buffer.shape[0] - _WORK
-    ints, data = np.intp(integers.ctypes.data), np.intp(buffer.ctypes.data)
     size, lwork, info = ints, ints + _LWORK * _INT_BYTES, ints + _INFO * _INT_BYTES
     pivots = ints + _PIVOTS * _INT_BYTES
     _dgetrf(size, size, data, size, pivots, info)
@@ -193,15 +202,11 @@ def quadratic_form_of_inverse(
     integers: NDArray[np.int32],
 ) -> float:  # pragma: no cover - compiled
     """``vector @ np.linalg.solve(matrix, vector)`` (dgesv, then ddot)."""
-    n = matrix.shape[0]
-    _column_major(matrix, buffer)
-    for i in range(n):
+    ints, data = _prepare(matrix, buffer, integers)
+    for i in range(matrix.shape[0]):
         if not np.isfinite(vector[i]):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
         buffer[_RESULT + i] = vector[i]
-    integers[_N] = n
-    integers[_ONE] = 1
-    ints, data = np.intp(integers.ctypes.data), np.intp(buffer.ctypes.data)
     size, one, info = ints, ints + _ONE * _INT_BYTES, ints + _INFO * _INT_BYTES
     solution = data + _RESULT * _DOUBLE_BYTES
     _dgesv(size, one, data, size, ints + _PIVOTS * _INT_BYTES, solution, size, info)

@@ -109,6 +109,11 @@ def substep_problem(scenario: Scenario, config: EnvConfig) -> str | None:
     )
 
 
+def _slot_property(name: str, doc: str) -> Any:
+    """A read-only attribute of :class:`World`: a copy of its slot of the batch's ``name``."""
+    return property(lambda world: world._slot_of(name), doc=doc + " A copy.")
+
+
 @dataclass
 class _Mover:
     """A scripted kinematic disc (where it is on its path is the batch's state)."""
@@ -266,45 +271,24 @@ class World:
             raise RuntimeError("the world is not installed in a WorldBatch yet: nothing to read")
         return np.array(getattr(batch, name)[self._slot])
 
-    @property
-    def robot_pose(self) -> NDArray[np.float64]:
-        """``(N, 3)`` x, y (m), heading (rad) of every robot (a copy)."""
-        return self._slot_of("robot_pose")
-
-    @property
-    def robot_velocity(self) -> NDArray[np.float64]:
-        """``(N, 3)`` vx, vy (m/s, world), omega (rad/s) of every robot (a copy)."""
-        return self._slot_of("robot_velocity")
-
-    @property
-    def target_xy(self) -> NDArray[np.float64]:
-        """``(2,)`` the ball's position (m; a copy)."""
-        return self._slot_of("target_xy")
-
-    @property
-    def target_velocity(self) -> NDArray[np.float64]:
-        """``(2,)`` the ball's velocity (m/s; a copy)."""
-        return self._slot_of("target_velocity")
-
-    @property
-    def capsules(self) -> NDArray[np.float64]:
-        """``(K, 5)`` every obstacle as a capsule, the moving ones where they are now (a copy)."""
-        return self._slot_of("capsules")
-
-    @property
-    def capsule_velocity(self) -> NDArray[np.float64]:
-        """``(K, 2)`` the capsules' velocities (m/s; zero for static ones; a copy)."""
-        return self._slot_of("capsule_velocity")
-
-    @property
-    def command(self) -> NDArray[np.float64]:
-        """``(N, 3)`` the saturated robot-frame command of the last period (a copy)."""
-        return self._slot_of("command")
-
-    @property
-    def contacts(self) -> NDArray[np.int64]:
-        """``(N, 3)`` pairs touched in the last period, by kind (:data:`CONTACT_KINDS`; a copy)."""
-        return self._slot_of("contacts")
+    robot_pose = _slot_property("robot_pose", "``(N, 3)`` x, y (m), heading (rad) of every robot.")
+    robot_velocity = _slot_property(
+        "robot_velocity", "``(N, 3)`` vx, vy (m/s, world), omega (rad/s) of every robot."
+    )
+    target_xy = _slot_property("target_xy", "``(2,)`` the ball's position (m).")
+    target_velocity = _slot_property("target_velocity", "``(2,)`` the ball's velocity (m/s).")
+    capsules = _slot_property(
+        "capsules", "``(K, 5)`` every obstacle as a capsule, the moving ones where they are now."
+    )
+    capsule_velocity = _slot_property(
+        "capsule_velocity", "``(K, 2)`` the capsules' velocities (m/s; zero for static ones)."
+    )
+    command = _slot_property(
+        "command", "``(N, 3)`` the saturated robot-frame command of the last period."
+    )
+    contacts = _slot_property(
+        "contacts", "``(N, 3)`` pairs touched in the last period, by kind (CONTACT_KINDS)."
+    )
 
     @property
     def time_s(self) -> float:
