@@ -745,20 +745,7 @@ class WorldBatch:
         self._mover_direction[index] = 1
         only = self._one
         only[index] = True
-        self._read_worlds(
-            self._functions,
-            self._robot,
-            self._target,
-            self._mover,
-            self._mover_radius,
-            only,
-            self.robot_pose,
-            self.robot_velocity,
-            self.target_xy,
-            self.target_velocity,
-            self.capsules,
-            self.capsule_velocity,
-        )
+        self._read(only)
         only[index] = False
 
     def step(
@@ -821,6 +808,17 @@ class WorldBatch:
             self.time_s,
             self.contacts,
         )
+        self._read(active)
+        self.see(alive, active)
+        contacts = self.contacts
+        worlds = self.worlds
+        for index in np.flatnonzero(active).tolist():
+            world = worlds[index]
+            assert world is not None
+            world.take_contacts(contacts[index])
+
+    def _read(self, active: NDArray[np.bool_]) -> None:
+        """The state of the active worlds' robots, ball and moving obstacles, from chipmunk."""
         self._read_worlds(
             self._functions,
             self._robot,
@@ -835,13 +833,6 @@ class WorldBatch:
             self.capsules,
             self.capsule_velocity,
         )
-        self.see(alive, active)
-        contacts = self.contacts
-        worlds = self.worlds
-        for index in np.flatnonzero(active).tolist():
-            world = worlds[index]
-            assert world is not None
-            world.take_contacts(contacts[index])
 
     def see(self, alive: NDArray[np.bool_], active: NDArray[np.bool_]) -> None:
         """:attr:`visible` of the active worlds: which robots that are alive and within camera
