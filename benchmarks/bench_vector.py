@@ -59,6 +59,13 @@ class Args:
     """Worlds in lockstep for the collection measurements."""
     collect_time_limit_s: float = 10.0
     """Episode length of the collection measurements (s)."""
+    interleaved_rounds: int = 0
+    """If positive, only this: at ``interleaved_num_envs`` worlds, this many rounds of open_field,
+    paper_wall, open_field with the closed-form CTE, the single env and VMAS, one after the other
+    (``interleaved_steps`` steps each), best of the rounds: on a loaded machine the ratios of
+    one such run are fairer than rows measured minutes apart."""
+    interleaved_num_envs: int = 256
+    interleaved_steps: int = 60
 
 
 def _rss_mib() -> float:
@@ -147,11 +154,40 @@ def _have_vmas() -> bool:
     return True
 
 
+def _interleaved(args: Args, with_vmas: bool) -> dict[str, float]:
+    e, steps = args.interleaved_num_envs, args.interleaved_steps
+    best = dict.fromkeys(("open_field", "paper_wall", "closed_form", "single", "vmas"), 0.0)
+    for _ in range(args.interleaved_rounds):
+        rates = {
+            "open_field": _ours_rate("open_field", e, steps, 1, args.seed),
+            "paper_wall": _ours_rate("paper_wall", e, steps, 1, args.seed),
+            "closed_form": _ours_rate("open_field", e, steps, 1, args.seed, closed_form=True),
+            "single": _single_rate("open_field", 10 * steps, 1, args.seed),
+            "vmas": _vmas_rate(e, steps, 1, args.seed) if with_vmas else 0.0,
+        }
+        best = {key: max(best[key], rates[key]) for key in best}
+    print(
+        f"interleaved, {args.interleaved_rounds} rounds at {e} worlds, best of each: "
+        + ", ".join(f"{key} {rate:.0f}" for key, rate in best.items())
+    )
+    if with_vmas:
+        print(
+            f"  open_field / vmas {best['open_field'] / best['vmas']:.2f}x, paper_wall / vmas "
+            f"{best['paper_wall'] / best['vmas']:.2f}x, closed-form / vmas "
+            f"{best['closed_form'] / best['vmas']:.2f}x, open_field / single env "
+            f"{best['open_field'] / best['single']:.1f}x"
+        )
+    return best
+
+
 def main(args: Args) -> dict[str, Any]:
     from envs import get_scenario
 
     results: dict[str, Any] = {"rates": {}}
     with_vmas = args.vmas and _have_vmas()
+    if args.interleaved_rounds > 0:
+        results["interleaved"] = _interleaved(args, with_vmas)
+        return results
     print(
         f"env-steps/s (robot-steps/s), one thread, random actions, best of {args.repeats}, "
         f"{args.world_steps} env-steps per measurement"
