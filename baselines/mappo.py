@@ -49,6 +49,7 @@ from baselines.policy import (
 )
 from envs import EnvConfig, Scenario
 from envs.env import TargetTrackingEnv
+from envs.vector import BatchedTargetTracking
 
 CRITIC_INPUTS = ("state", "observation")
 
@@ -61,8 +62,12 @@ class MAPPOConfig:
     """``state``: MAPPO's centralised critic on ``env.state()``; ``observation``: IPPO."""
     total_robot_steps: int = 1_000_000
     """Robot-steps to train for (every robot of every team counts)."""
-    num_envs: int = 8
+    num_envs: int = 64
     """Teams stepped together."""
+    batched_env: bool = True
+    """Step the teams as one :class:`envs.vector.BatchedTargetTracking` (every world in one
+    compiled loop); False steps ``num_envs`` separate ``TargetTrackingEnv`` (the only choice
+    under ``RewardConfig.terminate_on_contact``). Both give the same rollouts."""
     n_steps: int = 128
     """Steps of every team per iteration."""
     n_epochs: int = 5
@@ -101,6 +106,8 @@ class MAPPOConfig:
                 f"MAPPOConfig.critic_input must be one of {CRITIC_INPUTS}, got "
                 f"{self.critic_input!r}"
             )
+        if not isinstance(self.batched_env, bool):
+            raise ValueError(f"MAPPOConfig.batched_env must be a bool, got {self.batched_env!r}")
         for name in ("total_robot_steps", "num_envs", "n_steps", "n_epochs", "num_minibatches"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -251,6 +258,7 @@ class Teams:
         self, scenario: str | Scenario, num_envs: int, config: EnvConfig | None, critic_input: str
     ) -> None:
         self.envs = [TargetTrackingEnv(scenario=scenario, config=config) for _ in range(num_envs)]
+        self.num_envs = num_envs
         first = self.envs[0]
         self.agents = first.possible_agents
         self.n_robots = len(self.agents)
@@ -265,9 +273,7 @@ class Teams:
     def _critic_inputs(self, env: TargetTrackingEnv, obs: NDArray[np.float32]) -> NDArray:
         if self.critic_input == "observation":
             return obs
-        # Every robot's value from the same state, told apart by the robot's index.
-        state = np.broadcast_to(env.state(), (self.n_robots, env.state_space.shape[0]))
-        return np.concatenate([state, np.eye(self.n_robots, dtype=np.float32)], axis=1)
+        return _state_rows(env.state()[None], self.n_robots)[0]
 
     def _rows(self, observations: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
         rows = np.zeros((self.n_robots, self.layout.size), dtype=np.float32)
@@ -284,6 +290,7 @@ class Teams:
             obs.append(rows)
             critic.append(self._critic_inputs(env, rows))
         self.alive = np.ones((len(self.envs), self.n_robots), dtype=bool)
+        self.episode_return[:] = 0.0
         return np.stack(obs), np.stack(critic)
 
     def step(self, actions: NDArray[np.float32]) -> dict[str, NDArray[Any]]:
@@ -333,6 +340,87 @@ class Teams:
         return out
 
 
+def _state_rows(states: NDArray[np.float32], n_robots: int) -> NDArray[np.float32]:
+    """MAPPO's critic input ``(worlds, n_robots, state_size + n_robots)`` from the states
+    ``(worlds, state_size)``: every robot's value from the same state, told apart by the
+    robot's one-hot index."""
+    worlds, size = states.shape
+    out = np.empty((worlds, n_robots, size + n_robots), dtype=np.float32)
+    out[:, :, :size] = states[:, None, :]
+    out[:, :, size:] = np.eye(n_robots, dtype=np.float32)
+    return out
+
+
+class BatchedTeams:
+    """:class:`Teams` over one :class:`envs.vector.BatchedTargetTracking`: the same rollouts
+    (world ``i`` plays as team ``i``, bit for bit), every world stepped in one compiled call."""
+
+    def __init__(
+        self, scenario: str | Scenario, num_envs: int, config: EnvConfig | None, critic_input: str
+    ) -> None:
+        self.batched = BatchedTargetTracking(scenario, num_envs, config)
+        self.num_envs = num_envs
+        self.agents = list(self.batched.possible_agents)
+        self.n_robots = self.batched.n_robots
+        self.layout = self.batched.layout
+        self.critic_input = critic_input
+        state_size = self.batched.state_layout.size
+        self.critic_size = state_size + self.n_robots if critic_input == "state" else self.layout.size
+        self.episode_return = np.zeros((num_envs, self.n_robots))
+        self.episode_contacts = np.zeros((num_envs, self.n_robots))
+        self.alive = np.ones((num_envs, self.n_robots), dtype=bool)
+
+    def _critic_inputs(
+        self, observations: NDArray[np.float32], states: NDArray[np.float32] | None
+    ) -> NDArray[np.float32]:
+        if self.critic_input == "observation":
+            return observations
+        assert states is not None
+        return _state_rows(states, self.n_robots)
+
+    def _states(self) -> NDArray[np.float32] | None:
+        return self.batched.state() if self.critic_input == "state" else None
+
+    def reset(self, seed: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        observations, _ = self.batched.reset(seed=seed)
+        self.episode_return[:] = 0.0
+        self.episode_contacts[:] = 0.0
+        return observations, self._critic_inputs(observations, self._states())
+
+    def step(self, actions: NDArray[np.float32]) -> dict[str, NDArray[Any]]:
+        """As :meth:`Teams.step`."""
+        observations, rewards, terminated, truncated, infos = self.batched.step(actions)
+        self.episode_return += rewards
+        for key, value in infos.items():
+            if key.startswith("contacts_"):
+                self.episode_contacts += value
+        truncated = truncated & ~terminated
+        final_critic_inputs = np.zeros(
+            (self.num_envs, self.n_robots, self.critic_size), dtype=np.float32
+        )
+        ended = np.zeros(self.num_envs, dtype=bool)
+        if "_final_obs" in infos:
+            ended = infos["_final_obs"]
+            final_states = infos["final_state"] if self.critic_input == "state" else None
+            final_critic_inputs[ended] = self._critic_inputs(infos["final_obs"], final_states)[
+                ended
+            ]
+        out: dict[str, NDArray[Any]] = {
+            "observations": observations,
+            "critic_inputs": self._critic_inputs(observations, self._states()),
+            "final_critic_inputs": final_critic_inputs,
+            "rewards": rewards,
+            "terminated": terminated,
+            "truncated": truncated,
+            "acted": self.alive.copy(),
+            "ended_returns": self.episode_return[ended].reshape(-1).copy(),
+            "ended_contacts": self.episode_contacts[ended].reshape(-1).copy(),
+        }
+        self.episode_return[ended] = 0.0
+        self.episode_contacts[ended] = 0.0
+        return out
+
+
 def _log_prob_and_entropy(
     policy: Any, observations: torch.Tensor, actions: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -367,7 +455,9 @@ def train_mappo(
     """
     torch.manual_seed(config.seed)
     np_random = np.random.default_rng(config.seed)
-    teams = Teams(scenario, config.num_envs, env_config, config.critic_input)
+    teams: Teams | BatchedTeams = (BatchedTeams if config.batched_env else Teams)(
+        scenario, config.num_envs, env_config, config.critic_input
+    )
     layout = teams.layout
     architecture = init_from.architecture if init_from is not None else config.architecture
     policy = build_policy(layout, architecture)
@@ -593,21 +683,21 @@ def _masked_mean(values: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
 
 
 def _random_rollout_observations(
-    teams: Teams, np_random: np.random.Generator, steps: int
+    teams: Teams | BatchedTeams, np_random: np.random.Generator, steps: int
 ) -> NDArray[np.float32]:
     rows = []
     for _ in range(steps):
-        actions = np_random.uniform(-1, 1, (len(teams.envs), teams.n_robots, 3)).astype(np.float32)
+        actions = np_random.uniform(-1, 1, (teams.num_envs, teams.n_robots, 3)).astype(np.float32)
         rows.append(teams.step(actions)["observations"].reshape(-1, teams.layout.size))
     return np.concatenate(rows)
 
 
 def _random_rollout_critic_inputs(
-    teams: Teams, np_random: np.random.Generator, steps: int, first: NDArray[np.float32]
+    teams: Teams | BatchedTeams, np_random: np.random.Generator, steps: int, first: NDArray[np.float32]
 ) -> NDArray[np.float32]:
     rows = [first.reshape(-1, teams.critic_size)]
     for _ in range(steps):
-        actions = np_random.uniform(-1, 1, (len(teams.envs), teams.n_robots, 3)).astype(np.float32)
+        actions = np_random.uniform(-1, 1, (teams.num_envs, teams.n_robots, 3)).astype(np.float32)
         rows.append(teams.step(actions)["critic_inputs"].reshape(-1, teams.critic_size))
     return np.concatenate(rows)
 

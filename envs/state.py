@@ -82,24 +82,51 @@ class StateLayout(NamedSlices):
         time_left_s: float,
     ) -> NDArray[np.float32]:
         """The flat state of one world (arguments in world units, as the world holds them)."""
-        n, k = len(robot_pose), len(capsules)
+        return self.build_batch(
+            robot_pose[None],
+            robot_velocity[None],
+            np.asarray(active)[None],
+            np.asarray(target_xy)[None],
+            np.asarray(target_velocity)[None],
+            capsules[None],
+            capsule_velocity[None],
+            np.array([time_s]),
+            np.array([time_left_s]),
+        )[0]
+
+    def build_batch(
+        self,
+        robot_pose: NDArray[np.float64],
+        robot_velocity: NDArray[np.float64],
+        active: NDArray[np.bool_],
+        target_xy: NDArray[np.float64],
+        target_velocity: NDArray[np.float64],
+        capsules: NDArray[np.float64],
+        capsule_velocity: NDArray[np.float64],
+        time_s: NDArray[np.float64],
+        time_left_s: NDArray[np.float64],
+    ) -> NDArray[np.float32]:
+        """The flat states ``(worlds, size)`` of worlds that share a team size and a capsule
+        count: every argument of :meth:`build` with a leading world axis."""
+        worlds, n, k = robot_pose.shape[0], robot_pose.shape[1], capsules.shape[1]
         if n > self.max_team_size or k > self.max_obstacles:
             raise ValueError(
                 f"a world of {n} robots and {k} capsules does not fit a StateLayout of "
                 f"max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles}"
             )
-        out = np.zeros(self.size, dtype=np.float32)
+        out = np.zeros((worlds, self.size), dtype=np.float32)
         v = self.unpack(out)
-        v["robot_mask"][:n] = 1.0
-        v["robot_active"][:n] = active
-        v["robot_position"][:n] = robot_pose[:, 0:2]
-        v["robot_heading"][:n, 0] = np.cos(robot_pose[:, 2])
-        v["robot_heading"][:n, 1] = np.sin(robot_pose[:, 2])
-        v["robot_velocity"][:n] = robot_velocity
+        v["robot_mask"][:, :n] = 1.0
+        v["robot_active"][:, :n] = active
+        v["robot_position"][:, :n] = robot_pose[:, :, 0:2]
+        v["robot_heading"][:, :n, 0] = np.cos(robot_pose[:, :, 2])
+        v["robot_heading"][:, :n, 1] = np.sin(robot_pose[:, :, 2])
+        v["robot_velocity"][:, :n] = robot_velocity
         v["target_position"][:] = target_xy
         v["target_velocity"][:] = target_velocity
-        v["obstacle_mask"][:k] = 1.0
-        v["obstacle_capsule"][:k] = capsules
-        v["obstacle_velocity"][:k] = capsule_velocity
-        v["time"][:] = (time_s, time_left_s)
+        v["obstacle_mask"][:, :k] = 1.0
+        v["obstacle_capsule"][:, :k] = capsules
+        v["obstacle_velocity"][:, :k] = capsule_velocity
+        v["time"][:, 0] = time_s
+        v["time"][:, 1] = time_left_s
         return out

@@ -18,8 +18,12 @@ the single env keeps its own across ``reset()`` calls without a seed).
   within that step: the observation returned for it is the first of its next episode, its last
   observation is in ``infos["final_obs"]`` (``(num_envs, n_robots, obs_size)``, rows valid
   where the mask ``infos["_final_obs"]`` ``(num_envs,)`` is true; both keys appear only on
-  steps where some world ended). Rewards, dones and every other info array are those of the
+  steps where some world ended), and its last global state in ``infos["final_state"]``
+  (``(num_envs, state_size)``, same mask), for bootstrapping a centralised critic at a
+  timeout. Rewards, dones and every other info array are those of the
   step just taken, so for a finished world they describe its final step, not the reset.
+- ``state()`` returns every world's global state ``(num_envs, state_layout.size)`` float32,
+  row ``i`` equal to world ``i``'s ``TargetTrackingEnv.state()`` (:mod:`envs.state`).
 - Scenarios with random obstacles draw them per world, from that world's generator.
 - ``RewardConfig.terminate_on_contact`` (robots leaving a world one by one) is not supported:
   a world has a fixed number of rows.
@@ -112,6 +116,9 @@ class BatchedTargetTracking:
         """One robot's observation space (every row of every world)."""
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         """One robot's action space."""
+        self.state_layout = template.state_layout
+        self.state_space = template.state_space
+        """One world's state space (every row of :meth:`state`)."""
         self._template = template
         self._batch = WorldBatch(self.scenario, config, e)
         self._generators: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(e)]
@@ -233,8 +240,33 @@ class BatchedTargetTracking:
             final[done] = self._observations[done]
             infos["final_obs"] = final
             infos["_final_obs"] = done
+            final_state = np.zeros((self.num_envs, self.state_layout.size), dtype=np.float32)
+            # As the single env's state() after its last step: no robot is active any more.
+            final_state[done] = self._state(np.zeros_like(self._alive))[done]
+            infos["final_state"] = final_state
             self._reset_worlds(done)
         return self._observations.copy(), rewards, terminated, truncated, infos
+
+    def state(self) -> NDArray[np.float32]:
+        """Every world's true state ``(num_envs, state_layout.size)`` float32 (:mod:`envs.state`):
+        row ``i`` is world ``i``'s ``TargetTrackingEnv.state()``, for centralised critics."""
+        if not self._started:
+            raise RuntimeError("call reset() before state()")
+        return self._state(self._alive)
+
+    def _state(self, active: NDArray[np.bool_]) -> NDArray[np.float32]:
+        batch = self._batch
+        return self.state_layout.build_batch(
+            batch.robot_pose,
+            batch.robot_velocity,
+            active,
+            batch.target_xy,
+            batch.target_velocity,
+            batch.capsules,
+            batch.capsule_velocity,
+            self._time_s,
+            (self.max_steps - self._steps) * self.config.control_period_s,
+        )
 
     @property
     def step_count(self) -> NDArray[np.int64]:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
 from baselines import LearnedPolicy
-from baselines.mappo import MAPPOConfig, Teams, generalised_advantages, train_mappo
-from envs import EnvConfig, RewardConfig
+from baselines.mappo import BatchedTeams, MAPPOConfig, Teams, generalised_advantages, train_mappo
+from envs import EnvConfig, RewardConfig, get_scenario
 
 TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_steps=2 * 2 * 16 * 2)
 
@@ -143,3 +145,38 @@ def test_mappo_trains_on_the_state_and_differs_from_ippo():
     assert mappo.critic.net[0].in_features == Teams("open_field", 1, None, "state").critic_size
     first, other = _weights(mappo), _weights(ippo)
     assert not all(torch.equal(first[k], other[k]) for k in first)
+
+
+@pytest.mark.parametrize("critic_input", ["state", "observation"])
+def test_the_batched_env_trains_what_separate_envs_train(critic_input):
+    # Episodes of 20 steps end inside the rollouts: autoreset and the timeout bootstrap count.
+    scenario = dataclasses.replace(get_scenario("paper_wall"), time_limit_s=0.8)
+    runs = [
+        train_mappo(
+            scenario,
+            None,
+            MAPPOConfig(critic_input=critic_input, batched_env=batched, **TINY),
+        )
+        for batched in (True, False)
+    ]
+    batched, single = (_weights(run) for run in runs)
+    assert all(torch.equal(batched[k], single[k]) for k in batched)
+    assert runs[0].history[-1].episodes > 0
+    for a, b in zip(runs[0].history, runs[1].history, strict=True):
+        assert (a.episodes, a.mean_episode_return, a.mean_episode_contacts, a.value_loss) == (
+            b.episodes,
+            b.mean_episode_return,
+            b.mean_episode_contacts,
+            b.value_loss,
+        )
+
+
+def test_batched_teams_read_each_worlds_state_with_the_robots_index():
+    teams = BatchedTeams("open_field", 2, None, "state")
+    _, critic_inputs = teams.reset(seed=0)
+    states = teams.batched.state()
+    state_size = states.shape[1]
+    assert critic_inputs.shape == (2, 3, state_size + 3)
+    for e in range(2):
+        assert np.array_equal(critic_inputs[e, :, :state_size], np.stack([states[e]] * 3))
+        assert np.array_equal(critic_inputs[e, :, state_size:], np.eye(3, dtype=np.float32))

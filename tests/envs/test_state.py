@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium
 import numpy as np
 import pytest
@@ -16,6 +18,8 @@ from envs import (
     get_scenario,
     target_tracking_v1,
 )
+from envs.env import TargetTrackingEnv
+from envs.vector import BatchedTargetTracking
 
 
 def _zeros(env) -> dict[str, np.ndarray]:
@@ -152,3 +156,35 @@ def test_aec_and_gymnasium_forms_expose_the_same_state():
     view.reset(seed=4)
     assert view.unwrapped.state_space == parallel.state_space
     np.testing.assert_array_equal(view.unwrapped.state(), parallel.state())
+
+
+@pytest.mark.parametrize("name", ["paper_wall", "cluttered", "moving_obstacles", "team_of_n"])
+def test_batched_state_is_each_worlds_state_bit_for_bit_across_episode_ends(name):
+    scenario = dataclasses.replace(get_scenario(name), time_limit_s=1.2)
+    batched = BatchedTargetTracking(scenario, 3)
+    singles = [TargetTrackingEnv(scenario) for _ in range(3)]
+    batched.reset(seed=5)
+    for i, single in enumerate(singles):
+        single.reset(seed=5 + i)
+    assert batched.state_space == singles[0].state_space
+    assert batched.state().shape == (3, batched.state_layout.size)
+    assert batched.state().dtype == np.float32
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(70):
+        actions = rng.uniform(-1, 1, (3, batched.n_robots, 3))
+        _, _, _, _, infos = batched.step(actions)
+        for i, single in enumerate(singles):
+            single.step({a: actions[i, r] for r, a in enumerate(single.possible_agents)})
+            if not single.agents:
+                ends += 1
+                assert infos["_final_obs"][i]
+                np.testing.assert_array_equal(infos["final_state"][i], single.state())
+                single.reset()
+            np.testing.assert_array_equal(batched.state()[i], single.state())
+    assert ends == 2 * 3
+
+
+def test_batched_state_before_reset_is_an_error():
+    with pytest.raises(RuntimeError, match="reset"):
+        BatchedTargetTracking("open_field", 2).state()
