@@ -28,6 +28,7 @@ same seed gives the same weights.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -38,6 +39,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 from torch import nn
+from torch.distributions.kl import kl_divergence
 from tqdm import tqdm
 
 from baselines.policy import (
@@ -96,6 +98,16 @@ class MAPPOConfig:
     """The actor's shape (the students' shape; ignored when starting from a student)."""
     critic_hidden_sizes: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the critic (ReLU)."""
+    student_log_std: float | None = None
+    """Starting from a student: set the actor's log standard deviation (log of normalised
+    action units) to this. BC and DAgger train the mean only, so a student's log std is its
+    untrained initial value; None keeps it."""
+    critic_warmup_iterations: int = 0
+    """Iterations at the start that train the critic only (the actor acts but does not
+    learn), so that the first policy gradients use a fitted value; they count in the budget."""
+    anchor_coef: float = 0.0
+    """Weight of the KL divergence from the starting actor's Gaussian to the current one, per
+    robot-step (keeps a student start near what it imitated); 0 disables it."""
     seed: int = 0
     """Seeds the networks, the action noise and the teams (team ``i`` resets with ``seed + i``,
     then continues its own generator)."""
@@ -132,6 +144,20 @@ class MAPPOConfig:
                 "MAPPOConfig.critic_hidden_sizes must be one or more positive integers, got "
                 f"{self.critic_hidden_sizes!r}"
             )
+        if self.student_log_std is not None and not _real(self.student_log_std):
+            raise ValueError(
+                f"MAPPOConfig.student_log_std must be a finite number or None, got "
+                f"{self.student_log_std!r}"
+            )
+        warmup = self.critic_warmup_iterations
+        if not isinstance(warmup, int) or isinstance(warmup, bool) or warmup < 0:
+            raise ValueError(
+                f"MAPPOConfig.critic_warmup_iterations must be an integer >= 0, got {warmup!r}"
+            )
+        if not (_real(self.anchor_coef) and self.anchor_coef >= 0):
+            raise ValueError(
+                f"MAPPOConfig.anchor_coef must be non-negative, got {self.anchor_coef!r}"
+            )
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError(f"MAPPOConfig.seed must be a non-negative integer, got {self.seed!r}")
 
@@ -163,6 +189,8 @@ class IterationStats:
     entropy: float
     approx_kl: float
     clip_fraction: float
+    anchor_kl: float = math.nan
+    """Mean KL divergence from the starting actor (NaN when ``anchor_coef`` is 0)."""
 
 
 @dataclass
@@ -365,7 +393,9 @@ class BatchedTeams:
         self.layout = self.batched.layout
         self.critic_input = critic_input
         state_size = self.batched.state_layout.size
-        self.critic_size = state_size + self.n_robots if critic_input == "state" else self.layout.size
+        self.critic_size = (
+            state_size + self.n_robots if critic_input == "state" else self.layout.size
+        )
         self.episode_return = np.zeros((num_envs, self.n_robots))
         self.episode_contacts = np.zeros((num_envs, self.n_robots))
         self.alive = np.ones((num_envs, self.n_robots), dtype=bool)
@@ -463,6 +493,10 @@ def train_mappo(
     policy = build_policy(layout, architecture)
     if init_from is not None:
         policy.load_state_dict(init_from.policy.state_dict())
+        if config.student_log_std is not None:
+            with torch.no_grad():
+                policy.log_std.fill_(config.student_log_std)
+    anchor = copy.deepcopy(policy) if config.anchor_coef > 0 else None
     critic = Critic(teams.critic_size, config.critic_hidden_sizes)
     actor_parameters = [
         *policy.mlp_extractor.policy_net.parameters(),
@@ -517,6 +551,7 @@ def train_mappo(
     def run_evaluation() -> None:
         if evaluate is not None:
             policy.set_training_mode(False)
+            student.metadata["robot_steps"] = robot_steps
             evaluations.append({"robot_steps": robot_steps, **evaluate(student)})
 
     run_evaluation()
@@ -579,7 +614,10 @@ def train_mappo(
         critic.returns.update(flat_returns[mask])
         normalised_returns = critic.returns.normalise(flat_returns)
         policy.set_training_mode(True)
-        losses: dict[str, list[float]] = {k: [] for k in ("pg", "v", "ent", "kl", "clip")}
+        warming_up = iteration < config.critic_warmup_iterations
+        losses: dict[str, list[float]] = {
+            k: [] for k in ("pg", "v", "ent", "kl", "clip", "anchor_kl")
+        }
         generator = torch.Generator().manual_seed(config.seed * 100_003 + iteration)
         for _ in range(config.n_epochs):
             order = torch.randperm(batch_rows, generator=generator)
@@ -601,11 +639,20 @@ def train_mappo(
                 )
                 value = critic(flat["critic_inputs"][rows])
                 value_loss = 0.5 * (value - normalised_returns[rows]) ** 2
-                loss = (
-                    _masked_mean(surrogate, weight)
-                    - config.ent_coef * _masked_mean(entropy, weight)
-                    + config.vf_coef * _masked_mean(value_loss, weight)
-                )
+                loss = config.vf_coef * _masked_mean(value_loss, weight)
+                if not warming_up:
+                    loss = (
+                        loss
+                        + _masked_mean(surrogate, weight)
+                        - config.ent_coef * _masked_mean(entropy, weight)
+                    )
+                if anchor is not None and not warming_up:
+                    with torch.no_grad():
+                        reference = action_gaussian(anchor, flat["observations"][rows])
+                    current = action_gaussian(policy, flat["observations"][rows])
+                    divergence = kl_divergence(reference, current).sum(-1)
+                    loss = loss + config.anchor_coef * _masked_mean(divergence, weight)
+                    losses["anchor_kl"].append(float(_masked_mean(divergence.detach(), weight)))
                 optimiser.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(
@@ -635,6 +682,7 @@ def train_mappo(
             entropy=float(np.mean(losses["ent"])) if losses["ent"] else math.nan,
             approx_kl=float(np.mean(losses["kl"])) if losses["kl"] else math.nan,
             clip_fraction=float(np.mean(losses["clip"])) if losses["clip"] else math.nan,
+            anchor_kl=float(np.mean(losses["anchor_kl"])) if losses["anchor_kl"] else math.nan,
         )
         history.append(stats)
         if log is not None:
@@ -693,7 +741,10 @@ def _random_rollout_observations(
 
 
 def _random_rollout_critic_inputs(
-    teams: Teams | BatchedTeams, np_random: np.random.Generator, steps: int, first: NDArray[np.float32]
+    teams: Teams | BatchedTeams,
+    np_random: np.random.Generator,
+    steps: int,
+    first: NDArray[np.float32],
 ) -> NDArray[np.float32]:
     rows = [first.reshape(-1, teams.critic_size)]
     for _ in range(steps):

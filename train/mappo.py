@@ -4,8 +4,9 @@ Trains :func:`baselines.mappo.train_mappo` (``--mappo.critic-input observation``
 evaluates the actor on *validation* seeds (from 5e8, never the benchmark's held-out seeds) every
 ``--eval-every`` robot-steps, and writes the actor as a ``.pt`` student (playable by ``python -m
 train evaluate --policy FILE``), the learning curve as ``<curves>.csv`` and ``<curves>.png``
-(success rate, mean return and episodes with contact against robot-steps) and the iteration
-log as ``<curves>_iterations.csv``.
+(success rate, mean return and episodes with contact against robot-steps), the iteration
+log as ``<curves>_iterations.csv``, and every evaluated actor in ``<curves>_checkpoints/``
+(named by its robot-steps).
 """
 
 from __future__ import annotations
@@ -88,7 +89,15 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
     seeds = list(range(args.eval_seed, args.eval_seed + args.eval_episodes))
     measure = seeds_measure(scenario, args.env, seeds, ConvergenceCriteria())
 
+    checkpoints = curves.with_name(f"{curves.name}_checkpoints")
+
     def evaluate(student: LearnedPolicy) -> dict[str, Any]:
+        # Every evaluated actor is kept, so that a long run stopped early keeps its students
+        # and one can be chosen by its validation score.
+        checkpoints.mkdir(parents=True, exist_ok=True)
+        student.save(
+            checkpoints / f"{student.metadata['robot_steps']:010d}.pt", kind=args.mappo.algorithm
+        )
         metrics = measure(student)
         return {
             "wall_time_s": time.perf_counter() - start,

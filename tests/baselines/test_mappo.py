@@ -7,9 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from torch.distributions.kl import kl_divergence
 
 from baselines import LearnedPolicy
 from baselines.mappo import BatchedTeams, MAPPOConfig, Teams, generalised_advantages, train_mappo
+from baselines.policy import action_gaussian
 from envs import EnvConfig, RewardConfig, get_scenario
 
 TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_steps=2 * 2 * 16 * 2)
@@ -26,6 +28,10 @@ TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_s
         ("critic_input", "everything"),
         ("critic_hidden_sizes", ()),
         ("seed", -1),
+        ("student_log_std", float("inf")),
+        ("critic_warmup_iterations", -1),
+        ("anchor_coef", -0.5),
+        ("batched_env", 1),
     ],
 )
 def test_bad_settings_are_refused_by_name(field, value):
@@ -180,3 +186,38 @@ def test_batched_teams_read_each_worlds_state_with_the_robots_index():
     for e in range(2):
         assert np.array_equal(critic_inputs[e, :, :state_size], np.stack([states[e]] * 3))
         assert np.array_equal(critic_inputs[e, :, state_size:], np.eye(3, dtype=np.float32))
+
+
+def _student():
+    return train_mappo("paper_wall", None, MAPPOConfig(critic_input="observation", **TINY)).policy
+
+
+def test_critic_warmup_leaves_the_actor_as_it_started():
+    student = _student()
+    config = MAPPOConfig(critic_warmup_iterations=2, student_log_std=-1.5, **TINY)
+    result = train_mappo("paper_wall", None, config, init_from=student)
+    trained = result.policy.policy.state_dict()
+    for key, value in student.policy.state_dict().items():
+        if key == "log_std":
+            assert torch.equal(trained[key], torch.full_like(value, -1.5))
+        else:
+            assert torch.equal(trained[key], value), key
+    assert np.isfinite(result.history[-1].value_loss)
+
+
+def test_the_anchor_keeps_a_student_start_near_the_student():
+    student = _student()
+    observations = torch.as_tensor(
+        np.random.default_rng(0).normal(size=(256, student.layout.size)), dtype=torch.float32
+    )
+
+    def drift(anchor_coef: float) -> float:
+        config = MAPPOConfig(anchor_coef=anchor_coef, learning_rate=3e-3, **TINY)
+        trained = train_mappo("paper_wall", None, config, init_from=student).policy
+        with torch.no_grad():
+            start = action_gaussian(student.policy, observations)
+            now = action_gaussian(trained.policy, observations)
+            return float(kl_divergence(start, now).sum(-1).mean())
+
+    free, anchored = drift(0.0), drift(50.0)
+    assert 0.0 < anchored < 0.5 * free
