@@ -511,7 +511,13 @@ def train_mappo(
         policy,
         layout,
         architecture,
-        {"kind": kind, "config": _plain(config), "from_student": init_from is not None},
+        {
+            "kind": kind,
+            "config": _plain(config),
+            "from_student": init_from is not None,
+            # Only the first resets are seeded; later episodes draw from the worlds' generators.
+            "training_seeds": list(range(config.seed, config.seed + config.num_envs)),
+        },
     )
 
     num_envs, n_robots = config.num_envs, teams.n_robots

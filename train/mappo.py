@@ -99,13 +99,29 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
             checkpoints / f"{student.metadata['robot_steps']:010d}.pt", kind=args.mappo.algorithm
         )
         metrics = measure(student)
-        return {
+        evaluation = {
             "wall_time_s": time.perf_counter() - start,
             "success_rate": float(metrics["success_rate"]),
             "episodes_with_contact_share": int(metrics["episodes_with_contact"]) / len(seeds),
             "distance_error_m": metrics["distance_error_m"],
         }
+        so_far.append({"robot_steps": student.metadata["robot_steps"], **evaluation})
+        write_curves(so_far)
+        return evaluation
 
+    def write_curves(evaluations: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        # Rewritten at every evaluation: a long run stopped early keeps its curve.
+        rows = _with_training_returns(evaluations, iterations)
+        _write_csv(curves.with_suffix(".csv"), CURVE_COLUMNS, rows)
+        _write_csv(
+            curves.with_name(f"{curves.name}_iterations.csv"),
+            tuple(IterationStats.__dataclass_fields__),
+            [vars(stats) for stats in iterations],
+        )
+        _plot_curves(curves.with_suffix(".png"), rows, f"{args.mappo.algorithm} on {scenario.name}")
+        return rows
+
+    so_far: list[dict[str, Any]] = []
     iterations: list[IterationStats] = []
     threads = torch.get_num_threads()
     torch.set_num_threads(args.torch_threads)
@@ -122,16 +138,8 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
         )
     finally:
         torch.set_num_threads(threads)
-    rows = _with_training_returns(result.evaluations, iterations)
     result.policy.save(args.out, kind=args.mappo.algorithm)
-    _write_csv(curves.with_suffix(".csv"), CURVE_COLUMNS, rows)
-    _write_csv(
-        curves.with_name(f"{curves.name}_iterations.csv"),
-        tuple(IterationStats.__dataclass_fields__),
-        [vars(stats) for stats in iterations],
-    )
-    _plot_curves(curves.with_suffix(".png"), rows, f"{args.mappo.algorithm} on {scenario.name}")
-    final = rows[-1]
+    final = write_curves(result.evaluations)[-1]
     return {
         "out": str(args.out),
         "curves": str(curves.with_suffix(".csv")),
