@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The learned-policy benchmark (README, "Learned policies"): train BC, DAgger, PPO and
-# PPO-from-BC on each scenario, then evaluate them beside the NMPFC and the potential field on
-# held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b", EPISODES=n override, and
-# BENCHMARK=0 trains without benchmarking (e.g. one scenario per machine), STEPS="bc ppo" runs
-# only the steps named (collect bc dagger ppo ppo_from_bc rllib_ppo benchmark).
+# The learned-policy benchmark (README, "Learned policies"): train BC, DAgger, PPO, MAPPO,
+# PPO-from-BC and MAPPO-from-BC on each scenario, then evaluate them beside the NMPFC and the
+# potential field on held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b",
+# EPISODES=n override, and BENCHMARK=0 trains without benchmarking (e.g. one scenario per
+# machine), STEPS="bc ppo" runs only the steps named (collect bc dagger ppo ppo_from_bc mappo
+# mappo_from_bc rllib_ppo benchmark); MAPPO_STEPS and MAPPO_FROM_BC_STEPS set MAPPO's budgets
+# (robot-steps).
 #
 # rllib_ppo (RLlib multi-agent PPO, 25 iterations of 4,000 env steps) needs the ray extra: it
 # runs with $RLLIB_PY (default .venv-ray/bin/python, `make setup-ray`) when that exists, and the
@@ -30,6 +32,9 @@ TRAIN_LIMIT_S=15
 # median; tanh 128 x 128 is as fast but imitated open_field less well (about 70% against 100%
 # validation success for BC on the same data).
 NET=(--architecture.hidden-sizes 256 256 --architecture.activation relu)
+MAPPO_STEPS=${MAPPO_STEPS:-5000000}
+MAPPO_FROM_BC_STEPS=${MAPPO_FROM_BC_STEPS:-1000000}
+FROM_BC=(--mappo.student-log-std -1.6 --mappo.critic-warmup-iterations 5 --mappo.anchor-coef 1.0)
 
 mkdir -p "$OUT"
 [ -f "$OUT/budget.tsv" ] || printf 'scenario\tstep\tseconds\n' > "$OUT/budget.tsv"
@@ -72,6 +77,19 @@ for scenario in $SCENARIOS; do
     step "$scenario" ppo_from_bc "$dir/ppo_from_bc.pt" -- \
         $PY -m train ppo "${common[@]}" --timesteps 200000 --value-warmup-timesteps 50000 \
         --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.pt"
+    # MAPPO (critic on env.state()) from scratch and from the BC student, on the batched env,
+    # with the scenario's own time limit; each writes its learning curve on validation seeds
+    # beside it. MAPPO from BC starts with a small action noise, a critic warm-up and a KL
+    # anchor to the student (README, "MAPPO and IPPO").
+    step "$scenario" mappo "$dir/mappo.pt" -- \
+        $PY -m train mappo --scenario "$scenario" --no-progress --out "$dir/mappo.pt" \
+        --mappo.total-robot-steps "$MAPPO_STEPS" --mappo.num-envs 64 --mappo.num-minibatches 8 \
+        --eval-every 500000 --eval-episodes 20
+    step "$scenario" mappo_from_bc "$dir/mappo_from_bc.pt" -- \
+        $PY -m train mappo --scenario "$scenario" --no-progress --init-from "$dir/bc.pt" \
+        --out "$dir/mappo_from_bc.pt" --curves "$dir/curves_from_bc_$scenario" \
+        --mappo.total-robot-steps "$MAPPO_FROM_BC_STEPS" --mappo.num-envs 64 \
+        --mappo.num-minibatches 8 "${FROM_BC[@]}" --eval-every 250000 --eval-episodes 20
     if [ -x "$RLLIB_PY" ]; then
         step "$scenario" rllib_ppo "$dir/rllib_ppo" -- \
             $RLLIB_PY -m train rllib_ppo "${common[@]}" --iterations 25 --out "$dir/rllib_ppo"
@@ -81,7 +99,7 @@ done
 if [ "${BENCHMARK:-1}" = 0 ]; then
     exit 0
 fi
-POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt"
+POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt,mappo=$OUT/{scenario}/mappo.pt,mappo_from_bc=$OUT/{scenario}/mappo_from_bc.pt"
 BENCH_PY=$PY
 TRUST=""
 if [ -x "$RLLIB_PY" ]; then

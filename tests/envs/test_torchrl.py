@@ -43,6 +43,8 @@ def test_parallel_wrapper_passes_the_spec_check_and_runs_across_episode_ends():
     assert torch.all(position.abs() < 4.0) and position.std(dim=0).max() > 0
     time = state[:, layout.slices["time"]][:, 0]
     assert time[48].item() == pytest.approx(1.96) and time[50].item() == pytest.approx(0.04)
+    # What a TorchRL critic reads is the env's own state(), bit for bit.
+    assert torch.equal(state[-1], torch.as_tensor(env._env.state()))
 
 
 def test_aec_wrapper_passes_the_spec_check_and_runs_across_episode_ends():
