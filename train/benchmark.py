@@ -7,11 +7,11 @@ runs :func:`train.evaluation.evaluate` for each (policy, scenario) pair and writ
 ``benchmark.md`` (the table, also printed) and ``benchmark.png`` (one bar panel per metric).
 
 Policies are built-in names (``nmpfc``, ``apf``, ``zero``, ``random``), labelled by that name, or
-``label=path`` of a trained policy file (``.pt`` from ``bc``, ``dagger`` or ``ppo``; an SB3
-``.zip`` or an RLlib checkpoint directory only with ``--trust-pickle``), labelled ``label``. A
-path holding ``{scenario}`` names one file per scenario (e.g. ``dagger=runs/dagger_{scenario}.pt``:
-a student trained on each scenario is evaluated on its own). Every file is found and loaded
-before the first episode is played.
+``label=path`` of a trained policy file (``.pt`` from ``bc``, ``dagger``, ``ppo`` or
+``mappo``; an SB3 ``.zip`` or an RLlib checkpoint directory only with ``--trust-pickle``),
+labelled ``label``. A path holding ``{scenario}`` names one file per scenario (e.g.
+``dagger=runs/dagger_{scenario}.pt``: a student trained on each scenario is evaluated on its
+own). Every file is found and loaded before the first episode is played.
 
 Held-out seeds: episode k of every scenario is reset with seed ``seed + k``; the default
 ``seed`` is :data:`HELD_OUT_SEED`. The training commands use these reset seeds, all far below

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 
 import pytest
+import torch
 
 from baselines import LearnedPolicy
 from baselines.mappo import MAPPOConfig
@@ -45,6 +46,15 @@ def test_mappo_writes_a_student_and_its_learning_curve(tmp_path):
     assert curves.with_suffix(".png").stat().st_size > 10_000
     with open(tmp_path / "curves_paper_wall_iterations.csv") as handle:
         assert len(list(csv.DictReader(handle))) == 3
+    # Every evaluated actor is kept, named by its robot-steps; the last one is the student.
+    kept = sorted((tmp_path / "curves_paper_wall_checkpoints").iterdir())
+    assert [p.name for p in kept] == [f"{steps:010d}.pt" for steps in (0, 64, 128, 192)]
+    last, final = LearnedPolicy.load(kept[-1]), LearnedPolicy.load(out)
+    assert all(
+        torch.equal(value, final.policy.state_dict()[key])
+        for key, value in last.policy.state_dict().items()
+    )
+    assert LearnedPolicy.load(kept[1]).metadata["robot_steps"] == 64
     result = evaluate(EvaluateArgs(policy=str(out), episodes=1, time_limit_s=1.0, progress=False))
     assert result["episodes"] == 1
 
