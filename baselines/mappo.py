@@ -100,8 +100,8 @@ class MAPPOConfig:
     """Hidden layer widths of the critic (ReLU)."""
     student_log_std: float | None = None
     """Starting from a student: set the actor's log standard deviation (log of normalised
-    action units) to this. BC and DAgger train the mean only, so a student's log std is its
-    untrained initial value; None keeps it."""
+    action units) to this, to explore more or less than the student's own (BC and DAgger fit
+    it by likelihood to the expert's actions, so it is small); None keeps the student's."""
     critic_warmup_iterations: int = 0
     """Iterations at the start that train the critic only (the actor acts but does not
     learn), so that the first policy gradients use a fitted value; they count in the budget."""
