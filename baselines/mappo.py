@@ -105,6 +105,9 @@ class MAPPOConfig:
     critic_warmup_iterations: int = 0
     """Iterations at the start that train the critic only (the actor acts but does not
     learn), so that the first policy gradients use a fitted value; they count in the budget."""
+    target_kl: float | None = None
+    """Stop an iteration's update at the first minibatch whose approximate KL divergence from
+    the rollout's policy exceeds this (per robot-step, nats); None never stops."""
     anchor_coef: float = 0.0
     """Weight of the KL divergence from the starting actor's Gaussian to the current one, per
     robot-step (keeps a student start near what it imitated); 0 disables it."""
@@ -154,6 +157,10 @@ class MAPPOConfig:
             raise ValueError(
                 f"MAPPOConfig.critic_warmup_iterations must be an integer >= 0, got {warmup!r}"
             )
+        if self.target_kl is not None and not (_real(self.target_kl) and self.target_kl > 0):
+            raise ValueError(
+                f"MAPPOConfig.target_kl must be positive or None, got {self.target_kl!r}"
+            )
         if not (_real(self.anchor_coef) and self.anchor_coef >= 0):
             raise ValueError(
                 f"MAPPOConfig.anchor_coef must be non-negative, got {self.anchor_coef!r}"
@@ -191,6 +198,9 @@ class IterationStats:
     clip_fraction: float
     anchor_kl: float = math.nan
     """Mean KL divergence from the starting actor (NaN when ``anchor_coef`` is 0)."""
+    updates: int = 0
+    """Minibatch steps taken (fewer than ``n_epochs * num_minibatches`` when ``target_kl``
+    stopped the iteration's update)."""
 
 
 @dataclass
@@ -625,7 +635,10 @@ def train_mappo(
             k: [] for k in ("pg", "v", "ent", "kl", "clip", "anchor_kl")
         }
         generator = torch.Generator().manual_seed(config.seed * 100_003 + iteration)
+        updates, stopped = 0, False
         for _ in range(config.n_epochs):
+            if stopped:
+                break
             order = torch.randperm(batch_rows, generator=generator)
             for begin in range(0, batch_rows, minibatch_rows):
                 rows = order[begin : begin + minibatch_rows]
@@ -659,12 +672,21 @@ def train_mappo(
                     divergence = kl_divergence(reference, current).sum(-1)
                     loss = loss + config.anchor_coef * _masked_mean(divergence, weight)
                     losses["anchor_kl"].append(float(_masked_mean(divergence.detach(), weight)))
+                if config.target_kl is not None and not warming_up:
+                    with torch.no_grad():
+                        kl = float(_masked_mean((ratio - 1) - log_ratio, weight))
+                    if kl > config.target_kl:
+                        # PPO's clip does not bound the step when the action noise is small:
+                        # a BC student's is, and one epoch can move its mean by many deviations.
+                        stopped = True
+                        break
                 optimiser.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(
                     [*actor_parameters, *critic.net.parameters()], config.max_grad_norm
                 )
                 optimiser.step()
+                updates += 1
                 with torch.no_grad():
                     losses["pg"].append(float(_masked_mean(surrogate, weight)))
                     losses["v"].append(float(_masked_mean(value_loss, weight)))
@@ -689,6 +711,7 @@ def train_mappo(
             approx_kl=float(np.mean(losses["kl"])) if losses["kl"] else math.nan,
             clip_fraction=float(np.mean(losses["clip"])) if losses["clip"] else math.nan,
             anchor_kl=float(np.mean(losses["anchor_kl"])) if losses["anchor_kl"] else math.nan,
+            updates=updates,
         )
         history.append(stats)
         if log is not None:

@@ -31,6 +31,7 @@ TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_s
         ("student_log_std", float("inf")),
         ("critic_warmup_iterations", -1),
         ("anchor_coef", -0.5),
+        ("target_kl", 0.0),
         ("batched_env", 1),
     ],
 )
@@ -221,3 +222,11 @@ def test_the_anchor_keeps_a_student_start_near_the_student():
 
     free, anchored = drift(0.0), drift(50.0)
     assert 0.0 < anchored < 0.5 * free
+
+
+def test_target_kl_stops_the_update_early():
+    full = train_mappo("paper_wall", None, MAPPOConfig(**TINY)).history
+    stopped = train_mappo("paper_wall", None, MAPPOConfig(target_kl=1e-6, **TINY)).history
+    planned = TINY["n_epochs"] * TINY["num_minibatches"]
+    assert [s.updates for s in full] == [planned] * len(full)
+    assert all(1 <= s.updates < planned for s in stopped)
