@@ -103,8 +103,8 @@ class StateLayout(NamedSlices):
         target_velocity: NDArray[np.float64],
         capsules: NDArray[np.float64],
         capsule_velocity: NDArray[np.float64],
-        time_s: NDArray[np.float64],
-        time_left_s: NDArray[np.float64],
+        time_s: NDArray[np.floating],
+        time_left_s: NDArray[np.floating],
     ) -> NDArray[np.float32]:
         """The flat states ``(worlds, size)`` of worlds that share a team size and a capsule
         count: every argument of :meth:`build` with a leading world axis."""
