@@ -34,7 +34,7 @@ TRAIN_LIMIT_S=15
 NET=(--architecture.hidden-sizes 256 256 --architecture.activation relu)
 MAPPO_STEPS=${MAPPO_STEPS:-5000000}
 MAPPO_FROM_BC_STEPS=${MAPPO_FROM_BC_STEPS:-1000000}
-FROM_BC=(--mappo.student-log-std -1.6 --mappo.critic-warmup-iterations 5 --mappo.anchor-coef 1.0)
+FROM_BC=(--mappo.critic-warmup-iterations 3 --mappo.anchor-coef 1.0)
 
 mkdir -p "$OUT"
 [ -f "$OUT/budget.tsv" ] || printf 'scenario\tstep\tseconds\n' > "$OUT/budget.tsv"
@@ -79,8 +79,8 @@ for scenario in $SCENARIOS; do
         --init-from "$dir/bc.pt" --out "$dir/ppo_from_bc.pt"
     # MAPPO (critic on env.state()) from scratch and from the BC student, on the batched env,
     # with the scenario's own time limit; each writes its learning curve on validation seeds
-    # beside it. MAPPO from BC starts with a small action noise, a critic warm-up and a KL
-    # anchor to the student (README, "MAPPO and IPPO").
+    # beside it. MAPPO from BC keeps the student's action noise and adds a critic warm-up and a
+    # KL anchor to the student, without which it lost BC's success (README, "MAPPO and IPPO").
     step "$scenario" mappo "$dir/mappo.pt" -- \
         $PY -m train mappo --scenario "$scenario" --no-progress --out "$dir/mappo.pt" \
         --mappo.total-robot-steps "$MAPPO_STEPS" --mappo.num-envs 64 --mappo.num-minibatches 8 \
