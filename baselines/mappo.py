@@ -28,6 +28,7 @@ same seed gives the same weights.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -38,6 +39,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 from torch import nn
+from torch.distributions.kl import kl_divergence
 from tqdm import tqdm
 
 from baselines.policy import (
@@ -49,6 +51,7 @@ from baselines.policy import (
 )
 from envs import EnvConfig, Scenario
 from envs.env import TargetTrackingEnv
+from envs.vector import BatchedTargetTracking
 
 CRITIC_INPUTS = ("state", "observation")
 
@@ -61,8 +64,12 @@ class MAPPOConfig:
     """``state``: MAPPO's centralised critic on ``env.state()``; ``observation``: IPPO."""
     total_robot_steps: int = 1_000_000
     """Robot-steps to train for (every robot of every team counts)."""
-    num_envs: int = 8
+    num_envs: int = 64
     """Teams stepped together."""
+    batched_env: bool = True
+    """Step the teams as one :class:`envs.vector.BatchedTargetTracking` (every world in one
+    compiled loop); False steps ``num_envs`` separate ``TargetTrackingEnv`` (the only choice
+    under ``RewardConfig.terminate_on_contact``). Both give the same rollouts."""
     n_steps: int = 128
     """Steps of every team per iteration."""
     n_epochs: int = 5
@@ -91,6 +98,19 @@ class MAPPOConfig:
     """The actor's shape (the students' shape; ignored when starting from a student)."""
     critic_hidden_sizes: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the critic (ReLU)."""
+    student_log_std: float | None = None
+    """Starting from a student: set the actor's log standard deviation (log of normalised
+    action units) to this, to explore more or less than the student's own (BC and DAgger fit
+    it by likelihood to the expert's actions, so it is small); None keeps the student's."""
+    critic_warmup_iterations: int = 0
+    """Iterations at the start that train the critic only (the actor acts but does not
+    learn), so that the first policy gradients use a fitted value; they count in the budget."""
+    target_kl: float | None = None
+    """Stop an iteration's update at the first minibatch whose approximate KL divergence from
+    the rollout's policy exceeds this (per robot-step, nats); None never stops."""
+    anchor_coef: float = 0.0
+    """Weight of the KL divergence from the starting actor's Gaussian to the current one, per
+    robot-step (keeps a student start near what it imitated); 0 disables it."""
     seed: int = 0
     """Seeds the networks, the action noise and the teams (team ``i`` resets with ``seed + i``,
     then continues its own generator)."""
@@ -101,6 +121,8 @@ class MAPPOConfig:
                 f"MAPPOConfig.critic_input must be one of {CRITIC_INPUTS}, got "
                 f"{self.critic_input!r}"
             )
+        if not isinstance(self.batched_env, bool):
+            raise ValueError(f"MAPPOConfig.batched_env must be a bool, got {self.batched_env!r}")
         for name in ("total_robot_steps", "num_envs", "n_steps", "n_epochs", "num_minibatches"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -124,6 +146,24 @@ class MAPPOConfig:
             raise ValueError(
                 "MAPPOConfig.critic_hidden_sizes must be one or more positive integers, got "
                 f"{self.critic_hidden_sizes!r}"
+            )
+        if self.student_log_std is not None and not _real(self.student_log_std):
+            raise ValueError(
+                f"MAPPOConfig.student_log_std must be a finite number or None, got "
+                f"{self.student_log_std!r}"
+            )
+        warmup = self.critic_warmup_iterations
+        if not isinstance(warmup, int) or isinstance(warmup, bool) or warmup < 0:
+            raise ValueError(
+                f"MAPPOConfig.critic_warmup_iterations must be an integer >= 0, got {warmup!r}"
+            )
+        if self.target_kl is not None and not (_real(self.target_kl) and self.target_kl > 0):
+            raise ValueError(
+                f"MAPPOConfig.target_kl must be positive or None, got {self.target_kl!r}"
+            )
+        if not (_real(self.anchor_coef) and self.anchor_coef >= 0):
+            raise ValueError(
+                f"MAPPOConfig.anchor_coef must be non-negative, got {self.anchor_coef!r}"
             )
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError(f"MAPPOConfig.seed must be a non-negative integer, got {self.seed!r}")
@@ -156,6 +196,11 @@ class IterationStats:
     entropy: float
     approx_kl: float
     clip_fraction: float
+    anchor_kl: float = math.nan
+    """Mean KL divergence from the starting actor (NaN when ``anchor_coef`` is 0)."""
+    updates: int = 0
+    """Minibatch steps taken (fewer than ``n_epochs * num_minibatches`` when ``target_kl``
+    stopped the iteration's update)."""
 
 
 @dataclass
@@ -251,6 +296,7 @@ class Teams:
         self, scenario: str | Scenario, num_envs: int, config: EnvConfig | None, critic_input: str
     ) -> None:
         self.envs = [TargetTrackingEnv(scenario=scenario, config=config) for _ in range(num_envs)]
+        self.num_envs = num_envs
         first = self.envs[0]
         self.agents = first.possible_agents
         self.n_robots = len(self.agents)
@@ -265,9 +311,7 @@ class Teams:
     def _critic_inputs(self, env: TargetTrackingEnv, obs: NDArray[np.float32]) -> NDArray:
         if self.critic_input == "observation":
             return obs
-        # Every robot's value from the same state, told apart by the robot's index.
-        state = np.broadcast_to(env.state(), (self.n_robots, env.state_space.shape[0]))
-        return np.concatenate([state, np.eye(self.n_robots, dtype=np.float32)], axis=1)
+        return _state_rows(env.state()[None], self.n_robots)[0]
 
     def _rows(self, observations: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
         rows = np.zeros((self.n_robots, self.layout.size), dtype=np.float32)
@@ -284,6 +328,7 @@ class Teams:
             obs.append(rows)
             critic.append(self._critic_inputs(env, rows))
         self.alive = np.ones((len(self.envs), self.n_robots), dtype=bool)
+        self.episode_return[:] = 0.0
         return np.stack(obs), np.stack(critic)
 
     def step(self, actions: NDArray[np.float32]) -> dict[str, NDArray[Any]]:
@@ -333,6 +378,89 @@ class Teams:
         return out
 
 
+def _state_rows(states: NDArray[np.float32], n_robots: int) -> NDArray[np.float32]:
+    """MAPPO's critic input ``(worlds, n_robots, state_size + n_robots)`` from the states
+    ``(worlds, state_size)``: every robot's value from the same state, told apart by the
+    robot's one-hot index."""
+    worlds, size = states.shape
+    out = np.empty((worlds, n_robots, size + n_robots), dtype=np.float32)
+    out[:, :, :size] = states[:, None, :]
+    out[:, :, size:] = np.eye(n_robots, dtype=np.float32)
+    return out
+
+
+class BatchedTeams:
+    """:class:`Teams` over one :class:`envs.vector.BatchedTargetTracking`: the same rollouts
+    (world ``i`` plays as team ``i``, bit for bit), every world stepped in one compiled call."""
+
+    def __init__(
+        self, scenario: str | Scenario, num_envs: int, config: EnvConfig | None, critic_input: str
+    ) -> None:
+        self.batched = BatchedTargetTracking(scenario, num_envs, config)
+        self.num_envs = num_envs
+        self.agents = list(self.batched.possible_agents)
+        self.n_robots = self.batched.n_robots
+        self.layout = self.batched.layout
+        self.critic_input = critic_input
+        state_size = self.batched.state_layout.size
+        self.critic_size = (
+            state_size + self.n_robots if critic_input == "state" else self.layout.size
+        )
+        self.episode_return = np.zeros((num_envs, self.n_robots))
+        self.episode_contacts = np.zeros((num_envs, self.n_robots))
+        self.alive = np.ones((num_envs, self.n_robots), dtype=bool)
+
+    def _critic_inputs(
+        self, observations: NDArray[np.float32], states: NDArray[np.float32] | None
+    ) -> NDArray[np.float32]:
+        if self.critic_input == "observation":
+            return observations
+        assert states is not None
+        return _state_rows(states, self.n_robots)
+
+    def _states(self) -> NDArray[np.float32] | None:
+        return self.batched.state() if self.critic_input == "state" else None
+
+    def reset(self, seed: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        observations, _ = self.batched.reset(seed=seed)
+        self.episode_return[:] = 0.0
+        self.episode_contacts[:] = 0.0
+        return observations, self._critic_inputs(observations, self._states())
+
+    def step(self, actions: NDArray[np.float32]) -> dict[str, NDArray[Any]]:
+        """As :meth:`Teams.step`."""
+        observations, rewards, terminated, truncated, infos = self.batched.step(actions)
+        self.episode_return += rewards
+        for key, value in infos.items():
+            if key.startswith("contacts_"):
+                self.episode_contacts += value
+        truncated = truncated & ~terminated
+        final_critic_inputs = np.zeros(
+            (self.num_envs, self.n_robots, self.critic_size), dtype=np.float32
+        )
+        ended = np.zeros(self.num_envs, dtype=bool)
+        if "_final_obs" in infos:
+            ended = infos["_final_obs"]
+            final_states = infos["final_state"] if self.critic_input == "state" else None
+            final_critic_inputs[ended] = self._critic_inputs(infos["final_obs"], final_states)[
+                ended
+            ]
+        out: dict[str, NDArray[Any]] = {
+            "observations": observations,
+            "critic_inputs": self._critic_inputs(observations, self._states()),
+            "final_critic_inputs": final_critic_inputs,
+            "rewards": rewards,
+            "terminated": terminated,
+            "truncated": truncated,
+            "acted": self.alive.copy(),
+            "ended_returns": self.episode_return[ended].reshape(-1).copy(),
+            "ended_contacts": self.episode_contacts[ended].reshape(-1).copy(),
+        }
+        self.episode_return[ended] = 0.0
+        self.episode_contacts[ended] = 0.0
+        return out
+
+
 def _log_prob_and_entropy(
     policy: Any, observations: torch.Tensor, actions: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -367,12 +495,18 @@ def train_mappo(
     """
     torch.manual_seed(config.seed)
     np_random = np.random.default_rng(config.seed)
-    teams = Teams(scenario, config.num_envs, env_config, config.critic_input)
+    teams: Teams | BatchedTeams = (BatchedTeams if config.batched_env else Teams)(
+        scenario, config.num_envs, env_config, config.critic_input
+    )
     layout = teams.layout
     architecture = init_from.architecture if init_from is not None else config.architecture
     policy = build_policy(layout, architecture)
     if init_from is not None:
         policy.load_state_dict(init_from.policy.state_dict())
+        if config.student_log_std is not None:
+            with torch.no_grad():
+                policy.log_std.fill_(config.student_log_std)
+    anchor = copy.deepcopy(policy) if config.anchor_coef > 0 else None
     critic = Critic(teams.critic_size, config.critic_hidden_sizes)
     actor_parameters = [
         *policy.mlp_extractor.policy_net.parameters(),
@@ -387,7 +521,13 @@ def train_mappo(
         policy,
         layout,
         architecture,
-        {"kind": kind, "config": _plain(config), "from_student": init_from is not None},
+        {
+            "kind": kind,
+            "config": _plain(config),
+            "from_student": init_from is not None,
+            # Only the first resets are seeded; later episodes draw from the worlds' generators.
+            "training_seeds": list(range(config.seed, config.seed + config.num_envs)),
+        },
     )
 
     num_envs, n_robots = config.num_envs, teams.n_robots
@@ -427,6 +567,7 @@ def train_mappo(
     def run_evaluation() -> None:
         if evaluate is not None:
             policy.set_training_mode(False)
+            student.metadata["robot_steps"] = robot_steps
             evaluations.append({"robot_steps": robot_steps, **evaluate(student)})
 
     run_evaluation()
@@ -489,9 +630,15 @@ def train_mappo(
         critic.returns.update(flat_returns[mask])
         normalised_returns = critic.returns.normalise(flat_returns)
         policy.set_training_mode(True)
-        losses: dict[str, list[float]] = {k: [] for k in ("pg", "v", "ent", "kl", "clip")}
+        warming_up = iteration < config.critic_warmup_iterations
+        losses: dict[str, list[float]] = {
+            k: [] for k in ("pg", "v", "ent", "kl", "clip", "anchor_kl")
+        }
         generator = torch.Generator().manual_seed(config.seed * 100_003 + iteration)
+        updates, stopped = 0, False
         for _ in range(config.n_epochs):
+            if stopped:
+                break
             order = torch.randperm(batch_rows, generator=generator)
             for begin in range(0, batch_rows, minibatch_rows):
                 rows = order[begin : begin + minibatch_rows]
@@ -511,17 +658,35 @@ def train_mappo(
                 )
                 value = critic(flat["critic_inputs"][rows])
                 value_loss = 0.5 * (value - normalised_returns[rows]) ** 2
-                loss = (
-                    _masked_mean(surrogate, weight)
-                    - config.ent_coef * _masked_mean(entropy, weight)
-                    + config.vf_coef * _masked_mean(value_loss, weight)
-                )
+                loss = config.vf_coef * _masked_mean(value_loss, weight)
+                if not warming_up:
+                    loss = (
+                        loss
+                        + _masked_mean(surrogate, weight)
+                        - config.ent_coef * _masked_mean(entropy, weight)
+                    )
+                if anchor is not None and not warming_up:
+                    with torch.no_grad():
+                        reference = action_gaussian(anchor, flat["observations"][rows])
+                    current = action_gaussian(policy, flat["observations"][rows])
+                    divergence = kl_divergence(reference, current).sum(-1)
+                    loss = loss + config.anchor_coef * _masked_mean(divergence, weight)
+                    losses["anchor_kl"].append(float(_masked_mean(divergence.detach(), weight)))
+                if config.target_kl is not None and not warming_up:
+                    with torch.no_grad():
+                        kl = float(_masked_mean((ratio - 1) - log_ratio, weight))
+                    if kl > config.target_kl:
+                        # PPO's clip does not bound the step when the action noise is small:
+                        # a BC student's is, and one epoch can move its mean by many deviations.
+                        stopped = True
+                        break
                 optimiser.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(
                     [*actor_parameters, *critic.net.parameters()], config.max_grad_norm
                 )
                 optimiser.step()
+                updates += 1
                 with torch.no_grad():
                     losses["pg"].append(float(_masked_mean(surrogate, weight)))
                     losses["v"].append(float(_masked_mean(value_loss, weight)))
@@ -545,6 +710,8 @@ def train_mappo(
             entropy=float(np.mean(losses["ent"])) if losses["ent"] else math.nan,
             approx_kl=float(np.mean(losses["kl"])) if losses["kl"] else math.nan,
             clip_fraction=float(np.mean(losses["clip"])) if losses["clip"] else math.nan,
+            anchor_kl=float(np.mean(losses["anchor_kl"])) if losses["anchor_kl"] else math.nan,
+            updates=updates,
         )
         history.append(stats)
         if log is not None:
@@ -593,21 +760,24 @@ def _masked_mean(values: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
 
 
 def _random_rollout_observations(
-    teams: Teams, np_random: np.random.Generator, steps: int
+    teams: Teams | BatchedTeams, np_random: np.random.Generator, steps: int
 ) -> NDArray[np.float32]:
     rows = []
     for _ in range(steps):
-        actions = np_random.uniform(-1, 1, (len(teams.envs), teams.n_robots, 3)).astype(np.float32)
+        actions = np_random.uniform(-1, 1, (teams.num_envs, teams.n_robots, 3)).astype(np.float32)
         rows.append(teams.step(actions)["observations"].reshape(-1, teams.layout.size))
     return np.concatenate(rows)
 
 
 def _random_rollout_critic_inputs(
-    teams: Teams, np_random: np.random.Generator, steps: int, first: NDArray[np.float32]
+    teams: Teams | BatchedTeams,
+    np_random: np.random.Generator,
+    steps: int,
+    first: NDArray[np.float32],
 ) -> NDArray[np.float32]:
     rows = [first.reshape(-1, teams.critic_size)]
     for _ in range(steps):
-        actions = np_random.uniform(-1, 1, (len(teams.envs), teams.n_robots, 3)).astype(np.float32)
+        actions = np_random.uniform(-1, 1, (teams.num_envs, teams.n_robots, 3)).astype(np.float32)
         rows.append(teams.step(actions)["critic_inputs"].reshape(-1, teams.critic_size))
     return np.concatenate(rows)
 

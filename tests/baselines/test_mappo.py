@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
+from torch.distributions.kl import kl_divergence
 
 from baselines import LearnedPolicy
-from baselines.mappo import MAPPOConfig, Teams, generalised_advantages, train_mappo
-from envs import EnvConfig, RewardConfig
+from baselines.mappo import BatchedTeams, MAPPOConfig, Teams, generalised_advantages, train_mappo
+from baselines.policy import action_gaussian
+from envs import EnvConfig, RewardConfig, get_scenario
 
 TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_steps=2 * 2 * 16 * 2)
 
@@ -24,6 +28,11 @@ TINY = dict(num_envs=2, n_steps=16, n_epochs=2, num_minibatches=2, total_robot_s
         ("critic_input", "everything"),
         ("critic_hidden_sizes", ()),
         ("seed", -1),
+        ("student_log_std", float("inf")),
+        ("critic_warmup_iterations", -1),
+        ("anchor_coef", -0.5),
+        ("target_kl", 0.0),
+        ("batched_env", 1),
     ],
 )
 def test_bad_settings_are_refused_by_name(field, value):
@@ -143,3 +152,81 @@ def test_mappo_trains_on_the_state_and_differs_from_ippo():
     assert mappo.critic.net[0].in_features == Teams("open_field", 1, None, "state").critic_size
     first, other = _weights(mappo), _weights(ippo)
     assert not all(torch.equal(first[k], other[k]) for k in first)
+
+
+@pytest.mark.parametrize("critic_input", ["state", "observation"])
+def test_the_batched_env_trains_what_separate_envs_train(critic_input):
+    # Episodes of 20 steps end inside the rollouts: autoreset and the timeout bootstrap count.
+    scenario = dataclasses.replace(get_scenario("paper_wall"), time_limit_s=0.8)
+    runs = [
+        train_mappo(
+            scenario,
+            None,
+            MAPPOConfig(critic_input=critic_input, batched_env=batched, **TINY),
+        )
+        for batched in (True, False)
+    ]
+    batched, single = (_weights(run) for run in runs)
+    assert all(torch.equal(batched[k], single[k]) for k in batched)
+    assert runs[0].history[-1].episodes > 0
+    for a, b in zip(runs[0].history, runs[1].history, strict=True):
+        assert (a.episodes, a.mean_episode_return, a.mean_episode_contacts, a.value_loss) == (
+            b.episodes,
+            b.mean_episode_return,
+            b.mean_episode_contacts,
+            b.value_loss,
+        )
+
+
+def test_batched_teams_read_each_worlds_state_with_the_robots_index():
+    teams = BatchedTeams("open_field", 2, None, "state")
+    _, critic_inputs = teams.reset(seed=0)
+    states = teams.batched.state()
+    state_size = states.shape[1]
+    assert critic_inputs.shape == (2, 3, state_size + 3)
+    for e in range(2):
+        assert np.array_equal(critic_inputs[e, :, :state_size], np.stack([states[e]] * 3))
+        assert np.array_equal(critic_inputs[e, :, state_size:], np.eye(3, dtype=np.float32))
+
+
+def _student():
+    return train_mappo("paper_wall", None, MAPPOConfig(critic_input="observation", **TINY)).policy
+
+
+def test_critic_warmup_leaves_the_actor_as_it_started():
+    student = _student()
+    config = MAPPOConfig(critic_warmup_iterations=2, student_log_std=-1.5, **TINY)
+    result = train_mappo("paper_wall", None, config, init_from=student)
+    trained = result.policy.policy.state_dict()
+    for key, value in student.policy.state_dict().items():
+        if key == "log_std":
+            assert torch.equal(trained[key], torch.full_like(value, -1.5))
+        else:
+            assert torch.equal(trained[key], value), key
+    assert np.isfinite(result.history[-1].value_loss)
+
+
+def test_the_anchor_keeps_a_student_start_near_the_student():
+    student = _student()
+    observations = torch.as_tensor(
+        np.random.default_rng(0).normal(size=(256, student.layout.size)), dtype=torch.float32
+    )
+
+    def drift(anchor_coef: float) -> float:
+        config = MAPPOConfig(anchor_coef=anchor_coef, learning_rate=3e-3, **TINY)
+        trained = train_mappo("paper_wall", None, config, init_from=student).policy
+        with torch.no_grad():
+            start = action_gaussian(student.policy, observations)
+            now = action_gaussian(trained.policy, observations)
+            return float(kl_divergence(start, now).sum(-1).mean())
+
+    free, anchored = drift(0.0), drift(50.0)
+    assert 0.0 < anchored < 0.5 * free
+
+
+def test_target_kl_stops_the_update_early():
+    full = train_mappo("paper_wall", None, MAPPOConfig(**TINY)).history
+    stopped = train_mappo("paper_wall", None, MAPPOConfig(target_kl=1e-6, **TINY)).history
+    planned = TINY["n_epochs"] * TINY["num_minibatches"]
+    assert [s.updates for s in full] == [planned] * len(full)
+    assert all(1 <= s.updates < planned for s in stopped)
