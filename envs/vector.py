@@ -263,8 +263,8 @@ class BatchedTargetTracking:
             batch.target_velocity,
             batch.capsules,
             batch.capsule_velocity,
-            self._time_s,
-            (self.max_steps - self._steps) * self.config.control_period_s,
+            batch.time_s,
+            (self.max_steps - batch.step_count) * self.config.control_period_s,
         )
 
     @property
