@@ -42,7 +42,7 @@ from torch import nn
 from torch.distributions import Normal
 
 from baselines.inference import MeanNetwork
-from controllers.protocol import ACTION_SIZE
+from controllers.protocol import ACTION_SIZE, Policy
 from envs.files import replace_atomically
 from envs.layout import ObservationLayout
 
@@ -169,22 +169,6 @@ def action_gaussian(policy: ActorCriticPolicy, observations: torch.Tensor) -> No
     return distribution
 
 
-def observation_rows(
-    observation: NDArray[np.floating], layout: ObservationLayout
-) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """An observation ``(size,)`` or batch ``(B, size)`` as float32, and as rows ``(B, size)``.
-
-    Raises:
-        ValueError: another shape.
-    """
-    obs = np.ascontiguousarray(observation, dtype=np.float32)
-    if obs.ndim not in (1, 2) or obs.shape[-1] != layout.size:
-        raise ValueError(
-            f"expected an observation ({layout.size},) or (B, {layout.size}), got {obs.shape}"
-        )
-    return obs, obs.reshape(-1, layout.size)
-
-
 def check_trained_layout(trained: ObservationLayout, layout: ObservationLayout) -> None:
     """Raise ``ValueError`` when a policy ``trained`` for one observation layout is given
     another (``layout``, the environment's)."""
@@ -206,7 +190,7 @@ class EnvLike(Protocol):
     layout: ObservationLayout
 
 
-class LearnedPolicy:
+class LearnedPolicy(Policy):
     """An ``ActorCriticPolicy`` as a :class:`controllers.Controller` for one robot or a batch.
 
     Deterministic actions are the Gaussian mean; stochastic ones are drawn from the policy's
@@ -233,6 +217,7 @@ class LearnedPolicy:
                 f"the policy takes observations of shape {policy.observation_space.shape}, "
                 f"the layout has size {layout.size}"
             )
+        super().__init__(layout.size)
         self.policy = policy
         self.layout = layout
         self.architecture = architecture
@@ -246,28 +231,22 @@ class LearnedPolicy:
         if seed is not None:
             self._generator = torch.Generator().manual_seed(int(seed))
 
-    def predict(
+    def _predict_batch(
         self,
-        observation: NDArray[np.floating],
-        state: Any = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
+        observations: NDArray[np.floating],
+        state: Any,
+        episode_start: NDArray[np.bool_] | None,
+        deterministic: bool,
     ) -> tuple[NDArray[np.float32], None]:
-        """Action ``(3,)`` or ``(B, 3)`` for observation ``(size,)`` or ``(B, size)``.
-
-        ``state`` and ``episode_start`` are accepted for SB3 compatibility; the policy is not
-        recurrent. A non-finite observation raises ``ValueError`` naming its row.
-        """
-        del state, episode_start
-        obs, batch = observation_rows(observation, self.layout)
+        """Not recurrent: ``state`` and ``episode_start`` are unused. A non-finite observation
+        raises ``ValueError`` naming its row."""
+        batch = np.ascontiguousarray(observations, dtype=np.float32)
         if deterministic:
-            actions = self._mean(batch)
-        else:
-            mean = torch.as_tensor(self._mean(batch, clip_actions=False))
-            std = torch.exp(self.policy.log_std.detach()).expand_as(mean)
-            noise = torch.randn(mean.shape, generator=self._generator)
-            actions = np.clip((mean + std * noise).numpy(), -1.0, 1.0).astype(np.float32)
-        return (actions[0] if obs.ndim == 1 else actions), None
+            return self._mean(batch), None
+        mean = torch.as_tensor(self._mean(batch, clip_actions=False))
+        std = torch.exp(self.policy.log_std.detach()).expand_as(mean)
+        noise = torch.randn(mean.shape, generator=self._generator)
+        return (mean + std * noise).numpy(), None
 
     def save(self, path: Path, kind: str) -> None:
         """Write a checkpoint (the format of the module docstring).

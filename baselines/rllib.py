@@ -50,8 +50,8 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from baselines.policy import PICKLE_REFUSAL, check_trained_layout, observation_rows
-from controllers.protocol import ACTION_SIZE, Controller
+from baselines.policy import PICKLE_REFUSAL, check_trained_layout
+from controllers.protocol import ACTION_SIZE, Controller, Policy
 from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v1
 
 if TYPE_CHECKING:
@@ -393,7 +393,7 @@ def _replaceable(out: Path) -> bool:
     return out.is_dir() and (not any(out.iterdir()) or (out / RLLIB_METADATA_FILE).is_file())
 
 
-class RLlibPolicy:
+class RLlibPolicy(Policy):
     """One trained RLlib RLModule as a :class:`controllers.Controller` for one robot or a batch.
 
     Actions come from the module's ``forward_inference`` (torch, no Ray cluster), one row at a
@@ -435,6 +435,7 @@ class RLlibPolicy:
             raise ValueError(
                 f"expected a diagonal Gaussian action distribution, got {distribution}"
             )
+        super().__init__(layout.size)
         module.eval()
         self.module = module
         self.layout = layout
@@ -465,30 +466,23 @@ class RLlibPolicy:
         mean, log_std = inputs.chunk(2, dim=-1)
         return mean, log_std.exp()
 
-    def predict(
+    def _predict_batch(
         self,
-        observation: NDArray[np.floating],
-        state: Any = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
+        observations: NDArray[np.floating],
+        state: Any,
+        episode_start: NDArray[np.bool_] | None,
+        deterministic: bool,
     ) -> tuple[NDArray[np.float32], None]:
-        """Action ``(3,)`` or ``(B, 3)`` for observation ``(size,)`` or ``(B, size)``.
-
-        ``state`` and ``episode_start`` are accepted for SB3 compatibility; the module is not
-        recurrent. A non-finite observation raises ``ValueError`` naming its row.
-        """
-        del state, episode_start
-        obs, batch = observation_rows(observation, self.layout)
+        """Not recurrent: ``state`` and ``episode_start`` are unused. A non-finite observation
+        raises ``ValueError`` naming its row."""
+        batch = np.asarray(observations, dtype=np.float32)
         bad = np.flatnonzero(~np.isfinite(batch).all(axis=1))
         if bad.size:
             raise ValueError(f"observation row {int(bad[0])} holds NaN or inf")
         mean, std = self._gaussian(batch)
         if deterministic:
-            sample = mean
-        else:
-            sample = mean + std * torch.randn(mean.shape, generator=self._generator)
-        actions = np.clip(sample.numpy(), -1.0, 1.0).astype(np.float32)
-        return (actions[0] if obs.ndim == 1 else actions), None
+            return mean.numpy(), None
+        return (mean + std * torch.randn(mean.shape, generator=self._generator)).numpy(), None
 
 
 class AgentsEnvLike(Protocol):

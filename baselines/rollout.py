@@ -26,8 +26,6 @@ from tqdm import tqdm
 
 from baselines.dataset import Demonstrations
 from controllers import NMPFC, Controller
-from controllers.nmpfc.controller import STATUS_OK
-from controllers.nmpfc.solver import shift_controls
 from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, Scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from envs.physics import compiled_chipmunk_supported
@@ -35,47 +33,33 @@ from envs.vector import BatchedTargetTracking
 
 
 class ExpertLabeller:
-    """The NMPFC over many robots' observation streams at once, one warm start per stream.
+    """The NMPFC over many robots' observation streams at once, one state per stream.
 
-    Row for row this is :meth:`controllers.NMPFC.predict` of one NMPFC instance per stream.
+    Row for row this is :meth:`controllers.NMPFC.predict` of one NMPFC instance per stream:
+    it keeps one :class:`~controllers.nmpfc.controller.NMPFCState` for all the streams and
+    passes each call the rows of the streams it labels.
 
     Args:
-        expert: the NMPFC (its own warm-start memory is not used).
+        expert: the NMPFC (its own memory of state-less calls is not used).
         n_streams: number of streams (e.g. environments times robots).
     """
 
     def __init__(self, expert: NMPFC, n_streams: int) -> None:
         self.expert = expert
-        shape = (n_streams, expert.config.control_horizon, 3)
-        self._warm_starts = np.full(shape, np.nan)
-        self._track_age_s = np.zeros(n_streams)
-        self._smoothed_target = np.full((n_streams, 2), np.nan)
+        self.n_streams = n_streams
+        self._state = expert.initial_state(n_streams)
 
     def reset(self) -> None:
-        """Every stream starts cold (new episodes)."""
-        self._warm_starts[:] = np.nan
-        self._track_age_s[:] = 0.0
-        self._smoothed_target[:] = np.nan
+        """Every stream starts afresh (new episodes)."""
+        self._state = self.expert.initial_state(self.n_streams)
 
     def label(
         self, streams: NDArray[np.intp], observations: NDArray[np.float32]
     ) -> NDArray[np.float32]:
         """Expert actions ``(B, 3)`` for one observation ``(B, size)`` of each of ``streams``."""
-        observations, still, age, smoothed = self.expert.still_target(
-            observations, self._track_age_s[streams], self._smoothed_target[streams]
-        )
-        self._track_age_s[streams] = age
-        if smoothed is not None:
-            self._smoothed_target[streams] = smoothed
-        result = self.expert.solve_batch(
-            observations, self._warm_starts[streams], still_target=still
-        )
-        # As NMPFC.predict: after a safe stop there is no plan worth continuing.
-        planned = np.array([status == STATUS_OK for status in result.status])
-        self._warm_starts[streams] = np.where(
-            planned[:, None, None], shift_controls(result.controls), np.nan
-        )
-        return result.actions
+        actions, state = self.expert.predict(observations, self._state.take(streams))
+        self._state.put(streams, state)
+        return actions
 
 
 def check_roll_out_arguments(
@@ -144,7 +128,10 @@ def roll_out(
         and compiled_chipmunk_supported()
         and not env_config.reward.terminate_on_contact
     )
-    labeller = ExpertLabeller(NMPFC.from_env(envs[0]), len(envs) * envs[0].n_robots)
+    # The labeller has never searched: a robot with no track is labelled with the stop, and
+    # turning the search on would change every demonstration set.
+    expert = NMPFC.from_env(envs[0], search=None)
+    labeller = ExpertLabeller(expert, len(envs) * envs[0].n_robots)
     mixing = _Mixing(student, beta, mixing_seed)
     seed_array = np.asarray(seeds, dtype=np.int64)
     parts: list[dict[str, NDArray[np.generic]]] = []

@@ -2,10 +2,17 @@
 
 __distribution__ = "nmpfc-tracking"  # read by train.check_package_names
 
-from controllers.nmpfc import NMPFC, BatchSolveResult, NMPFCConfig, NMPFCStats, SolveResult
+from controllers.nmpfc import (
+    NMPFC,
+    BatchSolveResult,
+    NMPFCConfig,
+    NMPFCState,
+    NMPFCStats,
+    SolveResult,
+)
 from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from controllers.potential_field import PotentialField, PotentialFieldConfig
-from controllers.protocol import Controller, RandomPolicy, ZeroPolicy, run_per_agent
+from controllers.protocol import Controller, Policy, RandomPolicy, ZeroPolicy, run_per_agent
 from controllers.search import SearchConfig
 
 __all__ = [
@@ -14,8 +21,10 @@ __all__ = [
     "Controller",
     "DistanceFields",
     "NMPFCConfig",
+    "NMPFCState",
     "NMPFCStats",
     "PlannerConfig",
+    "Policy",
     "PotentialField",
     "PotentialFieldConfig",
     "RandomPolicy",

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import PlannerConfig, build_fields
-from controllers.protocol import ACTION_SIZE
+from controllers.protocol import ACTION_SIZE, Policy
 from envs.cost import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
 from envs.kinematics import OmniModel
@@ -97,7 +97,7 @@ class PotentialFieldConfig:
             raise ValueError("PotentialFieldConfig.planner must be a PlannerConfig")
 
 
-class PotentialField:
+class PotentialField(Policy):
     """APF controller for one robot (or a batch of robots, row by row).
 
     Args:
@@ -106,6 +106,7 @@ class PotentialField:
     """
 
     def __init__(self, config: PotentialFieldConfig, layout: ObservationLayout) -> None:
+        super().__init__(layout.size)
         self.config = config
         self.layout = layout
         step = _GRADIENT_STEP_M
@@ -128,26 +129,16 @@ class PotentialField:
         values.update(overrides)
         return cls(PotentialFieldConfig(**values), env.layout)
 
-    def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget: the potential field is memoryless and deterministic."""
-        del seed
-
-    def predict(
+    def _predict_batch(
         self,
-        observation: NDArray[np.floating],
-        state: Any = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], None]:
-        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)``, ``(B, size)``."""
-        del state, episode_start, deterministic
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        commands = self.commands(obs[None] if single else obs)
-        actions = np.clip(self.config.model.command_to_action(commands), -1.0, 1.0).astype(
-            np.float32
-        )
-        return (actions[0] if single else actions), None
+        observations: NDArray[np.floating],
+        state: Any,
+        episode_start: NDArray[np.bool_] | None,
+        deterministic: bool,
+    ) -> tuple[NDArray[np.float64], None]:
+        """Memoryless and deterministic: the action of :meth:`commands`."""
+        commands = self.commands(np.asarray(observations, dtype=np.float64))
+        return self.config.model.command_to_action(commands), None
 
     def commands(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:
         """Robot-frame commands ``(B, 3)`` (physical units) for observations ``(B, size)``."""

@@ -4,8 +4,9 @@ from controllers.nmpfc.controller import (
     NMPFC,
     BatchSolveResult,
     NMPFCConfig,
+    NMPFCState,
     NMPFCStats,
     SolveResult,
 )
 
-__all__ = ["NMPFC", "BatchSolveResult", "NMPFCConfig", "NMPFCStats", "SolveResult"]
+__all__ = ["NMPFC", "BatchSolveResult", "NMPFCConfig", "NMPFCState", "NMPFCStats", "SolveResult"]

@@ -22,6 +22,7 @@ Safe stops instead of an optimised command (the zero command, counted in :attr:`
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal, Protocol, cast
 
@@ -32,6 +33,7 @@ from controllers.nmpfc.cost import Objective
 from controllers.nmpfc.model import DISTANCE_PATHS, Predictor, Scene
 from controllers.nmpfc.solver import BatchObjective, RpropSettings, irprop_minus, shift_controls
 from controllers.planning import PlannerConfig
+from controllers.protocol import Policy
 from controllers.search import SearchConfig, SearchMemory
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, CostParams
@@ -303,6 +305,57 @@ class NMPFCStats:
     """Fallbacks caused by an unknown target (the robot holds still)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class NMPFCState:
+    """What the NMPFC carries from one call to the next, one row per robot stream.
+
+    :meth:`NMPFC.predict` takes and returns it as SB3's recurrent ``state``; a caller serving
+    many streams keeps one state for all of them and hands each call the rows it needs
+    (:meth:`take`, :meth:`put`).
+    """
+
+    warm_starts: NDArray[np.float64]
+    """``(B, Nc, 3)`` the previous solutions shifted by one period (physical units); NaN rows
+    start cold."""
+    track_age_s: NDArray[np.float64]
+    """``(B,)`` how long each row's track has been known (s)."""
+    smoothed_target: NDArray[np.float64]
+    """``(B, 2)`` low-passed world position of a still target (m; NaN: none yet)."""
+    search: SearchMemory | None
+    """Each row's search memory (``None`` when the controller does not search)."""
+
+    @property
+    def size(self) -> int:
+        """Rows (streams) held."""
+        return int(self.track_age_s.shape[0])
+
+    def take(self, rows: NDArray[np.intp]) -> NMPFCState:
+        """A copy of the given rows."""
+        return NMPFCState(
+            warm_starts=self.warm_starts[rows],
+            track_age_s=self.track_age_s[rows],
+            smoothed_target=self.smoothed_target[rows],
+            search=None if self.search is None else _search_rows(self.search, rows),
+        )
+
+    def put(self, rows: NDArray[np.intp], part: NMPFCState) -> None:
+        """Write ``part`` (one row per entry of ``rows``) into the given rows, in place."""
+        self.warm_starts[rows] = part.warm_starts
+        self.track_age_s[rows] = part.track_age_s
+        self.smoothed_target[rows] = part.smoothed_target
+        if self.search is not None and part.search is not None:
+            self.search.last_estimate[rows] = part.search.last_estimate
+            self.search.visited[rows] = part.search.visited
+
+
+def _search_rows(memory: SearchMemory, rows: NDArray[np.intp] | slice) -> SearchMemory:
+    """A copy of ``memory`` holding the given rows (all of them with ``slice(None)``)."""
+    out = copy.copy(memory)
+    out.last_estimate = memory.last_estimate[rows].copy()
+    out.visited = memory.visited[rows].copy()
+    return out
+
+
 class EnvLike(Protocol):
     """What :meth:`NMPFC.from_env` reads from the environment."""
 
@@ -311,7 +364,7 @@ class EnvLike(Protocol):
     scenario: Scenario
 
 
-class NMPFC:
+class NMPFC(Policy):
     """Nonlinear model predictive formation controller of the paper, for one robot's view.
 
     Args:
@@ -320,6 +373,7 @@ class NMPFC:
     """
 
     def __init__(self, config: NMPFCConfig, layout: ObservationLayout) -> None:
+        super().__init__(layout.size)
         self.config = config
         self.layout = layout
         self.predictor = Predictor(
@@ -355,10 +409,7 @@ class NMPFC:
         self._stop_action = np.clip(config.model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
         )
-        self._warm_starts: NDArray[np.float64] | None = None
-        self._search: SearchMemory | None = None
-        self._track_age_s: NDArray[np.float64] | None = None
-        self._smoothed_target: NDArray[np.float64] | None = None
+        self._memory: NMPFCState | None = None
         self._target_velocity = layout.slices["target_velocity"]
         self._target_position = layout.slices["target_position"]
         self._self_position = layout.slices["self_position"]
@@ -393,13 +444,24 @@ class NMPFC:
         return cls(NMPFCConfig(**values), env.layout)
 
     def reset(self, seed: int | None = None) -> None:
-        """Forget the warm starts and the search (the NMPFC is deterministic: ``seed`` is
+        """Forget the memory of the state-less calls (the NMPFC is deterministic: ``seed`` is
         unused)."""
         del seed
-        self._warm_starts = None
-        self._search = None
-        self._track_age_s = None
-        self._smoothed_target = None
+        self._memory = None
+
+    def initial_state(self, size: int) -> NMPFCState:
+        """The state of ``size`` fresh streams: cold starts, no track, nothing searched."""
+        search = (
+            None
+            if self.config.search is None
+            else SearchMemory(self.config.search, size, self.config.robot_radius_m)
+        )
+        return NMPFCState(
+            warm_starts=np.full((size, self.config.control_horizon, 3), np.nan),
+            track_age_s=np.zeros(size),
+            smoothed_target=np.full((size, 2), np.nan),
+            search=search,
+        )
 
     def predict(
         self,
@@ -407,57 +469,75 @@ class NMPFC:
         state: Any = None,
         episode_start: NDArray[np.bool_] | None = None,
         deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], None]:
-        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``.
+    ) -> tuple[NDArray[np.float32], NMPFCState]:
+        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``,
+        and the :class:`NMPFCState` to pass to the next call (SB3's recurrent ``state``).
 
-        Warm starts are kept between calls, one per row; ``episode_start`` rows (SB3's flag)
-        and a change of batch size start cold. ``state`` and ``deterministic`` are accepted for
-        SB3 compatibility; the NMPFC has no recurrent state and is always deterministic.
+        A row's state is its warm start (the previous solution shifted by one period), the age
+        of its track, the smoothed position of a still target and its search memory. Given a
+        ``state`` (from :meth:`initial_state` or a previous call, one row per observation row),
+        the call is a pure function of the observations and that state. Without one, the
+        controller keeps the state itself between calls, for callers that do not thread it;
+        it holds as many rows as the first call had, until :meth:`reset`. ``episode_start``
+        rows start fresh. ``deterministic`` is accepted for SB3 compatibility: the NMPFC is
+        always deterministic.
+
+        Raises:
+            ValueError: an observation of another shape, or a ``state`` that is not an
+                :class:`NMPFCState` with one row per observation row.
         """
-        del state, deterministic
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        warm, age, smoothed = self._warm_starts, self._track_age_s, self._smoothed_target
-        if warm is not None and warm.shape[0] != batch.shape[0]:
-            warm = None
-        if age is None or age.shape[0] != batch.shape[0]:
-            age, smoothed = np.zeros(batch.shape[0]), None
-        fresh = (
-            np.zeros(batch.shape[0], dtype=bool)
-            if episode_start is None
-            else np.asarray(episode_start, dtype=bool).reshape(-1)
-        )
-        if warm is not None:
-            warm = np.where(fresh[:, None, None], np.nan, warm)
-        age = np.where(fresh, 0.0, age)
-        if smoothed is not None:
-            smoothed = np.where(fresh[:, None], np.nan, smoothed)
-        search = self._search_goals(batch, fresh)
-        batch, still, self._track_age_s, self._smoothed_target = self.still_target(
-            batch, age, smoothed
-        )
+        return super().predict(observation, state, episode_start, deterministic)
+
+    def _predict_batch(
+        self,
+        observations: NDArray[np.floating],
+        state: Any,
+        episode_start: NDArray[np.bool_] | None,
+        deterministic: bool,
+    ) -> tuple[NDArray[np.float32], NMPFCState]:
+        del deterministic
+        size = observations.shape[0]
+        own = state is None
+        if own:
+            if self._memory is None:
+                self._memory = self.initial_state(size)
+            state = self._memory
+        if not isinstance(state, NMPFCState):
+            raise ValueError(
+                "state must be an NMPFCState (from initial_state or a previous call), got "
+                f"{type(state).__name__}"
+            )
+        if state.size != size:
+            source = "the memory of the state-less calls" if own else "state"
+            raise ValueError(
+                f"{source} holds {state.size} rows but the observations hold {size}: pass one "
+                "NMPFCState row per observation row (initial_state), or reset() first"
+            )
+        fresh = np.zeros(size, dtype=bool) if episode_start is None else episode_start
+        warm = np.where(fresh[:, None, None], np.nan, state.warm_starts)
+        age = np.where(fresh, 0.0, state.track_age_s)
+        smoothed = np.where(fresh[:, None], np.nan, state.smoothed_target)
+        memory = None if state.search is None else _search_rows(state.search, slice(None))
+        search = None if memory is None else self._search_goals(memory, observations, fresh)
+        batch, still, next_age, next_smoothed = self.still_target(observations, age, smoothed)
         result = self.solve_batch(batch, warm, search=search, still_target=still)
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
         planned = np.array([status in (STATUS_OK, STATUS_SEARCH) for status in result.status])
-        self._warm_starts = np.where(
-            planned[:, None, None], shift_controls(result.controls), np.nan
+        following = NMPFCState(
+            warm_starts=np.where(planned[:, None, None], shift_controls(result.controls), np.nan),
+            track_age_s=next_age,
+            smoothed_target=smoothed if next_smoothed is None else next_smoothed,
+            search=memory,
         )
-        return (result.actions[0] if single else result.actions), None
+        if own:
+            self._memory = following
+        return result.actions, following
 
     def _search_goals(
-        self, observations: NDArray[np.floating], fresh: NDArray[np.bool_]
-    ) -> NDArray[np.float64] | None:
+        self, memory: SearchMemory, observations: NDArray[np.floating], fresh: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
         """Each row's search goal relative to the robot (NaN where the target is known), from
-        the controller's search memory; ``None`` when searching is off."""
-        if self.config.search is None:
-            return None
-        memory = self._search
-        if memory is None or memory.size != observations.shape[0]:
-            memory = SearchMemory(
-                self.config.search, observations.shape[0], self.config.robot_radius_m
-            )
-            self._search = memory
+        the search ``memory`` (updated in place)."""
         memory.forget(fresh)
         obs = np.asarray(observations, dtype=np.float64)
         finite = np.all(np.isfinite(obs), axis=1)

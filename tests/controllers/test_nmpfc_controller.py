@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from controllers import NMPFC, Controller, NMPFCConfig
+from controllers.nmpfc.controller import NMPFCState
 from controllers.nmpfc.cost import Objective
 from controllers.nmpfc.solver import shift_controls
 from envs.config import EnvConfig
@@ -124,13 +125,63 @@ def test_predict_warm_starts_from_the_shifted_solution(layout, make_observation)
     policy.predict(first)
     action, state = policy.predict(second)
     expected = reference.solve(second, warm_start=shift_controls(reference.solve(first).controls))
-    assert state is None
     np.testing.assert_array_equal(action, expected.action)
+    # The state handed back holds the next warm start: this solution shifted by one period.
+    assert isinstance(state, NMPFCState) and state.size == 1
+    np.testing.assert_allclose(state.warm_starts[0], shift_controls(expected.controls), atol=1e-12)
     # An episode start forgets the plan: the same as a freshly reset controller.
     restarted, _ = policy.predict(second, episode_start=np.array([True]))
     np.testing.assert_array_equal(restarted, reference.solve(second).action)
     policy.reset()
     np.testing.assert_array_equal(policy.predict(second)[0], reference.solve(second).action)
+
+
+def test_a_threaded_state_gives_the_actions_of_the_controllers_own_memory(
+    layout, random_observations
+):
+    observations = random_observations(6, seed=4).reshape(3, 2, -1)
+    remembering, threaded = NMPFC(NMPFCConfig(), layout), NMPFC(NMPFCConfig(), layout)
+    state = threaded.initial_state(2)
+    for step in observations:
+        before = state.warm_starts.copy()
+        expected, _ = remembering.predict(step)
+        actions, following = threaded.predict(step, state)
+        np.testing.assert_array_equal(actions, expected)
+        # The call is pure in its state: the one passed in is left as it was.
+        np.testing.assert_array_equal(state.warm_starts, before)
+        state = following
+    # Passing a state leaves the controller's own memory unused.
+    assert threaded._memory is None
+
+
+def test_streams_of_one_state_are_independent_rows(layout, random_observations):
+    observations = random_observations(6, seed=5).reshape(3, 2, -1)
+    together = NMPFC(NMPFCConfig(), layout)
+    state = together.initial_state(3)
+    alone = [NMPFC(NMPFCConfig(), layout) for _ in range(2)]
+    for step in observations:
+        # Streams 2 and 0, in that order, of a state holding three.
+        rows = np.array([2, 0])
+        actions, part = together.predict(step, state.take(rows))
+        state.put(rows, part)
+        for k in range(2):
+            np.testing.assert_array_equal(actions[k], alone[k].predict(step[k])[0])
+    np.testing.assert_array_equal(state.warm_starts[1], np.full((2, 3), np.nan))
+
+
+def test_a_state_of_another_size_is_refused_by_name(layout, random_observations):
+    observations = random_observations(3, seed=6)
+    policy = NMPFC(NMPFCConfig(), layout)
+    with pytest.raises(ValueError, match="state holds 2 rows but the observations hold 3"):
+        policy.predict(observations, policy.initial_state(2))
+    with pytest.raises(ValueError, match="state must be an NMPFCState"):
+        policy.predict(observations, {})
+    policy.predict(observations)
+    # The memory of state-less calls is not silently dropped for another batch size.
+    with pytest.raises(ValueError, match="memory of the state-less calls holds 3 rows"):
+        policy.predict(observations[:2])
+    policy.reset()
+    assert policy.predict(observations[:2])[0].shape == (2, 3)
 
 
 def test_same_observations_give_bit_identical_actions(layout, random_observations):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers import Controller, RandomPolicy, ZeroPolicy, run_per_agent
+from controllers import Controller, Policy, RandomPolicy, ZeroPolicy, run_per_agent
 
 
 def test_trivial_policies_satisfy_the_protocol():
@@ -49,3 +49,29 @@ def test_run_per_agent_gives_each_live_agent_its_own_action():
     np.testing.assert_array_equal(actions["robot_1"], RandomPolicy(1).predict(np.zeros(5))[0])
     with pytest.raises(ValueError, match="robot_3"):
         run_per_agent(controllers, {"robot_3": np.zeros(5)})
+
+
+class _Doubling(Policy):
+    """Twice the first three entries, with a counter as its recurrent state."""
+
+    def _predict_batch(self, observations, state, episode_start, deterministic):
+        calls = (0 if state is None else state) + 1
+        if episode_start is not None:
+            calls = np.where(episode_start, 1, calls)
+        return 2.0 * observations[:, :3], calls
+
+
+def test_the_base_dispatches_clips_and_threads_the_state():
+    policy = _Doubling(observation_size=4)
+    observation = np.array([0.25, -0.75, 3.0, 9.0])
+    action, state = policy.predict(observation)
+    np.testing.assert_array_equal(action, np.array([0.5, -1.0, 1.0], dtype=np.float32))
+    assert action.dtype == np.float32 and state == 1
+    actions, state = policy.predict(np.stack([observation] * 2), state, np.array([True, False]))
+    assert actions.shape == (2, 3)
+    np.testing.assert_array_equal(state, [1, 2])
+    with pytest.raises(ValueError, match=r"expected an observation \(4,\) or \(B, 4\)"):
+        policy.predict(np.zeros(5))
+    with pytest.raises(ValueError, match="episode_start must hold one flag per row"):
+        policy.predict(np.zeros((2, 4)), episode_start=np.array([True]))
+    assert isinstance(policy, Controller)
