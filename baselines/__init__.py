@@ -3,8 +3,9 @@
 Expert data come from :func:`roll_out` (the batched NMPFC labelling every robot of several
 environments in lockstep) and are stored with :func:`save_demonstrations`. Every trained policy
 is a :class:`LearnedPolicy` (an SB3 ``ActorCriticPolicy`` behind the
-:class:`controllers.Controller` protocol); :func:`load_policy` reads any of them back for an
-environment. Command lines: ``python -m train collect|bc|dagger|ppo``.
+:class:`controllers.Controller` protocol); :mod:`baselines.registry` resolves a policy name or
+file for an environment (:func:`make_controllers`, :func:`load_policy`). Command lines:
+``python -m train collect|bc|dagger|ppo``.
 """
 
 __distribution__ = "nmpfc-tracking"  # read by train.check_package_names
@@ -17,7 +18,6 @@ from baselines.dataset import (
     load_demonstrations,
     save_demonstrations,
 )
-from baselines.loading import load_policy
 from baselines.policy import (
     CHECKPOINT_VERSION,
     LearnedPolicy,
@@ -26,6 +26,15 @@ from baselines.policy import (
     build_policy,
 )
 from baselines.ppo import PPOConfig, chosen_vec_env, load_ppo, make_ppo, ppo_student, train_ppo
+from baselines.registry import (
+    NAMED_POLICIES,
+    POLICY_FILES,
+    check_policy,
+    load_policy,
+    make_controllers,
+    policy_factory,
+    policy_names,
+)
 from baselines.rllib import RLlibPolicy, RLlibPPOConfig, load_rllib_policy, train_rllib_ppo
 from baselines.rollout import ExpertLabeller, roll_out
 
@@ -33,6 +42,8 @@ __all__ = [
     "BCConfig",
     "BCResult",
     "CHECKPOINT_VERSION",
+    "NAMED_POLICIES",
+    "POLICY_FILES",
     "DAggerConfig",
     "DAggerResult",
     "Demonstrations",
@@ -46,12 +57,16 @@ __all__ = [
     "RLlibPPOConfig",
     "RLlibPolicy",
     "build_policy",
+    "check_policy",
     "load_demonstrations",
     "load_policy",
     "load_ppo",
     "load_rllib_policy",
     "chosen_vec_env",
+    "make_controllers",
     "make_ppo",
+    "policy_factory",
+    "policy_names",
     "ppo_student",
     "roll_out",
     "run_dagger",

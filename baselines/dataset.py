@@ -10,6 +10,9 @@ key                  shape, dtype    content
 format_version       (), int64       1 (:data:`FORMAT_VERSION`)
 max_team_size        (), int64       observation layout the rows were recorded with
 max_obstacles        (), int64       observation layout the rows were recorded with
+layout               (), str         that layout as JSON (``ObservationLayout.describe``: version,
+                                     every field's name and shape); files written before it was
+                                     recorded lack it and are read as layout version 1
 term_keys            (7,), str       names of the cost-term columns (``envs.TERM_KEYS``)
 observations         (N, size), f32  the robot's own flat observation (``env.layout``)
 actions              (N, 3), f32     the expert's normalised action for that observation (label)
@@ -25,12 +28,14 @@ cost_terms           (N, 7), f64     weighted cost terms of the step that execut
 ===================  ==============  ============================================================
 
 Loading checks the version, every key, shapes and dtypes, that observations, actions and cost
-terms are finite and actions lie in ``[-1, 1]``, and (given a layout) that the observation size
-matches; each failure is a ``ValueError`` naming the file and the problem.
+terms are finite and actions lie in ``[-1, 1]``, that the recorded layout's fields are this
+library's, and (given a layout) that it is the environment's; each failure is a ``ValueError``
+naming the file and the problem.
 """
 
 from __future__ import annotations
 
+import json
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -166,6 +171,7 @@ def save_demonstrations(demos: Demonstrations, path: Path) -> None:
         "format_version": np.int64(FORMAT_VERSION),
         "max_team_size": np.int64(demos.max_team_size),
         "max_obstacles": np.int64(demos.max_obstacles),
+        "layout": np.array(json.dumps(demos.layout.describe())),
         "term_keys": np.array(TERM_KEYS),
         **{name: getattr(demos, name) for name in _ROW_FIELDS},
     }
@@ -226,6 +232,8 @@ def load_demonstrations(path: Path, layout: ObservationLayout | None = None) -> 
             f"{path}: cost-term columns {content['term_keys'].tolist()} differ from {TERM_KEYS}"
         )
     try:
+        if "layout" in content:
+            _check_recorded_layout(content)
         demos = Demonstrations(
             max_team_size=int(content["max_team_size"]),
             max_obstacles=int(content["max_obstacles"]),
@@ -236,3 +244,22 @@ def load_demonstrations(path: Path, layout: ObservationLayout | None = None) -> 
     except (ValueError, TypeError) as error:
         raise ValueError(f"{path}: {error}") from error
     return demos
+
+
+def _check_recorded_layout(content: dict[str, NDArray[np.generic]]) -> None:
+    """Raise ``ValueError`` unless the file's ``layout`` entry is this library's layout for
+    its ``max_team_size`` and ``max_obstacles``."""
+    try:
+        recorded = json.loads(str(content["layout"]))
+    except json.JSONDecodeError as error:
+        raise ValueError(f"the layout entry is not JSON: {error}") from error
+    if not isinstance(recorded, dict):
+        raise ValueError(f"the layout entry must be a JSON object, got {recorded!r}")
+    layout = ObservationLayout.from_description(recorded)
+    sizes = (int(content["max_team_size"]), int(content["max_obstacles"]))
+    if (layout.max_team_size, layout.max_obstacles) != sizes:
+        raise ValueError(
+            f"the layout entry (max_team_size={layout.max_team_size}, max_obstacles="
+            f"{layout.max_obstacles}) disagrees with max_team_size={sizes[0]}, "
+            f"max_obstacles={sizes[1]}"
+        )

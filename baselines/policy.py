@@ -15,11 +15,16 @@ format_version     1 (:data:`CHECKPOINT_VERSION`)
 kind               what trained it: ``behaviour_cloning``, ``dagger`` or ``ppo``
 state_dict         the ``ActorCriticPolicy`` state dict (CPU tensors)
 state_dict_sha256  SHA-256 of the state dict's tensors, to detect corrupted bytes
-layout             ``max_team_size``, ``max_obstacles``, ``size`` of the observation
+layout             the observation layout (:meth:`ObservationLayout.describe`):
+                   ``version``, ``max_team_size``, ``max_obstacles``, ``size`` and
+                   ``fields`` (every field's name and shape, in order)
 net_arch           ``{"pi": [...], "vf": [...]}`` hidden layer sizes
 activation         ``tanh`` or ``relu``
 metadata           training summary (plain JSON values)
 =================  =================================================================
+
+Checkpoints written before the layout's version and fields were recorded hold only its sizes;
+they are read as layout version 1, whose fields are this library's.
 """
 
 from __future__ import annotations
@@ -261,11 +266,7 @@ class LearnedPolicy(Policy):
             "kind": kind,
             "state_dict": state,
             "state_dict_sha256": _state_digest(state),
-            "layout": {
-                "max_team_size": self.layout.max_team_size,
-                "max_obstacles": self.layout.max_obstacles,
-                "size": self.layout.size,
-            },
+            "layout": self.layout.describe(),
             "net_arch": self.architecture.net_arch,
             "activation": self.architecture.activation,
             # Through JSON so that only plain values reach the weights-only unpickler.
@@ -322,13 +323,7 @@ class LearnedPolicy(Policy):
         )
         if missing:
             raise ValueError(f"missing entries {missing}")
-        recorded = checkpoint["layout"]
-        mine = ObservationLayout(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
-        if mine.size != recorded["size"]:
-            raise ValueError(
-                f"layout entry says size {recorded['size']} but max_team_size="
-                f"{mine.max_team_size}, max_obstacles={mine.max_obstacles} give {mine.size}"
-            )
+        mine = ObservationLayout.from_description(checkpoint["layout"])
         if layout is not None:
             check_trained_layout(mine, layout)
         state = checkpoint["state_dict"]

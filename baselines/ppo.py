@@ -13,9 +13,11 @@ copies a BC or DAgger ``state_dict`` into it unchanged, observation statistics i
 A trained model is saved as a student in this project's weights-only ``.pt`` checkpoint
 (:func:`ppo_student`, then :meth:`~baselines.policy.LearnedPolicy.save`), which loads without
 unpickling anything. SB3's own ``.zip`` (``model.save``) keeps the optimiser and can resume
-training; it carries one extra attribute, ``observation_layout`` (``max_team_size``,
-``max_obstacles``, ``size``), checked by :func:`load_ppo`. SB3 unpickles parts of a ``.zip``
-when loading it, so :func:`baselines.load_policy` refuses one unless told to trust it.
+training; it carries one extra attribute, ``observation_layout``
+(:meth:`~envs.layout.ObservationLayout.describe`: version, sizes, field names and shapes; older
+models hold only the sizes and are read as layout version 1), checked by :func:`load_ppo`. SB3
+unpickles parts of a ``.zip`` when loading it, so :func:`baselines.load_policy` refuses one
+unless told to trust it.
 """
 
 from __future__ import annotations
@@ -165,11 +167,7 @@ def make_ppo(
     if init_from is not None:
         model.policy.load_state_dict(init_from.policy.state_dict())
     # Saved with the model (SB3 keeps the model's attributes) and checked by load_ppo.
-    model.observation_layout = {  # type: ignore[attr-defined]
-        "max_team_size": layout.max_team_size,
-        "max_obstacles": layout.max_obstacles,
-        "size": layout.size,
-    }
+    model.observation_layout = layout.describe()  # type: ignore[attr-defined]
     return model
 
 
@@ -271,12 +269,12 @@ def load_ppo(path: Path, layout: ObservationLayout | None = None) -> LearnedPoli
     recorded: dict[str, Any] | None = getattr(model, "observation_layout", None)
     if not isinstance(recorded, dict):
         raise ValueError(f"{path}: no observation_layout: not saved by baselines.ppo.train_ppo")
-    mine = ObservationLayout(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
-    if layout is not None:
-        try:
+    try:
+        mine = ObservationLayout.from_description(recorded)
+        if layout is not None:
             check_trained_layout(mine, layout)
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from error
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
     try:
         return ppo_student(model, mine)
     except ValueError as error:

@@ -25,12 +25,12 @@ path in the checkpoint directory            content
 ==========================================  ==================================================
 
 The metadata (JSON, format version :data:`RLLIB_FORMAT_VERSION`) holds ``kind``
-(``rllib_ppo``), ``scenario``, ``layout`` (``max_team_size``, ``max_obstacles``, ``size``),
-``policies`` (``shared`` or ``per_robot``), ``agent_to_module``, ``iterations``,
-``episode_return_mean`` (one per iteration), ``env_steps``, ``timesteps``, ``config`` and
-``ray_version``. :func:`load_rllib_policy` checks it and returns one :class:`RLlibPolicy` per
-agent; acting needs torch and the RLlib classes, not a Ray cluster. RLlib checkpoints are
-pickles: load only directories you trust.
+(``rllib_ppo``), ``scenario``, ``layout`` (:meth:`ObservationLayout.describe`; older ones hold
+only its sizes and are read as layout version 1), ``policies`` (``shared`` or ``per_robot``),
+``agent_to_module``, ``iterations``, ``episode_return_mean`` (one per iteration),
+``env_steps``, ``timesteps``, ``config`` and ``ray_version``. :func:`load_rllib_policy` checks
+it and returns one :class:`RLlibPolicy` per agent; acting needs torch and the RLlib classes,
+not a Ray cluster. RLlib checkpoints are pickles: load only directories you trust.
 """
 
 from __future__ import annotations
@@ -358,11 +358,7 @@ def train_rllib_ppo(
         "format_version": RLLIB_FORMAT_VERSION,
         "kind": "rllib_ppo",
         "scenario": scenario.name,
-        "layout": {
-            "max_team_size": env.layout.max_team_size,
-            "max_obstacles": env.layout.max_obstacles,
-            "size": env.layout.size,
-        },
+        "layout": env.layout.describe(),
         "policies": config.policies,
         "agent_to_module": mapping,
         "iterations": config.iterations,
@@ -531,15 +527,12 @@ def read_rllib_metadata(path: Path | str) -> dict[str, Any]:
     if not isinstance(mapping, dict) or not mapping:
         raise ValueError(f"{file}: agent_to_module must map agents to module ids, got {mapping!r}")
     layout = metadata["layout"]
+    if not isinstance(layout, dict):
+        raise ValueError(f"{file}: malformed layout entry {layout!r}")
     try:
-        trained = ObservationLayout(int(layout["max_team_size"]), int(layout["max_obstacles"]))
-    except (KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{file}: malformed layout entry {layout!r}: {error}") from error
-    if trained.size != layout.get("size"):
-        raise ValueError(
-            f"{file}: layout entry says size {layout.get('size')} but max_team_size="
-            f"{trained.max_team_size}, max_obstacles={trained.max_obstacles} give {trained.size}"
-        )
+        ObservationLayout.from_description(layout)
+    except ValueError as error:
+        raise ValueError(f"{file}: {error}") from error
     return metadata
 
 
@@ -554,11 +547,8 @@ def check_rllib_checkpoint(path: Path | str, layout: ObservationLayout) -> dict[
     """
     path = Path(path)
     metadata = read_rllib_metadata(path)
-    trained = metadata["layout"]
     try:
-        check_trained_layout(
-            ObservationLayout(int(trained["max_team_size"]), int(trained["max_obstacles"])), layout
-        )
+        check_trained_layout(ObservationLayout.from_description(metadata["layout"]), layout)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from error
     return metadata

@@ -34,7 +34,10 @@ first. Unused slots are zero with mask 0.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import zip_longest
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -130,6 +133,67 @@ class ObservationLayout(NamedSlices):
     @property
     def n_mates(self) -> int:
         return self.max_team_size - 1
+
+    def describe(self) -> dict[str, Any]:
+        """The layout as files record it (plain JSON values): its version, sizes and every
+        field's name and shape, in order."""
+        return {
+            "version": LAYOUT_VERSION,
+            "max_team_size": self.max_team_size,
+            "max_obstacles": self.max_obstacles,
+            "size": self.size,
+            "fields": [[name, list(shape)] for name, shape in self.shapes.items()],
+        }
+
+    @classmethod
+    def from_description(cls, recorded: Mapping[str, Any]) -> ObservationLayout:
+        """The layout a file recorded with :meth:`describe`, checked against this library's.
+
+        A description without ``version`` and ``fields`` (files written before they were
+        recorded) is read as version 1, whose fields are this library's.
+
+        Raises:
+            ValueError: a missing or malformed size, another size, another layout version, or
+                fields that differ from this library's layout (the first one named).
+        """
+        try:
+            layout = cls(int(recorded["max_team_size"]), int(recorded["max_obstacles"]))
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"malformed observation layout entry {dict(recorded)!r}") from error
+        if "size" in recorded and recorded["size"] != layout.size:
+            raise ValueError(
+                f"layout entry says size {recorded['size']} but max_team_size="
+                f"{layout.max_team_size}, max_obstacles={layout.max_obstacles} give {layout.size}"
+            )
+        version = recorded.get("version", 1)
+        if version != LAYOUT_VERSION:
+            raise ValueError(
+                f"observation layout version {version!r}; this library's is {LAYOUT_VERSION}"
+            )
+        fields = recorded.get("fields")
+        if fields is None:
+            return layout
+        try:
+            theirs = [(str(name), tuple(int(n) for n in shape)) for name, shape in fields]
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"malformed observation layout fields {fields!r}") from error
+        mine = [(name, tuple(shape)) for name, shape in layout.shapes.items()]
+        for index, (recorded_field, own) in enumerate(zip_longest(theirs, mine)):
+            if recorded_field != own:
+                raise ValueError(
+                    f"observation field {index} was recorded as {_field_text(recorded_field)}, "
+                    f"this library's layout has {_field_text(own)} there"
+                )
+        return layout
+
+
+def _field_text(entry: tuple[str, tuple[int, ...]] | None) -> str:
+    return "nothing" if entry is None else f"{entry[0]!r} of shape {entry[1]}"
+
+
+LAYOUT_VERSION = 1
+"""Version of the observation layout's fields. Bump it when a field changes meaning; files
+record it (:meth:`ObservationLayout.describe`) and are refused under another one."""
 
 
 FIELD_ORDER: tuple[str, ...] = (

@@ -79,4 +79,4 @@ def test_there_are_no_import_cycles():
 def test_the_layers_test_sees_every_package():
     graph = _imports()
     assert {m.split(".")[0] for m in graph} == set(LAYERS)
-    assert "envs.gym_env" in graph and "baselines.loading" in graph
+    assert "envs.gym_env" in graph and "baselines.registry" in graph

@@ -36,25 +36,26 @@ import tyro
 from matplotlib.figure import Figure
 
 from baselines import LearnedPolicy, load_demonstrations, load_policy
+from baselines.registry import (
+    POLICY_FILES,
+    check_policy,
+    is_policy_name,
+    policy_file_kind,
+    policy_names,
+)
 from controllers import Controller
 from envs import EnvConfig, ObservationLayout, list_scenarios
 from envs.files import check_output_dir, replace_atomically, write_text_atomic
 from envs.info_keys import CONTACT_KINDS
 from train.backends import BackendOptions
-from train.evaluation import (
-    BUILTIN_POLICIES,
-    EvaluateArgs,
-    PolicySource,
-    SharedPolicy,
-    check_policy,
-    evaluate,
-)
+from train.evaluation import EvaluateArgs, PolicySource, SharedPolicy, evaluate
 from train.metrics import ConvergenceCriteria
 
 HELD_OUT_SEED = 1_000_000_000
 """Default first evaluation seed (``train dagger`` validates on seeds from 5e8, below it)."""
 
-POLICY_FILE_SUFFIXES = (".pt", ".zip")
+POLICY_FILE_SUFFIXES = tuple(kind for kind in POLICY_FILES if kind.startswith("."))
+"""The file kinds a bare path may name (an RLlib directory needs ``label=path``)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -128,7 +129,7 @@ class PolicySpec:
 
     @property
     def builtin(self) -> bool:
-        return self.source in BUILTIN_POLICIES
+        return is_policy_name(self.source)
 
     def path(self, scenario: str) -> str:
         """The policy file for ``scenario`` (``{scenario}`` in the path replaced)."""
@@ -151,10 +152,10 @@ def parse_policies(entries: Sequence[str]) -> list[PolicySpec]:
         label, has_path, source = entry.partition("=")
         if not has_path:
             source = label
-            if source not in BUILTIN_POLICIES and Path(source).suffix not in POLICY_FILE_SUFFIXES:
+            if not is_policy_name(source) and Path(source).suffix not in POLICY_FILE_SUFFIXES:
                 raise ValueError(
                     f"BenchmarkArgs.policies: unknown policy {source!r}; use one of "
-                    f"{BUILTIN_POLICIES} or label=path of a trained policy file "
+                    f"{policy_names()} or label=path of a trained policy file "
                     f"({', '.join(POLICY_FILE_SUFFIXES)})"
                 )
         elif not label.strip() or not source.strip():
@@ -222,7 +223,7 @@ def _load_trained(
     """A trained policy, its metadata and its recorded training seeds. An RLlib checkpoint
     directory is only checked here (controller None): its controllers are built per env."""
     check_policy(path, trust_pickle)
-    if Path(path).is_dir():
+    if policy_file_kind(path) == "rllib":
         from baselines.rllib import check_rllib_checkpoint
 
         metadata = check_rllib_checkpoint(path, holder.layout)

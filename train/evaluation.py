@@ -21,7 +21,8 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from controllers import Controller, RandomPolicy, ZeroPolicy
+from baselines.registry import check_policy, is_policy_name, make_controllers
+from controllers import Controller
 from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_file, write_text_atomic
@@ -43,8 +44,6 @@ from train.metrics import (
     summarise,
 )
 
-BUILTIN_POLICIES = ("nmpfc", "apf", "zero", "random")
-
 MAX_RECORDED_STEPS = 100_000
 """Longest episode the recorder takes (steps). It keeps every step (the metrics read hold windows
 and the last seconds), about 1 KB per step for two robots (README, "What is refused"), so an
@@ -56,7 +55,8 @@ class EvaluateArgs:
     """Evaluate a policy: ``python -m train evaluate --policy nmpfc --scenario paper_wall``."""
 
     policy: str = "nmpfc"
-    """nmpfc, apf, zero, random, or the path of a trained policy file."""
+    """A policy name (nmpfc, apf, zero, random, or one another package registers) or the path
+    of a trained policy file (.pt, .zip, an RLlib directory): :mod:`baselines.registry`."""
     scenario: str = "paper_wall"
     """A registered scenario name (see ``envs.list_scenarios()``)."""
     scenario_file: Path | None = None
@@ -117,59 +117,6 @@ def build_scenario(
     if time_limit_s is not None:
         scenario = dataclasses.replace(scenario, time_limit_s=time_limit_s)
     return scenario
-
-
-def check_policy(policy: str, trust_pickle: bool = False) -> None:
-    """Raise unless ``policy`` is a built-in name or a loadable policy path.
-
-    Raises:
-        FileNotFoundError: a path (it has a suffix or a folder) where nothing exists.
-        ValueError: an unknown name, or a pickled format (SB3 ``.zip``, RLlib directory)
-            without ``trust_pickle``.
-    """
-    if policy in BUILTIN_POLICIES:
-        return
-    path = Path(policy)
-    if not path.exists():
-        if path.suffix or len(path.parts) > 1:
-            raise FileNotFoundError(f"no policy file at {policy}")
-        raise ValueError(
-            f"unknown policy {policy!r}: use one of {BUILTIN_POLICIES} or a policy file path"
-        )
-    if not trust_pickle and (path.is_dir() or path.suffix == ".zip"):
-        from baselines.policy import PICKLE_REFUSAL
-
-        kind = "an RLlib checkpoint" if path.is_dir() else "an SB3 .zip"
-        raise ValueError(f"{policy}: {kind} {PICKLE_REFUSAL}")
-
-
-def make_controllers(
-    policy: str, env: TargetTrackingEnv, trust_pickle: bool = False
-) -> dict[str, Controller]:
-    """One controller per agent for a policy name or a trained-policy path (pickled formats
-    only with ``trust_pickle``: :func:`check_policy`)."""
-    check_policy(policy, trust_pickle)
-    agents = env.possible_agents
-    if policy == "nmpfc":
-        from controllers import NMPFC
-
-        return {a: NMPFC.from_env(env) for a in agents}
-    if policy == "apf":
-        from controllers import PotentialField
-
-        return {a: PotentialField.from_env(env) for a in agents}
-    if policy == "zero":
-        return {a: ZeroPolicy() for a in agents}
-    if policy == "random":
-        return {a: RandomPolicy(seed=i) for i, a in enumerate(agents)}
-    if Path(policy).is_dir():
-        from baselines.rllib import load_rllib_policy
-
-        return load_rllib_policy(Path(policy), env, trust_pickle=trust_pickle)
-    from baselines import load_policy
-
-    shared = load_policy(Path(policy), env, trust_pickle=trust_pickle)
-    return {a: shared for a in agents}
 
 
 def check_recordable(env: TargetTrackingEnv) -> None:
@@ -280,7 +227,7 @@ class PolicySource:
     ) -> PolicySource:
         """``spec``, with its file's content when ``backend`` runs episodes elsewhere."""
         check_policy(spec, trust_pickle)
-        if spec in BUILTIN_POLICIES or backend.is_local:
+        if is_policy_name(spec) or backend.is_local:
             return cls(spec, trust_pickle=trust_pickle)
         return cls(spec, payload=pack_path(Path(spec)), trust_pickle=trust_pickle)
 

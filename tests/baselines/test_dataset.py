@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import zipfile
 
 import numpy as np
@@ -155,3 +156,17 @@ def test_actions_outside_the_box_are_refused(tiny_demos):
     arrays["actions"] = arrays["actions"] * 2.0 + 0.5
     with pytest.raises(ValueError, match=r"actions must lie in \[-1, 1\]"):
         Demonstrations(max_team_size=8, max_obstacles=8, **arrays)
+
+
+def test_the_layout_is_recorded_and_a_reordering_refused_by_name(saved, tmp_path):
+    with np.load(saved) as archive:
+        recorded = json.loads(str(archive["layout"]))
+    assert recorded == ObservationLayout(8, 8).describe()
+    fields = recorded["fields"]
+    fields[4], fields[5] = fields[5], fields[4]
+    _rewrite(tmp_path / "reordered.npz", saved, layout=np.array(json.dumps(recorded)))
+    with pytest.raises(ValueError, match="field 4 was recorded as 'mate_position'"):
+        load_demonstrations(tmp_path / "reordered.npz")
+    # Files written before the layout was recorded are read as layout version 1.
+    _rewrite(tmp_path / "old.npz", saved, layout=None)
+    assert load_demonstrations(tmp_path / "old.npz", ObservationLayout(8, 8)).layout.size > 0

@@ -72,7 +72,8 @@ def test_checkpoint_round_trip_gives_identical_actions(tiny_policy, tiny_demos, 
     tiny_policy.save(path, kind="behaviour_cloning")
     checkpoint = torch.load(path, weights_only=True)
     assert checkpoint["format_version"] == CHECKPOINT_VERSION
-    assert checkpoint["layout"] == {"max_team_size": 8, "max_obstacles": 8, "size": 140}
+    sizes = {"max_team_size": 8, "max_obstacles": 8, "size": 140}
+    assert {key: checkpoint["layout"][key] for key in sizes} == sizes
     assert checkpoint["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
     env = target_tracking_v1.parallel_env(scenario="paper_wall")
     loaded = load_policy(path, env)
@@ -139,6 +140,38 @@ def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, t
 
     with pytest.raises(ValueError, match=r"missing entries \['layout'\]"):
         LearnedPolicy.load(_edited(checkpoint_path, tmp_path, no_layout))
+
+
+def test_checkpoints_record_the_layout_fields_and_refuse_a_reordering(checkpoint_path, tmp_path):
+    checkpoint = torch.load(checkpoint_path, weights_only=True)
+    env = target_tracking_v1.parallel_env(scenario="paper_wall")
+    assert checkpoint["layout"] == env.layout.describe()
+
+    def reordered(checkpoint):
+        fields = checkpoint["layout"]["fields"]
+        fields[0], fields[1] = fields[1], fields[0]
+
+    with pytest.raises(ValueError, match="field 0 was recorded as 'self_heading'"):
+        load_policy(_edited(checkpoint_path, tmp_path, reordered), env)
+
+    def sizes_only(checkpoint):
+        for key in ("version", "fields"):
+            del checkpoint["layout"][key]
+
+    # Written before the fields were recorded: read as layout version 1.
+    old = LearnedPolicy.load(_edited(checkpoint_path, tmp_path, sizes_only), env.layout)
+    assert old.layout == env.layout
+
+
+def test_the_committed_students_load_as_layout_version_1():
+    from pathlib import Path
+
+    learned = Path(__file__).resolve().parents[2] / "docs/results/learned"
+    paths = sorted(learned.glob("*.pt"))
+    assert paths
+    for path in paths:
+        assert "fields" not in torch.load(path, weights_only=True)["layout"]
+        assert LearnedPolicy.load(path).layout.size > 0
 
 
 def test_unknown_files_are_refused(tmp_path):
