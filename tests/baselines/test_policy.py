@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from baselines import CHECKPOINT_VERSION, LearnedPolicy, load_policy
-from baselines.policy import _state_digest
+from baselines.policy.checkpoint import _state_digest
 from controllers import Controller
 from envs import EnvConfig, target_tracking_v1
 

@@ -1,37 +1,5 @@
-"""Multi-agent PPO with RLlib (Ray's new API stack), and its trained modules as controllers.
-
-Everything RLlib-specific lives here. Ray is an optional extra (``pip install -e '.[ray]'``,
-``make setup-ray``): this module imports without it and imports Ray only inside the functions
-that need it, which raise ``ImportError`` naming the extra when it is missing.
-
-:func:`train_rllib_ppo` trains PPO on the ``ParallelEnv`` through RLlib's
-``ParallelPettingZooEnv`` wrapper, either with one RLModule shared by every robot (``shared``,
-parameter sharing) or with one RLModule per robot (``per_robot``). The PPO settings that RLlib
-and Stable-Baselines3 default differently follow SB3 (GAE lambda 0.95, clip 0.2, gradient norm
-0.5, no KL penalty, an unclipped value loss, a state-independent log std), so that this PPO and
-:mod:`baselines.ppo` differ by library rather than by recipe. Observations are not normalised.
-
-A checkpoint is the directory RLlib's ``Algorithm.save_to_path`` writes, plus this project's
-metadata file :data:`RLLIB_METADATA_FILE`:
-
-==========================================  ==================================================
-path in the checkpoint directory            content
-==========================================  ==================================================
-``nmpfc_tracking_rllib.json``               this project's metadata (below)
-``rllib_checkpoint.json``, ``*.pkl``        RLlib's ``Algorithm`` (config and state)
-``learner_group/learner/rl_module/<id>/``   one RLModule per module id, read by
-                                            ``RLModule.from_checkpoint``
-``env_runner/``                             the env runner's connector state
-==========================================  ==================================================
-
-The metadata (JSON, format version :data:`RLLIB_FORMAT_VERSION`) holds ``kind``
-(``rllib_ppo``), ``scenario``, ``layout`` (:meth:`ObservationLayout.describe`; older ones hold
-only its sizes and are read as layout version 1), ``policies`` (``shared`` or ``per_robot``),
-``agent_to_module``, ``iterations``, ``episode_return_mean`` (one per iteration),
-``env_steps``, ``timesteps``, ``config`` and ``ray_version``. :func:`load_rllib_policy` checks
-it and returns one :class:`RLlibPolicy` per agent; acting needs torch and the RLlib classes,
-not a Ray cluster. RLlib checkpoints are pickles: load only directories you trust.
-"""
+"""Multi-agent PPO with RLlib (Ray's new API stack) on the ParallelEnv, writing a checkpoint
+directory with this project's metadata (:mod:`baselines.rllib`)."""
 
 from __future__ import annotations
 
@@ -43,35 +11,26 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import torch
-from numpy.typing import NDArray
 from tqdm import tqdm
 
-from baselines.policy import PICKLE_REFUSAL, check_trained_layout
-from controllers.protocol import ACTION_SIZE, Controller, Policy
-from envs import EnvConfig, ObservationLayout, Scenario, target_tracking_v1
+from baselines.rllib.checkpoint import (
+    POLICY_MODES,
+    RLLIB_FORMAT_VERSION,
+    RLLIB_METADATA_FILE,
+    SHARED_MODULE_ID,
+)
+from baselines.rllib.policy import _require_rllib
+from envs import EnvConfig, Scenario, target_tracking_v1
 
 if TYPE_CHECKING:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-RLLIB_METADATA_FILE = "nmpfc_tracking_rllib.json"
-"""This project's metadata file inside an RLlib checkpoint directory."""
-
-RLLIB_FORMAT_VERSION = 1
-"""Version of the metadata format this module writes and reads."""
-
 ENV_NAME = "nmpfc_target_tracking_v1"
 """Name under which the environment is registered with ``ray.tune.registry.register_env``."""
-
-SHARED_MODULE_ID = "shared"
-"""Module id of the one RLModule of ``policies="shared"``."""
-
-POLICY_MODES = ("shared", "per_robot")
-
-_INSTALL_HINT = "pip install -e '.[ray]' (or make setup-ray)"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -162,16 +121,6 @@ class RLlibPPOConfig:
 
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _require_rllib() -> None:
-    """Raise ``ImportError`` naming the extra when RLlib is not installed."""
-    try:
-        import ray.rllib  # noqa: F401
-    except ImportError as error:
-        raise ImportError(
-            f"RLlib is not installed; it is in the optional ray extra: {_INSTALL_HINT}"
-        ) from error
 
 
 def make_rllib_env(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
@@ -387,221 +336,3 @@ def train_rllib_ppo(
 def _replaceable(out: Path) -> bool:
     """Whether ``out`` may be overwritten: an empty directory or a checkpoint of this module."""
     return out.is_dir() and (not any(out.iterdir()) or (out / RLLIB_METADATA_FILE).is_file())
-
-
-class RLlibPolicy(Policy):
-    """One trained RLlib RLModule as a :class:`controllers.Controller` for one robot or a batch.
-
-    Actions come from the module's ``forward_inference`` (torch, no Ray cluster), one row at a
-    time: the action distribution inputs are a diagonal Gaussian's mean and log std.
-    Deterministic actions are the mean, stochastic ones are drawn with the policy's own
-    generator (seeded by :meth:`reset`); both are clipped to ``[-1, 1]``, as RLlib clips them
-    before ``env.step``.
-
-    Args:
-        module: a torch RLModule with a diagonal Gaussian over ``Box(-1, 1, (3,))`` actions.
-        layout: observation layout the module was trained for.
-        metadata: training summary (the checkpoint's metadata and the module id).
-
-    Raises:
-        ValueError: a module for other spaces or another action distribution.
-    """
-
-    def __init__(
-        self, module: Any, layout: ObservationLayout, metadata: dict[str, Any] | None = None
-    ) -> None:
-        _require_rllib()
-        from ray.rllib.core.columns import Columns
-        from ray.rllib.core.distribution.torch.torch_distribution import TorchDiagGaussian
-
-        if tuple(module.observation_space.shape) != (layout.size,):
-            raise ValueError(
-                f"the module takes observations of shape {module.observation_space.shape}, "
-                f"the layout has size {layout.size}"
-            )
-        action_space = module.action_space
-        if (
-            tuple(action_space.shape) != (ACTION_SIZE,)
-            or not np.all(action_space.low == -1.0)
-            or not np.all(action_space.high == 1.0)
-        ):
-            raise ValueError(f"the module acts in {action_space}, not Box(-1, 1, ({ACTION_SIZE},))")
-        distribution = module.get_inference_action_dist_cls()
-        if not issubclass(distribution, TorchDiagGaussian):
-            raise ValueError(
-                f"expected a diagonal Gaussian action distribution, got {distribution}"
-            )
-        super().__init__(layout.size)
-        module.eval()
-        self.module = module
-        self.layout = layout
-        self.metadata = dict(metadata or {})
-        self._obs_key = Columns.OBS
-        self._inputs_key = Columns.ACTION_DIST_INPUTS
-        self._generator = torch.Generator().manual_seed(0)
-
-    def reset(self, seed: int | None = None) -> None:
-        """Reseed the generator of stochastic actions (when ``seed`` is given)."""
-        if seed is not None:
-            self._generator = torch.Generator().manual_seed(int(seed))
-
-    def _gaussian(self, observations: NDArray[np.floating]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Mean and standard deviation ``(B, 3)`` of the action distribution for ``(B, size)``.
-
-        Rows go through the module one at a time: torch rounds a batched product differently
-        from a single row's (by about 1e-7), and an action must not depend on its batch.
-        """
-        rows = torch.as_tensor(observations, dtype=torch.float32)
-        with torch.no_grad():
-            inputs = torch.cat(
-                [
-                    self.module.forward_inference({self._obs_key: row})[self._inputs_key]
-                    for row in rows.split(1)
-                ]
-            )
-        mean, log_std = inputs.chunk(2, dim=-1)
-        return mean, log_std.exp()
-
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], None]:
-        """Not recurrent: ``state`` and ``episode_start`` are unused. A non-finite observation
-        raises ``ValueError`` naming its row."""
-        batch = np.asarray(observations, dtype=np.float32)
-        bad = np.flatnonzero(~np.isfinite(batch).all(axis=1))
-        if bad.size:
-            raise ValueError(f"observation row {int(bad[0])} holds NaN or inf")
-        mean, std = self._gaussian(batch)
-        if deterministic:
-            return mean.numpy(), None
-        return (mean + std * torch.randn(mean.shape, generator=self._generator)).numpy(), None
-
-
-class AgentsEnvLike(Protocol):
-    """What :func:`load_rllib_policy` reads from the environment."""
-
-    layout: ObservationLayout
-    possible_agents: list[str]
-
-
-def read_rllib_metadata(path: Path | str) -> dict[str, Any]:
-    """This project's metadata of the RLlib checkpoint directory ``path`` (needs no Ray).
-
-    Raises:
-        FileNotFoundError: no such directory.
-        ValueError: not a checkpoint written by :func:`train_rllib_ppo` (no or unreadable
-            metadata, another format version, a missing or malformed entry, named).
-    """
-    path = Path(path)
-    if not path.is_dir():
-        raise FileNotFoundError(f"no RLlib checkpoint directory at {path}")
-    file = path / RLLIB_METADATA_FILE
-    if not file.is_file():
-        raise ValueError(
-            f"{path}: no {RLLIB_METADATA_FILE}: not an RLlib checkpoint written by "
-            "baselines.rllib.train_rllib_ppo"
-        )
-    try:
-        metadata = json.loads(file.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"{file}: not readable JSON: {error}") from error
-    if not isinstance(metadata, dict):
-        raise ValueError(f"{file}: expected a JSON object, got {type(metadata).__name__}")
-    if metadata.get("format_version") != RLLIB_FORMAT_VERSION:
-        raise ValueError(
-            f"{file}: format_version {metadata.get('format_version')!r}; this library reads "
-            f"version {RLLIB_FORMAT_VERSION}"
-        )
-    missing = sorted({"kind", "layout", "policies", "agent_to_module"} - set(metadata))
-    if missing:
-        raise ValueError(f"{file}: missing entries {missing}")
-    if metadata["policies"] not in POLICY_MODES:
-        raise ValueError(
-            f"{file}: policies must be one of {POLICY_MODES}, got {metadata['policies']!r}"
-        )
-    mapping = metadata["agent_to_module"]
-    if not isinstance(mapping, dict) or not mapping:
-        raise ValueError(f"{file}: agent_to_module must map agents to module ids, got {mapping!r}")
-    layout = metadata["layout"]
-    if not isinstance(layout, dict):
-        raise ValueError(f"{file}: malformed layout entry {layout!r}")
-    try:
-        ObservationLayout.from_description(layout)
-    except ValueError as error:
-        raise ValueError(f"{file}: {error}") from error
-    return metadata
-
-
-def check_rllib_checkpoint(path: Path | str, layout: ObservationLayout) -> dict[str, Any]:
-    """The metadata of the RLlib checkpoint at ``path``, checked against ``layout``.
-
-    Needs neither Ray nor torch.
-
-    Raises:
-        FileNotFoundError: no such directory.
-        ValueError: not a checkpoint of this project, or one trained for another layout.
-    """
-    path = Path(path)
-    metadata = read_rllib_metadata(path)
-    try:
-        check_trained_layout(ObservationLayout.from_description(metadata["layout"]), layout)
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from error
-    return metadata
-
-
-def load_rllib_policy(
-    path: Path | str, env: AgentsEnvLike, *, trust_pickle: bool = False
-) -> dict[str, Controller]:
-    """One controller per agent of ``env`` from an RLlib checkpoint of :func:`train_rllib_ppo`.
-
-    A ``shared`` checkpoint gives its one module to every agent (any team size with the same
-    observation layout); a ``per_robot`` one gives each agent its own module, so the
-    environment's agents must be among the trained ones. Modules are read with
-    ``RLModule.from_checkpoint`` from their sub-directories, without building an Algorithm.
-
-    Args:
-        path: the checkpoint directory.
-        env: the environment the controllers will act in.
-        trust_pickle: load it although RLlib's modules are pickles, which run arbitrary code
-            when loaded; without it the checkpoint is refused.
-
-    Raises:
-        FileNotFoundError: no such directory.
-        ValueError: no ``trust_pickle``, not a checkpoint of this project, one trained for
-            another observation layout or other agents, or a module missing from it.
-        ImportError: Ray or RLlib is not installed.
-    """
-    path = Path(path)
-    metadata = check_rllib_checkpoint(path, env.layout)
-    mapping: dict[str, str] = metadata["agent_to_module"]
-    if metadata["policies"] == "shared":
-        wanted = {agent: SHARED_MODULE_ID for agent in env.possible_agents}
-    else:
-        unknown = sorted(set(env.possible_agents) - set(mapping))
-        if unknown:
-            raise ValueError(
-                f"{path}: agent_to_module has no module for agent(s) {unknown}; the checkpoint "
-                f"was trained (per_robot) for {sorted(mapping)}"
-            )
-        wanted = {agent: mapping[agent] for agent in env.possible_agents}
-    # Everything above read JSON only; what follows unpickles.
-    if not trust_pickle:
-        raise ValueError(f"{path}: an RLlib checkpoint {PICKLE_REFUSAL}")
-    _require_rllib()
-    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE
-    from ray.rllib.core.rl_module.rl_module import RLModule
-
-    modules_dir = path / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE
-    policies: dict[str, Controller] = {}
-    for module_id in sorted(set(wanted.values())):
-        module_dir = modules_dir / module_id
-        if not module_dir.is_dir():
-            raise ValueError(f"{path}: no RLModule {module_id!r} at {module_dir}")
-        module = RLModule.from_checkpoint(module_dir.resolve())
-        policies[module_id] = RLlibPolicy(module, env.layout, {**metadata, "module_id": module_id})
-    return {agent: policies[module_id] for agent, module_id in wanted.items()}
