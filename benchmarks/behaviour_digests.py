@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import EnvConfig, get_scenario, target_tracking_v1
+from envs import EVALUATION_START_JITTER_M, EnvConfig, get_scenario, target_tracking_v1
 from envs.config import RewardConfig, RTDBConfig, SensorConfig
 from envs.env import TargetTrackingEnv
 from envs.files import write_text_atomic
@@ -64,7 +64,7 @@ class Case:
     seed: int = 3
     steps: int = 160
     time_limit_s: float = 4.0
-    start_jitter_m: float = 0.3
+    start_jitter_m: float = EVALUATION_START_JITTER_M
 
 
 def _cases() -> list[Case]:

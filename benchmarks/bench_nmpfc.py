@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
-from envs import target_tracking_v1
+from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v1
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
@@ -143,8 +143,8 @@ def reference_cost(
     """
     rng = np.random.default_rng(seed)
     nc = controller.config.control_horizon
-    lower = np.tile(controller.config.control_lower, nc)
-    upper = np.tile(controller.config.control_upper, nc)
+    lower = np.tile(controller.plant.model.lower, nc)
+    upper = np.tile(controller.plant.model.upper, nc)
     spacing = 1e-4 * 0.5 * (upper - lower)
     eye = np.diag(spacing)
 
@@ -184,7 +184,10 @@ def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> lis
     """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario."""
     out: list[ClosedLoopState] = []
     for name, n_robots in CLOSED_LOOP_SCENARIOS:
-        options: dict[str, Any] = {"start_jitter_m": 0.3, "time_limit_s": time_limit_s}
+        options: dict[str, Any] = {
+            "start_jitter_m": EVALUATION_START_JITTER_M,
+            "time_limit_s": time_limit_s,
+        }
         if n_robots is not None:
             options["n_robots"] = n_robots
         env = target_tracking_v1.parallel_env(scenario=get_scenario(name, **options))
@@ -263,7 +266,8 @@ def _still_as_seen(controller: NMPFC, state: ClosedLoopState) -> NDArray[np.floa
 def run(states: int, quality_states: int, batch: int, seed: int, every: int = 25) -> Figures:
     """Measure every figure on fresh synthetic states."""
     layout = ObservationLayout(max_team_size=8, max_obstacles=8)
-    controller = NMPFC(NMPFCConfig(), layout)
+    # Synthetic states of the default world, stated: the NMPFC assumes no world of its own.
+    controller = NMPFC(NMPFCConfig(), Plant.of(EnvConfig(), get_scenario("paper_wall")), layout)
     observations = synthetic_observations(layout, states, seed)
     for observation in observations[:10]:
         controller.solve(observation)
@@ -318,7 +322,9 @@ def planner_times(
     times: list[float] = []
     built: list[bool] = []
     for name in scenarios:
-        env = target_tracking_v1.parallel_env(scenario=get_scenario(name, start_jitter_m=0.3))
+        env = target_tracking_v1.parallel_env(
+            scenario=get_scenario(name, start_jitter_m=EVALUATION_START_JITTER_M)
+        )
         observations, _ = env.reset(seed=seed)
         controller = NMPFC.from_env(env)
         predictor = controller.predictor

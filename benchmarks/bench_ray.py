@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from baselines import Demonstrations, roll_out
-from envs import EnvConfig, get_scenario
+from envs import EVALUATION_START_JITTER_M, EnvConfig, get_scenario
 from train.backends import BackendOptions, run_jobs
 from train.collect import roll_out_on
 
@@ -60,7 +60,9 @@ def main() -> None:
 
     import ray
 
-    scenario = get_scenario(args.scenario, time_limit_s=args.time_limit_s, start_jitter_m=0.3)
+    scenario = get_scenario(
+        args.scenario, time_limit_s=args.time_limit_s, start_jitter_m=EVALUATION_START_JITTER_M
+    )
     config = EnvConfig()
     seeds = list(range(args.episodes))
     # Compile or load the kernels before anything is timed.

@@ -18,7 +18,7 @@ from typing import Any
 
 import tyro
 
-from envs import EnvConfig, RTDBConfig
+from envs import EVALUATION_START_JITTER_M, EnvConfig, RTDBConfig
 from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, evaluate
 
@@ -63,7 +63,7 @@ class Args:
     paper_wall_episodes: int = 200
     """Episodes of the plain paper_wall row."""
     policies: tuple[str, ...] = ("nmpfc", "apf")
-    start_jitter_m: float = 0.3
+    start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
     """Episode k of a row is reset with seed + k."""
     rows: tuple[str, ...] = ()

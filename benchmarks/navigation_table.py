@@ -20,6 +20,7 @@ from typing import Any
 import tyro
 
 from controllers import NMPFC
+from envs import EVALUATION_START_JITTER_M
 from envs.env import TargetTrackingEnv
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
 
@@ -33,7 +34,7 @@ class Args:
     """Episodes per scenario and variant (paper_wall's geodesic row uses paper_wall_episodes)."""
     paper_wall_episodes: int = 200
     ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "paper_wall")
-    start_jitter_m: float = 0.3
+    start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
     out: Path = Path("runs/navigation")
     progress: bool = False

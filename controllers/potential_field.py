@@ -29,8 +29,8 @@ from controllers.planning import PlannerConfig, build_fields
 from controllers.protocol import ACTION_SIZE, Policy
 from envs.cost import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
-from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 
 _GRADIENT_STEP_M = 1e-4
 """Spacing of the central differences that give the clearance gradients (m)."""
@@ -56,10 +56,6 @@ class PotentialFieldConfig:
     """Cap on the commanded planar speed (m/s)."""
     heading_gain_per_s: float = 3.0
     """Angular speed command per radian of heading error (1/s)."""
-    robot_radius_m: float = 0.25
-    """Robot radius, for clearances (m)."""
-    model: OmniModel = field(default_factory=OmniModel)
-    """Command bounds and the command-to-action map."""
     distance_path: Literal["geodesic", "straight"] = "geodesic"
     """How the attraction measures the way to the ring: the planner's path or straight."""
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -74,7 +70,6 @@ class PotentialFieldConfig:
             "min_clearance_m",
             "max_speed_mps",
             "heading_gain_per_s",
-            "robot_radius_m",
         ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
@@ -86,8 +81,6 @@ class PotentialFieldConfig:
             raise ValueError(
                 f"PotentialFieldConfig.repulsion_gain must be non-negative, got {value!r}"
             )
-        if not isinstance(self.model, OmniModel):
-            raise ValueError("PotentialFieldConfig.model must be an OmniModel")
         if self.distance_path not in ("geodesic", "straight"):
             raise ValueError(
                 "PotentialFieldConfig.distance_path must be 'geodesic' or 'straight', "
@@ -102,12 +95,18 @@ class PotentialField(Policy):
 
     Args:
         config: gains and distances.
+        plant: the robots as the world runs them (radius, command bounds).
         layout: the observation layout of the environment.
     """
 
-    def __init__(self, config: PotentialFieldConfig, layout: ObservationLayout) -> None:
+    def __init__(
+        self, config: PotentialFieldConfig, plant: Plant, layout: ObservationLayout
+    ) -> None:
         super().__init__(layout.size)
+        if not isinstance(plant, Plant):
+            raise ValueError(f"PotentialField needs a Plant, got {type(plant).__name__}")
         self.config = config
+        self.plant = plant
         self.layout = layout
         step = _GRADIENT_STEP_M
         # Query points around the robot for the central differences: +x, -x, +y, -y.
@@ -115,19 +114,15 @@ class PotentialField(Policy):
 
     @classmethod
     def from_env(cls, env: Any, **overrides: Any) -> PotentialField:
-        """A potential field consistent with ``env``: its D_val, robot radius and robot model.
+        """A potential field for ``env``: its plant (:meth:`Plant.from_env`) and its D_val.
 
         Args:
             env: the environment (reads ``env.layout``, ``env.config``, ``env.scenario``).
             **overrides: :class:`PotentialFieldConfig` fields to set instead.
         """
-        values: dict[str, Any] = {
-            "desired_distance_m": env.config.reward.cost.desired_distance_m,
-            "robot_radius_m": env.scenario.robot_radius_m,
-            "model": env.config.robot.model,
-        }
+        values: dict[str, Any] = {"desired_distance_m": env.config.reward.cost.desired_distance_m}
         values.update(overrides)
-        return cls(PotentialFieldConfig(**values), env.layout)
+        return cls(PotentialFieldConfig(**values), Plant.from_env(env), env.layout)
 
     def _predict_batch(
         self,
@@ -138,7 +133,7 @@ class PotentialField(Policy):
     ) -> tuple[NDArray[np.float64], None]:
         """Memoryless and deterministic: the action of :meth:`commands`."""
         commands = self.commands(np.asarray(observations, dtype=np.float64))
-        return self.config.model.command_to_action(commands), None
+        return self.plant.model.command_to_action(commands), None
 
     def commands(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:
         """Robot-frame commands ``(B, 3)`` (physical units) for observations ``(B, size)``."""
@@ -170,7 +165,7 @@ class PotentialField(Policy):
             ],
             axis=1,
         )
-        commands = np.clip(commands, cfg.model.lower, cfg.model.upper)
+        commands = np.clip(commands, self.plant.model.lower, self.plant.model.upper)
         go = finite & (fields["target_known"][:, 0] > 0.5)
         return np.where(go[:, None], commands, np.zeros(ACTION_SIZE))
 
@@ -190,7 +185,7 @@ class PotentialField(Policy):
             fields["target_position"],
             fields["obstacle_capsule"],
             fields["obstacle_mask"] > 0.5,
-            robot_radius_m=cfg.robot_radius_m,
+            robot_radius_m=self.plant.robot_radius_m,
             desired_distance_m=cfg.desired_distance_m,
             reach_m=np.where(known, probe, -np.inf),
         )
@@ -209,14 +204,11 @@ class PotentialField(Policy):
         cfg = self.config
         n = fields["mate_mask"].shape[0]
         probes = np.broadcast_to(self._probes, (n, 4, 2))
-        mates = mate_clearance(np.zeros((n, 2)), fields["mate_position"], cfg.robot_radius_m)
-        mates_probed = mate_clearance(probes, fields["mate_position"][:, None], cfg.robot_radius_m)
-        obstacles = capsule_clearance(
-            np.zeros((n, 2)), fields["obstacle_capsule"], cfg.robot_radius_m
-        )
-        obstacles_probed = capsule_clearance(
-            probes, fields["obstacle_capsule"][:, None], cfg.robot_radius_m
-        )
+        radius = self.plant.robot_radius_m
+        mates = mate_clearance(np.zeros((n, 2)), fields["mate_position"], radius)
+        mates_probed = mate_clearance(probes, fields["mate_position"][:, None], radius)
+        obstacles = capsule_clearance(np.zeros((n, 2)), fields["obstacle_capsule"], radius)
+        obstacles_probed = capsule_clearance(probes, fields["obstacle_capsule"][:, None], radius)
         push = self._push(mates, mates_probed, fields["mate_mask"] > 0.5, cfg.mate_influence_m)
         return push + self._push(
             obstacles, obstacles_probed, fields["obstacle_mask"] > 0.5, cfg.obstacle_influence_m

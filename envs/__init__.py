@@ -39,7 +39,9 @@ from envs.cost import AVOIDANCE_FORMS, TERM_KEYS, CostParams
 from envs.info_keys import CONTACT_INFO_KEYS, CONTACT_KINDS, COST_INFO_KEYS, INFO_KEYS
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 from envs.scenario import (
+    EVALUATION_START_JITTER_M,
     Disc,
     MovingObstacle,
     Polygon,
@@ -98,12 +100,14 @@ __all__ = [
     "CTEConfig",
     "CostParams",
     "Disc",
+    "EVALUATION_START_JITTER_M",
     "EnvConfig",
     "MovingObstacle",
     "NoiseModel",
     "ObservationLayout",
     "OmniModel",
     "PhysicsConfig",
+    "Plant",
     "Polygon",
     "RTDBConfig",
     "RandomMaze",

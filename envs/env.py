@@ -136,17 +136,14 @@ from pettingzoo import ParallelEnv
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, compile_cost, team_weighted_terms
 from envs.cte import CooperativeTargetEstimator
-from envs.geometry import capsule_clearance
 from envs.info_keys import CONTACT_INFO_KEYS, COST_INFO_KEYS
 from envs.layout import ObservationLayout, field_offsets, fill_observations
 from envs.physics import World, WorldBatch, substep_problem
 from envs.rtdb import RTDB, Publication
-from envs.scenario import RANDOM_OBSTACLE_EDGE_MARGIN_M, Disc, Scenario, Wall
+from envs.scenario import Disc, Scenario, Wall
 from envs.scenarios import ScenarioSpec, resolve_scenario
 from envs.sensing import camera_readings
 from envs.state import StateLayout
-
-MAX_PLACEMENT_TRIES = 200
 
 
 class TargetTrackingEnv(ParallelEnv):
@@ -615,76 +612,5 @@ class TargetTrackingEnv(ParallelEnv):
 def draw_start(
     scenario: Scenario, rng: np.random.Generator
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc | Wall, ...]]:
-    """Robot starts ``(N, 2)``, headings ``(N,)`` and random obstacles of one episode (maze
-    walls, discs), drawn from ``rng`` (the start jitter first, then the maze, then the discs),
-    as every reset draws them."""
-    base = np.array([[r.x, r.y] for r in scenario.robots])
-    theta = np.array([r.theta for r in scenario.robots])
-    target = np.asarray(scenario.target_start)
-    xy = base
-    if scenario.start_jitter_m > 0:
-        for _ in range(MAX_PLACEMENT_TRIES):
-            radius = scenario.start_jitter_m * np.sqrt(rng.random(len(base)))
-            angle = rng.uniform(0.0, 2 * np.pi, len(base))
-            xy = base + np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
-            if scenario.placement_problem(xy, target) is None:
-                break
-        else:
-            raise ValueError(
-                f"could not place the robots of {scenario.name!r} with "
-                f"Scenario.start_jitter_m={scenario.start_jitter_m} in {MAX_PLACEMENT_TRIES} "
-                "tries: the starts leave too little room; lower it"
-            )
-    discs: list[Disc | Wall] = []
-    if scenario.random_maze is not None:
-        # Drawn only for maze scenarios, so no other scenario's random stream moves.
-        walls = scenario.random_maze.draw(scenario.field_width_m, scenario.field_height_m, rng)
-        problem = scenario.placement_problem(
-            xy, target, np.concatenate([w.capsules() for w in walls], axis=0)
-        )
-        if problem:
-            raise RuntimeError(f"the maze of {scenario.name!r} blocks a start: {problem}")
-        discs.extend(walls)
-    spec = scenario.random_obstacles
-    if spec is not None:
-        hx, hy = scenario.field_width_m / 2, scenario.field_height_m / 2
-        keep_clear = np.concatenate([xy, target[None]], axis=0)
-        clear_radius = np.array([scenario.robot_radius_m] * len(xy) + [scenario.target_radius_m])
-        static_capsules = np.concatenate(
-            [scenario.static_capsules(), scenario.mover_start_capsules()], axis=0
-        )
-        # Room for a robot or the ball between a disc and a mover's path, as
-        # Scenario._mover_problem keeps between the paths and the fixed obstacles.
-        swept = np.concatenate(
-            [m.swept_capsules() for m in scenario.moving_obstacles] or [np.zeros((0, 5))]
-        )
-        swept_clearance = max(spec.clearance_m, scenario.robot_radius_m, scenario.target_radius_m)
-        margin = RANDOM_OBSTACLE_EDGE_MARGIN_M
-        for _ in range(spec.count):
-            for _ in range(MAX_PLACEMENT_TRIES):
-                r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
-                c = rng.uniform(
-                    [-hx + r + margin, -hy + r + margin], [hx - r - margin, hy - r - margin]
-                )
-                gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
-                others = [
-                    np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r
-                    for d in discs
-                    if isinstance(d, Disc)
-                ]
-                static = capsule_clearance(c, static_capsules, r)
-                if (
-                    np.all(gaps >= spec.clearance_m)
-                    and all(g >= spec.clearance_m for g in others)
-                    and np.all(static >= spec.clearance_m)
-                    and np.all(capsule_clearance(c, swept, r) >= swept_clearance)
-                ):
-                    discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
-                    break
-            else:
-                raise ValueError(
-                    f"could not place Scenario.random_obstacles.count={spec.count} random "
-                    f"obstacles in {scenario.name!r} in {MAX_PLACEMENT_TRIES} tries each: "
-                    "lower the count, radius_max_m or clearance_m"
-                )
-    return xy, theta, tuple(discs)
+    """:meth:`Scenario.draw_start`, under the name :mod:`envs.vector` imports."""
+    return scenario.draw_start(rng)

@@ -37,6 +37,14 @@ BOUNDARY_THICKNESS_M = 0.1
 """Thickness of the field's boundary walls, centred on the field edge (m)."""
 
 
+EVALUATION_START_JITTER_M = 0.3
+"""How far (m) the evaluation commands, tables and benchmarks move each robot's start at a
+reset, unless told otherwise: episodes of one scenario then differ by their seed. A
+:class:`Scenario`'s own ``start_jitter_m`` stays 0, the starts exactly as written."""
+
+MAX_PLACEMENT_TRIES = 200
+"""Draws per robot start (jitter) or random obstacle before a reset gives up."""
+
 MAX_FIELD_SIZE_M = 1000.0
 """Largest field width or height (m): positions, relative positions and squared distances then
 stay far inside float32's range, the observation's dtype."""
@@ -684,6 +692,83 @@ class Scenario:
         if np.any(clearance < 0) or any(p.contains(target_xy) for p in polygons):
             return f"Scenario.target_start {_xy(target_xy)} is inside or touching an obstacle"
         return None
+
+    def draw_start(
+        self, rng: np.random.Generator
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[Disc | Wall, ...]]:
+        """Robot starts ``(N, 2)``, headings ``(N,)`` and random obstacles of one episode (maze
+        walls, discs), drawn from ``rng`` (the start jitter first, then the maze, then the discs),
+        as every reset draws them."""
+        base = np.array([[r.x, r.y] for r in self.robots])
+        theta = np.array([r.theta for r in self.robots])
+        target = np.asarray(self.target_start)
+        xy = base
+        if self.start_jitter_m > 0:
+            for _ in range(MAX_PLACEMENT_TRIES):
+                radius = self.start_jitter_m * np.sqrt(rng.random(len(base)))
+                angle = rng.uniform(0.0, 2 * np.pi, len(base))
+                xy = base + np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+                if self.placement_problem(xy, target) is None:
+                    break
+            else:
+                raise ValueError(
+                    f"could not place the robots of {self.name!r} with "
+                    f"Scenario.start_jitter_m={self.start_jitter_m} in {MAX_PLACEMENT_TRIES} "
+                    "tries: the starts leave too little room; lower it"
+                )
+        discs: list[Disc | Wall] = []
+        if self.random_maze is not None:
+            # Drawn only for maze scenarios, so no other scenario's random stream moves.
+            walls = self.random_maze.draw(self.field_width_m, self.field_height_m, rng)
+            problem = self.placement_problem(
+                xy, target, np.concatenate([w.capsules() for w in walls], axis=0)
+            )
+            if problem:
+                raise RuntimeError(f"the maze of {self.name!r} blocks a start: {problem}")
+            discs.extend(walls)
+        spec = self.random_obstacles
+        if spec is not None:
+            hx, hy = self.field_width_m / 2, self.field_height_m / 2
+            keep_clear = np.concatenate([xy, target[None]], axis=0)
+            clear_radius = np.array([self.robot_radius_m] * len(xy) + [self.target_radius_m])
+            static_capsules = np.concatenate(
+                [self.static_capsules(), self.mover_start_capsules()], axis=0
+            )
+            # Room for a robot or the ball between a disc and a mover's path, as
+            # Scenario._mover_problem keeps between the paths and the fixed obstacles.
+            swept = np.concatenate(
+                [m.swept_capsules() for m in self.moving_obstacles] or [np.zeros((0, 5))]
+            )
+            swept_clearance = max(spec.clearance_m, self.robot_radius_m, self.target_radius_m)
+            margin = RANDOM_OBSTACLE_EDGE_MARGIN_M
+            for _ in range(spec.count):
+                for _ in range(MAX_PLACEMENT_TRIES):
+                    r = rng.uniform(spec.radius_min_m, spec.radius_max_m)
+                    c = rng.uniform(
+                        [-hx + r + margin, -hy + r + margin], [hx - r - margin, hy - r - margin]
+                    )
+                    gaps = np.hypot(*(keep_clear - c).T) - clear_radius - r
+                    others = [
+                        np.hypot(*(c - np.asarray(d.center))) - d.radius_m - r
+                        for d in discs
+                        if isinstance(d, Disc)
+                    ]
+                    static = capsule_clearance(c, static_capsules, r)
+                    if (
+                        np.all(gaps >= spec.clearance_m)
+                        and all(g >= spec.clearance_m for g in others)
+                        and np.all(static >= spec.clearance_m)
+                        and np.all(capsule_clearance(c, swept, r) >= swept_clearance)
+                    ):
+                        discs.append(Disc(center=(float(c[0]), float(c[1])), radius_m=float(r)))
+                        break
+                else:
+                    raise ValueError(
+                        f"could not place Scenario.random_obstacles.count={spec.count} random "
+                        f"obstacles in {self.name!r} in {MAX_PLACEMENT_TRIES} tries each: "
+                        "lower the count, radius_max_m or clearance_m"
+                    )
+        return xy, theta, tuple(discs)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict; :meth:`from_dict` reads it back."""

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers import NMPFC
-from envs import EnvConfig
+from envs import EVALUATION_START_JITTER_M, EnvConfig
 from envs.cost import AVOIDANCE_FORMS, AvoidanceForm
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
@@ -41,7 +41,7 @@ class AblationArgs:
     """Also play the paper's cost without the detour."""
     episodes: int = 20
     seed: int = 1000
-    start_jitter_m: float = 0.3
+    start_jitter_m: float = EVALUATION_START_JITTER_M
     """Perturb robot starts by up to this distance (m)."""
     time_limit_s: float | None = None
     """Episode length (s); None keeps the scenario's."""

@@ -44,7 +44,7 @@ from baselines.registry import (
     policy_names,
 )
 from controllers import Controller
-from envs import EnvConfig, ObservationLayout, list_scenarios
+from envs import EVALUATION_START_JITTER_M, EnvConfig, ObservationLayout, list_scenarios
 from envs.files import check_output_dir, replace_atomically, write_text_atomic
 from envs.info_keys import CONTACT_KINDS
 from train.backends import BackendOptions
@@ -70,7 +70,7 @@ class BenchmarkArgs:
     """Episodes per policy and scenario; episode k is reset with seed ``seed + k``."""
     seed: int = HELD_OUT_SEED
     """First evaluation seed: keep it apart from every training seed (module docstring)."""
-    start_jitter_m: float | None = 0.3
+    start_jitter_m: float | None = EVALUATION_START_JITTER_M
     """Perturb robot starts by up to this distance at each reset (m); None keeps the scenario's."""
     time_limit_s: float | None = None
     """Episode length (s); None keeps each scenario's."""

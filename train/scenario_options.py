@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from envs import EnvConfig, Scenario
+from envs import EVALUATION_START_JITTER_M, EnvConfig, Scenario
 from train.evaluation import build_scenario
 
 
@@ -19,7 +19,7 @@ class ScenarioOptions:
     """A scenario JSON file; overrides ``scenario``."""
     n_robots: int | None = None
     """Team size, for scenarios that take one (team_of_n)."""
-    start_jitter_m: float | None = 0.3
+    start_jitter_m: float | None = EVALUATION_START_JITTER_M
     """Perturb robot starts by up to this distance at each reset (m), so that episodes differ;
     None keeps the scenario's."""
     time_limit_s: float | None = None

@@ -37,10 +37,9 @@ from controllers.protocol import Policy
 from controllers.search import SearchConfig, SearchMemory
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, CostParams
-from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 from envs.scenario import Scenario
-from envs.sensing import NoiseModel
 
 STATUS_OK = "ok"
 STATUS_SEARCH = "search"
@@ -51,7 +50,8 @@ STATUS_NONFINITE_SOLUTION = "nonfinite_solution"
 
 @dataclass(frozen=True, kw_only=True)
 class NMPFCConfig:
-    """Horizons, models and optimiser settings of the NMPFC."""
+    """Horizons, cost and optimiser settings of the NMPFC; the world it commands (model,
+    timing, radius, noise) is its :class:`envs.plant.Plant`."""
 
     cost: CostParams = field(default_factory=CostParams)
     """Weights and distances of eq. (1); the defaults are the paper's weights."""
@@ -61,16 +61,6 @@ class NMPFCConfig:
     """Np: last predicted step summed in the cost (steps of ``control_period_s``)."""
     control_horizon: int = 2
     """Nc: controls optimised; the last one is held up to ``Np`` (steps)."""
-    model: OmniModel = field(default_factory=OmniModel)
-    """Omni platform: saturation, lag and command bounds, as in the world."""
-    control_period_s: float = 0.04
-    """Time between two commands (s)."""
-    physics_substeps: int = 4
-    """Integration substeps per control period, as in the world."""
-    robot_radius_m: float = 0.25
-    """Robot radius, for clearances (m)."""
-    noise: NoiseModel = field(default_factory=NoiseModel)
-    """Camera noise model behind the covariance term."""
     information_balance: float = 1.0
     """kappa: weight of the information balance, relative to the C weight lambda_a
     (dimensionless; see :mod:`controllers.nmpfc.cost`; 0: the paper's C alone)."""
@@ -135,8 +125,6 @@ class NMPFCConfig:
     def __post_init__(self) -> None:
         for name, kind in (
             ("cost", CostParams),
-            ("model", OmniModel),
-            ("noise", NoiseModel),
             ("start_from_stop", bool),
             ("planner", PlannerConfig),
         ):
@@ -153,7 +141,6 @@ class NMPFCConfig:
             "prediction_start",
             "prediction_horizon",
             "control_horizon",
-            "physics_substeps",
             "rprop_iterations",
             "all_starts_iterations",
         ):
@@ -167,8 +154,6 @@ class NMPFCConfig:
                     f"({self.prediction_horizon}), got {getattr(self, name)!r}"
                 )
         for name in (
-            "control_period_s",
-            "robot_radius_m",
             "initial_step",
             "step_min",
             "step_max",
@@ -203,28 +188,12 @@ class NMPFCConfig:
             raise ValueError(f"NMPFCConfig.eta_plus must be > 1, got {self.eta_plus!r}")
         if not (isinstance(self.eta_minus, int | float) and 0 < self.eta_minus < 1):
             raise ValueError(f"NMPFCConfig.eta_minus must be in (0, 1), got {self.eta_minus!r}")
-        if not (np.all(self.model.lower <= 0.0) and np.all(self.model.upper >= 0.0)):
-            raise ValueError("NMPFCConfig.model bounds must contain the zero (stop) command")
         speed = self.direction_start_speed_mps
-        limit = float(
-            min(
-                -self.model.lower[0], self.model.upper[0], -self.model.lower[1], self.model.upper[1]
-            )
-        )
-        if not isinstance(speed, int | float) or not 0.0 <= speed <= limit:
+        if not isinstance(speed, int | float) or not np.isfinite(speed) or speed < 0.0:
             raise ValueError(
-                f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}], got {speed!r}"
+                "NMPFCConfig.direction_start_speed_mps must be a non-negative number, "
+                f"got {speed!r}"
             )
-
-    @property
-    def control_lower(self) -> NDArray[np.float64]:
-        """``(3,)`` lower command bounds ``[v, vn, w]`` (m/s, m/s, rad/s), from the model."""
-        return self.model.lower
-
-    @property
-    def control_upper(self) -> NDArray[np.float64]:
-        """``(3,)`` upper command bounds ``[v, vn, w]`` (m/s, m/s, rad/s), from the model."""
-        return self.model.upper
 
     @property
     def expert_cost(self) -> CostParams:
@@ -368,22 +337,40 @@ class NMPFC(Policy):
     """Nonlinear model predictive formation controller of the paper, for one robot's view.
 
     Args:
-        config: horizons, models and optimiser settings.
+        config: horizons, cost and optimiser settings.
+        plant: the robots as the world runs them (:class:`envs.plant.Plant`: model, timing,
+            radius, camera noise).
         layout: the observation layout of the environment the robot lives in.
+
+    Raises:
+        ValueError: a plant whose command bounds exclude the stop command, or direction starts
+            faster than the plant's model allows.
     """
 
-    def __init__(self, config: NMPFCConfig, layout: ObservationLayout) -> None:
+    def __init__(self, config: NMPFCConfig, plant: Plant, layout: ObservationLayout) -> None:
         super().__init__(layout.size)
+        if not isinstance(plant, Plant):
+            raise ValueError(f"NMPFC needs a Plant, got {type(plant).__name__}")
+        model = plant.model
+        if not (np.all(model.lower <= 0.0) and np.all(model.upper >= 0.0)):
+            raise ValueError("Plant.model bounds must contain the zero (stop) command")
+        limit = float(min(-model.lower[0], model.upper[0], -model.lower[1], model.upper[1]))
+        if config.direction_start_speed_mps > limit:
+            raise ValueError(
+                f"NMPFCConfig.direction_start_speed_mps must be in [0, {limit}] for the plant's "
+                f"model, got {config.direction_start_speed_mps!r}"
+            )
         self.config = config
+        self.plant = plant
         self.layout = layout
         self.predictor = Predictor(
             layout,
-            config.model,
-            control_period_s=config.control_period_s,
-            physics_substeps=config.physics_substeps,
+            model,
+            control_period_s=plant.control_period_s,
+            physics_substeps=plant.physics_substeps,
             prediction_horizon=config.prediction_horizon,
             control_horizon=config.control_horizon,
-            robot_radius_m=config.robot_radius_m,
+            robot_radius_m=plant.robot_radius_m,
             desired_distance_m=config.cost.desired_distance_m,
             distance_path=config.distance_path,
             detour_margin_m=config.detour_margin_m,
@@ -391,22 +378,22 @@ class NMPFC(Policy):
         )
         self.objective = Objective(
             params=config.expert_cost,
-            noise=config.noise,
-            robot_radius_m=config.robot_radius_m,
+            noise=plant.noise,
+            robot_radius_m=plant.robot_radius_m,
             prediction_start=config.prediction_start,
             field_resolution_m=config.planner.resolution_m,
             information_balance=config.information_balance,
         )
         self._settings = config.rprop
-        self._lower = np.tile(config.control_lower, config.control_horizon)
+        self._lower = np.tile(model.lower, config.control_horizon)
         speed = config.direction_start_speed_mps
         self._direction_moves = (
             [np.array(m) for m in ((speed, 0, 0), (-speed, 0, 0), (0, speed, 0), (0, -speed, 0))]
             if speed > 0
             else []
         )
-        self._upper = np.tile(config.control_upper, config.control_horizon)
-        self._stop_action = np.clip(config.model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
+        self._upper = np.tile(model.upper, config.control_horizon)
+        self._stop_action = np.clip(model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
         )
         self._memory: NMPFCState | None = None
@@ -418,7 +405,8 @@ class NMPFC(Policy):
 
     @classmethod
     def from_env(cls, env: EnvLike, **overrides: Any) -> NMPFC:
-        """An NMPFC consistent with ``env``: its cost, robot model, timing, radius and noise.
+        """An NMPFC for ``env``: its plant (:meth:`Plant.from_env`), its reward's cost and a
+        search lattice over its field.
 
         Args:
             env: the environment (reads ``env.layout``, ``env.config``, ``env.scenario``).
@@ -430,18 +418,13 @@ class NMPFC(Policy):
             raise ValueError(f"NMPFCConfig has no field(s) {unknown}; fields: {sorted(known)}")
         values: dict[str, Any] = {
             "cost": env.config.reward.cost,
-            "model": env.config.robot.model,
-            "control_period_s": env.config.control_period_s,
-            "physics_substeps": env.config.physics_substeps,
-            "robot_radius_m": env.scenario.robot_radius_m,
-            "noise": env.config.sensor.noise,
             "search": SearchConfig(
                 field_width_m=env.scenario.field_width_m,
                 field_height_m=env.scenario.field_height_m,
             ),
         }
         values.update(overrides)
-        return cls(NMPFCConfig(**values), env.layout)
+        return cls(NMPFCConfig(**values), Plant.from_env(env), env.layout)
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the memory of the state-less calls (the NMPFC is deterministic: ``seed`` is
@@ -454,7 +437,7 @@ class NMPFC(Policy):
         search = (
             None
             if self.config.search is None
-            else SearchMemory(self.config.search, size, self.config.robot_radius_m)
+            else SearchMemory(self.config.search, size, self.plant.robot_radius_m)
         )
         return NMPFCState(
             warm_starts=np.full((size, self.config.control_horizon, 3), np.nan),
@@ -623,7 +606,7 @@ class NMPFC(Policy):
             status[active[~good]] = STATUS_NONFINITE_SOLUTION
 
         stops = (status != STATUS_OK) & (status != STATUS_SEARCH)
-        planned = np.clip(self.config.model.command_to_action(controls[:, 0]), -1.0, 1.0)
+        planned = np.clip(self.plant.model.command_to_action(controls[:, 0]), -1.0, 1.0)
         actions = np.where(stops[:, None], self._stop_action, planned).astype(np.float32)
         nonfinite = int(
             np.sum(np.isin(status, (STATUS_NONFINITE_OBSERVATION, STATUS_NONFINITE_SOLUTION)))
@@ -675,7 +658,7 @@ class NMPFC(Policy):
             (track_age_s < self.config.track_settle_s)
             | (np.hypot(velocity[:, 0], velocity[:, 1]) < self.config.target_speed_gate_mps)
         )
-        next_age = np.where(known, track_age_s + self.config.control_period_s, 0.0)
+        next_age = np.where(known, track_age_s + self.plant.control_period_s, 0.0)
         time_constant = self.config.still_target_smoothing_s
         if time_constant <= 0.0:
             return batch, still, next_age, smoothed
@@ -683,7 +666,8 @@ class NMPFC(Policy):
         target = own + np.asarray(batch[:, self._target_position], dtype=np.float64)
         if smoothed is None:
             smoothed = np.full_like(target, np.nan)
-        alpha = self.config.control_period_s / (time_constant + self.config.control_period_s)
+        period = self.plant.control_period_s
+        alpha = period / (time_constant + period)
         restart = ~still[:, None] | ~np.isfinite(smoothed)
         smoothed = np.where(restart, target, smoothed + alpha * (target - smoothed))
         if not still.any():

@@ -19,13 +19,18 @@ import pytest
 from numpy.typing import NDArray
 
 from controllers import NMPFC, NMPFCConfig
+from envs.config import EnvConfig
 from envs.geometry import capsule_clearance
 from envs.kinematics import RolloutPlan
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 from envs.scenarios import get_scenario
 from envs.sensing import NoiseModel
 from tests import oracles
 from train.metrics import covariance_efficiency
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+"""The default world, stated: the controllers take no default of their own."""
 
 RADIUS_M = 0.25
 D_VAL_M = 1.0
@@ -51,10 +56,10 @@ def simulate(
 ) -> Run:
     """Run the scenario's robots under one NMPFC (a row each) for ``steps`` periods."""
     scenario = get_scenario(scenario_name)
-    controller = NMPFC(NMPFCConfig(**config), layout)  # type: ignore[arg-type]
-    model = controller.config.model
+    controller = NMPFC(NMPFCConfig(**config), PLANT, layout)  # type: ignore[arg-type]
+    model = controller.plant.model
     plan = RolloutPlan.build(
-        model, 1, 1, controller.config.control_period_s, controller.config.physics_substeps
+        model, 1, 1, controller.plant.control_period_s, controller.plant.physics_substeps
     )
     poses = np.array([[r.x, r.y, r.theta] for r in scenario.robots])
     n = len(poses)

@@ -16,12 +16,16 @@ from envs.config import EnvConfig
 from envs.cost import CostParams
 from envs.kinematics import OmniModel
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 from envs.scenarios import get_scenario
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+"""The default world, stated: the controllers take no default of their own."""
 
 
 @pytest.fixture
 def controller(layout: ObservationLayout) -> NMPFC:
-    return NMPFC(NMPFCConfig(), layout)
+    return NMPFC(NMPFCConfig(), PLANT, layout)
 
 
 @pytest.mark.parametrize(
@@ -30,11 +34,9 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("prediction_horizon", 0),
         ("control_horizon", 8),
         ("prediction_start", 8),
-        ("physics_substeps", 1.5),
         ("rprop_iterations", True),
         ("all_starts_iterations", 0),
-        ("control_period_s", -0.04),
-        ("robot_radius_m", float("nan")),
+        ("direction_start_speed_mps", -0.1),
         ("step_min", 0.0),
         ("initial_step", 2.0),
         ("eta_plus", 1.0),
@@ -49,19 +51,37 @@ def test_config_rejects_bad_values_naming_the_field(field, value):
         NMPFCConfig(**{field: value})
 
 
-def test_config_rejects_bounds_without_the_stop_command():
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("physics_substeps", 1.5),
+        ("control_period_s", -0.04),
+        ("robot_radius_m", float("nan")),
+        ("model", "omni"),
+        ("noise", None),
+    ],
+)
+def test_the_plant_rejects_bad_values_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"Plant.{field}"):
+        dataclasses.replace(PLANT, **{field: value})
+
+
+def test_the_controller_rejects_a_plant_without_the_stop_command(layout):
     model = OmniModel(control_lower=(0.1, -1.0, -1.0), control_upper=(1.0, 1.0, 1.0))
-    with pytest.raises(ValueError, match="model"):
-        NMPFCConfig(model=model)
+    with pytest.raises(ValueError, match="Plant.model bounds must contain the zero"):
+        NMPFC(NMPFCConfig(), dataclasses.replace(PLANT, model=model), layout)
+    slow = OmniModel(control_lower=(-0.5, -0.5, -1.0), control_upper=(0.5, 0.5, 1.0))
+    with pytest.raises(ValueError, match="direction_start_speed_mps must be in \\[0, 0.5\\]"):
+        NMPFC(NMPFCConfig(), dataclasses.replace(PLANT, model=slow), layout)
+    with pytest.raises(ValueError, match="NMPFC needs a Plant"):
+        NMPFC(NMPFCConfig(), layout, layout)  # type: ignore[arg-type]
 
 
-def test_config_defaults_follow_the_paper_and_the_model():
+def test_config_defaults_follow_the_paper():
     config = NMPFCConfig()
     assert (config.prediction_start, config.prediction_horizon, config.control_horizon) == (1, 7, 2)
     assert (config.eta_plus, config.eta_minus) == (1.2, 0.5)
     np.testing.assert_array_equal(config.cost.weights, [505, 918, 297, 510, 500, 500, 5])
-    np.testing.assert_array_equal(config.control_lower, config.model.lower)
-    np.testing.assert_array_equal(config.control_upper, config.model.upper)
 
 
 def _fake_env(layout: ObservationLayout, config: EnvConfig) -> SimpleNamespace:
@@ -73,15 +93,20 @@ def test_from_env_reads_the_env_and_takes_overrides(layout):
     env_config = EnvConfig(control_period_s=0.05, physics_substeps=5)
     controller = NMPFC.from_env(_fake_env(layout, env_config), rprop_iterations=4)
     assert controller.layout is layout
-    assert controller.config.control_period_s == 0.05
-    assert controller.config.physics_substeps == 5
-    assert controller.config.robot_radius_m == 0.2
+    assert controller.plant == Plant(
+        model=env_config.robot.model,
+        control_period_s=0.05,
+        physics_substeps=5,
+        robot_radius_m=0.2,
+        noise=env_config.sensor.noise,
+    )
     assert controller.config.cost is env_config.reward.cost
-    assert controller.config.model is env_config.robot.model
-    assert controller.config.noise is env_config.sensor.noise
     assert controller.config.rprop_iterations == 4
     with pytest.raises(ValueError, match="horizon_steps"):
         NMPFC.from_env(_fake_env(layout, env_config), horizon_steps=3)
+    # The plant is the env's, not a setting of the controller.
+    with pytest.raises(ValueError, match="robot_radius_m"):
+        NMPFC.from_env(_fake_env(layout, env_config), robot_radius_m=0.3)
 
 
 def test_satisfies_the_controller_protocol(controller):
@@ -93,8 +118,8 @@ def test_solve_improves_on_its_starts_and_stays_in_bounds(controller, random_obs
         result = controller.solve(observation)
         assert result.status == "ok" and result.iterations == controller.config.rprop_iterations
         assert result.controls.shape == (2, 3)
-        assert np.all(result.controls >= controller.config.control_lower)
-        assert np.all(result.controls <= controller.config.control_upper)
+        assert np.all(result.controls >= controller.plant.model.lower)
+        assert np.all(result.controls <= controller.plant.model.upper)
         held = np.tile(controller.predictor.decode(observation[None]).previous_command, (2, 1))
         assert result.cost <= controller.cost(observation, np.zeros((2, 3)))
         assert result.cost <= controller.cost(observation, held)
@@ -102,7 +127,7 @@ def test_solve_improves_on_its_starts_and_stays_in_bounds(controller, random_obs
             controller.cost(observation, result.controls), rel=1e-12
         )
         np.testing.assert_allclose(
-            result.action, controller.config.model.command_to_action(result.controls[0]), atol=1e-6
+            result.action, controller.plant.model.command_to_action(result.controls[0]), atol=1e-6
         )
 
 
@@ -121,7 +146,7 @@ def test_warm_start_from_a_solution_never_loses(controller, random_observations)
 def test_predict_warm_starts_from_the_shifted_solution(layout, make_observation):
     first = make_observation(target=(2.0, 1.0), velocity=(0.2, 0.0, 0.0))
     second = make_observation(position=(0.01, 0.0), target=(2.0, 1.0), velocity=(0.3, 0.0, 0.1))
-    policy, reference = NMPFC(NMPFCConfig(), layout), NMPFC(NMPFCConfig(), layout)
+    policy, reference = NMPFC(NMPFCConfig(), PLANT, layout), NMPFC(NMPFCConfig(), PLANT, layout)
     policy.predict(first)
     action, state = policy.predict(second)
     expected = reference.solve(second, warm_start=shift_controls(reference.solve(first).controls))
@@ -140,7 +165,7 @@ def test_a_threaded_state_gives_the_actions_of_the_controllers_own_memory(
     layout, random_observations
 ):
     observations = random_observations(6, seed=4).reshape(3, 2, -1)
-    remembering, threaded = NMPFC(NMPFCConfig(), layout), NMPFC(NMPFCConfig(), layout)
+    remembering, threaded = NMPFC(NMPFCConfig(), PLANT, layout), NMPFC(NMPFCConfig(), PLANT, layout)
     state = threaded.initial_state(2)
     for step in observations:
         before = state.warm_starts.copy()
@@ -156,9 +181,9 @@ def test_a_threaded_state_gives_the_actions_of_the_controllers_own_memory(
 
 def test_streams_of_one_state_are_independent_rows(layout, random_observations):
     observations = random_observations(6, seed=5).reshape(3, 2, -1)
-    together = NMPFC(NMPFCConfig(), layout)
+    together = NMPFC(NMPFCConfig(), PLANT, layout)
     state = together.initial_state(3)
-    alone = [NMPFC(NMPFCConfig(), layout) for _ in range(2)]
+    alone = [NMPFC(NMPFCConfig(), PLANT, layout) for _ in range(2)]
     for step in observations:
         # Streams 2 and 0, in that order, of a state holding three.
         rows = np.array([2, 0])
@@ -171,7 +196,7 @@ def test_streams_of_one_state_are_independent_rows(layout, random_observations):
 
 def test_a_state_of_another_size_is_refused_by_name(layout, random_observations):
     observations = random_observations(3, seed=6)
-    policy = NMPFC(NMPFCConfig(), layout)
+    policy = NMPFC(NMPFCConfig(), PLANT, layout)
     with pytest.raises(ValueError, match="state holds 2 rows but the observations hold 3"):
         policy.predict(observations, policy.initial_state(2))
     with pytest.raises(ValueError, match="state must be an NMPFCState"):
@@ -188,7 +213,7 @@ def test_same_observations_give_bit_identical_actions(layout, random_observation
     observations = random_observations(5, seed=2)
     runs = []
     for _ in range(2):
-        policy = NMPFC(NMPFCConfig(), layout)
+        policy = NMPFC(NMPFCConfig(), PLANT, layout)
         runs.append(np.stack([policy.predict(o)[0] for o in observations]))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert runs[0].dtype == np.float32 and runs[0].shape == (5, 3)
@@ -247,14 +272,14 @@ def test_non_finite_cost_falls_back_to_the_stop(controller, make_observation, mo
 
 def test_tuned_cost_params_pass_through(layout, make_observation):
     observation = make_observation(target=(2.0, 0.0))
-    default = NMPFC(NMPFCConfig(), layout).cost(observation, np.zeros((2, 3)))
-    doubled = NMPFC(NMPFCConfig(cost=CostParams(weight_distance=2 * 918.0)), layout)
+    default = NMPFC(NMPFCConfig(), PLANT, layout).cost(observation, np.zeros((2, 3)))
+    doubled = NMPFC(NMPFCConfig(cost=CostParams(weight_distance=2 * 918.0)), PLANT, layout)
     # Distance gap 1 m at each of the 7 steps, weight 918 per metre.
     assert doubled.cost(observation, np.zeros((2, 3))) == pytest.approx(default + 7 * 918.0)
 
 
 def test_a_slow_target_is_taken_as_still(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(), layout)
+    controller = NMPFC(NMPFCConfig(), PLANT, layout)
     controls = np.array([[0.5, 0.2, 0.1], [0.5, 0.2, 0.1]])
     still = controller.cost(make_observation(target=(2.0, 0.5)), controls)
     slow = controller.cost(
@@ -271,9 +296,9 @@ def test_a_new_track_is_taken_as_still_until_it_settles(layout, make_observation
     # At rest in a perpendicular pair, unless the target moves.
     moving = make_observation(target=(1.0, 0.0), target_velocity=(0.6, 0.0), mates=[(1.0, -1.0)])
     still = make_observation(target=(1.0, 0.0), mates=[(1.0, -1.0)])
-    controller = NMPFC(NMPFCConfig(), layout)
-    reference = NMPFC(NMPFCConfig(), layout)
-    steps = round(controller.config.track_settle_s / controller.config.control_period_s)
+    controller = NMPFC(NMPFCConfig(), PLANT, layout)
+    reference = NMPFC(NMPFCConfig(), PLANT, layout)
+    steps = round(controller.config.track_settle_s / controller.plant.control_period_s)
     for _ in range(steps):
         action, _ = controller.predict(moving)
         expected, _ = reference.predict(still)
@@ -288,14 +313,15 @@ def test_the_estimate_of_a_still_target_is_smoothed(layout, make_observation):
     def seen_at(x):
         return make_observation(target=(x, 0.0), mates=[(1.0, -1.0)])
 
-    smoothed = NMPFC(NMPFCConfig(), layout)
-    raw = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), layout)
-    fresh = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), layout)
+    smoothed = NMPFC(NMPFCConfig(), PLANT, layout)
+    raw = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), PLANT, layout)
+    fresh = NMPFC(NMPFCConfig(still_target_smoothing_s=0.0), PLANT, layout)
     for controller in (smoothed, raw, fresh):
         for _ in range(50):
             controller.predict(seen_at(1.0))
     config = smoothed.config
-    alpha = config.control_period_s / (config.still_target_smoothing_s + config.control_period_s)
+    period = PLANT.control_period_s
+    alpha = period / (config.still_target_smoothing_s + period)
     answer, _ = smoothed.predict(seen_at(1.05))
     np.testing.assert_allclose(answer, fresh.predict(seen_at(1.0 + 0.05 * alpha))[0], atol=1e-6)
     assert not np.allclose(raw.predict(seen_at(1.05))[0], answer, atol=1e-3)

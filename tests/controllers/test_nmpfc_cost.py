@@ -12,8 +12,14 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from envs.config import EnvConfig
 from envs.cost import CostParams
 from envs.layout import ObservationLayout
+from envs.plant import Plant
+from envs.scenarios import get_scenario
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+"""The default world, stated: the controllers take no default of their own."""
 
 NP = 7
 STOP = np.zeros((2, 3))
@@ -31,7 +37,7 @@ def _terms(controller: NMPFC, observation: np.ndarray, controls: np.ndarray = ST
 
 @pytest.fixture
 def controller(layout: ObservationLayout) -> NMPFC:
-    return NMPFC(NMPFCConfig(), layout)
+    return NMPFC(NMPFCConfig(), PLANT, layout)
 
 
 def test_distance_term_is_the_absolute_gap_to_d_val(controller, make_observation):
@@ -151,7 +157,7 @@ def test_total_cost_is_the_weighted_sum(controller, make_observation):
 
 
 def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(), layout)
+    controller = NMPFC(NMPFCConfig(), PLANT, layout)
     # Clearance 0.4 - 0.05 - 0.25 = 0.1 m, inside the 0.2 m obstacle protection zone.
     observation = make_observation(target=(2.0, 0.0), capsules=[(-0.4, -1.0, -0.4, 1.0, 0.05)])
     terms = _terms(controller, observation)
@@ -159,24 +165,24 @@ def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_ob
     covariance = (terms["C"] + controller.config.information_balance * terms["I"]) / NP
     expected = NP * (0.1 * (505 * covariance + 918 * 1.0) + 5000 * (1 - 0.1 / 0.5))
     assert controller.cost(observation, STOP) == pytest.approx(expected)
-    without = NMPFC(NMPFCConfig(cost=CostParams(protection_zones=False)), layout)
+    without = NMPFC(NMPFCConfig(cost=CostParams(protection_zones=False)), PLANT, layout)
     nominal = NP * (505 * covariance + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
     assert without.cost(observation, STOP) == pytest.approx(nominal)
 
 
 def test_prediction_start_drops_the_first_steps(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(prediction_start=3), layout)
+    controller = NMPFC(NMPFCConfig(prediction_start=3), PLANT, layout)
     terms = _terms(controller, make_observation(target=(2.5, 0.0)))
     assert terms["D"] == pytest.approx((NP - 2) * 1.5)
 
 
 def test_far_obstacles_are_pruned_without_changing_the_cost(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(), layout)
+    controller = NMPFC(NMPFCConfig(), PLANT, layout)
     walls = [(-0.6, -1.0, -0.6, 1.0, 0.05), (3.5, -1.0, 3.5, 1.0, 0.05)]
     with_far = make_observation(target=(2.0, 0.5), capsules=walls, velocity=(0.5, 0.2, 0.3))
     rng = np.random.default_rng(0)
     candidates = rng.uniform(
-        controller.config.control_lower, controller.config.control_upper, size=(16, 2, 3)
+        controller.plant.model.lower, controller.plant.model.upper, size=(16, 2, 3)
     )
     scene = controller.predictor.decode(with_far[None])
     clearance = controller.predictor.obstacle_clearance_now(scene)

@@ -8,14 +8,20 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from envs.config import EnvConfig
 from envs.kinematics import OmniModel, RolloutPlan
 from envs.layout import ObservationLayout
+from envs.plant import Plant
+from envs.scenarios import get_scenario
 from tests import oracles
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+"""The default world, stated: the controllers take no default of their own."""
 
 
 @pytest.fixture
 def controller(layout: ObservationLayout) -> NMPFC:
-    return NMPFC(NMPFCConfig(), layout)
+    return NMPFC(NMPFCConfig(), PLANT, layout)
 
 
 def test_predicted_poses_match_the_world_frame_rollout(controller, make_observation):
@@ -89,7 +95,7 @@ def test_detour_rounds_the_nearer_end_of_a_blocking_wall(layout, make_observatio
     observation = make_observation(
         position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )
-    controller = NMPFC(NMPFCConfig(distance_path="detour"), layout)
+    controller = NMPFC(NMPFCConfig(distance_path="detour"), PLANT, layout)
     scene = controller.predictor.decode(observation[None])
     assert scene.blocked[0]
     # 0.05 wall radius + 0.25 robot radius + 0.3 margin past the end at y = -0.55.
@@ -100,7 +106,7 @@ def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(layout, mak
     clear = make_observation(position=(2.2, -2.0), target=(0.0, -0.2), capsules=[WALL])
     # The ring at D_val = 1 m is reached before the wall would be: nothing to round.
     inside = make_observation(position=(0.5, -0.2), target=(0.0, -0.2), capsules=[WALL])
-    controller = NMPFC(NMPFCConfig(distance_path="detour"), layout)
+    controller = NMPFC(NMPFCConfig(distance_path="detour"), PLANT, layout)
     scene = controller.predictor.decode(np.stack([clear, inside]))
     assert not scene.blocked.any()
 
@@ -110,9 +116,9 @@ def test_detour_lengthens_the_distance_term(layout, make_observation):
         position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )
     stop = np.zeros((1, 1, 2, 3))
-    straight = NMPFC(NMPFCConfig(distance_path="straight"), layout)
-    routed = NMPFC(NMPFCConfig(distance_path="detour"), layout)
-    geodesic = NMPFC(NMPFCConfig(), layout)
+    straight = NMPFC(NMPFCConfig(distance_path="straight"), PLANT, layout)
+    routed = NMPFC(NMPFCConfig(distance_path="detour"), PLANT, layout)
+    geodesic = NMPFC(NMPFCConfig(), PLANT, layout)
     terms = {}
     for name, controller in (("straight", straight), ("routed", routed), ("geodesic", geodesic)):
         scene = controller.predictor.decode(observation[None])
@@ -134,7 +140,7 @@ def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, 
     controls = np.random.default_rng(0).uniform(-1.0, 1.0, (1, 16, 2, 3))
     terms = {}
     for path in ("straight", "geodesic"):
-        controller = NMPFC(NMPFCConfig(distance_path=path), layout)
+        controller = NMPFC(NMPFCConfig(distance_path=path), PLANT, layout)
         scene = controller.predictor.decode(observation[None])
         poses = controller.predictor.robot_poses(scene, controls)
         terms[path] = controller.objective.stage_terms(scene, poses)["D"]

@@ -8,12 +8,18 @@ import numpy as np
 import pytest
 
 from controllers import Controller, PotentialField, PotentialFieldConfig
+from envs.config import EnvConfig
 from envs.layout import ObservationLayout
+from envs.plant import Plant
+from envs.scenarios import get_scenario
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+"""The default world, stated: the controllers take no default of their own."""
 
 
 @pytest.fixture
 def field(layout: ObservationLayout) -> PotentialField:
-    return PotentialField(PotentialFieldConfig(), layout)
+    return PotentialField(PotentialFieldConfig(), PLANT, layout)
 
 
 def _command(field: PotentialField, observation: np.ndarray) -> np.ndarray:

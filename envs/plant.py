@@ -1,0 +1,65 @@
+"""The plant: what a controller must know of the world it commands, built once from the env's
+configuration.
+
+:class:`EnvConfig` and :class:`Scenario` own the control period, the physics substeps, the robot
+model, the camera noise and the robot radius; a controller takes them from a :class:`Plant`
+(:meth:`Plant.of`, :meth:`Plant.from_env`) next to its own settings, as do-mpc's one model feeds
+both its controller and its simulator. No controller declares a default for any of them, so a
+controller cannot silently assume another world than the one it runs in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from envs.config import EnvConfig
+from envs.kinematics import OmniModel
+from envs.scenario import Scenario
+from envs.sensing import NoiseModel
+from envs.validation import is_real_number
+
+
+@dataclass(frozen=True, kw_only=True)
+class Plant:
+    """The robots as the world runs them."""
+
+    model: OmniModel
+    """The omni platform: saturation, lag and command bounds (``EnvConfig.robot.model``)."""
+    control_period_s: float
+    """Time between two commands (s; ``EnvConfig.control_period_s``)."""
+    physics_substeps: int
+    """Integration substeps per control period (``EnvConfig.physics_substeps``)."""
+    robot_radius_m: float
+    """Robot radius (m; ``Scenario.robot_radius_m``)."""
+    noise: NoiseModel
+    """The camera's noise model (``EnvConfig.sensor.noise``)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.model, OmniModel):
+            raise ValueError(f"Plant.model must be an OmniModel, got {type(self.model).__name__}")
+        if not isinstance(self.noise, NoiseModel):
+            raise ValueError(f"Plant.noise must be a NoiseModel, got {type(self.noise).__name__}")
+        substeps = self.physics_substeps
+        if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
+            raise ValueError(f"Plant.physics_substeps must be an integer >= 1, got {substeps!r}")
+        for name in ("control_period_s", "robot_radius_m"):
+            value = getattr(self, name)
+            if not is_real_number(value) or value <= 0:
+                raise ValueError(f"Plant.{name} must be a positive number, got {value!r}")
+
+    @classmethod
+    def of(cls, config: EnvConfig, scenario: Scenario) -> Plant:
+        """The plant of an environment built with ``config`` on ``scenario``."""
+        return cls(
+            model=config.robot.model,
+            control_period_s=config.control_period_s,
+            physics_substeps=config.physics_substeps,
+            robot_radius_m=scenario.robot_radius_m,
+            noise=config.sensor.noise,
+        )
+
+    @classmethod
+    def from_env(cls, env: Any) -> Plant:
+        """The plant of ``env`` (reads ``env.config`` and ``env.scenario``)."""
+        return cls.of(env.config, env.scenario)
