@@ -12,7 +12,14 @@ from controllers.nmpfc import (
 )
 from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from controllers.potential_field import PotentialField, PotentialFieldConfig
-from controllers.protocol import Controller, Policy, RandomPolicy, ZeroPolicy, run_per_agent
+from controllers.protocol import (
+    Controller,
+    Policy,
+    PredictCall,
+    RandomPolicy,
+    ZeroPolicy,
+    run_per_agent,
+)
 from controllers.search import SearchConfig
 
 __all__ = [
@@ -25,6 +32,7 @@ __all__ = [
     "NMPFCStats",
     "PlannerConfig",
     "Policy",
+    "PredictCall",
     "PotentialField",
     "PotentialFieldConfig",
     "RandomPolicy",

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import PlannerConfig, build_fields
-from controllers.protocol import ACTION_SIZE, Policy
+from controllers.protocol import ACTION_SIZE, Policy, PredictCall, Prediction
 from envs.cost import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
 from envs.layout import ObservationLayout
@@ -124,15 +124,9 @@ class PotentialField(Policy):
         values.update(overrides)
         return cls(PotentialFieldConfig(**values), Plant.from_env(env), env.layout)
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float64], None]:
+    def _predict_batch(self, call: PredictCall) -> Prediction:
         """Memoryless and deterministic: the action of :meth:`commands`."""
-        commands = self.commands(np.asarray(observations, dtype=np.float64))
+        commands = self.commands(np.asarray(call.observations, dtype=np.float64))
         return self.plant.model.command_to_action(commands), None
 
     def commands(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -11,7 +11,7 @@ observation ``(size,)`` or a batch ``(B, size)``; the action is the normalised a
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +56,23 @@ def run_per_agent(
         agent: controllers[agent].predict(obs, deterministic=True)[0]
         for agent, obs in observations.items()
     }
+
+
+class PredictCall(NamedTuple):
+    """What :meth:`Policy.predict` hands a policy's ``_predict_batch``, checked."""
+
+    observations: NDArray[np.floating]
+    """``(B, size)`` the rows to act on."""
+    state: Any
+    """The state the caller passed (``None``: the policy's default)."""
+    episode_start: NDArray[np.bool_] | None
+    """``(B,)`` rows that start a new episode, if given."""
+    deterministic: bool
+    """The mode of the action distribution instead of a draw."""
+
+
+Prediction = tuple[NDArray[np.floating], Any]
+"""Actions ``(B, 3)`` (clipped by :meth:`Policy.predict`) and the next state."""
 
 
 class Policy(ABC):
@@ -114,32 +131,20 @@ class Policy(ABC):
                     f"episode_start must hold one flag per row ({batch.shape[0]}), "
                     f"got shape {np.shape(episode_start)}"
                 )
-        actions, state = self._predict_batch(batch, state, starts, deterministic)
+        actions, state = self._predict_batch(PredictCall(batch, state, starts, deterministic))
         actions = np.clip(actions, -1.0, 1.0).astype(np.float32, copy=False)
         return (actions[0] if single else actions), state
 
     @abstractmethod
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.floating], Any]:
+    def _predict_batch(self, call: PredictCall) -> Prediction:
         """Actions ``(B, 3)`` (clipped by :meth:`predict`) and the next state for ``(B, size)``."""
 
 
 class ZeroPolicy(Policy):
     """Always the zero normalised action: the stop command when the bounds are symmetric."""
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], None]:
-        return np.zeros((observations.shape[0], ACTION_SIZE), dtype=np.float32), None
+    def _predict_batch(self, call: PredictCall) -> Prediction:
+        return np.zeros((len(call.observations), ACTION_SIZE), dtype=np.float32), None
 
 
 class RandomPolicy(Policy):
@@ -159,12 +164,6 @@ class RandomPolicy(Policy):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], None]:
-        shape = (observations.shape[0], ACTION_SIZE)
+    def _predict_batch(self, call: PredictCall) -> Prediction:
+        shape = (len(call.observations), ACTION_SIZE)
         return self._rng.uniform(-1.0, 1.0, size=shape).astype(np.float32), None

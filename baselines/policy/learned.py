@@ -7,13 +7,12 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
-from numpy.typing import NDArray
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from baselines.inference import MeanNetwork
 from baselines.policy.architecture import SCALED_OBSERVATION_CLIP, PolicyArchitecture
 from baselines.policy.checkpoint import read_checkpoint, write_checkpoint
-from controllers.protocol import Policy
+from controllers.protocol import Policy, PredictCall, Prediction
 from envs.layout import ObservationLayout
 
 
@@ -64,17 +63,11 @@ class LearnedPolicy(Policy):
         if seed is not None:
             self._generator = torch.Generator().manual_seed(int(seed))
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], None]:
+    def _predict_batch(self, call: PredictCall) -> Prediction:
         """Not recurrent: ``state`` and ``episode_start`` are unused. A non-finite observation
         raises ``ValueError`` naming its row."""
-        batch = np.ascontiguousarray(observations, dtype=np.float32)
-        if deterministic:
+        batch = np.ascontiguousarray(call.observations, dtype=np.float32)
+        if call.deterministic:
             return self._mean(batch), None
         mean = torch.as_tensor(self._mean(batch, clip_actions=False))
         std = torch.exp(self.policy.log_std.detach()).expand_as(mean)

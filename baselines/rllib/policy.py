@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from controllers.protocol import ACTION_SIZE, Policy
+from controllers.protocol import ACTION_SIZE, Policy, PredictCall, Prediction
 from envs import ObservationLayout
 
 _INSTALL_HINT = "pip install -e '.[ray]' (or make setup-ray)"
@@ -97,20 +97,14 @@ class RLlibPolicy(Policy):
         mean, log_std = inputs.chunk(2, dim=-1)
         return mean, log_std.exp()
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], None]:
+    def _predict_batch(self, call: PredictCall) -> Prediction:
         """Not recurrent: ``state`` and ``episode_start`` are unused. A non-finite observation
         raises ``ValueError`` naming its row."""
-        batch = np.asarray(observations, dtype=np.float32)
+        batch = np.asarray(call.observations, dtype=np.float32)
         bad = np.flatnonzero(~np.isfinite(batch).all(axis=1))
         if bad.size:
             raise ValueError(f"observation row {int(bad[0])} holds NaN or inf")
         mean, std = self._gaussian(batch)
-        if deterministic:
+        if call.deterministic:
             return mean.numpy(), None
         return (mean + std * torch.randn(mean.shape, generator=self._generator)).numpy(), None

@@ -33,7 +33,7 @@ from controllers.nmpfc.cost import Objective
 from controllers.nmpfc.model import DISTANCE_PATHS, Predictor, Scene
 from controllers.nmpfc.solver import BatchObjective, RpropSettings, irprop_minus, shift_controls
 from controllers.planning import PlannerConfig
-from controllers.protocol import Policy
+from controllers.protocol import Policy, PredictCall, Prediction
 from controllers.search import SearchConfig, SearchMemory
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, CostParams
@@ -471,14 +471,8 @@ class NMPFC(Policy):
         """
         return super().predict(observation, state, episode_start, deterministic)
 
-    def _predict_batch(
-        self,
-        observations: NDArray[np.floating],
-        state: Any,
-        episode_start: NDArray[np.bool_] | None,
-        deterministic: bool,
-    ) -> tuple[NDArray[np.float32], NMPFCState]:
-        del deterministic
+    def _predict_batch(self, call: PredictCall) -> Prediction:
+        observations, state, episode_start = call.observations, call.state, call.episode_start
         size = observations.shape[0]
         own = state is None
         if own:

@@ -54,11 +54,11 @@ def test_run_per_agent_gives_each_live_agent_its_own_action():
 class _Doubling(Policy):
     """Twice the first three entries, with a counter as its recurrent state."""
 
-    def _predict_batch(self, observations, state, episode_start, deterministic):
-        calls = (0 if state is None else state) + 1
-        if episode_start is not None:
-            calls = np.where(episode_start, 1, calls)
-        return 2.0 * observations[:, :3], calls
+    def _predict_batch(self, call):
+        calls = (0 if call.state is None else call.state) + 1
+        if call.episode_start is not None:
+            calls = np.where(call.episode_start, 1, calls)
+        return 2.0 * call.observations[:, :3], calls
 
 
 def test_the_base_dispatches_clips_and_threads_the_state():
