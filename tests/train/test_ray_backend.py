@@ -169,7 +169,7 @@ class _Dying:
         if self.episode == self.seed and self.steps == 5 and not self.marker.exists():
             self.marker.write_text(str(os.getpid()))
             os._exit(1)
-        return self.inner.predict(observation, deterministic)
+        return self.inner.predict(observation, deterministic=deterministic)
 
 
 def test_an_episode_whose_worker_dies_is_run_again_and_counted_once(tmp_path):

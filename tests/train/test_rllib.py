@@ -79,7 +79,9 @@ def test_a_tiny_run_trains_and_writes_a_checkpoint(shared):
     assert len(returns) == 2 and all(r is not None and np.isfinite(r) for r in returns)
     metadata = json.loads((out / RLLIB_METADATA_FILE).read_text())
     assert metadata["scenario"] == "paper_wall" and metadata["policies"] == "shared"
-    assert metadata["layout"] == {"max_team_size": 8, "max_obstacles": 8, "size": 140}
+    layout = target_tracking_v1.parallel_env(scenario=SCENARIO).layout
+    assert metadata["layout"] == layout.describe()
+    assert metadata["layout"]["version"] == 1 and metadata["layout"]["size"] == 140
     assert metadata["agent_to_module"] == {"robot_0": "shared", "robot_1": "shared"}
     assert metadata["episode_return_mean"] == returns and metadata["iterations"] == 2
 
