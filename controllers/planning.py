@@ -533,6 +533,16 @@ _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _STEP_LENGTHS = np.ones(4)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _to_box(ix: int, iy: int, box: tuple[int, int, int, int], h: float) -> float:
+    """Straight distance from node ``(ix, iy)`` to the node box ``(x0, x1, y0, y1)`` (m)."""
+    dx = max(box[0] - ix, 0, ix - box[1])
+    dy = max(box[2] - iy, 0, iy - box[3])
+    if dx == 0 and dy == 0:
+        return 0.0
+    return h * math.sqrt(dx * dx + dy * dy)
+
+
 @njit(cache=True, error_model="numpy")
 def _dijkstra(
     values: NDArray[np.float64],
@@ -550,7 +560,12 @@ def _dijkstra(
 ) -> None:  # pragma: no cover - compiled
     """Dijkstra from the known nodes into the ``allowed`` ones; a move costs its length times
     the mean cost factor of its two ends. It stops once every allowed node of ``box``
-    ``(x0, x1, y0, y1)`` is settled: nothing beyond the robot's reach is looked up."""
+    ``(x0, x1, y0, y1)`` is settled: nothing beyond the robot's reach is looked up.
+
+    Nodes are taken in the order of their value plus their straight distance to ``box`` (A*
+    towards the box): that distance never exceeds the cost of a path to the box, so every
+    node settled has its Dijkstra value, and the goal's far side, which cannot lead to the
+    box any shorter, is left unexplored. A box over the whole grid is plain Dijkstra."""
     x0, x1, y0, y1 = box
     remaining = 0
     for iy in range(y0, y1 + 1):
@@ -571,15 +586,17 @@ def _dijkstra(
                     edge = True
                     break
             if edge:
-                size = _heap_push(keys, items, size, values[iy, ix], iy * nx + ix)
+                key = values[iy, ix] + _to_box(ix, iy, box, h)
+                size = _heap_push(keys, items, size, key, iy * nx + ix)
     for e in range(size):
         state[items[e] // nx, items[e] % nx] = _TRIAL
     while size > 0 and remaining > 0:
         size = _heap_pop(keys, items, size)
         key, item = keys[size], items[size]
         iy, ix = item // nx, item % nx
-        if state[iy, ix] == _KNOWN or key > values[iy, ix]:
+        if state[iy, ix] == _KNOWN or key > values[iy, ix] + _to_box(ix, iy, box, h):
             continue
+        value = values[iy, ix]
         if allowed[iy, ix] and x0 <= ix <= x1 and y0 <= iy <= y1:
             remaining -= 1
         state[iy, ix] = _KNOWN
@@ -589,7 +606,7 @@ def _dijkstra(
                 continue
             if not allowed[jy, jx]:
                 continue
-            update = key + h * lengths[m] * 0.5 * (cost[iy, ix] + cost[jy, jx])
+            update = value + h * lengths[m] * 0.5 * (cost[iy, ix] + cost[jy, jx])
             if update < values[jy, jx]:
                 values[jy, jx] = update
                 state[jy, jx] = _TRIAL
@@ -598,13 +615,15 @@ def _dijkstra(
                     kept = 0
                     for e in range(size):
                         ey, ex = items[e] // nx, items[e] % nx
-                        if state[ey, ex] != _KNOWN and keys[e] <= values[ey, ex]:
+                        fresh = values[ey, ex] + _to_box(ex, ey, box, h)
+                        if state[ey, ex] != _KNOWN and keys[e] <= fresh:
                             keys[kept], items[kept] = keys[e], items[e]
                             kept += 1
                     size = 0
                     for e in range(kept):
                         size = _heap_push(keys, items, size, keys[e], items[e])
-                size = _heap_push(keys, items, size, update, jy * nx + jx)
+                key_j = update + _to_box(jx, jy, box, h)
+                size = _heap_push(keys, items, size, key_j, jy * nx + jx)
 
 
 @njit(cache=True, error_model="numpy")

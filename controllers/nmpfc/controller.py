@@ -69,10 +69,16 @@ class NMPFCConfig:
     reward's). -0.7071 trails the target at +-45 degrees from its heading, where two robots'
     lines of sight are perpendicular; the reward's 0 puts them abeam on either side of the
     track, on one line of sight."""
-    rprop_iterations: int = 10
-    """iRprop- iterations per solve (each one batched cost call)."""
-    initial_step: float = 0.5
-    """First iRprop- step, as a fraction of each control's half range."""
+    rprop_iterations: int = 20
+    """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
+    terms iRprop- halves a step only every second iteration (a sign change zeroes the
+    gradient), so the budget sets how finely an equilibrium is resolved."""
+    initial_step: float = 0.1
+    """First iRprop- step of the stop and direction starts, as a fraction of each control's
+    half range."""
+    warm_initial_step: float = 0.03
+    """First iRprop- step from the warm start (the previous plan shifted, or the last command
+    held), fraction of each control's half range."""
     step_min: float = 1e-3
     """Smallest iRprop- step, fraction of the half range."""
     step_max: float = 1.0
@@ -91,11 +97,8 @@ class NMPFCConfig:
     horizon (m/s; 0 disables them). The four are screened by their cost and the best one joins
     the warm start and the stop as an iRprop- start. From the warm start alone iRprop- can stay
     in a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
-    20-30 degrees short of the best spread. Measured with 0.3 m start jitter (README, results):
-    paper_wall success 99.5% with them against 77.5% without (200 episodes), open_field 90%
-    against 60%, team_of_n N=3 60% against 0%, moving_target 15% against 25%, N=4 0% against
-    20% (20 episodes each); no contact either way."""
-    all_starts_iterations: int = 3
+    short of the best spread (the README's results compare the two)."""
+    all_starts_iterations: int = 2
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""
     distance_path: Literal["geodesic", "detour", "straight"] = "geodesic"
@@ -155,6 +158,7 @@ class NMPFCConfig:
                 )
         for name in (
             "initial_step",
+            "warm_initial_step",
             "step_min",
             "step_max",
             "fd_step",
@@ -179,11 +183,12 @@ class NMPFCConfig:
             raise ValueError(
                 f"NMPFCConfig.position_coefficient must be None or in [-1, 1], got {coefficient!r}"
             )
-        if not self.step_min <= self.initial_step <= self.step_max:
-            raise ValueError(
-                "NMPFCConfig.initial_step must lie in [step_min, step_max], got "
-                f"{self.initial_step!r} not in [{self.step_min!r}, {self.step_max!r}]"
-            )
+        for name in ("initial_step", "warm_initial_step"):
+            if not self.step_min <= getattr(self, name) <= self.step_max:
+                raise ValueError(
+                    f"NMPFCConfig.{name} must lie in [step_min, step_max], got "
+                    f"{getattr(self, name)!r} not in [{self.step_min!r}, {self.step_max!r}]"
+                )
         if not (isinstance(self.eta_plus, int | float) and self.eta_plus > 1):
             raise ValueError(f"NMPFCConfig.eta_plus must be > 1, got {self.eta_plus!r}")
         if not (isinstance(self.eta_minus, int | float) and 0 < self.eta_minus < 1):
@@ -207,6 +212,7 @@ class NMPFCConfig:
         return RpropSettings(
             iterations=self.rprop_iterations,
             initial_step=self.initial_step,
+            warm_initial_step=self.warm_initial_step,
             step_min=self.step_min,
             step_max=self.step_max,
             eta_plus=self.eta_plus,

@@ -38,6 +38,10 @@ class RpropSettings:
     """Objective calls (each gives values and gradients of every start)."""
     initial_step: float
     """First step, as a fraction of each variable's half range."""
+    warm_initial_step: float | None = None
+    """First step of the first start of each problem (the warm start), fraction of the half
+    range; ``None``: ``initial_step``. A warm start already sits near the optimum, and a large
+    first step throws it out of its basin, to come back only after several halvings."""
     step_min: float
     """Smallest step, fraction of the half range."""
     step_max: float
@@ -94,6 +98,8 @@ def irprop_minus(
 
     x = np.clip(np.asarray(starts, dtype=np.float64), lower, upper)
     step = np.broadcast_to(settings.initial_step * half_range, x.shape).copy()
+    if settings.warm_initial_step is not None:
+        step[:, 0] = settings.warm_initial_step * half_range
     previous_gradient = np.zeros_like(x)
     best_x = x[:, 0].copy()
     best_value = np.full(n_problems, np.inf)

@@ -136,11 +136,44 @@ def test_drives_toward_a_distant_target(controller, make_observation):
     assert result.controls[0, 0] > 0.5 and abs(result.controls[0, 1]) < 0.3
 
 
-def test_warm_start_from_a_solution_never_loses(controller, random_observations):
-    for observation in random_observations(4, seed=1):
-        cold = controller.solve(observation)
-        warm = controller.solve(observation, warm_start=cold.controls)
-        assert warm.cost <= cold.cost
+def _multistart_reference(controller: NMPFC, observation, starts: int = 8) -> float:
+    """Best L-BFGS-B cost over random starts on the NMPFC's own cost (the bench's reference)."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(0)
+    nc = controller.config.control_horizon
+    lower = np.tile(controller.config.control_lower, nc)
+    upper = np.tile(controller.config.control_upper, nc)
+    best = np.inf
+    for _ in range(starts):
+        result = minimize(
+            lambda x: controller.cost(observation, x.reshape(nc, 3)),
+            rng.uniform(lower, upper),
+            method="L-BFGS-B",
+            bounds=list(zip(lower, upper, strict=True)),
+        )
+        best = min(best, float(result.fun))
+    return best
+
+
+def test_warm_started_solves_stay_near_a_multistart_optimum(controller, make_observation):
+    # A still target round which the robot has nearly settled: the closed-loop case where a
+    # large first step from the warm start threw the solution out of its basin.
+    first = make_observation(position=(0.0, 0.0), target=(1.05, 0.1), mates=((1.2, 1.3),))
+    second = make_observation(
+        position=(0.005, 0.002), target=(1.05, 0.1), mates=((1.2, 1.3),), velocity=(0.02, 0.0, 0)
+    )
+    warm = shift_controls(controller.solve(first).controls)
+    result = controller.solve(second, warm_start=warm)
+    assert result.cost <= 1.02 * _multistart_reference(controller, second)
+
+
+def test_cold_solves_are_near_a_multistart_optimum(controller, random_observations):
+    ratios = [
+        controller.solve(o).cost / _multistart_reference(controller, o)
+        for o in random_observations(4, seed=1)
+    ]
+    assert max(ratios) <= 1.05, ratios
 
 
 def test_predict_warm_starts_from_the_shifted_solution(layout, make_observation):

@@ -49,12 +49,13 @@ def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
 
 
 def test_the_expert_reaches_its_goal_in_open_field():
+    # Seeds used neither for tuning (5e8 + k) nor for the reported tables (1000 + k, 1e9 + k).
     result = evaluate(
         EvaluateArgs(
             policy="nmpfc",
             scenario="open_field",
             episodes=5,
-            seed=1000,
+            seed=7000,
             start_jitter_m=0.3,
             time_limit_s=10.0,
             progress=False,
