@@ -3,10 +3,12 @@
 
 ``python benchmarks/navigation_table.py --out docs/results/navigation`` evaluates the expert with
 the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door,
-maze, lost_ball) and on paper_wall, then the same scenarios with the distance term measured three
-ways (``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes ``navigation.md`` and
-``navigation.json``. Robot starts are perturbed by up to ``--start-jitter-m`` (0.3 m); episode k
-of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on seeds from 5e8).
+narrow_door, maze, lost_ball) and on paper_wall, then the ablation scenarios with the distance
+term measured three ways (``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes
+``navigation.md`` and ``navigation.json``; each failed seed is listed with the criterion it
+missed (DESIGN.md section 6). Robot starts are perturbed by up to ``--start-jitter-m`` (0.3
+m); episode k of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on
+seeds from 5e8).
 """
 
 from __future__ import annotations
@@ -24,7 +26,15 @@ from envs import EVALUATION_START_JITTER_M
 from envs.env import TargetTrackingEnv
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
 
-SCENARIOS: tuple[str, ...] = ("u_trap", "l_corner", "door", "maze", "lost_ball", "paper_wall")
+SCENARIOS: tuple[str, ...] = (
+    "u_trap",
+    "l_corner",
+    "door",
+    "narrow_door",
+    "maze",
+    "lost_ball",
+    "paper_wall",
+)
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 
 
@@ -33,7 +43,7 @@ class Args:
     episodes: int = 20
     """Episodes per scenario and variant (paper_wall's geodesic row uses paper_wall_episodes)."""
     paper_wall_episodes: int = 200
-    ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "paper_wall")
+    ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "far_door", "paper_wall")
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
     out: Path = Path("runs/navigation")
@@ -76,17 +86,20 @@ def main(args: Args) -> list[dict[str, Any]]:
     (args.out / "navigation.json").write_text(json.dumps(rows, indent=2) + "\n")
     lines = [
         "| scenario | distance term | episodes | success | episodes with contact | "
-        "converge median (s) | distance error (m) | target seen | min obstacle gap (m) | "
-        "action ms median / p95 | failed seeds |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "converge median (s) | cov. efficiency mean | distance error (m) | target seen | "
+        "min obstacle gap (m) | action ms median / p95 | failed seeds (criterion missed) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        failed = r["failed_seeds"]
-        failed_text = ", ".join(map(str, failed[:8])) + (" ..." if len(failed) > 8 else "")
+        failed = [f"{seed} ({r['missed'][str(seed)]})" for seed in r["failed_seeds"]]
+        failed_text = ", ".join(failed[:8]) + (
+            f" ... ({len(failed)} in all)" if len(failed) > 8 else ""
+        )
         lines.append(
             f"| {r['scenario']} | {r['distance_path']} | {r['episodes']} | "
             f"{r['success_rate']:.1%} | {r['episodes_with_contact']} | "
-            f"{_fmt(r['time_to_converge_s']['median'])} | {_fmt(r['distance_error_m'], 3)} | "
+            f"{_fmt(r['time_to_converge_s']['median'])} | "
+            f"{_fmt(r['cov_efficiency']['mean'], 3)} | {_fmt(r['distance_error_m'], 3)} | "
             f"{r['target_seen_fraction']:.0%} | {_fmt(r['min_obstacle_clearance_m'])} | "
             f"{_fmt(r['action_time_ms']['median'], 3)} / {_fmt(r['action_time_ms']['p95'], 3)} | "
             f"{failed_text or '-'} |"

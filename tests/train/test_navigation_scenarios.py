@@ -1,12 +1,12 @@
-"""The expert solves the navigation scenarios: round a U, into an L's corner, through a door,
-and after a search for a ball nobody sees at the start.
+"""The expert solves the navigation scenarios: round a U, into an L's corner, through a door
+(also one far from the ball), and after a search for a ball nobody sees at the start.
 
 One validation seed each in the default run; five under ``-m slow``. The README's table reports
 held-out seeds (1000 + k).
 
-The maze (walls drawn from the reset seed) is not solved reliably (the README's table gives its
-success rate): it is held to safety only, no contact, rather than to a seed that happens to
-succeed.
+The maze (walls drawn from the reset seed) and the narrow door (1.0 m clear, a local minimum of
+the cost itself) are not solved reliably (the README's table gives their success rates): they
+are held to safety only, no contact, rather than to a seed that happens to succeed.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from envs import target_tracking_v1
 from envs.scenarios import get_scenario
 from train.evaluation import EvaluateArgs, evaluate
 
-SCENARIOS = ("u_trap", "l_corner", "door", "lost_ball")
+SCENARIOS = ("u_trap", "l_corner", "door", "far_door", "lost_ball")
 VALIDATION_SEED = 500_000_000
 
 
@@ -43,8 +43,9 @@ def test_the_expert_solves_the_navigation_scenario(scenario: str) -> None:
     assert result["episodes_with_contact"] == 0
 
 
-def test_the_expert_is_safe_in_the_maze() -> None:
-    result = _success("maze", episodes=2)
+@pytest.mark.parametrize("scenario", ["maze", "narrow_door"])
+def test_the_expert_is_safe_where_it_does_not_always_arrive(scenario: str) -> None:
+    result = _success(scenario, episodes=2)
     assert result["episodes_with_contact"] == 0
 
 
@@ -56,10 +57,11 @@ def test_the_expert_solves_the_navigation_scenario_on_more_seeds(scenario: str) 
     assert result["episodes_with_contact"] == 0
 
 
-@pytest.mark.parametrize("scenario", ["u_trap", "l_corner"])
+@pytest.mark.parametrize("scenario", ["u_trap", "l_corner", "far_door"])
 def test_with_the_one_obstacle_detour_the_robot_behind_the_wall_parks(scenario: str) -> None:
     """What the planner is for: the detour rounds the nearer end of the wall nearest the ball,
-    which for a U or an L is where it meets the next wall."""
+    which for a U or an L is where it meets the next wall, and beside the far door is where the
+    wall meets the boundary."""
     env = target_tracking_v1.parallel_env(scenario=get_scenario(scenario))
     observations, _ = env.reset(seed=VALIDATION_SEED)
     controllers = {a: NMPFC.from_env(env, distance_path="detour") for a in env.possible_agents}
