@@ -43,6 +43,8 @@ class Args:
     episodes: int = 20
     """Episodes per scenario and variant (paper_wall's geodesic row uses paper_wall_episodes)."""
     paper_wall_episodes: int = 200
+    scenarios: tuple[str, ...] = SCENARIOS
+    """Scenarios of the geodesic rows."""
     ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "far_door", "paper_wall")
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
@@ -76,7 +78,7 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
 
 def main(args: Args) -> list[dict[str, Any]]:
     rows = []
-    for scenario in SCENARIOS:
+    for scenario in args.scenarios:
         episodes = args.paper_wall_episodes if scenario == "paper_wall" else args.episodes
         rows.append(_run(args, scenario, "geodesic", episodes))
     for scenario in args.ablation_scenarios:

@@ -27,6 +27,9 @@ the robot, world axes):
   at most 2.7% (8-connected: 8.2%). First-order fast marching was tried first: near an
   obstacle's end, where the front starts as from a point, it overestimated by 5 cells at
   0.1 m against a fine-grid reference, so the simpler search is also the more accurate here.
+  The search stops once every node within the robot's reach is settled, and takes nodes in
+  the order of their value plus their straight distance to that box (A*), so the goal's far
+  side is not explored.
 - Blocked nodes are filled afterwards from the free ones (never the other way), so a robot that
   drifts close to a wall still reads a finite value that leads it out; nodes inside a capsule
   stay unknown.
