@@ -142,8 +142,8 @@ def _multistart_reference(controller: NMPFC, observation, starts: int = 8) -> fl
 
     rng = np.random.default_rng(0)
     nc = controller.config.control_horizon
-    lower = np.tile(controller.config.control_lower, nc)
-    upper = np.tile(controller.config.control_upper, nc)
+    lower = np.tile(controller.plant.model.lower, nc)
+    upper = np.tile(controller.plant.model.upper, nc)
     best = np.inf
     for _ in range(starts):
         result = minimize(
