@@ -30,29 +30,27 @@ from envs.geometry import capsule_clearance
 
 @dataclass(frozen=True, kw_only=True)
 class SearchConfig:
-    """The search's lattice and what counts as visited."""
+    """The search's lattice and what counts as visited (the field it covers is the plant's:
+    :class:`envs.plant.Plant`)."""
 
-    field_width_m: float = 8.0
-    """Width of the field to cover, centred on the origin (m)."""
-    field_height_m: float = 6.0
-    """Height of the field to cover, centred on the origin (m)."""
     spacing_m: float = 2.0
     """Distance between the lattice's waypoints (m)."""
     reached_m: float = 1.3
     """A goal counts as visited within this distance of the robot (m)."""
 
     def __post_init__(self) -> None:
-        for name in ("field_width_m", "field_height_m", "spacing_m", "reached_m"):
+        for name in ("spacing_m", "reached_m"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"SearchConfig.{name} must be a positive number, got {value!r}")
 
-    def waypoints(self) -> NDArray[np.float64]:
-        """``(W, 2)`` the lattice's waypoints, cell centres of the field (world frame, m)."""
-        nx = max(1, int(round(self.field_width_m / self.spacing_m)))
-        ny = max(1, int(round(self.field_height_m / self.spacing_m)))
-        xs = (np.arange(nx) + 0.5) * self.field_width_m / nx - self.field_width_m / 2
-        ys = (np.arange(ny) + 0.5) * self.field_height_m / ny - self.field_height_m / 2
+    def waypoints(self, field_width_m: float, field_height_m: float) -> NDArray[np.float64]:
+        """``(W, 2)`` the lattice's waypoints, cell centres of a field of the given size centred
+        on the origin (world frame, m)."""
+        nx = max(1, int(round(field_width_m / self.spacing_m)))
+        ny = max(1, int(round(field_height_m / self.spacing_m)))
+        xs = (np.arange(nx) + 0.5) * field_width_m / nx - field_width_m / 2
+        ys = (np.arange(ny) + 0.5) * field_height_m / ny - field_height_m / 2
         grid = np.stack(np.meshgrid(xs, ys), axis=-1)
         return grid.reshape(-1, 2)
 
@@ -64,12 +62,19 @@ class SearchMemory:
         config: the lattice.
         size: robots (rows) served.
         robot_radius_m: waypoints this close to a known obstacle are skipped (m).
+        field_size_m: ``(width, height)`` of the field to cover, centred on the origin (m).
     """
 
-    def __init__(self, config: SearchConfig, size: int, robot_radius_m: float) -> None:
+    def __init__(
+        self,
+        config: SearchConfig,
+        size: int,
+        robot_radius_m: float,
+        field_size_m: tuple[float, float],
+    ) -> None:
         self.config = config
         self.robot_radius_m = robot_radius_m
-        self.waypoints = config.waypoints()
+        self.waypoints = config.waypoints(*field_size_m)
         self.last_estimate = np.full((size, 2), np.nan)
         self.visited = np.zeros((size, len(self.waypoints)), dtype=bool)
 

@@ -34,6 +34,10 @@ class Plant:
     """Robot radius (m; ``Scenario.robot_radius_m``)."""
     noise: NoiseModel
     """The camera's noise model (``EnvConfig.sensor.noise``)."""
+    field_width_m: float
+    """Width of the field, centred on the origin (m; ``Scenario.field_width_m``)."""
+    field_height_m: float
+    """Height of the field, centred on the origin (m; ``Scenario.field_height_m``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, OmniModel):
@@ -43,7 +47,7 @@ class Plant:
         substeps = self.physics_substeps
         if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
             raise ValueError(f"Plant.physics_substeps must be an integer >= 1, got {substeps!r}")
-        for name in ("control_period_s", "robot_radius_m"):
+        for name in ("control_period_s", "robot_radius_m", "field_width_m", "field_height_m"):
             value = getattr(self, name)
             if not is_real_number(value) or value <= 0:
                 raise ValueError(f"Plant.{name} must be a positive number, got {value!r}")
@@ -57,6 +61,8 @@ class Plant:
             physics_substeps=config.physics_substeps,
             robot_radius_m=scenario.robot_radius_m,
             noise=config.sensor.noise,
+            field_width_m=scenario.field_width_m,
+            field_height_m=scenario.field_height_m,
         )
 
     @classmethod

@@ -422,13 +422,7 @@ class NMPFC(Policy):
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise ValueError(f"NMPFCConfig has no field(s) {unknown}; fields: {sorted(known)}")
-        values: dict[str, Any] = {
-            "cost": env.config.reward.cost,
-            "search": SearchConfig(
-                field_width_m=env.scenario.field_width_m,
-                field_height_m=env.scenario.field_height_m,
-            ),
-        }
+        values: dict[str, Any] = {"cost": env.config.reward.cost}
         values.update(overrides)
         return cls(NMPFCConfig(**values), Plant.from_env(env), env.layout)
 
@@ -443,7 +437,12 @@ class NMPFC(Policy):
         search = (
             None
             if self.config.search is None
-            else SearchMemory(self.config.search, size, self.plant.robot_radius_m)
+            else SearchMemory(
+                self.config.search,
+                size,
+                self.plant.robot_radius_m,
+                (self.plant.field_width_m, self.plant.field_height_m),
+            )
         )
         return NMPFCState(
             warm_starts=np.full((size, self.config.control_horizon, 3), np.nan),

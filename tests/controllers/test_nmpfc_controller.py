@@ -99,6 +99,8 @@ def test_from_env_reads_the_env_and_takes_overrides(layout):
         physics_substeps=5,
         robot_radius_m=0.2,
         noise=env_config.sensor.noise,
+        field_width_m=8.0,
+        field_height_m=6.0,
     )
     assert controller.config.cost is env_config.reward.cost
     assert controller.config.rprop_iterations == 4
