@@ -128,9 +128,9 @@ def roll_out(
         and compiled_chipmunk_supported()
         and not env_config.reward.terminate_on_contact
     )
-    # The labeller has never searched: a robot with no track is labelled with the stop, and
-    # turning the search on would change every demonstration set.
-    expert = NMPFC.from_env(envs[0], search=None)
+    # Labelled as the expert runs, searching where a robot has no track (its search memory is
+    # part of the state the labeller keeps per row).
+    expert = NMPFC.from_env(envs[0])
     labeller = ExpertLabeller(expert, len(envs) * envs[0].n_robots)
     mixing = _Mixing(student, beta, mixing_seed)
     seed_array = np.asarray(seeds, dtype=np.int64)

@@ -17,7 +17,14 @@ from baselines import (
 )
 from baselines.dataset import _ROW_FIELDS
 from controllers import NMPFC
-from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, ObservationLayout, target_tracking_v1
+from envs import (
+    COST_INFO_KEYS,
+    TERM_KEYS,
+    EnvConfig,
+    ObservationLayout,
+    get_scenario,
+    target_tracking_v1,
+)
 
 
 def _arrays(demos: Demonstrations) -> dict[str, np.ndarray]:
@@ -59,6 +66,28 @@ def test_labels_are_the_nmpfc_run_on_each_robot_s_observations(tiny_demos, tiny_
             expert = NMPFC.from_env(env)
             replayed = [expert.predict(obs)[0] for obs in tiny_demos.observations[rows]]
             np.testing.assert_array_equal(np.stack(replayed), tiny_demos.actions[rows])
+
+
+def test_labels_search_where_no_robot_has_a_track():
+    # lost_ball: nobody sees the ball at first, so the expert searches; the labels must be what
+    # the running expert commands there, not the stop.
+    scenario = get_scenario("lost_ball", time_limit_s=2.0)
+    demos = roll_out(scenario, EnvConfig(), [0, 1], num_envs=2)
+    env = target_tracking_v1.parallel_env(scenario=scenario)
+    known = env.layout.slices["target_known"]
+    unknown = demos.observations[:, known][:, 0] == 0
+    assert unknown.sum() > 10
+    # Without the search these rows would all be the stop.
+    rows = np.flatnonzero(unknown)
+    stop = NMPFC.from_env(env, search=None).predict(demos.observations[rows])[0]
+    assert np.all(stop == stop[0])
+    assert np.abs(demos.actions[rows] - stop).max() > 0.1
+    for episode in range(2):
+        for agent in range(env.n_robots):
+            rows = np.flatnonzero((demos.episode == episode) & (demos.agent == agent))
+            expert = NMPFC.from_env(env)
+            replayed = [expert.predict(obs)[0] for obs in demos.observations[rows]]
+            np.testing.assert_array_equal(np.stack(replayed), demos.actions[rows])
 
 
 def test_collection_is_deterministic_and_independent_of_lockstep_width(tiny_demos, tiny_scenario):
