@@ -11,6 +11,13 @@ only for functions defined under the project's packages and leaves every other f
 user's, other libraries') to numba's own locators. ``numba.config.CACHE_DIR`` is not touched, so
 importing ``envs`` does not move the user's cache. A ``NUMBA_CACHE_DIR`` set by the user wins for
 the project's kernels too. This runs before any kernel is defined.
+
+numba's index update (read the index, pick the first free data-file number, write both) is not
+safe between processes: two processes compiling two signatures of one kernel at once (Ray workers
+or parallel test runs on a fresh source version) could both take number 1, and the index would
+then point one signature at the other's machine code, which crashes when loaded. Saves into the
+project's folders therefore hold an exclusive lock on a file beside the index (``fcntl.flock``
+where the platform has it).
 """
 
 from __future__ import annotations
@@ -18,8 +25,15 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: numba's own behaviour, without the lock
+    fcntl = None  # type: ignore[assignment]
 
 _PACKAGES = ("envs", "controllers", "baselines")
 _ROOT = Path(__file__).resolve().parent.parent
@@ -50,6 +64,40 @@ def cache_folder() -> Path:
     return folder
 
 
+@contextmanager
+def _locked(folder: str) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder``'s index updates (a no-op without ``fcntl``)."""
+    if fcntl is None:
+        yield
+        return
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, ".index.lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _lock_saves_under(root: str) -> None:
+    """Make numba's index-and-data saves under ``root`` one locked step per folder."""
+    from numba.core import caching
+
+    save = caching.IndexDataCacheFile.save
+    if getattr(save, "_nmpfc_tracking", False):
+        return
+
+    def locked_save(self: Any, key: Any, data: Any) -> None:
+        path = os.path.abspath(self._cache_path)
+        if not path.startswith(root):
+            return save(self, key, data)
+        with _locked(path):
+            return save(self, key, data)
+
+    locked_save._nmpfc_tracking = True  # type: ignore[attr-defined]
+    caching.IndexDataCacheFile.save = locked_save  # type: ignore[method-assign]
+
+
 def _is_project_file(py_file: str) -> bool:
     path = Path(py_file).resolve()
     return any(path.is_relative_to(_ROOT / package) for package in _PACKAGES)
@@ -62,6 +110,7 @@ def configure() -> None:
     if any(getattr(c, "_nmpfc_tracking", False) for c in caching.CacheImpl._locator_classes):
         return
     folder = str(cache_folder())
+    _lock_saves_under(os.path.abspath(folder))
 
     class ProjectCacheLocator(caching.UserProvidedCacheLocator):
         """numba's user-directory locator, pointed at ``folder``, for the project's files only."""

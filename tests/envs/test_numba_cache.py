@@ -72,3 +72,36 @@ def test_a_fresh_process_caches_a_user_kernel_beside_its_file(tmp_path):
     )
     assert out.stdout.strip() == ""
     assert list((tmp_path / "__pycache__").glob("user_kernel.add_one-*.nbi"))
+
+
+_SAVER = """
+import sys
+import envs  # noqa: F401  (configures the cache and its lock)
+from numba.core import caching
+from envs import _numba_cache
+
+tag = sys.argv[1]
+folder = _numba_cache.cache_folder() / "probe"
+folder.mkdir(exist_ok=True)
+cache = caching.IndexDataCacheFile(str(folder), "probe", "stamp")
+for i in range(60):
+    cache.save((tag, i), f"{tag}-{i}")
+"""
+
+
+def test_processes_saving_at_once_keep_every_entry_its_own(tmp_path):
+    # Four processes add signatures to one kernel's index at once, as Ray workers compiling a
+    # fresh source version do; every entry must still load its own data.
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    tags = [f"p{k}" for k in range(4)]
+    workers = [
+        subprocess.Popen([sys.executable, "-c", _SAVER, tag], env=env, cwd=_numba_cache._ROOT)
+        for tag in tags
+    ]
+    assert [worker.wait(timeout=300) for worker in workers] == [0] * len(tags)
+    (folder,) = (tmp_path / "nmpfc-tracking").glob("numba-*")
+    cache = caching.IndexDataCacheFile(str(folder / "probe"), "probe", "stamp")
+    for tag in tags:
+        for i in range(60):
+            assert cache.load((tag, i)) == f"{tag}-{i}"
