@@ -195,6 +195,16 @@ def _draw_scene(ax: Any, env: TargetTrackingEnv) -> None:
     ax.set_ylabel("y (m)")
 
 
+def _first_step_knowledge(record: EpisodeRecord) -> str:
+    """Who sees the ball at the first recorded step, for the trajectory plot's title."""
+    first = np.asarray(record.visible)[0]
+    if not first.any():
+        return "nobody sees the ball at first"
+    if first[0]:
+        return "robot 1 sees the ball from the first step"
+    return "robot 1 knows the ball through the RTDB from the first step"
+
+
 def _plot_trajectories(record: EpisodeRecord, env: TargetTrackingEnv, path: Path) -> None:
     xy = np.asarray(record.robot_xy)
     target = np.asarray(record.target_xy)
@@ -223,8 +233,7 @@ def _plot_trajectories(record: EpisodeRecord, env: TargetTrackingEnv, path: Path
             label=f"robot 1 first sees the ball itself (t = {k * record.period_s:.2f} s)",
         )
     ax.set_title(
-        "Robot trajectories (dashed: start, solid: end); robot 1 knows the ball "
-        "through the RTDB from t = 0",
+        f"Robot trajectories (dashed: start, solid: end); {_first_step_knowledge(record)}",
         fontsize=9,
     )
     ax.legend(loc="upper left", fontsize=8)

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from train.ablation import AblationArgs, ablation, variants
-from train.demo import DemoArgs, demo
+from train.demo import DemoArgs, _first_step_knowledge, demo
 from train.evaluation import EvaluateArgs, evaluate
+from train.metrics import EpisodeRecord
 
 REQUIRED_KEYS = {
     "success_rate",
@@ -249,3 +250,18 @@ def test_scenario_file_is_accepted(tmp_path):
     )
     assert result["scenario"] == "open_field"
     assert np.isfinite(result["logdet_cov_mean"])
+
+
+@pytest.mark.parametrize(
+    ("first_step", "title"),
+    [
+        ([False, True], "robot 1 knows the ball through the RTDB from the first step"),
+        ([True, False], "robot 1 sees the ball from the first step"),
+        ([False, False], "nobody sees the ball at first"),
+    ],
+)
+def test_the_trajectory_title_says_who_sees_the_ball_at_first(first_step, title):
+    # lost_ball's figure once claimed robot 1 knew the ball through the RTDB from t = 0.
+    record = EpisodeRecord(scenario="x", seed=0, period_s=0.1)
+    record.visible.append(np.array(first_step))
+    assert _first_step_knowledge(record) == title
