@@ -89,7 +89,7 @@ def _lock_saves_under(root: str) -> None:
 
     def locked_save(self: Any, key: Any, data: Any) -> None:
         path = os.path.abspath(self._cache_path)
-        if not path.startswith(root):
+        if os.path.commonpath([path, root]) != root:
             return save(self, key, data)
         with _locked(path):
             return save(self, key, data)
