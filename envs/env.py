@@ -394,20 +394,20 @@ class TargetTrackingEnv(ParallelEnv):
 
         For centralised critics and logging: it holds what no robot observes.
         """
-        world = self.world
-        if world is None:
+        if self.world is None:
             raise RuntimeError("call reset() before state()")
-        return self.state_layout.build(
-            world.robot_pose,
-            world.robot_velocity,
-            self._alive,
-            world.target_xy,
-            world.target_velocity,
-            world.capsules,
-            world.capsule_velocity,
-            world.time_s,
-            (self.max_steps - self.step_count) * self.config.control_period_s,
-        )
+        physics = self._physics
+        return self.state_layout.build_batch(
+            physics.robot_pose,
+            physics.robot_velocity,
+            self._alive[None],
+            physics.target_xy,
+            physics.target_velocity,
+            physics.capsules,
+            physics.capsule_velocity,
+            physics.time_s,
+            np.array([(self.max_steps - self.step_count) * self.config.control_period_s]),
+        )[0]
 
     # -- helpers used by renderers, controllers and evaluation --------------------------------
 
@@ -559,8 +559,6 @@ class TargetTrackingEnv(ParallelEnv):
         fill_observations(
             obs,
             self._field_offsets,
-            self.layout.n_mates,
-            self.layout.max_obstacles,
             physics.robot_pose[0],
             physics.robot_velocity[0],
             self.last_action,

@@ -37,7 +37,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import zip_longest
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -226,80 +226,89 @@ def field_offsets(layout: ObservationLayout) -> NDArray[np.int64]:
     return np.array([layout.slices[name].start for name in FIELD_ORDER], dtype=np.int64)
 
 
+class ObservationSources(NamedTuple):
+    """What :func:`fill_observations` reads, in the order its callers pass it: ``N`` robots,
+    ``K`` capsules (every capsule of the world), ``[reader, writer]`` for the RTDB's copies."""
+
+    pose: NDArray[np.float64]  # (N, 3) x, y, theta
+    velocity: NDArray[np.float64]  # (N, 3) vx, vy, omega
+    last_action: NDArray[np.float64]  # (N, 3)
+    mate_index: NDArray[np.intp]  # (N, M) writer of each mate slot
+    mate_pose: NDArray[np.float64]  # (N, N, 3) the RTDB's copies of the poses
+    mate_velocity: NDArray[np.float64]  # (N, N, 3)
+    mate_time_s: NDArray[np.float64]  # (N, N) when each copy was published
+    time_s: float
+    target_known: NDArray[np.bool_]  # (N,) the CTE's
+    target_state: NDArray[np.float64]  # (N, 4)
+    target_covariance: NDArray[np.float64]  # (N, 4, 4)
+    target_visible: NDArray[np.bool_]  # (N,) this robot's camera, now
+    unseen_time_s: NDArray[np.float64]  # (N,)
+    max_unseen_time_s: float
+    capsules: NDArray[np.float64]  # (K, 5)
+    capsule_velocity: NDArray[np.float64]  # (K, 2)
+    clearance: NDArray[np.float64]  # (N, K) from each robot to each capsule
+
+
+# The sources come as separate arguments and the tuple is rebuilt inside: numba types a
+# NamedTuple argument field by field in Python on every call, arrays in C.
 @njit(cache=True)
 def fill_observations(
-    out: NDArray[np.float32],
-    offsets: NDArray[np.int64],
-    n_mate_slots: int,
-    max_obstacles: int,
-    pose: NDArray[np.float64],
-    velocity: NDArray[np.float64],
-    last_action: NDArray[np.float64],
-    mate_index: NDArray[np.intp],
-    mate_pose: NDArray[np.float64],
-    mate_velocity: NDArray[np.float64],
-    mate_time_s: NDArray[np.float64],
-    time_s: float,
-    target_known: NDArray[np.bool_],
-    target_state: NDArray[np.float64],
-    target_covariance: NDArray[np.float64],
-    target_visible: NDArray[np.bool_],
-    unseen_time_s: NDArray[np.float64],
-    max_unseen_time_s: float,
-    capsules: NDArray[np.float64],
-    capsule_velocity: NDArray[np.float64],
-    clearance: NDArray[np.float64],
+    out: NDArray[np.float32], offsets: NDArray[np.int64], *sources: Any
 ) -> None:  # pragma: no cover - compiled
     """Write every robot's observation into ``out`` (``(N, size)``, zeroed by the caller).
 
-    Args mirror the module docstring's table: own state, the RTDB copies ``[reader, writer]``
-    of the mates' entries, the CTE, and the capsules with their clearances from each robot
-    (``(N, K)``), of which the nearest ``max_obstacles`` are kept, nearest first.
+    ``offsets`` is :func:`field_offsets`; ``sources`` are the fields of
+    :class:`ObservationSources`, in its order, as the module docstring's table reads them. Of
+    the capsules the nearest ``K`` of the layout are kept, nearest first.
     """
-    n = pose.shape[0]
-    n_mates = mate_index.shape[1]
-    k_keep = min(max_obstacles, capsules.shape[0])
+    s = ObservationSources(*sources)
+    # The mask fields' sizes are the slot counts.
+    n_mate_slots = offsets[5] - offsets[4]
+    max_obstacles = offsets[16] - offsets[15]
+    n = s.pose.shape[0]
+    n_mates = s.mate_index.shape[1]
+    k_keep = min(max_obstacles, s.capsules.shape[0])
     for i in range(n):
         row = out[i]
-        x, y = pose[i, 0], pose[i, 1]
+        x, y = s.pose[i, 0], s.pose[i, 1]
         o = offsets[0]
         row[o], row[o + 1] = x, y
         o = offsets[1]
-        row[o], row[o + 1] = np.cos(pose[i, 2]), np.sin(pose[i, 2])
+        row[o], row[o + 1] = np.cos(s.pose[i, 2]), np.sin(s.pose[i, 2])
         o = offsets[2]
         for c in range(3):
-            row[o + c] = velocity[i, c]
-            row[offsets[3] + c] = last_action[i, c]
+            row[o + c] = s.velocity[i, c]
+            row[offsets[3] + c] = s.last_action[i, c]
         for slot in range(min(n_mates, n_mate_slots)):
-            j = mate_index[i, slot]
+            j = s.mate_index[i, slot]
             row[offsets[4] + slot] = 1.0
-            row[offsets[5] + 2 * slot] = mate_pose[i, j, 0] - x
-            row[offsets[5] + 2 * slot + 1] = mate_pose[i, j, 1] - y
-            row[offsets[6] + 2 * slot] = mate_velocity[i, j, 0]
-            row[offsets[6] + 2 * slot + 1] = mate_velocity[i, j, 1]
-            row[offsets[7] + 2 * slot] = np.cos(mate_pose[i, j, 2])
-            row[offsets[7] + 2 * slot + 1] = np.sin(mate_pose[i, j, 2])
-            row[offsets[8] + slot] = time_s - mate_time_s[i, j]
-        if target_known[i]:
+            row[offsets[5] + 2 * slot] = s.mate_pose[i, j, 0] - x
+            row[offsets[5] + 2 * slot + 1] = s.mate_pose[i, j, 1] - y
+            row[offsets[6] + 2 * slot] = s.mate_velocity[i, j, 0]
+            row[offsets[6] + 2 * slot + 1] = s.mate_velocity[i, j, 1]
+            row[offsets[7] + 2 * slot] = np.cos(s.mate_pose[i, j, 2])
+            row[offsets[7] + 2 * slot + 1] = np.sin(s.mate_pose[i, j, 2])
+            row[offsets[8] + slot] = s.time_s - s.mate_time_s[i, j]
+        if s.target_known[i]:
             row[offsets[9]] = 1.0
-            row[offsets[10]] = target_state[i, 0] - x
-            row[offsets[10] + 1] = target_state[i, 1] - y
-            row[offsets[11]] = target_state[i, 2]
-            row[offsets[11] + 1] = target_state[i, 3]
-            row[offsets[12]] = target_covariance[i, 0, 0]
-            row[offsets[12] + 1] = target_covariance[i, 0, 1]
-            row[offsets[12] + 2] = target_covariance[i, 1, 1]
-        row[offsets[13]] = 1.0 if target_visible[i] else 0.0
-        row[offsets[14]] = min(unseen_time_s[i], max_unseen_time_s)
-        nearest = np.argsort(clearance[i], kind="mergesort")
+            row[offsets[10]] = s.target_state[i, 0] - x
+            row[offsets[10] + 1] = s.target_state[i, 1] - y
+            row[offsets[11]] = s.target_state[i, 2]
+            row[offsets[11] + 1] = s.target_state[i, 3]
+            row[offsets[12]] = s.target_covariance[i, 0, 0]
+            row[offsets[12] + 1] = s.target_covariance[i, 0, 1]
+            row[offsets[12] + 2] = s.target_covariance[i, 1, 1]
+        row[offsets[13]] = 1.0 if s.target_visible[i] else 0.0
+        row[offsets[14]] = min(s.unseen_time_s[i], s.max_unseen_time_s)
+        nearest = np.argsort(s.clearance[i], kind="mergesort")
         for slot in range(k_keep):
             k = nearest[slot]
             row[offsets[15] + slot] = 1.0
             base = offsets[16] + 5 * slot
-            row[base] = capsules[k, 0] - x
-            row[base + 1] = capsules[k, 1] - y
-            row[base + 2] = capsules[k, 2] - x
-            row[base + 3] = capsules[k, 3] - y
-            row[base + 4] = capsules[k, 4]
-            row[offsets[17] + 2 * slot] = capsule_velocity[k, 0]
-            row[offsets[17] + 2 * slot + 1] = capsule_velocity[k, 1]
+            row[base] = s.capsules[k, 0] - x
+            row[base + 1] = s.capsules[k, 1] - y
+            row[base + 2] = s.capsules[k, 2] - x
+            row[base + 3] = s.capsules[k, 3] - y
+            row[base + 4] = s.capsules[k, 4]
+            row[offsets[17] + 2 * slot] = s.capsule_velocity[k, 0]
+            row[offsets[17] + 2 * slot + 1] = s.capsule_velocity[k, 1]

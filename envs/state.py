@@ -60,31 +60,6 @@ class StateLayout(NamedSlices):
             "time": (2,),
         }
 
-    def build(
-        self,
-        robot_pose: NDArray[np.float64],
-        robot_velocity: NDArray[np.float64],
-        active: NDArray[np.bool_],
-        target_xy: NDArray[np.float64],
-        target_velocity: NDArray[np.float64],
-        capsules: NDArray[np.float64],
-        capsule_velocity: NDArray[np.float64],
-        time_s: float,
-        time_left_s: float,
-    ) -> NDArray[np.float32]:
-        """The flat state of one world (arguments in world units, as the world holds them)."""
-        return self.build_batch(
-            robot_pose[None],
-            robot_velocity[None],
-            np.asarray(active)[None],
-            np.asarray(target_xy)[None],
-            np.asarray(target_velocity)[None],
-            capsules[None],
-            capsule_velocity[None],
-            np.array([time_s]),
-            np.array([time_left_s]),
-        )[0]
-
     def build_batch(
         self,
         robot_pose: NDArray[np.float64],
@@ -98,7 +73,8 @@ class StateLayout(NamedSlices):
         time_left_s: NDArray[np.floating],
     ) -> NDArray[np.float32]:
         """The flat states ``(worlds, size)`` of worlds that share a team size and a capsule
-        count: every argument of :meth:`build` with a leading world axis."""
+        count: every argument in world units, as the world holds them, with a leading world
+        axis."""
         worlds, n, k = robot_pose.shape[0], robot_pose.shape[1], capsules.shape[1]
         if n > self.max_team_size or k > self.max_obstacles:
             raise ValueError(
