@@ -73,8 +73,6 @@ def perceive_and_score(
     cost_scale: float,
     contact_penalty: float,
     offsets: NDArray[np.int64],
-    n_mate_slots: int,
-    max_obstacles: int,
     mate_index: NDArray[np.intp],
     max_unseen_time_s: float,
     measured_distance: NDArray[np.float64],
@@ -220,8 +218,6 @@ def perceive_and_score(
         fill_observations(
             observation[e],
             offsets,
-            n_mate_slots,
-            max_obstacles,
             robot_pose[e],
             robot_velocity[e],
             last_action[e],

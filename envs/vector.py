@@ -366,8 +366,6 @@ class BatchedTargetTracking:
             config.reward.cost_scale,
             config.reward.contact_penalty,
             template._field_offsets,
-            self.layout.n_mates,
-            self.layout.max_obstacles,
             template._mate_index,
             config.max_time_since_seen_s,
             self._measured_distance,
