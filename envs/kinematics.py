@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -115,17 +115,15 @@ class OmniModel:
         command = np.asarray(command, dtype=np.float64)
         return self.saturate_rows(command.reshape(-1, 3)).reshape(command.shape)
 
+    @cached_property
+    def limits(self) -> WheelLimits:
+        """The command box and the wheel limit, as compiled code reads them."""
+        return WheelLimits(self.lower, self.upper, self.wheel_jacobian, self.max_wheel_speed_mps)
+
     def saturate_rows(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
         """:meth:`saturate` of an ``(N, 3)`` batch (the world's, every control period)."""
         out = np.empty((len(command), 3))
-        _saturate_rows(
-            np.asarray(command, dtype=np.float64),
-            self.lower,
-            self.upper,
-            self.wheel_jacobian,
-            self.max_wheel_speed_mps,
-            out,
-        )
+        _saturate_rows(np.asarray(command, dtype=np.float64), out, *self.limits)
         return out
 
     def action_to_command(self, action: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -138,9 +136,7 @@ class OmniModel:
         """:meth:`action_to_command` of a small ``(N, 3)`` batch in a compiled loop; rows where
         ``keep`` is false are zero."""
         out = np.empty((len(action), 3))
-        _action_rows_to_command(
-            np.asarray(action, dtype=np.float64), keep, self.lower, self.upper, out
-        )
+        _action_rows_to_command(np.asarray(action, dtype=np.float64), keep, out, *self.limits)
         return out
 
     def command_to_action(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -156,15 +152,22 @@ def _clip(value: float, low: float, high: float) -> float:  # pragma: no cover -
     return low if value < low else (high if value > high else value)
 
 
+class WheelLimits(NamedTuple):
+    """What saturating a command and mapping an action read of an :class:`OmniModel`."""
+
+    lower: NDArray[np.float64]  # (3,) the command that action -1 maps to
+    upper: NDArray[np.float64]  # (3,) the command that action +1 maps to
+    wheel_jacobian: NDArray[np.float64]  # (3, 3) command to wheel rim speeds
+    max_wheel_speed_mps: float
+
+
 @njit(cache=True, error_model="numpy")
 def _saturated(
-    command: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    wheel_jacobian: NDArray[np.float64],
-    max_wheel_speed_mps: float,
+    command: NDArray[np.float64], limits: WheelLimits
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """:meth:`OmniModel.saturate` of one command ``(3,)``."""
+    lower, upper, wheel_jacobian = limits.lower, limits.upper, limits.wheel_jacobian
+    max_wheel_speed_mps = limits.max_wheel_speed_mps
     v = _clip(command[0], lower[0], upper[0])
     vn = _clip(command[1], lower[1], upper[1])
     w = _clip(command[2], lower[2], upper[2])
@@ -179,29 +182,28 @@ def _saturated(
     return v * scale, vn * scale, w * scale
 
 
+# The rows kernels take the WheelLimits fields as separate arguments and rebuild the tuple
+# inside: numba types a NamedTuple argument field by field in Python on every call, arrays in C.
+
+
 @njit(cache=True, error_model="numpy")
 def _saturate_rows(
-    command: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    wheel_jacobian: NDArray[np.float64],
-    max_wheel_speed_mps: float,
-    out: NDArray[np.float64],
+    command: NDArray[np.float64], out: NDArray[np.float64], *limits: Any
 ) -> None:  # pragma: no cover - compiled
+    """:func:`_saturated` of every row of ``command`` ``(N, 3)`` into ``out``; ``limits`` are the
+    fields of :class:`WheelLimits`."""
+    wheel_limits = WheelLimits(*limits)
     for i in range(command.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = _saturated(
-            command[i], lower, upper, wheel_jacobian, max_wheel_speed_mps
-        )
+        out[i, 0], out[i, 1], out[i, 2] = _saturated(command[i], wheel_limits)
 
 
 @njit(cache=True, error_model="numpy")
 def _action_rows_to_command(
-    action: NDArray[np.float64],
-    keep: NDArray[np.bool_],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    out: NDArray[np.float64],
+    action: NDArray[np.float64], keep: NDArray[np.bool_], out: NDArray[np.float64], *limits: Any
 ) -> None:  # pragma: no cover - compiled
+    """:meth:`OmniModel.action_rows_to_command` into ``out``; ``limits`` are the fields of
+    :class:`WheelLimits`."""
+    lower, upper = limits[0], limits[1]
     for i in range(action.shape[0]):
         for k in range(3):
             # The operations of OmniModel.action_to_command, in its order.
@@ -250,16 +252,7 @@ class RolloutConstants(NamedTuple):
 
     @classmethod
     def build(cls, plan: RolloutPlan, model: OmniModel) -> RolloutConstants:
-        return cls(
-            plan.step_control,
-            plan.substeps,
-            plan.lag_alpha,
-            plan.substep_s,
-            model.lower,
-            model.upper,
-            model.wheel_jacobian,
-            model.max_wheel_speed_mps,
-        )
+        return cls(plan.step_control, plan.substeps, plan.lag_alpha, plan.substep_s, *model.limits)
 
 
 # Inlined by numba: a call would copy the constants tuple for every rollout.
@@ -277,6 +270,9 @@ def integrate(
     body velocity ``[v, vn, w]`` under one plan ``(Nc, 3)``, the last control held after ``Nc``;
     for compiled callers (the NMPFC's predictor)."""
     step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
+    limits = WheelLimits(
+        constants.lower, constants.upper, constants.wheel_jacobian, constants.max_wheel_speed_mps
+    )
     x, y, theta = pose[0], pose[1], pose[2]
     v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
     # The current velocity was set at the current heading (the world sets it every substep).
@@ -284,13 +280,7 @@ def integrate(
     u, un, uw = 0.0, 0.0, 0.0
     for k in range(step_control.shape[0]):
         if k == 0 or step_control[k] != step_control[k - 1]:
-            u, un, uw = _saturated(
-                controls[step_control[k]],
-                constants.lower,
-                constants.upper,
-                constants.wheel_jacobian,
-                constants.max_wheel_speed_mps,
-            )
+            u, un, uw = _saturated(controls[step_control[k]], limits)
         for _ in range(constants.substeps):
             # pymunk (Chipmunk) first moves the body with the velocity solved in the previous
             # substep, which the world set rotated by the heading it had then ...
