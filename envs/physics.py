@@ -964,9 +964,11 @@ def _step_worlds(
         step_count[e] += 1
         time_s[e] = step_count[e] * period_s
         contacts[e] = 0
-        _action_rows_to_command(actions[e], alive[e], lower, upper, raw_command[e])
+        _action_rows_to_command(
+            actions[e], alive[e], raw_command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps
+        )
         _saturate_rows(
-            raw_command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps, command[e]
+            raw_command[e], command[e], lower, upper, wheel_jacobian, max_wheel_speed_mps
         )
         # The scripted ball's desired velocity, once per control period.
         if target_kind == _TARGET_WAYPOINTS:
