@@ -7,10 +7,13 @@ at once. It calls the same compiled functions the single env calls (camera readi
 delivery, CTE fusion, the stage-cost terms, the observation writer) on each world's slice of
 stacked arrays, so each world computes what the single env computes, bit for bit; the equality
 test in ``tests/envs/test_vector.py`` holds it to that. The RTDB's history of publications is a
-ring buffer per world instead of a deque.
+ring buffer per world instead of a deque. :func:`draw_period` makes every world's random draws
+of a step in one compiled call.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -250,6 +253,35 @@ def perceive_and_score(
             for kind in range(contacts.shape[2]):
                 total_contacts += contacts[e, i, kind]
             reward[e, i] = -cost / cost_scale - contact_penalty * total_contacts
+
+
+@njit(cache=True)
+def draw_period(
+    generators: Any,
+    random_walk: bool,
+    walk_std: float,
+    walk_noise: NDArray[np.float64],
+    draws: NDArray[np.float64],
+    message_draws: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Every world's random draws of one step, from its own generator, in the single env's
+    order: the random walk's ``normal(0, walk_std, 2)`` (``World.step``, if ``random_walk``),
+    the camera noise ``standard_normal((N, 2))`` (``_sense``), the message drops
+    ``random((N, N))`` (RTDB). ``generators`` is a typed list of ``np.random.Generator``;
+    numba draws with NumPy's algorithms from the same bit generators, so the streams are
+    NumPy's."""
+    for e in range(len(generators)):
+        generator = generators[e]
+        if random_walk:
+            walk = generator.normal(0.0, walk_std, size=2)
+            walk_noise[e, 0] = walk[0]
+            walk_noise[e, 1] = walk[1]
+        for i in range(draws.shape[1]):
+            for k in range(draws.shape[2]):
+                draws[e, i, k] = generator.standard_normal()
+        for i in range(message_draws.shape[1]):
+            for k in range(message_draws.shape[2]):
+                message_draws[e, i, k] = generator.random()
 
 
 @njit(cache=True)

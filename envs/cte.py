@@ -165,6 +165,16 @@ def _update(
     work = np.empty((4, 4))
     buffer = np.empty(lapack.WORKSPACE_DOUBLES)
     integers = np.empty(lapack.INTEGERS, dtype=np.int32)
+    # Readers often fuse the same measurement: a writer's publication reaches every mate, and
+    # without latency it is the writer's own reading of this period. Its R^-1 and R^-1 z are
+    # computed once and reused wherever R and z are the same bits (the same function of the
+    # same input: the result does not change, only the number of library calls).
+    seen_inputs = np.empty((valid.shape[0] * valid.shape[1], 6))
+    seen_bits = seen_inputs.view(np.int64)
+    seen_outputs = np.empty((seen_inputs.shape[0], 6))
+    n_seen = 0
+    key = np.empty(6)
+    key_bits = key.view(np.int64)
     for n in range(state.shape[0]):
         info[:] = 0.0
         info_vec[:] = 0.0
@@ -184,9 +194,37 @@ def _update(
                         s_cov[i, j] = r[i, j] + covariance[n, i, j]
                 if _mahalanobis_sq(s_cov, innovation, closed_form, buffer, integers) > gate_sq:
                     continue
-            _invert(r, r_inv, work, closed_form, buffer, integers)
+            key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
+            key[4], key[5] = z[0], z[1]
+            match = -1
+            for m in range(n_seen):
+                same = True
+                for k in range(6):
+                    if seen_bits[m, k] != key_bits[k]:
+                        same = False
+                        break
+                if same:
+                    match = m
+                    break
+            if match < 0:
+                _invert(r, r_inv, work, closed_form, buffer, integers)
+                _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
+                seen_inputs[n_seen] = key
+                output = seen_outputs[n_seen]
+                output[0], output[1], output[2], output[3] = (
+                    r_inv[0, 0],
+                    r_inv[0, 1],
+                    r_inv[1, 0],
+                    r_inv[1, 1],
+                )
+                output[4], output[5] = r_inv_z[0], r_inv_z[1]
+                n_seen += 1
+            else:
+                output = seen_outputs[match]
+                r_inv[0, 0], r_inv[0, 1] = output[0], output[1]
+                r_inv[1, 0], r_inv[1, 1] = output[2], output[3]
+                r_inv_z[0], r_inv_z[1] = output[4], output[5]
             info += r_inv
-            _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
             info_vec += r_inv_z
             fused[n, s] = True
             count += 1

@@ -9,8 +9,8 @@ against a wall a robot overlaps by about the collision slop, 1 mm); one that sin
 obstacle's middle is pushed out on the far side. :func:`substep_problem` therefore refuses any
 configuration whose substep lets two bodies close by more than the thinnest obstacle, the robot
 radius or the ball radius: with what it accepts, nothing tunnels. A scripted ball follows its
-path the same way, with a weaker drive. Contacts are counted by kind through
-``Space.on_collision`` callbacks.
+path the same way, with a weaker drive. Contacts are counted by kind in the pre-solve phase of
+chipmunk's collision handlers, by a compiled callback (see "contacts" in :class:`WorldBatch`).
 
 :class:`WorldBatch` steps many such worlds in one numba loop that calls chipmunk by address (see
 "chipmunk from compiled code" below); :class:`envs.vector.BatchedTargetTracking` is built on it.
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pymunk
 from llvmlite import ir
-from numba import njit, types
+from numba import cfunc, njit, types
 from numba.extending import intrinsic, overload
 from numpy.typing import NDArray
 from pymunk._chipmunk import ffi as _ffi
@@ -156,9 +156,6 @@ class World:
         self.static_capsules = np.concatenate([static, extra], axis=0)
         """``(K_static, 5)`` the capsules of the scenario's obstacles, the boundary and the random
         discs and maze walls of this episode (the moving obstacles' follow)."""
-        self._touching: set[tuple[int, int, int]] = set()
-        for kind, name in enumerate(CONTACT_KINDS):
-            space.on_collision(*_CONTACT_PAIRS[name], pre_solve=self._on_touch, data=kind)
         self._batch: WorldBatch | None = None
         self._slot = 0
 
@@ -199,7 +196,7 @@ class World:
         mass = config.robot.mass_kg
         self.robot_bodies: list[pymunk.Body] = []
         self.control_bodies: list[pymunk.Body] = []
-        self._robot_shape_index: dict[pymunk.Shape, int] = {}
+        self.robot_shapes: list[pymunk.Shape] = []
         self._query_filters: list[pymunk.ShapeFilter] = []
         occluders = OBSTACLE_CATEGORY | (ROBOT_CATEGORY if config.sensor.robots_occlude else 0)
         for i, (xy, theta) in enumerate(zip(robot_xy, robot_theta, strict=True)):
@@ -224,7 +221,7 @@ class World:
             self.space.add(body, shape, control, pivot, gear)
             self.robot_bodies.append(body)
             self.control_bodies.append(control)
-            self._robot_shape_index[shape] = i
+            self.robot_shapes.append(shape)
             self._query_filters.append(pymunk.ShapeFilter(group=i + 1, mask=occluders))
 
     def _build_target(self, scenario: Scenario, config: EnvConfig) -> None:
@@ -295,25 +292,6 @@ class World:
         """Simulated time since the world was built (s)."""
         return float(self._slot_of("time_s"))
 
-    # -- contacts ----------------------------------------------------------------------------
-
-    def _on_touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: int) -> None:
-        a, b = arbiter.shapes
-        i = self._robot_shape_index[a]
-        other = id(b)
-        self._touching.add((i, kind, other))
-        if kind == 1:
-            self._touching.add((self._robot_shape_index[b], kind, id(a)))
-
-    def take_contacts(self, out: NDArray[np.int64]) -> None:
-        """Add the pairs touched since the last call to ``out`` ``(N, 3)`` and forget them: a
-        pair touching in several substeps of a period counts once."""
-        touching = self._touching
-        if touching:
-            for i, kind, _ in touching:
-                out[i, kind] += 1
-            touching.clear()
-
     def handles(self) -> WorldHandles:
         """Addresses of this world's chipmunk objects, for :class:`WorldBatch`'s compiled loop."""
         address = Chipmunk.address
@@ -321,6 +299,7 @@ class World:
             space=address(self.space),
             robots=[address(body) for body in self.robot_bodies],
             controls=[address(body) for body in self.control_bodies],
+            robot_shapes=[Chipmunk.shape_address(shape) for shape in self.robot_shapes],
             target=address(self.target_body),
             target_control=0 if self.target_control is None else address(self.target_control),
             movers=[address(m.body) for m in self._movers],
@@ -335,6 +314,7 @@ class WorldHandles:
     space: int
     robots: list[int]
     controls: list[int]
+    robot_shapes: list[int]
     target: int
     target_control: int
     """0 for a ball that is not scripted."""
@@ -387,6 +367,34 @@ class Chipmunk:
             [int(_ffi.cast("uintptr_t", _ffi.addressof(_chipmunk, n))) for n in Chipmunk.FUNCTIONS],
             dtype=np.uint64,
         )
+
+    @staticmethod
+    def count_contacts(space: pymunk.Space, records: list[int]) -> list[Any]:
+        """Point the pre-solve phase of ``space``'s robot-obstacle, robot-robot and
+        robot-target collision handlers (in :data:`envs.info_keys.CONTACT_KINDS` order) at the
+        compiled :func:`_count_touch`, each with its own ``records`` address as user data (what
+        ``Space.on_collision`` does with a Python callback). Returns the handlers, for
+        :meth:`stop_counting`."""
+        callback = _ffi.cast("cpCollisionPreSolveFunc", _count_touch.address)
+        handlers = []
+        for name, record in zip(CONTACT_KINDS, records, strict=True):
+            handler = _chipmunk.cpSpaceAddCollisionHandler(space._space, *_CONTACT_PAIRS[name])
+            handler.userData = _ffi.cast("void *", record)
+            handler.preSolveFunc = callback
+            handlers.append(handler)
+        return handlers
+
+    @staticmethod
+    def stop_counting(handlers: list[Any]) -> None:
+        """Give the handlers of :meth:`count_contacts` back pymunk's do-nothing pre-solve."""
+        for handler in handlers:
+            handler.preSolveFunc = _ffi.addressof(_chipmunk, "DoNothing")
+            handler.userData = _ffi.NULL
+
+    @staticmethod
+    def arbiter_shape_offsets() -> tuple[int, int]:
+        """Byte offsets of the two shapes in chipmunk's ``cpArbiter``."""
+        return _ffi.offsetof("cpArbiter", "a"), _ffi.offsetof("cpArbiter", "b")
 
     @staticmethod
     def filter_words(shape_filter: pymunk.ShapeFilter) -> tuple[int, int]:
@@ -600,6 +608,84 @@ for _python, _compiled in (
     overload(_python)(_lower_to(_compiled))
 
 
+# -- contacts ------------------------------------------------------------------------------
+#
+# chipmunk calls a collision handler's pre-solve for every pair of shapes touching in a substep.
+# Each world's three handlers (robot-obstacle, robot-robot, robot-target) call _count_touch with
+# the address of a header ``[kind, address of the world's record]``. The record (a row of
+# WorldBatch's int64 ``_touch_record``) is ``[count, capacity, n robots, offset of cpArbiter.a,
+# offset of cpArbiter.b, the robots' cpShape addresses..., then count entries (robot, kind,
+# other cpShape)]``: the distinct pairs touched in this period, so a pair touching in several
+# substeps counts once. _step_worlds adds them to ``contacts`` and empties the record.
+
+_COUNT, _CAPACITY, _ROBOTS, _OFFSET_A, _OFFSET_B, _ROBOT_SHAPES = 0, 1, 2, 3, 4, 5
+_ROBOT_ROBOT = CONTACT_KINDS.index("robot_robot")
+
+
+def _type_load(typingctx: Any, address: Any) -> Any:
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        return builder.load(builder.inttoptr(args[0], _WORD.as_pointer()))
+
+    return types.int64(types.int64), codegen
+
+
+_load: Any = intrinsic(_type_load)
+
+
+def _type_store(typingctx: Any, address: Any, value: Any) -> Any:
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        builder.store(args[1], builder.inttoptr(args[0], _WORD.as_pointer()))
+        return context.get_dummy_value()
+
+    return types.void(types.int64, types.int64), codegen
+
+
+_store: Any = intrinsic(_type_store)
+
+
+@njit(cache=True)
+def _word(record: int, slot: int) -> int:  # pragma: no cover - compiled
+    return _load(record + 8 * slot)
+
+
+@njit(cache=True)
+def _remember(record: int, robot: int, kind: int, other: int) -> None:  # pragma: no cover
+    count = _word(record, _COUNT)
+    entries = record + 8 * (_ROBOT_SHAPES + _word(record, _ROBOTS))
+    for k in range(count):
+        entry = entries + 24 * k
+        if _load(entry) == robot and _load(entry + 8) == kind and _load(entry + 16) == other:
+            return
+    if count < _word(record, _CAPACITY):
+        entry = entries + 24 * count
+        _store(entry, robot)
+        _store(entry + 8, kind)
+        _store(entry + 16, other)
+        _store(record, count + 1)
+
+
+@njit(cache=True)
+def _robot_of(record: int, shape: int) -> int:  # pragma: no cover - compiled
+    for i in range(_word(record, _ROBOTS)):
+        if _word(record, _ROBOT_SHAPES + i) == shape:
+            return i
+    return -1
+
+
+@cfunc(types.void(types.int64, types.int64, types.int64), cache=True)
+def _count_touch(arbiter: int, space: int, header: int) -> None:  # pragma: no cover - compiled
+    """A collision handler's pre-solve: remember the touching pair in the world's record."""
+    kind = _load(header)
+    record = _load(header + 8)
+    a = _load(arbiter + _word(record, _OFFSET_A))
+    b = _load(arbiter + _word(record, _OFFSET_B))
+    robot_a, robot_b = _robot_of(record, a), _robot_of(record, b)
+    if robot_a >= 0:
+        _remember(record, robot_a, kind, b)
+    if robot_b >= 0 and (robot_a < 0 or kind == _ROBOT_ROBOT):
+        _remember(record, robot_b, kind, a)
+
+
 _TARGET_FREE, _TARGET_CONSTANT_VELOCITY, _TARGET_WAYPOINTS, _TARGET_RANDOM_WALK = 0, 1, 2, 3
 _TARGET_KIND_CODES = {
     "static": _TARGET_FREE,
@@ -617,9 +703,10 @@ class WorldBatch:
     a :class:`World` (its pymunk space, built as every reset builds it); :meth:`install` puts
     it in a slot, and :meth:`step` then drives every active world's robots, ball and moving
     obstacles through their substeps and reads their state back, in one numba loop that calls
-    chipmunk by address (:class:`Chipmunk`). Contacts are counted by the worlds' own pymunk
-    callbacks, which chipmunk calls from inside that loop. The batch owns the state arrays;
-    a :class:`World` reads its slot of them.
+    chipmunk by address (:class:`Chipmunk`). Contacts are counted by a compiled pre-solve
+    callback, which chipmunk calls from inside that loop, into a record per world (see
+    "contacts" above). The batch owns the state arrays; a :class:`World` reads its slot of
+    them.
     """
 
     def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int) -> None:
@@ -638,6 +725,11 @@ class WorldBatch:
         self._target_control = np.zeros(e, dtype=np.uint64)
         self._mover = np.zeros((e, len(movers)), dtype=np.uint64)
         self._filter = np.zeros((e, n, 2), dtype=np.uint64)
+        self._touch_header = np.zeros((e, len(CONTACT_KINDS), 2), dtype=np.int64)
+        self._touch_header[:, :, 0] = np.arange(len(CONTACT_KINDS))
+        self._touch_record = np.zeros((e, _ROBOT_SHAPES + n), dtype=np.int64)
+        self._point_headers()
+        self._touch_handlers: list[list[Any]] = [[] for _ in range(e)]
         self.robot_pose = np.zeros((e, n, 3))
         self.robot_velocity = np.zeros((e, n, 3))
         self.target_xy = np.zeros((e, 2))
@@ -713,6 +805,7 @@ class WorldBatch:
         previous = self.worlds[index]
         if previous is not None:
             previous._batch = None
+            Chipmunk.stop_counting(self._touch_handlers[index])
         self.worlds[index] = world
         world._batch, world._slot = self, index
         self._space[index] = handles.space
@@ -743,10 +836,39 @@ class WorldBatch:
         self._waypoint_index[index] = 0
         self._mover_next[index] = self._mover_first_goal
         self._mover_direction[index] = 1
+        self._start_counting(index, world, handles)
         only = self._one
         only[index] = True
         self._read(only)
         only[index] = False
+
+    def _point_headers(self) -> None:
+        record = self._touch_record
+        rows = record.ctypes.data + record.strides[0] * np.arange(self.num_envs)
+        self._touch_header[:, :, 1] = rows[:, None]
+
+    def _start_counting(self, index: int, world: World, handles: WorldHandles) -> None:
+        """Give slot ``index`` an empty contact record sized for ``world`` and route its
+        collision handlers to it."""
+        # Each robot touches each other shape at most once per kind, and the kind follows from
+        # the other shape's collision type: this many entries can never overflow.
+        capacity = self.n_robots * len(world.space.shapes)
+        width = _ROBOT_SHAPES + self.n_robots + 3 * capacity
+        if self._touch_record.shape[1] < width:
+            grown = np.zeros((self.num_envs, width), dtype=np.int64)
+            grown[:, : self._touch_record.shape[1]] = self._touch_record
+            grown[:, _CAPACITY] = (width - _ROBOT_SHAPES - self.n_robots) // 3
+            self._touch_record = grown
+            self._point_headers()
+        record = self._touch_record[index]
+        record[_COUNT] = 0
+        record[_CAPACITY] = (self._touch_record.shape[1] - _ROBOT_SHAPES - self.n_robots) // 3
+        record[_ROBOTS] = self.n_robots
+        record[_OFFSET_A], record[_OFFSET_B] = Chipmunk.arbiter_shape_offsets()
+        record[_ROBOT_SHAPES : _ROBOT_SHAPES + self.n_robots] = handles.robot_shapes
+        headers = self._touch_header[index]
+        addresses = headers.ctypes.data + headers.strides[0] * np.arange(len(CONTACT_KINDS))
+        self._touch_handlers[index] = Chipmunk.count_contacts(world.space, addresses.tolist())
 
     def step(
         self,
@@ -807,15 +929,10 @@ class WorldBatch:
             self.step_count,
             self.time_s,
             self.contacts,
+            self._touch_record,
         )
         self._read(active)
         self.see(alive, active)
-        contacts = self.contacts
-        worlds = self.worlds
-        for index in np.flatnonzero(active).tolist():
-            world = worlds[index]
-            assert world is not None
-            world.take_contacts(contacts[index])
 
     def _read(self, active: NDArray[np.bool_]) -> None:
         """The state of the active worlds' robots, ball and moving obstacles, from chipmunk."""
@@ -942,9 +1059,11 @@ def _step_worlds(
     step_count: NDArray[np.int64],
     time_s: NDArray[np.float64],
     contacts: NDArray[np.int64],
+    touch_record: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
     """:meth:`WorldBatch.step`: per active world, the command, the scripted ball's plan of
-    this period, then every substep's drives and ``cpSpaceStep``, then the state read back.
+    this period, then every substep's drives and ``cpSpaceStep``, then the period's contacts
+    taken from the world's ``touch_record`` (filled by :func:`_count_touch`).
 
     ``constants`` is ``[substep (s), lag factor per substep, rolling slowdown per substep
     (m/s), scripted ball speed (m/s), random walk's top speed (m/s), control period (s),
@@ -1054,6 +1173,11 @@ def _step_worlds(
                     vx, vy = 0.0, 0.0
                 _cp_set_vect(set_velocity, mover[e, m], vx, vy)
             _cp_set_double(space_step, space[e], substep_s)
+        record = touch_record[e]
+        entries = _ROBOT_SHAPES + record[_ROBOTS]
+        for k in range(record[_COUNT]):
+            contacts[e, record[entries + 3 * k], record[entries + 3 * k + 1]] += 1
+        record[_COUNT] = 0
 
 
 @njit(cache=True)

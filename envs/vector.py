@@ -56,12 +56,13 @@ import numpy as np
 import supersuit as ss
 from gymnasium import spaces
 from gymnasium.utils import seeding
+from numba.typed import List
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-from envs.batch import perceive_and_score
+from envs.batch import draw_period, perceive_and_score
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS
 from envs.cte import CooperativeTargetEstimator
@@ -198,6 +199,7 @@ class BatchedTargetTracking:
         if any(s is not None and s < 0 for s in seeds):
             raise ValueError(f"reset seeds must be non-negative, got {seed!r}")
         self._generators = [seeding.np_random(s)[0] for s in seeds]
+        self._generator_list = List(self._generators)
         self._reset_worlds(self._all)
         self._started = True
         return self._observations.copy(), self._infos(
@@ -217,13 +219,14 @@ class BatchedTargetTracking:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         self._validate_actions(actions)
-        for index, generator in enumerate(self._generators):
-            # The single env's draws of one step, in its order: the random walk (in
-            # World.step), the camera noise (_sense), the message drops (RTDB).
-            if self._random_walk:
-                self._walk_noise[index] = generator.normal(0.0, self._walk_std, size=2)
-            generator.standard_normal(out=self._draws[index])
-            generator.random(out=self._message_draws[index])
+        draw_period(
+            self._generator_list,
+            self._random_walk,
+            self._walk_std,
+            self._walk_noise,
+            self._draws,
+            self._message_draws,
+        )
         self._last_action[:] = self._actions
         self._batch.step(self._actions, self._alive, self._walk_noise, self._all)
         self._perceive(self._all, first=False)

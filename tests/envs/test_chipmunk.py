@@ -21,6 +21,7 @@ from pymunk._chipmunk import ffi
 import envs.physics
 from envs import EnvConfig, PhysicsConfig, TargetMotion, get_scenario
 from envs.env import TargetTrackingEnv, draw_start
+from envs.info_keys import CONTACT_KINDS
 from envs.physics import Chipmunk, World
 from envs.scenario import BOUNDARY_THICKNESS_M, Scenario
 from envs.vector import BatchedTargetTracking
@@ -47,6 +48,19 @@ class PublicStepper:
             - config.physics.target_bounce_margin_m
         )
         self.contacts = np.zeros((n, 3), dtype=np.int64)
+        # Contacts through pymunk's Python callbacks: each pair touched in a period counts once.
+        self.robot_index = {shape: i for i, shape in enumerate(world.robot_shapes)}
+        self.touching: set[tuple[int, int, int]] = set()
+        for kind, name in enumerate(CONTACT_KINDS):
+            world.space.on_collision(
+                *envs.physics._CONTACT_PAIRS[name], pre_solve=self._on_touch, data=kind
+            )
+
+    def _on_touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: int) -> None:
+        a, b = arbiter.shapes
+        self.touching.add((self.robot_index[a], kind, id(b)))
+        if kind == CONTACT_KINDS.index("robot_robot"):
+            self.touching.add((self.robot_index[b], kind, id(a)))
 
     def step(self, action: np.ndarray) -> None:
         model, world, motion = self.config.robot.model, self.world, self.scenario.target_motion
@@ -95,7 +109,9 @@ class PublicStepper:
                 self._drive(m, mover)
             world.space.step(self.substep_s)
         self.contacts[:] = 0
-        world.take_contacts(self.contacts)
+        for i, kind, _ in self.touching:
+            self.contacts[i, kind] += 1
+        self.touching.clear()
 
     def _drive(self, m: int, mover) -> None:
         spec, path = mover.spec, mover.spec.path
