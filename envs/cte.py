@@ -192,7 +192,7 @@ def _update(
                     innovation[i] = z[i] - state[n, i]
                     for j in range(2):
                         s_cov[i, j] = r[i, j] + covariance[n, i, j]
-                if _mahalanobis_sq(s_cov, innovation, closed_form, buffer, integers) > gate_sq:
+                if _beyond_gate(s_cov, innovation, gate_sq, closed_form, buffer, integers):
                     continue
             key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
             key[4], key[5] = z[0], z[1]
@@ -322,21 +322,43 @@ def _predict_and_fuse(
 # the bit (the batched env's opt-in ``closed_form_estimator``).
 
 
+_GATE_MARGIN = 1e-6
+"""Relative distance from the gate beyond which the closed-form Mahalanobis distance decides."""
+_WELL_CONDITIONED = 1e-8
+"""Smallest determinant of a 2x2 covariance, relative to the product of its diagonal, for which
+the closed form decides: its condition number is then below about 4e8."""
+
+
 @njit(cache=True)
-def _mahalanobis_sq(
+def _beyond_gate(
     covariance: NDArray[np.float64],
     deviation: NDArray[np.float64],
+    gate_sq: float,
     closed_form: bool,
     buffer: NDArray[np.float64],
     integers: NDArray[np.int32],
-) -> float:  # pragma: no cover - compiled
-    """``deviation^T covariance^-1 deviation`` for a 2x2 ``covariance``."""
-    if not closed_form:
-        return lapack.quadratic_form_of_inverse(covariance, deviation, buffer, integers)
+) -> bool:  # pragma: no cover - compiled
+    """Whether ``deviation^T covariance^-1 deviation > gate_sq`` (a measurement to reject).
+
+    Only the decision leaves this function, so LAPACK's answer is kept without computing it
+    every time: the closed form, whose error on a well-conditioned 2x2 matrix is a few
+    rounding errors times its condition number, decides when it lies farther from the gate
+    than :data:`_GATE_MARGIN` relative; near the gate, or on an ill-conditioned, non-finite or
+    indefinite matrix (where LAPACK raises), LAPACK decides."""
     a, b = covariance[0, 0], covariance[0, 1]
     c, d = covariance[1, 0], covariance[1, 1]
+    determinant = a * d - b * c
     x, y = deviation[0], deviation[1]
-    return (x * (d * x - b * y) + y * (a * y - c * x)) / (a * d - b * c)
+    quadratic = x * (d * x - b * y) + y * (a * y - c * x)
+    if closed_form:
+        return quadratic / determinant > gate_sq
+    if determinant > _WELL_CONDITIONED * abs(a * d):
+        estimate = quadratic / determinant
+        if np.isfinite(estimate) and abs(estimate - gate_sq) > _GATE_MARGIN * (
+            abs(estimate) + gate_sq
+        ):
+            return estimate > gate_sq
+    return lapack.quadratic_form_of_inverse(covariance, deviation, buffer, integers) > gate_sq
 
 
 @njit(cache=True)
