@@ -369,17 +369,17 @@ class Chipmunk:
         )
 
     @staticmethod
-    def count_contacts(space: pymunk.Space, records: list[int]) -> list[Any]:
+    def count_contacts(space: pymunk.Space, headers: list[int]) -> list[Any]:
         """Point the pre-solve phase of ``space``'s robot-obstacle, robot-robot and
         robot-target collision handlers (in :data:`envs.info_keys.CONTACT_KINDS` order) at the
-        compiled :func:`_count_touch`, each with its own ``records`` address as user data (what
-        ``Space.on_collision`` does with a Python callback). Returns the handlers, for
-        :meth:`stop_counting`."""
+        compiled :func:`_count_touch`, each with its header's address in ``headers`` as user
+        data (what ``Space.on_collision`` does with a Python callback). Returns the handlers,
+        for :meth:`stop_counting`."""
         callback = _ffi.cast("cpCollisionPreSolveFunc", _count_touch.address)
         handlers = []
-        for name, record in zip(CONTACT_KINDS, records, strict=True):
+        for name, header in zip(CONTACT_KINDS, headers, strict=True):
             handler = _chipmunk.cpSpaceAddCollisionHandler(space._space, *_CONTACT_PAIRS[name])
-            handler.userData = _ffi.cast("void *", record)
+            handler.userData = _ffi.cast("void *", header)
             handler.preSolveFunc = callback
             handlers.append(handler)
         return handlers
