@@ -18,15 +18,22 @@ MARL_STAMP := $(MARL_VENV)/.setup-stamp
 .PHONY: setup setup-ray setup-bench setup-marl test test-ray test-marl test-all demo lint format \
 	bench bench-ray bench-vector learned clean check-behaviour
 
+# A virtual environment $(1) with the dev extra and the extra $(2) if given, re-made when
+# pyproject.toml changes. torch goes in first, pinned to the CPU build that is on disk here, so
+# that nothing an extra pulls can replace it.
+comma := ,
+define make-venv
+	$(PYTHON) -m venv $(1)
+	$(1)/bin/pip install --quiet --upgrade pip
+	$(1)/bin/pip install --quiet torch==2.13.0
+	$(1)/bin/pip install --quiet -e '.[dev$(if $(2),$(comma)$(2))]'
+	touch $(1)/.setup-stamp
+endef
+
 setup: $(STAMP)
 
-# Re-run when pyproject.toml changes; torch is pinned to the CPU build that is on disk here.
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install --quiet torch==2.13.0
-	$(VENV)/bin/pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	$(call make-venv,$(VENV))
 
 test: setup
 	$(PY) -m pytest -q
@@ -36,26 +43,17 @@ test: setup
 setup-ray: $(RAY_STAMP)
 
 $(RAY_STAMP): pyproject.toml
-	$(PYTHON) -m venv $(RAY_VENV)
-	$(RAY_VENV)/bin/pip install --quiet --upgrade pip
-	$(RAY_VENV)/bin/pip install --quiet torch==2.13.0
-	$(RAY_VENV)/bin/pip install --quiet -e '.[dev,ray]'
-	touch $(RAY_STAMP)
+	$(call make-venv,$(RAY_VENV),ray)
 
 test-ray: setup-ray
 	$(RAY_VENV)/bin/python -m pytest -q
 
 # A third environment with the marl extra (TorchRL, BenchMARL, Minari), where the TorchRL,
-# BenchMARL and Minari tests run instead of being skipped. torch goes in first, so that nothing
-# the extra pulls can replace the CPU build.
+# BenchMARL and Minari tests run instead of being skipped.
 setup-marl: $(MARL_STAMP)
 
 $(MARL_STAMP): pyproject.toml
-	$(PYTHON) -m venv $(MARL_VENV)
-	$(MARL_VENV)/bin/pip install --quiet --upgrade pip
-	$(MARL_VENV)/bin/pip install --quiet torch==2.13.0
-	$(MARL_VENV)/bin/pip install --quiet -e '.[dev,marl]'
-	touch $(MARL_STAMP)
+	$(call make-venv,$(MARL_VENV),marl)
 
 # Only the tests that need the extra: the rest of the suite is the base install's.
 MARL_TESTS := tests/envs/test_torchrl.py tests/baselines/test_benchmarl.py \
@@ -94,11 +92,7 @@ bench-ray: setup-ray
 setup-bench: $(BENCH_STAMP)
 
 $(BENCH_STAMP): pyproject.toml
-	$(PYTHON) -m venv $(BENCH_VENV)
-	$(BENCH_VENV)/bin/pip install --quiet --upgrade pip
-	$(BENCH_VENV)/bin/pip install --quiet torch==2.13.0
-	$(BENCH_VENV)/bin/pip install --quiet -e '.[dev,bench]'
-	touch $(BENCH_STAMP)
+	$(call make-venv,$(BENCH_VENV),bench)
 
 bench-vector: setup-bench
 	$(BENCH_VENV)/bin/python benchmarks/bench_vector.py
