@@ -32,6 +32,7 @@ from baselines.policy import (
     build_policy,
 )
 from baselines.scalars import summary_writer
+from envs.validation import require_integers
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,10 +55,7 @@ class BCConfig:
     """Network shape (ignored when continuing from a policy, which keeps its own)."""
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "patience"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"BCConfig.{name} must be an integer >= 1, got {value!r}")
+        require_integers(self, ("epochs", "batch_size", "patience"), 1)
         if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
             raise ValueError(f"BCConfig.learning_rate must be positive, got {self.learning_rate!r}")
         if not 0.0 < self.validation_fraction < 1.0:

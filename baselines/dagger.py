@@ -27,6 +27,7 @@ from baselines.policy import LearnedPolicy
 from baselines.rollout import roll_out
 from baselines.scalars import summary_writer
 from envs import EnvConfig, ObservationLayout, Scenario
+from envs.validation import require_integers
 
 SEED_STRIDE = 100_000
 """Reset seeds of one iteration's episodes start this far from the previous iteration's."""
@@ -57,17 +58,8 @@ class DAggerConfig:
     network on the aggregate every iteration (observation statistics refitted)."""
 
     def __post_init__(self) -> None:
-        for name, least in (
-            ("iterations", 0),
-            ("expert_episodes", 1),
-            ("episodes_per_iteration", 1),
-            ("num_envs", 1),
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < least:
-                raise ValueError(
-                    f"DAggerConfig.{name} must be an integer >= {least}, got {value!r}"
-                )
+        require_integers(self, ("iterations",), 0)
+        require_integers(self, ("expert_episodes", "episodes_per_iteration", "num_envs"), 1)
         for name in ("beta0", "beta_decay"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:

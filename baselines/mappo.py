@@ -51,6 +51,7 @@ from baselines.policy import (
 )
 from envs import EnvConfig, Scenario
 from envs.env import TargetTrackingEnv
+from envs.validation import require_integers
 from envs.vector import BatchedTargetTracking
 
 CRITIC_INPUTS = ("state", "observation")
@@ -123,10 +124,9 @@ class MAPPOConfig:
             )
         if not isinstance(self.batched_env, bool):
             raise ValueError(f"MAPPOConfig.batched_env must be a bool, got {self.batched_env!r}")
-        for name in ("total_robot_steps", "num_envs", "n_steps", "n_epochs", "num_minibatches"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"MAPPOConfig.{name} must be an integer >= 1, got {value!r}")
+        require_integers(
+            self, ("total_robot_steps", "num_envs", "n_steps", "n_epochs", "num_minibatches"), 1
+        )
         for name in ("learning_rate", "clip_coef", "max_grad_norm"):
             value = getattr(self, name)
             if not (_real(value) and value > 0):
@@ -152,11 +152,7 @@ class MAPPOConfig:
                 f"MAPPOConfig.student_log_std must be a finite number or None, got "
                 f"{self.student_log_std!r}"
             )
-        warmup = self.critic_warmup_iterations
-        if not isinstance(warmup, int) or isinstance(warmup, bool) or warmup < 0:
-            raise ValueError(
-                f"MAPPOConfig.critic_warmup_iterations must be an integer >= 0, got {warmup!r}"
-            )
+        require_integers(self, ("critic_warmup_iterations",), 0)
         if self.target_kl is not None and not (_real(self.target_kl) and self.target_kl > 0):
             raise ValueError(
                 f"MAPPOConfig.target_kl must be positive or None, got {self.target_kl!r}"

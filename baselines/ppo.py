@@ -37,6 +37,7 @@ from baselines.policy import ACTIVATIONS, LearnedPolicy, PolicyArchitecture, che
 from baselines.scalars import check_tensorboard
 from envs import EnvConfig, ObservationLayout, Scenario
 from envs.physics import compiled_chipmunk_supported
+from envs.validation import require_integers
 from envs.vector import make_batched_sb3_vec_env, make_sb3_vec_env
 
 VecEnvKind = Literal["auto", "batched", "supersuit"]
@@ -87,10 +88,7 @@ class PPOConfig:
                 "PPOConfig.value_warmup_timesteps must be an integer in [0, timesteps), got "
                 f"{self.value_warmup_timesteps!r}"
             )
-        for name in ("timesteps", "num_envs", "n_steps", "batch_size", "n_epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"PPOConfig.{name} must be an integer >= 1, got {value!r}")
+        require_integers(self, ("timesteps", "num_envs", "n_steps", "batch_size", "n_epochs"), 1)
         if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
             raise ValueError(
                 f"PPOConfig.learning_rate must be positive, got {self.learning_rate!r}"

@@ -17,7 +17,7 @@ from envs.config import EnvConfig
 from envs.kinematics import OmniModel
 from envs.scenario import Scenario
 from envs.sensing import NoiseModel
-from envs.validation import is_real_number
+from envs.validation import is_real_number, require_integers
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,9 +44,7 @@ class Plant:
             raise ValueError(f"Plant.model must be an OmniModel, got {type(self.model).__name__}")
         if not isinstance(self.noise, NoiseModel):
             raise ValueError(f"Plant.noise must be a NoiseModel, got {type(self.noise).__name__}")
-        substeps = self.physics_substeps
-        if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
-            raise ValueError(f"Plant.physics_substeps must be an integer >= 1, got {substeps!r}")
+        require_integers(self, ("physics_substeps",), 1)
         for name in ("control_period_s", "robot_radius_m", "field_width_m", "field_height_m"):
             value = getattr(self, name)
             if not is_real_number(value) or value <= 0:

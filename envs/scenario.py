@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from envs.files import write_text_atomic
 from envs.geometry import CAPSULE_WIDTH, capsule_clearance, polygon_edges_as_capsules
-from envs.validation import is_real_number
+from envs.validation import is_real_number, require_integers
 
 Point = tuple[float, float]
 
@@ -390,14 +390,8 @@ class RandomMaze:
     """Least wall kept between a door and the end of its edge (m)."""
 
     def __post_init__(self) -> None:
-        for name in ("columns", "rows"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"RandomMaze.{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.extra_doors, int) or self.extra_doors < 0:
-            raise ValueError(
-                f"RandomMaze.extra_doors must be a non-negative integer, got {self.extra_doors!r}"
-            )
+        require_integers(self, ("columns", "rows"), 1)
+        require_integers(self, ("extra_doors",), 0)
         for name in ("door_width_m", "thickness_m"):
             value = getattr(self, name)
             if not _finite(value) or value <= 0:
@@ -777,12 +771,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
         """Build a Scenario from :meth:`to_dict` output or hand-written JSON."""
-        if not isinstance(data, dict):
-            raise ValueError(f"a scenario must be a JSON object, got {type(data).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"Scenario has no field(s) {unknown}; known fields: {sorted(known)}")
+        _check_fields(cls, data, "Scenario")
         for name in ("robots", "obstacles", "moving_obstacles"):
             if not isinstance(data.get(name, []), list | tuple):
                 raise ValueError(f"Scenario.{name} must be a list, got {data[name]!r}")
@@ -848,13 +837,18 @@ class Scenario:
         return cls.from_dict(data)
 
 
-def _build(kind: type, data: Any, where: str) -> Any:
+def _check_fields(kind: type, data: Any, where: str) -> None:
+    """Raise ``ValueError`` naming ``where`` unless ``data`` is a dict of ``kind``'s fields."""
     if not isinstance(data, dict):
         raise ValueError(f"{where} must be a JSON object, got {data!r}")
     known = {f.name for f in fields(kind)}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{where} has no field(s) {unknown}; known fields: {sorted(known)}")
+
+
+def _build(kind: type, data: Any, where: str) -> Any:
+    _check_fields(kind, data, where)
     try:
         return kind(**data)
     except (TypeError, ValueError) as error:

@@ -1,4 +1,4 @@
-"""The one test of "a finite real number" that every config and scenario check goes through.
+"""The checks of config fields: "a finite real number", "an integer of at least n".
 
 ``bool`` is a subclass of ``int`` in Python, so ``isinstance(True, int)`` holds and ``true`` in a
 JSON file would otherwise become 1.0; ``math.isfinite`` raises on integers beyond float's range.
@@ -21,3 +21,14 @@ def is_real_number(value: object) -> bool:
         return math.isfinite(value)
     except OverflowError:  # an int beyond float's range
         return False
+
+
+def require_integers(owner: object, names: tuple[str, ...], least: int) -> None:
+    """Raise ``ValueError`` naming ``Owner.field`` unless each field of ``owner`` in ``names``
+    is an int (not a bool) of at least ``least``."""
+    for name in names:
+        value = getattr(owner, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < least:
+            raise ValueError(
+                f"{type(owner).__name__}.{name} must be an integer >= {least}, got {value!r}"
+            )

@@ -24,6 +24,7 @@ from baselines import LearnedPolicy
 from baselines.mappo import IterationStats, MAPPOConfig, train_mappo
 from envs import ObservationLayout
 from envs.files import check_output_file, replace_atomically
+from envs.validation import require_integers
 from train.dagger import VALIDATION_SEED, seeds_measure
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
@@ -63,14 +64,8 @@ class MAPPOArgs(ScenarioOptions):
     mappo: Annotated[MAPPOConfig, tyro.conf.arg(name="mappo")] = field(default_factory=MAPPOConfig)
 
     def __post_init__(self) -> None:
-        for name in ("eval_every", "eval_episodes", "torch_threads"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"MAPPOArgs.{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.eval_seed, int) or self.eval_seed < 0:
-            raise ValueError(
-                f"MAPPOArgs.eval_seed must be a non-negative integer, got {self.eval_seed!r}"
-            )
+        require_integers(self, ("eval_every", "eval_episodes", "torch_threads"), 1)
+        require_integers(self, ("eval_seed",), 0)
         if self.out.suffix != ".pt":
             raise ValueError(f"MAPPOArgs.out must be a .pt file, got {self.out}")
 
