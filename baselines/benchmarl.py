@@ -17,15 +17,21 @@ The robots form one group, ``robot`` (TorchRL's default grouping of ``robot_<i>`
 continuous actions. The task has a global state, ``env.state()`` (:mod:`envs.state`), which
 MAPPO's critic and QMIX-style mixers take instead of concatenated observations. Infos reach
 BenchMARL as ``("robot", "info", <key>)`` under the flat keys of :data:`envs.INFO_KEYS`.
-``benchmarks/benchmarl_mappo.py`` runs MAPPO on a scenario and prints what it measured.
+:func:`mappo_experiment` builds a short MAPPO run on the CPU (``benchmarks/benchmarl_mappo.py``
+runs it on a scenario and prints what it measured).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
+from benchmarl.algorithms import MappoConfig
 from benchmarl.environments.pettingzoo.common import PettingZooClass
+from benchmarl.experiment import Experiment, ExperimentConfig
+from benchmarl.models.mlp import MlpConfig
 from torchrl.envs import EnvBase, PettingZooWrapper
 
 from envs.env import TargetTrackingEnv
@@ -100,3 +106,58 @@ class TargetTrackingTask(PettingZooClass):  # type: ignore[misc]
     @staticmethod
     def env_name() -> str:
         return "nmpfc_tracking"
+
+
+def mappo_experiment(
+    task: TargetTrackingTask,
+    *,
+    frames: int,
+    frames_per_batch: int,
+    minibatch_size: int,
+    minibatch_iters: int,
+    save_folder: Path,
+    loggers: list[str],
+    seed: int = 0,
+) -> Experiment:
+    """BenchMARL's MAPPO with its default models on ``task``, run on the CPU: no evaluation,
+    rendering or checkpoints, only the ``loggers`` writing into ``save_folder``.
+
+    Args:
+        task: the task.
+        frames: environment steps to collect (``max_n_frames``).
+        frames_per_batch: environment steps per PPO iteration.
+        minibatch_size: PPO minibatch size (environment steps).
+        minibatch_iters: minibatches per iteration.
+        save_folder: BenchMARL's output folder.
+        loggers: BenchMARL's logger names (``["csv"]``, or none).
+        seed: the experiment's seed.
+
+    Returns:
+        The experiment, not yet run.
+    """
+    config = dataclasses.replace(
+        ExperimentConfig.get_from_yaml(),
+        max_n_frames=frames,
+        on_policy_collected_frames_per_batch=frames_per_batch,
+        on_policy_n_envs_per_worker=1,
+        on_policy_minibatch_size=minibatch_size,
+        on_policy_n_minibatch_iters=minibatch_iters,
+        evaluation=False,
+        render=False,
+        loggers=loggers,
+        create_json=False,
+        save_folder=str(save_folder),
+        checkpoint_interval=0,
+        checkpoint_at_end=False,
+        sampling_device="cpu",
+        train_device="cpu",
+        buffer_device="cpu",
+    )
+    return Experiment(
+        task=task,
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=seed,
+        config=config,
+    )

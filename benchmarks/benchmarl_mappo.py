@@ -11,7 +11,6 @@ result (see the learned benchmark for those). Needs the ``marl`` extra (``make s
 from __future__ import annotations
 
 import csv
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,42 +59,22 @@ class MappoResult:
 
 
 def main(args: MappoArgs) -> MappoResult:
-    from benchmarl.algorithms import MappoConfig
-    from benchmarl.experiment import Experiment, ExperimentConfig
-    from benchmarl.models.mlp import MlpConfig
-
-    from baselines.benchmarl import TargetTrackingTask
+    from baselines.benchmarl import TargetTrackingTask, mappo_experiment
 
     if args.torch_threads is not None:
         import torch
 
         torch.set_num_threads(args.torch_threads)
     args.out.mkdir(parents=True, exist_ok=True)
-    experiment_config = dataclasses.replace(
-        ExperimentConfig.get_from_yaml(),
-        max_n_frames=args.frames,
-        on_policy_collected_frames_per_batch=args.frames_per_batch,
-        on_policy_n_envs_per_worker=1,
-        on_policy_minibatch_size=args.minibatch_size,
-        on_policy_n_minibatch_iters=args.minibatch_iters,
-        evaluation=False,
-        render=False,
+    experiment = mappo_experiment(
+        TargetTrackingTask.of(args.scenario, max_cycles=args.max_cycles),
+        frames=args.frames,
+        frames_per_batch=args.frames_per_batch,
+        minibatch_size=args.minibatch_size,
+        minibatch_iters=args.minibatch_iters,
+        save_folder=args.out.resolve(),
         loggers=["csv"],
-        create_json=False,
-        save_folder=str(args.out.resolve()),
-        checkpoint_interval=0,
-        checkpoint_at_end=False,
-        sampling_device="cpu",
-        train_device="cpu",
-        buffer_device="cpu",
-    )
-    experiment = Experiment(
-        task=TargetTrackingTask.of(args.scenario, max_cycles=args.max_cycles),
-        algorithm_config=MappoConfig.get_from_yaml(),
-        model_config=MlpConfig.get_from_yaml(),
-        critic_model_config=MlpConfig.get_from_yaml(),
         seed=args.seed,
-        config=experiment_config,
     )
     start = time.perf_counter()
     experiment.run()

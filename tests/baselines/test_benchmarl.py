@@ -5,7 +5,6 @@ Runs where the ``marl`` extra is installed (``make test-marl``); skipped elsewhe
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import pytest
@@ -15,11 +14,8 @@ pytest.importorskip(
 )
 
 import torch  # noqa: E402
-from benchmarl.algorithms import MappoConfig  # noqa: E402
-from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
-from benchmarl.models.mlp import MlpConfig  # noqa: E402
 
-from baselines.benchmarl import TargetTrackingTask  # noqa: E402
+from baselines.benchmarl import TargetTrackingTask, mappo_experiment  # noqa: E402
 from envs import INFO_KEYS, StateLayout  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::DeprecationWarning")
@@ -44,31 +40,14 @@ def test_bad_task_config_fails_at_construction_naming_the_problem():
 
 
 def test_mappo_runs_on_the_task_with_no_user_code(tmp_path: Path):
-    config = dataclasses.replace(
-        ExperimentConfig.get_from_yaml(),
-        max_n_frames=200,
-        on_policy_collected_frames_per_batch=100,
-        on_policy_n_envs_per_worker=1,
-        on_policy_minibatch_size=50,
-        on_policy_n_minibatch_iters=2,
-        evaluation=False,
-        render=False,
+    experiment = mappo_experiment(
+        TargetTrackingTask.of("open_field", max_cycles=40),
+        frames=200,
+        frames_per_batch=100,
+        minibatch_size=50,
+        minibatch_iters=2,
+        save_folder=tmp_path,
         loggers=[],
-        create_json=False,
-        save_folder=str(tmp_path),
-        checkpoint_interval=0,
-        checkpoint_at_end=False,
-        sampling_device="cpu",
-        train_device="cpu",
-        buffer_device="cpu",
-    )
-    experiment = Experiment(
-        task=TargetTrackingTask.of("open_field", max_cycles=40),
-        algorithm_config=MappoConfig.get_from_yaml(),
-        model_config=MlpConfig.get_from_yaml(),
-        critic_model_config=MlpConfig.get_from_yaml(),
-        seed=0,
-        config=config,
     )
     # MAPPO's critic is centralised on the state, not on concatenated observations.
     assert experiment.algorithm.state_spec is not None
