@@ -27,12 +27,11 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
-import tyro
 from matplotlib.figure import Figure
 
 from baselines import LearnedPolicy, load_demonstrations, load_policy
@@ -44,12 +43,11 @@ from baselines.registry import (
     policy_names,
 )
 from controllers import Controller
-from envs import EVALUATION_START_JITTER_M, EnvConfig, ObservationLayout, list_scenarios
+from envs import EVALUATION_START_JITTER_M, ObservationLayout, list_scenarios
 from envs.files import check_output_dir, replace_atomically, write_text_atomic
 from envs.info_keys import CONTACT_KINDS
 from train.backends import BackendOptions
-from train.evaluation import EvaluateArgs, PolicySource, SharedPolicy, evaluate
-from train.metrics import ConvergenceCriteria
+from train.evaluation import EpisodeOptions, EvaluateArgs, PolicySource, SharedPolicy, evaluate
 
 HELD_OUT_SEED = 1_000_000_000
 """Default first evaluation seed (``train dagger`` validates on seeds from 5e8, below it)."""
@@ -59,7 +57,7 @@ POLICY_FILE_SUFFIXES = tuple(kind for kind in POLICY_FILES if kind.startswith(".
 
 
 @dataclass(frozen=True, kw_only=True)
-class BenchmarkArgs:
+class BenchmarkArgs(EpisodeOptions):
     """Evaluate several policies on several scenarios on held-out seeds."""
 
     scenarios: tuple[str, ...] = ("paper_wall", "open_field", "moving_target")
@@ -76,19 +74,6 @@ class BenchmarkArgs:
     """Episode length (s); None keeps each scenario's."""
     out: Path = Path("runs/benchmark")
     """Writes benchmark.json, benchmark.md and benchmark.png here."""
-    progress: bool = True
-    """Show progress bars."""
-    trust_pickle: bool = False
-    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
-    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
-    need it."""
-    env: EnvConfig = field(default_factory=EnvConfig)
-    """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
-    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
-    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
-        default_factory=BackendOptions
-    )
-    """Where the episodes run (``--backend ray``: Ray tasks)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:

@@ -51,7 +51,27 @@ episode must be bounded in steps as well as in seconds (``Scenario.time_limit_s`
 
 
 @dataclass(frozen=True, kw_only=True)
-class EvaluateArgs:
+class EpisodeOptions:
+    """The options of every command that plays a policy's episodes and measures them
+    (``evaluate``, ``benchmark``)."""
+
+    trust_pickle: bool = False
+    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
+    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
+    need it."""
+    progress: bool = True
+    """Show progress bars."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
+    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
+        default_factory=BackendOptions
+    )
+    """Where the episodes run (``--backend ray``: Ray tasks)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvaluateArgs(EpisodeOptions):
     """Evaluate a policy: ``python -m train evaluate --policy nmpfc --scenario paper_wall``."""
 
     policy: str = "nmpfc"
@@ -72,21 +92,8 @@ class EvaluateArgs:
     seed: int = 0
     json: Path | None = None
     """Write the metrics here as JSON."""
-    trust_pickle: bool = False
-    """Allow policies stored as pickles (SB3 ``.zip`` models, RLlib checkpoint directories),
-    which run arbitrary code when loaded: only for files you trust. ``.pt`` checkpoints never
-    need it."""
     video: Path | None = None
     """Write an MP4 of the first episode here (replayed in this process with rendering)."""
-    progress: bool = True
-    """Show a progress bar."""
-    env: EnvConfig = field(default_factory=EnvConfig)
-    """Environment configuration (every field is an option, e.g. --env.rtdb.drop-probability)."""
-    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
-    backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
-        default_factory=BackendOptions
-    )
-    """Where the episodes run (``--backend ray``: Ray tasks)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
