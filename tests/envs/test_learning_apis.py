@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -69,12 +70,18 @@ def test_plain_supersuit_chain_lets_the_reset_infos_hide_the_timeout():
     assert all(info["time_s"] == 0.0 for info in infos)
 
 
-def test_sb3_vec_env_keeps_the_final_step_infos_at_an_auto_reset():
-    vec = _vec_env(time_limit_s=0.2)  # 5 steps
+def _infos_at_the_first_end(vec: Any, steps: int) -> list[dict[str, Any]]:
+    """Reset ``vec``, step it ``steps`` times with zero actions, check that every episode ended
+    at the last step, and return the infos of that step."""
     vec.reset()
-    for _ in range(5):
+    for _ in range(steps):
         _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
     assert dones.all()
+    return infos
+
+
+def test_sb3_vec_env_keeps_the_final_step_infos_at_an_auto_reset():
+    infos = _infos_at_the_first_end(_vec_env(time_limit_s=0.2), 5)
     for info in infos:
         assert set(INFO_KEYS) <= set(info)
         assert info["TimeLimit.truncated"] is True
@@ -83,11 +90,7 @@ def test_sb3_vec_env_keeps_the_final_step_infos_at_an_auto_reset():
 
 
 def test_truncation_reaches_sb3_as_timelimit_truncated():
-    vec = _vec_env(time_limit_s=0.4)  # 10 steps
-    vec.reset()
-    for _ in range(10):
-        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 3), dtype=np.float32))
-    assert dones.all()
+    infos = _infos_at_the_first_end(_vec_env(time_limit_s=0.4), 10)
     assert all(info.get("TimeLimit.truncated") for info in infos)
     assert all("terminal_observation" in info for info in infos)
 

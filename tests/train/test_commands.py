@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -49,41 +50,29 @@ def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
     assert result["episodes"] == 2
 
 
-def test_the_expert_reaches_its_goal_in_open_field():
-    # Seeds used neither for tuning (5e8 + k) nor for the reported tables (1000 + k, 1e9 + k).
-    result = evaluate(
-        EvaluateArgs(
-            policy="nmpfc",
-            scenario="open_field",
-            episodes=5,
-            seed=7000,
-            start_jitter_m=0.3,
-            time_limit_s=10.0,
-            progress=False,
-        )
-    )
+def _expert_succeeds_in_every_episode(**args: Any) -> dict[str, Any]:
+    """The expert's evaluation with ``args``, from starts jittered by 0.3 m, checked to converge
+    in every episode with no contact."""
+    result = evaluate(EvaluateArgs(policy="nmpfc", start_jitter_m=0.3, progress=False, **args))
     assert result["success_rate"] == 1.0, result["missed"]
     assert result["episodes_with_contact"] == 0
+    return result
+
+
+def test_the_expert_reaches_its_goal_in_open_field():
+    # Seeds used neither for tuning (5e8 + k) nor for the reported tables (1000 + k, 1e9 + k).
+    result = _expert_succeeds_in_every_episode(
+        scenario="open_field", episodes=5, seed=7000, time_limit_s=10.0
+    )
     assert result["time_to_converge_s"]["median"] < 6.0
     # Standing still around the still ball once there.
     assert result["path_at_rest_m"]["max"] < 0.5
 
 
 def test_the_expert_follows_a_moving_ball():
-    result = evaluate(
-        EvaluateArgs(
-            policy="nmpfc",
-            scenario="ball_waypoints",
-            n_robots=2,
-            episodes=3,
-            seed=1000,
-            start_jitter_m=0.3,
-            time_limit_s=12.0,
-            progress=False,
-        )
+    result = _expert_succeeds_in_every_episode(
+        scenario="ball_waypoints", n_robots=2, episodes=3, seed=1000, time_limit_s=12.0
     )
-    assert result["success_rate"] == 1.0, result["missed"]
-    assert result["episodes_with_contact"] == 0
     assert result["cov_efficiency"]["mean"] >= 0.9
 
 

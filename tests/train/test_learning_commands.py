@@ -18,11 +18,6 @@ from train.ppo import PPOArgs, ppo
 
 
 @pytest.fixture(scope="module")
-def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("learning")
-
-
-@pytest.fixture(scope="module")
 def demos(workdir):
     out = workdir / "demos.npz"
     summary = collect(CollectArgs(episodes=2, time_limit_s=0.8, out=out, progress=False))

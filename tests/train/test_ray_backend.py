@@ -46,11 +46,6 @@ def local_ray():
 
 
 @pytest.fixture(scope="module")
-def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("ray")
-
-
-@pytest.fixture(scope="module")
 def student(workdir):
     """A student behaviour-cloned on four short expert episodes."""
     demos = workdir / "demos.npz"
