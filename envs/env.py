@@ -396,17 +396,9 @@ class TargetTrackingEnv(ParallelEnv):
         """
         if self.world is None:
             raise RuntimeError("call reset() before state()")
-        physics = self._physics
+        time_left_s = (self.max_steps - self.step_count) * self.config.control_period_s
         return self.state_layout.build_batch(
-            physics.robot_pose,
-            physics.robot_velocity,
-            self._alive[None],
-            physics.target_xy,
-            physics.target_velocity,
-            physics.capsules,
-            physics.capsule_velocity,
-            physics.time_s,
-            np.array([(self.max_steps - self.step_count) * self.config.control_period_s]),
+            self._physics, self._alive[None], np.array([time_left_s])
         )[0]
 
     # -- helpers used by renderers, controllers and evaluation --------------------------------

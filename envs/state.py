@@ -30,12 +30,26 @@ reference. Unused slots are zero with mask 0.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from envs.geometry import CAPSULE_WIDTH
 from envs.layout import NamedSlices
+
+
+class WorldArrays(Protocol):
+    """What :meth:`StateLayout.build_batch` reads of ``W`` worlds (an
+    :class:`envs.physics.WorldBatch`), in world units."""
+
+    robot_pose: NDArray[np.float64]  # (W, N, 3) x, y, theta
+    robot_velocity: NDArray[np.float64]  # (W, N, 3) vx, vy, omega
+    target_xy: NDArray[np.float64]  # (W, 2)
+    target_velocity: NDArray[np.float64]  # (W, 2)
+    capsules: NDArray[np.float64]  # (W, K, 5)
+    capsule_velocity: NDArray[np.float64]  # (W, K, 2)
+    time_s: NDArray[np.float64]  # (W,) since reset
 
 
 @dataclass(frozen=True)
@@ -61,39 +75,31 @@ class StateLayout(NamedSlices):
         }
 
     def build_batch(
-        self,
-        robot_pose: NDArray[np.float64],
-        robot_velocity: NDArray[np.float64],
-        active: NDArray[np.bool_],
-        target_xy: NDArray[np.float64],
-        target_velocity: NDArray[np.float64],
-        capsules: NDArray[np.float64],
-        capsule_velocity: NDArray[np.float64],
-        time_s: NDArray[np.floating],
-        time_left_s: NDArray[np.floating],
+        self, worlds: WorldArrays, active: NDArray[np.bool_], time_left_s: NDArray[np.floating]
     ) -> NDArray[np.float32]:
-        """The flat states ``(worlds, size)`` of worlds that share a team size and a capsule
-        count: every argument in world units, as the world holds them, with a leading world
-        axis."""
-        worlds, n, k = robot_pose.shape[0], robot_pose.shape[1], capsules.shape[1]
+        """The flat states ``(W, size)`` of ``W`` worlds that share a team size and a capsule
+        count, from their arrays in world units, with ``active`` ``(W, N)`` and the time left
+        until truncation ``(W,)`` (s)."""
+        robot_pose, capsules = worlds.robot_pose, worlds.capsules
+        w, n, k = robot_pose.shape[0], robot_pose.shape[1], capsules.shape[1]
         if n > self.max_team_size or k > self.max_obstacles:
             raise ValueError(
                 f"a world of {n} robots and {k} capsules does not fit a StateLayout of "
                 f"max_team_size={self.max_team_size}, max_obstacles={self.max_obstacles}"
             )
-        out = np.zeros((worlds, self.size), dtype=np.float32)
+        out = np.zeros((w, self.size), dtype=np.float32)
         v = self.unpack(out)
         v["robot_mask"][:, :n] = 1.0
         v["robot_active"][:, :n] = active
         v["robot_position"][:, :n] = robot_pose[:, :, 0:2]
         v["robot_heading"][:, :n, 0] = np.cos(robot_pose[:, :, 2])
         v["robot_heading"][:, :n, 1] = np.sin(robot_pose[:, :, 2])
-        v["robot_velocity"][:, :n] = robot_velocity
-        v["target_position"][:] = target_xy
-        v["target_velocity"][:] = target_velocity
+        v["robot_velocity"][:, :n] = worlds.robot_velocity
+        v["target_position"][:] = worlds.target_xy
+        v["target_velocity"][:] = worlds.target_velocity
         v["obstacle_mask"][:, :k] = 1.0
         v["obstacle_capsule"][:, :k] = capsules
-        v["obstacle_velocity"][:, :k] = capsule_velocity
-        v["time"][:, 0] = time_s
+        v["obstacle_velocity"][:, :k] = worlds.capsule_velocity
+        v["time"][:, 0] = worlds.time_s
         v["time"][:, 1] = time_left_s
         return out

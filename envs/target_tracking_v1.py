@@ -5,56 +5,31 @@
 
 ``scenario`` is a registered name, a scenario JSON path, a dict or an :class:`envs.Scenario`;
 ``n_robots`` goes to scenarios whose builder takes it; ``max_cycles`` (PettingZoo's keyword)
-sets the number of steps before truncation, replacing the scenario's ``time_limit_s``.
+sets the number of steps before truncation, replacing the scenario's ``time_limit_s``; ``config``
+is an :class:`envs.EnvConfig` and ``render_mode`` ``"human"`` or ``"rgb_array"``. The three entry
+points take the arguments of :class:`envs.env.TargetTrackingEnv`.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.env import AECEnv
 
-from envs.config import EnvConfig
 from envs.env import TargetTrackingEnv
-from envs.scenarios import ScenarioSpec
+
+parallel_env = TargetTrackingEnv
+"""The environment as a :class:`pettingzoo.ParallelEnv` (its native form): the class itself,
+whose signature the two AEC forms below take too."""
 
 
-def parallel_env(
-    scenario: ScenarioSpec = "paper_wall",
-    render_mode: str | None = None,
-    config: EnvConfig | None = None,
-    max_cycles: int | None = None,
-    n_robots: int | None = None,
-) -> TargetTrackingEnv:
-    """The environment as a :class:`pettingzoo.ParallelEnv` (its native form)."""
-    return TargetTrackingEnv(
-        scenario=scenario,
-        render_mode=render_mode,
-        config=config,
-        max_cycles=max_cycles,
-        n_robots=n_robots,
-    )
-
-
-def raw_env(
-    scenario: ScenarioSpec = "paper_wall",
-    render_mode: str | None = None,
-    config: EnvConfig | None = None,
-    max_cycles: int | None = None,
-    n_robots: int | None = None,
-) -> AECEnv:
+def raw_env(*args: Any, **kwargs: Any) -> AECEnv:
     """The AEC form, converted from the parallel env, without wrappers."""
-    return parallel_to_aec(parallel_env(scenario, render_mode, config, max_cycles, n_robots))
+    return parallel_to_aec(TargetTrackingEnv(*args, **kwargs))
 
 
-def env(
-    scenario: ScenarioSpec = "paper_wall",
-    render_mode: str | None = None,
-    config: EnvConfig | None = None,
-    max_cycles: int | None = None,
-    n_robots: int | None = None,
-) -> AECEnv:
+def env(*args: Any, **kwargs: Any) -> AECEnv:
     """The AEC form with PettingZoo's standard wrappers (order enforcing)."""
-    return wrappers.OrderEnforcingWrapper(
-        raw_env(scenario, render_mode, config, max_cycles, n_robots)
-    )
+    return wrappers.OrderEnforcingWrapper(raw_env(*args, **kwargs))
