@@ -258,17 +258,8 @@ class BatchedTargetTracking:
 
     def _state(self, active: NDArray[np.bool_]) -> NDArray[np.float32]:
         batch = self._batch
-        return self.state_layout.build_batch(
-            batch.robot_pose,
-            batch.robot_velocity,
-            active,
-            batch.target_xy,
-            batch.target_velocity,
-            batch.capsules,
-            batch.capsule_velocity,
-            batch.time_s,
-            (self.max_steps - batch.step_count) * self.config.control_period_s,
-        )
+        time_left_s = (self.max_steps - batch.step_count) * self.config.control_period_s
+        return self.state_layout.build_batch(batch, active, time_left_s)
 
     @property
     def step_count(self) -> NDArray[np.int64]:
