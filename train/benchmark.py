@@ -46,6 +46,7 @@ from controllers import Controller
 from envs import EVALUATION_START_JITTER_M, ObservationLayout, list_scenarios
 from envs.files import check_output_dir, replace_atomically, write_text_atomic
 from envs.info_keys import CONTACT_KINDS
+from envs.validation import require_integers
 from train.backends import BackendOptions
 from train.evaluation import EpisodeOptions, EvaluateArgs, PolicySource, SharedPolicy, evaluate
 
@@ -76,10 +77,8 @@ class BenchmarkArgs(EpisodeOptions):
     """Writes benchmark.json, benchmark.md and benchmark.png here."""
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"BenchmarkArgs.episodes must be at least 1, got {self.episodes}")
-        if self.seed < 0:
-            raise ValueError(f"BenchmarkArgs.seed must be non-negative, got {self.seed}")
+        require_integers(self, ("episodes",), 1)
+        require_integers(self, ("seed",), 0)
         scenarios = self.scenario_names
         if not scenarios:
             raise ValueError("BenchmarkArgs.scenarios names no scenario")

@@ -26,6 +26,7 @@ from controllers import Controller
 from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v1
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_file, write_text_atomic
+from envs.validation import require_integers
 from train.backends import (
     LOCAL,
     BackendOptions,
@@ -96,10 +97,8 @@ class EvaluateArgs(EpisodeOptions):
     """Write an MP4 of the first episode here (replayed in this process with rendering)."""
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"EvaluateArgs.episodes must be at least 1, got {self.episodes}")
-        if self.seed < 0:
-            raise ValueError(f"EvaluateArgs.seed must be non-negative, got {self.seed}")
+        require_integers(self, ("episodes",), 1)
+        require_integers(self, ("seed",), 0)
         if self.video is not None and self.video.suffix.lower() != ".mp4":
             raise ValueError(f"EvaluateArgs.video must end in .mp4, got {str(self.video)!r}")
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from envs import GYMNASIUM_ID, EnvConfig
+from envs.validation import require_integers
 from train.scenario_options import ScenarioOptions
 
 
@@ -36,8 +37,7 @@ class ExportMinariArgs(ScenarioOptions):
     """Folder of Minari datasets (sets ``MINARI_DATASETS_PATH``); None keeps Minari's default."""
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"ExportMinariArgs.episodes must be at least 1, got {self.episodes}")
+        require_integers(self, ("episodes",), 1)
         if self.env != EnvConfig():
             raise ValueError(
                 "ExportMinariArgs.env: Minari stores the env's spec as JSON, which holds the "

@@ -131,4 +131,4 @@ def test_a_negative_seed_is_refused_by_the_command_line_with_status_2(capsys):
         main(["evaluate", "--seed", "-1"])
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert "EvaluateArgs.seed must be non-negative" in err and "Traceback" not in err
+    assert "EvaluateArgs.seed must be an integer >= 0" in err and "Traceback" not in err
