@@ -15,26 +15,19 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import BCConfig, load_demonstrations, train_bc
-from baselines.scalars import check_tensorboard
 from envs.files import check_output_file
+from train.scenario_options import LoggingOptions
 
 
 @dataclass(frozen=True, kw_only=True)
-class BCArgs:
+class BCArgs(LoggingOptions):
     """Train a policy by behaviour cloning."""
 
     demos: Path
     """Demonstrations file (``python -m train collect``)."""
     out: Path = Path("runs/bc.pt")
     """Checkpoint to write."""
-    tensorboard: Path | None = None
-    """TensorBoard log directory (none by default)."""
-    progress: bool = True
-    """Show a progress bar."""
     bc: Annotated[BCConfig, tyro.conf.arg(name="")] = field(default_factory=BCConfig)
-
-    def __post_init__(self) -> None:
-        check_tensorboard(self.tensorboard, "BCArgs.tensorboard")
 
 
 def bc(args: BCArgs) -> dict[str, Any]:

@@ -32,14 +32,13 @@ from baselines import (
     save_demonstrations,
 )
 from baselines.dagger import SEED_STRIDE
-from baselines.scalars import check_tensorboard
 from envs import EnvConfig, ObservationLayout, Scenario
 from envs.files import check_output_file, write_text_atomic
 from train.backends import LOCAL, STUDENT_FILE, BackendOptions, pack_learned_policy
 from train.collect import roll_out_on
 from train.evaluation import EpisodeSetup, PolicySource, SharedPolicy, play_episodes
 from train.metrics import ConvergenceCriteria
-from train.scenario_options import ScenarioOptions
+from train.scenario_options import LoggingOptions, ScenarioOptions
 
 VALIDATION_SEED = 500_000_000
 """Default first validation seed: far from the training seeds (``baselines.dagger``) and below
@@ -59,7 +58,7 @@ TABLE_COLUMNS = (
 
 
 @dataclass(frozen=True, kw_only=True)
-class DAggerArgs(ScenarioOptions):
+class DAggerArgs(ScenarioOptions, LoggingOptions):
     """Train a policy with DAgger, the NMPFC as the expert."""
 
     demos: Path | None = None
@@ -81,10 +80,6 @@ class DAggerArgs(ScenarioOptions):
     """Measure the NMPFC on the validation seeds too, as the reference."""
     save_demos: Path | None = None
     """Also write the aggregated data set here."""
-    tensorboard: Path | None = None
-    """TensorBoard log directory (none by default)."""
-    progress: bool = True
-    """Show progress bars."""
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
     backend: Annotated[BackendOptions, tyro.conf.arg(name="")] = field(
         default_factory=BackendOptions
@@ -93,7 +88,7 @@ class DAggerArgs(ScenarioOptions):
     dagger: Annotated[DAggerConfig, tyro.conf.arg(name="")] = field(default_factory=DAggerConfig)
 
     def __post_init__(self) -> None:
-        check_tensorboard(self.tensorboard, "DAggerArgs.tensorboard")
+        super().__post_init__()
         if self.eval_episodes < 0:
             raise ValueError(f"DAggerArgs.eval_episodes must be >= 0, got {self.eval_episodes}")
         if self.keep == "best" and self.eval_episodes == 0:

@@ -17,14 +17,13 @@ from typing import Annotated, Any
 import tyro
 
 from baselines import LearnedPolicy, PPOConfig, chosen_vec_env, ppo_student, train_ppo
-from baselines.scalars import check_tensorboard
 from envs import ObservationLayout
 from envs.files import check_output_file, replace_atomically
-from train.scenario_options import ScenarioOptions
+from train.scenario_options import LoggingOptions, ScenarioOptions
 
 
 @dataclass(frozen=True, kw_only=True)
-class PPOArgs(ScenarioOptions):
+class PPOArgs(ScenarioOptions, LoggingOptions):
     """Train a policy with PPO, every robot sharing it."""
 
     out: Path = Path("runs/ppo.pt")
@@ -32,14 +31,7 @@ class PPOArgs(ScenarioOptions):
     ``.zip``, SB3's pickled model (loads only with ``--trust-pickle``)."""
     init_from: Path | None = None
     """A BC or DAgger checkpoint (.pt) to start from."""
-    tensorboard: Path | None = None
-    """TensorBoard log directory (none by default)."""
-    progress: bool = True
-    """Show a progress bar."""
     ppo: Annotated[PPOConfig, tyro.conf.arg(name="")] = field(default_factory=PPOConfig)
-
-    def __post_init__(self) -> None:
-        check_tensorboard(self.tensorboard, "PPOArgs.tensorboard")
 
 
 def ppo(args: PPOArgs) -> dict[str, Any]:

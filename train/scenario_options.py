@@ -1,10 +1,11 @@
-"""The scenario and environment options shared by the learning command lines."""
+"""The scenario, environment and logging options shared by the learning command lines."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from baselines.scalars import check_tensorboard
 from envs import EVALUATION_START_JITTER_M, EnvConfig, Scenario
 from train.evaluation import build_scenario
 
@@ -32,3 +33,16 @@ class ScenarioOptions:
         return build_scenario(
             self.scenario, self.scenario_file, self.n_robots, self.start_jitter_m, self.time_limit_s
         )
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoggingOptions:
+    """How a training command reports as it runs."""
+
+    tensorboard: Path | None = None
+    """TensorBoard log directory (none by default)."""
+    progress: bool = True
+    """Show progress bars."""
+
+    def __post_init__(self) -> None:
+        check_tensorboard(self.tensorboard, f"{type(self).__name__}.tensorboard")
