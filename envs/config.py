@@ -12,28 +12,12 @@ from dataclasses import dataclass, field
 from envs.cost import CostParams
 from envs.kinematics import OmniModel
 from envs.sensing import NoiseModel
-from envs.validation import is_real_number
-
-
-def _check(owner: object, name: str, ok: object, what: str) -> None:
-    """Raise unless ``ok`` holds: a bool, or a predicate applied to the field if it is a number."""
-    value = getattr(owner, name)
-    if callable(ok):
-        ok = is_real_number(value) and ok(value)
-    if not ok:
-        raise ValueError(
-            f"{type(owner).__name__}.{name} must be {what}, got {getattr(owner, name)!r}"
-        )
+from envs.validation import require, require_positive
 
 
 def _boolean(owner: object, *names: str) -> None:
     for name in names:
-        _check(owner, name, type(getattr(owner, name)) is bool, "True or False")
-
-
-def _positive(owner: object, *names: str) -> None:
-    for name in names:
-        _check(owner, name, lambda v: v > 0, "a positive number")
+        require(owner, name, type(getattr(owner, name)) is bool, "True or False")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,9 +36,9 @@ class RobotConfig:
     """Coulomb friction coefficient of the body shell against other shapes."""
 
     def __post_init__(self) -> None:
-        _positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
-        _check(self, "model", isinstance(self.model, OmniModel), "an OmniModel")
-        _check(self, "friction", lambda v: v >= 0, "non-negative")
+        require_positive(self, "mass_kg", "drive_max_force_n", "drive_max_torque_nm")
+        require(self, "model", isinstance(self.model, OmniModel), "an OmniModel")
+        require(self, "friction", lambda v: v >= 0, "non-negative")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -71,9 +55,9 @@ class TargetConfig:
     """Force available to keep a scripted ball on its path when something pushes it (N)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "mass_kg", "scripted_max_force_n")
-        _check(self, "rolling_deceleration_mps2", lambda v: v >= 0, "non-negative")
-        _check(self, "elasticity", lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        require_positive(self, "mass_kg", "scripted_max_force_n")
+        require(self, "rolling_deceleration_mps2", lambda v: v >= 0, "non-negative")
+        require(self, "elasticity", lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,9 +74,9 @@ class SensorConfig:
     """Draw noise on observations; off gives exact observations (tests, debugging)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "range_m")
+        require_positive(self, "range_m")
         _boolean(self, "robots_occlude", "noise_enabled")
-        _check(self, "noise", isinstance(self.noise, NoiseModel), "a NoiseModel")
+        require(self, "noise", isinstance(self.noise, NoiseModel), "a NoiseModel")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,13 +89,13 @@ class RTDBConfig:
     """Probability that one message from one robot to one mate is lost, in [0, 1)."""
 
     def __post_init__(self) -> None:
-        _check(
+        require(
             self,
             "latency_steps",
             type(self.latency_steps) is int and self.latency_steps >= 0,
             "a non-negative integer",
         )
-        _check(self, "drop_probability", lambda v: 0.0 <= v < 1.0, "in [0, 1)")
+        require(self, "drop_probability", lambda v: 0.0 <= v < 1.0, "in [0, 1)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -128,7 +112,7 @@ class CTEConfig:
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
 
     def __post_init__(self) -> None:
-        _positive(
+        require_positive(
             self,
             "process_accel_std_mps2",
             "initial_velocity_std_mps",
@@ -151,10 +135,10 @@ class RewardConfig:
     """End a robot's episode (terminated) at its first contact."""
 
     def __post_init__(self) -> None:
-        _positive(self, "cost_scale")
-        _check(self, "contact_penalty", lambda v: v >= 0, "non-negative")
+        require_positive(self, "cost_scale")
+        require(self, "contact_penalty", lambda v: v >= 0, "non-negative")
         _boolean(self, "terminate_on_contact")
-        _check(self, "cost", isinstance(self.cost, CostParams), "a CostParams")
+        require(self, "cost", isinstance(self.cost, CostParams), "a CostParams")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -189,15 +173,15 @@ class PhysicsConfig:
     walk) turns back (m)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "collision_slop_m")
+        require_positive(self, "collision_slop_m")
         for name in ("obstacle_friction", "target_friction"):
-            _check(self, name, lambda v: v >= 0, "non-negative")
+            require(self, name, lambda v: v >= 0, "non-negative")
         for name in ("obstacle_elasticity", "moving_obstacle_elasticity", "robot_elasticity"):
-            _check(self, name, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
-        _check(self, "target_spin_retention", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+            require(self, name, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        require(self, "target_spin_retention", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
         if self.target_spin_retention_per_s is not None:
-            _check(self, "target_spin_retention_per_s", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
-        _check(self, "target_bounce_margin_m", lambda v: v >= 0, "non-negative")
+            require(self, "target_spin_retention_per_s", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        require(self, "target_bounce_margin_m", lambda v: v >= 0, "non-negative")
 
     def spin_retention_per_substep(self, substep_s: float) -> float:
         """The factor a free ball's spin is multiplied by in one substep of ``substep_s``."""
@@ -234,7 +218,7 @@ class EnvConfig:
     """Contact and damping constants of the pymunk world."""
 
     def __post_init__(self) -> None:
-        _positive(self, "control_period_s", "max_time_since_seen_s")
+        require_positive(self, "control_period_s", "max_time_since_seen_s")
         for name in (
             "physics_substeps",
             "solver_iterations",
@@ -243,7 +227,7 @@ class EnvConfig:
             "max_obstacles_in_state",
         ):
             value = getattr(self, name)
-            _check(self, name, type(value) is int and value >= 1, "an integer of at least 1")
+            require(self, name, type(value) is int and value >= 1, "an integer of at least 1")
         for name, kind in (
             ("robot", RobotConfig),
             ("target", TargetConfig),
@@ -253,4 +237,4 @@ class EnvConfig:
             ("reward", RewardConfig),
             ("physics", PhysicsConfig),
         ):
-            _check(self, name, isinstance(getattr(self, name), kind), f"a {kind.__name__}")
+            require(self, name, isinstance(getattr(self, name), kind), f"a {kind.__name__}")

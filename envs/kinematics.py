@@ -25,16 +25,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from envs.validation import is_real_number
-
-
-def _validate_positive(owner: object, names: tuple[str, ...]) -> None:
-    for name in names:
-        value = getattr(owner, name)
-        if not is_real_number(value) or value <= 0:  # type: ignore[operator]
-            raise ValueError(
-                f"{type(owner).__name__}.{name} must be a positive number, got {value!r}"
-            )
+from envs.validation import is_real_number, require_positive
 
 
 def _is_triple(value: object) -> bool:
@@ -60,7 +51,7 @@ class OmniModel:
     wheel_jacobian: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _validate_positive(self, ("wheel_base_m", "max_wheel_speed_mps", "lag_tau_s"))
+        require_positive(self, "wheel_base_m", "max_wheel_speed_mps", "lag_tau_s")
         for name in ("wheel_angles_rad", "control_lower", "control_upper"):
             if not _is_triple(getattr(self, name)):
                 raise ValueError(

@@ -17,7 +17,7 @@ from envs.config import EnvConfig
 from envs.kinematics import OmniModel
 from envs.scenario import Scenario
 from envs.sensing import NoiseModel
-from envs.validation import is_real_number, require_integers
+from envs.validation import require_integers, require_positive
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,10 +45,9 @@ class Plant:
         if not isinstance(self.noise, NoiseModel):
             raise ValueError(f"Plant.noise must be a NoiseModel, got {type(self.noise).__name__}")
         require_integers(self, ("physics_substeps",), 1)
-        for name in ("control_period_s", "robot_radius_m", "field_width_m", "field_height_m"):
-            value = getattr(self, name)
-            if not is_real_number(value) or value <= 0:
-                raise ValueError(f"Plant.{name} must be a positive number, got {value!r}")
+        require_positive(
+            self, "control_period_s", "robot_radius_m", "field_width_m", "field_height_m"
+        )
 
     @classmethod
     def of(cls, config: EnvConfig, scenario: Scenario) -> Plant:

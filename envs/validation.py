@@ -1,4 +1,4 @@
-"""The checks of config fields: "a finite real number", "an integer of at least n".
+"""The checks of config fields: "a finite real number", "an integer of at least n", "positive".
 
 ``bool`` is a subclass of ``int`` in Python, so ``isinstance(True, int)`` holds and ``true`` in a
 JSON file would otherwise become 1.0; ``math.isfinite`` raises on integers beyond float's range.
@@ -7,6 +7,8 @@ JSON file would otherwise become 1.0; ``math.isfinite`` raises on integers beyon
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -32,3 +34,19 @@ def require_integers(owner: object, names: tuple[str, ...], least: int) -> None:
             raise ValueError(
                 f"{type(owner).__name__}.{name} must be an integer >= {least}, got {value!r}"
             )
+
+
+def require(owner: object, name: str, ok: bool | Callable[[Any], bool], what: str) -> None:
+    """Raise ``ValueError`` naming ``Owner.field`` unless ``ok`` holds: a bool, or a predicate
+    applied to the field's value when that is a real number (:func:`is_real_number`)."""
+    value = getattr(owner, name)
+    if callable(ok):
+        ok = is_real_number(value) and ok(value)
+    if not ok:
+        raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {value!r}")
+
+
+def require_positive(owner: object, *names: str) -> None:
+    """:func:`require` that each field of ``owner`` in ``names`` is a positive real number."""
+    for name in names:
+        require(owner, name, lambda value: value > 0, "a positive number")

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.sensing import NoiseModel
-from envs.validation import is_real_number
+from envs.validation import is_real_number, require
 
 TERM_KEYS: tuple[str, ...] = ("C", "D", "Or", "P", "M", "Ob", "CE")
 """Cost term keys in the order of eq. (1): covariance, distance, orientation, position, mates,
@@ -88,7 +88,7 @@ class CostParams:
             "weight_effort",
             "static_target_speed_mps",
         ):
-            _require(self, name, lambda v: v >= 0, "non-negative")
+            require(self, name, lambda v: v >= 0, "non-negative")
         for name in (
             "desired_distance_m",
             "mate_distance_m",
@@ -97,10 +97,10 @@ class CostParams:
             "attraction_cut",
             "repulsion_boost",
         ):
-            _require(self, name, lambda v: v > 0, "positive")
+            require(self, name, lambda v: v > 0, "positive")
         for name in ("mate_protection_m", "obstacle_protection_m"):
-            _require(self, name, lambda v: v >= 0, "non-negative")
-        _require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
+            require(self, name, lambda v: v >= 0, "non-negative")
+        require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
         if self.avoidance_form not in AVOIDANCE_FORMS:
             raise ValueError(
                 f"CostParams.avoidance_form must be one of {AVOIDANCE_FORMS}, "
@@ -121,12 +121,6 @@ class CostParams:
                 self.weight_effort,
             ]
         )
-
-
-def _require(owner: object, name: str, ok: object, what: str) -> None:
-    value = getattr(owner, name)
-    if not is_real_number(value) or not ok(value):  # type: ignore[operator]
-        raise ValueError(f"{type(owner).__name__}.{name} must be {what}, got {value!r}")
 
 
 COST_RECORD = np.dtype(
