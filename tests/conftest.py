@@ -6,6 +6,13 @@ from collections.abc import Callable
 from contextlib import AbstractContextManager, contextmanager
 
 import pytest
+from hypothesis import settings
+
+# No per-example deadline anywhere: the first example of a property test may compile a numba
+# kernel (a second or more on a cold cache, as on a fresh clone), and timing belongs to the
+# benchmarks, not to the suite's verdicts.
+settings.register_profile("project", deadline=None)
+settings.load_profile("project")
 
 
 @pytest.fixture
