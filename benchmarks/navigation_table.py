@@ -3,9 +3,11 @@
 
 ``python benchmarks/navigation_table.py --out docs/results/navigation`` evaluates the expert with
 the harness of ``python -m train evaluate`` on every navigation scenario (u_trap, l_corner, door,
-narrow_door, maze, lost_ball) and on paper_wall, then the ablation scenarios with the distance
-term measured three ways (``NMPFCConfig.distance_path``: geodesic, detour, straight). It writes
-``navigation.md`` and ``navigation.json``; each failed seed is listed with the criterion it
+far_door, narrow_door, maze, lost_ball) and on paper_wall, then the ablation scenarios (u_trap,
+l_corner, door, paper_wall) with the distance term measured the other two ways
+(``NMPFCConfig.distance_path``: detour, straight; the geodesic rows are the first part's). It
+writes ``navigation.json`` after every row (atomically, so a stopped run keeps the rows it
+finished) and ``navigation.md`` at the end; each failed seed is listed with the criterion it
 missed (DESIGN.md section 6). Robot starts are perturbed by up to ``--start-jitter-m`` (0.3
 m); episode k of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on
 seeds from 5e8).
@@ -24,12 +26,14 @@ import tyro
 from controllers import NMPFC
 from envs import EVALUATION_START_JITTER_M
 from envs.env import TargetTrackingEnv
+from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
 
 SCENARIOS: tuple[str, ...] = (
     "u_trap",
     "l_corner",
     "door",
+    "far_door",
     "narrow_door",
     "maze",
     "lost_ball",
@@ -45,7 +49,8 @@ class Args:
     paper_wall_episodes: int = 200
     scenarios: tuple[str, ...] = SCENARIOS
     """Scenarios of the geodesic rows."""
-    ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "far_door", "paper_wall")
+    ablation_scenarios: tuple[str, ...] = ("u_trap", "l_corner", "door", "paper_wall")
+    """Scenarios of the detour and straight rows."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
     out: Path = Path("runs/navigation")
@@ -77,15 +82,22 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
 
 
 def main(args: Args) -> list[dict[str, Any]]:
-    rows = []
-    for scenario in args.scenarios:
-        episodes = args.paper_wall_episodes if scenario == "paper_wall" else args.episodes
-        rows.append(_run(args, scenario, "geodesic", episodes))
-    for scenario in args.ablation_scenarios:
-        for path in DISTANCE_PATHS[1:]:
-            rows.append(_run(args, scenario, path, args.episodes))
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "navigation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    check_output_dir(args.out, "--out")
+    runs = [
+        (
+            scenario,
+            "geodesic",
+            args.paper_wall_episodes if scenario == "paper_wall" else args.episodes,
+        )
+        for scenario in args.scenarios
+    ]
+    runs += [
+        (s, path, args.episodes) for s in args.ablation_scenarios for path in DISTANCE_PATHS[1:]
+    ]
+    rows: list[dict[str, Any]] = []
+    for scenario, path, episodes in runs:
+        rows.append(_run(args, scenario, path, episodes))
+        write_text_atomic(args.out / "navigation.json", json.dumps(rows, indent=2) + "\n")
     lines = [
         "| scenario | distance term | episodes | success | episodes with contact | "
         "converge median (s) | cov. efficiency mean | distance error (m) | target seen | "
@@ -107,7 +119,7 @@ def main(args: Args) -> list[dict[str, Any]]:
             f"{failed_text or '-'} |"
         )
     table = "\n".join(lines) + "\n"
-    (args.out / "navigation.md").write_text(table)
+    write_text_atomic(args.out / "navigation.md", table)
     print(table)
     return rows
 
