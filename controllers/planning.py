@@ -317,7 +317,7 @@ def _merge(
         return out
 
     grids = {"values": np.inf, "sees_target": False, "free": False}
-    merged = {
+    merged: dict[str, Any] = {
         name: np.where(
             rows[:, None, None], pad(getattr(second, name), fill), pad(getattr(first, name), fill)
         )
