@@ -110,6 +110,11 @@ class NMPFCConfig:
     """CTE target speeds below this are taken as a still target: the predictor holds the
     target where it is and the P term is off (m/s). The CTE's velocity of a still ball is noise,
     and a target predicted to drift with it drags the whole formation along."""
+    mate_speed_gate_mps: float = 0.3
+    """Mates whose RTDB speed is below this are predicted to hold still (m/s; 0: every mate
+    moves at its last known velocity, as in the paper). Near rest, a mate's small motion
+    extrapolated over the horizon makes its neighbours dodge, and their dodging makes it dodge
+    back: a team packed at the mate clearance (six on the ring) chatters and never settles."""
     track_settle_s: float = 1.0
     """For this long after a track starts (the CTE's velocity starts with a large variance),
     :meth:`NMPFC.predict` takes the target as still whatever its estimated speed (s)."""
@@ -169,6 +174,7 @@ class NMPFCConfig:
                 raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
         for name in (
             "target_speed_gate_mps",
+            "mate_speed_gate_mps",
             "track_settle_s",
             "information_balance",
             "still_target_smoothing_s",
@@ -381,6 +387,7 @@ class NMPFC(Policy):
             distance_path=config.distance_path,
             detour_margin_m=config.detour_margin_m,
             planner=config.planner,
+            mate_speed_gate_mps=config.mate_speed_gate_mps,
         )
         self.objective = Objective(
             params=config.expert_cost,

@@ -7,7 +7,7 @@ world axes. Over the prediction horizon (steps ``1..Np`` of ``control_period_s``
 - the robot follows its omni model, :func:`envs.kinematics.integrate` (saturation, lag, substeps),
   from its current heading and lagged body velocity;
 - each mate moves at its last known velocity, starting from its RTDB entry extrapolated over the
-  entry's age;
+  entry's age; a mate slower than ``mate_speed_gate_mps`` holds still (``NMPFCConfig``);
 - the target moves at its CTE velocity;
 - obstacles are static during the horizon, as in the paper (section 4.2).
 
@@ -174,6 +174,8 @@ class Predictor:
         distance_path: ``geodesic``, ``detour`` or ``straight`` (see the module docstring).
         detour_margin_m: clearance kept when rounding an obstacle end (m), for ``detour``.
         planner: the distance field's grid, for ``geodesic``.
+        mate_speed_gate_mps: mates slower than this are predicted to hold still (m/s; 0: every
+            mate moves at its last known velocity).
     """
 
     def __init__(
@@ -190,6 +192,7 @@ class Predictor:
         distance_path: str,
         detour_margin_m: float,
         planner: PlannerConfig,
+        mate_speed_gate_mps: float = 0.0,
     ) -> None:
         if distance_path not in DISTANCE_PATHS:
             raise ValueError(
@@ -202,6 +205,7 @@ class Predictor:
         self.distance_path = distance_path
         self.detour_margin_m = detour_margin_m if distance_path == "detour" else None
         self.planner = planner
+        self.mate_speed_gate_mps = mate_speed_gate_mps
         self.plan = RolloutPlan.build(
             model, prediction_horizon, control_horizon, control_period_s, physics_substeps
         )
@@ -244,6 +248,9 @@ class Predictor:
         gather, count = _compaction(named["mate_mask"] > 0.5)
         mate_mask = (named["mate_mask"] > 0.5)[gather][:, :count]
         mate_velocity = named["mate_velocity"][gather][:, :count]
+        if self.mate_speed_gate_mps > 0.0:
+            slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < self.mate_speed_gate_mps
+            mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
         mates_now = (
             named["mate_position"][gather][:, :count]
             + named["mate_age"][gather][:, :count, None] * mate_velocity

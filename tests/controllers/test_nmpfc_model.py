@@ -70,6 +70,20 @@ def test_mates_are_compacted_and_extrapolated(controller, layout, make_observati
     np.testing.assert_allclose(scene.mates_xy[0, -1, 0], [1.0, 0.2 + 0.28], atol=1e-6)
 
 
+def test_mates_slower_than_the_gate_are_predicted_still(layout, make_observation):
+    gated = NMPFC(NMPFCConfig(mate_speed_gate_mps=0.3), PLANT, layout)
+    observation = make_observation(
+        mates=[(1.0, 0.0), (-1.0, 0.0)],
+        mate_velocities=[(0.0, 0.2), (0.0, 0.5)],
+        mate_ages=[0.2, 0.2],
+    )
+    scene = gated.predictor.decode(observation[None])
+    # The slow mate holds its RTDB position over the entry's age and the horizon; the fast one
+    # is extrapolated as without a gate.
+    np.testing.assert_allclose(scene.mates_now[0], [[1.0, 0.0], [-1.0, 0.1]], atol=1e-6)
+    np.testing.assert_allclose(scene.mates_xy[0, -1], [[1.0, 0.0], [-1.0, 0.1 + 0.14]], atol=1e-6)
+
+
 def test_body_velocity_and_previous_command_are_decoded(controller, make_observation):
     observation = make_observation(
         heading=math.pi / 2, velocity=(0.0, 0.7, 0.3), last_action=(1.0, -1.0, 0.5)
