@@ -375,20 +375,7 @@ class NMPFC(Policy):
         self.config = config
         self.plant = plant
         self.layout = layout
-        self.predictor = Predictor(
-            layout,
-            model,
-            control_period_s=plant.control_period_s,
-            physics_substeps=plant.physics_substeps,
-            prediction_horizon=config.prediction_horizon,
-            control_horizon=config.control_horizon,
-            robot_radius_m=plant.robot_radius_m,
-            desired_distance_m=config.cost.desired_distance_m,
-            distance_path=config.distance_path,
-            detour_margin_m=config.detour_margin_m,
-            planner=config.planner,
-            mate_speed_gate_mps=config.mate_speed_gate_mps,
-        )
+        self.predictor = Predictor(layout, plant, config)
         self.objective = Objective(
             params=config.expert_cost,
             noise=plant.noise,

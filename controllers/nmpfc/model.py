@@ -37,16 +37,18 @@ does not change the cost.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from controllers.planning import PlannerConfig, build_fields
+from envs.cost import CostParams
 from envs.geometry import capsule_clearance
-from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate
+from envs.kinematics import RolloutConstants, RolloutPlan, integrate
 from envs.layout import ObservationLayout
+from envs.plant import Plant
 
 
 @dataclass(frozen=True)
@@ -156,6 +158,25 @@ DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """Ways the distance term measures the way to the ring (see the module docstring)."""
 
 
+class PredictorSettings(Protocol):
+    """What :class:`Predictor` reads of the controller's settings (``NMPFCConfig`` has it)."""
+
+    @property
+    def prediction_horizon(self) -> int: ...
+    @property
+    def control_horizon(self) -> int: ...
+    @property
+    def cost(self) -> CostParams: ...
+    @property
+    def distance_path(self) -> str: ...
+    @property
+    def detour_margin_m(self) -> float: ...
+    @property
+    def planner(self) -> PlannerConfig: ...
+    @property
+    def mate_speed_gate_mps(self) -> float: ...
+
+
 class Predictor:
     """Decodes observations and predicts the robot's poses over the horizon.
 
@@ -164,53 +185,42 @@ class Predictor:
 
     Args:
         layout: the observation layout.
-        model: the omni platform, as in the world.
-        control_period_s: time between commands (s).
-        physics_substeps: integration substeps per period, as in the world.
-        prediction_horizon: Np (steps).
-        control_horizon: Nc (steps).
-        robot_radius_m: robot radius, for the detour's clearances (m).
-        desired_distance_m: D_val, the ring the detour leads to (m).
-        distance_path: ``geodesic``, ``detour`` or ``straight`` (see the module docstring).
-        detour_margin_m: clearance kept when rounding an obstacle end (m), for ``detour``.
-        planner: the distance field's grid, for ``geodesic``.
-        mate_speed_gate_mps: mates slower than this are predicted to hold still (m/s; 0: every
-            mate moves at its last known velocity).
+        plant: the robots as the world runs them: omni model, control period, physics substeps
+            and radius (the detour's clearances).
+        settings: Np and Nc (steps); D_val (``cost.desired_distance_m``, the ring the detour
+            leads to); ``distance_path`` (see the module docstring); ``detour_margin_m``, the
+            clearance kept when rounding an obstacle end, for ``detour``; ``planner``, the
+            distance field's grid, for ``geodesic``; ``mate_speed_gate_mps``: mates slower than
+            this are predicted to hold still (m/s; 0: every mate moves at its last known
+            velocity).
     """
 
     def __init__(
-        self,
-        layout: ObservationLayout,
-        model: OmniModel,
-        *,
-        control_period_s: float,
-        physics_substeps: int,
-        prediction_horizon: int,
-        control_horizon: int,
-        robot_radius_m: float,
-        desired_distance_m: float,
-        distance_path: str,
-        detour_margin_m: float,
-        planner: PlannerConfig,
-        mate_speed_gate_mps: float = 0.0,
+        self, layout: ObservationLayout, plant: Plant, settings: PredictorSettings
     ) -> None:
+        distance_path = settings.distance_path
         if distance_path not in DISTANCE_PATHS:
             raise ValueError(
                 f"distance_path must be one of {DISTANCE_PATHS}, got {distance_path!r}"
             )
+        model = plant.model
         self.layout = layout
         self.model = model
-        self.robot_radius_m = robot_radius_m
-        self.desired_distance_m = desired_distance_m
+        self.robot_radius_m = plant.robot_radius_m
+        self.desired_distance_m = settings.cost.desired_distance_m
         self.distance_path = distance_path
-        self.detour_margin_m = detour_margin_m if distance_path == "detour" else None
-        self.planner = planner
-        self.mate_speed_gate_mps = mate_speed_gate_mps
+        self.detour_margin_m = settings.detour_margin_m if distance_path == "detour" else None
+        self.planner = settings.planner
+        self.mate_speed_gate_mps = settings.mate_speed_gate_mps
         self.plan = RolloutPlan.build(
-            model, prediction_horizon, control_horizon, control_period_s, physics_substeps
+            model,
+            settings.prediction_horizon,
+            settings.control_horizon,
+            plant.control_period_s,
+            plant.physics_substeps,
         )
         self._rollout = RolloutConstants.build(self.plan, model)
-        self.step_times_s = control_period_s * np.arange(1, prediction_horizon + 1)
+        self.step_times_s = plant.control_period_s * np.arange(1, settings.prediction_horizon + 1)
         """Time of each predicted step after now (s)."""
         # The lag mixes the current velocity and the (clipped, then scaled-down) commands
         # convexly, so no predicted planar speed exceeds the larger of the two.
