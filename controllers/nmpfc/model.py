@@ -37,18 +37,20 @@ does not change the cost.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from controllers.planning import PlannerConfig, build_fields
-from envs.cost import CostParams
+from controllers.planning import build_fields
 from envs.geometry import capsule_clearance
 from envs.kinematics import RolloutConstants, RolloutPlan, integrate
 from envs.layout import ObservationLayout
 from envs.plant import Plant
+
+if TYPE_CHECKING:
+    from controllers.nmpfc.controller import NMPFCConfig
 
 
 @dataclass(frozen=True)
@@ -158,25 +160,6 @@ DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """Ways the distance term measures the way to the ring (see the module docstring)."""
 
 
-class PredictorSettings(Protocol):
-    """What :class:`Predictor` reads of the controller's settings (``NMPFCConfig`` has it)."""
-
-    @property
-    def prediction_horizon(self) -> int: ...
-    @property
-    def control_horizon(self) -> int: ...
-    @property
-    def cost(self) -> CostParams: ...
-    @property
-    def distance_path(self) -> str: ...
-    @property
-    def detour_margin_m(self) -> float: ...
-    @property
-    def planner(self) -> PlannerConfig: ...
-    @property
-    def mate_speed_gate_mps(self) -> float: ...
-
-
 class Predictor:
     """Decodes observations and predicts the robot's poses over the horizon.
 
@@ -187,17 +170,15 @@ class Predictor:
         layout: the observation layout.
         plant: the robots as the world runs them: omni model, control period, physics substeps
             and radius (the detour's clearances).
-        settings: Np and Nc (steps); D_val (``cost.desired_distance_m``, the ring the detour
-            leads to); ``distance_path`` (see the module docstring); ``detour_margin_m``, the
-            clearance kept when rounding an obstacle end, for ``detour``; ``planner``, the
-            distance field's grid, for ``geodesic``; ``mate_speed_gate_mps``: mates slower than
-            this are predicted to hold still (m/s; 0: every mate moves at its last known
-            velocity).
+        settings: the controller's settings; read are Np and Nc (steps), D_val
+            (``cost.desired_distance_m``, the ring the detour leads to), ``distance_path`` (see
+            the module docstring), ``detour_margin_m`` (the clearance kept when rounding an
+            obstacle end, for ``detour``), ``planner`` (the distance field's grid, for
+            ``geodesic``) and ``mate_speed_gate_mps`` (mates slower than this are predicted to
+            hold still, m/s; 0: every mate moves at its last known velocity).
     """
 
-    def __init__(
-        self, layout: ObservationLayout, plant: Plant, settings: PredictorSettings
-    ) -> None:
+    def __init__(self, layout: ObservationLayout, plant: Plant, settings: NMPFCConfig) -> None:
         distance_path = settings.distance_path
         if distance_path not in DISTANCE_PATHS:
             raise ValueError(
