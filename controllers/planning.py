@@ -16,17 +16,12 @@ the robot, world axes):
   below ``1.12 * resolution_m`` are *blocked*: a move of the search is at most ``sqrt(5)`` cells
   long, so a segment between two free nodes keeps a clearance of at least 0, and a path along
   the grid never brings the robot's centre closer than its radius to a capsule. Nodes clear by
-  less than ``margin_m`` (the obstacle term's reach D_O) cost ``penalty`` times more, so paths
-  keep the margin where there is room and still use a door where there is not; and through a
-  door narrower than the reach the field falls ``penalty`` times faster than the distance, so
-  the distance term's pull outweighs the obstacle term's push from both jambs and the doorway
-  is no local minimum of the cost.
-- The *goal*: nodes that see the target (the segment to it crosses no capsule) and, beyond the
-  ring, whose straight way to the ring keeps ``margin_m`` clear of every capsule take the value
-  of the straight distance term ``|D_val - d|``: from there the robot reaches the ring along the
+  less than ``margin_m`` cost ``penalty`` times more, so paths keep the margin where there is
+  room and still use a door where there is not.
+- The *goal*: nodes that see the target (the segment to it crosses no capsule) take the value of
+  the straight distance term ``|D_val - d|``: from there the robot reaches the ring along the
   line of sight. The ring is where the robot must be, and a ring point behind a wall is no
-  use to a camera. A node that sees the target through a narrow door is not a goal: its value
-  comes from the search, through the door's costlier nodes.
+  use to a camera.
 - A 16-connected Dijkstra from the goal outwards, so ``T(x)`` is the length of the shortest path
   from ``x`` to the ring with the final straight leg. Its moves overestimate a straight line by
   at most 2.7% (8-connected: 8.2%). First-order fast marching was tried first: near an
@@ -53,7 +48,7 @@ target). The last two fall back to the straight distance, and a caller can tell 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -74,10 +69,6 @@ _BOX_ROUNDS = 3
 _FREE_CLEARANCE_CELLS = 1.12
 """Nodes are free from this clearance, in cells: more than half the longest move (sqrt(5) / 2),
 so a move between two free nodes never brings the robot into contact."""
-_ROW_FIELDS = ("values", "sees_target", "free", "origin", "shape", "status", "target_xy")
-"""The fields of :class:`DistanceFields` with one row per robot."""
-_SETTING_RADIUS, _SETTING_DESIRED, _SETTING_H, _SETTING_MARGIN = 0, 1, 2, 3
-_SETTING_PENALTY, _SETTING_BOX_MARGIN, _SETTING_MAX_EXTENT = 4, 5, 6
 _FAR = 0
 _TRIAL = 1
 _KNOWN = 2
@@ -90,12 +81,8 @@ class PlannerConfig:
 
     resolution_m: float = 0.1
     """Grid spacing (m)."""
-    margin_m: float = 0.5
-    """Clearance from the robot's surface below which a node costs ``penalty`` times more, and
-    which the straight way from a node beyond the ring to the ring must keep for the node to
-    be a goal (m). The obstacle term's reach D_O (``CostParams.obstacle_distance_m``): along a
-    path through that reach the field's pull, ``penalty`` times the distance weight, then
-    outweighs the obstacle term's push, so a gap narrower than the reach is no local minimum."""
+    margin_m: float = 0.15
+    """Clearance from the robot's surface below which a node costs ``penalty`` times more (m)."""
     penalty: float = 3.0
     """Cost factor of nodes within ``margin_m`` of a capsule (>= 1)."""
     box_margin_m: float = 1.0
@@ -143,8 +130,7 @@ class DistanceFields:
     values: NDArray[np.float64]
     """``(B, NY, NX)`` path length to the ring (m; inf where unknown)."""
     sees_target: NDArray[np.bool_]
-    """``(B, NY, NX)`` nodes in sight of the target with a clear straight way to the ring (see
-    the module docstring); the free ones are the goal."""
+    """``(B, NY, NX)`` nodes in sight of the target; the free ones are the goal."""
     free: NDArray[np.bool_]
     """``(B, NY, NX)`` nodes a path may use (clear of every capsule by ``1.12 h``)."""
     origin: NDArray[np.float64]
@@ -170,7 +156,17 @@ class DistanceFields:
 
     def rows(self, index: NDArray[np.intp]) -> DistanceFields:
         """The fields of the given robots only."""
-        return replace(self, **{name: getattr(self, name)[index] for name in _ROW_FIELDS})
+        return DistanceFields(
+            self.values[index],
+            self.sees_target[index],
+            self.free[index],
+            self.origin[index],
+            self.shape[index],
+            self.status[index],
+            self.resolution_m,
+            self.target_xy[index],
+            self.desired_distance_m,
+        )
 
     def value(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Path length ``(B, ...)`` to the ring from points ``(B, ..., 2)`` (robot frame, m)."""
@@ -265,42 +261,25 @@ def build_fields(
         else _needs_field(target_xy, capsules, mask, reach + config.trigger_distance_m)
     )
     watch = np.full(n, np.inf) if reach_m is None else reach + config.resolution_m
-
-    # The kernels' scalars, indexed by the _SETTING_* constants.
-    settings = np.array(
-        [
-            robot_radius_m,
-            desired_distance_m,
-            config.resolution_m,
-            config.margin_m,
-            config.penalty,
-            config.box_margin_m,
-            config.max_extent_m,
-        ]
+    fields = _build(
+        config, target_xy, capsules, mask, needed, False, robot_radius_m, desired_distance_m, watch
     )
-
-    def build(rows: NDArray[np.bool_], whole: bool) -> DistanceFields:
-        origin = np.zeros((n, 2))
-        shape = np.ones((n, 2), dtype=np.int64)
-        status = np.zeros(n, dtype=np.int64)
-        if rows.any():
-            _boxes_kernel(target_xy, capsules, mask, rows, settings, whole, origin, shape)
-        # One array for the batch, as large as the largest grid in it.
-        values = np.full((n, int(shape[:, 1].max()), int(shape[:, 0].max())), np.inf)
-        sees = np.zeros(values.shape, dtype=np.bool_)
-        free = np.zeros(values.shape, dtype=np.bool_)
-        # The field's arrays, in the order of both the kernel's outputs and DistanceFields.
-        arrays = (values, sees, free, origin, shape, status)
-        if rows.any():
-            _fields_kernel(target_xy, capsules, mask, rows, settings, *arrays, watch)
-        return DistanceFields(*arrays, config.resolution_m, target_xy, desired_distance_m)
-
-    fields = build(needed, False)
     retry = fields.status == STATUS_UNREACHABLE
     if retry.any():
         # The way may leave the box round robot and target (a door beyond it): try once more
         # on the largest grid.
-        fields = _merge(fields, build(retry, True), retry)
+        wider = _build(
+            config,
+            target_xy,
+            capsules,
+            mask,
+            retry,
+            True,
+            robot_radius_m,
+            desired_distance_m,
+            watch,
+        )
+        fields = _merge(fields, wider, retry)
     return fields
 
 
@@ -316,17 +295,84 @@ def _merge(
         out[:, : a.shape[1], : a.shape[2]] = a
         return out
 
-    grids = {"values": np.inf, "sees_target": False, "free": False}
-    merged: dict[str, Any] = {
-        name: np.where(
-            rows[:, None, None], pad(getattr(second, name), fill), pad(getattr(first, name), fill)
+    pick = rows[:, None, None]
+    return DistanceFields(
+        np.where(pick, pad(second.values, np.inf), pad(first.values, np.inf)),
+        np.where(pick, pad(second.sees_target, False), pad(first.sees_target, False)),
+        np.where(pick, pad(second.free, False), pad(first.free, False)),
+        np.where(rows[:, None], second.origin, first.origin),
+        np.where(rows[:, None], second.shape, first.shape),
+        np.where(rows, second.status, first.status),
+        first.resolution_m,
+        first.target_xy,
+        first.desired_distance_m,
+    )
+
+
+def _build(
+    config: PlannerConfig,
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    needed: NDArray[np.bool_],
+    whole: bool,
+    robot_radius_m: float,
+    desired_distance_m: float,
+    watch: NDArray[np.float64],
+) -> DistanceFields:
+    n = target_xy.shape[0]
+    origin = np.zeros((n, 2))
+    shape = np.ones((n, 2), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    if needed.any():
+        _boxes_kernel(
+            target_xy,
+            capsules,
+            mask,
+            needed,
+            robot_radius_m,
+            config.resolution_m,
+            config.margin_m,
+            config.box_margin_m,
+            config.max_extent_m,
+            whole,
+            origin,
+            shape,
         )
-        for name, fill in grids.items()
-    }
-    for name in ("origin", "shape", "status"):
-        pick = rows.reshape(-1, *[1] * (getattr(first, name).ndim - 1))
-        merged[name] = np.where(pick, getattr(second, name), getattr(first, name))
-    return replace(first, **merged)
+    # One array for the batch, as large as the largest grid in it.
+    values = np.full((n, int(shape[:, 1].max()), int(shape[:, 0].max())), np.inf)
+    sees = np.zeros(values.shape, dtype=np.bool_)
+    free = np.zeros(values.shape, dtype=np.bool_)
+    if needed.any():
+        _fields_kernel(
+            target_xy,
+            capsules,
+            mask,
+            needed,
+            robot_radius_m,
+            desired_distance_m,
+            config.resolution_m,
+            config.margin_m,
+            config.penalty,
+            values,
+            sees,
+            free,
+            origin,
+            shape,
+            status,
+            watch,
+        )
+    return DistanceFields(
+        values,
+        sees,
+        free,
+        origin,
+        shape,
+        status,
+        config.resolution_m,
+        target_xy,
+        desired_distance_m,
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -602,39 +648,23 @@ def _clip_segment(
     return t0, t1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _clip_capsule(
-    capsule: NDArray[np.float64], lo_x: float, hi_x: float, lo_y: float, hi_y: float, pad: float
-) -> tuple[float, float]:  # pragma: no cover - compiled
-    """:func:`_clip_segment` of a capsule's axis against the box grown by ``pad``."""
-    return _clip_segment(
-        capsule[0],
-        capsule[1],
-        capsule[2],
-        capsule[3],
-        lo_x - pad,
-        hi_x + pad,
-        lo_y - pad,
-        hi_y + pad,
-    )
-
-
 @njit(cache=True, error_model="numpy")
 def _boxes_kernel(
     target_xy: NDArray[np.float64],
     capsules: NDArray[np.float64],
     mask: NDArray[np.bool_],
     needed: NDArray[np.bool_],
-    settings: NDArray[np.float64],
+    robot_radius: float,
+    h: float,
+    margin: float,
+    box_margin: float,
+    max_extent: float,
     whole: bool,
     origin: NDArray[np.float64],
     shape: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
     """Each needed row's grid: the box round the robot, the target and the capsules near them,
     or with ``whole`` the largest box, centred between robot and target."""
-    robot_radius, h = settings[_SETTING_RADIUS], settings[_SETTING_H]
-    margin, box_margin = settings[_SETTING_MARGIN], settings[_SETTING_BOX_MARGIN]
-    max_extent = settings[_SETTING_MAX_EXTENT]
     side = int(math.ceil(max_extent / h)) + 1
     for b in range(target_xy.shape[0]):
         if not needed[b]:
@@ -654,7 +684,16 @@ def _boxes_kernel(
                         continue
                     r = capsules[b, k, 4] + reach
                     room = r + box_margin
-                    t0, t1 = _clip_capsule(capsules[b, k], lo_x, hi_x, lo_y, hi_y, r)
+                    t0, t1 = _clip_segment(
+                        capsules[b, k, 0],
+                        capsules[b, k, 1],
+                        capsules[b, k, 2],
+                        capsules[b, k, 3],
+                        lo_x - r,
+                        hi_x + r,
+                        lo_y - r,
+                        hi_y + r,
+                    )
                     if t0 > t1:
                         continue
                     for e in range(2):
@@ -697,72 +736,16 @@ def _boxes_kernel(
 
 
 @njit(cache=True, error_model="numpy")
-def _cast_bins(
-    tx: float,
-    ty: float,
-    capsule: NDArray[np.float64],
-    radius: float,
-    start_m: float,
-    box: NDArray[np.float64],
-    bin_cos: NDArray[np.float64],
-    bin_sin: NDArray[np.float64],
-    clipped: NDArray[np.float64],
-    out: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled
-    """Lower ``out[i]`` to the distance from the target ``(tx, ty)`` along bin ``i``'s ray,
-    from ``start_m`` on, to the capsule's axis grown to ``radius`` (``start_m`` where the ray's
-    point there is already inside), over the bins the grown capsule spans from the target.
-
-    Only the part of the axis within ``radius`` of the grid's ``box`` ``(x0, x1, y0, y1)`` is
-    used: only it can reach a node of the box (the box is convex), and a long boundary wall
-    clipped spans few bins."""
-    t0, t1 = _clip_capsule(capsule, box[0], box[1], box[2], box[3], radius)
-    if t0 > t1:
-        return
-    n_bins = out.shape[0]
-    bin_width = 2.0 * math.pi / n_bins
-    sx, sy = capsule[2] - capsule[0], capsule[3] - capsule[1]
-    clipped[0] = capsule[0] + t0 * sx
-    clipped[1] = capsule[1] + t0 * sy
-    clipped[2] = capsule[0] + t1 * sx
-    clipped[3] = capsule[1] + t1 * sy
-    clipped[4] = radius
-    ax, ay = clipped[0] - tx, clipped[1] - ty
-    bx, by = clipped[2] - tx, clipped[3] - ty
-    da, db = math.sqrt(ax * ax + ay * ay), math.sqrt(bx * bx + by * by)
-    if start_m == 0.0 and point_capsule_clearance(tx, ty, clipped, 0.0) <= 0.0:
-        out[:] = 0.0
-        return
-    first = math.atan2(ay, ax)
-    width = (math.atan2(by, bx) - first + math.pi) % (2.0 * math.pi) - math.pi
-    if width < 0.0:
-        first, width = first + width, -width
-    widen = math.asin(min(1.0, radius / max(min(da, db), 1e-9))) + bin_width
-    if width + 2.0 * widen >= math.pi:
-        # The nearest point of the capsule may lie between the ends: scan every bin.
-        first, width, widen = -math.pi, 2.0 * math.pi, 0.0
-    start = int(math.floor((first - widen + math.pi) / bin_width))
-    stop = int(math.ceil((first + width + widen + math.pi) / bin_width))
-    for j in range(start, min(stop, start + n_bins) + 1):
-        i = j % n_bins
-        px, py = tx + start_m * bin_cos[i], ty + start_m * bin_sin[i]
-        if start_m == 0.0:
-            t = _ray_capsule_hit(px, py, bin_cos[i], bin_sin[i], clipped)
-        elif point_capsule_clearance(px, py, clipped, 0.0) <= 0.0:
-            t = 0.0
-        else:
-            t = _ray_capsule_hit(px, py, bin_cos[i], bin_sin[i], clipped)
-        if start_m + t < out[i]:
-            out[i] = start_m + t
-
-
-@njit(cache=True, error_model="numpy")
 def _fields_kernel(
     target_xy: NDArray[np.float64],
     capsules: NDArray[np.float64],
     mask: NDArray[np.bool_],
     needed: NDArray[np.bool_],
-    settings: NDArray[np.float64],
+    robot_radius: float,
+    desired: float,
+    h: float,
+    margin: float,
+    penalty: float,
     values: NDArray[np.float64],
     sees: NDArray[np.bool_],
     free_out: NDArray[np.bool_],
@@ -771,8 +754,6 @@ def _fields_kernel(
     status: NDArray[np.int64],
     watch: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    robot_radius, desired = settings[_SETTING_RADIUS], settings[_SETTING_DESIRED]
-    h, margin, penalty = settings[_SETTING_H], settings[_SETTING_MARGIN], settings[_SETTING_PENALTY]
     side_y, side_x = values.shape[1], values.shape[2]
     blocked_below = _FREE_CLEARANCE_CELLS * h
     # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
@@ -789,8 +770,6 @@ def _fields_kernel(
     n_bins = 720
     bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
-    band = np.empty(n_bins)
-    grid_box = np.empty(4)
     clipped = np.empty(5)
     bin_cos = np.empty(n_bins)
     bin_sin = np.empty(n_bins)
@@ -803,8 +782,6 @@ def _fields_kernel(
         tx, ty = target_xy[b, 0], target_xy[b, 1]
         ox, oy = origin[b, 0], origin[b, 1]
         nx, ny = shape[b, 0], shape[b, 1]
-        grid_box[0], grid_box[1] = ox, ox + (nx - 1) * h
-        grid_box[2], grid_box[3] = oy, oy + (ny - 1) * h
         reach = robot_radius + margin + h
         clearance[:ny, :nx] = np.inf
         for k in range(capsules.shape[1]):
@@ -825,18 +802,52 @@ def _fields_kernel(
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
         hit[:] = np.inf
-        band[:] = np.inf
         for k in range(capsules.shape[1]):
             if not mask[b, k]:
                 continue
+            # Only the part of a capsule inside the grid's box can hide a node of the box from
+            # the target (the box is convex), and a long boundary wall clipped spans few bins.
+            capsule = clipped
             r = capsules[b, k, 4]
-            # The line of sight, and beyond the ring the margin band that a straight leg to the
-            # ring must stay out of: the capsule grown by the robot's radius and the margin.
-            _cast_bins(tx, ty, capsules[b, k], r, 0.0, grid_box, bin_cos, bin_sin, clipped, hit)
-            grown = r + robot_radius + margin
-            _cast_bins(
-                tx, ty, capsules[b, k], grown, desired, grid_box, bin_cos, bin_sin, clipped, band
+            t0, t1 = _clip_segment(
+                capsules[b, k, 0],
+                capsules[b, k, 1],
+                capsules[b, k, 2],
+                capsules[b, k, 3],
+                ox - r,
+                ox + (nx - 1) * h + r,
+                oy - r,
+                oy + (ny - 1) * h + r,
             )
+            if t0 > t1:
+                continue
+            sx, sy = capsules[b, k, 2] - capsules[b, k, 0], capsules[b, k, 3] - capsules[b, k, 1]
+            capsule[0] = capsules[b, k, 0] + t0 * sx
+            capsule[1] = capsules[b, k, 1] + t0 * sy
+            capsule[2] = capsules[b, k, 0] + t1 * sx
+            capsule[3] = capsules[b, k, 1] + t1 * sy
+            capsule[4] = r
+            ax, ay = capsule[0] - tx, capsule[1] - ty
+            bx, by = capsule[2] - tx, capsule[3] - ty
+            da, db = math.sqrt(ax * ax + ay * ay), math.sqrt(bx * bx + by * by)
+            if point_capsule_clearance(tx, ty, capsule, 0.0) <= 0.0:
+                hit[:] = 0.0
+                continue
+            first = math.atan2(ay, ax)
+            width = (math.atan2(by, bx) - first + math.pi) % (2.0 * math.pi) - math.pi
+            if width < 0.0:
+                first, width = first + width, -width
+            widen = math.asin(min(1.0, r / max(min(da, db), 1e-9))) + bin_width
+            if width + 2.0 * widen >= math.pi:
+                # The nearest point of the capsule may lie between the ends: scan every bin.
+                first, width, widen = -math.pi, 2.0 * math.pi, 0.0
+            start = int(math.floor((first - widen + math.pi) / bin_width))
+            stop = int(math.ceil((first + width + widen + math.pi) / bin_width))
+            for j in range(start, min(stop, start + n_bins) + 1):
+                i = j % n_bins
+                t = _ray_capsule_hit(tx, ty, bin_cos[i], bin_sin[i], capsule)
+                if t < hit[i]:
+                    hit[i] = t
 
         goal = 0
         for iy in range(ny):
@@ -856,8 +867,7 @@ def _fields_kernel(
                     i = min(max(i, 0), n_bins - 1)
                     # A node on a bin's edge may be hidden in the next bin: take the nearer hit.
                     nearest = min(hit[i], hit[(i + 1) % n_bins], hit[(i - 1) % n_bins])
-                    clear = min(band[i], band[(i + 1) % n_bins], band[(i - 1) % n_bins])
-                    if d <= nearest and (d <= desired or d <= clear):
+                    if d <= nearest:
                         sees[b, iy, ix] = True
                         values[b, iy, ix] = abs(desired - d)
                         if free[iy, ix]:

@@ -63,29 +63,11 @@ def _segment_hits(p: np.ndarray, q: np.ndarray, caps: np.ndarray) -> bool:
     return bool(np.any(capsule_clearance(samples, caps, 0.0) < 0.0))
 
 
-def _leg_clear(target: np.ndarray, point: np.ndarray, caps: np.ndarray, margin: float) -> bool:
-    """Whether the straight way from ``point`` to the ring keeps a disc of the robot's radius
-    ``margin`` clear of every capsule (trivially so inside the ring)."""
-    offset = point - target
-    distance = float(np.hypot(*offset))
-    if distance <= D_VAL_M:
-        return True
-    ring = target + offset * (D_VAL_M / distance)
-    samples = ring + np.linspace(0.0, 1.0, 200)[:, None] * (point - ring)
-    return bool(np.all(capsule_clearance(samples, caps, ROBOT_RADIUS_M) >= margin))
-
-
 def _reference(
-    target: np.ndarray,
-    caps: np.ndarray,
-    blocked_below: float,
-    fine: float,
-    half: float,
-    margin: float = 0.0,
+    target: np.ndarray, caps: np.ndarray, blocked_below: float, fine: float, half: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Brute force: 16-connected Dijkstra on a grid of spacing ``fine`` over ``[-half, half]^2``
-    from every free node in sight of the target whose straight way to the ring keeps the
-    robot ``margin`` clear (exact segment tests), valued |D_val - d|."""
+    from every free node in sight of the target (exact segment tests), valued |D_val - d|."""
     axis = np.arange(-half, half + 1e-9, fine)
     xx, yy = np.meshgrid(axis, axis)
     nodes = np.stack([xx, yy], axis=-1)
@@ -94,7 +76,7 @@ def _reference(
     heap: list[tuple[float, int, int]] = []
     for iy, ix in zip(*np.nonzero(free), strict=True):
         point = nodes[iy, ix]
-        if not _segment_hits(target, point, caps) and _leg_clear(target, point, caps, margin):
+        if not _segment_hits(target, point, caps):
             dist[iy, ix] = abs(D_VAL_M - float(np.hypot(*(point - target))))
             heap.append((dist[iy, ix], iy, ix))
     heapq.heapify(heap)
@@ -130,8 +112,8 @@ def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
     config = PlannerConfig(margin_m=0.0, penalty=1.0, box_margin_m=3.5, max_extent_m=8.0)
     h = config.resolution_m
     fine = h / 4
-    _, loose = _reference(target, caps, 1.12 * h, fine, 3.0, margin=-h)
-    _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0, margin=h)
+    _, loose = _reference(target, caps, 1.12 * h, fine, 3.0)
+    _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0)
     fields = build_fields(
         config,
         target[None],
@@ -315,39 +297,3 @@ def test_every_maze_is_solvable_for_the_planner(seed: int) -> None:
         )
         assert fields.status_names() == ("ok",)
         assert len(fields.path(np.zeros(2))) >= 1  # ends where the ball is in sight
-
-
-@pytest.mark.parametrize("start_x", [2.5, 1.2])
-def test_a_door_narrower_than_the_obstacle_reach_is_no_local_minimum(start_x: float) -> None:
-    """Along the axis of narrow_door's door (1.0 m clear: a robot in it is 0.25 m from both
-    jambs, inside D_O of each), the distance term read from the field plus the obstacle term
-    falls all the way through, from a robot that sees the ball through the door."""
-    from envs import get_scenario
-    from envs.cost import CostParams
-
-    scenario = get_scenario("narrow_door")
-    cost = CostParams()
-    caps = scenario.static_capsules()
-    door_y = 1.2
-    start = np.array([start_x, door_y])
-    target = np.asarray(scenario.target_start) - start
-    relative = caps.copy()
-    relative[:, 0:4] -= np.tile(start, 2)
-    fields = build_fields(
-        PlannerConfig(margin_m=cost.obstacle_distance_m),
-        target[None],
-        relative[None],
-        np.ones((1, len(caps)), dtype=bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=cost.desired_distance_m,
-        force=True,
-    )
-    xs = np.linspace(1.4, -0.4, 91)
-    points = np.stack([xs, np.full_like(xs, door_y)], axis=-1)
-    distance = fields.value((points - start)[None])[0]
-    reach = cost.obstacle_distance_m
-    clearance = capsule_clearance(points, caps, ROBOT_RADIUS_M)
-    obstacle = np.maximum(1.0 - clearance / reach, 0.0).sum(axis=-1)
-    total = cost.weight_distance * distance + cost.weight_obstacles * obstacle
-    assert obstacle.max() > 0.9  # the door is inside the reach of both jambs
-    assert np.all(np.diff(total) < 0.0)
