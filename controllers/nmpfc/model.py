@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from controllers.nmpfc.config import DISTANCE_PATHS
 from controllers.planning import build_fields
 from envs.geometry import capsule_clearance
 from envs.kinematics import RolloutConstants, RolloutPlan, integrate
@@ -50,7 +51,7 @@ from envs.layout import ObservationLayout
 from envs.plant import Plant
 
 if TYPE_CHECKING:
-    from controllers.nmpfc.controller import NMPFCConfig
+    from controllers.nmpfc.config import NMPFCConfig
 
 
 @dataclass(frozen=True)
@@ -154,10 +155,6 @@ def _segment_gap(first: NDArray[np.float64], second: NDArray[np.float64]) -> NDA
         _cross(q1 - q0, p0 - q0) * _cross(q1 - q0, p1 - q0) < 0
     )
     return np.where(crossing, 0.0, ends)
-
-
-DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
-"""Ways the distance term measures the way to the ring (see the module docstring)."""
 
 
 class Predictor:

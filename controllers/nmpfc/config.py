@@ -1,0 +1,200 @@
+"""The NMPFC's own settings: horizons, the solver's, the distance term's path, the gates.
+
+Its own module so that the predictor (:mod:`controllers.nmpfc.model`), the objective and the
+policy (:mod:`controllers.nmpfc.controller`) can all read it without importing one another.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from controllers.nmpfc.solver import RpropSettings
+from controllers.planning import PlannerConfig
+from controllers.search import SearchConfig
+from envs.cost import CostParams
+
+DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
+"""The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class NMPFCConfig:
+    """Horizons, cost and optimiser settings of the NMPFC; the world it commands (model,
+    timing, radius, noise) is its :class:`envs.plant.Plant`."""
+
+    cost: CostParams = field(default_factory=CostParams)
+    """Weights and distances of eq. (1); the defaults are the paper's weights."""
+    prediction_start: int = 1
+    """N1: first predicted step summed in the cost (steps, 1-based)."""
+    prediction_horizon: int = 7
+    """Np: last predicted step summed in the cost (steps of ``control_period_s``)."""
+    control_horizon: int = 2
+    """Nc: controls optimised; the last one is held up to ``Np`` (steps)."""
+    information_balance: float = 1.0
+    """kappa: weight of the information balance, relative to the C weight lambda_a
+    (dimensionless; see :mod:`controllers.nmpfc.cost`; 0: the paper's C alone)."""
+    position_coefficient: float | None = -0.7071
+    """P_val of the expert's P term, in [-1, 1]; None takes ``cost.position_coefficient`` (the
+    reward's). -0.7071 trails the target at +-45 degrees from its heading, where two robots'
+    lines of sight are perpendicular; the reward's 0 puts them abeam on either side of the
+    track, on one line of sight."""
+    rprop_iterations: int = 20
+    """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
+    terms iRprop- halves a step only every second iteration (a sign change zeroes the
+    gradient), so the budget sets how finely an equilibrium is resolved."""
+    initial_step: float = 0.1
+    """First iRprop- step of the stop and direction starts, as a fraction of each control's
+    half range."""
+    warm_initial_step: float = 0.03
+    """First iRprop- step from the warm start (the previous plan shifted, or the last command
+    held), fraction of each control's half range."""
+    step_min: float = 1e-3
+    """Smallest iRprop- step, fraction of the half range."""
+    step_max: float = 1.0
+    """Largest iRprop- step, fraction of the half range."""
+    eta_plus: float = 1.2
+    """Step growth while a gradient keeps its sign (> 1)."""
+    eta_minus: float = 0.5
+    """Step shrink on a gradient sign change (in (0, 1))."""
+    fd_step: float = 1e-4
+    """Central finite-difference spacing, fraction of the half range."""
+    start_from_stop: bool = True
+    """Also run iRprop- from the stop command, keeping the better result: fewer poor local
+    minima."""
+    direction_start_speed_mps: float = 0.75
+    """Direction starts: moving forward, back, left and right at this speed over the control
+    horizon (m/s; 0 disables them). The four are screened by their cost and the best one joins
+    the warm start and the stop as an iRprop- start. From the warm start alone iRprop- can stay
+    in a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
+    short of the best spread (the README's results compare the two)."""
+    all_starts_iterations: int = 2
+    """iRprop- iterations run from every start; then only the best one continues. Set it to
+    ``rprop_iterations`` to run all to the end (more cost evaluations)."""
+    distance_path: Literal["geodesic", "detour", "straight"] = "geodesic"
+    """How the distance term measures the way to the ring (choice, see
+    :mod:`controllers.nmpfc.model`): ``geodesic`` along the shortest collision-free path through
+    the obstacles the robot observes (:mod:`controllers.planning`), ``detour`` round the nearer
+    end of the one obstacle blocking the straight way, ``straight`` the paper's form."""
+    target_speed_gate_mps: float = 0.25
+    """CTE target speeds below this are taken as a still target: the predictor holds the
+    target where it is and the P term is off (m/s). The CTE's velocity of a still ball is noise,
+    and a target predicted to drift with it drags the whole formation along."""
+    mate_speed_gate_mps: float = 0.3
+    """Mates whose RTDB speed is below this are predicted to hold still (m/s; 0: every mate
+    moves at its last known velocity, as in the paper). Near rest, a mate's small motion
+    extrapolated over the horizon makes its neighbours dodge, and their dodging makes it dodge
+    back: a team packed at the mate clearance (six on the ring) chatters and never settles."""
+    track_settle_s: float = 1.0
+    """For this long after a track starts (the CTE's velocity starts with a large variance),
+    :meth:`NMPFC.predict` takes the target as still whatever its estimated speed (s)."""
+    still_target_smoothing_s: float = 1.0
+    """Time constant of the low-pass filter :meth:`NMPFC.predict` applies to the estimated
+    position of a still target (s; 0: none). At rest the optimum follows every millimetre of
+    the CTE's estimate noise, and the robots drive without getting anywhere."""
+    detour_margin_m: float = 0.3
+    """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The distance field's grid and costs, for ``distance_path="geodesic"``."""
+    search: SearchConfig | None = field(default_factory=SearchConfig)
+    """How :meth:`NMPFC.predict` searches while nobody has a track; ``None`` holds still
+    instead."""
+
+    def __post_init__(self) -> None:
+        for name, kind in (
+            ("cost", CostParams),
+            ("start_from_stop", bool),
+            ("planner", PlannerConfig),
+        ):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"NMPFCConfig.{name} must be a {kind.__name__}")
+        if self.distance_path not in DISTANCE_PATHS:
+            raise ValueError(
+                f"NMPFCConfig.distance_path must be one of {DISTANCE_PATHS}, "
+                f"got {self.distance_path!r}"
+            )
+        if self.search is not None and not isinstance(self.search, SearchConfig):
+            raise ValueError("NMPFCConfig.search must be a SearchConfig or None")
+        for name in (
+            "prediction_start",
+            "prediction_horizon",
+            "control_horizon",
+            "rprop_iterations",
+            "all_starts_iterations",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"NMPFCConfig.{name} must be an integer >= 1, got {value!r}")
+        for name in ("prediction_start", "control_horizon"):
+            if getattr(self, name) > self.prediction_horizon:
+                raise ValueError(
+                    f"NMPFCConfig.{name} must not exceed prediction_horizon "
+                    f"({self.prediction_horizon}), got {getattr(self, name)!r}"
+                )
+        for name in (
+            "initial_step",
+            "warm_initial_step",
+            "step_min",
+            "step_max",
+            "fd_step",
+            "detour_margin_m",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
+                raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
+        for name in (
+            "target_speed_gate_mps",
+            "mate_speed_gate_mps",
+            "track_settle_s",
+            "information_balance",
+            "still_target_smoothing_s",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+                raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
+        coefficient = self.position_coefficient
+        if coefficient is not None and (
+            not isinstance(coefficient, int | float) or not -1.0 <= coefficient <= 1.0
+        ):
+            raise ValueError(
+                f"NMPFCConfig.position_coefficient must be None or in [-1, 1], got {coefficient!r}"
+            )
+        for name in ("initial_step", "warm_initial_step"):
+            if not self.step_min <= getattr(self, name) <= self.step_max:
+                raise ValueError(
+                    f"NMPFCConfig.{name} must lie in [step_min, step_max], got "
+                    f"{getattr(self, name)!r} not in [{self.step_min!r}, {self.step_max!r}]"
+                )
+        if not (isinstance(self.eta_plus, int | float) and self.eta_plus > 1):
+            raise ValueError(f"NMPFCConfig.eta_plus must be > 1, got {self.eta_plus!r}")
+        if not (isinstance(self.eta_minus, int | float) and 0 < self.eta_minus < 1):
+            raise ValueError(f"NMPFCConfig.eta_minus must be in (0, 1), got {self.eta_minus!r}")
+        speed = self.direction_start_speed_mps
+        if not isinstance(speed, int | float) or not np.isfinite(speed) or speed < 0.0:
+            raise ValueError(
+                "NMPFCConfig.direction_start_speed_mps must be a non-negative number, "
+                f"got {speed!r}"
+            )
+
+    @property
+    def expert_cost(self) -> CostParams:
+        """``cost`` with the expert's own P_val (:attr:`position_coefficient`)."""
+        if self.position_coefficient is None:
+            return self.cost
+        return replace(self.cost, position_coefficient=float(self.position_coefficient))
+
+    @property
+    def rprop(self) -> RpropSettings:
+        return RpropSettings(
+            iterations=self.rprop_iterations,
+            initial_step=self.initial_step,
+            warm_initial_step=self.warm_initial_step,
+            step_min=self.step_min,
+            step_max=self.step_max,
+            eta_plus=self.eta_plus,
+            eta_minus=self.eta_minus,
+            fd_step=self.fd_step,
+            all_starts_iterations=self.all_starts_iterations,
+        )
