@@ -70,6 +70,9 @@ class Args:
     """Labels of the rows to run (empty: all)."""
     out: Path = Path("runs/expert")
     progress: bool = True
+    resume: bool = False
+    """Keep the rows already in ``out/expert_table.json`` that were run with the same policy,
+    episodes, seed and start jitter, and run only the others (a stopped run goes on)."""
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
@@ -93,11 +96,19 @@ def main(args: Args) -> list[dict[str, Any]]:
     if unknown:
         raise ValueError(f"Args.rows: unknown row(s) {unknown}; rows: {known}")
     chosen = [row for row in ROWS if not args.rows or row.label in args.rows]
+    path = args.out / "expert_table.json"
+    kept = _finished_rows(path, args) if args.resume else {}
     results = []
     for policy in args.policies:
         for row in chosen:
             plain_paper_wall = row.scenario == "paper_wall" and not row.note
             episodes = args.paper_wall_episodes if plain_paper_wall else args.episodes
+            done = kept.get((policy, row.label, episodes))
+            if done is not None:
+                print(f"== {policy} {row.label}: kept from {path}", flush=True)
+                results.append(done)
+                continue
+            print(f"== {policy} {row.label}: {episodes} episodes", flush=True)
             start = time.perf_counter()
             result = evaluate(
                 EvaluateArgs(
@@ -112,13 +123,46 @@ def main(args: Args) -> list[dict[str, Any]]:
                 )
             )
             result["row"] = row.label
+            result["seed"], result["start_jitter_m"] = args.seed, args.start_jitter_m
             result["wall_clock_s"] = time.perf_counter() - start
             results.append(result)
-    write_text_atomic(args.out / "expert_table.json", json.dumps(results, indent=2) + "\n")
-    table = markdown_table(results)
-    write_text_atomic(args.out / "expert_table.md", table)
+            # After every row, so that a stopped run keeps what it finished (see resume).
+            _write(args.out, results)
+            print(
+                f"   success {result['success_rate']:.0%}, contact episodes "
+                f"{result['episodes_with_contact']}, {result['wall_clock_s']:.0f} s",
+                flush=True,
+            )
+    table = _write(args.out, results)
     print(table)
     return results
+
+
+def _write(out: Path, results: list[dict[str, Any]]) -> str:
+    """Write the JSON and the markdown table of ``results`` (atomically); return the table."""
+    write_text_atomic(out / "expert_table.json", json.dumps(results, indent=2) + "\n")
+    table = markdown_table(results)
+    write_text_atomic(out / "expert_table.md", table)
+    return table
+
+
+def _finished_rows(path: Path, args: Args) -> dict[tuple[str, str, int], dict[str, Any]]:
+    """Rows of an earlier run at ``path`` made with ``args``' seed and start jitter, keyed by
+    policy, row label and episodes."""
+    if not path.exists():
+        return {}
+    try:
+        earlier = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"Args.resume: {path} is not valid JSON ({error})") from error
+    kept = {}
+    for result in earlier:
+        same = (
+            result.get("seed") == args.seed and result.get("start_jitter_m") == args.start_jitter_m
+        )
+        if same:
+            kept[(result["policy"], result["row"], result["episodes"])] = result
+    return kept
 
 
 def markdown_table(results: list[dict[str, Any]]) -> str:

@@ -1,0 +1,82 @@
+"""benchmarks/expert_table.py: the table is written after every row, and --resume goes on."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORDED = ROOT / "docs" / "results" / "expert_table_2026-12-16_s3.json"
+
+
+def _load_module() -> Any:
+    spec = importlib.util.spec_from_file_location(
+        "expert_table", ROOT / "benchmarks" / "expert_table.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["expert_table"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def table(monkeypatch: pytest.MonkeyPatch) -> Any:
+    """The module, with ``evaluate`` replaced by a recorded row (one per call, in order)."""
+    module = _load_module()
+    recorded = json.loads(RECORDED.read_text())[0]
+    calls: list[str] = []
+
+    def fake_evaluate(args: Any) -> dict[str, Any]:
+        calls.append(args.scenario)
+        if args.scenario == "moving_target":
+            raise KeyboardInterrupt  # the run is stopped during its second row
+        return {
+            **recorded,
+            "policy": args.policy,
+            "scenario": args.scenario,
+            "episodes": args.episodes,
+        }
+
+    monkeypatch.setattr(module, "evaluate", fake_evaluate)
+    module.calls = calls
+    return module
+
+
+def test_a_stopped_run_keeps_its_rows_and_resume_runs_only_the_rest(
+    table: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    args = table.Args(rows=("open_field", "moving_target"), policies=("apf",), out=tmp_path)
+    with pytest.raises(KeyboardInterrupt):
+        table.main(args)
+    written = json.loads((tmp_path / "expert_table.json").read_text())
+    assert [row["row"] for row in written] == ["open_field"]
+    assert "open_field" in (tmp_path / "expert_table.md").read_text()
+
+    table.calls.clear()
+    monkeypatch.setattr(table, "evaluate", lambda a: {**written[0], "scenario": a.scenario})
+    results = table.main(table.Args(**{**args.__dict__, "resume": True}))
+    assert [row["row"] for row in results] == ["open_field", "moving_target"]
+    assert results[0] == written[0]
+
+
+def test_resume_reruns_rows_made_with_another_seed(table: Any, tmp_path: Path) -> None:
+    args = table.Args(rows=("open_field",), policies=("apf",), out=tmp_path)
+    table.main(args)
+    table.calls.clear()
+    table.main(table.Args(**{**args.__dict__, "resume": True}))
+    assert table.calls == []
+    table.main(table.Args(**{**args.__dict__, "resume": True, "seed": 7}))
+    assert table.calls == ["open_field"]
+
+
+def test_resume_refuses_a_broken_file(table: Any, tmp_path: Path) -> None:
+    (tmp_path / "expert_table.json").write_text("[{")
+    args = table.Args(rows=("open_field",), policies=("apf",), out=tmp_path, resume=True)
+    with pytest.raises(ValueError, match="Args.resume"):
+        table.main(args)
