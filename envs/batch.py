@@ -13,7 +13,7 @@ of a step in one compiled call.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -26,233 +26,239 @@ from envs.rtdb import _deliver
 from envs.sensing import camera_readings
 
 
+class WorldState(NamedTuple):
+    """What :class:`envs.physics.WorldBatch` holds of every world after physics (``E`` worlds,
+    ``N`` robots, ``K`` capsules)."""
+
+    time_s: NDArray[np.float64]
+    """``(E,)``"""
+    robot_pose: NDArray[np.float64]
+    """``(E, N, 3)``"""
+    robot_velocity: NDArray[np.float64]
+    """``(E, N, 3)``"""
+    target_xy: NDArray[np.float64]
+    """``(E, 2)``"""
+    target_velocity: NDArray[np.float64]
+    """``(E, 2)``"""
+    capsules: NDArray[np.float64]
+    """``(E, K, 5)``"""
+    capsule_velocity: NDArray[np.float64]
+    """``(E, K, 2)``"""
+    visible: NDArray[np.bool_]
+    """``(E, N)`` who sees the ball."""
+    contacts: NDArray[np.int64]
+    """``(E, N, contact kinds)`` this step's contacts."""
+    command: NDArray[np.float64]
+    """``(E, N, 3)`` the command applied this step."""
+
+
+class Controls(NamedTuple):
+    """The robots' actions and the draws of this step."""
+
+    previous_command: NDArray[np.float64]
+    """``(E, N, 3)`` last step's command (the effort term's reference), updated here."""
+    last_action: NDArray[np.float64]
+    """``(E, N, 3)`` the normalised action (observed)."""
+    alive: NDArray[np.bool_]
+    """``(E, N)`` robots not done."""
+    draws: NDArray[np.float64]
+    """``(E, N, 2)`` the camera's ``standard_normal((N, 2))``."""
+    message_draws: NDArray[np.float64]
+    """``(E, N, N)`` the RTDB's ``random((N, N))``."""
+
+
+class Sharing(NamedTuple):
+    """The RTDB of every world: a ring buffer of publications and the received copies."""
+
+    head: NDArray[np.int64]
+    """``(E,)`` the history slot of the oldest publication."""
+    history: tuple[Any, ...]
+    """:class:`envs.rtdb.Publication`'s fields, shaped ``(E, H, N, ...)``; ``H`` = latency + 1."""
+    board: tuple[Any, ...]
+    """:attr:`envs.rtdb.RTDB.board`'s fields, shaped ``(E, N, N, ...)``."""
+    fresh: NDArray[np.bool_]
+    """``(E, N, N)`` :attr:`envs.rtdb.RTDB.fresh`."""
+
+
+class Scoring(NamedTuple):
+    """Constants of the sensing, the reward and the observation."""
+
+    noise_coefficients: NDArray[np.float64]
+    noise_enabled: bool
+    drop_probability: float
+    robot_radius_m: float
+    cost_constants: NDArray[np.void]
+    single_robot_determinant: float
+    cost_scale: float
+    contact_penalty: float
+    offsets: NDArray[np.int64]
+    """:func:`envs.layout.field_offsets`."""
+    mate_index: NDArray[np.intp]
+    max_unseen_time_s: float
+
+
+class Outputs(NamedTuple):
+    """What the call writes for every world, besides the state it updates."""
+
+    measured_distance: NDArray[np.float64]
+    """``(E, N)``"""
+    measured_position: NDArray[np.float64]
+    """``(E, N, 2)``"""
+    measured_covariance: NDArray[np.float64]
+    """``(E, N, 2, 2)``"""
+    terms: NDArray[np.float64]
+    """``(E, N, 7)`` weighted stage-cost terms."""
+    clearance: NDArray[np.float64]
+    """``(E, N, K)``"""
+    target_distance: NDArray[np.float64]
+    """``(E, N)``"""
+    merged_covariance_det: NDArray[np.float64]
+    """``(E,)``"""
+    observation: NDArray[np.float32]
+    """``(E, N, size)``"""
+    reward: NDArray[np.float64]
+    """``(E, N)``"""
+
+
 @njit(cache=True)
 def perceive_and_score(
     active: NDArray[np.bool_],
     first: bool,
-    time_s: NDArray[np.float64],
-    robot_pose: NDArray[np.float64],
-    robot_velocity: NDArray[np.float64],
-    target_xy: NDArray[np.float64],
-    target_velocity: NDArray[np.float64],
-    capsules: NDArray[np.float64],
-    capsule_velocity: NDArray[np.float64],
-    visible: NDArray[np.bool_],
-    contacts: NDArray[np.int64],
-    command: NDArray[np.float64],
-    previous_command: NDArray[np.float64],
-    last_action: NDArray[np.float64],
-    alive: NDArray[np.bool_],
-    draws: NDArray[np.float64],
-    message_draws: NDArray[np.float64],
-    noise_coefficients: NDArray[np.float64],
-    noise_enabled: bool,
-    drop_probability: float,
-    history_head: NDArray[np.int64],
-    history_time_s: NDArray[np.float64],
-    history_pose: NDArray[np.float64],
-    history_velocity: NDArray[np.float64],
-    history_observed: NDArray[np.bool_],
-    history_observation: NDArray[np.float64],
-    history_covariance: NDArray[np.float64],
-    rtdb_time_s: NDArray[np.float64],
-    rtdb_pose: NDArray[np.float64],
-    rtdb_velocity: NDArray[np.float64],
-    rtdb_observed: NDArray[np.bool_],
-    rtdb_observation: NDArray[np.float64],
-    rtdb_covariance: NDArray[np.float64],
-    rtdb_fresh: NDArray[np.bool_],
-    cte_known: NDArray[np.bool_],
-    cte_state: NDArray[np.float64],
-    cte_covariance: NDArray[np.float64],
-    cte_unseen_time_s: NDArray[np.float64],
-    cte_transition: NDArray[np.float64],
-    cte_process: NDArray[np.float64],
-    cte_numbers: NDArray[np.float64],
+    world: Any,
+    controls: Any,
+    sharing: Any,
+    tracks: Any,
+    filter_model: Any,
     closed_form_estimator: bool,
-    robot_radius_m: float,
-    cost_constants: NDArray[np.void],
-    single_robot_determinant: float,
-    cost_scale: float,
-    contact_penalty: float,
-    offsets: NDArray[np.int64],
-    mate_index: NDArray[np.intp],
-    max_unseen_time_s: float,
-    measured_distance: NDArray[np.float64],
-    measured_position: NDArray[np.float64],
-    measured_covariance: NDArray[np.float64],
-    terms: NDArray[np.float64],
-    clearance: NDArray[np.float64],
-    target_distance: NDArray[np.float64],
-    merged_covariance_det: NDArray[np.float64],
-    observation: NDArray[np.float32],
-    reward: NDArray[np.float64],
+    scoring: Any,
+    outputs: Any,
 ) -> None:  # pragma: no cover - compiled
     """Sense, share, fuse, score and observe every active world (in place).
 
     ``first`` is the reset of those worlds (the RTDB and the CTE start from this period's
     publication, nothing is predicted, the reward is not written); otherwise it is a step.
-    Arrays are stacked on a leading world axis ``E`` and, after it, shaped as the single env's
-    (``N`` robots, ``H`` = latency + 1 publications of history, ``K`` capsules). ``draws`` and
-    ``message_draws`` are the world's ``standard_normal((N, 2))`` and ``random((N, N))`` of
-    this period. ``cte_numbers`` is ``[max position variance, period, gate^2, initial velocity
-    variance]``; ``closed_form_estimator`` fuses with the CTE's closed-form linear algebra
+    ``world``, ``controls``, ``sharing``, ``scoring`` and ``outputs`` are the fields of
+    :class:`WorldState`, :class:`Controls`, :class:`Sharing`, :class:`Scoring` and
+    :class:`Outputs` as plain tuples (numba types those in C); ``tracks`` and ``filter_model``
+    are :attr:`envs.cte.CooperativeTargetEstimator.track` and ``.model`` with a world axis on
+    the tracks. ``closed_form_estimator`` fuses with the CTE's closed-form linear algebra
     instead of LAPACK's (equal to about 1e-15, not to the bit; see :mod:`envs.cte`).
     """
-    n = robot_pose.shape[1]
-    slots = history_time_s.shape[1]
-    max_position_variance, period_s = cte_numbers[0], cte_numbers[1]
-    gate_sq, initial_velocity_var = cte_numbers[2], cte_numbers[3]
-    for e in range(robot_pose.shape[0]):
+    w, c, r = WorldState(*world), Controls(*controls), Sharing(*sharing)
+    k, o = Scoring(*scoring), Outputs(*outputs)
+    known, state, covariance, unseen_time_s = tracks
+    n = w.robot_pose.shape[1]
+    slots = r.history[0].shape[1]
+    for e in range(w.robot_pose.shape[0]):
         if not active[e]:
             continue
         # TargetTrackingEnv._sense
         camera_readings(
-            robot_pose[e],
-            target_xy[e],
-            draws[e],
-            noise_coefficients,
-            noise_enabled,
-            measured_distance[e],
-            measured_position[e],
-            measured_covariance[e],
+            w.robot_pose[e],
+            w.target_xy[e],
+            c.draws[e],
+            k.noise_coefficients,
+            k.noise_enabled,
+            o.measured_distance[e],
+            o.measured_position[e],
+            o.measured_covariance[e],
         )
         # The publication goes into the history slot of the oldest entry; at a reset it fills
         # the whole history.
-        head = 0 if first else history_head[e]
+        head = 0 if first else r.head[e]
         for slot in range(head, slots if first else head + 1):
-            _publish(
-                e,
-                slot,
-                time_s,
-                robot_pose,
-                robot_velocity,
-                visible,
-                measured_position,
-                measured_covariance,
-                history_time_s,
-                history_pose,
-                history_velocity,
-                history_observed,
-                history_observation,
-                history_covariance,
-            )
+            _publish(e, slot, w, o, r.history)
         if first:
-            history_head[e] = 0
+            r.head[e] = 0
             # RTDB.reset: every reader holds every writer's first publication.
             for reader in range(n):
+                _receive_all(e, reader, _entry(r.history, (e, 0)), r.board)
                 for writer in range(n):
-                    rtdb_time_s[e, reader, writer] = time_s[e]
-                    rtdb_pose[e, reader, writer] = robot_pose[e, writer]
-                    rtdb_velocity[e, reader, writer] = robot_velocity[e, writer]
-                    rtdb_observed[e, reader, writer] = visible[e, writer]
-                    rtdb_observation[e, reader, writer] = measured_position[e, writer]
-                    rtdb_covariance[e, reader, writer] = measured_covariance[e, writer]
-                    rtdb_fresh[e, reader, writer] = reader != writer and visible[e, writer]
+                    r.fresh[e, reader, writer] = reader != writer and w.visible[e, writer]
             # CooperativeTargetEstimator.reset
-            cte_known[e] = False
-            cte_state[e] = 0.0
-            cte_covariance[e] = 0.0
+            known[e] = False
+            state[e] = 0.0
+            covariance[e] = 0.0
             for i in range(n):
-                cte_unseen_time_s[e, i] = 0.0
-                for k in range(4):
-                    cte_covariance[e, i, k, k] = 1.0
+                unseen_time_s[e, i] = 0.0
+                for j in range(4):
+                    covariance[e, i, j, j] = 1.0
         else:
             oldest = (head + 1) % slots
-            history_head[e] = oldest
-            arrives = message_draws[e] >= drop_probability
-            _deliver(
-                arrives,
-                history_time_s[e, oldest],
-                history_pose[e, oldest],
-                history_velocity[e, oldest],
-                history_observed[e, oldest],
-                history_observation[e, oldest],
-                history_covariance[e, oldest],
-                rtdb_time_s[e],
-                rtdb_pose[e],
-                rtdb_velocity[e],
-                rtdb_observed[e],
-                rtdb_observation[e],
-                rtdb_covariance[e],
-                rtdb_fresh[e],
-            )
+            r.head[e] = oldest
+            arrives = c.message_draws[e] >= k.drop_probability
+            _deliver(arrives, _entry(r.history, (e, oldest)), _entry(r.board, (e,)), r.fresh[e])
         # TargetTrackingEnv._fuse
+        board = _entry(r.board, (e,))
         _predict_and_fuse(
             not first,
-            cte_state[e],
-            cte_covariance[e],
-            cte_known[e],
-            cte_unseen_time_s[e],
-            cte_transition,
-            cte_process,
-            max_position_variance,
-            period_s,
-            visible[e],
-            measured_position[e],
-            measured_covariance[e],
-            time_s[e],
-            rtdb_observed[e] if first else rtdb_fresh[e],
-            rtdb_observation[e],
-            rtdb_covariance[e],
-            rtdb_time_s[e],
-            gate_sq,
-            initial_velocity_var,
+            (known[e], state[e], covariance[e], unseen_time_s[e]),
+            filter_model,
+            (
+                w.visible[e],
+                o.measured_position[e],
+                o.measured_covariance[e],
+                w.time_s[e],
+                board[3] if first else r.fresh[e],
+                board[4],
+                board[5],
+                board[0],
+            ),
             closed_form_estimator,
         )
         # TargetTrackingEnv._weighted_terms
         team_c = team_weighted_terms(
-            robot_pose[e],
-            target_xy[e],
-            target_velocity[e],
-            capsules[e],
-            command[e],
-            previous_command[e],
-            robot_radius_m,
-            cost_constants,
-            terms[e],
-            clearance[e],
-            target_distance[e],
+            w.robot_pose[e],
+            w.target_xy[e],
+            w.target_velocity[e],
+            w.capsules[e],
+            w.command[e],
+            c.previous_command[e],
+            k.robot_radius_m,
+            k.cost_constants,
+            o.terms[e],
+            o.clearance[e],
+            o.target_distance[e],
         )
-        merged_covariance_det[e] = team_c * single_robot_determinant
-        previous_command[e] = command[e]
+        o.merged_covariance_det[e] = team_c * k.single_robot_determinant
+        c.previous_command[e] = w.command[e]
         # TargetTrackingEnv._observations
-        observation[e] = 0.0
+        o.observation[e] = 0.0
         fill_observations(
-            observation[e],
-            offsets,
-            robot_pose[e],
-            robot_velocity[e],
-            last_action[e],
-            mate_index,
-            rtdb_pose[e],
-            rtdb_velocity[e],
-            rtdb_time_s[e],
-            time_s[e],
-            cte_known[e],
-            cte_state[e],
-            cte_covariance[e],
-            visible[e],
-            cte_unseen_time_s[e],
-            max_unseen_time_s,
-            capsules[e],
-            capsule_velocity[e],
-            clearance[e],
+            o.observation[e],
+            k.offsets,
+            w.robot_pose[e],
+            w.robot_velocity[e],
+            c.last_action[e],
+            k.mate_index,
+            board[1],
+            board[2],
+            board[0],
+            w.time_s[e],
+            known[e],
+            state[e],
+            covariance[e],
+            w.visible[e],
+            unseen_time_s[e],
+            k.max_unseen_time_s,
+            w.capsules[e],
+            w.capsule_velocity[e],
+            o.clearance[e],
         )
         if first:
             continue
         # TargetTrackingEnv.step's reward, summed left to right as it sums
         for i in range(n):
-            if not alive[e, i]:
-                reward[e, i] = 0.0
+            if not c.alive[e, i]:
+                o.reward[e, i] = 0.0
                 continue
-            cost = terms[e, i, 0]
-            for t in range(1, terms.shape[2]):
-                cost += terms[e, i, t]
+            cost = o.terms[e, i, 0]
+            for t in range(1, o.terms.shape[2]):
+                cost += o.terms[e, i, t]
             total_contacts = 0
-            for kind in range(contacts.shape[2]):
-                total_contacts += contacts[e, i, kind]
-            reward[e, i] = -cost / cost_scale - contact_penalty * total_contacts
+            for kind in range(w.contacts.shape[2]):
+                total_contacts += w.contacts[e, i, kind]
+            o.reward[e, i] = -cost / k.cost_scale - k.contact_penalty * total_contacts
 
 
 @njit(cache=True)
@@ -285,26 +291,38 @@ def draw_period(
 
 
 @njit(cache=True)
+def _entry(fields: Any, index: Any) -> Any:  # pragma: no cover - compiled
+    """The six :class:`envs.rtdb.Publication` arrays of ``fields``, each indexed by the tuple
+    ``index``."""
+    return (
+        fields[0][index],
+        fields[1][index],
+        fields[2][index],
+        fields[3][index],
+        fields[4][index],
+        fields[5][index],
+    )
+
+
+@njit(cache=True)
 def _publish(
-    e: int,
-    slot: int,
-    time_s: NDArray[np.float64],
-    robot_pose: NDArray[np.float64],
-    robot_velocity: NDArray[np.float64],
-    visible: NDArray[np.bool_],
-    measured_position: NDArray[np.float64],
-    measured_covariance: NDArray[np.float64],
-    history_time_s: NDArray[np.float64],
-    history_pose: NDArray[np.float64],
-    history_velocity: NDArray[np.float64],
-    history_observed: NDArray[np.bool_],
-    history_observation: NDArray[np.float64],
-    history_covariance: NDArray[np.float64],
+    e: int, slot: int, world: WorldState, outputs: Outputs, history: Any
 ) -> None:  # pragma: no cover - compiled
-    """Write world ``e``'s publication of this period into its history ``slot``."""
-    history_time_s[e, slot] = time_s[e]
-    history_pose[e, slot] = robot_pose[e]
-    history_velocity[e, slot] = robot_velocity[e]
-    history_observed[e, slot] = visible[e]
-    history_observation[e, slot] = measured_position[e]
-    history_covariance[e, slot] = measured_covariance[e]
+    """Write world ``e``'s publication of this period into its ``history`` ``slot``."""
+    history[0][e, slot] = world.time_s[e]
+    history[1][e, slot] = world.robot_pose[e]
+    history[2][e, slot] = world.robot_velocity[e]
+    history[3][e, slot] = world.visible[e]
+    history[4][e, slot] = outputs.measured_position[e]
+    history[5][e, slot] = outputs.measured_covariance[e]
+
+
+@njit(cache=True)
+def _receive_all(e: int, reader: int, sent: Any, board: Any) -> None:  # pragma: no cover
+    """World ``e``'s ``reader`` holds every writer's entry of ``sent`` on the ``board``."""
+    board[0][e, reader] = sent[0]
+    board[1][e, reader] = sent[1]
+    board[2][e, reader] = sent[2]
+    board[3][e, reader] = sent[3]
+    board[4][e, reader] = sent[4]
+    board[5][e, reader] = sent[5]

@@ -12,6 +12,8 @@ The filter arithmetic is compiled with numba (a handful of 2x2 and 4x4 products 
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -37,6 +39,7 @@ class CooperativeTargetEstimator:
         process[np.ix_([0, 2], [0, 2])] = block
         process[np.ix_([1, 3], [1, 3])] = block
         self._process = process
+        self._numbers = filter_numbers(config, period_s)
         self.reset()
 
     def reset(self) -> None:
@@ -46,56 +49,58 @@ class CooperativeTargetEstimator:
         self.covariance = np.tile(np.eye(4), (n, 1, 1))
         self.unseen_time_s = np.zeros(n)
 
-    def fuse_team(
-        self,
-        predict: bool,
-        own_observed: NDArray[np.bool_],
-        own_observation: NDArray[np.float64],
-        own_covariance: NDArray[np.float64],
-        own_time_s: float,
-        received_valid: NDArray[np.bool_],
-        received_observation: NDArray[np.float64],
-        received_covariance: NDArray[np.float64],
-        received_time_s: NDArray[np.float64],
-    ) -> None:
+    def fuse_team(self, predict: bool, measurements: TeamMeasurements) -> None:
         """Propagate every track one period (if asked), then fuse each robot's own observation
         and its mates' received ones, in one compiled call.
 
         A received observation ``age`` seconds old is moved forward by the track's velocity
         estimate before fusion; measurements beyond the Mahalanobis gate are not fused.
-
-        Args:
-            predict: propagate every track one period first.
-            own_observed: ``(N,)`` which robots see the target now.
-            own_observation: ``(N, 2)`` their observations (m).
-            own_covariance: ``(N, 2, 2)`` their covariances (m^2).
-            own_time_s: the time now (s).
-            received_valid: ``(N, N)`` ``[reader, writer]``: a received observation to fuse.
-            received_observation: ``(N, N, 2)`` the received observations (m).
-            received_covariance: ``(N, N, 2, 2)`` their covariances (m^2).
-            received_time_s: ``(N, N)`` when they were published (s).
         """
-        _predict_and_fuse(
-            predict,
-            self.state,
-            self.covariance,
-            self.known,
-            self.unseen_time_s,
-            self._transition,
-            self._process,
-            self.config.max_position_variance_m2,
-            self.period_s,
-            own_observed,
-            own_observation,
-            own_covariance,
-            own_time_s,
-            received_valid,
-            received_observation,
-            received_covariance,
-            received_time_s,
-            self.config.gate_sigma**2,
-            self.config.initial_velocity_std_mps**2,
-        )
+        _predict_and_fuse(predict, self.track, self.model, tuple(measurements))
+
+    @property
+    def track(self) -> tuple[NDArray[np.bool_] | NDArray[np.float64], ...]:
+        """``(known, state, covariance, unseen_time_s)``, the compiled code's view of the tracks."""
+        return (self.known, self.state, self.covariance, self.unseen_time_s)
+
+    @property
+    def model(self) -> tuple[NDArray[np.float64], ...]:
+        """``(transition, process, numbers)``: :func:`filter_numbers` and the two matrices."""
+        return (self._transition, self._process, self._numbers)
+
+
+class TeamMeasurements(NamedTuple):
+    """What the team's filters fuse in one period: own readings and received copies."""
+
+    own_observed: NDArray[np.bool_]
+    """``(N,)`` which robots see the target now."""
+    own_observation: NDArray[np.float64]
+    """``(N, 2)`` their observations (m)."""
+    own_covariance: NDArray[np.float64]
+    """``(N, 2, 2)`` their covariances (m^2)."""
+    own_time_s: float
+    """The time now (s)."""
+    received_valid: NDArray[np.bool_]
+    """``(N, N)`` ``[reader, writer]``: a received observation to fuse."""
+    received_observation: NDArray[np.float64]
+    """``(N, N, 2)`` the received observations (m)."""
+    received_covariance: NDArray[np.float64]
+    """``(N, N, 2, 2)`` their covariances (m^2)."""
+    received_time_s: NDArray[np.float64]
+    """``(N, N)`` when they were published (s)."""
+
+
+def filter_numbers(config: CTEConfig, period_s: float) -> NDArray[np.float64]:
+    """``[max position variance, period, gate^2, initial velocity variance]``, the scalars of
+    the compiled filter."""
+    return np.array(
+        [
+            config.max_position_variance_m2,
+            period_s,
+            config.gate_sigma**2,
+            config.initial_velocity_std_mps**2,
+        ]
+    )
 
 
 @njit(cache=True)
@@ -135,19 +140,17 @@ def _predict(
 
 @njit(cache=True)
 def _update(
-    state: NDArray[np.float64],
-    covariance: NDArray[np.float64],
-    known: NDArray[np.bool_],
-    unseen_time_s: NDArray[np.float64],
-    valid: NDArray[np.bool_],
-    measurement: NDArray[np.float64],
-    measurement_covariance: NDArray[np.float64],
-    age_s: NDArray[np.float64],
+    track: Any,
+    slots: Any,
     gate_sq: float,
     initial_velocity_var: float,
     fused: NDArray[np.bool_],
     closed_form: bool = False,
 ) -> None:  # pragma: no cover - compiled
+    """Fuse the ``(valid, measurement, covariance, age_s)`` ``slots`` ``[reader, slot]`` into
+    the ``track`` (``(known, state, covariance, unseen_time_s)``), marking ``fused`` those used."""
+    known, state, covariance, unseen_time_s = track
+    valid, measurement, measurement_covariance, age_s = slots
     # Column-major, as np.linalg.inv returns its result: the products below then make the
     # same BLAS calls, bit for bit, as on the arrays inv returns. Every buffer is allocated
     # once per call, not per robot or measurement.
@@ -255,27 +258,15 @@ def _update(
 
 @njit(cache=True)
 def _predict_and_fuse(
-    predict: bool,
-    state: NDArray[np.float64],
-    covariance: NDArray[np.float64],
-    known: NDArray[np.bool_],
-    unseen_time_s: NDArray[np.float64],
-    transition: NDArray[np.float64],
-    process: NDArray[np.float64],
-    max_position_variance: float,
-    period_s: float,
-    own_observed: NDArray[np.bool_],
-    own_observation: NDArray[np.float64],
-    own_covariance: NDArray[np.float64],
-    own_time_s: float,
-    received_valid: NDArray[np.bool_],
-    received_observation: NDArray[np.float64],
-    received_covariance: NDArray[np.float64],
-    received_time_s: NDArray[np.float64],
-    gate_sq: float,
-    initial_velocity_var: float,
-    closed_form: bool = False,
+    predict: bool, track: Any, model: Any, measurements: Any, closed_form: bool = False
 ) -> None:  # pragma: no cover - compiled
+    """:meth:`CooperativeTargetEstimator.fuse_team` on the tuples ``track`` and ``model`` (its
+    properties) and ``measurements`` (:class:`TeamMeasurements`' fields)."""
+    known, state, covariance, unseen_time_s = track
+    transition, process, numbers = model
+    max_position_variance, period_s = numbers[0], numbers[1]
+    gate_sq, initial_velocity_var = numbers[2], numbers[3]
+    m = TeamMeasurements(*measurements)
     n = state.shape[0]
     if predict:
         _predict(state, covariance, transition, process, max_position_variance, closed_form)
@@ -288,25 +279,19 @@ def _predict_and_fuse(
     for reader in range(n):
         for slot in range(n):
             if slot == reader:
-                valid[reader, slot] = own_observed[reader]
-                measurement[reader, slot] = own_observation[reader]
-                measurement_covariance[reader, slot] = own_covariance[reader]
+                valid[reader, slot] = m.own_observed[reader]
+                measurement[reader, slot] = m.own_observation[reader]
+                measurement_covariance[reader, slot] = m.own_covariance[reader]
                 age_s[reader, slot] = 0.0
             else:
-                valid[reader, slot] = received_valid[reader, slot]
-                measurement[reader, slot] = received_observation[reader, slot]
-                measurement_covariance[reader, slot] = received_covariance[reader, slot]
-                age_s[reader, slot] = own_time_s - received_time_s[reader, slot]
+                valid[reader, slot] = m.received_valid[reader, slot]
+                measurement[reader, slot] = m.received_observation[reader, slot]
+                measurement_covariance[reader, slot] = m.received_covariance[reader, slot]
+                age_s[reader, slot] = m.own_time_s - m.received_time_s[reader, slot]
     fused = np.zeros((n, n), dtype=np.bool_)
     _update(
-        state,
-        covariance,
-        known,
-        unseen_time_s,
-        valid,
-        measurement,
-        measurement_covariance,
-        age_s,
+        track,
+        (valid, measurement, measurement_covariance, age_s),
         gate_sq,
         initial_velocity_var,
         fused,

@@ -135,7 +135,7 @@ from pettingzoo import ParallelEnv
 
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS, compile_cost, team_weighted_terms
-from envs.cte import CooperativeTargetEstimator
+from envs.cte import CooperativeTargetEstimator, TeamMeasurements
 from envs.info_keys import CONTACT_INFO_KEYS, COST_INFO_KEYS
 from envs.layout import ObservationLayout, field_offsets, fill_observations
 from envs.physics import World, WorldBatch, substep_problem
@@ -509,14 +509,16 @@ class TargetTrackingEnv(ParallelEnv):
         rtdb = self.rtdb
         self.cte.fuse_team(
             not first,
-            own.observed,
-            own.observation,
-            own.covariance,
-            own.time_s,
-            rtdb.observed if first else rtdb.fresh,
-            rtdb.observation,
-            rtdb.covariance,
-            rtdb.time_s,
+            TeamMeasurements(
+                own.observed,
+                own.observation,
+                own.covariance,
+                own.time_s,
+                rtdb.observed if first else rtdb.fresh,
+                rtdb.observation,
+                rtdb.covariance,
+                rtdb.time_s,
+            ),
         )
 
     def _weighted_terms(self, command: NDArray[np.float64]) -> NDArray[np.float64]:

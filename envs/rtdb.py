@@ -11,7 +11,7 @@ the episode started.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -20,9 +20,12 @@ from numpy.typing import NDArray
 from envs.config import RTDBConfig
 
 
-@dataclass
-class Publication:
-    """One control period's entries of all robots, stacked on the first axis (writer)."""
+class Publication(NamedTuple):
+    """One control period's entries of all robots, stacked on the first axis (writer).
+
+    :class:`RTDB`'s received copies are the same fields with a reader axis in front (its
+    :attr:`RTDB.board`), and compiled code takes either as a plain tuple in this order.
+    """
 
     time_s: float
     pose: NDArray[np.float64]
@@ -61,52 +64,38 @@ class RTDB:
         np.fill_diagonal(self.fresh, False)
         self.received = np.ones((n, n), dtype=bool)
 
-    def publish_and_deliver(self, publication: Publication) -> None:
-        """Publish this period's entries and deliver the ones whose latency has elapsed."""
-        self._history.append(publication)
-        delayed = self._history[0]
-        n = self.n_robots
-        self.received = self.rng.random((n, n)) >= self.config.drop_probability
-        _deliver(
-            self.received,
-            delayed.time_s,
-            delayed.pose,
-            delayed.velocity,
-            delayed.observed,
-            delayed.observation,
-            delayed.covariance,
+    @property
+    def board(self) -> tuple[NDArray[Any], ...]:
+        """The received copies ``[reader, writer]``, in :class:`Publication`'s field order."""
+        return (
             self.time_s,
             self.pose,
             self.velocity,
             self.observed,
             self.observation,
             self.covariance,
-            self.fresh,
         )
+
+    def publish_and_deliver(self, publication: Publication) -> None:
+        """Publish this period's entries and deliver the ones whose latency has elapsed."""
+        self._history.append(publication)
+        n = self.n_robots
+        self.received = self.rng.random((n, n)) >= self.config.drop_probability
+        _deliver(self.received, tuple(self._history[0]), self.board, self.fresh)
 
 
 @njit(cache=True)
 def _deliver(
-    arrives: NDArray[np.bool_],
-    sent_time_s: float,
-    sent_pose: NDArray[np.float64],
-    sent_velocity: NDArray[np.float64],
-    sent_observed: NDArray[np.bool_],
-    sent_observation: NDArray[np.float64],
-    sent_covariance: NDArray[np.float64],
-    time_s: NDArray[np.float64],
-    pose: NDArray[np.float64],
-    velocity: NDArray[np.float64],
-    observed: NDArray[np.bool_],
-    observation: NDArray[np.float64],
-    covariance: NDArray[np.float64],
-    fresh: NDArray[np.bool_],
+    arrives: NDArray[np.bool_], sent: Any, board: Any, fresh: NDArray[np.bool_]
 ) -> None:  # pragma: no cover - compiled
-    """Overwrite the ``[reader, writer]`` copies of the entries that arrive (in place).
+    """Overwrite the ``[reader, writer]`` copies on ``board`` of the entries ``sent`` (both in
+    :class:`Publication`'s field order) that arrive, and mark ``fresh`` the new observations.
 
     ``arrives`` holds the per-message draws against the drop probability; a robot's own entry
     never arrives (its diagonal is cleared here).
     """
+    time_s, pose, velocity, observed, observation, covariance = board
+    sent_time_s, sent_pose, sent_velocity, sent_observed, sent_observation, sent_covariance = sent
     n = arrives.shape[0]
     for reader in range(n):
         arrives[reader, reader] = False

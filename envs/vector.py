@@ -62,7 +62,14 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-from envs.batch import draw_period, perceive_and_score
+from envs.batch import (
+    Outputs,
+    Scoring,
+    Sharing,
+    WorldState,
+    draw_period,
+    perceive_and_score,
+)
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS
 from envs.cte import CooperativeTargetEstimator
@@ -136,45 +143,34 @@ class BatchedTargetTracking:
         self._message_draws = np.zeros((e, n, n))
         self._previous_command = np.zeros((e, n, 3))
         self._last_action = np.zeros((e, n, 3))
-        self._history_head = np.zeros(e, dtype=np.int64)
-        self._history_time_s = np.zeros((e, history))
-        self._history_pose = np.zeros((e, history, n, 3))
-        self._history_velocity = np.zeros((e, history, n, 3))
-        self._history_observed = np.zeros((e, history, n), dtype=bool)
-        self._history_observation = np.zeros((e, history, n, 2))
-        self._history_covariance = np.zeros((e, history, n, 2, 2))
-        self._rtdb_time_s = np.zeros((e, n, n))
-        self._rtdb_pose = np.zeros((e, n, n, 3))
-        self._rtdb_velocity = np.zeros((e, n, n, 3))
-        self._rtdb_observed = np.zeros((e, n, n), dtype=bool)
-        self._rtdb_observation = np.zeros((e, n, n, 2))
-        self._rtdb_covariance = np.zeros((e, n, n, 2, 2))
-        self._rtdb_fresh = np.zeros((e, n, n), dtype=bool)
-        self._cte_known = np.zeros((e, n), dtype=bool)
-        self._cte_state = np.zeros((e, n, 4))
-        self._cte_covariance = np.zeros((e, n, 4, 4))
-        self._cte_unseen_time_s = np.zeros((e, n))
-        # The filter matrices as the single env's estimator builds them.
-        estimator = CooperativeTargetEstimator(n, config.cte, config.control_period_s)
-        self._cte_transition = estimator._transition
-        self._cte_process = estimator._process
-        self._cte_numbers = np.array(
-            [
-                config.cte.max_position_variance_m2,
-                config.control_period_s,
-                config.cte.gate_sigma**2,
-                config.cte.initial_velocity_std_mps**2,
-            ]
+        self._sharing = Sharing(
+            head=np.zeros(e, dtype=np.int64),
+            history=_zero_publications((e, history), n, np.zeros((e, history))),
+            board=_zero_publications((e, n), n, np.zeros((e, n, n))),
+            fresh=np.zeros((e, n, n), dtype=bool),
         )
-        self._measured_distance = np.zeros((e, n))
-        self._measured_position = np.zeros((e, n, 2))
-        self._measured_covariance = np.zeros((e, n, 2, 2))
-        self._terms = np.zeros((e, n, len(TERM_KEYS)))
-        self._clearance = np.zeros((e, n, 0))
-        self._target_distance = np.zeros((e, n))
-        self._merged_covariance_det = np.zeros(e)
-        self._observations = np.zeros((e, n, self.layout.size), dtype=np.float32)
-        self._rewards = np.zeros((e, n))
+        self._tracks = (
+            np.zeros((e, n), dtype=bool),
+            np.zeros((e, n, 4)),
+            np.zeros((e, n, 4, 4)),
+            np.zeros((e, n)),
+        )
+        """:attr:`envs.cte.CooperativeTargetEstimator.track` of every world."""
+        # The filter matrices as the single env's estimator builds them.
+        self._filter_model = CooperativeTargetEstimator(
+            n, config.cte, config.control_period_s
+        ).model
+        self._out = Outputs(
+            measured_distance=np.zeros((e, n)),
+            measured_position=np.zeros((e, n, 2)),
+            measured_covariance=np.zeros((e, n, 2, 2)),
+            terms=np.zeros((e, n, len(TERM_KEYS))),
+            clearance=np.zeros((e, n, 0)),
+            target_distance=np.zeros((e, n)),
+            merged_covariance_det=np.zeros(e),
+            observation=np.zeros((e, n, self.layout.size), dtype=np.float32),
+            reward=np.zeros((e, n)),
+        )
         self._started = False
 
     # -- the batched API ---------------------------------------------------------------------
@@ -202,7 +198,7 @@ class BatchedTargetTracking:
         self._generator_list = List(self._generators)
         self._reset_worlds(self._all)
         self._started = True
-        return self._observations.copy(), self._infos(
+        return self._out.observation.copy(), self._infos(
             np.zeros((self.num_envs, self.n_robots), bool)
         )
 
@@ -230,7 +226,7 @@ class BatchedTargetTracking:
         self._last_action[:] = self._actions
         self._batch.step(self._actions, self._alive, self._walk_noise, self._all)
         self._perceive(self._all, first=False)
-        rewards = self._rewards.copy()
+        rewards = self._out.reward.copy()
         truncated = np.repeat(
             (self._batch.step_count >= self.max_steps)[:, None], self.n_robots, axis=1
         )
@@ -238,8 +234,8 @@ class BatchedTargetTracking:
         infos = self._infos(truncated & ~terminated)
         done: NDArray[np.bool_] = np.asarray(truncated.any(axis=1))
         if done.any():
-            final = np.zeros_like(self._observations)
-            final[done] = self._observations[done]
+            final = np.zeros_like(self._out.observation)
+            final[done] = self._out.observation[done]
             infos["final_obs"] = final
             infos["_final_obs"] = done
             final_state = np.zeros((self.num_envs, self.state_layout.size), dtype=np.float32)
@@ -247,7 +243,7 @@ class BatchedTargetTracking:
             final_state[done] = self._state(np.zeros_like(self._alive))[done]
             infos["final_state"] = final_state
             self._reset_worlds(done)
-        return self._observations.copy(), rewards, terminated, truncated, infos
+        return self._out.observation.copy(), rewards, terminated, truncated, infos
 
     def state(self) -> NDArray[np.float32]:
         """Every world's true state ``(num_envs, state_layout.size)`` float32 (:mod:`envs.state`):
@@ -302,8 +298,9 @@ class BatchedTargetTracking:
             world = World(self.scenario, self.config, robot_xy, robot_theta, discs, generator)
             batch.install(index, world)
             generator.standard_normal(out=self._draws[index])
-        if self._clearance.shape[2] != batch.capsules.shape[1]:
-            self._clearance = np.zeros((self.num_envs, self.n_robots, batch.capsules.shape[1]))
+        if self._out.clearance.shape[2] != batch.capsules.shape[1]:
+            shape = (self.num_envs, self.n_robots, batch.capsules.shape[1])
+            self._out = self._out._replace(clearance=np.zeros(shape))
         self._last_action[which] = 0.0
         self._previous_command[which] = 0.0
         batch.see(self._alive, which)
@@ -314,75 +311,46 @@ class BatchedTargetTracking:
         perceive_and_score(
             which,
             first,
-            batch.time_s,
-            batch.robot_pose,
-            batch.robot_velocity,
-            batch.target_xy,
-            batch.target_velocity,
-            batch.capsules,
-            batch.capsule_velocity,
-            batch.visible,
-            batch.contacts,
-            batch.command,
-            self._previous_command,
-            self._last_action,
-            self._alive,
-            self._draws,
-            self._message_draws,
-            template._noise_coefficients,
-            config.sensor.noise_enabled,
-            config.rtdb.drop_probability,
-            self._history_head,
-            self._history_time_s,
-            self._history_pose,
-            self._history_velocity,
-            self._history_observed,
-            self._history_observation,
-            self._history_covariance,
-            self._rtdb_time_s,
-            self._rtdb_pose,
-            self._rtdb_velocity,
-            self._rtdb_observed,
-            self._rtdb_observation,
-            self._rtdb_covariance,
-            self._rtdb_fresh,
-            self._cte_known,
-            self._cte_state,
-            self._cte_covariance,
-            self._cte_unseen_time_s,
-            self._cte_transition,
-            self._cte_process,
-            self._cte_numbers,
+            tuple(getattr(batch, name) for name in WorldState._fields),
+            (
+                self._previous_command,
+                self._last_action,
+                self._alive,
+                self._draws,
+                self._message_draws,
+            ),
+            tuple(self._sharing),
+            self._tracks,
+            self._filter_model,
             self.closed_form_estimator,
-            self.scenario.robot_radius_m,
-            template._cost_constants,
-            template._single_robot_determinant,
-            config.reward.cost_scale,
-            config.reward.contact_penalty,
-            template._field_offsets,
-            template._mate_index,
-            config.max_time_since_seen_s,
-            self._measured_distance,
-            self._measured_position,
-            self._measured_covariance,
-            self._terms,
-            self._clearance,
-            self._target_distance,
-            self._merged_covariance_det,
-            self._observations,
-            self._rewards,
+            tuple(
+                Scoring(
+                    noise_coefficients=template._noise_coefficients,
+                    noise_enabled=config.sensor.noise_enabled,
+                    drop_probability=config.rtdb.drop_probability,
+                    robot_radius_m=self.scenario.robot_radius_m,
+                    cost_constants=template._cost_constants,
+                    single_robot_determinant=template._single_robot_determinant,
+                    cost_scale=config.reward.cost_scale,
+                    contact_penalty=config.reward.contact_penalty,
+                    offsets=template._field_offsets,
+                    mate_index=template._mate_index,
+                    max_unseen_time_s=config.max_time_since_seen_s,
+                )
+            ),
+            tuple(self._out),
         )
 
     def _infos(self, time_limit_truncated: NDArray[np.bool_]) -> dict[str, NDArray[Any]]:
         batch, shape = self._batch, (self.num_envs, self.n_robots)
         infos: dict[str, NDArray[Any]] = {
-            f"cost_{key}": self._terms[:, :, t].copy() for t, key in enumerate(TERM_KEYS)
+            f"cost_{key}": self._out.terms[:, :, t].copy() for t, key in enumerate(TERM_KEYS)
         }
         for k, kind in enumerate(CONTACT_KINDS):
             infos[f"contacts_{kind}"] = batch.contacts[:, :, k].copy()
-        infos["distance_to_target_m"] = self._target_distance.copy()
+        infos["distance_to_target_m"] = self._out.target_distance.copy()
         infos["merged_covariance_det"] = np.repeat(
-            self._merged_covariance_det[:, None], self.n_robots, axis=1
+            self._out.merged_covariance_det[:, None], self.n_robots, axis=1
         )
         infos["target_visible"] = batch.visible.copy()
         infos["time_s"] = np.broadcast_to(batch.time_s[:, None], shape).copy()
@@ -541,3 +509,18 @@ def make_batched_sb3_vec_env(
     """:class:`BatchedSB3VecEnv` under SB3's ``VecMonitor`` (episode return and length per
     row in ``info["episode"]``, and so in SB3's ``ep_info_buffer``)."""
     return VecMonitor(BatchedSB3VecEnv(scenario, num_envs, config))
+
+
+def _zero_publications(
+    shape: tuple[int, ...], n_robots: int, time_s: NDArray[np.float64]
+) -> tuple[NDArray[Any], ...]:
+    """Zeroed arrays in :class:`envs.rtdb.Publication`'s field order, with the leading ``shape``
+    before the writer axis, after the given ``time_s`` array."""
+    return (
+        time_s,
+        np.zeros((*shape, n_robots, 3)),
+        np.zeros((*shape, n_robots, 3)),
+        np.zeros((*shape, n_robots), dtype=bool),
+        np.zeros((*shape, n_robots, 2)),
+        np.zeros((*shape, n_robots, 2, 2)),
+    )

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envs import CTEConfig, EnvConfig, RTDBConfig
-from envs.cte import CooperativeTargetEstimator
+from envs.cte import CooperativeTargetEstimator, TeamMeasurements
 from envs.rtdb import RTDB, Publication
 
 PERIOD = 0.04
@@ -34,14 +34,16 @@ def _fuse(cte, observed, observation, std=MEASUREMENT_STD, predict=False, receiv
     before = cte.covariance.copy()
     cte.fuse_team(
         predict,
-        np.asarray(observed, dtype=bool),
-        np.asarray(observation, dtype=float).reshape(n, 2),
-        np.broadcast_to(covariance, (n, 2, 2)).copy(),
-        0.0,
-        received_valid,
-        received_observation,
-        np.broadcast_to(covariance, (n, n, 2, 2)).copy(),
-        received_time_s,
+        TeamMeasurements(
+            np.asarray(observed, dtype=bool),
+            np.asarray(observation, dtype=float).reshape(n, 2),
+            np.broadcast_to(covariance, (n, 2, 2)).copy(),
+            0.0,
+            received_valid,
+            received_observation,
+            np.broadcast_to(covariance, (n, n, 2, 2)).copy(),
+            received_time_s,
+        ),
     )
     return ~np.all(cte.covariance == before, axis=(1, 2))
 

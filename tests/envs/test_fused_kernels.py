@@ -14,7 +14,7 @@ import pytest
 
 from envs import NoiseModel
 from envs.config import CTEConfig, RTDBConfig
-from envs.cte import CooperativeTargetEstimator
+from envs.cte import CooperativeTargetEstimator, TeamMeasurements
 from envs.kinematics import OmniModel
 from envs.rtdb import RTDB, Publication
 from envs.sensing import camera_readings
@@ -114,14 +114,16 @@ def test_rtdb_delivery_and_team_fusion_equal_the_array_forms():
 
         fast.fuse_team(
             True,
-            publication.observed,
-            publication.observation,
-            publication.covariance,
-            publication.time_s,
-            rtdb.fresh,
-            rtdb.observation,
-            rtdb.covariance,
-            rtdb.time_s,
+            TeamMeasurements(
+                publication.observed,
+                publication.observation,
+                publication.covariance,
+                publication.time_s,
+                rtdb.fresh,
+                rtdb.observation,
+                rtdb.covariance,
+                rtdb.time_s,
+            ),
         )
         oracles.cte_predict(slow)
         valid = rtdb.fresh.copy()

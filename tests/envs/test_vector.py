@@ -263,10 +263,10 @@ def test_closed_form_estimator_stays_within_1e_9_of_the_single_env(name: str) ->
                 continue
             scale = 1.0 + np.abs(single.cte.state)
             worst = max(
-                worst, float(np.max(np.abs(batched._cte_state[i] - single.cte.state) / scale))
+                worst, float(np.max(np.abs(batched._tracks[1][i] - single.cte.state) / scale))
             )
             np.testing.assert_allclose(
-                batched._cte_covariance[i], single.cte.covariance, rtol=1e-9, atol=1e-12
+                batched._tracks[2][i], single.cte.covariance, rtol=1e-9, atol=1e-12
             )
             for r, agent in enumerate(agents):
                 np.testing.assert_allclose(
