@@ -256,17 +256,30 @@ def _lockstep(
             )
             cost_terms[rows] = [[infos[a][key] for key in COST_INFO_KEYS] for a in agents]
             bar.update(1)
-        yield {
-            "observations": obs.astype(np.float32),
-            "actions": labels,
-            "expert_executed": expert_executed,
-            "episode": env_index,
-            "agent": agent_index,
-            "step": step,
-            "cost_terms": cost_terms,
-        }
+        yield _rows(obs, labels, expert_executed, env_index, agent_index, step, cost_terms)
     # Environments that ended early would leave the bar short of its total.
     bar.update(sum(env.max_steps - env.step_count for env in chunk))
+
+
+def _rows(
+    obs: NDArray[np.floating],
+    labels: NDArray[np.float32],
+    expert_executed: NDArray[np.bool_],
+    env_index: NDArray[np.int64],
+    agent_index: NDArray[np.int64],
+    step: NDArray[np.int64],
+    cost_terms: NDArray[np.float64],
+) -> dict[str, NDArray[np.generic]]:
+    """One lockstep step's rows, keyed as :class:`Demonstrations`' fields."""
+    return {
+        "observations": obs.astype(np.float32),
+        "actions": labels,
+        "expert_executed": expert_executed,
+        "episode": env_index,
+        "agent": agent_index,
+        "step": step,
+        "cost_terms": cost_terms,
+    }
 
 
 def _lockstep_batched(
@@ -290,12 +303,4 @@ def _lockstep_batched(
         observations, _, _, _, infos = batched.step(executed.reshape(n_worlds, n_robots, 3))
         cost_terms = np.stack([infos[f"cost_{key}"].reshape(-1) for key in TERM_KEYS], axis=1)
         bar.update(n_worlds)
-        yield {
-            "observations": obs.astype(np.float32),
-            "actions": labels,
-            "expert_executed": expert_executed,
-            "episode": env_index,
-            "agent": agent_index,
-            "step": step,
-            "cost_terms": cost_terms,
-        }
+        yield _rows(obs, labels, expert_executed, env_index, agent_index, step, cost_terms)
