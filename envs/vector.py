@@ -171,6 +171,21 @@ class BatchedTargetTracking:
             observation=np.zeros((e, n, self.layout.size), dtype=np.float32),
             reward=np.zeros((e, n)),
         )
+        self._scoring = tuple(
+            Scoring(
+                noise_coefficients=template._noise_coefficients,
+                noise_enabled=config.sensor.noise_enabled,
+                drop_probability=config.rtdb.drop_probability,
+                robot_radius_m=self.scenario.robot_radius_m,
+                cost_constants=template._cost_constants,
+                single_robot_determinant=template._single_robot_determinant,
+                cost_scale=config.reward.cost_scale,
+                contact_penalty=config.reward.contact_penalty,
+                offsets=template._field_offsets,
+                mate_index=template._mate_index,
+                max_unseen_time_s=config.max_time_since_seen_s,
+            )
+        )
         self._started = False
 
     # -- the batched API ---------------------------------------------------------------------
@@ -307,7 +322,7 @@ class BatchedTargetTracking:
         self._perceive(which, first=True)
 
     def _perceive(self, which: NDArray[np.bool_], first: bool) -> None:
-        batch, template, config = self._batch, self._template, self.config
+        batch = self._batch
         perceive_and_score(
             which,
             first,
@@ -323,21 +338,7 @@ class BatchedTargetTracking:
             self._tracks,
             self._filter_model,
             self.closed_form_estimator,
-            tuple(
-                Scoring(
-                    noise_coefficients=template._noise_coefficients,
-                    noise_enabled=config.sensor.noise_enabled,
-                    drop_probability=config.rtdb.drop_probability,
-                    robot_radius_m=self.scenario.robot_radius_m,
-                    cost_constants=template._cost_constants,
-                    single_robot_determinant=template._single_robot_determinant,
-                    cost_scale=config.reward.cost_scale,
-                    contact_penalty=config.reward.contact_penalty,
-                    offsets=template._field_offsets,
-                    mate_index=template._mate_index,
-                    max_unseen_time_s=config.max_time_since_seen_s,
-                )
-            ),
+            self._scoring,
             tuple(self._out),
         )
 
