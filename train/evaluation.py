@@ -95,6 +95,10 @@ class EvaluateArgs(EpisodeOptions):
     """Write the metrics here as JSON."""
     video: Path | None = None
     """Write an MP4 of the first episode here (replayed in this process with rendering)."""
+    stochastic: bool = False
+    """Play actions drawn from the policy's action distribution (``predict(...,
+    deterministic=False)``) instead of its mode; a learned policy's draws are seeded by each
+    episode's seed, so the run still repeats bit for bit. The experts are deterministic."""
 
     def __post_init__(self) -> None:
         require_integers(self, ("episodes",), 1)
@@ -141,8 +145,10 @@ def run_episode(
     controllers: dict[str, Controller],
     seed: int,
     on_step: Callable[[TargetTrackingEnv], None] | None = None,
+    deterministic: bool = True,
 ) -> EpisodeRecord:
-    """Play one episode from ``env.reset(seed=seed)`` and record it.
+    """Play one episode from ``env.reset(seed=seed)`` and record it; ``deterministic`` is
+    passed to every ``predict``.
 
     Raises:
         ValueError: an episode longer than :data:`MAX_RECORDED_STEPS`.
@@ -161,7 +167,7 @@ def run_episode(
         actions = {}
         for agent, obs in observations.items():
             start = time.perf_counter()
-            actions[agent], _ = controllers[agent].predict(obs, deterministic=True)
+            actions[agent], _ = controllers[agent].predict(obs, deterministic=deterministic)
             record.action_time_s.append(time.perf_counter() - start)
         observations, *_ = env.step(actions)
         record.actions.append(
@@ -246,6 +252,8 @@ class EpisodeSetup:
     env_config: EnvConfig
     policy: PolicySource
     criteria: ConvergenceCriteria
+    deterministic: bool = True
+    """Play the mode of each policy's action distribution (else draws from it)."""
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
     """Identifies the setup in the processes that build it once for all its episodes."""
 
@@ -273,7 +281,7 @@ def play_episode(setup: EpisodeSetup, seed: int) -> tuple[EpisodeSummary, list[f
     every episode (:func:`run_episode`).
     """
     env, controllers, _ = built_once(setup.token, lambda: _environment_and_controllers(setup))
-    record = run_episode(env, controllers, seed)
+    record = run_episode(env, controllers, seed, deterministic=setup.deterministic)
     desired_distance_m = env.config.reward.cost.desired_distance_m
     return summarise(record, desired_distance_m, setup.criteria), record.action_time_s
 
@@ -325,13 +333,18 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         else policy
     )
     setup = EpisodeSetup(
-        scenario=scenario, env_config=args.env, policy=source, criteria=args.criteria
+        scenario=scenario,
+        env_config=args.env,
+        policy=source,
+        criteria=args.criteria,
+        deterministic=not args.stochastic,
     )
     seeds = range(args.seed, args.seed + args.episodes)
     progress = f"{args.policy} on {scenario.name}" if args.progress else None
     result = {
         "policy": args.policy,
         "scenario": scenario.name,
+        "stochastic": args.stochastic,
         **play_episodes(setup, seeds, args.backend, progress),
     }
     if args.video is not None:
@@ -358,7 +371,13 @@ def write_video(setup: EpisodeSetup, seed: int, path: Path) -> int:
         source.factory(env) if source.factory is not None else make_controllers(source.spec, env)
     )
     frames: list[Any] = []
-    run_episode(env, controllers, seed, on_step=lambda e: frames.append(e.render()))
+    run_episode(
+        env,
+        controllers,
+        seed,
+        on_step=lambda e: frames.append(e.render()),
+        deterministic=setup.deterministic,
+    )
     env.close()
     path.parent.mkdir(parents=True, exist_ok=True)
     fps = round(1.0 / setup.env_config.control_period_s)

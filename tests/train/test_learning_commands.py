@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +16,10 @@ from train.collect import CollectArgs, collect
 from train.dagger import DAggerArgs, best_iteration, dagger, iteration_checkpoint
 from train.evaluation import EvaluateArgs, evaluate
 from train.ppo import PPOArgs, ppo
+
+COMMITTED_STUDENT = (
+    Path(__file__).resolve().parents[2] / "docs" / "results" / "learned" / "mappo_open_field.pt"
+)
 
 
 @pytest.fixture(scope="module")
@@ -151,3 +156,21 @@ def test_help_lists_the_learning_commands(monkeypatch, capsys):
     printed = capsys.readouterr().out
     for command in ("collect", "bc", "dagger", "ppo"):
         assert command in printed
+
+
+def test_stochastic_evaluation_draws_actions_and_repeats_bit_for_bit():
+    """``--stochastic`` plays draws from a learned policy's distribution, seeded per episode."""
+    args = EvaluateArgs(
+        policy=str(COMMITTED_STUDENT),
+        scenario="open_field",
+        episodes=1,
+        time_limit_s=0.4,
+        progress=False,
+    )
+    mode = evaluate(args)
+    drawn = evaluate(dataclasses.replace(args, stochastic=True))
+    again = evaluate(dataclasses.replace(args, stochastic=True))
+    assert drawn["stochastic"] and not mode["stochastic"]
+    assert drawn["distance_error_m"] == again["distance_error_m"]
+    assert drawn["path_at_rest_m"] == again["path_at_rest_m"]
+    assert drawn["path_at_rest_m"] != mode["path_at_rest_m"]
