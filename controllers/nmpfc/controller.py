@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from controllers.nmpfc.config import NMPFCConfig
 from controllers.nmpfc.cost import Objective
 from controllers.nmpfc.model import Predictor, Scene
-from controllers.nmpfc.solver import BatchObjective, irprop_minus, shift_controls
+from controllers.nmpfc.solver import BatchObjective, shift_controls
 from controllers.protocol import Policy, PredictCall, Prediction
 from controllers.search import SearchMemory
 from envs.config import EnvConfig
@@ -207,11 +207,13 @@ class NMPFC(Policy):
         self._settings = config.rprop
         self._lower = np.tile(model.lower, config.control_horizon)
         speed = config.direction_start_speed_mps
-        self._direction_moves = (
-            [np.array(m) for m in ((speed, 0, 0), (-speed, 0, 0), (0, speed, 0), (0, -speed, 0))]
+        directions = ((speed, 0.0, 0.0), (-speed, 0.0, 0.0), (0.0, speed, 0.0), (0.0, -speed, 0.0))
+        self._moves = (
+            np.tile(np.array(directions), config.control_horizon)
             if speed > 0
-            else []
+            else np.zeros((0, self._lower.size))
         )
+        """``(D, Nc * 3)`` the direction starts, each move held over the control horizon."""
         self._upper = np.tile(model.upper, config.control_horizon)
         self._stop_action = np.clip(model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
@@ -530,14 +532,7 @@ class NMPFC(Policy):
     ) -> BatchObjective:
         """The objective over flat controls ``(B, C, Nc * 3)`` for the decoded ``scene``;
         ``searching`` rows drive to their goal, without the covariance and position terms."""
-        clearance = self.predictor.obstacle_clearance_now(scene)
-        weights = self.objective.weights(scene, clearance)
-        if searching is not None and searching.any():
-            # The goal is no target: there is nothing to see from it or to trail behind.
-            terms = np.array([TERM_KEYS.index("C"), TERM_KEYS.index("P")])
-            weights[np.ix_(np.flatnonzero(searching), terms)] = 0.0
-        relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
-        pruned = scene.keep_obstacles(relevant)
+        pruned, weights = self._weighted_scene(scene, searching)
         nc = self.config.control_horizon
 
         def objective(points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -547,35 +542,47 @@ class NMPFC(Policy):
 
         return objective
 
+    def _weighted_scene(
+        self, scene: Scene, searching: NDArray[np.bool_] | None
+    ) -> tuple[Scene, NDArray[np.float64]]:
+        """The scene cut to the obstacles that can matter, and the weights ``(B, 7)`` after the
+        protection-zone switch, C and P off in ``searching`` rows (the goal is no target:
+        there is nothing to see from it or to trail behind)."""
+        clearance = self.predictor.obstacle_clearance_now(scene)
+        weights = self.objective.weights(scene, clearance)
+        if searching is not None and searching.any():
+            terms = np.array([TERM_KEYS.index("C"), TERM_KEYS.index("P")])
+            weights[np.ix_(np.flatnonzero(searching), terms)] = 0.0
+        relevant = self.objective.relevant_obstacles(clearance, self.predictor.reach_m(scene))
+        return scene.keep_obstacles(relevant), weights
+
     def _minimise(
         self,
         scene: Scene,
         warm_starts: NDArray[np.float64] | None,
         searching: NDArray[np.bool_] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-        """Run iRprop- from the warm start (or the last command held), the stop and the
-        direction starts."""
+        """Run iRprop- from the warm start (or the last command held), the stop and the best
+        direction start, in one compiled call (:meth:`Objective.minimise`).
+
+        The direction starts are screened by their cost alone (one evaluation each) and only
+        the best of them is a start: most of their benefit at a fraction of the work.
+        """
         held = np.tile(scene.previous_command, self.config.control_horizon)
         first = held
         if warm_starts is not None:
             warm = np.asarray(warm_starts, dtype=np.float64).reshape(scene.size, -1)
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
         chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
-        objective = self._batch_objective(scene, searching)
-        if self._direction_moves:
-            # Screen the direction starts by their cost alone (one evaluation each) and give
-            # iRprop- only the best of them: most of their benefit at a fraction of the work.
-            moves = np.stack(
-                [np.tile(move, self.config.control_horizon) for move in self._direction_moves]
-            )
-            candidates = np.broadcast_to(moves, (scene.size, *moves.shape))
-            best = np.argmin(objective(np.ascontiguousarray(candidates)), axis=1)
-            chosen.append(moves[best])
-        result = irprop_minus(
-            objective,
+        pruned, weights = self._weighted_scene(scene, searching)
+        x, value = self.objective.minimise(
+            pruned,
+            weights,
+            self.predictor.rollout,
             np.stack(chosen, axis=1),
+            self._moves,
             self._lower,
             self._upper,
             self._settings,
         )
-        return result.x, result.value, result.iterations
+        return x, value, self._settings.iterations

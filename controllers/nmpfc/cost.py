@@ -34,10 +34,12 @@ from numba import njit
 from numpy.typing import NDArray
 
 from controllers.nmpfc.model import Scene
+from controllers.nmpfc.solver import RpropSettings, best_start, fill_neighbours, rprop_update
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
 from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
 from envs.cost.terms import distance_value, effort_value, information_sum, merged_entries
+from envs.kinematics import RolloutConstants, integrate
 from envs.sensing import NoiseModel
 
 STATE_KEYS: tuple[str, ...] = TERM_KEYS[:6]
@@ -212,6 +214,78 @@ class Objective:
         )
         return out
 
+    def minimise(
+        self,
+        scene: Scene,
+        weights: NDArray[np.float64],
+        rollout: RolloutConstants,
+        starts: NDArray[np.float64],
+        moves: NDArray[np.float64],
+        lower: NDArray[np.float64],
+        upper: NDArray[np.float64],
+        settings: RpropSettings,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """iRprop- on :meth:`evaluate` of the rollout's poses, in one compiled call.
+
+        The same points and values, bit for bit, as
+        :func:`~controllers.nmpfc.solver.irprop_minus` from ``starts`` plus the best of the
+        direction starts ``moves`` by their cost (the first in a tie or at a NaN, as argmin),
+        over the objective ``evaluate(scene, weights, rollout poses, controls)``.
+
+        Args:
+            scene: the decoded observations, ``B`` robots.
+            weights: ``(B, 7)`` from :meth:`weights`.
+            rollout: the predictor's rollout (:attr:`Predictor.rollout`).
+            starts: ``(B, S, n)`` start points, ``n = Nc * 3`` flat controls.
+            moves: ``(D, n)`` direction starts (``D = 0``: none).
+            lower: ``(n,)`` lower bounds.
+            upper: ``(n,)`` upper bounds.
+            settings: iteration budget and step adaptation.
+
+        Returns:
+            The best point ``(B, n)`` and its cost ``(B,)``.
+        """
+        lower = np.ascontiguousarray(lower, dtype=np.float64)
+        upper = np.ascontiguousarray(upper, dtype=np.float64)
+        half_range = 0.5 * (upper - lower)
+        warm = (
+            settings.initial_step
+            if settings.warm_initial_step is None
+            else settings.warm_initial_step
+        )
+        all_starts = settings.all_starts_iterations
+        n_problems, n = starts.shape[0], starts.shape[2]
+        best_x = np.empty((n_problems, n))
+        best_value = np.empty(n_problems)
+        _solve_kernel(
+            np.ascontiguousarray(np.clip(starts, lower, upper), dtype=np.float64),
+            np.ascontiguousarray(moves, dtype=np.float64).reshape(-1, n),
+            lower,
+            upper,
+            settings.fd_step * half_range,
+            settings.initial_step * half_range,
+            warm * half_range,
+            settings.step_min * half_range,
+            settings.step_max * half_range,
+            float(settings.eta_plus),
+            float(settings.eta_minus),
+            int(settings.iterations),
+            0 if all_starts is None else int(all_starts),
+            scene.heading,
+            scene.body_velocity,
+            scene.previous_command,
+            np.ascontiguousarray(weights, dtype=np.float64),
+            self.prediction_start - 1,
+            self.cost_record,
+            self.robot_radius_m,
+            self.field_resolution_m,
+            rollout,
+            best_x,
+            best_value,
+            *SceneArrays.of(scene),
+        )
+        return best_x, best_value
+
 
 _NO_TERMS = np.empty((0, 0, 0, 0))
 """The ``terms_out`` of :func:`_horizon_kernel` that asks for the total cost."""
@@ -298,7 +372,47 @@ def _mates_information(
         )
 
 
-# The kernel takes the SceneArrays fields as separate arguments and rebuilds the tuple inside:
+@njit(cache=True, error_model="numpy", inline="always")
+def _candidate_cost(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
+    b: int,
+    first: int,
+    poses: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    information: NDArray[np.float64],
+    scene: SceneArrays,
+    clearance: NDArray[np.float64],
+) -> float:  # pragma: no cover - compiled
+    """Total cost of robot ``b``'s candidate ``controls`` ``(Nc, 3)`` with its ``poses``
+    ``(Np, 3)``, given its weights ``(7,)`` and the mates' information
+    (:func:`_mates_information`)."""
+    total = 0.0
+    for i in range(first, poses.shape[0]):
+        mates = (information[i, 0], information[i, 1], information[i, 2])
+        terms = _stage_at(
+            cost,
+            robot_radius_m,
+            field_resolution_m,
+            b,
+            i,
+            poses[i, 0],
+            poses[i, 1],
+            poses[i, 2],
+            mates,
+            scene,
+            clearance,
+        )
+        for k in range(6):
+            total += weights[k] * terms[k]
+        total += weights[0] * cost.information_balance * terms[6]
+    return total + weights[6] * effort_value(controls, previous_command)
+
+
+# The kernels take the SceneArrays fields as separate arguments and rebuild the tuple inside:
 # numba types a NamedTuple argument field by field in Python on every call, arrays in C.
 
 
@@ -320,37 +434,178 @@ def _horizon_kernel(
     cost ``(B, C)`` of the candidates into ``total_out``."""
     cost = cost_record[0]
     scene = SceneArrays(*fields)
-    write_terms = terms_out.size > 0
     information = np.empty((poses.shape[2], 3))
     clearance = np.empty(scene.capsule_mask.shape[1])
     for b in range(poses.shape[0]):
         _mates_information(cost, b, scene, information)
         for c in range(poses.shape[1]):
-            total = 0.0
+            if terms_out.size == 0:
+                total_out[b, c] = _candidate_cost(
+                    cost,
+                    robot_radius_m,
+                    field_resolution_m,
+                    b,
+                    first,
+                    poses[b, c],
+                    controls[b, c],
+                    weights[b],
+                    previous_command[b],
+                    information,
+                    scene,
+                    clearance,
+                )
+                continue
             for i in range(first, poses.shape[2]):
                 mates = (information[i, 0], information[i, 1], information[i, 2])
-                x, y, theta = poses[b, c, i, 0], poses[b, c, i, 1], poses[b, c, i, 2]
                 terms = _stage_at(
                     cost,
                     robot_radius_m,
                     field_resolution_m,
                     b,
                     i,
-                    x,
-                    y,
-                    theta,
+                    poses[b, c, i, 0],
+                    poses[b, c, i, 1],
+                    poses[b, c, i, 2],
                     mates,
                     scene,
                     clearance,
                 )
-                if write_terms:
-                    for k in range(7):
-                        terms_out[b, c, i - first, k] = terms[k]
-                else:
-                    for k in range(6):
-                        total += weights[b, k] * terms[k]
-                    total += weights[b, 0] * cost.information_balance * terms[6]
-            if not write_terms:
-                total_out[b, c] = total + weights[b, 6] * effort_value(
-                    controls[b, c], previous_command[b]
+                for k in range(7):
+                    terms_out[b, c, i - first, k] = terms[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_kernel(
+    starts: NDArray[np.float64],
+    moves: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    spacing: NDArray[np.float64],
+    initial_step: NDArray[np.float64],
+    warm_initial_step: NDArray[np.float64],
+    step_min: NDArray[np.float64],
+    step_max: NDArray[np.float64],
+    eta_plus: float,
+    eta_minus: float,
+    iterations: int,
+    all_starts_iterations: int,
+    heading: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    first: int,
+    cost_record: NDArray[Any],
+    robot_radius_m: float,
+    field_resolution_m: float,
+    constants: RolloutConstants,
+    best_x: NDArray[np.float64],
+    best_value: NDArray[np.float64],
+    *fields: Any,
+) -> None:  # pragma: no cover - compiled
+    """The whole iRprop- solve of every robot, as :func:`~controllers.nmpfc.solver.irprop_minus`
+    over :meth:`Objective.evaluate` of the predictor's rollout would run it, into ``best_x``
+    ``(B, n)`` and ``best_value`` ``(B,)``.
+
+    ``starts`` ``(B, S, n)`` are clipped into the box; the direction starts ``moves`` ``(D, n)``
+    (``D`` may be 0) are screened by their cost and the best one joins them as the last start.
+    Step sizes are absolute; ``all_starts_iterations`` 0 runs every start to the end.
+    """
+    cost = cost_record[0]
+    scene = SceneArrays(*fields)
+    n = starts.shape[2]
+    nc = n // 3
+    n_starts = starts.shape[1] + (1 if moves.shape[0] > 0 else 0)
+    n_steps = constants.step_control.shape[0]
+    information = np.empty((n_steps, 3))
+    clearance = np.empty(scene.capsule_mask.shape[1])
+    pose = np.zeros(3)
+    poses = np.empty((n_steps, 3))
+    velocities = np.empty((n_steps, 3))
+    x = np.empty((n_starts, n))
+    step = np.empty((n_starts, n))
+    previous_gradient = np.empty((n_starts, n))
+    points = np.empty((n_starts, 2 * n + 1, n))
+    values = np.empty((n_starts, 2 * n + 1))
+    screened = np.empty((moves.shape[0], 1))
+    for b in range(starts.shape[0]):
+        _mates_information(cost, b, scene, information)
+        pose[2] = heading[b]
+        for d in range(moves.shape[0]):
+            integrate(
+                pose, body_velocity[b], moves[d].reshape((nc, 3)), constants, poses, velocities
+            )
+            screened[d, 0] = _candidate_cost(
+                cost,
+                robot_radius_m,
+                field_resolution_m,
+                b,
+                first,
+                poses,
+                moves[d].reshape((nc, 3)),
+                weights[b],
+                previous_command[b],
+                information,
+                scene,
+                clearance,
+            )
+        for s in range(starts.shape[1]):
+            x[s] = starts[b, s]
+        if moves.shape[0] > 0:
+            chosen = best_start(screened, moves.shape[0])
+            for i in range(n):
+                x[n_starts - 1, i] = min(max(moves[chosen, i], lower[i]), upper[i])
+        for s in range(n_starts):
+            step[s] = warm_initial_step if s == 0 else initial_step
+            previous_gradient[s] = 0.0
+        best_x[b] = x[0]
+        best_value[b] = np.inf
+        count = n_starts
+        for iteration in range(iterations):
+            for s in range(count):
+                fill_neighbours(x[s], spacing, lower, upper, points[s])
+                for p in range(2 * n + 1):
+                    controls = points[s, p].reshape((nc, 3))
+                    integrate(pose, body_velocity[b], controls, constants, poses, velocities)
+                    values[s, p] = _candidate_cost(
+                        cost,
+                        robot_radius_m,
+                        field_resolution_m,
+                        b,
+                        first,
+                        poses,
+                        controls,
+                        weights[b],
+                        previous_command[b],
+                        information,
+                        scene,
+                        clearance,
+                    )
+            start = best_start(values, count)
+            if values[start, 0] < best_value[b]:
+                best_value[b] = values[start, 0]
+                best_x[b] = x[start]
+            if iteration == iterations - 1:
+                break
+            if iteration + 1 == all_starts_iterations and count > 1:
+                # Only the best start continues, from where it stands.
+                if start != 0:
+                    x[0] = x[start]
+                    step[0] = step[start]
+                    previous_gradient[0] = previous_gradient[start]
+                    values[0] = values[start]
+                    points[0] = points[start]
+                count = 1
+            for s in range(count):
+                rprop_update(
+                    values[s],
+                    points[s],
+                    x[s],
+                    step[s],
+                    previous_gradient[s],
+                    step_min,
+                    step_max,
+                    eta_plus,
+                    eta_minus,
+                    lower,
+                    upper,
                 )

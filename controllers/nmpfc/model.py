@@ -197,7 +197,9 @@ class Predictor:
             plant.control_period_s,
             plant.physics_substeps,
         )
-        self._rollout = RolloutConstants.build(self.plan, model)
+        self.rollout = RolloutConstants.build(self.plan, model)
+        """The plan and the model as the compiled rollout (:func:`envs.kinematics.integrate`)
+        takes them."""
         self.step_times_s = plant.control_period_s * np.arange(1, settings.prediction_horizon + 1)
         """Time of each predicted step after now (s)."""
         # The lag mixes the current velocity and the (clipped, then scaled-down) commands
@@ -359,7 +361,7 @@ class Predictor:
         :func:`envs.kinematics.integrate` gives them.
         """
         poses = np.empty((*controls.shape[:2], self.plan.n_steps, 3))
-        _candidate_poses_kernel(scene.heading, scene.body_velocity, controls, poses, *self._rollout)
+        _candidate_poses_kernel(scene.heading, scene.body_velocity, controls, poses, *self.rollout)
         return poses
 
 

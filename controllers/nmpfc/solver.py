@@ -103,7 +103,7 @@ def irprop_minus(
     previous_gradient = np.zeros_like(x)
     best_x = x[:, 0].copy()
     best_value = np.full(n_problems, np.inf)
-    best_start = np.zeros(n_problems, dtype=np.int64)
+    best_starts = np.zeros(n_problems, dtype=np.int64)
 
     for iteration in range(settings.iterations):
         # A fresh array each time: the objective may keep the points it was given.
@@ -111,11 +111,11 @@ def irprop_minus(
         _neighbours(x, spacing, lower, upper, points)
         values = objective(points.reshape(n_problems, -1, n))
         values = np.ascontiguousarray(values, dtype=np.float64).reshape(points.shape[:3])
-        _keep_best(values, x, best_x, best_value, best_start)
+        _keep_best(values, x, best_x, best_value, best_starts)
         if iteration == settings.iterations - 1:
             break
         if iteration + 1 == settings.all_starts_iterations and x.shape[1] > 1:
-            keep = (np.arange(n_problems), best_start)
+            keep = (np.arange(n_problems), best_starts)
             x, step = x[keep][:, None], step[keep][:, None]
             previous_gradient = previous_gradient[keep][:, None]
             values, points = values[keep][:, None], points[keep][:, None]
@@ -137,7 +137,74 @@ def irprop_minus(
 
 
 # error_model="numpy" here and below, as in envs.cost_terms: inf or NaN like numpy instead of
-# raising.
+# raising. The per-start helpers are inlined, so that the fused solve of the NMPFC
+# (controllers.nmpfc.cost) runs exactly these operations.
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_neighbours(
+    x: NDArray[np.float64],
+    spacing: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    points: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Fill ``points`` ``(2n + 1, n)`` of one start ``x`` ``(n,)``: ``x``, then its ``+h e_i``
+    and ``-h e_i`` neighbours clipped into the box."""
+    n = x.shape[0]
+    for p in range(2 * n + 1):
+        points[p] = x
+    for i in range(n):
+        points[1 + i, i] = min(max(x[i] + spacing[i], lower[i]), upper[i])
+        points[1 + n + i, i] = min(max(x[i] - spacing[i], lower[i]), upper[i])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def best_start(values: NDArray[np.float64], count: int) -> int:  # pragma: no cover - compiled
+    """The best of the first ``count`` starts by ``values[s, 0]`` (a NaN start wins, as in
+    argmin)."""
+    start = 0
+    for s in range(1, count):
+        if values[start, 0] != values[start, 0]:
+            break
+        if values[s, 0] < values[start, 0] or values[s, 0] != values[s, 0]:
+            start = s
+    return start
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rprop_update(
+    values: NDArray[np.float64],
+    points: NDArray[np.float64],
+    x: NDArray[np.float64],
+    step: NDArray[np.float64],
+    previous_gradient: NDArray[np.float64],
+    step_min: NDArray[np.float64],
+    step_max: NDArray[np.float64],
+    eta_plus: float,
+    eta_minus: float,
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """One iRprop- update of one start's ``x``, ``step`` and ``previous_gradient`` ``(n,)`` in
+    place, from its ``values`` ``(2n + 1,)`` at its ``points`` (:func:`fill_neighbours`)."""
+    n = x.shape[0]
+    for i in range(n):
+        # Clipped neighbours sit closer than h: divide by the spacing actually used. It is only
+        # zero in a box of zero width, where the floor gives a zero gradient.
+        used = points[1 + i, i] - points[1 + n + i, i]
+        gradient = (values[1 + i] - values[1 + n + i]) / max(used, 1e-300)
+        agreement = gradient * previous_gradient[i]
+        if agreement > 0:
+            step[i] = min(step[i] * eta_plus, step_max[i])
+        elif agreement < 0:
+            step[i] = max(step[i] * eta_minus, step_min[i])
+            gradient = 0.0
+        # np.sign: +-1, and zero (or NaN) stays as it is.
+        sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
+        moved = x[i] - sign * step[i]
+        x[i] = min(max(moved, lower[i]), upper[i])
+        previous_gradient[i] = gradient
+
+
 @njit(cache=True, error_model="numpy")
 def _neighbours(
     x: NDArray[np.float64],
@@ -146,16 +213,11 @@ def _neighbours(
     upper: NDArray[np.float64],
     points: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """Fill ``points`` ``(B, S, 2n + 1, n)``: each start, then its ``+h e_i`` and ``-h e_i``
-    neighbours clipped into the box."""
-    n = x.shape[2]
+    """:func:`fill_neighbours` of every start ``x`` ``(B, S, n)`` into ``points``
+    ``(B, S, 2n + 1, n)``."""
     for b in range(x.shape[0]):
         for s in range(x.shape[1]):
-            for p in range(2 * n + 1):
-                points[b, s, p] = x[b, s]
-            for i in range(n):
-                points[b, s, 1 + i, i] = min(max(x[b, s, i] + spacing[i], lower[i]), upper[i])
-                points[b, s, 1 + n + i, i] = min(max(x[b, s, i] - spacing[i], lower[i]), upper[i])
+            fill_neighbours(x[b, s], spacing, lower, upper, points[b, s])
 
 
 @njit(cache=True, error_model="numpy")
@@ -164,18 +226,13 @@ def _keep_best(
     x: NDArray[np.float64],
     best_x: NDArray[np.float64],
     best_value: NDArray[np.float64],
-    best_start: NDArray[np.int64],
+    best_starts: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
-    """Find each problem's best start now (a NaN start wins, as in argmin) into ``best_start``,
-    and update the best point ever with it."""
+    """Find each problem's best start now (:func:`best_start`) into ``best_starts``, and update
+    the best point ever with it."""
     for b in range(values.shape[0]):
-        start = 0
-        for s in range(1, values.shape[1]):
-            if values[b, start, 0] != values[b, start, 0]:
-                break
-            if values[b, s, 0] < values[b, start, 0] or values[b, s, 0] != values[b, s, 0]:
-                start = s
-        best_start[b] = start
+        start = best_start(values[b], values.shape[1])
+        best_starts[b] = start
         if values[b, start, 0] < best_value[b]:
             best_value[b] = values[b, start, 0]
             best_x[b] = x[b, start]
@@ -195,26 +252,22 @@ def _rprop_step(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """One iRprop- update of ``x``, ``step`` and ``previous_gradient`` in place."""
-    n = x.shape[2]
+    """:func:`rprop_update` of every start, in place."""
     for b in range(x.shape[0]):
         for s in range(x.shape[1]):
-            for i in range(n):
-                # Clipped neighbours sit closer than h: divide by the spacing actually used. It
-                # is only zero in a box of zero width, where the floor gives a zero gradient.
-                used = points[b, s, 1 + i, i] - points[b, s, 1 + n + i, i]
-                gradient = (values[b, s, 1 + i] - values[b, s, 1 + n + i]) / max(used, 1e-300)
-                agreement = gradient * previous_gradient[b, s, i]
-                if agreement > 0:
-                    step[b, s, i] = min(step[b, s, i] * eta_plus, step_max[i])
-                elif agreement < 0:
-                    step[b, s, i] = max(step[b, s, i] * eta_minus, step_min[i])
-                    gradient = 0.0
-                # np.sign: +-1, and zero (or NaN) stays as it is.
-                sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
-                moved = x[b, s, i] - sign * step[b, s, i]
-                x[b, s, i] = min(max(moved, lower[i]), upper[i])
-                previous_gradient[b, s, i] = gradient
+            rprop_update(
+                values[b, s],
+                points[b, s],
+                x[b, s],
+                step[b, s],
+                previous_gradient[b, s],
+                step_min,
+                step_max,
+                eta_plus,
+                eta_minus,
+                lower,
+                upper,
+            )
 
 
 def shift_controls(controls: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -295,10 +295,10 @@ def test_nan_observation_stops_and_is_counted(controller, make_observation):
 
 
 def test_non_finite_cost_falls_back_to_the_stop(controller, make_observation, monkeypatch):
-    def broken(self, scene, weights, poses, controls):
-        return np.full(controls.shape[:2], np.nan)
+    def broken(self, scene, weights, rollout, starts, *args):
+        return starts[:, 0], np.full(starts.shape[0], np.nan)
 
-    monkeypatch.setattr(Objective, "evaluate", broken)
+    monkeypatch.setattr(Objective, "minimise", broken)
     result = controller.solve(make_observation())
     assert result.status == "nonfinite_solution"
     np.testing.assert_array_equal(result.action, np.zeros(3))
