@@ -94,6 +94,11 @@ class PlannerConfig:
     """A field is built when a known capsule comes this close to the segment from the robot to
     the target, plus the robot's reach over the horizon (m): only then can a predicted position
     lose sight of the target."""
+    mate_speed_mps: float = 0.3
+    """Observed mates slower than this join the map of a field that walls make necessary, as
+    discs of the robot's radius (m/s; 0 leaves mates out, ``inf`` takes every observed mate):
+    a mate parked in a door closes it, and hides the ring behind it from the camera. A faster
+    mate is on its way out and is left to the cost's mate term."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "box_margin_m", "max_extent_m"):
@@ -106,6 +111,11 @@ class PlannerConfig:
                 raise ValueError(
                     f"PlannerConfig.{name} must be a non-negative number, got {value!r}"
                 )
+        speed = self.mate_speed_mps
+        if not isinstance(speed, int | float) or math.isnan(speed) or speed < 0:
+            raise ValueError(
+                f"PlannerConfig.mate_speed_mps must be a non-negative number or inf, got {speed!r}"
+            )
         if not isinstance(self.penalty, int | float) or not 1.0 <= self.penalty < math.inf:
             raise ValueError(f"PlannerConfig.penalty must be a number >= 1, got {self.penalty!r}")
         if self.max_extent_m < 4 * self.resolution_m:
@@ -234,6 +244,9 @@ def build_fields(
     desired_distance_m: float,
     reach_m: NDArray[np.float64] | None = None,
     force: bool = False,
+    mates_xy: NDArray[np.float64] | None = None,
+    mates_velocity: NDArray[np.float64] | None = None,
+    mate_mask: NDArray[np.bool_] | None = None,
 ) -> DistanceFields:
     """Distance fields of ``B`` robots from what each knows.
 
@@ -249,6 +262,11 @@ def build_fields(
             from the robot to the target, and only as far as the robot's reach. ``None``
             builds every needed field whole (for paths and tests), with a reach of 0.
         force: build every row's field even where the straight distance is exact.
+        mates_xy: ``(B, M, 2)`` observed mates relative to each robot (m), or ``None``.
+        mates_velocity: ``(B, M, 2)`` their velocities (m/s); mates slower than
+            ``config.mate_speed_mps`` join the map (walls alone decide whether a field is
+            needed). Where the mates close every way, the field is the walls' alone.
+        mate_mask: ``(B, M)`` which mate slots are real.
     """
     target_xy = np.ascontiguousarray(target_xy, dtype=np.float64)
     capsules = np.ascontiguousarray(capsules, dtype=np.float64)
@@ -261,8 +279,99 @@ def build_fields(
         else _needs_field(target_xy, capsules, mask, reach + config.trigger_distance_m)
     )
     watch = np.full(n, np.inf) if reach_m is None else reach + config.resolution_m
+    walls = (capsules, mask)
+    with_mates = _with_parked_mates(
+        config, capsules, mask, mates_xy, mates_velocity, mate_mask, robot_radius_m
+    )
+    if with_mates is None:
+        return _plan(
+            config, target_xy, walls, walls, needed, robot_radius_m, desired_distance_m, watch
+        )
+    (map_capsules, map_mask), mates_near = with_mates
+    rows = needed & mates_near
+    fields = _plan(
+        config,
+        target_xy,
+        walls,
+        walls,
+        needed & ~mates_near,
+        robot_radius_m,
+        desired_distance_m,
+        watch,
+    )
+    if not rows.any():
+        return fields
+    mated = _plan(
+        config,
+        target_xy,
+        walls,
+        (map_capsules, map_mask),
+        rows,
+        robot_radius_m,
+        desired_distance_m,
+        watch,
+    )
+    fields = _merge(fields, mated, rows)
+    closed = rows & ((mated.status == STATUS_UNREACHABLE) | (mated.status == STATUS_NO_GOAL))
+    if closed.any():
+        # The mates close every way (or hide the target from every free node): plan on the
+        # walls alone, and leave the mates to the cost's mate term.
+        alone = _plan(
+            config, target_xy, walls, walls, closed, robot_radius_m, desired_distance_m, watch
+        )
+        fields = _merge(fields, alone, closed)
+    return fields
+
+
+def _with_parked_mates(
+    config: PlannerConfig,
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    mates_xy: NDArray[np.float64] | None,
+    mates_velocity: NDArray[np.float64] | None,
+    mate_mask: NDArray[np.bool_] | None,
+    robot_radius_m: float,
+) -> tuple[tuple[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.bool_]] | None:
+    """The map with the parked mates as discs ``(B, K + M, 5)`` and its mask, and which rows
+    have any; ``None`` when no row has one."""
+    if mates_xy is None or config.mate_speed_mps <= 0.0:
+        return None
+    if mates_velocity is None or mate_mask is None:
+        raise ValueError("build_fields: mates_xy needs mates_velocity and mate_mask")
+    xy = np.asarray(mates_xy, dtype=np.float64)
+    velocity = np.asarray(mates_velocity, dtype=np.float64)
+    parked = np.asarray(mate_mask, dtype=np.bool_) & (
+        np.hypot(velocity[..., 0], velocity[..., 1]) < config.mate_speed_mps
+    )
+    if not parked.any():
+        return None
+    discs = np.concatenate([xy, xy, np.full((*xy.shape[:-1], 1), robot_radius_m)], axis=-1)
+    map_capsules = np.ascontiguousarray(np.concatenate([capsules, discs], axis=1))
+    map_mask = np.ascontiguousarray(np.concatenate([mask, parked], axis=1))
+    return (map_capsules, map_mask), parked.any(axis=1)
+
+
+def _plan(
+    config: PlannerConfig,
+    target_xy: NDArray[np.float64],
+    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
+    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
+    needed: NDArray[np.bool_],
+    robot_radius_m: float,
+    desired_distance_m: float,
+    watch: NDArray[np.float64],
+) -> DistanceFields:
+    """The needed rows' fields on the grid the ``walls`` size, through the ``obstacles``."""
     fields = _build(
-        config, target_xy, capsules, mask, needed, False, robot_radius_m, desired_distance_m, watch
+        config,
+        target_xy,
+        walls,
+        obstacles,
+        needed,
+        False,
+        robot_radius_m,
+        desired_distance_m,
+        watch,
     )
     retry = fields.status == STATUS_UNREACHABLE
     if retry.any():
@@ -271,8 +380,8 @@ def build_fields(
         wider = _build(
             config,
             target_xy,
-            capsules,
-            mask,
+            walls,
+            obstacles,
             retry,
             True,
             robot_radius_m,
@@ -312,8 +421,8 @@ def _merge(
 def _build(
     config: PlannerConfig,
     target_xy: NDArray[np.float64],
-    capsules: NDArray[np.float64],
-    mask: NDArray[np.bool_],
+    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
+    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
     needed: NDArray[np.bool_],
     whole: bool,
     robot_radius_m: float,
@@ -327,8 +436,8 @@ def _build(
     if needed.any():
         _boxes_kernel(
             target_xy,
-            capsules,
-            mask,
+            walls[0],
+            walls[1],
             needed,
             robot_radius_m,
             config.resolution_m,
@@ -346,8 +455,8 @@ def _build(
     if needed.any():
         _fields_kernel(
             target_xy,
-            capsules,
-            mask,
+            obstacles[0],
+            obstacles[1],
             needed,
             robot_radius_m,
             desired_distance_m,
@@ -592,7 +701,11 @@ def _dijkstra(
                 key = values[iy, ix] + _to_box(ix, iy, box, h)
                 size = _heap_push(keys, items, size, key, iy * nx + ix)
     for e in range(size):
-        state[items[e] // nx, items[e] % nx] = _TRIAL
+        ey, ex = items[e] // nx, items[e] % nx
+        state[ey, ex] = _TRIAL
+        # Settled again when popped: count it, or the search stops short of the box.
+        if allowed[ey, ex] and x0 <= ex <= x1 and y0 <= ey <= y1:
+            remaining += 1
     while size > 0 and remaining > 0:
         size = _heap_pop(keys, items, size)
         key, item = keys[size], items[size]
