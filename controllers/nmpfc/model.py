@@ -266,6 +266,9 @@ class Predictor:
                 robot_radius_m=self.robot_radius_m,
                 desired_distance_m=self.desired_distance_m,
                 reach_m=np.where(known & finite, reach, -np.inf),
+                mates_xy=mates_now,
+                mates_velocity=mate_velocity,
+                mate_mask=mate_mask,
             )
             field_values, field_sees = fields.values, fields.sees_target
             field_origin, field_shape, field_status = fields.origin, fields.shape, fields.status
