@@ -182,6 +182,9 @@ class PotentialField(Policy):
             robot_radius_m=self.plant.robot_radius_m,
             desired_distance_m=cfg.desired_distance_m,
             reach_m=np.where(known, probe, -np.inf),
+            mates_xy=fields["mate_position"],
+            mates_velocity=fields["mate_velocity"],
+            mate_mask=fields["mate_mask"] > 0.5,
         )
         planned = distances.status == PLAN_OK
         if not planned.any():
