@@ -94,6 +94,14 @@ class PlannerConfig:
     """A field is built when a known capsule comes this close to the segment from the robot to
     the target, plus the robot's reach over the horizon (m): only then can a predicted position
     lose sight of the target."""
+    way_clearance_m: float | None = None
+    """``None``: a node is a goal where the camera sees the target. A number: a node beyond
+    the ring is a goal only if the robot's disc, swept along its straight way to the ring, keeps
+    this clearance from every capsule (m); where a jamb or a wall's end grazes that way, the
+    field leads on to where it is clear (a door's axis). With the cost's obstacle protection
+    radius (``CostParams.obstacle_protection_m``, 0.2 m) no goal's straight way enters a
+    protection zone, where the attraction is cut; but the D term then differs from the paper's
+    next to a wall's end the ball is in sight past (the README's navigation section)."""
     mate_speed_mps: float = 0.3
     """Observed mates slower than this join the map of a field that walls make necessary, as
     discs of the robot's radius (m/s; 0 leaves mates out, ``inf`` takes every observed mate):
@@ -111,6 +119,13 @@ class PlannerConfig:
                 raise ValueError(
                     f"PlannerConfig.{name} must be a non-negative number, got {value!r}"
                 )
+        way = self.way_clearance_m
+        if way is not None and (
+            not isinstance(way, int | float) or not math.isfinite(way) or way < 0
+        ):
+            raise ValueError(
+                f"PlannerConfig.way_clearance_m must be None or a non-negative number, got {way!r}"
+            )
         speed = self.mate_speed_mps
         if not isinstance(speed, int | float) or math.isnan(speed) or speed < 0:
             raise ValueError(
@@ -470,6 +485,7 @@ def _build(
             shape,
             status,
             watch,
+            -1.0 if config.way_clearance_m is None else robot_radius_m + config.way_clearance_m,
         )
     return DistanceFields(
         values,
@@ -866,6 +882,7 @@ def _fields_kernel(
     shape: NDArray[np.int64],
     status: NDArray[np.int64],
     watch: NDArray[np.float64],
+    way_radius: float,
 ) -> None:  # pragma: no cover - compiled
     side_y, side_x = values.shape[1], values.shape[2]
     blocked_below = _FREE_CLEARANCE_CELLS * h
@@ -883,6 +900,8 @@ def _fields_kernel(
     n_bins = 720
     bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
+    way = np.empty(n_bins)
+    inflated = np.empty(5)
     clipped = np.empty(5)
     bin_cos = np.empty(n_bins)
     bin_sin = np.empty(n_bins)
@@ -962,6 +981,25 @@ def _fields_kernel(
                 if t < hit[i]:
                     hit[i] = t
 
+        # The straight way out along each bin's ray from the ring, for the robot's disc: the
+        # distance from the target at which the ray first comes within the robot's radius of
+        # a capsule beyond the ring (the ring itself if it already is there).
+        way[:] = np.inf
+        if way_radius >= 0.0:
+            for k in range(capsules.shape[1]):
+                if not mask[b, k]:
+                    continue
+                inflated[:4] = capsules[b, k, :4]
+                inflated[4] = capsules[b, k, 4] + way_radius
+                for i in range(n_bins):
+                    px, py = tx + desired * bin_cos[i], ty + desired * bin_sin[i]
+                    if point_capsule_clearance(px, py, inflated, 0.0) <= 0.0:
+                        t = desired
+                    else:
+                        t = desired + _ray_capsule_hit(px, py, bin_cos[i], bin_sin[i], inflated)
+                    if t < way[i]:
+                        way[i] = t
+
         goal = 0
         for iy in range(ny):
             for ix in range(nx):
@@ -980,6 +1018,8 @@ def _fields_kernel(
                     i = min(max(i, 0), n_bins - 1)
                     # A node on a bin's edge may be hidden in the next bin: take the nearer hit.
                     nearest = min(hit[i], hit[(i + 1) % n_bins], hit[(i - 1) % n_bins])
+                    if d > desired:
+                        nearest = min(nearest, way[i], way[(i + 1) % n_bins], way[(i - 1) % n_bins])
                     if d <= nearest:
                         sees[b, iy, ix] = True
                         values[b, iy, ix] = abs(desired - d)

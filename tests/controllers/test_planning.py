@@ -58,16 +58,36 @@ _BOX = np.array(
 )
 
 
-def _segment_hits(p: np.ndarray, q: np.ndarray, caps: np.ndarray) -> bool:
+def _segment_hits(p: np.ndarray, q: np.ndarray, caps: np.ndarray, radius: float = 0.0) -> bool:
+    """Whether a disc of ``radius`` swept from ``p`` to ``q`` overlaps a capsule."""
     samples = p + np.linspace(0.0, 1.0, 200)[:, None] * (q - p)
-    return bool(np.any(capsule_clearance(samples, caps, 0.0) < 0.0))
+    return bool(np.any(capsule_clearance(samples, caps, radius) < 0.0))
+
+
+def _is_goal(
+    target: np.ndarray, point: np.ndarray, caps: np.ndarray, way_clearance_m: float | None
+) -> bool:
+    """In sight of the target; with ``way_clearance_m``, beyond the ring the robot's disc also
+    keeps that clearance along the straight way to it."""
+    if _segment_hits(target, point, caps):
+        return False
+    d = float(np.hypot(*(point - target)))
+    if way_clearance_m is None or d <= D_VAL_M:
+        return True
+    ring = target + D_VAL_M * (point - target) / d
+    return not _segment_hits(ring, point, caps, ROBOT_RADIUS_M + way_clearance_m)
 
 
 def _reference(
-    target: np.ndarray, caps: np.ndarray, blocked_below: float, fine: float, half: float
+    target: np.ndarray,
+    caps: np.ndarray,
+    blocked_below: float,
+    fine: float,
+    half: float,
+    way_clearance_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Brute force: 16-connected Dijkstra on a grid of spacing ``fine`` over ``[-half, half]^2``
-    from every free node in sight of the target (exact segment tests), valued |D_val - d|."""
+    from every free goal node (:func:`_is_goal`, exact segment tests), valued |D_val - d|."""
     axis = np.arange(-half, half + 1e-9, fine)
     xx, yy = np.meshgrid(axis, axis)
     nodes = np.stack([xx, yy], axis=-1)
@@ -76,7 +96,7 @@ def _reference(
     heap: list[tuple[float, int, int]] = []
     for iy, ix in zip(*np.nonzero(free), strict=True):
         point = nodes[iy, ix]
-        if not _segment_hits(target, point, caps):
+        if _is_goal(target, point, caps, way_clearance_m):
             dist[iy, ix] = abs(D_VAL_M - float(np.hypot(*(point - target))))
             heap.append((dist[iy, ix], iy, ix))
     heapq.heapify(heap)
@@ -100,8 +120,10 @@ def _reference(
     return axis, dist
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
+@pytest.mark.parametrize(
+    ("seed", "way_clearance_m"), [(0, None), (1, None), (2, None), (3, None), (0, 0.2), (1, 0.2)]
+)
+def test_field_matches_a_fine_grid_dijkstra(seed: int, way_clearance_m: float | None) -> None:
     """Between two brute-force references on a grid four times finer: one with the planner's
     clearance (a lower bound: it also passes gaps narrower than a coarse cell), one with a cell
     more (an upper bound: every gap it passes holds a coarse node)."""
@@ -109,11 +131,17 @@ def test_field_matches_a_fine_grid_dijkstra(seed: int) -> None:
     target, caps = _random_map(rng)
     # Closed by walls, as the field is, so that both grids cover the whole free space.
     caps = np.concatenate([caps, _BOX])
-    config = PlannerConfig(margin_m=0.0, penalty=1.0, box_margin_m=3.5, max_extent_m=8.0)
+    config = PlannerConfig(
+        margin_m=0.0,
+        penalty=1.0,
+        box_margin_m=3.5,
+        max_extent_m=8.0,
+        way_clearance_m=way_clearance_m,
+    )
     h = config.resolution_m
     fine = h / 4
-    _, loose = _reference(target, caps, 1.12 * h, fine, 3.0)
-    _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0)
+    _, loose = _reference(target, caps, 1.12 * h, fine, 3.0, way_clearance_m)
+    _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0, way_clearance_m)
     fields = build_fields(
         config,
         target[None],
@@ -261,6 +289,33 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
     assert walked > 0
 
 
+def test_a_way_grazing_a_jamb_is_no_goal_with_a_way_clearance() -> None:
+    """Through a door 1.1 m wide, the target is in sight from next to a jamb, but the disc's
+    straight way there passes the jamb closer than 0.2 m: with ``way_clearance_m`` the field
+    leads on to the door's axis, where the term is the straight one."""
+    jambs = np.array([[[-1.0, -3.0, -1.0, -0.55, 0.05], [-1.0, 0.55, -1.0, 3.0, 0.05]]])
+    target = np.array([[-3.0, 0.0]])
+    # On the door's axis, and 0.35 m off it, level with the jamb's end.
+    points = np.array([[[0.0, 0.0], [-0.6, 0.35]]])
+    straight = np.abs(1.0 - np.hypot(*(target[:, None] - points).transpose(2, 0, 1)))
+    values = {}
+    for way in (None, 0.2):
+        fields = build_fields(
+            PlannerConfig(way_clearance_m=way),
+            target,
+            jambs,
+            np.ones((1, 2), bool),
+            robot_radius_m=ROBOT_RADIUS_M,
+            desired_distance_m=D_VAL_M,
+            force=True,
+        )
+        assert fields.status_names() == ("ok",)
+        values[way] = fields.value(points)[0]
+    np.testing.assert_allclose(values[None], straight[0], atol=1e-12)
+    assert values[0.2][0] == pytest.approx(straight[0, 0], abs=1e-12)
+    assert values[0.2][1] > straight[0, 1] + 0.05
+
+
 def test_planner_config_names_the_bad_field() -> None:
     with pytest.raises(ValueError, match="PlannerConfig.resolution_m"):
         PlannerConfig(resolution_m=0.0)
@@ -268,6 +323,8 @@ def test_planner_config_names_the_bad_field() -> None:
         PlannerConfig(penalty=0.5)
     with pytest.raises(ValueError, match="PlannerConfig.max_extent_m"):
         PlannerConfig(max_extent_m=0.2)
+    with pytest.raises(ValueError, match="PlannerConfig.way_clearance_m"):
+        PlannerConfig(way_clearance_m=-0.1)
 
 
 @pytest.mark.parametrize("seed", range(10))
