@@ -355,15 +355,17 @@ def _with_parked_mates(
         raise ValueError("build_fields: mates_xy needs mates_velocity and mate_mask")
     xy = np.asarray(mates_xy, dtype=np.float64)
     velocity = np.asarray(mates_velocity, dtype=np.float64)
-    parked = np.asarray(mate_mask, dtype=np.bool_) & (
-        np.hypot(velocity[..., 0], velocity[..., 1]) < config.mate_speed_mps
-    )
+    slow: NDArray[np.bool_] = np.hypot(velocity[..., 0], velocity[..., 1]) < config.mate_speed_mps
+    parked: NDArray[np.bool_] = np.asarray(mate_mask, dtype=np.bool_) & slow
     if not parked.any():
         return None
     discs = np.concatenate([xy, xy, np.full((*xy.shape[:-1], 1), robot_radius_m)], axis=-1)
-    map_capsules = np.ascontiguousarray(np.concatenate([capsules, discs], axis=1))
-    map_mask = np.ascontiguousarray(np.concatenate([mask, parked], axis=1))
-    return (map_capsules, map_mask), parked.any(axis=1)
+    map_capsules: NDArray[np.float64] = np.ascontiguousarray(
+        np.concatenate([capsules, discs], axis=1)
+    )
+    map_mask: NDArray[np.bool_] = np.ascontiguousarray(np.concatenate([mask, parked], axis=1))
+    rows: NDArray[np.bool_] = np.any(parked, axis=1)
+    return (map_capsules, map_mask), rows
 
 
 def _plan(
