@@ -299,12 +299,12 @@ def build_fields(
         config, capsules, mask, mates_xy, mates_velocity, mate_mask, robot_radius_m
     )
     if with_mates is None:
-        return _plan(
+        return _build(
             config, target_xy, walls, walls, needed, robot_radius_m, desired_distance_m, watch
         )
     (map_capsules, map_mask), mates_near = with_mates
     rows = needed & mates_near
-    fields = _plan(
+    fields = _build(
         config,
         target_xy,
         walls,
@@ -316,7 +316,7 @@ def build_fields(
     )
     if not rows.any():
         return fields
-    mated = _plan(
+    mated = _build(
         config,
         target_xy,
         walls,
@@ -331,7 +331,7 @@ def build_fields(
     if closed.any():
         # The mates close every way (or hide the target from every free node): plan on the
         # walls alone, and leave the mates to the cost's mate term.
-        alone = _plan(
+        alone = _build(
             config, target_xy, walls, walls, closed, robot_radius_m, desired_distance_m, watch
         )
         fields = _merge(fields, alone, closed)
@@ -368,47 +368,6 @@ def _with_parked_mates(
     return (map_capsules, map_mask), rows
 
 
-def _plan(
-    config: PlannerConfig,
-    target_xy: NDArray[np.float64],
-    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    needed: NDArray[np.bool_],
-    robot_radius_m: float,
-    desired_distance_m: float,
-    watch: NDArray[np.float64],
-) -> DistanceFields:
-    """The needed rows' fields on the grid the ``walls`` size, through the ``obstacles``."""
-    fields = _build(
-        config,
-        target_xy,
-        walls,
-        obstacles,
-        needed,
-        False,
-        robot_radius_m,
-        desired_distance_m,
-        watch,
-    )
-    retry = fields.status == STATUS_UNREACHABLE
-    if retry.any():
-        # The way may leave the box round robot and target (a door beyond it): try once more
-        # on the largest grid.
-        wider = _build(
-            config,
-            target_xy,
-            walls,
-            obstacles,
-            retry,
-            True,
-            robot_radius_m,
-            desired_distance_m,
-            watch,
-        )
-        fields = _merge(fields, wider, retry)
-    return fields
-
-
 def _merge(
     first: DistanceFields, second: DistanceFields, rows: NDArray[np.bool_]
 ) -> DistanceFields:
@@ -436,6 +395,47 @@ def _merge(
 
 
 def _build(
+    config: PlannerConfig,
+    target_xy: NDArray[np.float64],
+    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
+    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
+    needed: NDArray[np.bool_],
+    robot_radius_m: float,
+    desired_distance_m: float,
+    watch: NDArray[np.float64],
+) -> DistanceFields:
+    """The needed rows' fields on the grid the ``walls`` size, through the ``obstacles``."""
+    fields = _grid_pass(
+        config,
+        target_xy,
+        walls,
+        obstacles,
+        needed,
+        False,
+        robot_radius_m,
+        desired_distance_m,
+        watch,
+    )
+    retry = fields.status == STATUS_UNREACHABLE
+    if retry.any():
+        # The way may leave the box round robot and target (a door beyond it): try once more
+        # on the largest grid.
+        wider = _grid_pass(
+            config,
+            target_xy,
+            walls,
+            obstacles,
+            retry,
+            True,
+            robot_radius_m,
+            desired_distance_m,
+            watch,
+        )
+        fields = _merge(fields, wider, retry)
+    return fields
+
+
+def _grid_pass(
     config: PlannerConfig,
     target_xy: NDArray[np.float64],
     walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
