@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from controllers import PotentialField, PotentialFieldConfig
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.planning import PlannerConfig, build_fields
 from envs.config import EnvConfig
@@ -137,6 +138,27 @@ def test_the_predictor_puts_the_observed_mates_into_its_map(layout, make_observa
         terms[name] = float(controller.objective.stage_terms(scene, poses)["D"][0, 0, 0])
     assert terms["mate left out"] == pytest.approx(terms["no mate"], abs=1e-9)
     assert terms["mate"] > terms["no mate"] + 4.0
+
+
+def test_the_apf_heads_for_the_far_end_when_a_mate_is_parked_in_the_door(
+    layout, make_observation
+) -> None:
+    walls = [tuple(wall) for wall in CORRIDOR]
+    commands = {}
+    for name, mates in (("mate", [IN_THE_DOOR]), ("no mate", [])):
+        observation = make_observation(
+            position=(0.0, 0.0),
+            heading=0.0,
+            target=tuple(TARGET),
+            capsules=walls,
+            mates=mates,
+            mate_velocities=[(0.0, 0.0)] * len(mates),
+        )
+        apf = PotentialField(PotentialFieldConfig(), PLANT, layout)
+        commands[name] = apf.commands(observation[None].astype(np.float64))[0]
+    # Heading 0: the command's first two entries are the world x and y velocities.
+    assert commands["no mate"][1] > 0.0  # up, to the door
+    assert commands["mate"][0] > 0.0  # right, to the corridor's far end
 
 
 def test_planner_config_names_a_bad_mate_speed() -> None:
