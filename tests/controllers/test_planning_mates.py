@@ -157,8 +157,8 @@ def test_the_apf_heads_for_the_far_end_when_a_mate_is_parked_in_the_door(
         apf = PotentialField(PotentialFieldConfig(), PLANT, layout)
         commands[name] = apf.commands(observation[None].astype(np.float64))[0]
     # Heading 0: the command's first two entries are the world x and y velocities.
-    assert commands["no mate"][1] > 0.0  # up, to the door
-    assert commands["mate"][0] > 0.0  # right, to the corridor's far end
+    assert commands["no mate"][1] > commands["no mate"][0] > 0.0  # mostly up, to the door
+    assert commands["mate"][0] > abs(commands["mate"][1])  # mostly right, to the far end
 
 
 def test_planner_config_names_a_bad_mate_speed() -> None:
