@@ -104,9 +104,10 @@ class PlannerConfig:
     next to a wall's end the ball is in sight past (the README's navigation section)."""
     mate_speed_mps: float = 0.3
     """Observed mates slower than this join the map of a field that walls make necessary, as
-    discs of the robot's radius (m/s; 0 leaves mates out, ``inf`` takes every observed mate):
-    a mate parked in a door closes it, and hides the ring behind it from the camera. A faster
-    mate is on its way out and is left to the cost's mate term."""
+    discs of the robot's radius that block the way (m/s; 0 leaves mates out, ``inf`` takes
+    every observed mate): a mate parked in a door closes it. The goal stays the walls' (where
+    the target is in sight past the walls), so the term is the paper's wherever it was. A
+    faster mate is on its way out and is left to the cost's mate term."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "box_margin_m", "max_extent_m"):
@@ -488,6 +489,7 @@ def _grid_pass(
             status,
             watch,
             -1.0 if config.way_clearance_m is None else robot_radius_m + config.way_clearance_m,
+            walls[0].shape[1],
         )
     return DistanceFields(
         values,
@@ -885,7 +887,10 @@ def _fields_kernel(
     status: NDArray[np.int64],
     watch: NDArray[np.float64],
     way_radius: float,
+    sight_capsules: int,
 ) -> None:  # pragma: no cover - compiled
+    """Each needed row's field. The first ``sight_capsules`` capsules (the walls) decide which
+    nodes are goals; all of them (the walls and the parked mates) block nodes."""
     side_y, side_x = values.shape[1], values.shape[2]
     blocked_below = _FREE_CLEARANCE_CELLS * h
     # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
@@ -936,7 +941,7 @@ def _fields_kernel(
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
         hit[:] = np.inf
-        for k in range(capsules.shape[1]):
+        for k in range(sight_capsules):
             if not mask[b, k]:
                 continue
             # Only the part of a capsule inside the grid's box can hide a node of the box from
@@ -988,7 +993,7 @@ def _fields_kernel(
         # a capsule beyond the ring (the ring itself if it already is there).
         way[:] = np.inf
         if way_radius >= 0.0:
-            for k in range(capsules.shape[1]):
+            for k in range(sight_capsules):
                 if not mask[b, k]:
                     continue
                 inflated[:4] = capsules[b, k, :4]
