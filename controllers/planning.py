@@ -296,8 +296,12 @@ def build_fields(
     )
     watch = np.full(n, np.inf) if reach_m is None else reach + config.resolution_m
     walls = (capsules, mask)
-    with_mates = _with_parked_mates(
-        config, capsules, mask, mates_xy, mates_velocity, mate_mask, robot_radius_m
+    with_mates = (
+        _with_parked_mates(
+            config, capsules, mask, mates_xy, mates_velocity, mate_mask, robot_radius_m
+        )
+        if needed.any()
+        else None
     )
     if with_mates is None:
         return _build(
