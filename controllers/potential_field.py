@@ -31,6 +31,7 @@ from envs.cost import mate_clearance
 from envs.geometry import capsule_clearance, wrap_angle
 from envs.layout import ObservationLayout
 from envs.plant import Plant
+from envs.validation import require_positive
 
 _GRADIENT_STEP_M = 1e-4
 """Spacing of the central differences that give the clearance gradients (m)."""
@@ -62,7 +63,8 @@ class PotentialFieldConfig:
     """The distance field's grid and costs, for ``distance_path="geodesic"``."""
 
     def __post_init__(self) -> None:
-        for name in (
+        require_positive(
+            self,
             "desired_distance_m",
             "attraction_gain_per_s",
             "mate_influence_m",
@@ -70,12 +72,7 @@ class PotentialFieldConfig:
             "min_clearance_m",
             "max_speed_mps",
             "heading_gain_per_s",
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
-                raise ValueError(
-                    f"PotentialFieldConfig.{name} must be a positive number, got {value!r}"
-                )
+        )
         value = self.repulsion_gain
         if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
             raise ValueError(

@@ -15,6 +15,7 @@ from controllers.nmpfc.solver import RpropSettings
 from controllers.planning import PlannerConfig
 from controllers.search import SearchConfig
 from envs.cost import CostParams
+from envs.validation import require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
@@ -133,17 +134,15 @@ class NMPFCConfig:
                     f"NMPFCConfig.{name} must not exceed prediction_horizon "
                     f"({self.prediction_horizon}), got {getattr(self, name)!r}"
                 )
-        for name in (
+        require_positive(
+            self,
             "initial_step",
             "warm_initial_step",
             "step_min",
             "step_max",
             "fd_step",
             "detour_margin_m",
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
-                raise ValueError(f"NMPFCConfig.{name} must be a positive number, got {value!r}")
+        )
         for name in (
             "target_speed_gate_mps",
             "mate_speed_gate_mps",

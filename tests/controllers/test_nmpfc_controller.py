@@ -42,6 +42,7 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("eta_plus", 1.0),
         ("eta_minus", 1.0),
         ("fd_step", 0.0),
+        ("fd_step", True),  # a bool is no step size (JSON's true would read as 1)
         ("detour_margin_m", 0.0),
         ("cost", "paper"),
     ],

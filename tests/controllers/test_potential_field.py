@@ -92,6 +92,8 @@ def test_predict_returns_normalised_float32_actions(field, make_observation):
 def test_config_rejects_bad_values_naming_the_field():
     with pytest.raises(ValueError, match="max_speed_mps"):
         PotentialFieldConfig(max_speed_mps=0.0)
+    with pytest.raises(ValueError, match="heading_gain_per_s"):
+        PotentialFieldConfig(heading_gain_per_s=True)
     with pytest.raises(ValueError, match="repulsion_gain"):
         PotentialFieldConfig(repulsion_gain=-1.0)
 
