@@ -4,8 +4,8 @@
 # potential field on held-out seeds. `make learned` runs it; OUT=dir, SCENARIOS="a b",
 # EPISODES=n override, and BENCHMARK=0 trains without benchmarking (e.g. one scenario per
 # machine), STEPS="bc ppo" runs only the steps named (collect bc dagger ppo ppo_from_bc mappo
-# mappo_from_bc rllib_ppo benchmark); MAPPO_STEPS and MAPPO_FROM_BC_STEPS set MAPPO's budgets
-# (robot-steps).
+# ippo mappo_from_bc rllib_ppo benchmark); MAPPO_STEPS, IPPO_STEPS and MAPPO_FROM_BC_STEPS set
+# the budgets (robot-steps) of MAPPO, IPPO and MAPPO from BC.
 #
 # rllib_ppo (RLlib multi-agent PPO, 25 iterations of 4,000 env steps) needs the ray extra: it
 # runs with $RLLIB_PY (default .venv-ray/bin/python, `make setup-ray`) when that exists, and the
@@ -25,7 +25,7 @@ PY=${PY:-.venv/bin/python}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1}
 RLLIB_PY=${RLLIB_PY:-.venv-ray/bin/python}
 OUT=${OUT:-runs/learned}
-SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target"}
+SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target door"}
 EPISODES=${EPISODES:-50}
 TRAIN_LIMIT_S=15
 # ReLU 256 x 256: 8.5 us per action here (benchmarks/bench_policy.py), 65x under the NMPFC's
@@ -33,6 +33,7 @@ TRAIN_LIMIT_S=15
 # validation success for BC on the same data).
 NET=(--architecture.hidden-sizes 256 256 --architecture.activation relu)
 MAPPO_STEPS=${MAPPO_STEPS:-5000000}
+IPPO_STEPS=${IPPO_STEPS:-2000000}
 MAPPO_FROM_BC_STEPS=${MAPPO_FROM_BC_STEPS:-1000000}
 FROM_BC=(--mappo.critic-warmup-iterations 3 --mappo.anchor-coef 1.0)
 
@@ -85,6 +86,13 @@ for scenario in $SCENARIOS; do
         $PY -m train mappo --scenario "$scenario" --no-progress --out "$dir/mappo.pt" \
         --mappo.total-robot-steps "$MAPPO_STEPS" --mappo.num-envs 64 --mappo.num-minibatches 8 \
         --eval-every 500000 --eval-episodes 20
+    # IPPO: the same actor and PPO, its critic on the robot's own observation. Its curve at
+    # 2M robot-steps reads against MAPPO's at the same budget.
+    step "$scenario" ippo "$dir/ippo.pt" -- \
+        $PY -m train mappo --scenario "$scenario" --no-progress --out "$dir/ippo.pt" \
+        --curves "$dir/curves_ippo_$scenario" --mappo.critic-input observation \
+        --mappo.total-robot-steps "$IPPO_STEPS" --mappo.num-envs 64 --mappo.num-minibatches 8 \
+        --eval-every 500000 --eval-episodes 20
     step "$scenario" mappo_from_bc "$dir/mappo_from_bc.pt" -- \
         $PY -m train mappo --scenario "$scenario" --no-progress --init-from "$dir/bc.pt" \
         --out "$dir/mappo_from_bc.pt" --curves "$dir/curves_from_bc_$scenario" \
@@ -99,7 +107,7 @@ done
 if [ "${BENCHMARK:-1}" = 0 ]; then
     exit 0
 fi
-POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt,mappo=$OUT/{scenario}/mappo.pt,mappo_from_bc=$OUT/{scenario}/mappo_from_bc.pt"
+POLICIES="nmpfc,apf,bc=$OUT/{scenario}/bc.pt,dagger=$OUT/{scenario}/dagger.pt,ppo=$OUT/{scenario}/ppo.pt,ppo_from_bc=$OUT/{scenario}/ppo_from_bc.pt,mappo=$OUT/{scenario}/mappo.pt,ippo=$OUT/{scenario}/ippo.pt,mappo_from_bc=$OUT/{scenario}/mappo_from_bc.pt"
 BENCH_PY=$PY
 TRUST=""
 if [ -x "$RLLIB_PY" ]; then
