@@ -62,6 +62,10 @@ STATUS_OK = 1
 STATUS_UNREACHABLE = 2
 STATUS_NO_GOAL = 3
 PLAN_STATUSES: tuple[str, ...] = ("straight", "ok", "unreachable", "no_goal")
+PARKED_MATE_SPEED_MPS = 0.3
+"""Below this speed a mate counts as parked (m/s): the planner maps it as a disc that blocks
+the way (``PlannerConfig.mate_speed_mps``) and the NMPFC predicts it to hold still
+(``NMPFCConfig.mate_speed_gate_mps``)."""
 """Names of the plan statuses, indexed by their code."""
 
 _BOX_ROUNDS = 3
@@ -102,7 +106,7 @@ class PlannerConfig:
     radius (``CostParams.obstacle_protection_m``, 0.2 m) no goal's straight way enters a
     protection zone, where the attraction is cut; but the D term then differs from the paper's
     next to a wall's end the ball is in sight past (the README's navigation section)."""
-    mate_speed_mps: float = 0.3
+    mate_speed_mps: float = PARKED_MATE_SPEED_MPS
     """Observed mates slower than this join the map of a field that walls make necessary, as
     discs of the robot's radius that block the way (m/s; 0 leaves mates out, ``inf`` takes
     every observed mate): a mate parked in a door closes it. The goal stays the walls' (where

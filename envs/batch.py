@@ -171,8 +171,9 @@ def perceive_and_score(
         if first:
             r.head[e] = 0
             # RTDB.reset: every reader holds every writer's first publication.
+            first_publications = _entry(r.history, (e, 0))
             for reader in range(n):
-                _receive_all(e, reader, _entry(r.history, (e, 0)), r.board)
+                _receive_all(e, reader, first_publications, r.board)
                 for writer in range(n):
                     r.fresh[e, reader, writer] = reader != writer and w.visible[e, writer]
             # CooperativeTargetEstimator.reset

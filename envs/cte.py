@@ -53,7 +53,9 @@ class CooperativeTargetEstimator:
         """Propagate every track one period (if asked), then fuse each robot's own observation
         and its mates' received ones, in one compiled call.
 
-        A received observation ``age`` seconds old is moved forward by the track's velocity
+        ``predict`` is False for the first fusion after a reset, when no period has passed;
+        ``measurements`` are the own readings and the received copies, ages included. A
+        received observation ``age`` seconds old is moved forward by the track's velocity
         estimate before fusion; measurements beyond the Mahalanobis gate are not fused.
         """
         _predict_and_fuse(predict, self.track, self.model, tuple(measurements))

@@ -320,12 +320,21 @@ def _fmt(value: float | None, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
-def _seed_list(seeds: list[int], shown: int = 5) -> str:
+def _seed_list(seeds: list[str], shown: int = 5) -> str:
     """The first ``shown`` failed seeds; the JSON has them all."""
     if not seeds:
         return "none"
     listed = ", ".join(str(seed) for seed in seeds[:shown])
     return listed if len(seeds) <= shown else f"{listed}, ... ({len(seeds)} in all)"
+
+
+def _missed_seeds(row: dict[str, Any]) -> list[str]:
+    """Each failed seed with the criterion it missed (``train.metrics.EpisodeSummary.missed``)."""
+    missed = row.get("missed", {})
+    return [
+        f"{seed} ({missed[str(seed)]})" if str(seed) in missed else str(seed)
+        for seed in row["failed_seeds"]
+    ]
 
 
 def markdown_table(rows: list[dict[str, Any]], args: BenchmarkArgs) -> str:
@@ -338,18 +347,25 @@ def markdown_table(rows: list[dict[str, Any]], args: BenchmarkArgs) -> str:
         f"time limit {time_limit}.",
         "",
         "| policy | scenario | success | episodes with contact | robot-obstacle contacts / ep "
-        "| robot-robot contacts / ep | robot-target contacts / ep | distance error (m) "
-        "| mean log det cov | action time median (ms) | action time p95 (ms) | failed seeds |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| robot-robot contacts / ep | robot-target contacts / ep | converge median (s) "
+        "| distance error (m) | cov. efficiency mean | path at rest mean (m) "
+        "| command std at rest | action time median (ms) | action time p95 (ms) "
+        "| failed seeds (criterion) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         contacts = " | ".join(f"{row['contacts'][kind]:.2f}" for kind in CONTACT_KINDS)
         lines.append(
             f"| {row['policy']} | {row['scenario']} | {row['success_rate']:.0%} | "
             f"{row['episodes_with_contact']}/{row['episodes']} | {contacts} | "
-            f"{_fmt(row['distance_error_m'], '.3f')} | {_fmt(row['logdet_cov_mean'], '.2f')} | "
+            f"{_fmt(row['time_to_converge_s']['median'], '.2f')} | "
+            f"{_fmt(row['distance_error_m'], '.3f')} | "
+            f"{_fmt(row['cov_efficiency']['mean'], '.3f')} | "
+            f"{_fmt(row['path_at_rest_m']['mean'], '.2f')} | "
+            f"{_fmt(row['command_std_at_rest']['mean'], '.3f')} | "
             f"{_fmt(row['action_time_ms']['median'], '.3g')} | "
-            f"{_fmt(row['action_time_ms']['p95'], '.3g')} | {_seed_list(row['failed_seeds'])} |"
+            f"{_fmt(row['action_time_ms']['p95'], '.3g')} | "
+            f"{_seed_list(_missed_seeds(row))} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -377,7 +393,13 @@ PANELS = (
         lowest=0.0,
     ),
     _Panel("distance error (m)", lambda row: _value(row["distance_error_m"]), lowest=0.0),
-    _Panel("mean log det covariance", lambda row: _value(row["logdet_cov_mean"])),
+    _Panel(
+        "covariance efficiency, mean",
+        lambda row: _value(row["cov_efficiency"]["mean"]),
+        lowest=0.0,
+        highest=1.0,
+    ),
+    _Panel("path at rest, mean (m)", lambda row: _value(row["path_at_rest_m"]["mean"]), lowest=0.0),
     _Panel(
         "action time, median (ms)",
         lambda row: _value(row["action_time_ms"]["median"]),

@@ -12,7 +12,7 @@ from typing import Literal
 import numpy as np
 
 from controllers.nmpfc.solver import RpropSettings
-from controllers.planning import PlannerConfig
+from controllers.planning import PARKED_MATE_SPEED_MPS, PlannerConfig
 from controllers.search import SearchConfig
 from envs.cost import CostParams
 from envs.validation import require_positive
@@ -83,7 +83,7 @@ class NMPFCConfig:
     """CTE target speeds below this are taken as a still target: the predictor holds the
     target where it is and the P term is off (m/s). The CTE's velocity of a still ball is noise,
     and a target predicted to drift with it drags the whole formation along."""
-    mate_speed_gate_mps: float = 0.3
+    mate_speed_gate_mps: float = PARKED_MATE_SPEED_MPS
     """Mates whose RTDB speed is below this are predicted to hold still (m/s; 0: every mate
     moves at its last known velocity, as in the paper). Near rest, a mate's small motion
     extrapolated over the horizon makes its neighbours dodge, and their dodging makes it dodge

@@ -34,7 +34,13 @@ from numba import njit
 from numpy.typing import NDArray
 
 from controllers.nmpfc.model import Scene
-from controllers.nmpfc.solver import RpropSettings, best_start, fill_neighbours, rprop_update
+from controllers.nmpfc.solver import (
+    RpropBox,
+    RpropSettings,
+    best_start,
+    fill_neighbours,
+    rprop_update,
+)
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
 from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
@@ -247,7 +253,8 @@ class Objective:
         """
         lower = np.ascontiguousarray(lower, dtype=np.float64)
         upper = np.ascontiguousarray(upper, dtype=np.float64)
-        half_range = 0.5 * (upper - lower)
+        box = settings.box(lower, upper)
+        half_range = 0.5 * (box.upper - box.lower)
         warm = (
             settings.initial_step
             if settings.warm_initial_step is None
@@ -258,17 +265,11 @@ class Objective:
         best_x = np.empty((n_problems, n))
         best_value = np.empty(n_problems)
         _solve_kernel(
-            np.ascontiguousarray(np.clip(starts, lower, upper), dtype=np.float64),
+            np.ascontiguousarray(np.clip(starts, box.lower, box.upper), dtype=np.float64),
             np.ascontiguousarray(moves, dtype=np.float64).reshape(-1, n),
-            lower,
-            upper,
-            settings.fd_step * half_range,
+            box,
             settings.initial_step * half_range,
             warm * half_range,
-            settings.step_min * half_range,
-            settings.step_max * half_range,
-            float(settings.eta_plus),
-            float(settings.eta_minus),
             int(settings.iterations),
             0 if all_starts is None else int(all_starts),
             scene.heading,
@@ -478,15 +479,9 @@ def _horizon_kernel(
 def _solve_kernel(
     starts: NDArray[np.float64],
     moves: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    spacing: NDArray[np.float64],
+    box: RpropBox,
     initial_step: NDArray[np.float64],
     warm_initial_step: NDArray[np.float64],
-    step_min: NDArray[np.float64],
-    step_max: NDArray[np.float64],
-    eta_plus: float,
-    eta_minus: float,
     iterations: int,
     all_starts_iterations: int,
     heading: NDArray[np.float64],
@@ -553,7 +548,7 @@ def _solve_kernel(
         if moves.shape[0] > 0:
             chosen = best_start(screened, moves.shape[0])
             for i in range(n):
-                x[n_starts - 1, i] = min(max(moves[chosen, i], lower[i]), upper[i])
+                x[n_starts - 1, i] = min(max(moves[chosen, i], box.lower[i]), box.upper[i])
         for s in range(n_starts):
             step[s] = warm_initial_step if s == 0 else initial_step
             previous_gradient[s] = 0.0
@@ -562,7 +557,7 @@ def _solve_kernel(
         count = n_starts
         for iteration in range(iterations):
             for s in range(count):
-                fill_neighbours(x[s], spacing, lower, upper, points[s])
+                fill_neighbours(x[s], box.spacing, box.lower, box.upper, points[s])
                 for p in range(2 * n + 1):
                     controls = points[s, p].reshape((nc, 3))
                     integrate(pose, body_velocity[b], controls, constants, poses, velocities)
@@ -596,16 +591,4 @@ def _solve_kernel(
                     points[0] = points[start]
                 count = 1
             for s in range(count):
-                rprop_update(
-                    values[s],
-                    points[s],
-                    x[s],
-                    step[s],
-                    previous_gradient[s],
-                    step_min,
-                    step_max,
-                    eta_plus,
-                    eta_minus,
-                    lower,
-                    upper,
-                )
+                rprop_update(values[s], points[s], x[s], step[s], previous_gradient[s], box)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -56,6 +57,41 @@ class RpropSettings:
     """Objective calls made from every start; after them only each problem's best start (by
     the cost of its current point) continues. ``None``: every start runs to the end."""
 
+    def box(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> RpropBox:
+        """These settings on the box ``[lower, upper]``, in the variables' own units."""
+        lower = np.asarray(lower, dtype=np.float64)
+        upper = np.asarray(upper, dtype=np.float64)
+        half_range = 0.5 * (upper - lower)
+        return RpropBox(
+            lower=lower,
+            upper=upper,
+            spacing=self.fd_step * half_range,
+            step_min=self.step_min * half_range,
+            step_max=self.step_max * half_range,
+            eta_plus=float(self.eta_plus),
+            eta_minus=float(self.eta_minus),
+        )
+
+
+class RpropBox(NamedTuple):
+    """The box and the step adaptation of one solve, in the variables' own units, as the
+    compiled iRprop- step reads them (:meth:`RpropSettings.box`)."""
+
+    lower: NDArray[np.float64]
+    """``(n,)`` lower bounds."""
+    upper: NDArray[np.float64]
+    """``(n,)`` upper bounds."""
+    spacing: NDArray[np.float64]
+    """``(n,)`` finite-difference spacing."""
+    step_min: NDArray[np.float64]
+    """``(n,)`` smallest step."""
+    step_max: NDArray[np.float64]
+    """``(n,)`` largest step."""
+    eta_plus: float
+    """Step growth while the gradient keeps its sign."""
+    eta_minus: float
+    """Step shrink factor when the gradient changes sign."""
+
 
 @dataclass(frozen=True)
 class RpropResult:
@@ -89,12 +125,9 @@ def irprop_minus(
         The best evaluated point over all iterations and starts of each problem.
     """
     n_problems, _, n = starts.shape
-    lower = np.asarray(lower, dtype=np.float64)
-    upper = np.asarray(upper, dtype=np.float64)
+    box = settings.box(lower, upper)
+    lower, upper = box.lower, box.upper
     half_range = 0.5 * (upper - lower)
-    step_min = settings.step_min * half_range
-    step_max = settings.step_max * half_range
-    spacing = settings.fd_step * half_range
 
     x = np.clip(np.asarray(starts, dtype=np.float64), lower, upper)
     step = np.broadcast_to(settings.initial_step * half_range, x.shape).copy()
@@ -108,7 +141,7 @@ def irprop_minus(
     for iteration in range(settings.iterations):
         # A fresh array each time: the objective may keep the points it was given.
         points = np.empty((n_problems, x.shape[1], 2 * n + 1, n))
-        _neighbours(x, spacing, lower, upper, points)
+        _neighbours(x, box.spacing, lower, upper, points)
         values = objective(points.reshape(n_problems, -1, n))
         values = np.ascontiguousarray(values, dtype=np.float64).reshape(points.shape[:3])
         _keep_best(values, x, best_x, best_value, best_starts)
@@ -119,19 +152,7 @@ def irprop_minus(
             x, step = x[keep][:, None], step[keep][:, None]
             previous_gradient = previous_gradient[keep][:, None]
             values, points = values[keep][:, None], points[keep][:, None]
-        _rprop_step(
-            values,
-            points,
-            x,
-            step,
-            previous_gradient,
-            step_min,
-            step_max,
-            settings.eta_plus,
-            settings.eta_minus,
-            lower,
-            upper,
-        )
+        _rprop_step(values, points, x, step, previous_gradient, box)
 
     return RpropResult(x=best_x, value=best_value, iterations=settings.iterations)
 
@@ -177,12 +198,7 @@ def rprop_update(
     x: NDArray[np.float64],
     step: NDArray[np.float64],
     previous_gradient: NDArray[np.float64],
-    step_min: NDArray[np.float64],
-    step_max: NDArray[np.float64],
-    eta_plus: float,
-    eta_minus: float,
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
+    box: RpropBox,
 ) -> None:  # pragma: no cover - compiled
     """One iRprop- update of one start's ``x``, ``step`` and ``previous_gradient`` ``(n,)`` in
     place, from its ``values`` ``(2n + 1,)`` at its ``points`` (:func:`fill_neighbours`)."""
@@ -194,14 +210,14 @@ def rprop_update(
         gradient = (values[1 + i] - values[1 + n + i]) / max(used, 1e-300)
         agreement = gradient * previous_gradient[i]
         if agreement > 0:
-            step[i] = min(step[i] * eta_plus, step_max[i])
+            step[i] = min(step[i] * box.eta_plus, box.step_max[i])
         elif agreement < 0:
-            step[i] = max(step[i] * eta_minus, step_min[i])
+            step[i] = max(step[i] * box.eta_minus, box.step_min[i])
             gradient = 0.0
         # np.sign: +-1, and zero (or NaN) stays as it is.
         sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
         moved = x[i] - sign * step[i]
-        x[i] = min(max(moved, lower[i]), upper[i])
+        x[i] = min(max(moved, box.lower[i]), box.upper[i])
         previous_gradient[i] = gradient
 
 
@@ -245,28 +261,13 @@ def _rprop_step(
     x: NDArray[np.float64],
     step: NDArray[np.float64],
     previous_gradient: NDArray[np.float64],
-    step_min: NDArray[np.float64],
-    step_max: NDArray[np.float64],
-    eta_plus: float,
-    eta_minus: float,
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
+    box: RpropBox,
 ) -> None:  # pragma: no cover - compiled
     """:func:`rprop_update` of every start, in place."""
     for b in range(x.shape[0]):
         for s in range(x.shape[1]):
             rprop_update(
-                values[b, s],
-                points[b, s],
-                x[b, s],
-                step[b, s],
-                previous_gradient[b, s],
-                step_min,
-                step_max,
-                eta_plus,
-                eta_minus,
-                lower,
-                upper,
+                values[b, s], points[b, s], x[b, s], step[b, s], previous_gradient[b, s], box
             )
 
 

@@ -10,9 +10,10 @@ import pytest
 
 import train.benchmark
 from baselines import BCConfig
+from envs.info_keys import CONTACT_KINDS
 from train.__main__ import main
 from train.bc import BCArgs, bc
-from train.benchmark import BenchmarkArgs, PolicySpec, benchmark, parse_policies
+from train.benchmark import BenchmarkArgs, PolicySpec, benchmark, markdown_table, parse_policies
 from train.collect import CollectArgs, collect
 
 POLICIES = ("nmpfc", "apf", "zero", "bc")
@@ -111,3 +112,38 @@ def test_a_scenario_field_in_the_path_gives_each_scenario_its_own_file(tmp_path,
     (tmp_path / "bc_open_field.pt").unlink()
     with pytest.raises(FileNotFoundError, match="bc: .*bc_open_field.pt$"):
         benchmark(args)
+
+
+def test_the_table_reports_efficiency_rest_and_each_failed_seeds_criterion():
+    row = {
+        "policy": "nmpfc",
+        "scenario": "paper_wall",
+        "success_rate": 0.5,
+        "episodes": 2,
+        "episodes_with_contact": 1,
+        "contacts": dict.fromkeys(CONTACT_KINDS, 0.5),
+        "time_to_converge_s": {"mean": 1.25, "median": 1.25},
+        "distance_error_m": 0.0123,
+        "cov_efficiency": {"mean": 0.9876, "min": 0.95},
+        "path_at_rest_m": {"mean": 0.4321, "max": 0.5},
+        "command_std_at_rest": {"mean": 0.0087, "max": 0.01},
+        "action_time_ms": {"median": 4.5, "p95": 6.25},
+        "failed_seeds": [7],
+        "missed": {"7": "contact"},
+    }
+    table = markdown_table([row], BenchmarkArgs(episodes=2))
+    line = table.splitlines()[-1]
+    assert line.count("|") == table.splitlines()[2].count("|")  # as many cells as the header
+    for cell in (
+        "50%",
+        "1/2",
+        "1.25",
+        "0.012",
+        "0.988",
+        "0.43",
+        "0.009",
+        "4.5",
+        "6.25",
+        "7 (contact)",
+    ):
+        assert f"| {cell} |" in line, cell
