@@ -287,3 +287,118 @@ def integrate(
             w += alpha * (uw - w)
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
         velocities[k, 0], velocities[k, 1], velocities[k, 2] = v, vn, w
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _saturated_jacobian(
+    command: NDArray[np.float64], limits: WheelLimits, out: NDArray[np.float64]
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:func:`_saturated` of one command ``(3,)`` and its Jacobian ``(3, 3)`` into ``out``.
+
+    The clip passes a component's derivative inside the box and on its bounds (the one-sided
+    derivative from inside, the side a solver on the same box moves to) and stops it beyond;
+    the wheel scale ``M / peak`` adds the derivative of the peak wheel's speed where it acts.
+    """
+    lower, upper, wheel_jacobian = limits.lower, limits.upper, limits.wheel_jacobian
+    max_wheel_speed_mps = limits.max_wheel_speed_mps
+    clipped = np.empty(3)
+    passes = np.empty(3)
+    for j in range(3):
+        clipped[j] = _clip(command[j], lower[j], upper[j])
+        passes[j] = 1.0 if lower[j] <= command[j] <= upper[j] else 0.0
+    peak = -1.0
+    wheel = 0
+    for i in range(3):
+        speed = abs(
+            wheel_jacobian[i, 0] * clipped[0]
+            + wheel_jacobian[i, 1] * clipped[1]
+            + wheel_jacobian[i, 2] * clipped[2]
+        )
+        if speed > peak:
+            peak, wheel = speed, i
+    for j in range(3):
+        for m in range(3):
+            out[j, m] = passes[m] if j == m else 0.0
+    if peak <= max_wheel_speed_mps:
+        return clipped[0], clipped[1], clipped[2]
+    scale = max_wheel_speed_mps / max(peak, 1e-12)
+    signed = (
+        wheel_jacobian[wheel, 0] * clipped[0]
+        + wheel_jacobian[wheel, 1] * clipped[1]
+        + wheel_jacobian[wheel, 2] * clipped[2]
+    )
+    sign = 1.0 if signed > 0 else -1.0
+    for j in range(3):
+        for m in range(3):
+            # d(q_j * scale)/dq_m, with d scale/dq_m = -scale / peak * sign * J[wheel, m].
+            dscale = -scale / max(peak, 1e-12) * sign * wheel_jacobian[wheel, m]
+            out[j, m] = ((scale if j == m else 0.0) + clipped[j] * dscale) * passes[m]
+    return clipped[0] * scale, clipped[1] * scale, clipped[2] * scale
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def integrate_tangents(
+    pose: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    constants: RolloutConstants,
+    poses: NDArray[np.float64],
+    tangents: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """:func:`integrate`'s poses ``(n_steps, 3)`` and their derivatives ``(n_steps, 3, 3 Nc)``
+    with respect to the flat plan ``controls.ravel()`` (forward mode, the same recursion).
+
+    The derivative of the wheel saturation is taken where it is differentiable: a clipped
+    component passes none, and at a tie of two peak wheels the first one counts.
+    """
+    step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
+    limits = WheelLimits(
+        constants.lower, constants.upper, constants.wheel_jacobian, constants.max_wheel_speed_mps
+    )
+    n = controls.shape[0] * 3
+    x, y, theta = pose[0], pose[1], pose[2]
+    v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
+    set_at = theta
+    # Tangents of x, y, theta, v, vn, w and of the heading the velocity was set at.
+    dx = np.zeros(n)
+    dy = np.zeros(n)
+    dtheta = np.zeros(n)
+    dv = np.zeros(n)
+    dvn = np.zeros(n)
+    dw = np.zeros(n)
+    dset = np.zeros(n)
+    jacobian = np.zeros((3, 3))
+    u, un, uw = 0.0, 0.0, 0.0
+    block = 0
+    for k in range(step_control.shape[0]):
+        if k == 0 or step_control[k] != step_control[k - 1]:
+            block = step_control[k]
+            u, un, uw = _saturated_jacobian(controls[block], limits, jacobian)
+        for _ in range(constants.substeps):
+            c, s = math.cos(set_at), math.sin(set_at)
+            for j in range(n):
+                dc, ds = -s * dset[j], c * dset[j]
+                dx[j] += h * (dc * v + c * dv[j] - ds * vn - s * dvn[j])
+                dy[j] += h * (ds * v + s * dv[j] + dc * vn + c * dvn[j])
+                dset[j] = dtheta[j]
+                dtheta[j] += h * dw[j]
+                dv[j] -= alpha * dv[j]
+                dvn[j] -= alpha * dvn[j]
+                dw[j] -= alpha * dw[j]
+            for m in range(3):
+                j = 3 * block + m
+                dv[j] += alpha * jacobian[0, m]
+                dvn[j] += alpha * jacobian[1, m]
+                dw[j] += alpha * jacobian[2, m]
+            set_at = theta
+            x += h * (c * v - s * vn)
+            y += h * (s * v + c * vn)
+            theta += h * w
+            v += alpha * (u - v)
+            vn += alpha * (un - vn)
+            w += alpha * (uw - w)
+        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
+        for j in range(n):
+            tangents[k, 0, j] = dx[j]
+            tangents[k, 1, j] = dy[j]
+            tangents[k, 2, j] = dtheta[j]

@@ -19,6 +19,8 @@ from envs.validation import require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
+GRADIENTS: tuple[str, ...] = ("differences", "analytic")
+"""How the solver gets the objective's gradient (:attr:`NMPFCConfig.gradient`)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,7 +63,12 @@ class NMPFCConfig:
     eta_minus: float = 0.5
     """Step shrink on a gradient sign change (in (0, 1))."""
     fd_step: float = 1e-4
-    """Central finite-difference spacing, fraction of the half range."""
+    """Central finite-difference spacing, fraction of the half range (``gradient`` =
+    ``differences``)."""
+    gradient: Literal["differences", "analytic"] = "differences"
+    """How iRprop- gets the objective's gradient: ``differences``, central differences of all
+    ``2 n`` perturbations (``2 n + 1`` evaluations an iteration), or ``analytic``, the chain
+    rule through the rollout and the terms (:mod:`controllers.nmpfc.gradient`, about three)."""
     start_from_stop: bool = True
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
     minima."""
@@ -115,6 +122,10 @@ class NMPFCConfig:
             raise ValueError(
                 f"NMPFCConfig.distance_path must be one of {DISTANCE_PATHS}, "
                 f"got {self.distance_path!r}"
+            )
+        if self.gradient not in GRADIENTS:
+            raise ValueError(
+                f"NMPFCConfig.gradient must be one of {GRADIENTS}, got {self.gradient!r}"
             )
         if self.search is not None and not isinstance(self.search, SearchConfig):
             raise ValueError("NMPFCConfig.search must be a SearchConfig or None")

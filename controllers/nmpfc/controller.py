@@ -584,5 +584,6 @@ class NMPFC(Policy):
             self._lower,
             self._upper,
             self._settings,
+            analytic=self.config.gradient == "analytic",
         )
         return x, value, self._settings.iterations

@@ -33,19 +33,21 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from controllers.nmpfc.gradient import candidate_gradient
 from controllers.nmpfc.model import Scene
 from controllers.nmpfc.solver import (
     RpropBox,
     RpropSettings,
     best_start,
     fill_neighbours,
+    rprop_move,
     rprop_update,
 )
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
 from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
 from envs.cost.terms import distance_value, effort_value, information_sum, merged_entries
-from envs.kinematics import RolloutConstants, integrate
+from envs.kinematics import RolloutConstants, integrate, integrate_tangents
 from envs.sensing import NoiseModel
 
 STATE_KEYS: tuple[str, ...] = TERM_KEYS[:6]
@@ -220,6 +222,44 @@ class Objective:
         )
         return out
 
+    def gradient(
+        self,
+        scene: Scene,
+        weights: NDArray[np.float64],
+        rollout: RolloutConstants,
+        controls: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The cost ``(B, C)`` of candidate controls ``(B, C, Nc, 3)`` through the rollout, as
+        :meth:`minimise` sees it, and its analytic gradient ``(B, C, Nc * 3)`` with respect to
+        the flat controls (:mod:`controllers.nmpfc.gradient`).
+
+        Args:
+            scene: the decoded observations.
+            weights: ``(B, 7)`` from :meth:`weights`.
+            rollout: the predictor's rollout (:attr:`Predictor.rollout`).
+            controls: ``(B, C, Nc, 3)`` candidate controls (physical units).
+        """
+        controls = np.ascontiguousarray(controls, dtype=np.float64)
+        b, c, nc = controls.shape[:3]
+        values = np.empty((b, c))
+        gradients = np.empty((b, c, nc * 3))
+        _gradient_kernel(
+            controls,
+            scene.heading,
+            scene.body_velocity,
+            scene.previous_command,
+            np.ascontiguousarray(weights, dtype=np.float64),
+            self.prediction_start - 1,
+            self.cost_record,
+            self.robot_radius_m,
+            self.field_resolution_m,
+            rollout,
+            values,
+            gradients,
+            *SceneArrays.of(scene),
+        )
+        return values, gradients
+
     def minimise(
         self,
         scene: Scene,
@@ -230,6 +270,8 @@ class Objective:
         lower: NDArray[np.float64],
         upper: NDArray[np.float64],
         settings: RpropSettings,
+        *,
+        analytic: bool = False,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """iRprop- on :meth:`evaluate` of the rollout's poses, in one compiled call.
 
@@ -247,6 +289,8 @@ class Objective:
             lower: ``(n,)`` lower bounds.
             upper: ``(n,)`` upper bounds.
             settings: iteration budget and step adaptation.
+            analytic: take the analytic gradient (:meth:`gradient`) at each point instead of
+                central differences; then the points are no longer ``irprop_minus``'s.
 
         Returns:
             The best point ``(B, n)`` and its cost ``(B,)``.
@@ -272,6 +316,7 @@ class Objective:
             warm * half_range,
             int(settings.iterations),
             0 if all_starts is None else int(all_starts),
+            bool(analytic),
             scene.heading,
             scene.body_velocity,
             scene.previous_command,
@@ -476,6 +521,67 @@ def _horizon_kernel(
 
 
 @njit(cache=True, error_model="numpy")
+def _gradient_kernel(
+    controls: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    first: int,
+    cost_record: NDArray[Any],
+    robot_radius_m: float,
+    field_resolution_m: float,
+    constants: RolloutConstants,
+    values_out: NDArray[np.float64],
+    gradients_out: NDArray[np.float64],
+    *fields: Any,
+) -> None:  # pragma: no cover - compiled
+    """:meth:`Objective.gradient`: the value and the analytic gradient of every candidate."""
+    cost = cost_record[0]
+    scene = SceneArrays(*fields)
+    n_steps = constants.step_control.shape[0]
+    information = np.empty((n_steps, 3))
+    clearance = np.empty(scene.capsule_mask.shape[1])
+    pose = np.zeros(3)
+    poses = np.empty((n_steps, 3))
+    tangents = np.empty((n_steps, 3, gradients_out.shape[2]))
+    for b in range(controls.shape[0]):
+        _mates_information(cost, b, scene, information)
+        pose[2] = heading[b]
+        for c in range(controls.shape[1]):
+            integrate_tangents(pose, body_velocity[b], controls[b, c], constants, poses, tangents)
+            values_out[b, c] = _candidate_cost(
+                cost,
+                robot_radius_m,
+                field_resolution_m,
+                b,
+                first,
+                poses,
+                controls[b, c],
+                weights[b],
+                previous_command[b],
+                information,
+                scene,
+                clearance,
+            )
+            candidate_gradient(
+                cost,
+                robot_radius_m,
+                field_resolution_m,
+                b,
+                first,
+                poses,
+                tangents,
+                controls[b, c],
+                weights[b],
+                previous_command[b],
+                information,
+                scene,
+                gradients_out[b, c],
+            )
+
+
+@njit(cache=True, error_model="numpy")
 def _solve_kernel(
     starts: NDArray[np.float64],
     moves: NDArray[np.float64],
@@ -484,6 +590,7 @@ def _solve_kernel(
     warm_initial_step: NDArray[np.float64],
     iterations: int,
     all_starts_iterations: int,
+    analytic: bool,
     heading: NDArray[np.float64],
     body_velocity: NDArray[np.float64],
     previous_command: NDArray[np.float64],
@@ -522,6 +629,8 @@ def _solve_kernel(
     points = np.empty((n_starts, 2 * n + 1, n))
     values = np.empty((n_starts, 2 * n + 1))
     screened = np.empty((moves.shape[0], 1))
+    tangents = np.empty((n_steps, 3, n))
+    gradient = np.zeros((n_starts, n))
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
@@ -557,6 +666,41 @@ def _solve_kernel(
         count = n_starts
         for iteration in range(iterations):
             for s in range(count):
+                if analytic:
+                    controls = x[s].reshape((nc, 3))
+                    integrate_tangents(
+                        pose, body_velocity[b], controls, constants, poses, tangents
+                    )
+                    values[s, 0] = _candidate_cost(
+                        cost,
+                        robot_radius_m,
+                        field_resolution_m,
+                        b,
+                        first,
+                        poses,
+                        controls,
+                        weights[b],
+                        previous_command[b],
+                        information,
+                        scene,
+                        clearance,
+                    )
+                    candidate_gradient(
+                        cost,
+                        robot_radius_m,
+                        field_resolution_m,
+                        b,
+                        first,
+                        poses,
+                        tangents,
+                        controls,
+                        weights[b],
+                        previous_command[b],
+                        information,
+                        scene,
+                        gradient[s],
+                    )
+                    continue
                 fill_neighbours(x[s], box.spacing, box.lower, box.upper, points[s])
                 for p in range(2 * n + 1):
                     controls = points[s, p].reshape((nc, 3))
@@ -589,6 +733,11 @@ def _solve_kernel(
                     previous_gradient[0] = previous_gradient[start]
                     values[0] = values[start]
                     points[0] = points[start]
+                    gradient[0] = gradient[start]
                 count = 1
             for s in range(count):
-                rprop_update(values[s], points[s], x[s], step[s], previous_gradient[s], box)
+                if analytic:
+                    for i in range(n):
+                        rprop_move(i, gradient[s, i], x[s], step[s], previous_gradient[s], box)
+                else:
+                    rprop_update(values[s], points[s], x[s], step[s], previous_gradient[s], box)

@@ -208,17 +208,31 @@ def rprop_update(
         # zero in a box of zero width, where the floor gives a zero gradient.
         used = points[1 + i, i] - points[1 + n + i, i]
         gradient = (values[1 + i] - values[1 + n + i]) / max(used, 1e-300)
-        agreement = gradient * previous_gradient[i]
-        if agreement > 0:
-            step[i] = min(step[i] * box.eta_plus, box.step_max[i])
-        elif agreement < 0:
-            step[i] = max(step[i] * box.eta_minus, box.step_min[i])
-            gradient = 0.0
-        # np.sign: +-1, and zero (or NaN) stays as it is.
-        sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
-        moved = x[i] - sign * step[i]
-        x[i] = min(max(moved, box.lower[i]), box.upper[i])
-        previous_gradient[i] = gradient
+        rprop_move(i, gradient, x, step, previous_gradient, box)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rprop_move(
+    i: int,
+    gradient: float,
+    x: NDArray[np.float64],
+    step: NDArray[np.float64],
+    previous_gradient: NDArray[np.float64],
+    box: RpropBox,
+) -> None:  # pragma: no cover - compiled
+    """The iRprop- update of variable ``i`` of one start from its ``gradient`` now, in place
+    (:func:`rprop_update` from differences, or an analytic gradient)."""
+    agreement = gradient * previous_gradient[i]
+    if agreement > 0:
+        step[i] = min(step[i] * box.eta_plus, box.step_max[i])
+    elif agreement < 0:
+        step[i] = max(step[i] * box.eta_minus, box.step_min[i])
+        gradient = 0.0
+    # np.sign: +-1, and zero (or NaN) stays as it is.
+    sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
+    moved = x[i] - sign * step[i]
+    x[i] = min(max(moved, box.lower[i]), box.upper[i])
+    previous_gradient[i] = gradient
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,0 +1,246 @@
+"""The analytic gradient of the NMPFC objective with respect to the flat plan.
+
+``dJ/dU = sum_i dstage_i/dpose_i . dpose_i/dU + w_CE dCE/dU``: the poses' derivatives come from
+the rollout's own recursion in forward mode (:func:`envs.kinematics.integrate_tangents`), each
+stage's derivative along the robot's pose from the terms' derivatives
+(:mod:`envs.cost.gradients`) and, for the D term, from the distance the expert reads (the
+field's bilinear interpolation, the detour's path or the straight line; :func:`_distance_gradient`
+mirrors :func:`controllers.nmpfc.cost._stage_at`). The weights are those of the solve, switched
+once by the protection zones from the clearances now, so they carry no derivative.
+
+One value and gradient cost about three evaluations of the objective, where the central
+differences of ``2 n`` perturbations cost ``2 n + 1`` (13 for the default two controls). The
+solver reads the gradient's signs only, so the two agree wherever the cost is smooth on the
+scale of the difference spacing; at a kink of a ``|.|`` term the subgradient with
+``sign(0) = 0`` stands where differences would average the two slopes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from controllers.planning import STATUS_OK as PLAN_OK
+from envs.cost.gradients import (
+    aligned_information_gradient,
+    avoidance_slope,
+    capsule_clearance_direction,
+    covariance_and_imbalance_gradient,
+    effort_gradient,
+    length_gradient,
+    orientation_gradient,
+    position_gradient,
+)
+from envs.cost.terms import mate_clearance_value, merged_entries
+from envs.geometry import point_capsule_clearance
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _field_gradient(
+    values: NDArray[np.float64],
+    sees: NDArray[np.bool_],
+    ox: float,
+    oy: float,
+    nx: int,
+    ny: int,
+    h: float,
+    x: float,
+    y: float,
+    target_x: float,
+    target_y: float,
+    desired: float,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``d / d(x, y)`` of :func:`controllers.planning.field_value`, branch for branch."""
+    dx, dy = target_x - x, target_y - y
+    fx = (x - ox) / h
+    fy = (y - oy) / h
+    ix = int(math.floor(fx))
+    iy = int(math.floor(fy))
+    if ix < 0 or iy < 0 or ix >= nx - 1 or iy >= ny - 1:
+        return length_gradient(dx, dy, 0.0, desired)
+    if sees[iy, ix] and sees[iy, ix + 1] and sees[iy + 1, ix] and sees[iy + 1, ix + 1]:
+        return length_gradient(dx, dy, 0.0, desired)
+    wx, wy = fx - ix, fy - iy
+    total = weight = 0.0
+    total_x = total_y = weight_x = weight_y = 0.0
+    for cy in range(2):
+        for cx in range(2):
+            v = values[iy + cy, ix + cx]
+            if v < np.inf:
+                along_x = wx if cx else 1.0 - wx
+                along_y = wy if cy else 1.0 - wy
+                slope_x = (1.0 if cx else -1.0) / h * along_y
+                slope_y = along_x * (1.0 if cy else -1.0) / h
+                total += along_x * along_y * v
+                weight += along_x * along_y
+                total_x += slope_x * v
+                total_y += slope_y * v
+                weight_x += slope_x
+                weight_y += slope_y
+    if weight <= 1e-9:
+        return length_gradient(dx, dy, 0.0, desired)
+    return (
+        (total_x * weight - total * weight_x) / (weight * weight),
+        (total_y * weight - total * weight_y) / (weight * weight),
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _distance_gradient(
+    cost: Any,
+    field_resolution_m: float,
+    b: int,
+    i: int,
+    x: float,
+    y: float,
+    scene: Any,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``d D / d(x, y)`` of the distance :func:`controllers.nmpfc.cost._stage_at` reads."""
+    target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
+    if scene.field_status[b] == PLAN_OK:
+        return _field_gradient(
+            scene.field_values[b],
+            scene.field_sees[b],
+            scene.field_origin[b, 0],
+            scene.field_origin[b, 1],
+            scene.field_shape[b, 0],
+            scene.field_shape[b, 1],
+            field_resolution_m,
+            x,
+            y,
+            target_x,
+            target_y,
+            cost.desired_distance_m,
+        )
+    point_x, point_y = scene.attraction_anchor[b, i, 0], scene.attraction_anchor[b, i, 1]
+    extra = scene.detour_remaining_m[b, i] if scene.blocked[b] else 0.0
+    return length_gradient(point_x - x, point_y - y, extra, cost.desired_distance_m)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def stage_gradient(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
+    b: int,
+    i: int,
+    x: float,
+    y: float,
+    theta: float,
+    mates_information: tuple[float, float, float],
+    weights: NDArray[np.float64],
+    scene: Any,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """``d / d(x, y, theta)`` of robot ``b``'s weighted stage cost at step ``i``: the sum over
+    C, D, Or, P, M, Ob and the information balance that
+    :func:`controllers.nmpfc.cost._candidate_cost` adds up."""
+    target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
+    dx, dy = target_x - x, target_y - y
+    information = merged_entries(dx, dy, mates_information, cost.noise_coefficients)
+    c_x, c_y, i_x, i_y = covariance_and_imbalance_gradient(
+        information,
+        aligned_information_gradient(dx, dy, cost.noise_coefficients),
+        cost.single_robot_determinant,
+    )
+    d_x, d_y = _distance_gradient(cost, field_resolution_m, b, i, x, y, scene)
+    o_x, o_y, o_theta = orientation_gradient(theta, dx, dy)
+    p_x, p_y = position_gradient(
+        dx,
+        dy,
+        scene.target_velocity[b, 0],
+        scene.target_velocity[b, 1],
+        cost.position_coefficient,
+        cost.static_target_speed_mps,
+    )
+    form, floor = cost.avoidance_form, cost.min_clearance_m
+    m_x = m_y = 0.0
+    mates_xy, mate_mask = scene.mates_xy[b, i], scene.mate_mask[b]
+    for j in range(mate_mask.shape[0]):
+        if mate_mask[j]:
+            away_x, away_y = mates_xy[j, 0] - x, mates_xy[j, 1] - y
+            clearance = mate_clearance_value(away_x, away_y, robot_radius_m)
+            slope = avoidance_slope(clearance, cost.mate_distance_m, form, floor)
+            if slope != 0.0:
+                # The clearance shrinks as the robot moves towards the mate.
+                scale = -slope / max(math.sqrt(away_x * away_x + away_y * away_y), 1e-12)
+                m_x += scale * away_x
+                m_y += scale * away_y
+    ob_x = ob_y = 0.0
+    capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
+    for k in range(capsule_mask.shape[0]):
+        if capsule_mask[k]:
+            clearance = point_capsule_clearance(x, y, capsules[k], robot_radius_m)
+            slope = avoidance_slope(clearance, cost.obstacle_distance_m, form, floor)
+            if slope != 0.0:
+                u_x, u_y = capsule_clearance_direction(x, y, capsules[k])
+                ob_x += slope * u_x
+                ob_y += slope * u_y
+    balance = weights[0] * cost.information_balance
+    g_x = (
+        weights[0] * c_x
+        + weights[1] * d_x
+        + weights[2] * o_x
+        + weights[3] * p_x
+        + weights[4] * m_x
+        + weights[5] * ob_x
+        + balance * i_x
+    )
+    g_y = (
+        weights[0] * c_y
+        + weights[1] * d_y
+        + weights[2] * o_y
+        + weights[3] * p_y
+        + weights[4] * m_y
+        + weights[5] * ob_y
+        + balance * i_y
+    )
+    return g_x, g_y, weights[2] * o_theta
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def candidate_gradient(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
+    b: int,
+    first: int,
+    poses: NDArray[np.float64],
+    tangents: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    information: NDArray[np.float64],
+    scene: Any,
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """``dJ/dU`` ``(Nc * 3,)`` into ``out`` of robot ``b``'s candidate ``controls`` ``(Nc, 3)``
+    with its ``poses`` ``(Np, 3)`` and their ``tangents`` ``(Np, 3, Nc * 3)``
+    (:func:`envs.kinematics.integrate_tangents`)."""
+    n = out.shape[0]
+    for j in range(n):
+        out[j] = 0.0
+    for i in range(first, poses.shape[0]):
+        mates = (information[i, 0], information[i, 1], information[i, 2])
+        g_x, g_y, g_theta = stage_gradient(
+            cost,
+            robot_radius_m,
+            field_resolution_m,
+            b,
+            i,
+            poses[i, 0],
+            poses[i, 1],
+            poses[i, 2],
+            mates,
+            weights,
+            scene,
+        )
+        for j in range(n):
+            out[j] += g_x * tangents[i, 0, j] + g_y * tangents[i, 1, j] + g_theta * tangents[i, 2, j]
+    effort = np.zeros(n)
+    effort_gradient(controls, previous_command, effort)
+    for j in range(n):
+        out[j] += weights[6] * effort[j]

@@ -1,0 +1,197 @@
+"""Derivatives of the terms of :mod:`envs.cost.terms` with respect to the robot's pose.
+
+Each function returns the term's derivative along the robot's ``x`` and ``y`` (and ``theta``
+where the term reads it), as the NMPFC's analytic gradient (:mod:`controllers.nmpfc.gradient`)
+chains them through the predicted poses. They are the derivatives of exactly the functions in
+:mod:`envs.cost.terms`, written beside one another so that a change of a term shows here too; a
+test compares each with central differences of its term (``tests/envs/test_cost_gradients.py``).
+
+The ``|.|`` and ``max(., 0)`` of the terms are differentiated where they are differentiable; at
+a kink the subgradient with ``sign(0) = 0`` is taken (the solver reads signs only), and a
+floored clearance has no derivative below its floor, as the floored term is flat there.
+
+``(dx, dy)`` is always the target (or the point measured to) minus the robot.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+from numpy.typing import NDArray
+
+import numpy as np
+
+from envs.cost.terms import Information
+from envs.geometry import wrapped_angle
+
+InformationGradient = tuple[float, float, float, float, float, float]
+"""``d(xx, xy, yy)/dx`` then ``d(xx, xy, yy)/dy`` of an :data:`Information` (m^-3)."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sign(value: float) -> float:  # pragma: no cover - compiled
+    return 1.0 if value > 0 else (-1.0 if value < 0 else 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def length_gradient(
+    dx: float, dy: float, extra_m: float, desired_distance_m: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``d |D_val - (|(dx, dy)| + extra)| / d(x, y)``: the D term along a path of the straight
+    length to ``(dx, dy)`` plus ``extra_m`` (0 for :func:`~envs.cost.terms.distance_value`)."""
+    length = math.sqrt(dx * dx + dy * dy)
+    scale = _sign(desired_distance_m - (length + extra_m)) / max(length, 1e-12)
+    return scale * dx, scale * dy
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def orientation_gradient(
+    theta: float, dx: float, dy: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """``d Or / d(x, y, theta)`` of :func:`~envs.cost.terms.orientation_value`."""
+    sign = _sign(wrapped_angle(theta - math.atan2(dy, dx)))
+    inverse_sq = 1.0 / max(dx * dx + dy * dy, 1e-24)
+    return -sign * dy * inverse_sq, sign * dx * inverse_sq, sign
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def position_gradient(
+    dx: float,
+    dy: float,
+    target_vx: float,
+    target_vy: float,
+    position_coefficient: float,
+    static_target_speed_mps: float,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``d P / d(x, y)`` of :func:`~envs.cost.terms.position_value`."""
+    speed = math.sqrt(target_vx * target_vx + target_vy * target_vy)
+    if speed <= static_target_speed_mps:
+        return 0.0, 0.0
+    distance = math.sqrt(dx * dx + dy * dy)
+    denominator = distance * speed
+    if denominator <= 1e-12:
+        return 0.0, 0.0
+    projection = dx * target_vx + dy * target_vy
+    sign = _sign(position_coefficient + projection / denominator)
+    # d cosine / d(dx, dy); the robot moves (dx, dy) the other way.
+    along = projection / (distance * distance * denominator)
+    return (
+        -sign * (target_vx / denominator - along * dx),
+        -sign * (target_vy / denominator - along * dy),
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def aligned_information_gradient(
+    dx: float, dy: float, coefficients: NDArray[np.float64]
+) -> InformationGradient:  # pragma: no cover - compiled
+    """``d(xx, xy, yy) / d(x, y)`` of one observer's information
+    (:func:`envs.sensing.aligned_entries` with ``inverse``) at ``(dx, dy)`` from the target."""
+    distance_sq = max(dx * dx + dy * dy, 1e-18)
+    distance = math.sqrt(distance_sq)
+    radial = coefficients[0] + coefficients[1] * distance
+    lateral = coefficients[2] + coefficients[3] * distance
+    along = 1.0 / (radial * radial)
+    across = 1.0 / (lateral * lateral)
+    # d along / d distance, d across / d distance.
+    d_along = -2.0 * coefficients[1] * along / radial
+    d_across = -2.0 * coefficients[3] * across / lateral
+    spread = along - across
+    cc = dx * dx / distance_sq
+    cs = dx * dy / distance_sq
+    fourth = distance_sq * distance_sq
+    # Along d(dx): the distance grows by dx / r; then along d(dy).
+    out = np.empty(6)
+    for axis in range(2):
+        ratio = (dx if axis == 0 else dy) / distance
+        d_a, d_c = d_along * ratio, d_across * ratio
+        d_spread = d_a - d_c
+        if axis == 0:
+            d_cc = 2.0 * dx * dy * dy / fourth
+            d_cs = dy * (dy * dy - dx * dx) / fourth
+        else:
+            d_cc = -2.0 * dx * dx * dy / fourth
+            d_cs = dx * (dx * dx - dy * dy) / fourth
+        # The robot moving by +1 along an axis moves (dx, dy) by -1 along it.
+        out[3 * axis] = -(d_c + d_cc * spread + cc * d_spread)
+        out[3 * axis + 1] = -(d_cs * spread + cs * d_spread)
+        out[3 * axis + 2] = -(d_a - d_cc * spread - cc * d_spread)
+    return out[0], out[1], out[2], out[3], out[4], out[5]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def covariance_and_imbalance_gradient(
+    information: Information,
+    gradient: InformationGradient,
+    single_robot_determinant: float,
+) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """``d C / d(x, y)`` and ``d I / d(x, y)`` (:func:`~envs.cost.terms.covariance_value`,
+    :func:`~envs.cost.terms.imbalance_value`) of the merged ``information`` whose derivative
+    is ``gradient`` (only this robot's share moves)."""
+    xx, xy, yy = information
+    determinant = xx * yy - xy * xy
+    covariance = 1.0 / (determinant * single_robot_determinant)
+    trace = xx + yy
+    imbalance_numerator = (xx - yy) * (xx - yy) + 4.0 * xy * xy
+    out = np.empty(4)
+    for axis in range(2):
+        d_xx, d_xy, d_yy = gradient[3 * axis], gradient[3 * axis + 1], gradient[3 * axis + 2]
+        d_determinant = d_xx * yy + xx * d_yy - 2.0 * xy * d_xy
+        out[axis] = -covariance * d_determinant / determinant
+        d_numerator = 2.0 * (xx - yy) * (d_xx - d_yy) + 8.0 * xy * d_xy
+        d_trace = d_xx + d_yy
+        out[2 + axis] = (
+            d_numerator / (trace * trace)
+            - 2.0 * imbalance_numerator * d_trace / (trace * trace * trace)
+        )
+    return out[0], out[1], out[2], out[3]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def avoidance_slope(
+    clearance: float, influence_m: float, form: int, min_clearance_m: float
+) -> float:  # pragma: no cover - compiled
+    """``d / d clearance`` of :func:`~envs.cost.terms.avoidance_value`."""
+    if form == 0:
+        return -1.0 / influence_m if 1.0 - clearance / influence_m > 0.0 else 0.0
+    if clearance <= min_clearance_m:
+        return 0.0
+    if form == 1:
+        return -2.0 / (clearance * clearance * clearance)
+    if clearance <= influence_m:
+        return -(1.0 / clearance - 1.0 / influence_m) / (clearance * clearance)
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def capsule_clearance_direction(
+    x: float, y: float, capsule: NDArray[np.float64]
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``d clearance / d(x, y)`` of :func:`envs.geometry.point_capsule_clearance`: the unit
+    vector from the capsule's nearest point to ``(x, y)``."""
+    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
+    abx, aby = bx - ax, by - ay
+    apx, apy = x - ax, y - ay
+    length_sq = abx * abx + aby * aby
+    t = 0.0
+    if length_sq > 0.0:
+        t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
+    dx, dy = apx - t * abx, apy - t * aby
+    inverse = 1.0 / max(math.sqrt(dx * dx + dy * dy), 1e-12)
+    return dx * inverse, dy * inverse
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def effort_gradient(
+    controls: NDArray[np.float64], previous_control: NDArray[np.float64], out: NDArray[np.float64]
+) -> None:  # pragma: no cover - compiled
+    """``d CE / d controls`` of :func:`~envs.cost.terms.effort_value`, added to ``out``
+    ``(Nc * 3,)`` (the flat plan)."""
+    for i in range(controls.shape[0]):
+        for k in range(3):
+            before = previous_control[k] if i == 0 else controls[i - 1, k]
+            sign = _sign(controls[i, k] - before)
+            out[3 * i + k] += sign
+            if i > 0:
+                out[3 * (i - 1) + k] -= sign
