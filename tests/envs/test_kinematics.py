@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate
+from envs.kinematics import OmniModel, RolloutConstants, RolloutPlan, integrate, integrate_tangents
 from tests import oracles
 
 MODEL = OmniModel()
@@ -106,3 +106,33 @@ def test_action_rows_zero_the_rows_not_kept():
 def test_a_bad_model_is_refused_by_name(field, value):
     with pytest.raises(ValueError, match=f"OmniModel.{field}"):
         OmniModel(**{field: value})
+
+
+def test_integrate_tangents_are_the_rollouts_derivatives():
+    """Forward mode against central differences of :func:`integrate`, with commands inside the
+    box, beyond the wheel limit (the scale is active) and clipped by the box (no derivative)."""
+    rng = np.random.default_rng(3)
+    plan = RolloutPlan.build(MODEL, 7, 2, 0.04, 4)
+    constants = RolloutConstants.build(plan, MODEL)
+    h = 1e-7
+    saturated = 0
+    for trial in range(30):
+        pose = rng.uniform(-3, 3, 3)
+        body = rng.uniform(-1, 1, 3)
+        spread = (0.5, 1.4, 2.5)[trial % 3]
+        controls = rng.uniform(-spread, spread, (2, 3)) * np.array([1.0, 1.0, 2.0])
+        saturated += int(np.abs(MODEL.wheel_speeds(MODEL.saturate(controls))).max() > 1.79)
+        poses, tangents = np.empty((7, 3)), np.empty((7, 3, 6))
+        integrate_tangents(pose, body, controls, constants, poses, tangents)
+        reference, velocities = np.empty((7, 3)), np.empty((7, 3))
+        integrate(pose, body, controls, constants, reference, velocities)
+        np.testing.assert_array_equal(poses, reference)
+        for j in range(6):
+            up, down = controls.copy(), controls.copy()
+            up.flat[j] += h
+            down.flat[j] -= h
+            plus, minus = np.empty((7, 3)), np.empty((7, 3))
+            integrate(pose, body, up, constants, plus, velocities)
+            integrate(pose, body, down, constants, minus, velocities)
+            np.testing.assert_allclose(tangents[:, :, j], (plus - minus) / (2 * h), atol=1e-6)
+    assert saturated >= 5, "the wheel scale must be exercised"

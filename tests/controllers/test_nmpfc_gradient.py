@@ -1,0 +1,71 @@
+"""controllers/nmpfc/gradient.py: the analytic gradient of the objective, and the solve on it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controllers import NMPFC, NMPFCConfig
+from envs.config import EnvConfig
+from envs.layout import ObservationLayout
+from envs.plant import Plant
+from envs.scenarios import get_scenario
+
+PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+H = 1e-7
+
+
+def _scene_and_controls(controller: NMPFC, observations, seed: int):
+    scene = controller.predictor.decode(observations)
+    pruned, weights = controller._weighted_scene(scene, None)
+    rng = np.random.default_rng(seed)
+    nc = controller.config.control_horizon
+    controls = rng.uniform(0.9 * controller._lower, 0.9 * controller._upper, (scene.size, 6, nc * 3))
+    return pruned, weights, controls.reshape(scene.size, 6, nc, 3)
+
+
+@pytest.mark.parametrize("distance_path", ["geodesic", "detour", "straight"])
+def test_the_analytic_gradient_is_the_objectives_derivative(
+    layout: ObservationLayout, random_observations, distance_path
+):
+    controller = NMPFC(NMPFCConfig(distance_path=distance_path), PLANT, layout)
+    scene, weights, controls = _scene_and_controls(controller, random_observations(16, 3), 4)
+    rollout = controller.predictor.rollout
+    values, gradients = controller.objective.gradient(scene, weights, rollout, controls)
+    poses = controller.predictor.robot_poses(scene, controls)
+    expected = controller.objective.evaluate(scene, weights, poses, controls)
+    np.testing.assert_allclose(values, expected, rtol=1e-12)
+    flat = controls.reshape(*controls.shape[:2], -1)
+    numeric = np.empty_like(gradients)
+    for j in range(flat.shape[2]):
+        up, down = flat.copy(), flat.copy()
+        up[..., j] += H
+        down[..., j] -= H
+        plus, _ = controller.objective.gradient(scene, weights, rollout, up.reshape(controls.shape))
+        minus, _ = controller.objective.gradient(scene, weights, rollout, down.reshape(controls.shape))
+        numeric[..., j] = (plus - minus) / (2 * H)
+    error = np.abs(gradients - numeric) / (1.0 + np.abs(numeric))
+    # A few candidates may straddle a kink (a field cell's edge, a clip) within the spacing.
+    assert np.mean(error < 1e-4) >= 0.99, np.sort(error.ravel())[-5:]
+    assert np.median(error) < 1e-6
+
+
+def test_a_solve_on_the_analytic_gradient_is_as_good_as_on_differences(
+    layout: ObservationLayout, random_observations
+):
+    observations = random_observations(40, 9)
+    costs = {}
+    for gradient in ("differences", "analytic"):
+        controller = NMPFC(dataclasses.replace(NMPFCConfig(), gradient=gradient), PLANT, layout)
+        scene = controller.predictor.decode(observations)
+        _, value, _ = controller._minimise(scene, None)
+        costs[gradient] = value
+    assert np.all(np.isfinite(costs["analytic"]))
+    assert np.mean(costs["analytic"] / costs["differences"]) <= 1.005
+
+
+def test_an_unknown_gradient_is_refused_by_name():
+    with pytest.raises(ValueError, match="NMPFCConfig.gradient"):
+        NMPFCConfig(gradient="adjoint")  # type: ignore[arg-type]
