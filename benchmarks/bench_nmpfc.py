@@ -180,8 +180,11 @@ class ClosedLoopState:
     """Whether the controller took the target as still."""
 
 
-def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> list[ClosedLoopState]:
-    """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario."""
+def closed_loop_states(
+    every: int, seed: int, time_limit_s: float = 30.0, gradient: str = "differences"
+) -> list[ClosedLoopState]:
+    """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario,
+    the expert taking its ``gradient``."""
     out: list[ClosedLoopState] = []
     for name, n_robots in CLOSED_LOOP_SCENARIOS:
         options: dict[str, Any] = {
@@ -191,7 +194,7 @@ def closed_loop_states(every: int, seed: int, time_limit_s: float = 30.0) -> lis
         if n_robots is not None:
             options["n_robots"] = n_robots
         env = target_tracking_v1.parallel_env(scenario=get_scenario(name, **options))
-        controllers = {a: NMPFC.from_env(env) for a in env.possible_agents}
+        controllers = {a: NMPFC.from_env(env, gradient=gradient) for a in env.possible_agents}
         recorded: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, bool]] = []
         for controller in controllers.values():
             solve_batch = controller.solve_batch
@@ -263,11 +266,23 @@ def _still_as_seen(controller: NMPFC, state: ClosedLoopState) -> NDArray[np.floa
     return observation
 
 
-def run(states: int, quality_states: int, batch: int, seed: int, every: int = 25) -> Figures:
-    """Measure every figure on fresh synthetic states."""
+def run(
+    states: int,
+    quality_states: int,
+    batch: int,
+    seed: int,
+    every: int = 25,
+    gradient: str = "differences",
+) -> Figures:
+    """Measure every figure on fresh synthetic states, the NMPFC taking its ``gradient``
+    (:attr:`NMPFCConfig.gradient`)."""
     layout = ObservationLayout(max_team_size=8, max_obstacles=8)
     # Synthetic states of the default world, stated: the NMPFC assumes no world of its own.
-    controller = NMPFC(NMPFCConfig(), Plant.of(EnvConfig(), get_scenario("paper_wall")), layout)
+    controller = NMPFC(
+        NMPFCConfig(gradient=gradient),  # type: ignore[arg-type]
+        Plant.of(EnvConfig(), get_scenario("paper_wall")),
+        layout,
+    )
     observations = synthetic_observations(layout, states, seed)
     for observation in observations[:10]:
         controller.solve(observation)
@@ -293,8 +308,10 @@ def run(states: int, quality_states: int, batch: int, seed: int, every: int = 25
         reference_times.append((time.perf_counter() - start) * 1e3)
         ratios.append(ours / reference)
 
-    loop_states = closed_loop_states(every, seed)
-    env_controller = NMPFC.from_env(target_tracking_v1.parallel_env(scenario="paper_wall"))
+    loop_states = closed_loop_states(every, seed, gradient=gradient)
+    env_controller = NMPFC.from_env(
+        target_tracking_v1.parallel_env(scenario="paper_wall"), gradient=gradient
+    )
     references = closed_loop_references(env_controller, loop_states, seed)
     loop_times, loop_ratios = closed_loop_quality(env_controller, loop_states, references)
     return Figures(
@@ -362,7 +379,10 @@ def main(args: argparse.Namespace) -> Figures:
             f"a field is built on {built.mean():.0%} of them: median "
             f"{np.median(times[built]):.3f} ms, p95 {np.percentile(times[built], 95):.3f} ms"
         )
-    figures = run(args.states, args.quality_states, args.batch, args.seed, args.every)
+    figures = run(
+        args.states, args.quality_states, args.batch, args.seed, args.every, args.gradient
+    )
+    print(f"gradient: {args.gradient}")
     print(
         f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
         f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)"
@@ -404,4 +424,10 @@ if __name__ == "__main__":
         help="reset seed of the planner's closed-loop episodes (one per scenario)",
     )
     parser.add_argument("--every", type=int, default=25, help="closed-loop state every N steps")
+    parser.add_argument(
+        "--gradient",
+        choices=("differences", "analytic"),
+        default=NMPFCConfig().gradient,
+        help="the NMPFC's gradient (NMPFCConfig.gradient)",
+    )
     main(parser.parse_args())

@@ -299,41 +299,37 @@ def _saturated_jacobian(
     derivative from inside, the side a solver on the same box moves to) and stops it beyond;
     the wheel scale ``M / peak`` adds the derivative of the peak wheel's speed where it acts.
     """
-    lower, upper, wheel_jacobian = limits.lower, limits.upper, limits.wheel_jacobian
-    max_wheel_speed_mps = limits.max_wheel_speed_mps
-    clipped = np.empty(3)
-    passes = np.empty(3)
-    for j in range(3):
-        clipped[j] = _clip(command[j], lower[j], upper[j])
-        passes[j] = 1.0 if lower[j] <= command[j] <= upper[j] else 0.0
+    lower, upper, jacobian = limits.lower, limits.upper, limits.wheel_jacobian
+    v = _clip(command[0], lower[0], upper[0])
+    vn = _clip(command[1], lower[1], upper[1])
+    w = _clip(command[2], lower[2], upper[2])
+    passes = (
+        1.0 if lower[0] <= command[0] <= upper[0] else 0.0,
+        1.0 if lower[1] <= command[1] <= upper[1] else 0.0,
+        1.0 if lower[2] <= command[2] <= upper[2] else 0.0,
+    )
     peak = -1.0
     wheel = 0
     for i in range(3):
-        speed = abs(
-            wheel_jacobian[i, 0] * clipped[0]
-            + wheel_jacobian[i, 1] * clipped[1]
-            + wheel_jacobian[i, 2] * clipped[2]
-        )
+        speed = abs(jacobian[i, 0] * v + jacobian[i, 1] * vn + jacobian[i, 2] * w)
         if speed > peak:
             peak, wheel = speed, i
+    if peak <= limits.max_wheel_speed_mps:
+        for j in range(3):
+            for m in range(3):
+                out[j, m] = passes[m] if j == m else 0.0
+        return v, vn, w
+    peak = max(peak, 1e-12)
+    scale = limits.max_wheel_speed_mps / peak
+    signed = jacobian[wheel, 0] * v + jacobian[wheel, 1] * vn + jacobian[wheel, 2] * w
+    # d scale / dq_m = -scale / peak * sign * J[wheel, m]; d(q_j scale)/dq_m by the product rule.
+    factor = -scale / peak * (1.0 if signed > 0 else -1.0)
+    clipped = (v, vn, w)
     for j in range(3):
         for m in range(3):
-            out[j, m] = passes[m] if j == m else 0.0
-    if peak <= max_wheel_speed_mps:
-        return clipped[0], clipped[1], clipped[2]
-    scale = max_wheel_speed_mps / max(peak, 1e-12)
-    signed = (
-        wheel_jacobian[wheel, 0] * clipped[0]
-        + wheel_jacobian[wheel, 1] * clipped[1]
-        + wheel_jacobian[wheel, 2] * clipped[2]
-    )
-    sign = 1.0 if signed > 0 else -1.0
-    for j in range(3):
-        for m in range(3):
-            # d(q_j * scale)/dq_m, with d scale/dq_m = -scale / peak * sign * J[wheel, m].
-            dscale = -scale / max(peak, 1e-12) * sign * wheel_jacobian[wheel, m]
-            out[j, m] = ((scale if j == m else 0.0) + clipped[j] * dscale) * passes[m]
-    return clipped[0] * scale, clipped[1] * scale, clipped[2] * scale
+            own = scale if j == m else 0.0
+            out[j, m] = (own + clipped[j] * factor * jacobian[wheel, m]) * passes[m]
+    return v * scale, vn * scale, w * scale
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -344,9 +340,11 @@ def integrate_tangents(
     constants: RolloutConstants,
     poses: NDArray[np.float64],
     tangents: NDArray[np.float64],
+    work: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     """:func:`integrate`'s poses ``(n_steps, 3)`` and their derivatives ``(n_steps, 3, 3 Nc)``
-    with respect to the flat plan ``controls.ravel()`` (forward mode, the same recursion).
+    with respect to the flat plan ``controls.ravel()`` (forward mode, the same recursion);
+    ``work`` ``(10, 3 Nc)`` is scratch space.
 
     The derivative of the wheel saturation is taken where it is differentiable: a clipped
     component passes none, and at a tie of two peak wheels the first one counts.
@@ -359,15 +357,19 @@ def integrate_tangents(
     x, y, theta = pose[0], pose[1], pose[2]
     v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
     set_at = theta
-    # Tangents of x, y, theta, v, vn, w and of the heading the velocity was set at.
-    dx = np.zeros(n)
-    dy = np.zeros(n)
-    dtheta = np.zeros(n)
-    dv = np.zeros(n)
-    dvn = np.zeros(n)
-    dw = np.zeros(n)
-    dset = np.zeros(n)
-    jacobian = np.zeros((3, 3))
+    # Tangents of x, y, theta, v, vn, w and of the heading the velocity was set at; then the
+    # saturation's Jacobian.
+    work[:7] = 0.0
+    dx, dy, dtheta, dv, dvn, dw, dset = (
+        work[0],
+        work[1],
+        work[2],
+        work[3],
+        work[4],
+        work[5],
+        work[6],
+    )
+    jacobian = work[7:10, :3]
     u, un, uw = 0.0, 0.0, 0.0
     block = 0
     for k in range(step_control.shape[0]):

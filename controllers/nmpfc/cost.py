@@ -545,11 +545,14 @@ def _gradient_kernel(
     pose = np.zeros(3)
     poses = np.empty((n_steps, 3))
     tangents = np.empty((n_steps, 3, gradients_out.shape[2]))
+    work = np.empty((10, max(gradients_out.shape[2], 3)))
     for b in range(controls.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
         for c in range(controls.shape[1]):
-            integrate_tangents(pose, body_velocity[b], controls[b, c], constants, poses, tangents)
+            integrate_tangents(
+                pose, body_velocity[b], controls[b, c], constants, poses, tangents, work
+            )
             values_out[b, c] = _candidate_cost(
                 cost,
                 robot_radius_m,
@@ -630,6 +633,7 @@ def _solve_kernel(
     values = np.empty((n_starts, 2 * n + 1))
     screened = np.empty((moves.shape[0], 1))
     tangents = np.empty((n_steps, 3, n))
+    work = np.empty((10, max(n, 3)))
     gradient = np.zeros((n_starts, n))
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
@@ -669,7 +673,7 @@ def _solve_kernel(
                 if analytic:
                     controls = x[s].reshape((nc, 3))
                     integrate_tangents(
-                        pose, body_velocity[b], controls, constants, poses, tangents
+                        pose, body_velocity[b], controls, constants, poses, tangents, work
                     )
                     values[s, 0] = _candidate_cost(
                         cost,

@@ -239,8 +239,7 @@ def candidate_gradient(
             scene,
         )
         for j in range(n):
-            out[j] += g_x * tangents[i, 0, j] + g_y * tangents[i, 1, j] + g_theta * tangents[i, 2, j]
-    effort = np.zeros(n)
-    effort_gradient(controls, previous_command, effort)
-    for j in range(n):
-        out[j] += weights[6] * effort[j]
+            out[j] += (
+                g_x * tangents[i, 0, j] + g_y * tangents[i, 1, j] + g_theta * tangents[i, 2, j]
+            )
+    effort_gradient(controls, previous_command, weights[6], out)

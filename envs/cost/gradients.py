@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-
-import numpy as np
 
 from envs.cost.terms import Information
 from envs.geometry import wrapped_angle
@@ -94,30 +93,31 @@ def aligned_information_gradient(
     lateral = coefficients[2] + coefficients[3] * distance
     along = 1.0 / (radial * radial)
     across = 1.0 / (lateral * lateral)
-    # d along / d distance, d across / d distance.
-    d_along = -2.0 * coefficients[1] * along / radial
-    d_across = -2.0 * coefficients[3] * across / lateral
+    # d along / d distance and d across / d distance, over the distance (d distance / d dx is
+    # dx / distance).
+    d_along = -2.0 * coefficients[1] * along / (radial * distance)
+    d_across = -2.0 * coefficients[3] * across / (lateral * distance)
     spread = along - across
     cc = dx * dx / distance_sq
     cs = dx * dy / distance_sq
     fourth = distance_sq * distance_sq
-    # Along d(dx): the distance grows by dx / r; then along d(dy).
-    out = np.empty(6)
-    for axis in range(2):
-        ratio = (dx if axis == 0 else dy) / distance
-        d_a, d_c = d_along * ratio, d_across * ratio
-        d_spread = d_a - d_c
-        if axis == 0:
-            d_cc = 2.0 * dx * dy * dy / fourth
-            d_cs = dy * (dy * dy - dx * dx) / fourth
-        else:
-            d_cc = -2.0 * dx * dx * dy / fourth
-            d_cs = dx * (dx * dx - dy * dy) / fourth
-        # The robot moving by +1 along an axis moves (dx, dy) by -1 along it.
-        out[3 * axis] = -(d_c + d_cc * spread + cc * d_spread)
-        out[3 * axis + 1] = -(d_cs * spread + cs * d_spread)
-        out[3 * axis + 2] = -(d_a - d_cc * spread - cc * d_spread)
-    return out[0], out[1], out[2], out[3], out[4], out[5]
+    # Along d(dx) ...
+    a_x, c_x = d_along * dx, d_across * dx
+    cc_x = 2.0 * dx * dy * dy / fourth
+    cs_x = dy * (dy * dy - dx * dx) / fourth
+    # ... and along d(dy).
+    a_y, c_y = d_along * dy, d_across * dy
+    cc_y = -2.0 * dx * dx * dy / fourth
+    cs_y = dx * (dx * dx - dy * dy) / fourth
+    # The robot moving by +1 along an axis moves (dx, dy) by -1 along it.
+    return (
+        -(c_x + cc_x * spread + cc * (a_x - c_x)),
+        -(cs_x * spread + cs * (a_x - c_x)),
+        -(a_x - cc_x * spread - cc * (a_x - c_x)),
+        -(c_y + cc_y * spread + cc * (a_y - c_y)),
+        -(cs_y * spread + cs * (a_y - c_y)),
+        -(a_y - cc_y * spread - cc * (a_y - c_y)),
+    )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -130,22 +130,22 @@ def covariance_and_imbalance_gradient(
     :func:`~envs.cost.terms.imbalance_value`) of the merged ``information`` whose derivative
     is ``gradient`` (only this robot's share moves)."""
     xx, xy, yy = information
+    xx_x, xy_x, yy_x, xx_y, xy_y, yy_y = gradient
     determinant = xx * yy - xy * xy
-    covariance = 1.0 / (determinant * single_robot_determinant)
+    # d C = -C d det / det.
+    scale = -1.0 / (determinant * single_robot_determinant * determinant)
     trace = xx + yy
-    imbalance_numerator = (xx - yy) * (xx - yy) + 4.0 * xy * xy
-    out = np.empty(4)
-    for axis in range(2):
-        d_xx, d_xy, d_yy = gradient[3 * axis], gradient[3 * axis + 1], gradient[3 * axis + 2]
-        d_determinant = d_xx * yy + xx * d_yy - 2.0 * xy * d_xy
-        out[axis] = -covariance * d_determinant / determinant
-        d_numerator = 2.0 * (xx - yy) * (d_xx - d_yy) + 8.0 * xy * d_xy
-        d_trace = d_xx + d_yy
-        out[2 + axis] = (
-            d_numerator / (trace * trace)
-            - 2.0 * imbalance_numerator * d_trace / (trace * trace * trace)
-        )
-    return out[0], out[1], out[2], out[3]
+    difference = xx - yy
+    numerator = difference * difference + 4.0 * xy * xy
+    trace_sq = trace * trace
+    return (
+        scale * (xx_x * yy + xx * yy_x - 2.0 * xy * xy_x),
+        scale * (xx_y * yy + xx * yy_y - 2.0 * xy * xy_y),
+        (2.0 * difference * (xx_x - yy_x) + 8.0 * xy * xy_x) / trace_sq
+        - 2.0 * numerator * (xx_x + yy_x) / (trace_sq * trace),
+        (2.0 * difference * (xx_y - yy_y) + 8.0 * xy * xy_y) / trace_sq
+        - 2.0 * numerator * (xx_y + yy_y) / (trace_sq * trace),
+    )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -184,14 +184,17 @@ def capsule_clearance_direction(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def effort_gradient(
-    controls: NDArray[np.float64], previous_control: NDArray[np.float64], out: NDArray[np.float64]
+    controls: NDArray[np.float64],
+    previous_control: NDArray[np.float64],
+    weight: float,
+    out: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """``d CE / d controls`` of :func:`~envs.cost.terms.effort_value`, added to ``out``
-    ``(Nc * 3,)`` (the flat plan)."""
+    """``weight * d CE / d controls`` of :func:`~envs.cost.terms.effort_value`, added to
+    ``out`` ``(Nc * 3,)`` (the flat plan)."""
     for i in range(controls.shape[0]):
         for k in range(3):
             before = previous_control[k] if i == 0 else controls[i - 1, k]
-            sign = _sign(controls[i, k] - before)
+            sign = weight * _sign(controls[i, k] - before)
             out[3 * i + k] += sign
             if i > 0:
                 out[3 * (i - 1) + k] -= sign

@@ -22,7 +22,9 @@ def _scene_and_controls(controller: NMPFC, observations, seed: int):
     pruned, weights = controller._weighted_scene(scene, None)
     rng = np.random.default_rng(seed)
     nc = controller.config.control_horizon
-    controls = rng.uniform(0.9 * controller._lower, 0.9 * controller._upper, (scene.size, 6, nc * 3))
+    controls = rng.uniform(
+        0.9 * controller._lower, 0.9 * controller._upper, (scene.size, 6, nc * 3)
+    )
     return pruned, weights, controls.reshape(scene.size, 6, nc, 3)
 
 
@@ -44,7 +46,9 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
         up[..., j] += H
         down[..., j] -= H
         plus, _ = controller.objective.gradient(scene, weights, rollout, up.reshape(controls.shape))
-        minus, _ = controller.objective.gradient(scene, weights, rollout, down.reshape(controls.shape))
+        minus, _ = controller.objective.gradient(
+            scene, weights, rollout, down.reshape(controls.shape)
+        )
         numeric[..., j] = (plus - minus) / (2 * H)
     error = np.abs(gradients - numeric) / (1.0 + np.abs(numeric))
     # A few candidates may straddle a kink (a field cell's edge, a clip) within the spacing.

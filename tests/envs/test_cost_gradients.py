@@ -59,8 +59,10 @@ def test_distance_and_path_length(point):
             length = np.hypot(target[0] - x, target[1] - y) + extra
             return abs(1.0 - length)
 
-        _close(length_gradient(target[0] - point[0], target[1] - point[1], extra, 1.0),
-               _numeric(term, *point))
+        _close(
+            length_gradient(target[0] - point[0], target[1] - point[1], extra, 1.0),
+            _numeric(term, *point),
+        )
     _close(
         length_gradient(target[0] - point[0], target[1] - point[1], 0.0, 1.0),
         _numeric(lambda x, y: distance_value(target[0] - x, target[1] - y, 1.0), *point),
@@ -132,7 +134,7 @@ def test_effort():
     for _ in range(20):
         controls, previous = rng.normal(size=(3, 3)), rng.normal(size=3)
         analytic = np.zeros(9)
-        effort_gradient(controls, previous, analytic)
+        effort_gradient(controls, previous, 1.0, analytic)
         numeric = np.empty(9)
         for j in range(9):
             up, down = controls.copy(), controls.copy()

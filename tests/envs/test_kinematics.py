@@ -123,7 +123,7 @@ def test_integrate_tangents_are_the_rollouts_derivatives():
         controls = rng.uniform(-spread, spread, (2, 3)) * np.array([1.0, 1.0, 2.0])
         saturated += int(np.abs(MODEL.wheel_speeds(MODEL.saturate(controls))).max() > 1.79)
         poses, tangents = np.empty((7, 3)), np.empty((7, 3, 6))
-        integrate_tangents(pose, body, controls, constants, poses, tangents)
+        integrate_tangents(pose, body, controls, constants, poses, tangents, np.empty((10, 6)))
         reference, velocities = np.empty((7, 3)), np.empty((7, 3))
         integrate(pose, body, controls, constants, reference, velocities)
         np.testing.assert_array_equal(poses, reference)
