@@ -21,11 +21,11 @@ CAPSULE_WIDTH = 5
 
 # error_model="numpy" here and below, as in envs.cost.terms: inf or NaN instead of raising,
 # so callers' compiled code can inline these functions.
-@njit(cache=True, error_model="numpy")
-def point_capsule_clearance(
-    x: float, y: float, capsule: NDArray[np.float64], point_radius: float
-) -> float:  # pragma: no cover - compiled
-    """Clearance from a disc of ``point_radius`` centred at ``(x, y)`` to one capsule ``(5,)``."""
+@njit(cache=True, error_model="numpy", inline="always")
+def capsule_offset(
+    x: float, y: float, capsule: NDArray[np.float64]
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``(x, y)`` minus the nearest point of the segment of one capsule ``(5,)``."""
     ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
     abx, aby = bx - ax, by - ay
     apx, apy = x - ax, y - ay
@@ -34,7 +34,15 @@ def point_capsule_clearance(
     if length_sq > 0.0:
         # Project onto the segment; a disc (a == b) keeps t = 0.
         t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
-    dx, dy = apx - t * abx, apy - t * aby
+    return apx - t * abx, apy - t * aby
+
+
+@njit(cache=True, error_model="numpy")
+def point_capsule_clearance(
+    x: float, y: float, capsule: NDArray[np.float64], point_radius: float
+) -> float:  # pragma: no cover - compiled
+    """Clearance from a disc of ``point_radius`` centred at ``(x, y)`` to one capsule ``(5,)``."""
+    dx, dy = capsule_offset(x, y, capsule)
     return math.sqrt(dx * dx + dy * dy) - capsule[4] - point_radius
 
 

@@ -458,6 +458,62 @@ def _candidate_cost(
     return total + weights[6] * effort_value(controls, previous_command)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _value_and_gradient(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
+    b: int,
+    first: int,
+    pose: NDArray[np.float64],
+    body_velocity: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    constants: RolloutConstants,
+    weights: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    information: NDArray[np.float64],
+    scene: SceneArrays,
+    buffers: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[Any]],
+    gradient: NDArray[np.float64],
+) -> float:  # pragma: no cover - compiled
+    """Total cost of robot ``b``'s candidate ``controls`` ``(Nc, 3)`` from ``pose`` through the
+    rollout, and its analytic gradient into ``gradient`` ``(Nc * 3,)``; ``buffers`` are the
+    poses ``(Np, 3)``, their tangents ``(Np, 3, Nc * 3)``, the rollout's scratch and the
+    clearances ``(K,)``."""
+    poses, tangents, work, clearance = buffers
+    integrate_tangents(pose, body_velocity, controls, constants, poses, tangents, work)
+    value = _candidate_cost(
+        cost,
+        robot_radius_m,
+        field_resolution_m,
+        b,
+        first,
+        poses,
+        controls,
+        weights,
+        previous_command,
+        information,
+        scene,
+        clearance,
+    )
+    candidate_gradient(
+        cost,
+        robot_radius_m,
+        field_resolution_m,
+        b,
+        first,
+        poses,
+        tangents,
+        controls,
+        weights,
+        previous_command,
+        information,
+        scene,
+        gradient,
+    )
+    return value
+
+
 # The kernels take the SceneArrays fields as separate arguments and rebuild the tuple inside:
 # numba types a NamedTuple argument field by field in Python on every call, arrays in C.
 
@@ -544,42 +600,27 @@ def _gradient_kernel(
     clearance = np.empty(scene.capsule_mask.shape[1])
     pose = np.zeros(3)
     poses = np.empty((n_steps, 3))
-    tangents = np.empty((n_steps, 3, gradients_out.shape[2]))
-    work = np.empty((10, max(gradients_out.shape[2], 3)))
+    n = gradients_out.shape[2]
+    buffers = (poses, np.empty((n_steps, 3, n)), np.empty((10, max(n, 3))), clearance)
     for b in range(controls.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
         for c in range(controls.shape[1]):
-            integrate_tangents(
-                pose, body_velocity[b], controls[b, c], constants, poses, tangents, work
-            )
-            values_out[b, c] = _candidate_cost(
+            values_out[b, c] = _value_and_gradient(
                 cost,
                 robot_radius_m,
                 field_resolution_m,
                 b,
                 first,
-                poses,
+                pose,
+                body_velocity[b],
                 controls[b, c],
+                constants,
                 weights[b],
                 previous_command[b],
                 information,
                 scene,
-                clearance,
-            )
-            candidate_gradient(
-                cost,
-                robot_radius_m,
-                field_resolution_m,
-                b,
-                first,
-                poses,
-                tangents,
-                controls[b, c],
-                weights[b],
-                previous_command[b],
-                information,
-                scene,
+                buffers,
                 gradients_out[b, c],
             )
 
@@ -632,8 +673,7 @@ def _solve_kernel(
     points = np.empty((n_starts, 2 * n + 1, n))
     values = np.empty((n_starts, 2 * n + 1))
     screened = np.empty((moves.shape[0], 1))
-    tangents = np.empty((n_steps, 3, n))
-    work = np.empty((10, max(n, 3)))
+    buffers = (poses, np.empty((n_steps, 3, n)), np.empty((10, max(n, 3))), clearance)
     gradient = np.zeros((n_starts, n))
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
@@ -671,37 +711,21 @@ def _solve_kernel(
         for iteration in range(iterations):
             for s in range(count):
                 if analytic:
-                    controls = x[s].reshape((nc, 3))
-                    integrate_tangents(
-                        pose, body_velocity[b], controls, constants, poses, tangents, work
-                    )
-                    values[s, 0] = _candidate_cost(
+                    values[s, 0] = _value_and_gradient(
                         cost,
                         robot_radius_m,
                         field_resolution_m,
                         b,
                         first,
-                        poses,
-                        controls,
+                        pose,
+                        body_velocity[b],
+                        x[s].reshape((nc, 3)),
+                        constants,
                         weights[b],
                         previous_command[b],
                         information,
                         scene,
-                        clearance,
-                    )
-                    candidate_gradient(
-                        cost,
-                        robot_radius_m,
-                        field_resolution_m,
-                        b,
-                        first,
-                        poses,
-                        tangents,
-                        controls,
-                        weights[b],
-                        previous_command[b],
-                        information,
-                        scene,
+                        buffers,
                         gradient[s],
                     )
                     continue

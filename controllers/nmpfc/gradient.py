@@ -28,7 +28,6 @@ from controllers.planning import STATUS_OK as PLAN_OK
 from envs.cost.gradients import (
     aligned_information_gradient,
     avoidance_slope,
-    capsule_clearance_direction,
     covariance_and_imbalance_gradient,
     effort_gradient,
     length_gradient,
@@ -36,7 +35,7 @@ from envs.cost.gradients import (
     position_gradient,
 )
 from envs.cost.terms import mate_clearance_value, merged_entries
-from envs.geometry import point_capsule_clearance
+from envs.geometry import capsule_offset
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -173,12 +172,15 @@ def stage_gradient(
     capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
     for k in range(capsule_mask.shape[0]):
         if capsule_mask[k]:
-            clearance = point_capsule_clearance(x, y, capsules[k], robot_radius_m)
+            # point_capsule_clearance and its direction from one projection.
+            away_x, away_y = capsule_offset(x, y, capsules[k])
+            length = math.sqrt(away_x * away_x + away_y * away_y)
+            clearance = length - capsules[k, 4] - robot_radius_m
             slope = avoidance_slope(clearance, cost.obstacle_distance_m, form, floor)
             if slope != 0.0:
-                u_x, u_y = capsule_clearance_direction(x, y, capsules[k])
-                ob_x += slope * u_x
-                ob_y += slope * u_y
+                scale = slope / max(length, 1e-12)
+                ob_x += scale * away_x
+                ob_y += scale * away_y
     balance = weights[0] * cost.information_balance
     g_x = (
         weights[0] * c_x

@@ -22,7 +22,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from envs.cost.terms import Information
-from envs.geometry import wrapped_angle
+from envs.geometry import capsule_offset, wrapped_angle
 
 InformationGradient = tuple[float, float, float, float, float, float]
 """``d(xx, xy, yy)/dx`` then ``d(xx, xy, yy)/dy`` of an :data:`Information` (m^-3)."""
@@ -170,14 +170,7 @@ def capsule_clearance_direction(
 ) -> tuple[float, float]:  # pragma: no cover - compiled
     """``d clearance / d(x, y)`` of :func:`envs.geometry.point_capsule_clearance`: the unit
     vector from the capsule's nearest point to ``(x, y)``."""
-    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
-    abx, aby = bx - ax, by - ay
-    apx, apy = x - ax, y - ay
-    length_sq = abx * abx + aby * aby
-    t = 0.0
-    if length_sq > 0.0:
-        t = min(1.0, max(0.0, (apx * abx + apy * aby) / length_sq))
-    dx, dy = apx - t * abx, apy - t * aby
+    dx, dy = capsule_offset(x, y, capsule)
     inverse = 1.0 / max(math.sqrt(dx * dx + dy * dy), 1e-12)
     return dx * inverse, dy * inverse
 

@@ -5,16 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.cost.gradients import (
-    aligned_information_gradient,
-    avoidance_slope,
-    capsule_clearance_direction,
-    covariance_and_imbalance_gradient,
-    effort_gradient,
-    length_gradient,
-    orientation_gradient,
-    position_gradient,
-)
+from envs.cost import gradients
 from envs.cost.terms import (
     avoidance_value,
     covariance_value,
@@ -60,11 +51,11 @@ def test_distance_and_path_length(point):
             return abs(1.0 - length)
 
         _close(
-            length_gradient(target[0] - point[0], target[1] - point[1], extra, 1.0),
+            gradients.length_gradient(target[0] - point[0], target[1] - point[1], extra, 1.0),
             _numeric(term, *point),
         )
     _close(
-        length_gradient(target[0] - point[0], target[1] - point[1], 0.0, 1.0),
+        gradients.length_gradient(target[0] - point[0], target[1] - point[1], 0.0, 1.0),
         _numeric(lambda x, y: distance_value(target[0] - x, target[1] - y, 1.0), *point),
     )
 
@@ -73,7 +64,7 @@ def test_distance_and_path_length(point):
 def test_orientation(point):
     theta = float(RNG.uniform(-np.pi, np.pi))
     dx, dy = 1.0 - point[0], 0.5 - point[1]
-    g_x, g_y, g_theta = orientation_gradient(theta, dx, dy)
+    g_x, g_y, g_theta = gradients.orientation_gradient(theta, dx, dy)
     _close((g_x, g_y), _numeric(lambda x, y: orientation_value(theta, 1.0 - x, 0.5 - y), *point))
     numeric_theta = (
         orientation_value(theta + H, dx, dy) - orientation_value(theta - H, dx, dy)
@@ -85,12 +76,12 @@ def test_orientation(point):
 def test_position(coefficient):
     velocity = (0.4, -0.3)
     for point in POINTS[:20]:
-        analytic = position_gradient(-point[0], -point[1], *velocity, coefficient, 0.15)
+        analytic = gradients.position_gradient(-point[0], -point[1], *velocity, coefficient, 0.15)
         _close(
             analytic,
             _numeric(lambda x, y: position_value(-x, -y, *velocity, coefficient, 0.15), *point),
         )
-    assert position_gradient(1.0, 0.0, 0.1, 0.0, coefficient, 0.15) == (0.0, 0.0)
+    assert gradients.position_gradient(1.0, 0.0, 0.1, 0.0, coefficient, 0.15) == (0.0, 0.0)
 
 
 @pytest.mark.parametrize("point", POINTS[:20])
@@ -100,8 +91,10 @@ def test_covariance_and_imbalance_of_the_merged_information(point):
     def information(x, y):
         return merged_entries(-x, -y, mates, COEFFICIENTS)
 
-    c_x, c_y, i_x, i_y = covariance_and_imbalance_gradient(
-        information(*point), aligned_information_gradient(-point[0], -point[1], COEFFICIENTS), 2.0
+    c_x, c_y, i_x, i_y = gradients.covariance_and_imbalance_gradient(
+        information(*point),
+        gradients.aligned_information_gradient(-point[0], -point[1], COEFFICIENTS),
+        2.0,
     )
     _close((c_x, c_y), _numeric(lambda x, y: covariance_value(information(x, y), 2.0), *point))
     _close((i_x, i_y), _numeric(lambda x, y: imbalance_value(information(x, y)), *point))
@@ -114,17 +107,17 @@ def test_avoidance_slopes(form):
             avoidance_value(clearance + H, 0.5, form, 0.02)
             - avoidance_value(clearance - H, 0.5, form, 0.02)
         ) / (2 * H)
-        _close(avoidance_slope(clearance, 0.5, form, 0.02), numeric)
+        _close(gradients.avoidance_slope(clearance, 0.5, form, 0.02), numeric)
     # Below the floor the floored forms are flat.
-    assert avoidance_slope(0.01, 0.5, 1, 0.02) == 0.0
-    assert avoidance_slope(0.01, 0.5, 2, 0.02) == 0.0
+    assert gradients.avoidance_slope(0.01, 0.5, 1, 0.02) == 0.0
+    assert gradients.avoidance_slope(0.01, 0.5, 2, 0.02) == 0.0
 
 
 @pytest.mark.parametrize("point", POINTS)
 def test_capsule_clearance_direction(point):
     for capsule in (np.array([-1.0, 0.5, 1.5, 0.5, 0.1]), np.array([0.2, 0.2, 0.2, 0.2, 0.3])):
         _close(
-            capsule_clearance_direction(point[0], point[1], capsule),
+            gradients.capsule_clearance_direction(point[0], point[1], capsule),
             _numeric(lambda x, y, c=capsule: point_capsule_clearance(x, y, c, 0.25), *point),
         )
 
@@ -134,7 +127,7 @@ def test_effort():
     for _ in range(20):
         controls, previous = rng.normal(size=(3, 3)), rng.normal(size=3)
         analytic = np.zeros(9)
-        effort_gradient(controls, previous, 1.0, analytic)
+        gradients.effort_gradient(controls, previous, 1.0, analytic)
         numeric = np.empty(9)
         for j in range(9):
             up, down = controls.copy(), controls.copy()
