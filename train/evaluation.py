@@ -345,6 +345,7 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         "policy": args.policy,
         "scenario": scenario.name,
         "stochastic": args.stochastic,
+        "start_jitter_m": scenario.start_jitter_m,
         **play_episodes(setup, seeds, args.backend, progress),
     }
     if args.video is not None:

@@ -48,12 +48,15 @@ def test_evaluate_gives_the_same_keys_for_every_policy(policy, tmp_path):
     assert set(result["action_time_ms"]) == {"median", "p95"}
     assert json.loads(out.read_text()) == result
     assert result["episodes"] == 2
+    # No --start-jitter-m: the scenario's own start perturbation, recorded as such.
+    assert result["start_jitter_m"] == 0.0
 
 
 def _expert_succeeds_in_every_episode(**args: Any) -> dict[str, Any]:
     """The expert's evaluation with ``args``, from starts jittered by 0.3 m, checked to converge
     in every episode with no contact."""
     result = evaluate(EvaluateArgs(policy="nmpfc", start_jitter_m=0.3, progress=False, **args))
+    assert result["start_jitter_m"] == 0.3
     assert result["success_rate"] == 1.0, result["missed"]
     assert result["episodes_with_contact"] == 0
     return result
