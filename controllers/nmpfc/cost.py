@@ -460,53 +460,49 @@ def _candidate_cost(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _value_and_gradient(
-    cost: Any,
-    robot_radius_m: float,
-    field_resolution_m: float,
+    solve: tuple[Any, ...],
     b: int,
-    first: int,
     pose: NDArray[np.float64],
-    body_velocity: NDArray[np.float64],
     controls: NDArray[np.float64],
-    constants: RolloutConstants,
-    weights: NDArray[np.float64],
-    previous_command: NDArray[np.float64],
-    information: NDArray[np.float64],
-    scene: SceneArrays,
-    buffers: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[Any]],
     gradient: NDArray[np.float64],
 ) -> float:  # pragma: no cover - compiled
     """Total cost of robot ``b``'s candidate ``controls`` ``(Nc, 3)`` from ``pose`` through the
-    rollout, and its analytic gradient into ``gradient`` ``(Nc * 3,)``; ``buffers`` are the
-    poses ``(Np, 3)``, their tangents ``(Np, 3, Nc * 3)``, the rollout's scratch and the
-    clearances ``(K,)``."""
-    poses, tangents, work, clearance = buffers
-    integrate_tangents(pose, body_velocity, controls, constants, poses, tangents, work)
+    rollout, and its analytic gradient into ``gradient`` ``(Nc * 3,)``.
+
+    ``solve`` holds what every candidate of a solve shares: the cost record, the robot radius,
+    the field resolution, the first summed step, the rollout constants, the body velocities
+    ``(B, 3)``, the weights ``(B, 7)``, the previous commands ``(B, 3)``, the mates'
+    information ``(Np, 3)`` (:func:`_mates_information`), the scene, and the buffers: poses
+    ``(Np, 3)``, their tangents ``(Np, 3, Nc * 3)``, the rollout's scratch and the clearances.
+    """
+    cost, radius, resolution, first, constants, velocity, weights, previous, information = solve[:9]
+    scene, poses, tangents, work, clearance = solve[9:]
+    integrate_tangents(pose, velocity[b], controls, constants, poses, tangents, work)
     value = _candidate_cost(
         cost,
-        robot_radius_m,
-        field_resolution_m,
+        radius,
+        resolution,
         b,
         first,
         poses,
         controls,
-        weights,
-        previous_command,
+        weights[b],
+        previous[b],
         information,
         scene,
         clearance,
     )
     candidate_gradient(
         cost,
-        robot_radius_m,
-        field_resolution_m,
+        radius,
+        resolution,
         b,
         first,
         poses,
         tangents,
         controls,
-        weights,
-        previous_command,
+        weights[b],
+        previous[b],
         information,
         scene,
         gradient,
@@ -601,27 +597,28 @@ def _gradient_kernel(
     pose = np.zeros(3)
     poses = np.empty((n_steps, 3))
     n = gradients_out.shape[2]
-    buffers = (poses, np.empty((n_steps, 3, n)), np.empty((10, max(n, 3))), clearance)
+    solve = (
+        cost,
+        robot_radius_m,
+        field_resolution_m,
+        first,
+        constants,
+        body_velocity,
+        weights,
+        previous_command,
+        information,
+        scene,
+        poses,
+        np.empty((n_steps, 3, n)),
+        np.empty((10, max(n, 3))),
+        clearance,
+    )
     for b in range(controls.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
         for c in range(controls.shape[1]):
             values_out[b, c] = _value_and_gradient(
-                cost,
-                robot_radius_m,
-                field_resolution_m,
-                b,
-                first,
-                pose,
-                body_velocity[b],
-                controls[b, c],
-                constants,
-                weights[b],
-                previous_command[b],
-                information,
-                scene,
-                buffers,
-                gradients_out[b, c],
+                solve, b, pose, controls[b, c], gradients_out[b, c]
             )
 
 
@@ -673,7 +670,22 @@ def _solve_kernel(
     points = np.empty((n_starts, 2 * n + 1, n))
     values = np.empty((n_starts, 2 * n + 1))
     screened = np.empty((moves.shape[0], 1))
-    buffers = (poses, np.empty((n_steps, 3, n)), np.empty((10, max(n, 3))), clearance)
+    solve = (
+        cost,
+        robot_radius_m,
+        field_resolution_m,
+        first,
+        constants,
+        body_velocity,
+        weights,
+        previous_command,
+        information,
+        scene,
+        poses,
+        np.empty((n_steps, 3, n)),
+        np.empty((10, max(n, 3))),
+        clearance,
+    )
     gradient = np.zeros((n_starts, n))
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
@@ -712,21 +724,7 @@ def _solve_kernel(
             for s in range(count):
                 if analytic:
                     values[s, 0] = _value_and_gradient(
-                        cost,
-                        robot_radius_m,
-                        field_resolution_m,
-                        b,
-                        first,
-                        pose,
-                        body_velocity[b],
-                        x[s].reshape((nc, 3)),
-                        constants,
-                        weights[b],
-                        previous_command[b],
-                        information,
-                        scene,
-                        buffers,
-                        gradient[s],
+                        solve, b, pose, x[s].reshape((nc, 3)), gradient[s]
                     )
                     continue
                 fill_neighbours(x[s], box.spacing, box.lower, box.upper, points[s])
