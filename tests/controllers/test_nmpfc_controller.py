@@ -296,7 +296,7 @@ def test_nan_observation_stops_and_is_counted(controller, make_observation):
 
 
 def test_non_finite_cost_falls_back_to_the_stop(controller, make_observation, monkeypatch):
-    def broken(self, scene, weights, rollout, starts, *args):
+    def broken(self, scene, weights, rollout, starts, *args, **kwargs):
         return starts[:, 0], np.full(starts.shape[0], np.nan)
 
     monkeypatch.setattr(Objective, "minimise", broken)
