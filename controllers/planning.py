@@ -73,6 +73,10 @@ _BOX_ROUNDS = 3
 _FREE_CLEARANCE_CELLS = 1.12
 """Nodes are free from this clearance, in cells: more than half the longest move (sqrt(5) / 2),
 so a move between two free nodes never brings the robot into contact."""
+_SIGHT_BINS = 720
+"""Angle bins of the line-of-sight test round the target."""
+_PAD = 2
+"""Border of the search's grids, in nodes: the longest move's reach along an axis."""
 _FAR = 0
 _TRIAL = 1
 _KNOWN = 2
@@ -455,50 +459,26 @@ def _grid_pass(
     desired_distance_m: float,
     watch: NDArray[np.float64],
 ) -> DistanceFields:
-    n = target_xy.shape[0]
-    origin = np.zeros((n, 2))
-    shape = np.ones((n, 2), dtype=np.int64)
-    status = np.zeros(n, dtype=np.int64)
-    if needed.any():
-        _boxes_kernel(
-            target_xy,
-            walls[0],
-            walls[1],
-            needed,
-            robot_radius_m,
-            config.resolution_m,
-            config.margin_m,
-            config.box_margin_m,
-            config.max_extent_m,
-            whole,
-            origin,
-            shape,
-        )
-    # One array for the batch, as large as the largest grid in it.
-    values = np.full((n, int(shape[:, 1].max()), int(shape[:, 0].max())), np.inf)
-    sees = np.zeros(values.shape, dtype=np.bool_)
-    free = np.zeros(values.shape, dtype=np.bool_)
-    if needed.any():
-        _fields_kernel(
-            target_xy,
-            obstacles[0],
-            obstacles[1],
-            needed,
-            robot_radius_m,
-            desired_distance_m,
-            config.resolution_m,
-            config.margin_m,
-            config.penalty,
-            values,
-            sees,
-            free,
-            origin,
-            shape,
-            status,
-            watch,
-            -1.0 if config.way_clearance_m is None else robot_radius_m + config.way_clearance_m,
-            walls[0].shape[1],
-        )
+    values, sees, free, origin, shape, status = _grid_kernel(
+        target_xy,
+        walls[0],
+        walls[1],
+        obstacles[0],
+        obstacles[1],
+        needed,
+        whole,
+        robot_radius_m,
+        desired_distance_m,
+        float(config.resolution_m),
+        float(config.margin_m),
+        float(config.penalty),
+        float(config.box_margin_m),
+        float(config.max_extent_m),
+        watch,
+        -1.0 if config.way_clearance_m is None else robot_radius_m + config.way_clearance_m,
+        _BIN_COS,
+        _BIN_SIN,
+    )
     return DistanceFields(
         values,
         sees,
@@ -616,42 +596,46 @@ def _ray_capsule_hit(
     return best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _heap_push(
     keys: NDArray[np.float64], items: NDArray[np.int64], size: int, key: float, item: int
 ) -> int:  # pragma: no cover - compiled
+    """Push onto the binary min-heap ``keys[:size]``; return the new size."""
     i = size
-    keys[i], items[i] = key, item
     while i > 0:
         parent = (i - 1) // 2
-        if keys[parent] <= keys[i]:
+        if keys[parent] <= key:
             break
-        keys[parent], keys[i] = keys[i], keys[parent]
-        items[parent], items[i] = items[i], items[parent]
+        keys[i], items[i] = keys[parent], items[parent]
         i = parent
+    keys[i], items[i] = key, item
     return size + 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _heap_pop(
     keys: NDArray[np.float64], items: NDArray[np.int64], size: int
 ) -> int:  # pragma: no cover - compiled
     """Move the smallest entry to index ``size - 1``; return the new size."""
     size -= 1
-    keys[0], keys[size] = keys[size], keys[0]
-    items[0], items[size] = items[size], items[0]
+    top_key, top_item = keys[0], items[0]
+    key, item = keys[size], items[size]
     i = 0
     while True:
-        left, right, smallest = 2 * i + 1, 2 * i + 2, i
-        if left < size and keys[left] < keys[smallest]:
-            smallest = left
-        if right < size and keys[right] < keys[smallest]:
-            smallest = right
+        left = 2 * i + 1
+        if left >= size:
+            break
+        smallest, smallest_key = i, key
+        if keys[left] < smallest_key:
+            smallest, smallest_key = left, keys[left]
+        if left + 1 < size and keys[left + 1] < smallest_key:
+            smallest = left + 1
         if smallest == i:
             break
-        keys[smallest], keys[i] = keys[i], keys[smallest]
-        items[smallest], items[i] = items[i], items[smallest]
+        keys[i], items[i] = keys[smallest], items[smallest]
         i = smallest
+    keys[i], items[i] = key, item
+    keys[size], items[size] = top_key, top_item
     return size
 
 
@@ -674,10 +658,10 @@ _STEP_LENGTHS = np.ones(4)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _to_box(ix: int, iy: int, box: tuple[int, int, int, int], h: float) -> float:
-    """Straight distance from node ``(ix, iy)`` to the node box ``(x0, x1, y0, y1)`` (m)."""
-    dx = max(box[0] - ix, 0, ix - box[1])
-    dy = max(box[2] - iy, 0, iy - box[3])
+def _to_box(ix: int, iy: int, x0: int, x1: int, y0: int, y1: int, h: float) -> float:
+    """Straight distance from node ``(ix, iy)`` to the node box ``x0..x1, y0..y1`` (m)."""
+    dx = max(x0 - ix, 0, ix - x1)
+    dy = max(y0 - iy, 0, iy - y1)
     if dx == 0 and dy == 0:
         return 0.0
     return h * math.sqrt(dx * dx + dy * dy)
@@ -689,85 +673,83 @@ def _dijkstra(
     state: NDArray[np.int8],
     cost: NDArray[np.float64],
     allowed: NDArray[np.bool_],
+    in_box: NDArray[np.bool_],
+    to_box: NDArray[np.float64],
     nx: int,
     ny: int,
-    h: float,
-    moves: NDArray[np.int64],
-    lengths: NDArray[np.float64],
+    offsets: NDArray[np.int64],
+    steps: NDArray[np.float64],
     keys: NDArray[np.float64],
     items: NDArray[np.int64],
-    box: tuple[int, int, int, int],
 ) -> None:  # pragma: no cover - compiled
-    """Dijkstra from the known nodes into the ``allowed`` ones; a move costs its length times
-    the mean cost factor of its two ends. It stops once every allowed node of ``box``
-    ``(x0, x1, y0, y1)`` is settled: nothing beyond the robot's reach is looked up.
+    """Dijkstra from the known nodes into the ``allowed`` ones, over a grid of ``nx`` by ``ny``
+    nodes stored with a border of :data:`_PAD` nodes, which no move may enter (``allowed`` is
+    false there). A move ``m`` goes from node ``p`` to ``p + offsets[m]`` and costs
+    ``steps[m]`` (half its length) times the sum of the cost factors of its two ends. It stops
+    once every allowed node of the box (``in_box``) is settled: nothing beyond the robot's
+    reach is looked up.
 
-    Nodes are taken in the order of their value plus their straight distance to ``box`` (A*
-    towards the box): that distance never exceeds the cost of a path to the box, so every
-    node settled has its Dijkstra value, and the goal's far side, which cannot lead to the
-    box any shorter, is left unexplored. A box over the whole grid is plain Dijkstra."""
-    x0, x1, y0, y1 = box
+    Nodes are taken in the order of their value plus their straight distance to the box
+    (``to_box``, A* towards the box): that distance never exceeds the cost of a path to the
+    box, so every node settled has its Dijkstra value, and the goal's far side, which cannot
+    lead to the box any shorter, is left unexplored. A box over the whole grid is plain
+    Dijkstra. The queue is a binary heap with lazy deletion in ``keys`` and ``items``; when
+    they are full, stale entries are dropped."""
+    stride = nx + 2 * _PAD
     remaining = 0
-    for iy in range(y0, y1 + 1):
-        for ix in range(x0, x1 + 1):
-            if allowed[iy, ix] and state[iy, ix] != _KNOWN:
+    for iy in range(ny):
+        row = (iy + _PAD) * stride + _PAD
+        for p in range(row, row + nx):
+            if in_box[p] and allowed[p] and state[p] != _KNOWN:
                 remaining += 1
     size = 0
     for iy in range(ny):
-        for ix in range(nx):
-            if state[iy, ix] != _KNOWN:
+        row = (iy + _PAD) * stride + _PAD
+        for p in range(row, row + nx):
+            if state[p] != _KNOWN:
                 continue
             # Only known nodes on the edge of the known region can improve anything: inside
             # it, the values are the straight term, which no path through it can beat.
-            edge = False
-            for m in range(moves.shape[0]):
-                jx, jy = ix + moves[m, 0], iy + moves[m, 1]
-                if 0 <= jx < nx and 0 <= jy < ny and allowed[jy, jx] and state[jy, jx] != _KNOWN:
-                    edge = True
+            for m in range(offsets.shape[0]):
+                q = p + offsets[m]
+                if allowed[q] and state[q] != _KNOWN:
+                    size = _heap_push(keys, items, size, values[p] + to_box[p], p)
                     break
-            if edge:
-                key = values[iy, ix] + _to_box(ix, iy, box, h)
-                size = _heap_push(keys, items, size, key, iy * nx + ix)
     for e in range(size):
-        ey, ex = items[e] // nx, items[e] % nx
-        state[ey, ex] = _TRIAL
+        p = items[e]
+        state[p] = _TRIAL
         # Settled again when popped: count it, or the search stops short of the box.
-        if allowed[ey, ex] and x0 <= ex <= x1 and y0 <= ey <= y1:
+        if allowed[p] and in_box[p]:
             remaining += 1
     while size > 0 and remaining > 0:
         size = _heap_pop(keys, items, size)
-        key, item = keys[size], items[size]
-        iy, ix = item // nx, item % nx
-        if state[iy, ix] == _KNOWN or key > values[iy, ix] + _to_box(ix, iy, box, h):
+        key, p = keys[size], items[size]
+        if state[p] == _KNOWN or key > values[p] + to_box[p]:
             continue
-        value = values[iy, ix]
-        if allowed[iy, ix] and x0 <= ix <= x1 and y0 <= iy <= y1:
+        value = values[p]
+        if allowed[p] and in_box[p]:
             remaining -= 1
-        state[iy, ix] = _KNOWN
-        for m in range(moves.shape[0]):
-            jx, jy = ix + moves[m, 0], iy + moves[m, 1]
-            if not (0 <= jx < nx and 0 <= jy < ny) or state[jy, jx] == _KNOWN:
+        state[p] = _KNOWN
+        for m in range(offsets.shape[0]):
+            q = p + offsets[m]
+            if state[q] == _KNOWN or not allowed[q]:
                 continue
-            if not allowed[jy, jx]:
-                continue
-            update = value + h * lengths[m] * 0.5 * (cost[iy, ix] + cost[jy, jx])
-            if update < values[jy, jx]:
-                values[jy, jx] = update
-                state[jy, jx] = _TRIAL
+            update = value + steps[m] * (cost[p] + cost[q])
+            if update < values[q]:
+                values[q] = update
+                state[q] = _TRIAL
                 if size == keys.shape[0]:
                     # Lazy deletion leaves stale entries; drop them when the heap is full.
                     kept = 0
                     for e in range(size):
-                        ey, ex = items[e] // nx, items[e] % nx
-                        fresh = values[ey, ex] + _to_box(ex, ey, box, h)
-                        if state[ey, ex] != _KNOWN and keys[e] <= fresh:
+                        r = items[e]
+                        if state[r] != _KNOWN and keys[e] <= values[r] + to_box[r]:
                             keys[kept], items[kept] = keys[e], items[e]
                             kept += 1
                     size = 0
                     for e in range(kept):
                         size = _heap_push(keys, items, size, keys[e], items[e])
-                key_j = update + _to_box(jx, jy, box, h)
-                size = _heap_push(keys, items, size, key_j, jy * nx + jx)
+                size = _heap_push(keys, items, size, update + to_box[q], q)
 
 
 @njit(cache=True, error_model="numpy")
@@ -876,6 +858,150 @@ def _boxes_kernel(
         shape[b, 0], shape[b, 1] = nx, ny
 
 
+# atan(t) ~ t * P(t^2) on [0, 1], P's coefficients from the constant term up: a least-squares
+# fit within _ATAN_ERROR_RAD / 20 of atan (tests check the bound).
+_ATAN_COEFFICIENTS = (
+    0.9999992490884387,
+    -0.33329538039584905,
+    0.19943081197242776,
+    -0.1389204123793516,
+    0.09601656476174315,
+    -0.05538169884048234,
+    0.021509254846565844,
+    -0.003960257385321865,
+)
+_ATAN_ERROR_RAD = 1e-6
+"""Bound on the gap between :func:`_fast_atan2` and ``math.atan2`` (rad)."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fast_atan2(y: float, x: float) -> float:  # pragma: no cover - compiled
+    """``atan2(y, x)`` within :data:`_ATAN_ERROR_RAD`; not for ``x == y == 0``."""
+    ax, ay = abs(x), abs(y)
+    t = ay / ax if ax >= ay else ax / ay
+    c = _ATAN_COEFFICIENTS
+    s = t * t
+    a = t * (
+        c[0]
+        + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * (c[5] + s * (c[6] + s * c[7]))))))
+    )
+    if ax < ay:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    return -a if math.copysign(1.0, y) < 0.0 else a
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sight_bin(dx: float, dy: float, n_bins: int) -> int:  # pragma: no cover - compiled
+    """The angle bin ``int((atan2(dy, dx) + pi) * n_bins / (2 pi))`` of a direction, clamped
+    to the bins, bit for bit. The bin is read off :func:`_fast_atan2` where both ends of its
+    error bound fall in one bin (the formula is monotone in the angle); ``math.atan2`` decides
+    the rest, next to a bin's edge."""
+    scale = n_bins / (2.0 * math.pi)
+    if dx != 0.0 or dy != 0.0:
+        a = _fast_atan2(dy, dx)
+        low = min(max(int((a - _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
+        high = min(max(int((a + _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
+        if low == high:
+            return low
+    return min(max(int((math.atan2(dy, dx) + math.pi) * scale), 0), n_bins - 1)
+
+
+@njit(cache=True, error_model="numpy")
+def _bin_directions(n_bins: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unit vectors ``(cos, sin)`` through the middle of each of ``n_bins`` angle bins from -pi."""
+    bin_width = 2.0 * math.pi / n_bins
+    bin_cos = np.empty(n_bins)
+    bin_sin = np.empty(n_bins)
+    for i in range(n_bins):
+        bin_cos[i] = math.cos((i + 0.5) * bin_width - math.pi)
+        bin_sin[i] = math.sin((i + 0.5) * bin_width - math.pi)
+    return bin_cos, bin_sin
+
+
+_BIN_COS, _BIN_SIN = _bin_directions(_SIGHT_BINS)
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_kernel(
+    target_xy: NDArray[np.float64],
+    walls: NDArray[np.float64],
+    wall_mask: NDArray[np.bool_],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    needed: NDArray[np.bool_],
+    whole: bool,
+    robot_radius: float,
+    desired: float,
+    h: float,
+    margin: float,
+    penalty: float,
+    box_margin: float,
+    max_extent: float,
+    watch: NDArray[np.float64],
+    way_radius: float,
+    bin_cos: NDArray[np.float64],
+    bin_sin: NDArray[np.float64],
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.bool_],
+    NDArray[np.bool_],
+    NDArray[np.float64],
+    NDArray[np.int64],
+    NDArray[np.int64],
+]:  # pragma: no cover - compiled
+    """The needed rows' grids (sized by the ``walls``) and fields (through the ``capsules``,
+    the walls first): ``values, sees, free, origin, shape, status`` of the batch, in one array
+    as large as the largest grid in it."""
+    n = target_xy.shape[0]
+    origin = np.zeros((n, 2))
+    shape = np.ones((n, 2), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    if needed.any():
+        _boxes_kernel(
+            target_xy,
+            walls,
+            wall_mask,
+            needed,
+            robot_radius,
+            h,
+            margin,
+            box_margin,
+            max_extent,
+            whole,
+            origin,
+            shape,
+        )
+    values = np.full((n, shape[:, 1].max(), shape[:, 0].max()), np.inf)
+    sees = np.zeros(values.shape, dtype=np.bool_)
+    free = np.zeros(values.shape, dtype=np.bool_)
+    if needed.any():
+        _fields_kernel(
+            target_xy,
+            capsules,
+            mask,
+            needed,
+            robot_radius,
+            desired,
+            h,
+            margin,
+            penalty,
+            values,
+            sees,
+            free,
+            origin,
+            shape,
+            status,
+            watch,
+            way_radius,
+            walls.shape[1],
+            bin_cos,
+            bin_sin,
+        )
+    return values, sees, free, origin, shape, status
+
+
 @njit(cache=True, error_model="numpy")
 def _fields_kernel(
     target_xy: NDArray[np.float64],
@@ -896,6 +1022,8 @@ def _fields_kernel(
     watch: NDArray[np.float64],
     way_radius: float,
     sight_capsules: int,
+    bin_cos: NDArray[np.float64],
+    bin_sin: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     """Each needed row's field. The first ``sight_capsules`` capsules (the walls) decide which
     nodes are goals; all of them (the walls and the parked mates) block nodes."""
@@ -904,33 +1032,49 @@ def _fields_kernel(
     # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
     # than one grid step, which the 4-neighbour fill of blocked nodes cannot jump.
     inside_below = -robot_radius - 0.6 * h
-    clearance = np.empty((side_y, side_x))
-    cost = np.empty((side_y, side_x))
-    free = np.empty((side_y, side_x), dtype=np.bool_)
-    fillable = np.empty((side_y, side_x), dtype=np.bool_)
-    state = np.empty((side_y, side_x), dtype=np.int8)
+    # The search's arrays carry a border of _PAD nodes that no move enters, so a move needs
+    # no bounds test.
+    padded = (side_y + 2 * _PAD) * (side_x + 2 * _PAD)
+    clearance = np.empty(side_y * side_x)
+    field = np.empty(padded)
+    cost = np.empty(padded)
+    free = np.empty(padded, dtype=np.bool_)
+    fillable = np.empty(padded, dtype=np.bool_)
+    in_box = np.empty(padded, dtype=np.bool_)
+    to_box = np.empty(padded)
+    state = np.empty(padded, dtype=np.int8)
     capacity = 16 * side_y * side_x
     keys = np.empty(capacity)
     items = np.empty(capacity, dtype=np.int64)
-    n_bins = 720
+    n_bins = bin_cos.shape[0]
     bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
     way = np.empty(n_bins)
+    near_limit = np.empty(n_bins)
+    far_limit = np.empty(n_bins)
     inflated = np.empty(5)
     clipped = np.empty(5)
-    bin_cos = np.empty(n_bins)
-    bin_sin = np.empty(n_bins)
-    for i in range(n_bins):
-        bin_cos[i] = math.cos((i + 0.5) * bin_width - math.pi)
-        bin_sin[i] = math.sin((i + 0.5) * bin_width - math.pi)
+    move_offsets = np.empty(_MOVES.shape[0], dtype=np.int64)
+    move_steps = np.empty(_MOVES.shape[0])
+    step_offsets = np.empty(_STEPS.shape[0], dtype=np.int64)
+    step_steps = np.empty(_STEPS.shape[0])
+    for m in range(_MOVES.shape[0]):
+        move_steps[m] = h * _MOVE_LENGTHS[m] * 0.5
+    for m in range(_STEPS.shape[0]):
+        step_steps[m] = h * _STEP_LENGTHS[m] * 0.5
     for b in range(target_xy.shape[0]):
         if not needed[b]:
             continue
         tx, ty = target_xy[b, 0], target_xy[b, 1]
         ox, oy = origin[b, 0], origin[b, 1]
         nx, ny = shape[b, 0], shape[b, 1]
+        stride = nx + 2 * _PAD
+        for m in range(_MOVES.shape[0]):
+            move_offsets[m] = _MOVES[m, 1] * stride + _MOVES[m, 0]
+        for m in range(_STEPS.shape[0]):
+            step_offsets[m] = _STEPS[m, 1] * stride + _STEPS[m, 0]
         reach = robot_radius + margin + h
-        clearance[:ny, :nx] = np.inf
+        clearance[: ny * nx] = np.inf
         for k in range(capsules.shape[1]):
             if not mask[b, k]:
                 continue
@@ -943,8 +1087,8 @@ def _fields_kernel(
             for iy in range(y0, y1 + 1):
                 for ix in range(x0, x1 + 1):
                     c = point_capsule_clearance(ox + ix * h, oy + iy * h, capsule, robot_radius)
-                    if c < clearance[iy, ix]:
-                        clearance[iy, ix] = c
+                    if c < clearance[iy * nx + ix]:
+                        clearance[iy * nx + ix] = c
 
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
@@ -1014,66 +1158,114 @@ def _fields_kernel(
                         t = desired + _ray_capsule_hit(px, py, bin_cos[i], bin_sin[i], inflated)
                     if t < way[i]:
                         way[i] = t
+        # A node on a bin's edge may be hidden in the next bin: take the nearer hit.
+        for i in range(n_bins):
+            nearest = min(hit[i], hit[(i + 1) % n_bins], hit[(i - 1) % n_bins])
+            near_limit[i] = nearest
+            far_limit[i] = min(nearest, way[i], way[(i + 1) % n_bins], way[(i - 1) % n_bins])
 
+        padded = (ny + 2 * _PAD) * stride
+        free[:padded] = False
+        fillable[:padded] = False
+        sees_b, free_b = sees[b], free_out[b]
         goal = 0
         for iy in range(ny):
+            dy = oy + iy * h - ty
+            row = (iy + _PAD) * stride + _PAD
             for ix in range(nx):
-                c = clearance[iy, ix]
-                free[iy, ix] = c >= blocked_below
-                free_out[b, iy, ix] = free[iy, ix]
-                fillable[iy, ix] = (not free[iy, ix]) and c >= inside_below
-                cost[iy, ix] = penalty if c < margin else 1.0
-                values[b, iy, ix] = np.inf
-                state[iy, ix] = _FAR
-                sees[b, iy, ix] = False
-                if free[iy, ix] or fillable[iy, ix]:
-                    dx, dy = ox + ix * h - tx, oy + iy * h - ty
+                p = row + ix
+                c = clearance[iy * nx + ix]
+                node_free = c >= blocked_below
+                node_fillable = (not node_free) and c >= inside_below
+                free[p] = node_free
+                free_b[iy, ix] = node_free
+                fillable[p] = node_fillable
+                cost[p] = penalty if c < margin else 1.0
+                field[p] = np.inf
+                state[p] = _FAR
+                if node_free or node_fillable:
+                    dx = ox + ix * h - tx
                     d = math.sqrt(dx * dx + dy * dy)
-                    i = int((math.atan2(dy, dx) + math.pi) * (n_bins / (2.0 * math.pi)))
-                    i = min(max(i, 0), n_bins - 1)
-                    # A node on a bin's edge may be hidden in the next bin: take the nearer hit.
-                    nearest = min(hit[i], hit[(i + 1) % n_bins], hit[(i - 1) % n_bins])
-                    if d > desired:
-                        nearest = min(nearest, way[i], way[(i + 1) % n_bins], way[(i - 1) % n_bins])
-                    if d <= nearest:
-                        sees[b, iy, ix] = True
-                        values[b, iy, ix] = abs(desired - d)
-                        if free[iy, ix]:
-                            state[iy, ix] = _KNOWN
+                    i = _sight_bin(dx, dy, n_bins)
+                    if d <= (far_limit[i] if d > desired else near_limit[i]):
+                        sees_b[iy, ix] = True
+                        field[p] = abs(desired - d)
+                        if node_free:
+                            state[p] = _KNOWN
                             goal += 1
                         else:
                             # In sight but blocked: exact for the look-up, and a start of the
                             # fill, never of the search through free space.
-                            state[iy, ix] = _PENDING
+                            state[p] = _PENDING
         if goal == 0:
             status[b] = STATUS_NO_GOAL
+            _unpad(field, nx, ny, values[b])
             continue
         rx = min(max(int(round(-ox / h)), 0), nx - 1)
         ry = min(max(int(round(-oy / h)), 0), ny - 1)
         if watch[b] < np.inf:
             cells = int(math.ceil(watch[b] / h)) + 1
-            box = (
-                max(rx - cells, 0),
-                min(rx + cells, nx - 1),
-                max(ry - cells, 0),
-                min(ry + cells, ny - 1),
-            )
+            x0, x1 = max(rx - cells, 0), min(rx + cells, nx - 1)
+            y0, y1 = max(ry - cells, 0), min(ry + cells, ny - 1)
         else:
-            box = (0, nx - 1, 0, ny - 1)
-        _dijkstra(values[b], state, cost, free, nx, ny, h, _MOVES, _MOVE_LENGTHS, keys, items, box)
+            x0, x1, y0, y1 = 0, nx - 1, 0, ny - 1
         for iy in range(ny):
             for ix in range(nx):
-                if state[iy, ix] == _PENDING:
-                    state[iy, ix] = _KNOWN
-                elif state[iy, ix] == _TRIAL:
+                p = (iy + _PAD) * stride + ix + _PAD
+                in_box[p] = x0 <= ix <= x1 and y0 <= iy <= y1
+                to_box[p] = _to_box(ix, iy, x0, x1, y0, y1, h)
+        _dijkstra(
+            field,
+            state,
+            cost,
+            free,
+            in_box,
+            to_box,
+            nx,
+            ny,
+            move_offsets,
+            move_steps,
+            keys,
+            items,
+        )
+        for iy in range(ny):
+            row = (iy + _PAD) * stride + _PAD
+            for p in range(row, row + nx):
+                if state[p] == _PENDING:
+                    state[p] = _KNOWN
+                elif state[p] == _TRIAL:
                     # Left by the early stop, outside the watched box: only an upper bound.
-                    values[b, iy, ix] = np.inf
-                    state[iy, ix] = _FAR
+                    field[p] = np.inf
+                    state[p] = _FAR
         # Blocked nodes are filled by single steps only, which cannot cross a capsule's core.
         _dijkstra(
-            values[b], state, cost, fillable, nx, ny, h, _STEPS, _STEP_LENGTHS, keys, items, box
+            field,
+            state,
+            cost,
+            fillable,
+            in_box,
+            to_box,
+            nx,
+            ny,
+            step_offsets,
+            step_steps,
+            keys,
+            items,
         )
+        _unpad(field, nx, ny, values[b])
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
+
+
+@njit(cache=True, error_model="numpy")
+def _unpad(
+    field: NDArray[np.float64], nx: int, ny: int, out: NDArray[np.float64]
+) -> None:  # pragma: no cover - compiled
+    """Copy the ``ny`` by ``nx`` nodes of a padded field into ``out``."""
+    stride = nx + 2 * _PAD
+    for iy in range(ny):
+        row = (iy + _PAD) * stride + _PAD
+        for ix in range(nx):
+            out[iy, ix] = field[row + ix]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
