@@ -77,6 +77,10 @@ _SIGHT_BINS = 720
 """Angle bins of the line-of-sight test round the target."""
 _PAD = 2
 """Border of the search's grids, in nodes: the longest move's reach along an axis."""
+_NO_BIN = -2
+"""Sight bin of a node that needs no sight test (inside a capsule)."""
+_UNDECIDED = -1
+"""Sight bin of a node too close to a bin's edge for :func:`_fast_atan2` to tell."""
 _FAR = 0
 _TRIAL = 1
 _KNOWN = 2
@@ -681,6 +685,8 @@ def _dijkstra(
     steps: NDArray[np.float64],
     keys: NDArray[np.float64],
     items: NDArray[np.int64],
+    opening: NDArray[np.uint8],
+    edge: NDArray[np.uint8],
 ) -> None:  # pragma: no cover - compiled
     """Dijkstra from the known nodes into the ``allowed`` ones, over a grid of ``nx`` by ``ny``
     nodes stored with a border of :data:`_PAD` nodes, which no move may enter (``allowed`` is
@@ -702,19 +708,27 @@ def _dijkstra(
         for p in range(row, row + nx):
             if in_box[p] and allowed[p] and state[p] != _KNOWN:
                 remaining += 1
+    # Only known nodes on the edge of the known region can improve anything: inside it, the
+    # values are the straight term, which no path through it can beat. An edge node has a
+    # move into an allowed node not yet known.
+    for p in range((ny + 2 * _PAD) * stride):
+        opening[p] = allowed[p] & (state[p] != _KNOWN)
+    # Every node from the first row's first node to the last row's last one: its moves stay
+    # in the padded grid.
+    first, last = _PAD * stride + _PAD, (ny + _PAD) * stride - _PAD
+    edge[first:last] = 0
+    into = edge[first:last]
+    for m in range(offsets.shape[0]):
+        # Slices, not ``edge[p] |= opening[p + offset]``, which compiles to a scalar loop.
+        moved = opening[first + offsets[m] : last + offsets[m]]
+        for k in range(last - first):
+            into[k] = into[k] | moved[k]
     size = 0
     for iy in range(ny):
         row = (iy + _PAD) * stride + _PAD
         for p in range(row, row + nx):
-            if state[p] != _KNOWN:
-                continue
-            # Only known nodes on the edge of the known region can improve anything: inside
-            # it, the values are the straight term, which no path through it can beat.
-            for m in range(offsets.shape[0]):
-                q = p + offsets[m]
-                if allowed[q] and state[q] != _KNOWN:
-                    size = _heap_push(keys, items, size, values[p] + to_box[p], p)
-                    break
+            if state[p] == _KNOWN and edge[p]:
+                size = _heap_push(keys, items, size, values[p] + to_box[p], p)
     for e in range(size):
         p = items[e]
         state[p] = _TRIAL
@@ -876,36 +890,59 @@ _ATAN_ERROR_RAD = 1e-6
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _fast_atan2(y: float, x: float) -> float:  # pragma: no cover - compiled
-    """``atan2(y, x)`` within :data:`_ATAN_ERROR_RAD`; not for ``x == y == 0``."""
+    """``atan2(y, x)`` within :data:`_ATAN_ERROR_RAD`, without branches, so that a loop of it
+    compiles to vector instructions; not for ``x == y == 0``."""
     ax, ay = abs(x), abs(y)
-    t = ay / ax if ax >= ay else ax / ay
+    t = min(ax, ay) / max(ax, ay)
     c = _ATAN_COEFFICIENTS
     s = t * t
+    s2 = s * s
     a = t * (
-        c[0]
-        + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * (c[5] + s * (c[6] + s * c[7]))))))
+        (c[0] + s * c[1])
+        + s2 * (c[2] + s * c[3])
+        + s2 * s2 * ((c[4] + s * c[5]) + s2 * (c[6] + s * c[7]))
     )
-    if ax < ay:
-        a = 0.5 * math.pi - a
-    if x < 0.0:
-        a = math.pi - a
-    return -a if math.copysign(1.0, y) < 0.0 else a
+    a = 0.5 * math.pi - a if ax < ay else a
+    a = math.pi - a if x < 0.0 else a
+    return math.copysign(a, y)
+
+
+@njit(cache=True, error_model="numpy")
+def _sight_bins(
+    ox: float,
+    oy: float,
+    nx: int,
+    ny: int,
+    h: float,
+    tx: float,
+    ty: float,
+    n_bins: int,
+    distance: NDArray[np.float64],
+    sight_bin: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """Each node's distance to the target and angle bin ``int((atan2(dy, dx) + pi) * n_bins /
+    (2 pi))`` clamped to the bins, into padded arrays. The bin is read off :func:`_fast_atan2`
+    where both ends of its error bound fall in one bin (the formula is monotone in the angle);
+    next to a bin's edge it is :data:`_UNDECIDED`, left to :func:`_exact_sight_bin`."""
+    scale = n_bins / (2.0 * math.pi)
+    stride = nx + 2 * _PAD
+    for iy in range(ny):
+        dy = oy + iy * h - ty
+        row = (iy + _PAD) * stride + _PAD
+        for ix in range(nx):
+            dx = ox + ix * h - tx
+            distance[row + ix] = math.sqrt(dx * dx + dy * dy)
+            a = _fast_atan2(dy, dx)
+            low = min(max(int((a - _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
+            high = min(max(int((a + _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
+            decided = low == high and (dx != 0.0 or dy != 0.0)
+            sight_bin[row + ix] = low if decided else _UNDECIDED
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sight_bin(dx: float, dy: float, n_bins: int) -> int:  # pragma: no cover - compiled
-    """The angle bin ``int((atan2(dy, dx) + pi) * n_bins / (2 pi))`` of a direction, clamped
-    to the bins, bit for bit. The bin is read off :func:`_fast_atan2` where both ends of its
-    error bound fall in one bin (the formula is monotone in the angle); ``math.atan2`` decides
-    the rest, next to a bin's edge."""
-    scale = n_bins / (2.0 * math.pi)
-    if dx != 0.0 or dy != 0.0:
-        a = _fast_atan2(dy, dx)
-        low = min(max(int((a - _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
-        high = min(max(int((a + _ATAN_ERROR_RAD + math.pi) * scale), 0), n_bins - 1)
-        if low == high:
-            return low
-    return min(max(int((math.atan2(dy, dx) + math.pi) * scale), 0), n_bins - 1)
+def _exact_sight_bin(dx: float, dy: float, n_bins: int) -> int:  # pragma: no cover - compiled
+    """The angle bin of a direction by ``math.atan2``."""
+    return min(max(int((math.atan2(dy, dx) + math.pi) * (n_bins / (2.0 * math.pi))), 0), n_bins - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1043,9 +1080,15 @@ def _fields_kernel(
     in_box = np.empty(padded, dtype=np.bool_)
     to_box = np.empty(padded)
     state = np.empty(padded, dtype=np.int8)
+    distance = np.empty(padded)
+    sight_bin = np.empty(padded, dtype=np.int64)
+    undecided_x = np.empty(side_y * side_x, dtype=np.int64)
+    undecided_y = np.empty(side_y * side_x, dtype=np.int64)
     capacity = 16 * side_y * side_x
     keys = np.empty(capacity)
     items = np.empty(capacity, dtype=np.int64)
+    opening = np.empty(padded, dtype=np.uint8)
+    edge = np.empty(padded, dtype=np.uint8)
     n_bins = bin_cos.shape[0]
     bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
@@ -1168,9 +1211,9 @@ def _fields_kernel(
         free[:padded] = False
         fillable[:padded] = False
         sees_b, free_b = sees[b], free_out[b]
-        goal = 0
+        _sight_bins(ox, oy, nx, ny, h, tx, ty, n_bins, distance, sight_bin)
+        undecided = 0
         for iy in range(ny):
-            dy = oy + iy * h - ty
             row = (iy + _PAD) * stride + _PAD
             for ix in range(nx):
                 p = row + ix
@@ -1183,20 +1226,37 @@ def _fields_kernel(
                 cost[p] = penalty if c < margin else 1.0
                 field[p] = np.inf
                 state[p] = _FAR
-                if node_free or node_fillable:
-                    dx = ox + ix * h - tx
-                    d = math.sqrt(dx * dx + dy * dy)
-                    i = _sight_bin(dx, dy, n_bins)
-                    if d <= (far_limit[i] if d > desired else near_limit[i]):
-                        sees_b[iy, ix] = True
-                        field[p] = abs(desired - d)
-                        if node_free:
-                            state[p] = _KNOWN
-                            goal += 1
-                        else:
-                            # In sight but blocked: exact for the look-up, and a start of the
-                            # fill, never of the search through free space.
-                            state[p] = _PENDING
+                if not (node_free or node_fillable):
+                    sight_bin[p] = _NO_BIN
+                elif sight_bin[p] == _UNDECIDED:
+                    # Left to a loop of its own: under a branch here, the compiler would
+                    # compute atan2 for every node.
+                    undecided_x[undecided], undecided_y[undecided] = ix, iy
+                    undecided += 1
+        for k in range(undecided):
+            ix, iy = undecided_x[k], undecided_y[k]
+            sight_bin[(iy + _PAD) * stride + ix + _PAD] = _exact_sight_bin(
+                ox + ix * h - tx, oy + iy * h - ty, n_bins
+            )
+        goal = 0
+        for iy in range(ny):
+            row = (iy + _PAD) * stride + _PAD
+            for ix in range(nx):
+                p = row + ix
+                i = sight_bin[p]
+                if i == _NO_BIN:
+                    continue
+                d = distance[p]
+                if d <= (far_limit[i] if d > desired else near_limit[i]):
+                    sees_b[iy, ix] = True
+                    field[p] = abs(desired - d)
+                    if free[p]:
+                        state[p] = _KNOWN
+                        goal += 1
+                    else:
+                        # In sight but blocked: exact for the look-up, and a start of the
+                        # fill, never of the search through free space.
+                        state[p] = _PENDING
         if goal == 0:
             status[b] = STATUS_NO_GOAL
             _unpad(field, nx, ny, values[b])
@@ -1227,6 +1287,8 @@ def _fields_kernel(
             move_steps,
             keys,
             items,
+            opening,
+            edge,
         )
         for iy in range(ny):
             row = (iy + _PAD) * stride + _PAD
@@ -1251,6 +1313,8 @@ def _fields_kernel(
             step_steps,
             keys,
             items,
+            opening,
+            edge,
         )
         _unpad(field, nx, ny, values[b])
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
