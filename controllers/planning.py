@@ -661,16 +661,6 @@ _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _STEP_LENGTHS = np.ones(4)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _to_box(ix: int, iy: int, x0: int, x1: int, y0: int, y1: int, h: float) -> float:
-    """Straight distance from node ``(ix, iy)`` to the node box ``x0..x1, y0..y1`` (m)."""
-    dx = max(x0 - ix, 0, ix - x1)
-    dy = max(y0 - iy, 0, iy - y1)
-    if dx == 0 and dy == 0:
-        return 0.0
-    return h * math.sqrt(dx * dx + dy * dy)
-
-
 @njit(cache=True, error_model="numpy")
 def _dijkstra(
     values: NDArray[np.float64],
@@ -946,6 +936,63 @@ def _exact_sight_bin(dx: float, dy: float, n_bins: int) -> int:  # pragma: no co
 
 
 @njit(cache=True, error_model="numpy")
+def _classify(
+    clearance: NDArray[np.float64],
+    nx: int,
+    ny: int,
+    blocked_below: float,
+    inside_below: float,
+    margin: float,
+    penalty: float,
+    free: NDArray[np.bool_],
+    fillable: NDArray[np.bool_],
+    cost: NDArray[np.float64],
+    sight_bin: NDArray[np.int64],
+    free_out: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """Each node's kind from its clearance, into padded arrays (``free_out`` is not padded):
+    free from ``blocked_below``, else fillable from ``inside_below``, else inside a capsule,
+    where no sight test is needed; and its cost factor, ``penalty`` within ``margin``."""
+    stride = nx + 2 * _PAD
+    for iy in range(ny):
+        row = (iy + _PAD) * stride + _PAD
+        for ix in range(nx):
+            c = clearance[iy * nx + ix]
+            node_free = c >= blocked_below
+            node_fillable = (c < blocked_below) & (c >= inside_below)
+            free[row + ix] = node_free
+            free_out[iy, ix] = node_free
+            fillable[row + ix] = node_fillable
+            cost[row + ix] = penalty if c < margin else 1.0
+            sight_bin[row + ix] = sight_bin[row + ix] if node_free | node_fillable else _NO_BIN
+
+
+@njit(cache=True, error_model="numpy")
+def _box_distances(
+    nx: int,
+    ny: int,
+    h: float,
+    x0: int,
+    x1: int,
+    y0: int,
+    y1: int,
+    in_box: NDArray[np.bool_],
+    to_box: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Which nodes lie in the node box ``x0..x1, y0..y1``, and each node's straight distance
+    to it (m), into padded arrays."""
+    stride = nx + 2 * _PAD
+    for iy in range(ny):
+        row = (iy + _PAD) * stride + _PAD
+        in_rows = (y0 <= iy) & (iy <= y1)
+        dy = max(y0 - iy, 0, iy - y1)
+        for ix in range(nx):
+            in_box[row + ix] = in_rows & (x0 <= ix) & (ix <= x1)
+            dx = max(x0 - ix, 0, ix - x1)
+            to_box[row + ix] = h * math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, error_model="numpy")
 def _bin_directions(n_bins: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Unit vectors ``(cos, sin)`` through the middle of each of ``n_bins`` angle bins from -pi."""
     bin_width = 2.0 * math.pi / n_bins
@@ -1210,27 +1257,30 @@ def _fields_kernel(
         padded = (ny + 2 * _PAD) * stride
         free[:padded] = False
         fillable[:padded] = False
-        sees_b, free_b = sees[b], free_out[b]
+        field[:padded] = np.inf
+        state[:padded] = _FAR
         _sight_bins(ox, oy, nx, ny, h, tx, ty, n_bins, distance, sight_bin)
+        _classify(
+            clearance,
+            nx,
+            ny,
+            blocked_below,
+            inside_below,
+            margin,
+            penalty,
+            free,
+            fillable,
+            cost,
+            sight_bin,
+            free_out[b],
+        )
+        # Apart from the loops above: under a branch there, the compiler would compute atan2
+        # for every node.
         undecided = 0
         for iy in range(ny):
             row = (iy + _PAD) * stride + _PAD
             for ix in range(nx):
-                p = row + ix
-                c = clearance[iy * nx + ix]
-                node_free = c >= blocked_below
-                node_fillable = (not node_free) and c >= inside_below
-                free[p] = node_free
-                free_b[iy, ix] = node_free
-                fillable[p] = node_fillable
-                cost[p] = penalty if c < margin else 1.0
-                field[p] = np.inf
-                state[p] = _FAR
-                if not (node_free or node_fillable):
-                    sight_bin[p] = _NO_BIN
-                elif sight_bin[p] == _UNDECIDED:
-                    # Left to a loop of its own: under a branch here, the compiler would
-                    # compute atan2 for every node.
+                if sight_bin[row + ix] == _UNDECIDED:
                     undecided_x[undecided], undecided_y[undecided] = ix, iy
                     undecided += 1
         for k in range(undecided):
@@ -1238,6 +1288,7 @@ def _fields_kernel(
             sight_bin[(iy + _PAD) * stride + ix + _PAD] = _exact_sight_bin(
                 ox + ix * h - tx, oy + iy * h - ty, n_bins
             )
+        sees_b = sees[b]
         goal = 0
         for iy in range(ny):
             row = (iy + _PAD) * stride + _PAD
@@ -1269,11 +1320,7 @@ def _fields_kernel(
             y0, y1 = max(ry - cells, 0), min(ry + cells, ny - 1)
         else:
             x0, x1, y0, y1 = 0, nx - 1, 0, ny - 1
-        for iy in range(ny):
-            for ix in range(nx):
-                p = (iy + _PAD) * stride + ix + _PAD
-                in_box[p] = x0 <= ix <= x1 and y0 <= iy <= y1
-                to_box[p] = _to_box(ix, iy, x0, x1, y0, y1, h)
+        _box_distances(nx, ny, h, x0, x1, y0, y1, in_box, to_box)
         _dijkstra(
             field,
             state,
