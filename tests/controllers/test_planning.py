@@ -354,3 +354,45 @@ def test_every_maze_is_solvable_for_the_planner(seed: int) -> None:
         )
         assert fields.status_names() == ("ok",)
         assert len(fields.path(np.zeros(2))) >= 1  # ends where the ball is in sight
+
+
+def test_the_fast_atan2_keeps_its_error_bound() -> None:
+    from controllers.planning import _ATAN_ERROR_RAD, _fast_atan2
+
+    rng = np.random.default_rng(0)
+    angles = np.concatenate([rng.uniform(-math.pi, math.pi, 20000), np.arange(-8, 9) * math.pi / 8])
+    radii = rng.uniform(1e-3, 10.0, angles.shape)
+    for x, y in zip(radii * np.cos(angles), radii * np.sin(angles), strict=True):
+        assert abs(_fast_atan2(y, x) - math.atan2(y, x)) < _ATAN_ERROR_RAD / 10
+
+
+def test_sight_bins_match_the_exact_formula_bit_for_bit() -> None:
+    """On grids whose nodes fall on bin edges (rows and columns through the target, diagonals)
+    and off them: every bin the fast path decides is the atan2 formula's; the rest are left to
+    the exact one."""
+    from controllers.planning import _PAD, _UNDECIDED, _exact_sight_bin, _sight_bins
+
+    n_bins, h, nx, ny = 720, 0.1, 41, 37
+    rng = np.random.default_rng(1)
+    decided = 0
+    for target in [(0.0, 0.0), (0.3, -0.7), *rng.uniform(-2.0, 2.0, (6, 2))]:
+        tx, ty = float(target[0]), float(target[1])
+        ox, oy = -2.0, -1.8
+        stride = nx + 2 * _PAD
+        distance = np.empty((ny + 2 * _PAD) * stride)
+        bins = np.empty((ny + 2 * _PAD) * stride, dtype=np.int64)
+        _sight_bins(ox, oy, nx, ny, h, tx, ty, n_bins, distance, bins)
+        for iy in range(ny):
+            for ix in range(nx):
+                dx, dy = ox + ix * h - tx, oy + iy * h - ty
+                exact = min(
+                    max(int((math.atan2(dy, dx) + math.pi) * (n_bins / (2.0 * math.pi))), 0),
+                    n_bins - 1,
+                )
+                p = (iy + _PAD) * stride + ix + _PAD
+                assert _exact_sight_bin(dx, dy, n_bins) == exact
+                assert distance[p] == math.sqrt(dx * dx + dy * dy)
+                if bins[p] != _UNDECIDED:
+                    assert bins[p] == exact
+                    decided += 1
+    assert decided > 0.9 * 8 * nx * ny
