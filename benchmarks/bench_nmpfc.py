@@ -181,7 +181,7 @@ class ClosedLoopState:
 
 
 def closed_loop_states(
-    every: int, seed: int, time_limit_s: float = 30.0, gradient: str = "differences"
+    every: int, seed: int, time_limit_s: float = 30.0, gradient: str = NMPFCConfig().gradient
 ) -> list[ClosedLoopState]:
     """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario,
     the expert taking its ``gradient``."""
@@ -272,7 +272,7 @@ def run(
     batch: int,
     seed: int,
     every: int = 25,
-    gradient: str = "differences",
+    gradient: str = NMPFCConfig().gradient,
 ) -> Figures:
     """Measure every figure on fresh synthetic states, the NMPFC taking its ``gradient``
     (:attr:`NMPFCConfig.gradient`)."""

@@ -65,10 +65,11 @@ class NMPFCConfig:
     fd_step: float = 1e-4
     """Central finite-difference spacing, fraction of the half range (``gradient`` =
     ``differences``)."""
-    gradient: Literal["differences", "analytic"] = "differences"
-    """How iRprop- gets the objective's gradient: ``differences``, central differences of all
-    ``2 n`` perturbations (``2 n + 1`` evaluations an iteration), or ``analytic``, the chain
-    rule through the rollout and the terms (:mod:`controllers.nmpfc.gradient`, about three)."""
+    gradient: Literal["differences", "analytic"] = "analytic"
+    """How iRprop- gets the objective's gradient: ``analytic`` (the default since the seventh
+    session), the chain rule through the rollout and the terms (:mod:`controllers.nmpfc.gradient`,
+    about three evaluations' work), or ``differences``, central differences of all ``2 n``
+    perturbations (``2 n + 1`` evaluations an iteration), the default before it."""
     start_from_stop: bool = True
     """Also run iRprop- from the stop command, keeping the better result: fewer poor local
     minima."""
