@@ -13,10 +13,11 @@
 # and the table's rllib_ppo rows are left out.
 #
 # Every step is skipped when its output exists, so an interrupted run resumes; each step's
-# wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s (the experts
-# converge in a few seconds; the rest is holding station); the benchmark plays each scenario's
-# own time limit (30 s). Training seeds are below 1e6, DAgger validates on seeds from 5e8, the
-# benchmark evaluates on seeds from 1e9.
+# wall-clock time is appended to $OUT/budget.tsv. Training episodes are 15 s on a still ball (the
+# experts converge in a few seconds; the rest is holding station) and the scenario's whole 30 s on
+# a moving one (MOVING_SCENARIOS: the ball's track goes on, and a student trained on its first
+# half never saw the second); the benchmark plays each scenario's own time limit (30 s). Training
+# seeds are below 1e6, DAgger validates on seeds from 5e8, the benchmark evaluates on seeds from 1e9.
 set -euo pipefail
 
 PY=${PY:-.venv/bin/python}
@@ -27,7 +28,9 @@ RLLIB_PY=${RLLIB_PY:-.venv-ray/bin/python}
 OUT=${OUT:-runs/learned}
 SCENARIOS=${SCENARIOS:-"paper_wall open_field moving_target door"}
 EPISODES=${EPISODES:-50}
-TRAIN_LIMIT_S=15
+TRAIN_LIMIT_S=${TRAIN_LIMIT_S:-15}
+MOVING_SCENARIOS=${MOVING_SCENARIOS:-"moving_target"}
+MOVING_LIMIT_S=${MOVING_LIMIT_S:-30}
 # ReLU 256 x 256: 8.5 us per action here (benchmarks/bench_policy.py), 65x under the NMPFC's
 # median; tanh 128 x 128 is as fast but imitated open_field less well (about 70% against 100%
 # validation success for BC on the same data).
@@ -59,7 +62,11 @@ step() {  # step SCENARIO NAME OUTPUT -- command...
 for scenario in $SCENARIOS; do
     dir="$OUT/$scenario"
     mkdir -p "$dir"
-    common=(--scenario "$scenario" --time-limit-s "$TRAIN_LIMIT_S" --no-progress)
+    limit=$TRAIN_LIMIT_S
+    if [[ " $MOVING_SCENARIOS " == *" $scenario "* ]]; then
+        limit=$MOVING_LIMIT_S
+    fi
+    common=(--scenario "$scenario" --time-limit-s "$limit" --no-progress)
     # 200 expert episodes; BC trains on them, DAgger starts from them (its iteration 0 is the
     # same BC) and adds 10 x 20 episodes of its students' states, labelled by the NMPFC. It
     # keeps the iteration with the best success (then fewest contacts) on 50 validation
