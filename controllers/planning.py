@@ -656,6 +656,8 @@ _MOVES = np.array(
     ],
     dtype=np.int64,
 )
+SEARCH_MOVES = _MOVES
+"""``(16, 2)`` the search's moves between grid nodes, in cells (x, y)."""
 _MOVE_LENGTHS = np.hypot(_MOVES[:, 0], _MOVES[:, 1])
 _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _STEP_LENGTHS = np.ones(4)
