@@ -301,6 +301,11 @@ def build_fields(
     mask = np.ascontiguousarray(capsule_mask, dtype=np.bool_)
     n = target_xy.shape[0]
     reach = np.zeros(n) if reach_m is None else np.asarray(reach_m, dtype=np.float64)
+    if reach.shape != (n,) or not (np.all(np.isfinite(reach)) and np.all(reach >= 0.0)):
+        raise ValueError(
+            f"build_fields: reach_m must be None or ({n},) finite non-negative distances (m), "
+            f"got {reach_m!r}"
+        )
     needed = (
         np.ones(n, dtype=np.bool_)
         if force
