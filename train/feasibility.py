@@ -38,6 +38,8 @@ from train.metrics import covariance_efficiency
 
 _SIGHT_STEP_M = 0.01
 """Spacing of the points a line of sight is tested at (m)."""
+_ESCAPE_CELLS = 3
+"""How far from a start (in cells) the free nodes it may drive to in a straight line lie."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -164,17 +166,27 @@ def _reachable(
         return 0 <= ix < nx and 0 <= iy < ny and bool(free[iy, ix])
 
     reached = np.zeros((ny, nx), dtype=np.bool_)
-    start = node(start_xy)
-    if inside(*start):
-        reached[start[1], start[0]] = True
-        frontier = [start]
-        while frontier:
-            ix, iy = frontier.pop()
-            for ox, oy in SEARCH_MOVES:
-                jx, jy = ix + int(ox), iy + int(oy)
-                if inside(jx, jy) and not reached[jy, jx]:
-                    reached[jy, jx] = True
-                    frontier.append((jx, jy))
+    # A start nearer a capsule than the free nodes' clearance (a jittered start by a wall) is
+    # left by the free nodes nearby that the robot reaches in a straight line without contact.
+    sx, sy = node(start_xy)
+    frontier: list[tuple[int, int]] = []
+    for ox in range(-_ESCAPE_CELLS, _ESCAPE_CELLS + 1):
+        for oy in range(-_ESCAPE_CELLS, _ESCAPE_CELLS + 1):
+            ix, iy = sx + ox, sy + oy
+            if inside(ix, iy):
+                goal = start_xy + fields.origin[0] + h * np.array([ix, iy])
+                t = np.linspace(0.0, 1.0, 2 * _ESCAPE_CELLS + 2)[:, None]
+                line = start_xy + t * (goal - start_xy)
+                if np.all(capsule_clearance(line, capsules, robot_radius_m) >= 0.0):
+                    reached[iy, ix] = True
+                    frontier.append((ix, iy))
+    while frontier:
+        ix, iy = frontier.pop()
+        for ox, oy in SEARCH_MOVES:
+            jx, jy = ix + int(ox), iy + int(oy)
+            if inside(jx, jy) and not reached[jy, jx]:
+                reached[jy, jx] = True
+                frontier.append((jx, jy))
     out = np.zeros(len(points), dtype=np.bool_)
     for k, point in enumerate(points):
         ix, iy = node(point)
@@ -228,7 +240,9 @@ def ring_layout_feasibility(
         )
     used = np.flatnonzero(usable.any(axis=0))
 
-    def answer(best: float, layout: NDArray[np.float64] | None, reason: str | None) -> RingFeasibility:
+    def answer(
+        best: float, layout: NDArray[np.float64] | None, reason: str | None
+    ) -> RingFeasibility:
         return RingFeasibility(
             feasible=reason is None,
             best_efficiency=best,
@@ -240,7 +254,9 @@ def ring_layout_feasibility(
 
     if not np.all(usable.any(axis=1)):
         lost = [int(i) for i in np.flatnonzero(~usable.any(axis=1))]
-        return answer(0.0, None, f"robots {lost} reach no clear ring position in sight of the target")
+        return answer(
+            0.0, None, f"robots {lost} reach no clear ring position in sight of the target"
+        )
     if math.comb(len(used), n) > config.max_layouts:
         raise ValueError(
             f"{math.comb(len(used), n)} position sets exceed FeasibilityConfig.max_layouts="

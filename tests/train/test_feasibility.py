@@ -73,14 +73,21 @@ def test_a_closed_box_round_the_ball_is_unreachable():
     assert inside.feasible
 
 
+def test_a_start_closer_to_a_wall_than_the_free_nodes_still_leaves_it():
+    # 0.05 m from the bottom boundary's surface: below the planner's free clearance (0.112 m),
+    # so the start's own node is blocked, but the robot drives off the wall in a straight line.
+    result = _check([[-2.0, -3.0 + 0.05 + RADIUS + 0.05], [2.0, 2.0]], _capsules())
+    assert result.feasible and result.usable.all()
+
+
 def test_mates_kept_apart_rule_out_a_crowded_ring():
     # Three robots need three positions 2 * radius + clearance apart: on a ring of 1 m at most
     # floor(2 pi / (2 asin(0.75 / 2))) = 8 fit, so eight clear positions take 3 robots, but a
     # clearance of 1.5 m (chord 2 m, the diameter) leaves no three positions apart.
     free = _capsules()
     starts = [[-3.0, -2.0], [3.0, 2.0], [3.0, -2.0]]
-    assert _check(starts, free).feasible
-    crowded = _check(starts, free, mate_clearance_m=1.5)
+    assert _check(starts, free, ring_points=24).feasible
+    crowded = _check(starts, free, ring_points=24, mate_clearance_m=1.5)
     assert not crowded.feasible and "apart" in crowded.reason
 
 
