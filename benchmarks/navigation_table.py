@@ -8,9 +8,10 @@ l_corner, door, paper_wall) with the distance term measured the other two ways
 (``NMPFCConfig.distance_path``: detour, straight; the geodesic rows are the first part's). It
 writes ``navigation.json`` after every row (atomically, so a stopped run keeps the rows it
 finished) and ``navigation.md`` at the end; each failed seed is listed with the criterion it
-missed (DESIGN.md section 6). Robot starts are perturbed by up to ``--start-jitter-m`` (0.3
-m); episode k of a row is reset with seed ``seed + k`` (held out: the scenarios were tuned on
-seeds from 5e8).
+missed (DESIGN.md section 6), and "infeasible" where the drawn map leaves no ring layout that
+meets the test (:func:`train.feasibility.scenario_feasibility`). Robot starts are perturbed
+by up to ``--start-jitter-m`` (0.3 m); episode k of a row is reset with seed ``seed + k``
+(held out: the scenarios were tuned on seeds from 5e8).
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from controllers import NMPFC
 from envs import EVALUATION_START_JITTER_M
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
-from train.evaluation import EvaluateArgs, PolicySource, evaluate
+from train.evaluation import EvaluateArgs, PolicySource, build_scenario, evaluate
+from train.feasibility import scenario_feasibility
 
 SCENARIOS: tuple[str, ...] = (
     "u_trap",
@@ -77,6 +79,12 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     start = time.perf_counter()
     result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
     result.update(scenario=scenario, distance_path=path, wall_clock_s=time.perf_counter() - start)
+    # A failed seed whose map leaves no layout meeting the test is the scenario's, not the
+    # expert's (train/feasibility.py).
+    drawn = build_scenario(scenario, start_jitter_m=args.start_jitter_m)
+    result["infeasible_seeds"] = [
+        seed for seed in result["failed_seeds"] if not scenario_feasibility(drawn, seed).feasible
+    ]
     print(f"{scenario} {path}: {result['success_rate']:.0%}", flush=True)
     return result
 
@@ -105,7 +113,12 @@ def main(args: Args) -> list[dict[str, Any]]:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        failed = [f"{seed} ({r['missed'][str(seed)]})" for seed in r["failed_seeds"]]
+        failed = [
+            f"{seed} ({r['missed'][str(seed)]}"
+            + (", infeasible" if seed in r["infeasible_seeds"] else "")
+            + ")"
+            for seed in r["failed_seeds"]
+        ]
         failed_text = ", ".join(failed[:8]) + (
             f" ... ({len(failed)} in all)" if len(failed) > 8 else ""
         )
