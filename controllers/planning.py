@@ -289,6 +289,8 @@ def build_fields(
             built where a capsule comes within ``reach + trigger_distance_m`` of the segment
             from the robot to the target, and only as far as the robot's reach. ``None``
             builds every needed field whole (for paths and tests), with a reach of 0.
+            ``-inf`` marks a row that needs no field (a robot with no target to reach): it
+            is never built, and ``force`` refuses it.
         force: build every row's field even where the straight distance is exact.
         mates_xy: ``(B, M, 2)`` observed mates relative to each robot (m), or ``None``.
         mates_velocity: ``(B, M, 2)`` their velocities (m/s); mates slower than
@@ -301,10 +303,15 @@ def build_fields(
     mask = np.ascontiguousarray(capsule_mask, dtype=np.bool_)
     n = target_xy.shape[0]
     reach = np.zeros(n) if reach_m is None else np.asarray(reach_m, dtype=np.float64)
-    if reach.shape != (n,) or not (np.all(np.isfinite(reach)) and np.all(reach >= 0.0)):
+    skipped = reach == -np.inf
+    if (
+        reach.shape != (n,)
+        or not np.all(np.isfinite(reach[~skipped]) & (reach[~skipped] >= 0.0))
+        or (force and skipped.any())
+    ):
         raise ValueError(
             f"build_fields: reach_m must be None or ({n},) finite non-negative distances (m), "
-            f"got {reach_m!r}"
+            f"or -inf for a row that needs no field (not with force=True), got {reach_m!r}"
         )
     needed = (
         np.ones(n, dtype=np.bool_)

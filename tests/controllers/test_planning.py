@@ -329,7 +329,7 @@ def test_planner_config_names_the_bad_field() -> None:
 
 @pytest.mark.parametrize(
     ("reach", "force"),
-    [(-math.inf, False), (-math.inf, True), (math.inf, True), (math.nan, False), (-0.1, True)]
+    [(-math.inf, True), (math.inf, True), (math.inf, False), (math.nan, False), (-0.1, True)]
     + [(np.array([0.1, 0.2]), False)],
 )
 def test_build_fields_refuses_a_bad_reach_by_name(reach: object, force: bool) -> None:
@@ -344,6 +344,21 @@ def test_build_fields_refuses_a_bad_reach_by_name(reach: object, force: bool) ->
             reach_m=np.atleast_1d(np.asarray(reach, dtype=np.float64)),
             force=force,
         )
+
+
+def test_a_row_without_reach_gets_no_field() -> None:
+    # -inf is how the predictor marks a robot with no target: never built, even where a wall
+    # hides the target.
+    fields = build_fields(
+        PlannerConfig(),
+        np.array([[2.0, 0.5], [2.0, 0.5]]),
+        np.array([[[1.0, -1.0, 1.0, 1.0, 0.05]]] * 2),
+        np.ones((2, 1), bool),
+        robot_radius_m=0.25,
+        desired_distance_m=1.0,
+        reach_m=np.array([-math.inf, 0.3]),
+    )
+    assert fields.status_names() == ("straight", "ok")
 
 
 @pytest.mark.parametrize("seed", range(10))
