@@ -303,11 +303,9 @@ def build_fields(
     mask = np.ascontiguousarray(capsule_mask, dtype=np.bool_)
     n = target_xy.shape[0]
     reach = np.zeros(n) if reach_m is None else np.asarray(reach_m, dtype=np.float64)
-    skipped = reach == -np.inf
-    if (
-        reach.shape != (n,)
-        or not np.all(np.isfinite(reach[~skipped]) & (reach[~skipped] >= 0.0))
-        or (force and skipped.any())
+    # A Python loop: the arrays are short, and numpy's reductions cost more than the check.
+    if reach.shape != (n,) or not all(
+        0.0 <= r < math.inf or (r == -math.inf and not force) for r in reach.tolist()
     ):
         raise ValueError(
             f"build_fields: reach_m must be None or ({n},) finite non-negative distances (m), "
