@@ -246,6 +246,46 @@ class RolloutConstants(NamedTuple):
         return cls(plan.step_control, plan.substeps, plan.lag_alpha, plan.substep_s, *model.limits)
 
 
+RolloutState = tuple[float, float, float, float, float, float]
+"""``(x, y, theta, v, vn, w)``: the pose (world frame) and the lagged robot-frame velocity."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rollout_start(
+    pose: NDArray[np.float64], body_velocity: NDArray[np.float64], constants: RolloutConstants
+) -> tuple[WheelLimits, RolloutState]:  # pragma: no cover - compiled
+    """The wheel limits of ``constants`` and the state a rollout starts from."""
+    limits = WheelLimits(
+        constants.lower, constants.upper, constants.wheel_jacobian, constants.max_wheel_speed_mps
+    )
+    return limits, (pose[0], pose[1], pose[2], body_velocity[0], body_velocity[1], body_velocity[2])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _substep(
+    state: RolloutState,
+    command: tuple[float, float, float],
+    c: float,
+    s: float,
+    h: float,
+    alpha: float,
+) -> RolloutState:  # pragma: no cover - compiled
+    """One substep of ``h`` seconds: pymunk (Chipmunk) first moves the body with the velocity
+    solved in the previous substep, which the world set rotated by the heading it had then
+    (``c, s`` its cosine and sine), then the lag moves the velocity ``alpha`` of the way
+    towards the saturated ``command``, set at this substep's starting heading."""
+    x, y, theta, v, vn, w = state
+    u, un, uw = command
+    return (
+        x + h * (c * v - s * vn),
+        y + h * (s * v + c * vn),
+        theta + h * w,
+        v + alpha * (u - v),
+        vn + alpha * (un - vn),
+        w + alpha * (uw - w),
+    )
+
+
 # Inlined by numba: a call would copy the constants tuple for every rollout.
 @njit(cache=True, error_model="numpy", inline="always")
 def integrate(
@@ -261,32 +301,19 @@ def integrate(
     body velocity ``[v, vn, w]`` under one plan ``(Nc, 3)``, the last control held after ``Nc``;
     for compiled callers (the NMPFC's predictor)."""
     step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
-    limits = WheelLimits(
-        constants.lower, constants.upper, constants.wheel_jacobian, constants.max_wheel_speed_mps
-    )
-    x, y, theta = pose[0], pose[1], pose[2]
-    v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
+    limits, state = _rollout_start(pose, body_velocity, constants)
     # The current velocity was set at the current heading (the world sets it every substep).
-    set_at = theta
-    u, un, uw = 0.0, 0.0, 0.0
+    set_at = state[2]
+    command = (0.0, 0.0, 0.0)
     for k in range(step_control.shape[0]):
         if k == 0 or step_control[k] != step_control[k - 1]:
-            u, un, uw = _saturated(controls[step_control[k]], limits)
+            command = _saturated(controls[step_control[k]], limits)
         for _ in range(constants.substeps):
-            # pymunk (Chipmunk) first moves the body with the velocity solved in the previous
-            # substep, which the world set rotated by the heading it had then ...
             c, s = math.cos(set_at), math.sin(set_at)
-            set_at = theta
-            x += h * (c * v - s * vn)
-            y += h * (s * v + c * vn)
-            theta += h * w
-            # ... then the lag moves the velocity towards the command, set at this substep's
-            # starting heading.
-            v += alpha * (u - v)
-            vn += alpha * (un - vn)
-            w += alpha * (uw - w)
-        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
-        velocities[k, 0], velocities[k, 1], velocities[k, 2] = v, vn, w
+            set_at = state[2]
+            state = _substep(state, command, c, s, h, alpha)
+        poses[k, 0], poses[k, 1], poses[k, 2] = state[0], state[1], state[2]
+        velocities[k, 0], velocities[k, 1], velocities[k, 2] = state[3], state[4], state[5]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -350,13 +377,9 @@ def integrate_tangents(
     component passes none, and at a tie of two peak wheels the first one counts.
     """
     step_control, h, alpha = constants.step_control, constants.substep_s, constants.lag_alpha
-    limits = WheelLimits(
-        constants.lower, constants.upper, constants.wheel_jacobian, constants.max_wheel_speed_mps
-    )
+    limits, state = _rollout_start(pose, body_velocity, constants)
     n = controls.shape[0] * 3
-    x, y, theta = pose[0], pose[1], pose[2]
-    v, vn, w = body_velocity[0], body_velocity[1], body_velocity[2]
-    set_at = theta
+    set_at = state[2]
     # Tangents of x, y, theta, v, vn, w and of the heading the velocity was set at; then the
     # saturation's Jacobian.
     work[:7] = 0.0
@@ -370,14 +393,15 @@ def integrate_tangents(
         work[6],
     )
     jacobian = work[7:10, :3]
-    u, un, uw = 0.0, 0.0, 0.0
+    command = (0.0, 0.0, 0.0)
     block = 0
     for k in range(step_control.shape[0]):
         if k == 0 or step_control[k] != step_control[k - 1]:
             block = step_control[k]
-            u, un, uw = _saturated_jacobian(controls[block], limits, jacobian)
+            command = _saturated_jacobian(controls[block], limits, jacobian)
         for _ in range(constants.substeps):
             c, s = math.cos(set_at), math.sin(set_at)
+            v, vn = state[3], state[4]
             for j in range(n):
                 dc, ds = -s * dset[j], c * dset[j]
                 dx[j] += h * (dc * v + c * dv[j] - ds * vn - s * dvn[j])
@@ -392,14 +416,9 @@ def integrate_tangents(
                 dv[j] += alpha * jacobian[0, m]
                 dvn[j] += alpha * jacobian[1, m]
                 dw[j] += alpha * jacobian[2, m]
-            set_at = theta
-            x += h * (c * v - s * vn)
-            y += h * (s * v + c * vn)
-            theta += h * w
-            v += alpha * (u - v)
-            vn += alpha * (un - vn)
-            w += alpha * (uw - w)
-        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
+            set_at = state[2]
+            state = _substep(state, command, c, s, h, alpha)
+        poses[k, 0], poses[k, 1], poses[k, 2] = state[0], state[1], state[2]
         for j in range(n):
             tangents[k, 0, j] = dx[j]
             tangents[k, 1, j] = dy[j]

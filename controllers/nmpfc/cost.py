@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from controllers.nmpfc.gradient import candidate_gradient
+from controllers.nmpfc.gradient import chain_stage_gradient, stage_terms_and_gradient
 from controllers.nmpfc.model import Scene
 from controllers.nmpfc.solver import (
     RpropBox,
@@ -46,6 +46,7 @@ from controllers.nmpfc.solver import (
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
 from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
+from envs.cost.gradients import effort_gradient
 from envs.cost.terms import distance_value, effort_value, information_sum, merged_entries
 from envs.kinematics import RolloutConstants, integrate, integrate_tangents
 from envs.sensing import NoiseModel
@@ -295,15 +296,7 @@ class Objective:
         Returns:
             The best point ``(B, n)`` and its cost ``(B,)``.
         """
-        lower = np.ascontiguousarray(lower, dtype=np.float64)
-        upper = np.ascontiguousarray(upper, dtype=np.float64)
         box = settings.box(lower, upper)
-        half_range = 0.5 * (box.upper - box.lower)
-        warm = (
-            settings.initial_step
-            if settings.warm_initial_step is None
-            else settings.warm_initial_step
-        )
         all_starts = settings.all_starts_iterations
         n_problems, n = starts.shape[0], starts.shape[2]
         best_x = np.empty((n_problems, n))
@@ -312,8 +305,6 @@ class Objective:
             np.ascontiguousarray(np.clip(starts, box.lower, box.upper), dtype=np.float64),
             np.ascontiguousarray(moves, dtype=np.float64).reshape(-1, n),
             box,
-            settings.initial_step * half_range,
-            warm * half_range,
             int(settings.iterations),
             0 if all_starts is None else int(all_starts),
             bool(analytic),
@@ -339,6 +330,45 @@ _NO_TERMS = np.empty((0, 0, 0, 0))
 
 # Inlined by numba: a call would copy the SceneArrays tuple for every state.
 @njit(cache=True, error_model="numpy", inline="always")
+def _distance_at(
+    cost: Any,
+    field_resolution_m: float,
+    b: int,
+    i: int,
+    x: float,
+    y: float,
+    scene: SceneArrays,
+) -> float:  # pragma: no cover - compiled
+    """The D term of robot ``b`` at ``(x, y)`` at step ``i``, as the expert reads the way."""
+    target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
+    if scene.field_status[b] == PLAN_OK:
+        # The geodesic distance term, read from the robot's field (controllers.planning).
+        return field_value(
+            scene.field_values[b],
+            scene.field_sees[b],
+            scene.field_origin[b, 0],
+            scene.field_origin[b, 1],
+            scene.field_shape[b, 0],
+            scene.field_shape[b, 1],
+            field_resolution_m,
+            x,
+            y,
+            target_x,
+            target_y,
+            cost.desired_distance_m,
+        )
+    # Where the way is blocked (see controllers.nmpfc.model) the path runs through the detour
+    # point g: the point on the ray from the robot through g at distance |g - x| + |target - g|
+    # stands for the target, so distance_value measures abs(D_val - path length).
+    point_x, point_y = scene.attraction_anchor[b, i, 0], scene.attraction_anchor[b, i, 1]
+    if scene.blocked[b]:
+        away_x, away_y = point_x - x, point_y - y
+        scale = scene.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
+        point_x, point_y = point_x + away_x * scale, point_y + away_y * scale
+    return distance_value(point_x - x, point_y - y, cost.desired_distance_m)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _stage_at(
     cost: Any,
     robot_radius_m: float,
@@ -355,33 +385,7 @@ def _stage_at(
     """C, D, Or, P, M, Ob and I of robot ``b`` at pose ``(x, y, theta)`` at step ``i``, given
     the mates' information then (:func:`_mates_information`)."""
     target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
-    if scene.field_status[b] == PLAN_OK:
-        # The geodesic distance term, read from the robot's field (controllers.planning).
-        distance = field_value(
-            scene.field_values[b],
-            scene.field_sees[b],
-            scene.field_origin[b, 0],
-            scene.field_origin[b, 1],
-            scene.field_shape[b, 0],
-            scene.field_shape[b, 1],
-            field_resolution_m,
-            x,
-            y,
-            target_x,
-            target_y,
-            cost.desired_distance_m,
-        )
-    else:
-        # Where the way is blocked (see controllers.nmpfc.model) the path runs through the
-        # detour point g: the point on the ray from the robot through g at distance
-        # |g - x| + |target - g| stands for the target, so distance_value measures
-        # abs(D_val - path length).
-        point_x, point_y = scene.attraction_anchor[b, i, 0], scene.attraction_anchor[b, i, 1]
-        if scene.blocked[b]:
-            away_x, away_y = point_x - x, point_y - y
-            scale = scene.detour_remaining_m[b, i] / max(math.hypot(away_x, away_y), 1e-9)
-            point_x, point_y = point_x + away_x * scale, point_y + away_y * scale
-        distance = distance_value(point_x - x, point_y - y, cost.desired_distance_m)
+    distance = _distance_at(cost, field_resolution_m, b, i, x, y, scene)
     c, d, orientation, position, mates, obstacles, imbalance, _, _ = stage_values(
         cost,
         x,
@@ -419,6 +423,19 @@ def _mates_information(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _add_stage(
+    total: float,
+    weights: NDArray[np.float64],
+    information_balance: float,
+    terms: tuple[float, float, float, float, float, float, float],
+) -> float:  # pragma: no cover - compiled
+    """``total`` plus one stage's weighted terms (:func:`_stage_at`), in eq. (1)'s order."""
+    for k in range(6):
+        total += weights[k] * terms[k]
+    return total + weights[0] * information_balance * terms[6]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _candidate_cost(
     cost: Any,
     robot_radius_m: float,
@@ -452,9 +469,7 @@ def _candidate_cost(
             scene,
             clearance,
         )
-        for k in range(6):
-            total += weights[k] * terms[k]
-        total += weights[0] * cost.information_balance * terms[6]
+        total = _add_stage(total, weights, cost.information_balance, terms)
     return total + weights[6] * effort_value(controls, previous_command)
 
 
@@ -467,47 +482,77 @@ def _value_and_gradient(
     gradient: NDArray[np.float64],
 ) -> float:  # pragma: no cover - compiled
     """Total cost of robot ``b``'s candidate ``controls`` ``(Nc, 3)`` from ``pose`` through the
-    rollout, and its analytic gradient into ``gradient`` ``(Nc * 3,)``.
+    rollout, and its analytic gradient into ``gradient`` ``(Nc * 3,)``, in one pass over the
+    stages; the cost is :func:`_candidate_cost`'s bit for bit.
 
-    ``solve`` holds what every candidate of a solve shares: the cost record, the robot radius,
-    the field resolution, the first summed step, the rollout constants, the body velocities
-    ``(B, 3)``, the weights ``(B, 7)``, the previous commands ``(B, 3)``, the mates'
-    information ``(Np, 3)`` (:func:`_mates_information`), the scene, and the buffers: poses
-    ``(Np, 3)``, their tangents ``(Np, 3, Nc * 3)``, the rollout's scratch and the clearances.
+    ``solve`` is :func:`_solve_context`: what every candidate of a solve shares.
     """
     cost, radius, resolution, first, constants, velocity, weights, previous, information = solve[:9]
-    scene, poses, tangents, work, clearance = solve[9:]
+    scene, poses, tangents, work = solve[9:13]
     integrate_tangents(pose, velocity[b], controls, constants, poses, tangents, work)
-    value = _candidate_cost(
+    own_weights = weights[b]
+    for j in range(gradient.shape[0]):
+        gradient[j] = 0.0
+    total = 0.0
+    for i in range(first, poses.shape[0]):
+        x, y, theta = poses[i, 0], poses[i, 1], poses[i, 2]
+        terms, pose_gradient = stage_terms_and_gradient(
+            cost,
+            radius,
+            resolution,
+            b,
+            i,
+            x,
+            y,
+            theta,
+            (information[i, 0], information[i, 1], information[i, 2]),
+            _distance_at(cost, resolution, b, i, x, y, scene),
+            own_weights,
+            scene,
+        )
+        total = _add_stage(total, own_weights, cost.information_balance, terms)
+        chain_stage_gradient(pose_gradient, tangents[i], gradient)
+    effort_gradient(controls, previous[b], own_weights[6], gradient)
+    return total + own_weights[6] * effort_value(controls, previous[b])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _solve_context(
+    cost: Any,
+    robot_radius_m: float,
+    field_resolution_m: float,
+    first: int,
+    constants: RolloutConstants,
+    body_velocity: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    previous_command: NDArray[np.float64],
+    scene: SceneArrays,
+    n: int,
+) -> tuple[Any, ...]:  # pragma: no cover - compiled
+    """What every candidate of a solve of ``n`` flat controls shares, as
+    :func:`_value_and_gradient` reads it: the cost record, the robot radius, the field
+    resolution, the first summed step, the rollout constants, the body velocities ``(B, 3)``,
+    the weights ``(B, 7)``, the previous commands ``(B, 3)``, the mates' information
+    ``(Np, 3)`` (:func:`_mates_information`, of the robot being solved), the scene, and the
+    buffers: poses ``(Np, 3)``, their tangents ``(Np, 3, n)``, the rollout's scratch and the
+    obstacle clearances ``(K,)``."""
+    n_steps = constants.step_control.shape[0]
+    return (
         cost,
-        radius,
-        resolution,
-        b,
+        robot_radius_m,
+        field_resolution_m,
         first,
-        poses,
-        controls,
-        weights[b],
-        previous[b],
-        information,
+        constants,
+        body_velocity,
+        weights,
+        previous_command,
+        np.empty((n_steps, 3)),
         scene,
-        clearance,
+        np.empty((n_steps, 3)),
+        np.empty((n_steps, 3, n)),
+        np.empty((10, max(n, 3))),
+        np.empty(scene.capsule_mask.shape[1]),
     )
-    candidate_gradient(
-        cost,
-        radius,
-        resolution,
-        b,
-        first,
-        poses,
-        tangents,
-        controls,
-        weights[b],
-        previous[b],
-        information,
-        scene,
-        gradient,
-    )
-    return value
 
 
 # The kernels take the SceneArrays fields as separate arguments and rebuild the tuple inside:
@@ -591,13 +636,7 @@ def _gradient_kernel(
     """:meth:`Objective.gradient`: the value and the analytic gradient of every candidate."""
     cost = cost_record[0]
     scene = SceneArrays(*fields)
-    n_steps = constants.step_control.shape[0]
-    information = np.empty((n_steps, 3))
-    clearance = np.empty(scene.capsule_mask.shape[1])
-    pose = np.zeros(3)
-    poses = np.empty((n_steps, 3))
-    n = gradients_out.shape[2]
-    solve = (
+    solve = _solve_context(
         cost,
         robot_radius_m,
         field_resolution_m,
@@ -606,13 +645,11 @@ def _gradient_kernel(
         body_velocity,
         weights,
         previous_command,
-        information,
         scene,
-        poses,
-        np.empty((n_steps, 3, n)),
-        np.empty((10, max(n, 3))),
-        clearance,
+        gradients_out.shape[2],
     )
+    information = solve[8]
+    pose = np.zeros(3)
     for b in range(controls.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
@@ -627,8 +664,6 @@ def _solve_kernel(
     starts: NDArray[np.float64],
     moves: NDArray[np.float64],
     box: RpropBox,
-    initial_step: NDArray[np.float64],
-    warm_initial_step: NDArray[np.float64],
     iterations: int,
     all_starts_iterations: int,
     analytic: bool,
@@ -658,19 +693,7 @@ def _solve_kernel(
     n = starts.shape[2]
     nc = n // 3
     n_starts = starts.shape[1] + (1 if moves.shape[0] > 0 else 0)
-    n_steps = constants.step_control.shape[0]
-    information = np.empty((n_steps, 3))
-    clearance = np.empty(scene.capsule_mask.shape[1])
-    pose = np.zeros(3)
-    poses = np.empty((n_steps, 3))
-    velocities = np.empty((n_steps, 3))
-    x = np.empty((n_starts, n))
-    step = np.empty((n_starts, n))
-    previous_gradient = np.empty((n_starts, n))
-    points = np.empty((n_starts, 2 * n + 1, n))
-    values = np.empty((n_starts, 2 * n + 1))
-    screened = np.empty((moves.shape[0], 1))
-    solve = (
+    solve = _solve_context(
         cost,
         robot_radius_m,
         field_resolution_m,
@@ -679,13 +702,18 @@ def _solve_kernel(
         body_velocity,
         weights,
         previous_command,
-        information,
         scene,
-        poses,
-        np.empty((n_steps, 3, n)),
-        np.empty((10, max(n, 3))),
-        clearance,
+        n,
     )
+    information, poses, clearance = solve[8], solve[10], solve[13]
+    pose = np.zeros(3)
+    velocities = np.empty_like(poses)
+    x = np.empty((n_starts, n))
+    step = np.empty((n_starts, n))
+    previous_gradient = np.empty((n_starts, n))
+    points = np.empty((n_starts, 2 * n + 1, n))
+    values = np.empty((n_starts, 2 * n + 1))
+    screened = np.empty((moves.shape[0], 1))
     gradient = np.zeros((n_starts, n))
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
@@ -715,7 +743,7 @@ def _solve_kernel(
             for i in range(n):
                 x[n_starts - 1, i] = min(max(moves[chosen, i], box.lower[i]), box.upper[i])
         for s in range(n_starts):
-            step[s] = warm_initial_step if s == 0 else initial_step
+            step[s] = box.warm_initial_step if s == 0 else box.initial_step
             previous_gradient[s] = 0.0
         best_x[b] = x[0]
         best_value[b] = np.inf

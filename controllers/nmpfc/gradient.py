@@ -8,11 +8,14 @@ field's bilinear interpolation, the detour's path or the straight line; :func:`_
 mirrors :func:`controllers.nmpfc.cost._stage_at`). The weights are those of the solve, switched
 once by the protection zones from the clearances now, so they carry no derivative.
 
-One value and gradient cost about three evaluations of the objective, where the central
-differences of ``2 n`` perturbations cost ``2 n + 1`` (13 for the default two controls). The
-solver reads the gradient's signs only, so the two agree wherever the cost is smooth on the
-scale of the difference spacing; at a kink of a ``|.|`` term the subgradient with
-``sign(0) = 0`` stands where differences would average the two slopes.
+:func:`stage_terms_and_gradient` gives a stage's terms and their derivative from one pass over
+the mates and the obstacles, so the fused solve (:func:`controllers.nmpfc.cost._value_and_gradient`)
+takes a candidate's value and gradient from one rollout in forward mode and one pass over the
+stages, where the central differences of ``2 n`` perturbations take ``2 n + 1`` values (13 for
+the default two controls). The solver reads the gradient's signs only, so the two agree
+wherever the cost is smooth on the scale of the difference spacing; at a kink of a ``|.|``
+term the subgradient with ``sign(0) = 0`` stands where differences would average the two
+slopes.
 """
 
 from __future__ import annotations
@@ -29,13 +32,18 @@ from envs.cost.gradients import (
     aligned_information_gradient,
     avoidance_slope,
     covariance_and_imbalance_gradient,
-    effort_gradient,
     length_gradient,
     orientation_gradient,
-    position_gradient,
+    position_value_and_gradient,
 )
-from envs.cost.terms import mate_clearance_value, merged_entries
-from envs.geometry import capsule_offset
+from envs.cost.terms import (
+    avoidance_value,
+    covariance_value,
+    imbalance_value,
+    mate_clearance_value,
+    merged_entries,
+)
+from envs.geometry import capsule_offset, wrapped_angle
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -121,7 +129,7 @@ def _distance_gradient(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def stage_gradient(
+def stage_terms_and_gradient(
     cost: Any,
     robot_radius_m: float,
     field_resolution_m: float,
@@ -131,44 +139,52 @@ def stage_gradient(
     y: float,
     theta: float,
     mates_information: tuple[float, float, float],
+    distance: float,
     weights: NDArray[np.float64],
     scene: Any,
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """``d / d(x, y, theta)`` of robot ``b``'s weighted stage cost at step ``i``: the sum over
-    C, D, Or, P, M, Ob and the information balance that
-    :func:`controllers.nmpfc.cost._candidate_cost` adds up."""
+) -> tuple[
+    tuple[float, float, float, float, float, float, float], tuple[float, float, float]
+]:  # pragma: no cover - compiled
+    """Robot ``b``'s state terms at step ``i`` and ``d / d(x, y, theta)`` of their weighted sum,
+    from one pass over the mates and the obstacles.
+
+    The terms C, D, Or, P, M, Ob and I are those of :func:`controllers.nmpfc.cost._stage_at`
+    bit for bit (the same operations of :mod:`envs.cost.terms` in the same order, ``distance``
+    its D); the derivative is of the sum :func:`controllers.nmpfc.cost._candidate_cost` adds
+    up, with ``weights`` ``(7,)``.
+    """
     target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
     dx, dy = target_x - x, target_y - y
-    information = merged_entries(dx, dy, mates_information, cost.noise_coefficients)
+    coefficients = cost.noise_coefficients
+    information = merged_entries(dx, dy, mates_information, coefficients)
     c_x, c_y, i_x, i_y = covariance_and_imbalance_gradient(
         information,
-        aligned_information_gradient(dx, dy, cost.noise_coefficients),
+        aligned_information_gradient(dx, dy, coefficients),
         cost.single_robot_determinant,
     )
     d_x, d_y = _distance_gradient(cost, field_resolution_m, b, i, x, y, scene)
-    o_x, o_y, o_theta = orientation_gradient(theta, dx, dy)
-    p_x, p_y = position_gradient(
-        dx,
-        dy,
-        scene.target_velocity[b, 0],
-        scene.target_velocity[b, 1],
-        cost.position_coefficient,
-        cost.static_target_speed_mps,
+    # orientation_value's angle, kept for its sign.
+    angle = wrapped_angle(theta - math.atan2(dy, dx))
+    o_x, o_y, o_theta = orientation_gradient(angle, dx, dy)
+    target_vx, target_vy = scene.target_velocity[b, 0], scene.target_velocity[b, 1]
+    position, p_x, p_y = position_value_and_gradient(
+        dx, dy, target_vx, target_vy, cost.position_coefficient, cost.static_target_speed_mps
     )
     form, floor = cost.avoidance_form, cost.min_clearance_m
-    m_x = m_y = 0.0
+    mates = m_x = m_y = 0.0
     mates_xy, mate_mask = scene.mates_xy[b, i], scene.mate_mask[b]
     for j in range(mate_mask.shape[0]):
         if mate_mask[j]:
             away_x, away_y = mates_xy[j, 0] - x, mates_xy[j, 1] - y
             clearance = mate_clearance_value(away_x, away_y, robot_radius_m)
+            mates += avoidance_value(clearance, cost.mate_distance_m, form, floor)
             slope = avoidance_slope(clearance, cost.mate_distance_m, form, floor)
             if slope != 0.0:
                 # The clearance shrinks as the robot moves towards the mate.
                 scale = -slope / max(math.sqrt(away_x * away_x + away_y * away_y), 1e-12)
                 m_x += scale * away_x
                 m_y += scale * away_y
-    ob_x = ob_y = 0.0
+    obstacles = ob_x = ob_y = 0.0
     capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
     for k in range(capsule_mask.shape[0]):
         if capsule_mask[k]:
@@ -176,6 +192,7 @@ def stage_gradient(
             away_x, away_y = capsule_offset(x, y, capsules[k])
             length = math.sqrt(away_x * away_x + away_y * away_y)
             clearance = length - capsules[k, 4] - robot_radius_m
+            obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
             slope = avoidance_slope(clearance, cost.obstacle_distance_m, form, floor)
             if slope != 0.0:
                 scale = slope / max(length, 1e-12)
@@ -200,48 +217,26 @@ def stage_gradient(
         + weights[5] * ob_y
         + balance * i_y
     )
-    return g_x, g_y, weights[2] * o_theta
+    terms = (
+        covariance_value(information, cost.single_robot_determinant),
+        distance,
+        abs(angle),
+        position,
+        mates,
+        obstacles,
+        imbalance_value(information),
+    )
+    return terms, (g_x, g_y, weights[2] * o_theta)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def candidate_gradient(
-    cost: Any,
-    robot_radius_m: float,
-    field_resolution_m: float,
-    b: int,
-    first: int,
-    poses: NDArray[np.float64],
+def chain_stage_gradient(
+    pose_gradient: tuple[float, float, float],
     tangents: NDArray[np.float64],
-    controls: NDArray[np.float64],
-    weights: NDArray[np.float64],
-    previous_command: NDArray[np.float64],
-    information: NDArray[np.float64],
-    scene: Any,
     out: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
-    """``dJ/dU`` ``(Nc * 3,)`` into ``out`` of robot ``b``'s candidate ``controls`` ``(Nc, 3)``
-    with its ``poses`` ``(Np, 3)`` and their ``tangents`` ``(Np, 3, Nc * 3)``
-    (:func:`envs.kinematics.integrate_tangents`)."""
-    n = out.shape[0]
-    for j in range(n):
-        out[j] = 0.0
-    for i in range(first, poses.shape[0]):
-        mates = (information[i, 0], information[i, 1], information[i, 2])
-        g_x, g_y, g_theta = stage_gradient(
-            cost,
-            robot_radius_m,
-            field_resolution_m,
-            b,
-            i,
-            poses[i, 0],
-            poses[i, 1],
-            poses[i, 2],
-            mates,
-            weights,
-            scene,
-        )
-        for j in range(n):
-            out[j] += (
-                g_x * tangents[i, 0, j] + g_y * tangents[i, 1, j] + g_theta * tangents[i, 2, j]
-            )
-    effort_gradient(controls, previous_command, weights[6], out)
+    """Add ``pose_gradient`` ``d / d(x, y, theta)`` times one step's pose ``tangents``
+    ``(3, Nc * 3)`` (:func:`envs.kinematics.integrate_tangents`) to ``out`` ``(Nc * 3,)``."""
+    g_x, g_y, g_theta = pose_gradient
+    for j in range(out.shape[0]):
+        out[j] += g_x * tangents[0, j] + g_y * tangents[1, j] + g_theta * tangents[2, j]

@@ -27,6 +27,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from envs.cost.gradients import sign_or
+
 BatchObjective = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 """Maps points ``(B, C, n)`` to values ``(B, C)``: ``B`` problems, ``C`` points each."""
 
@@ -59,15 +61,18 @@ class RpropSettings:
 
     def box(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> RpropBox:
         """These settings on the box ``[lower, upper]``, in the variables' own units."""
-        lower = np.asarray(lower, dtype=np.float64)
-        upper = np.asarray(upper, dtype=np.float64)
+        lower = np.ascontiguousarray(lower, dtype=np.float64)
+        upper = np.ascontiguousarray(upper, dtype=np.float64)
         half_range = 0.5 * (upper - lower)
+        warm = self.initial_step if self.warm_initial_step is None else self.warm_initial_step
         return RpropBox(
             lower=lower,
             upper=upper,
             spacing=self.fd_step * half_range,
             step_min=self.step_min * half_range,
             step_max=self.step_max * half_range,
+            initial_step=self.initial_step * half_range,
+            warm_initial_step=warm * half_range,
             eta_plus=float(self.eta_plus),
             eta_minus=float(self.eta_minus),
         )
@@ -87,6 +92,10 @@ class RpropBox(NamedTuple):
     """``(n,)`` smallest step."""
     step_max: NDArray[np.float64]
     """``(n,)`` largest step."""
+    initial_step: NDArray[np.float64]
+    """``(n,)`` first step."""
+    warm_initial_step: NDArray[np.float64]
+    """``(n,)`` first step of the first start of each problem."""
     eta_plus: float
     """Step growth while the gradient keeps its sign."""
     eta_minus: float
@@ -127,12 +136,10 @@ def irprop_minus(
     n_problems, _, n = starts.shape
     box = settings.box(lower, upper)
     lower, upper = box.lower, box.upper
-    half_range = 0.5 * (upper - lower)
 
     x = np.clip(np.asarray(starts, dtype=np.float64), lower, upper)
-    step = np.broadcast_to(settings.initial_step * half_range, x.shape).copy()
-    if settings.warm_initial_step is not None:
-        step[:, 0] = settings.warm_initial_step * half_range
+    step = np.broadcast_to(box.initial_step, x.shape).copy()
+    step[:, 0] = box.warm_initial_step
     previous_gradient = np.zeros_like(x)
     best_x = x[:, 0].copy()
     best_value = np.full(n_problems, np.inf)
@@ -229,7 +236,7 @@ def rprop_move(
         step[i] = max(step[i] * box.eta_minus, box.step_min[i])
         gradient = 0.0
     # np.sign: +-1, and zero (or NaN) stays as it is.
-    sign = 1.0 if gradient > 0 else (-1.0 if gradient < 0 else gradient)
+    sign = sign_or(gradient, gradient)
     moved = x[i] - sign * step[i]
     x[i] = min(max(moved, box.lower[i]), box.upper[i])
     previous_gradient[i] = gradient

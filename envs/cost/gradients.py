@@ -21,16 +21,21 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from envs.cost.terms import Information
-from envs.geometry import capsule_offset, wrapped_angle
+from envs.cost.terms import Information, position_geometry, position_value
 
 InformationGradient = tuple[float, float, float, float, float, float]
 """``d(xx, xy, yy)/dx`` then ``d(xx, xy, yy)/dy`` of an :data:`Information` (m^-3)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def sign_or(value: float, otherwise: float) -> float:  # pragma: no cover - compiled
+    """``+-1`` by the sign of ``value``, ``otherwise`` where it has none (zero or NaN)."""
+    return 1.0 if value > 0 else (-1.0 if value < 0 else otherwise)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _sign(value: float) -> float:  # pragma: no cover - compiled
-    return 1.0 if value > 0 else (-1.0 if value < 0 else 0.0)
+    return sign_or(value, 0.0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -46,36 +51,38 @@ def length_gradient(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def orientation_gradient(
-    theta: float, dx: float, dy: float
+    angle: float, dx: float, dy: float
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """``d Or / d(x, y, theta)`` of :func:`~envs.cost.terms.orientation_value`."""
-    sign = _sign(wrapped_angle(theta - math.atan2(dy, dx)))
+    """``d Or / d(x, y, theta)`` of :func:`~envs.cost.terms.orientation_value` from its
+    ``angle`` ``wrapped_angle(theta - atan2(dy, dx))`` (Or is ``abs(angle)``)."""
+    sign = _sign(angle)
     inverse_sq = 1.0 / max(dx * dx + dy * dy, 1e-24)
     return -sign * dy * inverse_sq, sign * dx * inverse_sq, sign
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def position_gradient(
+def position_value_and_gradient(
     dx: float,
     dy: float,
     target_vx: float,
     target_vy: float,
     position_coefficient: float,
     static_target_speed_mps: float,
-) -> tuple[float, float]:  # pragma: no cover - compiled
-    """``d P / d(x, y)`` of :func:`~envs.cost.terms.position_value`."""
-    speed = math.sqrt(target_vx * target_vx + target_vy * target_vy)
-    if speed <= static_target_speed_mps:
-        return 0.0, 0.0
-    distance = math.sqrt(dx * dx + dy * dy)
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:func:`~envs.cost.terms.position_value` (bit for bit) and its ``d P / d(x, y)``."""
+    value = position_value(
+        dx, dy, target_vx, target_vy, position_coefficient, static_target_speed_mps
+    )
+    # The same geometry as the value's: the compiler computes it once.
+    projection, distance, speed = position_geometry(dx, dy, target_vx, target_vy)
     denominator = distance * speed
-    if denominator <= 1e-12:
-        return 0.0, 0.0
-    projection = dx * target_vx + dy * target_vy
+    if speed <= static_target_speed_mps or denominator <= 1e-12:
+        return value, 0.0, 0.0
     sign = _sign(position_coefficient + projection / denominator)
     # d cosine / d(dx, dy); the robot moves (dx, dy) the other way.
     along = projection / (distance * distance * denominator)
     return (
+        value,
         -sign * (target_vx / denominator - along * dx),
         -sign * (target_vy / denominator - along * dy),
     )
@@ -162,17 +169,6 @@ def avoidance_slope(
     if clearance <= influence_m:
         return -(1.0 / clearance - 1.0 / influence_m) / (clearance * clearance)
     return 0.0
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def capsule_clearance_direction(
-    x: float, y: float, capsule: NDArray[np.float64]
-) -> tuple[float, float]:  # pragma: no cover - compiled
-    """``d clearance / d(x, y)`` of :func:`envs.geometry.point_capsule_clearance`: the unit
-    vector from the capsule's nearest point to ``(x, y)``."""
-    dx, dy = capsule_offset(x, y, capsule)
-    inverse = 1.0 / max(math.sqrt(dx * dx + dy * dy), 1e-12)
-    return dx * inverse, dy * inverse
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -110,6 +110,17 @@ def orientation_value(theta: float, dx: float, dy: float) -> float:  # pragma: n
 
 
 @njit(cache=True, error_model="numpy")
+def position_geometry(
+    dx: float, dy: float, target_vx: float, target_vy: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """What P reads of one state, target at ``(dx, dy)`` from the robot: the projection of
+    ``(dx, dy)`` on the target's velocity, the distance and the target's speed."""
+    speed = math.sqrt(target_vx * target_vx + target_vy * target_vy)
+    distance = math.sqrt(dx * dx + dy * dy)
+    return dx * target_vx + dy * target_vy, distance, speed
+
+
+@njit(cache=True, error_model="numpy")
 def position_value(
     dx: float,
     dy: float,
@@ -119,12 +130,10 @@ def position_value(
     static_target_speed_mps: float,
 ) -> float:  # pragma: no cover - compiled
     """P at one state, target at ``(dx, dy)`` from the robot."""
-    speed = math.sqrt(target_vx * target_vx + target_vy * target_vy)
+    projection, distance, speed = position_geometry(dx, dy, target_vx, target_vy)
     if speed <= static_target_speed_mps:
         return 0.0
-    distance = math.sqrt(dx * dx + dy * dy)
-    cosine = (dx * target_vx + dy * target_vy) / max(distance * speed, 1e-12)
-    return abs(position_coefficient + cosine)
+    return abs(position_coefficient + projection / max(distance * speed, 1e-12))
 
 
 @njit(cache=True, error_model="numpy")

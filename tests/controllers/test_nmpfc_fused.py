@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers import NMPFC, NMPFCConfig
-from controllers.nmpfc.solver import irprop_minus
+from controllers.nmpfc.solver import irprop_minus, rprop_move
 from envs.config import EnvConfig
 from envs.layout import ObservationLayout
 from envs.plant import Plant
@@ -17,10 +17,8 @@ from envs.scenarios import get_scenario
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
 
 
-def _oracle(controller: NMPFC, observations, warm, searching):
-    """The solve as iRprop- over the Python objective runs it."""
-    scene = controller.predictor.decode(observations)
-    objective = controller._batch_objective(scene, searching)
+def _starts(controller: NMPFC, scene, warm, objective):
+    """The warm (or held) start, the stop, and the best direction start by its cost."""
     nc = controller.config.control_horizon
     held = np.tile(scene.previous_command, nc)
     first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
@@ -29,14 +27,54 @@ def _oracle(controller: NMPFC, observations, warm, searching):
     if moves.shape[0]:
         candidates = np.ascontiguousarray(np.broadcast_to(moves, (scene.size, *moves.shape)))
         chosen.append(moves[np.argmin(objective(candidates), axis=1)])
+    return np.stack(chosen, axis=1)
+
+
+def _oracle(controller: NMPFC, observations, warm, searching):
+    """The solve as iRprop- over the Python objective runs it."""
+    scene = controller.predictor.decode(observations)
+    objective = controller._batch_objective(scene, searching)
     result = irprop_minus(
         objective,
-        np.stack(chosen, axis=1),
+        _starts(controller, scene, warm, objective),
         controller._lower,
         controller._upper,
         controller._settings,
     )
     return result.x, result.value, scene
+
+
+def _analytic_oracle(controller: NMPFC, observations, warm, searching):
+    """iRprop- on Objective.gradient, one step per variable from its analytic gradient, with
+    the bookkeeping of irprop_minus written out in Python."""
+    scene = controller.predictor.decode(observations)
+    pruned, weights = controller._weighted_scene(scene, searching)
+    x = _starts(controller, scene, warm, controller._batch_objective(scene, searching))
+    settings = controller._settings
+    box = settings.box(controller._lower, controller._upper)
+    x = np.clip(x, box.lower, box.upper)
+    step = np.broadcast_to(box.initial_step, x.shape).copy()
+    step[:, 0] = box.warm_initial_step
+    previous = np.zeros_like(x)
+    rows = np.arange(scene.size)
+    best_x, best_value = x[:, 0].copy(), np.full(scene.size, np.inf)
+    for iteration in range(settings.iterations):
+        values, gradients = controller.objective.gradient(
+            pruned, weights, controller.predictor.rollout, x.reshape(*x.shape[:2], -1, 3)
+        )
+        start = np.argmin(values, axis=1)
+        better = values[rows, start] < best_value
+        best_value[better] = values[rows, start][better]
+        best_x[better] = x[rows, start][better]
+        if iteration == settings.iterations - 1:
+            break
+        if iteration + 1 == settings.all_starts_iterations and x.shape[1] > 1:
+            keep = (rows, start)
+            x, step, previous = x[keep][:, None], step[keep][:, None], previous[keep][:, None]
+            gradients = gradients[keep][:, None]
+        for b, s, i in np.ndindex(*x.shape):
+            rprop_move(i, gradients[b, s, i], x[b, s], step[b, s], previous[b, s], box)
+    return best_x, best_value, scene
 
 
 @pytest.mark.parametrize(
@@ -51,7 +89,9 @@ def _oracle(controller: NMPFC, observations, warm, searching):
 def test_fused_solve_matches_irprop_over_the_python_objective_bit_for_bit(
     layout: ObservationLayout, random_observations, overrides
 ):
-    controller = NMPFC(dataclasses.replace(NMPFCConfig(), **overrides), PLANT, layout)
+    # irprop_minus takes central differences: so must the fused solve it is compared with.
+    config = dataclasses.replace(NMPFCConfig(), gradient="differences", **overrides)
+    controller = NMPFC(config, PLANT, layout)
     observations = random_observations(24, 7)
     rng = np.random.default_rng(8)
     nc = controller.config.control_horizon
@@ -59,6 +99,28 @@ def test_fused_solve_matches_irprop_over_the_python_objective_bit_for_bit(
     warm[::3] = np.nan
     searching = rng.random(24) < 0.25
     x, value, scene = _oracle(controller, observations, warm, searching)
+    fused_x, fused_value, _ = controller._minimise(scene, warm.reshape(24, nc, 3), searching)
+    assert np.isfinite(value).all()
+    np.testing.assert_array_equal(fused_x, x)
+    np.testing.assert_array_equal(fused_value, value)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{}, {"all_starts_iterations": 20, "rprop_iterations": 7}, {"distance_path": "detour"}],
+)
+def test_fused_analytic_solve_is_irprop_on_the_objectives_gradient_bit_for_bit(
+    layout: ObservationLayout, random_observations, overrides
+):
+    config = dataclasses.replace(NMPFCConfig(), gradient="analytic", **overrides)
+    controller = NMPFC(config, PLANT, layout)
+    observations = random_observations(24, 5)
+    rng = np.random.default_rng(3)
+    nc = controller.config.control_horizon
+    warm = rng.uniform(controller._lower, controller._upper, size=(24, nc * 3))
+    warm[::3] = np.nan
+    searching = rng.random(24) < 0.25
+    x, value, scene = _analytic_oracle(controller, observations, warm, searching)
     fused_x, fused_value, _ = controller._minimise(scene, warm.reshape(24, nc, 3), searching)
     assert np.isfinite(value).all()
     np.testing.assert_array_equal(fused_x, x)

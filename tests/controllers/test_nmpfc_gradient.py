@@ -38,7 +38,8 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     values, gradients = controller.objective.gradient(scene, weights, rollout, controls)
     poses = controller.predictor.robot_poses(scene, controls)
     expected = controller.objective.evaluate(scene, weights, poses, controls)
-    np.testing.assert_allclose(values, expected, rtol=1e-12)
+    # The fused pass keeps the value's float order: the same bits as evaluate.
+    np.testing.assert_array_equal(values, expected)
     flat = controls.reshape(*controls.shape[:2], -1)
     numeric = np.empty_like(gradients)
     for j in range(flat.shape[2]):

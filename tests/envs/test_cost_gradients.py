@@ -16,7 +16,7 @@ from envs.cost.terms import (
     orientation_value,
     position_value,
 )
-from envs.geometry import point_capsule_clearance
+from envs.geometry import wrap_angle
 from envs.sensing import NoiseModel
 
 H = 1e-7
@@ -64,7 +64,8 @@ def test_distance_and_path_length(point):
 def test_orientation(point):
     theta = float(RNG.uniform(-np.pi, np.pi))
     dx, dy = 1.0 - point[0], 0.5 - point[1]
-    g_x, g_y, g_theta = gradients.orientation_gradient(theta, dx, dy)
+    angle = wrap_angle(theta - np.arctan2(dy, dx))
+    g_x, g_y, g_theta = gradients.orientation_gradient(angle, dx, dy)
     _close((g_x, g_y), _numeric(lambda x, y: orientation_value(theta, 1.0 - x, 0.5 - y), *point))
     numeric_theta = (
         orientation_value(theta + H, dx, dy) - orientation_value(theta - H, dx, dy)
@@ -76,12 +77,16 @@ def test_orientation(point):
 def test_position(coefficient):
     velocity = (0.4, -0.3)
     for point in POINTS[:20]:
-        analytic = gradients.position_gradient(-point[0], -point[1], *velocity, coefficient, 0.15)
+        value, *analytic = gradients.position_value_and_gradient(
+            -point[0], -point[1], *velocity, coefficient, 0.15
+        )
+        assert value == position_value(-point[0], -point[1], *velocity, coefficient, 0.15)
         _close(
             analytic,
             _numeric(lambda x, y: position_value(-x, -y, *velocity, coefficient, 0.15), *point),
         )
-    assert gradients.position_gradient(1.0, 0.0, 0.1, 0.0, coefficient, 0.15) == (0.0, 0.0)
+    still = gradients.position_value_and_gradient(1.0, 0.0, 0.1, 0.0, coefficient, 0.15)
+    assert still == (0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("point", POINTS[:20])
@@ -113,15 +118,6 @@ def test_avoidance_slopes(form):
     assert gradients.avoidance_slope(0.01, 0.5, 2, 0.02) == 0.0
 
 
-@pytest.mark.parametrize("point", POINTS)
-def test_capsule_clearance_direction(point):
-    for capsule in (np.array([-1.0, 0.5, 1.5, 0.5, 0.1]), np.array([0.2, 0.2, 0.2, 0.2, 0.3])):
-        _close(
-            gradients.capsule_clearance_direction(point[0], point[1], capsule),
-            _numeric(lambda x, y, c=capsule: point_capsule_clearance(x, y, c, 0.25), *point),
-        )
-
-
 def test_effort():
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -135,3 +131,10 @@ def test_effort():
             down.flat[j] -= H
             numeric[j] = (effort_value(up, previous) - effort_value(down, previous)) / (2 * H)
         _close(analytic, numeric)
+
+
+def test_sign_or_gives_the_fallback_where_there_is_no_sign():
+    assert gradients.sign_or(2.5, 7.0) == 1.0
+    assert gradients.sign_or(-1e-300, 7.0) == -1.0
+    assert gradients.sign_or(0.0, 7.0) == 7.0
+    assert np.isnan(gradients.sign_or(np.nan, np.nan))
