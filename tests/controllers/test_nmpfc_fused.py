@@ -77,6 +77,11 @@ def _analytic_oracle(controller: NMPFC, observations, warm, searching):
     return best_x, best_value, scene
 
 
+ORACLES = {"differences": _oracle, "analytic": _analytic_oracle}
+"""The Python solve each gradient's fused solve must reproduce."""
+
+
+@pytest.mark.parametrize("gradient", sorted(ORACLES))
 @pytest.mark.parametrize(
     "overrides",
     [
@@ -87,10 +92,9 @@ def _analytic_oracle(controller: NMPFC, observations, warm, searching):
     ],
 )
 def test_fused_solve_matches_irprop_over_the_python_objective_bit_for_bit(
-    layout: ObservationLayout, random_observations, overrides
+    layout: ObservationLayout, random_observations, gradient, overrides
 ):
-    # irprop_minus takes central differences: so must the fused solve it is compared with.
-    config = dataclasses.replace(NMPFCConfig(), gradient="differences", **overrides)
+    config = dataclasses.replace(NMPFCConfig(), gradient=gradient, **overrides)
     controller = NMPFC(config, PLANT, layout)
     observations = random_observations(24, 7)
     rng = np.random.default_rng(8)
@@ -98,29 +102,7 @@ def test_fused_solve_matches_irprop_over_the_python_objective_bit_for_bit(
     warm = rng.uniform(controller._lower, controller._upper, size=(24, nc * 3))
     warm[::3] = np.nan
     searching = rng.random(24) < 0.25
-    x, value, scene = _oracle(controller, observations, warm, searching)
-    fused_x, fused_value, _ = controller._minimise(scene, warm.reshape(24, nc, 3), searching)
-    assert np.isfinite(value).all()
-    np.testing.assert_array_equal(fused_x, x)
-    np.testing.assert_array_equal(fused_value, value)
-
-
-@pytest.mark.parametrize(
-    "overrides",
-    [{}, {"all_starts_iterations": 20, "rprop_iterations": 7}, {"distance_path": "detour"}],
-)
-def test_fused_analytic_solve_is_irprop_on_the_objectives_gradient_bit_for_bit(
-    layout: ObservationLayout, random_observations, overrides
-):
-    config = dataclasses.replace(NMPFCConfig(), gradient="analytic", **overrides)
-    controller = NMPFC(config, PLANT, layout)
-    observations = random_observations(24, 5)
-    rng = np.random.default_rng(3)
-    nc = controller.config.control_horizon
-    warm = rng.uniform(controller._lower, controller._upper, size=(24, nc * 3))
-    warm[::3] = np.nan
-    searching = rng.random(24) < 0.25
-    x, value, scene = _analytic_oracle(controller, observations, warm, searching)
+    x, value, scene = ORACLES[gradient](controller, observations, warm, searching)
     fused_x, fused_value, _ = controller._minimise(scene, warm.reshape(24, nc, 3), searching)
     assert np.isfinite(value).all()
     np.testing.assert_array_equal(fused_x, x)
