@@ -139,19 +139,20 @@ def reference_cost(
 ) -> float:
     """Best L-BFGS-B cost over ``starts`` random starts on ``controller.cost``.
 
-    The gradient is the objective's analytic one (:meth:`NMPFC.costs_and_gradients`): exact
-    where the cost is smooth, one rollout in forward mode per call.
+    The gradient is the same central difference the NMPFC takes, from one batched ``cost`` call.
     """
     rng = np.random.default_rng(seed)
     nc = controller.config.control_horizon
     lower = np.tile(controller.plant.model.lower, nc)
     upper = np.tile(controller.plant.model.upper, nc)
-
-    evaluate = controller.costs_and_gradients(observation)
+    spacing = 1e-4 * 0.5 * (upper - lower)
+    eye = np.diag(spacing)
 
     def value_and_gradient(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        values, gradients = evaluate(x.reshape(1, nc, 3))
-        return float(values[0]), gradients[0].ravel()
+        points = np.clip(np.concatenate([x[None], x + eye, x - eye]), lower, upper)
+        values = controller.costs(observation, points.reshape(-1, nc, 3))
+        steps = np.diagonal(points[1 : 1 + x.size] - points[1 + x.size :])
+        return float(values[0]), (values[1 : 1 + x.size] - values[1 + x.size :]) / steps
 
     best = np.inf
     for _ in range(starts):

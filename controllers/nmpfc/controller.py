@@ -23,7 +23,6 @@ Safe stops instead of an optimised command (the zero command, counted in :attr:`
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any, Protocol, cast
 
@@ -527,31 +526,6 @@ class NMPFC(Policy):
         scene = self.predictor.decode(self._gate_target_velocity(obs, None))
         values = self._batch_objective(scene)(points)[0]
         return values.reshape(candidates.shape[:-2])
-
-    def costs_and_gradients(
-        self, observation: NDArray[np.floating]
-    ) -> Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]:
-        """:meth:`costs` of candidates ``(C, Nc, 3)`` and their analytic gradients
-        ``(C, Nc, 3)`` (:meth:`Objective.gradient`), the observation decoded once; a
-        non-finite observation gives NaN."""
-        obs = np.asarray(observation, dtype=np.float64)[None]
-        finite = bool(np.all(np.isfinite(obs)))
-        if finite:
-            scene = self.predictor.decode(self._gate_target_velocity(obs, None))
-            pruned, weights = self._weighted_scene(scene, None)
-
-        def evaluate(
-            candidates: NDArray[np.float64],
-        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            candidates = np.asarray(candidates, dtype=np.float64)
-            if not finite:
-                return np.full(len(candidates), np.nan), np.full(candidates.shape, np.nan)
-            values, gradients = self.objective.gradient(
-                pruned, weights, self.predictor.rollout, candidates[None]
-            )
-            return values[0], gradients[0].reshape(candidates.shape)
-
-        return evaluate
 
     def _batch_objective(
         self, scene: Scene, searching: NDArray[np.bool_] | None = None
