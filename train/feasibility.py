@@ -34,6 +34,7 @@ from envs.scenario import Scenario
 from envs.scenarios import resolve_scenario
 from envs.sensing import NoiseModel
 from envs.target_tracking_v1 import parallel_env
+from envs.validation import require, require_integers
 from train.metrics import covariance_efficiency
 
 _SIGHT_STEP_M = 0.01
@@ -62,34 +63,10 @@ class FeasibilityConfig:
     """The grid whose free nodes decide reachability."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.ring_points, bool) or not isinstance(self.ring_points, int):
-            raise ValueError(
-                f"FeasibilityConfig.ring_points must be an integer, got {self.ring_points!r}"
-            )
-        if self.ring_points < 1:
-            raise ValueError(
-                f"FeasibilityConfig.ring_points must be at least 1, got {self.ring_points!r}"
-            )
+        require_integers(self, ("ring_points", "max_layouts"), 1)
         for name in ("obstacle_margin_m", "mate_clearance_m"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise ValueError(
-                    f"FeasibilityConfig.{name} must be a non-negative number, got {value!r}"
-                )
-        if not isinstance(self.min_efficiency, int | float) or not (
-            0.0 < self.min_efficiency <= 1.0
-        ):
-            raise ValueError(
-                f"FeasibilityConfig.min_efficiency must be in (0, 1], got {self.min_efficiency!r}"
-            )
-        if isinstance(self.max_layouts, bool) or not isinstance(self.max_layouts, int):
-            raise ValueError(
-                f"FeasibilityConfig.max_layouts must be an integer, got {self.max_layouts!r}"
-            )
-        if self.max_layouts < 1:
-            raise ValueError(
-                f"FeasibilityConfig.max_layouts must be at least 1, got {self.max_layouts!r}"
-            )
+            require(self, name, lambda value: value >= 0, "a non-negative number")
+        require(self, "min_efficiency", lambda value: 0.0 < value <= 1.0, "in (0, 1]")
 
 
 @dataclass(frozen=True)
