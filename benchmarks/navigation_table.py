@@ -11,7 +11,8 @@ finished) and ``navigation.md`` at the end; each failed seed is listed with the 
 missed (DESIGN.md section 6), and "infeasible" where the drawn map leaves no ring layout that
 meets the test (:func:`train.feasibility.scenario_feasibility`). Robot starts are perturbed
 by up to ``--start-jitter-m`` (0.3 m); episode k of a row is reset with seed ``seed + k``
-(held out: the scenarios were tuned on seeds from 5e8).
+(held out: the scenarios were tuned on seeds from 5e8). ``--obstacle-aggregate nearest`` runs the
+expert with its obstacle term on the nearest capsule only (``NMPFCConfig.obstacle_aggregate``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import tyro
 
 from controllers import NMPFC
 from envs import EVALUATION_START_JITTER_M
+from envs.cost import ObstacleAggregate
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, build_scenario, evaluate
@@ -55,6 +57,9 @@ class Args:
     """Scenarios of the detour and straight rows."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
+    obstacle_aggregate: ObstacleAggregate | None = None
+    """The expert's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``: sum,
+    nearest); None keeps the reward's."""
     out: Path = Path("runs/navigation")
     progress: bool = False
 
@@ -64,8 +69,10 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 
 def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
+    aggregate = args.obstacle_aggregate
+    label = path if aggregate is None else f"{path}, obstacles {aggregate}"
     evaluate_args = EvaluateArgs(
-        policy=f"nmpfc ({path})",
+        policy=f"nmpfc ({label})",
         scenario=scenario,
         start_jitter_m=args.start_jitter_m,
         episodes=episodes,
@@ -74,18 +81,27 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     )
 
     def factory(env: TargetTrackingEnv, distance_path: str = path) -> dict[str, Any]:
-        return {a: NMPFC.from_env(env, distance_path=distance_path) for a in env.possible_agents}
+        return {
+            a: NMPFC.from_env(env, distance_path=distance_path, obstacle_aggregate=aggregate)
+            for a in env.possible_agents
+        }
 
     start = time.perf_counter()
     result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
-    result.update(scenario=scenario, distance_path=path, wall_clock_s=time.perf_counter() - start)
+    result.update(
+        scenario=scenario,
+        distance_path=path,
+        obstacle_aggregate=aggregate,
+        seed=args.seed,
+        wall_clock_s=time.perf_counter() - start,
+    )
     # A failed seed whose map leaves no layout meeting the test is the scenario's, not the
     # expert's (train/feasibility.py).
     drawn = build_scenario(scenario, start_jitter_m=args.start_jitter_m)
     result["infeasible_seeds"] = [
         seed for seed in result["failed_seeds"] if not scenario_feasibility(drawn, seed).feasible
     ]
-    print(f"{scenario} {path}: {result['success_rate']:.0%}", flush=True)
+    print(f"{scenario} {label}: {result['success_rate']:.0%}", flush=True)
     return result
 
 
@@ -122,8 +138,9 @@ def main(args: Args) -> list[dict[str, Any]]:
         failed_text = ", ".join(failed[:8]) + (
             f" ... ({len(failed)} in all)" if len(failed) > 8 else ""
         )
+        aggregate = "" if r["obstacle_aggregate"] is None else f", Ob {r['obstacle_aggregate']}"
         lines.append(
-            f"| {r['scenario']} | {r['distance_path']} | {r['episodes']} | "
+            f"| {r['scenario']} | {r['distance_path']}{aggregate} | {r['episodes']} | "
             f"{r['success_rate']:.1%} | {r['episodes_with_contact']} | "
             f"{_fmt(r['time_to_converge_s']['median'])} | "
             f"{_fmt(r['cov_efficiency']['mean'], 3)} | {_fmt(r['distance_error_m'], 3)} | "

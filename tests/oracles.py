@@ -71,6 +71,14 @@ def avoidance(clearance: NDArray[np.float64], influence_m: float, params: CostPa
     return float((0.5 * (1.0 / floored[inside] - 1.0 / influence_m) ** 2).sum())
 
 
+def obstacle_clearances(clearance: NDArray[np.float64], params: CostParams) -> NDArray[np.float64]:
+    """The clearances ``(K,)`` the Ob term reads: all of them, or under
+    ``obstacle_aggregate="nearest"`` the least one alone."""
+    if params.obstacle_aggregate == "sum" or len(clearance) == 0:
+        return clearance
+    return np.sort(clearance)[:1]
+
+
 def team_weighted_terms(
     scene: tuple[NDArray[np.float64], ...],
     robot_radius_m: float,
@@ -113,7 +121,9 @@ def team_weighted_terms(
             abs(heading_error),
             position,
             avoidance(mate_clearance, params.mate_distance_m, params),
-            avoidance(clearances[i], params.obstacle_distance_m, params),
+            avoidance(
+                obstacle_clearances(clearances[i], params), params.obstacle_distance_m, params
+            ),
             np.abs(command[i] - previous_command[i]).sum(),
         ]
         terms[i] *= zone_weights(

@@ -14,7 +14,7 @@ import numpy as np
 from controllers.nmpfc.solver import RpropSettings
 from controllers.planning import PARKED_MATE_SPEED_MPS, PlannerConfig
 from controllers.search import SearchConfig
-from envs.cost import CostParams
+from envs.cost import OBSTACLE_AGGREGATES, CostParams, ObstacleAggregate
 from envs.validation import require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
@@ -44,6 +44,9 @@ class NMPFCConfig:
     reward's). -0.7071 trails the target at +-45 degrees from its heading, where two robots'
     lines of sight are perpendicular; the reward's 0 puts them abeam on either side of the
     track, on one line of sight."""
+    obstacle_aggregate: ObstacleAggregate | None = None
+    """How the expert's Ob term combines the obstacles (:attr:`CostParams.obstacle_aggregate`);
+    None takes ``cost.obstacle_aggregate`` (the reward's)."""
     rprop_iterations: int = 20
     """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
     terms iRprop- halves a step only every second iteration (a sign change zeroes the
@@ -124,6 +127,14 @@ class NMPFCConfig:
                 f"NMPFCConfig.distance_path must be one of {DISTANCE_PATHS}, "
                 f"got {self.distance_path!r}"
             )
+        if (
+            self.obstacle_aggregate is not None
+            and self.obstacle_aggregate not in OBSTACLE_AGGREGATES
+        ):
+            raise ValueError(
+                f"NMPFCConfig.obstacle_aggregate must be None or one of {OBSTACLE_AGGREGATES}, "
+                f"got {self.obstacle_aggregate!r}"
+            )
         if self.gradient not in GRADIENTS:
             raise ValueError(
                 f"NMPFCConfig.gradient must be one of {GRADIENTS}, got {self.gradient!r}"
@@ -191,10 +202,14 @@ class NMPFCConfig:
 
     @property
     def expert_cost(self) -> CostParams:
-        """``cost`` with the expert's own P_val (:attr:`position_coefficient`)."""
-        if self.position_coefficient is None:
-            return self.cost
-        return replace(self.cost, position_coefficient=float(self.position_coefficient))
+        """``cost`` with the expert's own P_val (:attr:`position_coefficient`) and obstacle
+        aggregate (:attr:`obstacle_aggregate`), where they are set."""
+        cost = self.cost
+        if self.position_coefficient is not None:
+            cost = replace(cost, position_coefficient=float(self.position_coefficient))
+        if self.obstacle_aggregate is not None:
+            cost = replace(cost, obstacle_aggregate=self.obstacle_aggregate)
+        return cost
 
     @property
     def rprop(self) -> RpropSettings:

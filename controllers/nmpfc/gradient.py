@@ -186,18 +186,38 @@ def stage_terms_and_gradient(
                 m_y += scale * away_y
     obstacles = ob_x = ob_y = 0.0
     capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
+    summed = cost.obstacle_aggregate == 0
+    # Under "nearest", the first capsule of least clearance, and its direction.
+    nearest, nearest_x, nearest_y, nearest_length = math.inf, 0.0, 0.0, 0.0
     for k in range(capsule_mask.shape[0]):
         if capsule_mask[k]:
             # point_capsule_clearance and its direction from one projection.
             away_x, away_y = capsule_offset(x, y, capsules[k])
             length = math.sqrt(away_x * away_x + away_y * away_y)
             clearance = length - capsules[k, 4] - robot_radius_m
+            if not summed:
+                if clearance < nearest:
+                    nearest, nearest_x, nearest_y, nearest_length = (
+                        clearance,
+                        away_x,
+                        away_y,
+                        length,
+                    )
+                continue
             obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
             slope = avoidance_slope(clearance, cost.obstacle_distance_m, form, floor)
             if slope != 0.0:
                 scale = slope / max(length, 1e-12)
                 ob_x += scale * away_x
                 ob_y += scale * away_y
+    if not summed and nearest < math.inf:
+        # The gradient of the min is the nearest capsule's (stage_values' Ob, bit for bit).
+        obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
+        slope = avoidance_slope(nearest, cost.obstacle_distance_m, form, floor)
+        if slope != 0.0:
+            scale = slope / max(nearest_length, 1e-12)
+            ob_x = scale * nearest_x
+            ob_y = scale * nearest_y
     balance = weights[0] * cost.information_balance
     g_x = (
         weights[0] * c_x

@@ -15,9 +15,11 @@ from __future__ import annotations
 from envs.cost.params import (
     AVOIDANCE_FORMS,
     COST_RECORD,
+    OBSTACLE_AGGREGATES,
     TERM_KEYS,
     AvoidanceForm,
     CostParams,
+    ObstacleAggregate,
     compile_cost,
 )
 from envs.cost.stage import stage_values, switched_weights, team_weighted_terms, zone_weights
@@ -26,9 +28,11 @@ from envs.cost.terms import mate_clearance
 __all__ = [
     "AVOIDANCE_FORMS",
     "COST_RECORD",
+    "OBSTACLE_AGGREGATES",
     "TERM_KEYS",
     "AvoidanceForm",
     "CostParams",
+    "ObstacleAggregate",
     "compile_cost",
     "mate_clearance",
     "stage_values",

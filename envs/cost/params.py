@@ -28,6 +28,8 @@ obstacles, control effort."""
 
 AvoidanceForm = Literal["linear", "inverse_square", "repulsive"]
 AVOIDANCE_FORMS: tuple[AvoidanceForm, ...] = get_args(AvoidanceForm)
+ObstacleAggregate = Literal["sum", "nearest"]
+OBSTACLE_AGGREGATES: tuple[ObstacleAggregate, ...] = get_args(ObstacleAggregate)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,6 +64,11 @@ class CostParams:
     avoidance_form: AvoidanceForm = "linear"
     """Form of the M and Ob terms: ``linear`` (eq. 5, 6), ``inverse_square`` (eq. 4) or
     ``repulsive`` (eq. 2)."""
+    obstacle_aggregate: ObstacleAggregate = "sum"
+    """How Ob combines the obstacles: ``sum`` over every capsule (eq. 1), or ``nearest``, the
+    penalty of the capsule of least clearance only (one obstacle region; ties: the first). Under
+    ``sum`` two obstacles at ``D_O`` either side of a gap push twice as hard as one. The
+    protection-zone switch reads every capsule either way."""
     min_clearance_m: float = 0.02
     """Clearance floor for the inverse-square and repulsive forms (m)."""
     protection_zones: bool = True
@@ -101,11 +108,14 @@ class CostParams:
         for name in ("mate_protection_m", "obstacle_protection_m"):
             require(self, name, lambda v: v >= 0, "non-negative")
         require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
-        if self.avoidance_form not in AVOIDANCE_FORMS:
-            raise ValueError(
-                f"CostParams.avoidance_form must be one of {AVOIDANCE_FORMS}, "
-                f"got {self.avoidance_form!r}"
-            )
+        for name, choices in (
+            ("avoidance_form", AVOIDANCE_FORMS),
+            ("obstacle_aggregate", OBSTACLE_AGGREGATES),
+        ):
+            if getattr(self, name) not in choices:
+                raise ValueError(
+                    f"CostParams.{name} must be one of {choices}, got {getattr(self, name)!r}"
+                )
 
     @property
     def weights(self) -> NDArray[np.float64]:
@@ -140,14 +150,16 @@ COST_RECORD = np.dtype(
         ("noise_coefficients", np.float64, (4,)),
         ("information_balance", np.float64),
         ("avoidance_form", np.int64),
+        ("obstacle_aggregate", np.int64),
         ("protection_zones", np.bool_),
     ],
     align=True,
 )
-"""What compiled kernels read of the cost: :class:`CostParams`' fields (``avoidance_form`` as its
-index in :data:`AVOIDANCE_FORMS`), the camera's :attr:`NoiseModel.coefficients` and the
-determinant of one robot's observation covariance at ``D_val`` (the normaliser of C), and the
-expert's information-balance weight (0 for the env's reward, which has no such term)."""
+"""What compiled kernels read of the cost: :class:`CostParams`' fields (``avoidance_form`` and
+``obstacle_aggregate`` as their indices in :data:`AVOIDANCE_FORMS` and
+:data:`OBSTACLE_AGGREGATES`), the camera's :attr:`NoiseModel.coefficients` and the determinant
+of one robot's observation covariance at ``D_val`` (the normaliser of C), and the expert's
+information-balance weight (0 for the env's reward, which has no such term)."""
 
 
 def compile_cost(
@@ -185,6 +197,7 @@ def compile_cost(
     fields["noise_coefficients"] = noise.coefficients
     fields["information_balance"] = information_balance
     fields["avoidance_form"] = AVOIDANCE_FORMS.index(params.avoidance_form)
+    fields["obstacle_aggregate"] = OBSTACLE_AGGREGATES.index(params.obstacle_aggregate)
     fields["protection_zones"] = params.protection_zones
     record.flags.writeable = False
     return record

@@ -84,8 +84,9 @@ def stage_values(
         capsule_clearance: ``(K,)`` output, the clearance to each real obstacle (m).
 
     Returns:
-        C, D, Or, P, M, Ob, the information balance I, and whether a mate and whether an
-        obstacle is inside its protection clearance.
+        C, D, Or, P, M, Ob (over the obstacles as ``cost.obstacle_aggregate`` says), the
+        information balance I, and whether a mate and whether an obstacle is inside its
+        protection clearance.
     """
     dx, dy = target_x - x, target_y - y
     form, floor = cost.avoidance_form, cost.min_clearance_m
@@ -98,12 +99,20 @@ def stage_values(
             mate_in = mate_in or clearance < cost.mate_protection_m
     obstacles = 0.0
     obstacle_in = False
+    summed = cost.obstacle_aggregate == 0
+    nearest = math.inf
     for k in range(capsule_mask.shape[0]):
         if capsule_mask[k]:
             clearance = point_capsule_clearance(x, y, capsules[k], robot_radius_m)
             capsule_clearance[k] = clearance
-            obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
+            if summed:
+                obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
+            elif clearance < nearest:
+                nearest = clearance
             obstacle_in = obstacle_in or clearance < cost.obstacle_protection_m
+    if not summed and nearest < math.inf:
+        # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
+        obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
     return (
         covariance_value(information, cost.single_robot_determinant),
         distance,

@@ -28,11 +28,17 @@ def _scene_and_controls(controller: NMPFC, observations, seed: int):
     return pruned, weights, controls.reshape(scene.size, 6, nc, 3)
 
 
-@pytest.mark.parametrize("distance_path", ["geodesic", "detour", "straight"])
+@pytest.mark.parametrize(
+    ("distance_path", "obstacle_aggregate"),
+    [("geodesic", None), ("detour", None), ("straight", None), ("geodesic", "nearest")],
+)
 def test_the_analytic_gradient_is_the_objectives_derivative(
-    layout: ObservationLayout, random_observations, distance_path
+    layout: ObservationLayout, random_observations, distance_path, obstacle_aggregate
 ):
-    controller = NMPFC(NMPFCConfig(distance_path=distance_path), PLANT, layout)
+    config = NMPFCConfig(distance_path=distance_path, obstacle_aggregate=obstacle_aggregate)
+    controller = NMPFC(config, PLANT, layout)
+    if obstacle_aggregate is not None:
+        assert controller.objective.params.obstacle_aggregate == obstacle_aggregate
     scene, weights, controls = _scene_and_controls(controller, random_observations(16, 3), 4)
     rollout = controller.predictor.rollout
     values, gradients = controller.objective.gradient(scene, weights, rollout, controls)
@@ -74,3 +80,8 @@ def test_a_solve_on_the_analytic_gradient_is_as_good_as_on_differences(
 def test_an_unknown_gradient_is_refused_by_name():
     with pytest.raises(ValueError, match="NMPFCConfig.gradient"):
         NMPFCConfig(gradient="adjoint")  # type: ignore[arg-type]
+
+
+def test_an_unknown_obstacle_aggregate_is_refused_by_name():
+    with pytest.raises(ValueError, match="NMPFCConfig.obstacle_aggregate"):
+        NMPFCConfig(obstacle_aggregate="max")  # type: ignore[arg-type]

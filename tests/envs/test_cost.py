@@ -12,6 +12,7 @@ from envs import NoiseModel
 from envs.cost import (
     AVOIDANCE_FORMS,
     COST_RECORD,
+    OBSTACLE_AGGREGATES,
     TERM_KEYS,
     CostParams,
     compile_cost,
@@ -27,6 +28,9 @@ PARAM_SETS = [
     CostParams(protection_zones=False),
     CostParams(avoidance_form="inverse_square"),
     CostParams(avoidance_form="repulsive", position_coefficient=-0.7071),
+    CostParams(obstacle_aggregate="nearest"),
+    CostParams(obstacle_aggregate="nearest", avoidance_form="inverse_square"),
+    CostParams(obstacle_aggregate="nearest", avoidance_form="repulsive"),
 ]
 
 
@@ -46,6 +50,7 @@ def test_the_record_holds_every_parameter_by_name():
         desired_distance_m=1.3,
         position_coefficient=-0.5,
         avoidance_form="repulsive",
+        obstacle_aggregate="nearest",
         protection_zones=False,
         attraction_cut=0.2,
     )
@@ -55,9 +60,13 @@ def test_the_record_holds_every_parameter_by_name():
     fields = record[0]
     np.testing.assert_array_equal(fields["weights"], params.weights)
     for field in dataclasses.fields(CostParams):
-        if field.name in COST_RECORD.names and field.name != "avoidance_form":
+        if field.name in COST_RECORD.names and field.name not in (
+            "avoidance_form",
+            "obstacle_aggregate",
+        ):
             assert fields[field.name] == getattr(params, field.name), field.name
     assert AVOIDANCE_FORMS[fields["avoidance_form"]] == "repulsive"
+    assert OBSTACLE_AGGREGATES[fields["obstacle_aggregate"]] == "nearest"
     assert fields["single_robot_determinant"] == NOISE.single_robot_determinant(1.3)
     np.testing.assert_array_equal(fields["noise_coefficients"], NOISE.coefficients)
     assert fields["information_balance"] == 0.7
@@ -81,7 +90,7 @@ def test_a_bad_information_balance_is_refused_by_name(kappa):
 def test_the_reward_kernel_equals_the_design_term_by_term(params, n_robots):
     rng = np.random.default_rng(n_robots)
     record = compile_cost(params, NOISE)
-    zones_seen = 0
+    zones_seen = crowded_seen = 0
     for _ in range(50):
         scene = _crowded_scene(rng, n_robots)
         pose, target, target_velocity, capsules, command, previous = scene
@@ -109,8 +118,12 @@ def test_the_reward_kernel_equals_the_design_term_by_term(params, n_robots):
         np.testing.assert_array_equal(distance, np.hypot(*(target - pose[:, 0:2]).T))
         assert c == pytest.approx(expected_c, rel=oracles.RTOL)
         zones_seen += int(np.any(expected_clearance < params.obstacle_protection_m))
+        near = expected_clearance < params.obstacle_distance_m
+        crowded_seen += int(np.any(near.sum(axis=1) >= 2))
     if params.protection_zones:
         assert zones_seen > 0, "the scenes never entered a protection zone"
+    # Scenes where "nearest" and "sum" differ: two capsules within D_O of one robot.
+    assert crowded_seen > 0
 
 
 @pytest.mark.parametrize("params", PARAM_SETS)
@@ -133,3 +146,73 @@ def test_the_expert_weights_switch_as_the_design_says(params):
     )
     np.testing.assert_array_equal(out, expected)
     assert params.protection_zones == bool(np.any(out != params.weights))
+
+
+def _reward_terms(params, scene):
+    pose, target, target_velocity, capsules, command, previous = scene
+    terms = np.empty((len(pose), len(TERM_KEYS)))
+    clearance = np.empty((len(pose), len(capsules)))
+    team_weighted_terms(
+        pose,
+        target,
+        target_velocity,
+        capsules,
+        command,
+        previous,
+        RADIUS_M,
+        compile_cost(params, NOISE),
+        terms,
+        clearance,
+        np.empty(len(pose)),
+    )
+    return terms, clearance
+
+
+@pytest.mark.parametrize("form", AVOIDANCE_FORMS)
+def test_nearest_is_the_sum_with_one_capsule(form):
+    rng = np.random.default_rng(3)
+    summed, nearest = (
+        CostParams(avoidance_form=form, obstacle_aggregate=a) for a in OBSTACLE_AGGREGATES
+    )
+    for _ in range(30):
+        pose, target, velocity, capsules, command, previous = _crowded_scene(rng, 3)
+        scene = (pose, target, velocity, capsules[:1], command, previous)
+        np.testing.assert_array_equal(
+            _reward_terms(nearest, scene)[0], _reward_terms(summed, scene)[0]
+        )
+
+
+@pytest.mark.parametrize("form", ["linear", "repulsive"])
+def test_nearest_is_the_sum_with_one_capsule_within_the_obstacle_distance(form):
+    # The linear and repulsive forms vanish beyond D_O, so the far capsules add nothing.
+    rng = np.random.default_rng(4)
+    summed, nearest = (
+        CostParams(avoidance_form=form, obstacle_aggregate=a) for a in OBSTACLE_AGGREGATES
+    )
+    compared = 0
+    for _ in range(60):
+        scene = _crowded_scene(rng, 1)
+        terms, clearance = _reward_terms(summed, scene)
+        if np.sum(clearance[0] < summed.obstacle_distance_m) != 1:
+            continue
+        compared += 1
+        np.testing.assert_array_equal(_reward_terms(nearest, scene)[0], terms)
+    assert compared >= 5
+
+
+def test_nearest_takes_the_least_clearance_of_a_gap():
+    # A robot midway between two posts 1 m apart: each post is 0.25 m from its surface.
+    params = CostParams(obstacle_aggregate="nearest")
+    capsules = np.array([[-0.75, 0.0, -0.75, 0.0, 0.25], [0.75, 0.0, 0.75, 0.0, 0.25]])
+    pose = np.array([[0.0, 0.0, 0.0]])
+    scene = (pose, np.array([0.0, 3.0]), np.zeros(2), capsules, np.zeros((1, 3)), np.zeros((1, 3)))
+    one = (1.0 - 0.25 / params.obstacle_distance_m) * params.weight_obstacles
+    assert _reward_terms(params, scene)[0][0, 5] == pytest.approx(one)
+    summed = CostParams()
+    assert _reward_terms(summed, scene)[0][0, 5] == pytest.approx(2 * one)
+
+
+@pytest.mark.parametrize("value", ["max", "Nearest", None])
+def test_a_bad_obstacle_aggregate_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="CostParams.obstacle_aggregate"):
+        CostParams(obstacle_aggregate=value)

@@ -1,0 +1,57 @@
+"""benchmarks/navigation_table.py: --obstacle-aggregate reaches the expert and the rows."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from envs.env import TargetTrackingEnv
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORDED = ROOT / "docs" / "results" / "navigation" / "navigation_2026-12-16_s4.json"
+
+
+def _load_module() -> Any:
+    spec = importlib.util.spec_from_file_location(
+        "navigation_table", ROOT / "benchmarks" / "navigation_table.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["navigation_table"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("aggregate", [None, "nearest"])
+def test_the_obstacle_aggregate_reaches_the_expert_and_the_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, aggregate: str | None
+) -> None:
+    module = _load_module()
+    recorded = json.loads(RECORDED.read_text())[0]
+    experts: list[Any] = []
+
+    def fake_evaluate(args: Any, source: Any) -> dict[str, Any]:
+        env = TargetTrackingEnv(scenario=args.scenario)
+        experts.extend(source.factory(env).values())
+        return {**recorded, "policy": args.policy, "episodes": args.episodes, "failed_seeds": []}
+
+    monkeypatch.setattr(module, "evaluate", fake_evaluate)
+    args = module.Args(
+        scenarios=("door",),
+        ablation_scenarios=(),
+        episodes=2,
+        seed=500_000_000,
+        obstacle_aggregate=aggregate,
+        out=tmp_path,
+    )
+    (row,) = module.main(args)
+    expected = "sum" if aggregate is None else aggregate
+    assert experts and all(e.objective.params.obstacle_aggregate == expected for e in experts)
+    assert row["obstacle_aggregate"] == aggregate and row["seed"] == 500_000_000
+    table = (tmp_path / "navigation.md").read_text()
+    assert ("Ob nearest" in table) == (aggregate == "nearest")
