@@ -2,27 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.benchmarks.scripts import ROOT, load_script
+
 RECORDED = ROOT / "docs" / "results" / "expert_table_2026-12-16_s3.json"
 
 
 def _load_module() -> Any:
-    spec = importlib.util.spec_from_file_location(
-        "expert_table", ROOT / "benchmarks" / "expert_table.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["expert_table"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script("expert_table")
 
 
 @pytest.fixture

@@ -2,29 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from envs.env import TargetTrackingEnv
+from tests.benchmarks.scripts import ROOT, load_script
 
-ROOT = Path(__file__).resolve().parents[2]
 RECORDED = ROOT / "docs" / "results" / "navigation" / "navigation_2026-12-16_s4.json"
 
 
 def _load_module() -> Any:
-    spec = importlib.util.spec_from_file_location(
-        "navigation_table", ROOT / "benchmarks" / "navigation_table.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["navigation_table"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script("navigation_table")
 
 
 @pytest.mark.parametrize("aggregate", [None, "nearest"])

@@ -44,6 +44,28 @@ def _crowded_scene(rng, n_robots):
     return pose, rng.uniform(-2, 2, 2), rng.uniform(-0.5, 0.5, 2), capsules, command, previous
 
 
+def _reward_terms(params, scene):
+    """The env's reward kernel on ``scene``: the terms, clearances, distances and C."""
+    pose, target, target_velocity, capsules, command, previous = scene
+    terms = np.empty((len(pose), len(TERM_KEYS)))
+    clearance = np.empty((len(pose), len(capsules)))
+    distance = np.empty(len(pose))
+    c = team_weighted_terms(
+        pose,
+        target,
+        target_velocity,
+        capsules,
+        command,
+        previous,
+        RADIUS_M,
+        compile_cost(params, NOISE),
+        terms,
+        clearance,
+        distance,
+    )
+    return terms, clearance, distance, c
+
+
 def test_the_record_holds_every_parameter_by_name():
     params = CostParams(
         weight_covariance=1.0,
@@ -89,30 +111,14 @@ def test_a_bad_information_balance_is_refused_by_name(kappa):
 @pytest.mark.parametrize("n_robots", [1, 2, 3, 8])
 def test_the_reward_kernel_equals_the_design_term_by_term(params, n_robots):
     rng = np.random.default_rng(n_robots)
-    record = compile_cost(params, NOISE)
     zones_seen = crowded_seen = 0
     for _ in range(50):
         scene = _crowded_scene(rng, n_robots)
-        pose, target, target_velocity, capsules, command, previous = scene
+        pose, target = scene[0], scene[1]
         expected, expected_clearance, expected_c = oracles.team_weighted_terms(
             scene, RADIUS_M, params, NOISE
         )
-        terms = np.empty((n_robots, len(TERM_KEYS)))
-        clearance = np.empty((n_robots, len(capsules)))
-        distance = np.empty(n_robots)
-        c = team_weighted_terms(
-            pose,
-            target,
-            target_velocity,
-            capsules,
-            command,
-            previous,
-            RADIUS_M,
-            record,
-            terms,
-            clearance,
-            distance,
-        )
+        terms, clearance, distance, c = _reward_terms(params, scene)
         np.testing.assert_allclose(terms, expected, rtol=oracles.RTOL, atol=1e-12)
         np.testing.assert_allclose(clearance, expected_clearance, rtol=oracles.RTOL, atol=1e-14)
         np.testing.assert_array_equal(distance, np.hypot(*(target - pose[:, 0:2]).T))
@@ -148,26 +154,6 @@ def test_the_expert_weights_switch_as_the_design_says(params):
     assert params.protection_zones == bool(np.any(out != params.weights))
 
 
-def _reward_terms(params, scene):
-    pose, target, target_velocity, capsules, command, previous = scene
-    terms = np.empty((len(pose), len(TERM_KEYS)))
-    clearance = np.empty((len(pose), len(capsules)))
-    team_weighted_terms(
-        pose,
-        target,
-        target_velocity,
-        capsules,
-        command,
-        previous,
-        RADIUS_M,
-        compile_cost(params, NOISE),
-        terms,
-        clearance,
-        np.empty(len(pose)),
-    )
-    return terms, clearance
-
-
 @pytest.mark.parametrize("form", AVOIDANCE_FORMS)
 def test_nearest_is_the_sum_with_one_capsule(form):
     rng = np.random.default_rng(3)
@@ -192,7 +178,7 @@ def test_nearest_is_the_sum_with_one_capsule_within_the_obstacle_distance(form):
     compared = 0
     for _ in range(60):
         scene = _crowded_scene(rng, 1)
-        terms, clearance = _reward_terms(summed, scene)
+        terms, clearance, _, _ = _reward_terms(summed, scene)
         if np.sum(clearance[0] < summed.obstacle_distance_m) != 1:
             continue
         compared += 1
