@@ -28,24 +28,52 @@ def _scene_and_controls(controller: NMPFC, observations, seed: int):
     return pruned, weights, controls.reshape(scene.size, 6, nc, 3)
 
 
+def _corridor_observations(make_observation, count: int, seed: int):
+    """Robots in a corridor 1.2 m wide between its walls' axes: both walls within D_O."""
+    rng = np.random.default_rng(seed)
+    walls = [(-3.0, y, 3.0, y, 0.05) for y in (-0.6, 0.6)]
+    return np.stack(
+        [
+            make_observation(
+                position=(0.0, float(rng.uniform(-0.1, 0.1))),
+                heading=float(rng.uniform(-np.pi, np.pi)),
+                velocity=(*rng.normal(0.0, 0.3, 2), float(rng.normal(0.0, 0.5))),
+                target=(float(rng.uniform(1.5, 3.0)), float(rng.uniform(-0.3, 0.3))),
+                capsules=walls,
+            )
+            for _ in range(count)
+        ]
+    )
+
+
 @pytest.mark.parametrize(
     ("distance_path", "obstacle_aggregate"),
     [("geodesic", None), ("detour", None), ("straight", None), ("geodesic", "nearest")],
 )
 def test_the_analytic_gradient_is_the_objectives_derivative(
-    layout: ObservationLayout, random_observations, distance_path, obstacle_aggregate
+    layout: ObservationLayout,
+    random_observations,
+    make_observation,
+    distance_path,
+    obstacle_aggregate,
 ):
     config = NMPFCConfig(distance_path=distance_path, obstacle_aggregate=obstacle_aggregate)
     controller = NMPFC(config, PLANT, layout)
+    observations = random_observations(16, 3)
     if obstacle_aggregate is not None:
         assert controller.objective.params.obstacle_aggregate == obstacle_aggregate
-    scene, weights, controls = _scene_and_controls(controller, random_observations(16, 3), 4)
+        observations = _corridor_observations(make_observation, 16, 3)
+    scene, weights, controls = _scene_and_controls(controller, observations, 4)
     rollout = controller.predictor.rollout
     values, gradients = controller.objective.gradient(scene, weights, rollout, controls)
     poses = controller.predictor.robot_poses(scene, controls)
     expected = controller.objective.evaluate(scene, weights, poses, controls)
     # The fused pass keeps the value's float order: the same bits as evaluate.
     np.testing.assert_array_equal(values, expected)
+    if obstacle_aggregate is not None:
+        # Some candidates pass within D_O of two capsules, where nearest and sum differ.
+        summed = NMPFC(dataclasses.replace(config, obstacle_aggregate="sum"), PLANT, layout)
+        assert np.any(summed.objective.evaluate(scene, weights, poses, controls) != expected)
     flat = controls.reshape(*controls.shape[:2], -1)
     numeric = np.empty_like(gradients)
     for j in range(flat.shape[2]):
