@@ -110,6 +110,10 @@ class NMPFCConfig:
     search: SearchConfig | None = field(default_factory=SearchConfig)
     """How :meth:`NMPFC.predict` searches while nobody has a track; ``None`` holds still
     instead."""
+    obstacle_memory: int = 0
+    """Capsules each robot remembers of the static ones it has observed (0: no memory). The
+    planner's map then holds the remembered capsules it does not observe now, after the observed
+    ones; the cost's obstacle term keeps the observed ones (:mod:`controllers.nmpfc.memory`)."""
 
     def __post_init__(self) -> None:
         for name, kind in (
@@ -130,6 +134,11 @@ class NMPFCConfig:
             )
         if self.search is not None and not isinstance(self.search, SearchConfig):
             raise ValueError("NMPFCConfig.search must be a SearchConfig or None")
+        memory = self.obstacle_memory
+        if not isinstance(memory, int) or isinstance(memory, bool) or memory < 0:
+            raise ValueError(
+                f"NMPFCConfig.obstacle_memory must be an integer >= 0 (0: off), got {memory!r}"
+            )
         for name in (
             "prediction_start",
             "prediction_horizon",

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from controllers.nmpfc.config import NMPFCConfig
 from controllers.nmpfc.cost import Objective
+from controllers.nmpfc.memory import ObstacleMemory, PlannerCapsules
 from controllers.nmpfc.model import Predictor, Scene
 from controllers.nmpfc.solver import BatchObjective, shift_controls
 from controllers.protocol import Policy, PredictCall, Prediction
@@ -124,6 +125,9 @@ class NMPFCState:
     """``(B, 2)`` low-passed world position of a still target (m; NaN: none yet)."""
     search: SearchMemory | None
     """Each row's search memory (``None`` when the controller does not search)."""
+    obstacles: ObstacleMemory | None = None
+    """Each row's memory of the static capsules it has observed (``None`` when
+    ``NMPFCConfig.obstacle_memory`` is 0)."""
 
     @property
     def size(self) -> int:
@@ -137,6 +141,7 @@ class NMPFCState:
             track_age_s=self.track_age_s[rows],
             smoothed_target=self.smoothed_target[rows],
             search=None if self.search is None else _search_rows(self.search, rows),
+            obstacles=None if self.obstacles is None else self.obstacles.copy(rows),
         )
 
     def put(self, rows: NDArray[np.intp], part: NMPFCState) -> None:
@@ -147,6 +152,8 @@ class NMPFCState:
         if self.search is not None and part.search is not None:
             self.search.last_estimate[rows] = part.search.last_estimate
             self.search.visited[rows] = part.search.visited
+        if self.obstacles is not None and part.obstacles is not None:
+            self.obstacles.put(rows, part.obstacles)
 
 
 def _search_rows(memory: SearchMemory, rows: NDArray[np.intp] | slice) -> SearchMemory:
@@ -249,7 +256,8 @@ class NMPFC(Policy):
         self._memory = None
 
     def initial_state(self, size: int) -> NMPFCState:
-        """The state of ``size`` fresh streams: cold starts, no track, nothing searched."""
+        """The state of ``size`` fresh streams: cold starts, no track, nothing searched,
+        no capsule remembered."""
         search = (
             None
             if self.config.search is None
@@ -265,6 +273,11 @@ class NMPFC(Policy):
             track_age_s=np.zeros(size),
             smoothed_target=np.full((size, 2), np.nan),
             search=search,
+            obstacles=(
+                ObstacleMemory(self.config.obstacle_memory, size)
+                if self.config.obstacle_memory
+                else None
+            ),
         )
 
     def predict(
@@ -278,7 +291,8 @@ class NMPFC(Policy):
         and the :class:`NMPFCState` to pass to the next call (SB3's recurrent ``state``).
 
         A row's state is its warm start (the previous solution shifted by one period), the age
-        of its track, the smoothed position of a still target and its search memory. Given a
+        of its track, the smoothed position of a still target, its search memory and its
+        memory of the static capsules it has observed (``obstacle_memory``). Given a
         ``state`` (from :meth:`initial_state` or a previous call, one row per observation row),
         the call is a pure function of the observations and that state. Without one, the
         controller keeps the state itself between calls, for callers that do not thread it;
@@ -317,8 +331,12 @@ class NMPFC(Policy):
         smoothed = np.where(fresh[:, None], np.nan, state.smoothed_target)
         memory = None if state.search is None else _search_rows(state.search, slice(None))
         search = None if memory is None else self._search_goals(memory, observations, fresh)
+        obstacles = None if state.obstacles is None else state.obstacles.copy()
+        remembered = None if obstacles is None else self._remember(obstacles, observations, fresh)
         batch, still, next_age, next_smoothed = self.still_target(observations, age, smoothed)
-        result = self.solve_batch(batch, warm, search=search, still_target=still)
+        result = self.solve_batch(
+            batch, warm, search=search, still_target=still, remembered=remembered
+        )
         # After a safe stop there is no plan worth continuing: such rows start cold next time.
         planned = np.array([status in (STATUS_OK, STATUS_SEARCH) for status in result.status])
         following = NMPFCState(
@@ -326,6 +344,7 @@ class NMPFC(Policy):
             track_age_s=next_age,
             smoothed_target=smoothed if next_smoothed is None else next_smoothed,
             search=memory,
+            obstacles=obstacles,
         )
         if own:
             self._memory = following
@@ -353,6 +372,28 @@ class NMPFC(Policy):
         )
         return np.where(finite[:, None], goals, np.nan)
 
+    def _remember(
+        self,
+        memory: ObstacleMemory,
+        observations: NDArray[np.floating],
+        fresh: NDArray[np.bool_],
+    ) -> PlannerCapsules | None:
+        """Merge each finite row's observed static capsules into ``memory`` (updated in place,
+        ``fresh`` rows emptied first) and return what the planner's map adds."""
+        memory.forget(fresh)
+        obs = np.asarray(observations, dtype=np.float64)
+        finite = np.all(np.isfinite(obs), axis=1)
+        named = cast(
+            dict[str, NDArray[np.float64]], self.layout.unpack(np.where(finite[:, None], obs, 0.0))
+        )
+        return memory.update(
+            named["self_position"],
+            named["obstacle_capsule"],
+            named["obstacle_velocity"],
+            named["obstacle_mask"] > 0.5,
+            finite,
+        )
+
     def solve(
         self, observation: NDArray[np.floating], warm_start: NDArray[np.float64] | None = None
     ) -> SolveResult:
@@ -373,6 +414,7 @@ class NMPFC(Policy):
         warm_starts: NDArray[np.float64] | None = None,
         search: NDArray[np.float64] | None = None,
         still_target: NDArray[np.bool_] | None = None,
+        remembered: PlannerCapsules | None = None,
     ) -> BatchSolveResult:
         """Solve ``B`` robots' observations ``(B, size)`` in one vectorised call.
 
@@ -388,6 +430,8 @@ class NMPFC(Policy):
                 (status ``no_target``).
             still_target: ``(B,)`` rows whose target is taken as still whatever its speed
                 (besides those below ``target_speed_gate_mps``).
+            remembered: capsules each row's planner maps besides the observed ones
+                (:meth:`ObstacleMemory.update`); ``None``: the observed ones alone.
         """
         nc = self.config.control_horizon
         observations = np.asarray(observations)
@@ -396,7 +440,9 @@ class NMPFC(Policy):
             searching = np.all(np.isfinite(search), axis=1)
             if searching.any():
                 observations = self._with_search_goals(observations, search, searching)
-        scene = self.predictor.decode(self._gate_target_velocity(observations, still_target))
+        scene = self.predictor.decode(
+            self._gate_target_velocity(observations, still_target), remembered
+        )
         n = scene.size
         searching &= scene.finite
         controls = np.zeros((n, nc, 3))

@@ -16,11 +16,12 @@ straight at the target, so a wall between robot and target is a local minimum of
 no short horizon escapes (the APF trap; the paper leaves "path planner" escapes to future work).
 
 - ``geodesic`` (the default): the predictor builds the robot's distance field to the ring
-  (:mod:`controllers.planning`) once per control step from the capsules it observes, and the
-  distance term reads it at every predicted position: the length of the shortest collision-free
-  path to where the robot sees the target, then along the line of sight to the ring. Concave
-  walls, corners and doors are handled alike; where nothing can hide the target it is the
-  paper's term exactly.
+  (:mod:`controllers.planning`) once per control step from the capsules it observes (and,
+  with ``obstacle_memory``, the static ones it remembers: :mod:`controllers.nmpfc.memory`), and
+  the distance term reads it at every predicted position: the length of the shortest
+  collision-free path to where the robot sees the target, then along the line of sight to the
+  ring. Concave walls, corners and doors are handled alike; where nothing can hide the target
+  it is the paper's term exactly.
 - ``detour``: when the straight path to the ring at ``D_val`` around the target is blocked by an
   obstacle, the predictor picks the shorter way round that obstacle's nearer end, a *detour
   point* ``g`` kept ``detour_margin_m`` clear of it, and the distance term then measures the
@@ -44,6 +45,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from controllers.nmpfc.config import DISTANCE_PATHS
+from controllers.nmpfc.memory import PlannerCapsules
 from controllers.planning import build_fields
 from envs.geometry import capsule_clearance
 from envs.kinematics import RolloutConstants, RolloutPlan, integrate
@@ -211,8 +213,17 @@ class Predictor:
             )
         )
 
-    def decode(self, observations: NDArray[np.floating]) -> Scene:
-        """Decode observations ``(B, size)`` into a :class:`Scene`."""
+    def decode(
+        self, observations: NDArray[np.floating], remembered: PlannerCapsules | None = None
+    ) -> Scene:
+        """Decode observations ``(B, size)`` into a :class:`Scene`.
+
+        Args:
+            observations: the robots' flat observations.
+            remembered: capsules the planner's map holds besides the observed ones, after them
+                (:meth:`controllers.nmpfc.memory.ObstacleMemory.update`); the scene's
+                ``capsules``, which the cost reads, are the observed ones alone.
+        """
         obs = np.asarray(observations, dtype=np.float64)
         if obs.ndim != 2:
             raise ValueError(f"expected observations of shape (B, size), got {obs.shape}")
@@ -258,11 +269,15 @@ class Predictor:
         known = named["target_known"][:, 0] > 0.5
         if self.distance_path == "geodesic":
             reach = self._reach(body_velocity)
+            map_capsules, map_mask = capsules, capsule_mask
+            if remembered is not None:
+                map_capsules = np.concatenate([capsules, remembered.capsules], axis=1)
+                map_mask = np.concatenate([capsule_mask, remembered.mask & finite[:, None]], axis=1)
             fields = build_fields(
                 self.planner,
                 target_now,
-                capsules,
-                capsule_mask,
+                map_capsules,
+                map_mask,
                 robot_radius_m=self.robot_radius_m,
                 desired_distance_m=self.desired_distance_m,
                 reach_m=np.where(known & finite, reach, -np.inf),
