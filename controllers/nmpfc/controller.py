@@ -356,11 +356,7 @@ class NMPFC(Policy):
         """Each row's search goal relative to the robot (NaN where the target is known), from
         the search ``memory`` (updated in place)."""
         memory.forget(fresh)
-        obs = np.asarray(observations, dtype=np.float64)
-        finite = np.all(np.isfinite(obs), axis=1)
-        named = cast(
-            dict[str, NDArray[np.float64]], self.layout.unpack(np.where(finite[:, None], obs, 0.0))
-        )
+        named, finite = self._unpack_finite(observations)
         goals = memory.goals(
             named["self_position"],
             named["target_known"][:, 0] > 0.5,
@@ -372,6 +368,18 @@ class NMPFC(Policy):
         )
         return np.where(finite[:, None], goals, np.nan)
 
+    def _unpack_finite(
+        self, observations: NDArray[np.floating]
+    ) -> tuple[dict[str, NDArray[np.float64]], NDArray[np.bool_]]:
+        """The observations' named fields (non-finite rows read as zeros) and which rows are
+        finite."""
+        obs = np.asarray(observations, dtype=np.float64)
+        finite = np.all(np.isfinite(obs), axis=1)
+        named = cast(
+            dict[str, NDArray[np.float64]], self.layout.unpack(np.where(finite[:, None], obs, 0.0))
+        )
+        return named, finite
+
     def _remember(
         self,
         memory: ObstacleMemory,
@@ -381,11 +389,7 @@ class NMPFC(Policy):
         """Merge each finite row's observed static capsules into ``memory`` (updated in place,
         ``fresh`` rows emptied first) and return what the planner's map adds."""
         memory.forget(fresh)
-        obs = np.asarray(observations, dtype=np.float64)
-        finite = np.all(np.isfinite(obs), axis=1)
-        named = cast(
-            dict[str, NDArray[np.float64]], self.layout.unpack(np.where(finite[:, None], obs, 0.0))
-        )
+        named, finite = self._unpack_finite(observations)
         return memory.update(
             named["self_position"],
             named["obstacle_capsule"],
