@@ -76,25 +76,31 @@ def test_one_capsule_seen_again_is_held_once() -> None:
     assert memory.mask.sum() == 3
 
 
+@pytest.fixture
+def maps(monkeypatch: pytest.MonkeyPatch) -> list[tuple[NDArray[np.float64], NDArray[np.bool_]]]:
+    """The planner maps (capsules, mask) the predictor builds fields on, call by call."""
+    seen: list[tuple[NDArray[np.float64], NDArray[np.bool_]]] = []
+    original = model.build_fields
+
+    def spy(config: Any, target: Any, map_capsules: Any, mask: Any, **kwargs: Any) -> Any:
+        seen.append((np.array(map_capsules), np.array(mask)))
+        return original(config, target, map_capsules, mask, **kwargs)
+
+    monkeypatch.setattr(model, "build_fields", spy)
+    return seen
+
+
 def rows_of(capsules: Any) -> list[tuple[float, ...]]:
     """Capsules as a sorted list of rounded rows, to compare sets."""
     return sorted(tuple(np.round(np.asarray(c, dtype=np.float64), 5)) for c in capsules)
 
 
 def test_a_wall_seen_from_elsewhere_after_turning_stays_at_its_world_place(
-    layout: ObservationLayout, monkeypatch: pytest.MonkeyPatch
+    layout: ObservationLayout, maps: list[tuple[NDArray[np.float64], NDArray[np.bool_]]]
 ) -> None:
     """Through the controller: a robot that moves and turns keeps one copy of each wall, at its
     world place, and once walls leave its four slots the planner's map gets them relative to
     where the robot is now."""
-    maps: list[tuple[NDArray[np.float64], NDArray[np.bool_]]] = []
-    original = model.build_fields
-
-    def spy(config: Any, target: Any, map_capsules: Any, mask: Any, **kwargs: Any) -> Any:
-        maps.append((np.array(map_capsules), np.array(mask)))
-        return original(config, target, map_capsules, mask, **kwargs)
-
-    monkeypatch.setattr(model, "build_fields", spy)
     controller = NMPFC(NMPFCConfig(obstacle_memory=8), PLANT, layout)
     near = [(x, -1.0, x, 1.0, 0.05) for x in (-1.0, -0.5, 0.5)] + [WALL_A]
     far = [(3.0, -1.0, 3.0, 1.0, 0.05), (5.5, -1.0, 5.5, 1.0, 0.05)]
@@ -272,7 +278,7 @@ def test_with_every_capsule_observed_the_memory_changes_nothing(scenario: str) -
 
 
 def test_the_maze_keeps_the_top_boundary_in_the_planner_map_once_it_leaves_the_view(
-    monkeypatch: pytest.MonkeyPatch,
+    maps: list[tuple[NDArray[np.float64], NDArray[np.bool_]]],
 ) -> None:
     """Validation seed 5e8 + 15, the README's limit cycle: robot 1 sees the field's top wall,
     then, a little further on, eight nearer capsules push it out of its observation. The
@@ -284,14 +290,6 @@ def test_the_maze_keeps_the_top_boundary_in_the_planner_map_once_it_leaves_the_v
     )
     assert len(capsules) > env.config.max_obstacles_observed
     top = capsules[int(np.argmax(np.minimum(capsules[:, 1], capsules[:, 3])))]
-    maps: list[tuple[NDArray[np.float64], NDArray[np.bool_]]] = []
-    original = model.build_fields
-
-    def spy(config: Any, target: Any, map_capsules: Any, mask: Any, **kwargs: Any) -> Any:
-        maps.append((np.array(map_capsules), np.array(mask)))
-        return original(config, target, map_capsules, mask, **kwargs)
-
-    monkeypatch.setattr(model, "build_fields", spy)
     agent = "robot_1"
     controller = NMPFC.from_env(env, obstacle_memory=32)
     others = {a: NMPFC.from_env(env) for a in env.possible_agents if a != agent}
