@@ -12,7 +12,9 @@ missed (DESIGN.md section 6), and "infeasible" where the drawn map leaves no rin
 meets the test (:func:`train.feasibility.scenario_feasibility`). Robot starts are perturbed
 by up to ``--start-jitter-m`` (0.3 m); episode k of a row is reset with seed ``seed + k``
 (held out: the scenarios were tuned on seeds from 5e8). ``--obstacle-aggregate nearest`` runs the
-expert with its obstacle term on the nearest capsule only (``NMPFCConfig.obstacle_aggregate``).
+expert with its obstacle term on the nearest capsule only (``NMPFCConfig.obstacle_aggregate``),
+``--obstacle-memory 32`` with a memory of the static capsules each robot has seen, for its
+planner's map (``NMPFCConfig.obstacle_memory``).
 """
 
 from __future__ import annotations
@@ -60,6 +62,9 @@ class Args:
     obstacle_aggregate: ObstacleAggregate | None = None
     """The expert's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``: sum,
     nearest); None keeps the reward's."""
+    obstacle_memory: int = 0
+    """Static capsules each robot remembers for its planner's map (``NMPFCConfig.obstacle_memory``,
+    0: none, the default)."""
     out: Path = Path("runs/navigation")
     progress: bool = False
 
@@ -69,8 +74,9 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 
 def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
-    aggregate = args.obstacle_aggregate
+    aggregate, memory = args.obstacle_aggregate, args.obstacle_memory
     label = path if aggregate is None else f"{path}, obstacles {aggregate}"
+    label += f", memory {memory}" if memory else ""
     evaluate_args = EvaluateArgs(
         policy=f"nmpfc ({label})",
         scenario=scenario,
@@ -82,7 +88,12 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
 
     def factory(env: TargetTrackingEnv, distance_path: str = path) -> dict[str, Any]:
         return {
-            a: NMPFC.from_env(env, distance_path=distance_path, obstacle_aggregate=aggregate)
+            a: NMPFC.from_env(
+                env,
+                distance_path=distance_path,
+                obstacle_aggregate=aggregate,
+                obstacle_memory=memory,
+            )
             for a in env.possible_agents
         }
 
@@ -92,6 +103,7 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
         scenario=scenario,
         distance_path=path,
         obstacle_aggregate=aggregate,
+        obstacle_memory=memory,
         seed=args.seed,
         wall_clock_s=time.perf_counter() - start,
     )
@@ -139,6 +151,7 @@ def main(args: Args) -> list[dict[str, Any]]:
             f" ... ({len(failed)} in all)" if len(failed) > 8 else ""
         )
         aggregate = "" if r["obstacle_aggregate"] is None else f", Ob {r['obstacle_aggregate']}"
+        aggregate += f", memory {r['obstacle_memory']}" if r.get("obstacle_memory") else ""
         lines.append(
             f"| {r['scenario']} | {r['distance_path']}{aggregate} | {r['episodes']} | "
             f"{r['success_rate']:.1%} | {r['episodes_with_contact']} | "

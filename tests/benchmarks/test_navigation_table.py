@@ -1,4 +1,5 @@
-"""benchmarks/navigation_table.py: --obstacle-aggregate reaches the expert and the rows."""
+"""benchmarks/navigation_table.py: --obstacle-aggregate and --obstacle-memory reach the expert
+and the rows."""
 
 from __future__ import annotations
 
@@ -18,9 +19,9 @@ def _load_module() -> Any:
     return load_script("navigation_table")
 
 
-@pytest.mark.parametrize("aggregate", [None, "nearest"])
-def test_the_obstacle_aggregate_reaches_the_expert_and_the_table(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, aggregate: str | None
+@pytest.mark.parametrize(("aggregate", "memory"), [(None, 0), ("nearest", 0), (None, 32)])
+def test_the_obstacle_options_reach_the_expert_and_the_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, aggregate: str | None, memory: int
 ) -> None:
     module = _load_module()
     recorded = json.loads(RECORDED.read_text())[0]
@@ -38,11 +39,15 @@ def test_the_obstacle_aggregate_reaches_the_expert_and_the_table(
         episodes=2,
         seed=500_000_000,
         obstacle_aggregate=aggregate,
+        obstacle_memory=memory,
         out=tmp_path,
     )
     (row,) = module.main(args)
     expected = "sum" if aggregate is None else aggregate
     assert experts and all(e.objective.params.obstacle_aggregate == expected for e in experts)
+    assert all(e.config.obstacle_memory == memory for e in experts)
     assert row["obstacle_aggregate"] == aggregate and row["seed"] == 500_000_000
+    assert row["obstacle_memory"] == memory
     table = (tmp_path / "navigation.md").read_text()
     assert ("Ob nearest" in table) == (aggregate == "nearest")
+    assert ("memory 32" in table) == (memory == 32)
