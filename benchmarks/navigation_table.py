@@ -117,23 +117,8 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     return result
 
 
-def main(args: Args) -> list[dict[str, Any]]:
-    check_output_dir(args.out, "--out")
-    runs = [
-        (
-            scenario,
-            "geodesic",
-            args.paper_wall_episodes if scenario == "paper_wall" else args.episodes,
-        )
-        for scenario in args.scenarios
-    ]
-    runs += [
-        (s, path, args.episodes) for s in args.ablation_scenarios for path in DISTANCE_PATHS[1:]
-    ]
-    rows: list[dict[str, Any]] = []
-    for scenario, path, episodes in runs:
-        rows.append(_run(args, scenario, path, episodes))
-        write_text_atomic(args.out / "navigation.json", json.dumps(rows, indent=2) + "\n")
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """The rows of :func:`main` (or of several runs joined) as the README's markdown table."""
     lines = [
         "| scenario | distance term | episodes | success | episodes with contact | "
         "converge median (s) | cov. efficiency mean | distance error (m) | target seen | "
@@ -161,7 +146,27 @@ def main(args: Args) -> list[dict[str, Any]]:
             f"{_fmt(r['action_time_ms']['median'], 3)} / {_fmt(r['action_time_ms']['p95'], 3)} | "
             f"{failed_text or '-'} |"
         )
-    table = "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n"
+
+
+def main(args: Args) -> list[dict[str, Any]]:
+    check_output_dir(args.out, "--out")
+    runs = [
+        (
+            scenario,
+            "geodesic",
+            args.paper_wall_episodes if scenario == "paper_wall" else args.episodes,
+        )
+        for scenario in args.scenarios
+    ]
+    runs += [
+        (s, path, args.episodes) for s in args.ablation_scenarios for path in DISTANCE_PATHS[1:]
+    ]
+    rows: list[dict[str, Any]] = []
+    for scenario, path, episodes in runs:
+        rows.append(_run(args, scenario, path, episodes))
+        write_text_atomic(args.out / "navigation.json", json.dumps(rows, indent=2) + "\n")
+    table = markdown_table(rows)
     write_text_atomic(args.out / "navigation.md", table)
     print(table)
     return rows
