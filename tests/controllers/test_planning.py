@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 
 import numpy as np
 import pytest
@@ -226,7 +225,9 @@ def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
     ]
     caps = np.array([[[*segment, 0.05] for segment in box]])
     target = np.array([[-2.0, 0.0]])
-    start = time.perf_counter()
+    # No wall-clock bound (it would count numba's compile and the machine's load): the search
+    # must return at all, with the status, where a search that does not stop at an enclosed
+    # goal would never return.
     fields = build_fields(
         PlannerConfig(),
         target,
@@ -235,7 +236,6 @@ def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
         robot_radius_m=0.25,
         desired_distance_m=1.0,
     )
-    assert time.perf_counter() - start < 30.0  # the first call compiles; a hang never returns
     assert fields.status_names() == ("unreachable",)
     # The caller falls back to the straight distance.
     assert fields.value(np.zeros((1, 1, 2)))[0, 0] == pytest.approx(abs(1.0 - 2.0))
