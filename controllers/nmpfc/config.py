@@ -15,7 +15,7 @@ from controllers.nmpfc.solver import RpropSettings
 from controllers.planning import PARKED_MATE_SPEED_MPS, PlannerConfig
 from controllers.search import SearchConfig
 from envs.cost import OBSTACLE_AGGREGATES, CostParams, ObstacleAggregate
-from envs.validation import require_positive
+from envs.validation import require_integers, require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
@@ -145,21 +145,18 @@ class NMPFCConfig:
             )
         if self.search is not None and not isinstance(self.search, SearchConfig):
             raise ValueError("NMPFCConfig.search must be a SearchConfig or None")
-        memory = self.obstacle_memory
-        if not isinstance(memory, int) or isinstance(memory, bool) or memory < 0:
-            raise ValueError(
-                f"NMPFCConfig.obstacle_memory must be an integer >= 0 (0: off), got {memory!r}"
-            )
-        for name in (
-            "prediction_start",
-            "prediction_horizon",
-            "control_horizon",
-            "rprop_iterations",
-            "all_starts_iterations",
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"NMPFCConfig.{name} must be an integer >= 1, got {value!r}")
+        require_integers(self, ("obstacle_memory",), 0)
+        require_integers(
+            self,
+            (
+                "prediction_start",
+                "prediction_horizon",
+                "control_horizon",
+                "rprop_iterations",
+                "all_starts_iterations",
+            ),
+            1,
+        )
         for name in ("prediction_start", "control_horizon"):
             if getattr(self, name) > self.prediction_horizon:
                 raise ValueError(

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.geometry import CAPSULE_WIDTH, capsule_clearance
+from envs.validation import require_integers
 
 MATCH_TOLERANCE_M = 0.02
 """Ends of one capsule seen twice lie this close (m). A static capsule is reported exactly,
@@ -66,9 +67,8 @@ class ObstacleMemory:
     """
 
     def __init__(self, capacity: int, size: int) -> None:
-        if not isinstance(capacity, int) or isinstance(capacity, bool) or capacity < 1:
-            raise ValueError(f"ObstacleMemory capacity must be an integer >= 1, got {capacity!r}")
         self.capacity = capacity
+        require_integers(self, ("capacity",), 1)
         self.capsules = np.zeros((size, capacity, CAPSULE_WIDTH))
         """``(B, C, 5)`` remembered capsules in the world frame (m)."""
         self.mask = np.zeros((size, capacity), dtype=bool)
