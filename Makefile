@@ -83,6 +83,7 @@ bench: setup
 # SHA-256 of what the env, the experts and a student return, against benchmarks/behaviour_digests.json.
 check-behaviour: setup
 	$(PY) benchmarks/behaviour_digests.py --check
+	$(PY) benchmarks/behaviour_digests.py --check --env-version 1
 
 # Expert-data collection throughput, local and on Ray with 1 and 2 workers.
 bench-ray: setup-ray

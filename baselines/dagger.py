@@ -10,10 +10,16 @@ with ``warm_start=False``, from fresh weights as in the original algorithm.
 
 Reset seeds: iteration 0's episode ``k`` uses ``seed + k``; iteration ``i``'s uses
 ``seed + i * SEED_STRIDE + k``. Held-out evaluation seeds are the caller's.
+
+With a ``checkpoint_dir`` each finished iteration leaves its student, the aggregated data and the
+log there, and a run started again on the same directory with the same settings goes on after
+the last finished iteration, with the results an unstopped run gives (every iteration's
+rollouts and training are seeded by the iteration alone).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,11 +28,12 @@ from typing import Any
 import numpy as np
 
 from baselines.bc import BCConfig, train_bc
-from baselines.dataset import Demonstrations
+from baselines.dataset import Demonstrations, load_demonstrations, save_demonstrations
 from baselines.policy import LearnedPolicy
 from baselines.rollout import roll_out
 from baselines.scalars import summary_writer
 from envs import EnvConfig, ObservationLayout, Scenario
+from envs.files import write_text_atomic
 from envs.validation import require_integers
 
 SEED_STRIDE = 100_000
@@ -99,6 +106,7 @@ def run_dagger(
     tensorboard_dir: Path | None = None,
     progress: bool = False,
     rollouts: RollOut = roll_out,
+    checkpoint_dir: Path | None = None,
 ) -> DAggerResult:
     """Run DAgger on ``scenario``.
 
@@ -115,21 +123,39 @@ def run_dagger(
         progress: show progress bars.
         rollouts: plays and labels the episodes; :func:`baselines.roll_out` or a function with
             its signature and results that runs them elsewhere (``train.collect.roll_out_on``).
+        checkpoint_dir: where every finished iteration is kept (``iteration_<k>.pt``,
+            ``data.npz``, ``log.json``), and from where a stopped run goes on; None keeps
+            nothing.
     """
     layout = ObservationLayout(env_config.max_team_size, env_config.max_obstacles_observed)
-    if demonstrations is None:
-        seeds = [config.seed + k for k in range(config.expert_episodes)]
-        data = rollouts(scenario, env_config, seeds, num_envs=config.num_envs, progress=progress)
-    else:
+    if demonstrations is not None:
         demonstrations.check_layout(layout)
-        data = demonstrations
+    checkpoints = (
+        None
+        if checkpoint_dir is None
+        else _Checkpoints(checkpoint_dir, scenario, env_config, config)
+    )
+    resumed = None if checkpoints is None else checkpoints.load(layout)
     log: list[dict[str, Any]] = []
     with summary_writer(None if tensorboard_dir is None else tensorboard_dir / "dagger") as writer:
         reporting = _Reporting(evaluate, tensorboard_dir, writer, progress)
-        student, row = _train_iteration(data, config, 0, None, reporting)
-        log.append(row)
-        students = [student]
-        for iteration in range(1, config.iterations + 1):
+        if resumed is not None:
+            data, students, log = resumed
+            student = students[-1]
+        else:
+            if demonstrations is None:
+                seeds = [config.seed + k for k in range(config.expert_episodes)]
+                data = rollouts(
+                    scenario, env_config, seeds, num_envs=config.num_envs, progress=progress
+                )
+            else:
+                data = demonstrations
+            student, row = _train_iteration(data, config, 0, None, reporting)
+            log.append(row)
+            students = [student]
+            if checkpoints is not None:
+                checkpoints.save(student, data, log)
+        for iteration in range(len(students), config.iterations + 1):
             base = config.seed + iteration * SEED_STRIDE
             data = data.concatenate(
                 rollouts(
@@ -147,6 +173,8 @@ def run_dagger(
             student, row = _train_iteration(data, config, iteration, student, reporting)
             log.append(row)
             students.append(student)
+            if checkpoints is not None:
+                checkpoints.save(student, data, log)
     for k, trained in enumerate(students):
         trained.metadata.update(
             {"dagger_iterations": config.iterations, "dagger_iteration": k, "dagger_log": log}
@@ -154,6 +182,47 @@ def run_dagger(
     return DAggerResult(
         policy=student, demonstrations=data, log=tuple(log), students=tuple(students)
     )
+
+
+class _Checkpoints:
+    """A run's finished iterations on disk: each student, the data so far, and the log, which is
+    written last and so marks an iteration as finished."""
+
+    def __init__(
+        self, directory: Path, scenario: Scenario, env_config: EnvConfig, config: DAggerConfig
+    ) -> None:
+        self.directory = Path(directory)
+        # What the run's results depend on, besides the demonstrations and the environment,
+        # as it reads back from JSON.
+        settings = {"scenario": scenario.to_dict(), "env": repr(env_config), "config": repr(config)}
+        self.settings = json.loads(json.dumps(settings))
+
+    def student_path(self, iteration: int) -> Path:
+        return self.directory / f"iteration_{iteration}.pt"
+
+    def save(self, student: LearnedPolicy, data: Demonstrations, log: list[dict[str, Any]]) -> None:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        student.save(self.student_path(len(log) - 1), kind="dagger")
+        save_demonstrations(data, self.directory / "data.npz")
+        state = {"settings": self.settings, "log": log}
+        write_text_atomic(self.directory / "log.json", json.dumps(state, indent=1) + "\n")
+
+    def load(
+        self, layout: ObservationLayout
+    ) -> tuple[Demonstrations, list[LearnedPolicy], list[dict[str, Any]]] | None:
+        """The finished iterations of a stopped run (None if there are none)."""
+        path = self.directory / "log.json"
+        if not path.exists():
+            return None
+        state = json.loads(path.read_text())
+        if state.get("settings") != self.settings:
+            raise ValueError(
+                f"checkpoint_dir {self.directory} holds a DAgger run with other settings "
+                f"(scenario, EnvConfig or DAggerConfig); remove it or choose another directory"
+            )
+        log = list(state["log"])
+        students = [LearnedPolicy.load(self.student_path(k), layout) for k in range(len(log))]
+        return load_demonstrations(self.directory / "data.npz", layout), students, log
 
 
 @dataclass(frozen=True)

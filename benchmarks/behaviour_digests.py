@@ -9,6 +9,10 @@ which replays a fixed matrix of episodes and compares, case by case and part by 
 in ``benchmarks/behaviour_digests.json``. A change that means to alter behaviour rewrites them with
 ``--update``, and its commit says why.
 
+``--env-version 1`` replays the same matrix on the previous env version
+(:mod:`envs.target_tracking_v1`) against ``benchmarks/behaviour_digests_v1.json``, the digests
+stored before v2: that they still hold shows that v2 changed nothing but what it says it changed.
+
 The matrix: every scenario registered when the digests were first stored, with random actions and
 start jitter; ``team_of_n`` with 1, 2, 3, 5 and 8 robots; contact-heavy episodes (every robot
 driven flat out, into walls, mates and the ball); config variants (RTDB latency and drops,
@@ -38,12 +42,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import EVALUATION_START_JITTER_M, EnvConfig, get_scenario, target_tracking_v1
+from envs import (
+    EVALUATION_START_JITTER_M,
+    EnvConfig,
+    get_scenario,
+    target_tracking_v1,
+    target_tracking_v2,
+)
 from envs.config import RewardConfig, RTDBConfig, SensorConfig
 from envs.env import TargetTrackingEnv
 from envs.files import write_text_atomic
 
 DIGESTS_PATH = Path(__file__).with_name("behaviour_digests.json")
+VERSIONS = {1: target_tracking_v1, 2: target_tracking_v2}
+"""The env versions the matrix replays on (``--env-version``), by number."""
+DIGEST_PATHS = {2: DIGESTS_PATH, 1: Path(__file__).with_name("behaviour_digests_v1.json")}
 STUDENT_PATH = Path(__file__).resolve().parent.parent / "docs/results/learned/dagger_paper_wall.pt"
 PARTS = ("observations", "rewards", "dones", "infos", "snapshots", "actions")
 
@@ -250,8 +263,9 @@ def _snapshot(env: TargetTrackingEnv) -> dict[str, Any]:
     return snapshot
 
 
-def run_case(case: Case) -> dict[str, Any]:
-    """Replay one case: the digest of each part, and how many steps, resets and contacts it had."""
+def run_case(case: Case, version: int = 2) -> dict[str, Any]:
+    """Replay one case on env ``version``: the digest of each part, and how many steps, resets
+    and contacts it had."""
     options = dict(case.scenario_options)
     scenario = get_scenario(
         case.scenario,
@@ -259,7 +273,7 @@ def run_case(case: Case) -> dict[str, Any]:
         time_limit_s=case.time_limit_s,
         start_jitter_m=case.start_jitter_m,
     )
-    env = target_tracking_v1.parallel_env(scenario=scenario, config=case.config)
+    env = VERSIONS[version].parallel_env(scenario=scenario, config=case.config)
     act, reset_controllers = _action_source(case, env)
     hashes = _Hashes()
     seed = case.seed
@@ -311,11 +325,11 @@ def _versions() -> dict[str, str]:
     }
 
 
-def run_all(selected: list[Case]) -> dict[str, dict[str, Any]]:
+def run_all(selected: list[Case], version: int = 2) -> dict[str, dict[str, Any]]:
     results = {}
     for case in selected:
         start = time.perf_counter()
-        results[case.name] = run_case(case)
+        results[case.name] = run_case(case, version)
         row = results[case.name]
         print(
             f"  {case.name:38s} {time.perf_counter() - start:5.1f} s  resets {row['resets']}"
@@ -346,8 +360,15 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--update", action="store_true", help="rewrite the stored digests")
     mode.add_argument("--list", action="store_true", help="list the cases")
     parser.add_argument("--only", default="", help="comma-separated case-name prefixes")
-    parser.add_argument("--digests", type=Path, default=DIGESTS_PATH, help="the stored digests")
+    parser.add_argument(
+        "--env-version", type=int, choices=sorted(VERSIONS), default=2, help="the env version"
+    )
+    parser.add_argument(
+        "--digests", type=Path, default=None, help="the stored digests (default: the version's)"
+    )
     args = parser.parse_args(argv)
+    if args.digests is None:
+        args.digests = DIGEST_PATHS[args.env_version]
 
     cases = _cases()
     if args.only:
@@ -359,8 +380,8 @@ def main(argv: list[str] | None = None) -> int:
         for case in cases:
             print(case.name)
         return 0
-    print(f"replaying {len(cases)} cases")
-    results = run_all(cases)
+    print(f"replaying {len(cases)} cases on env v{args.env_version}")
+    results = run_all(cases, args.env_version)
     if args.update:
         stored = json.loads(args.digests.read_text()) if args.digests.exists() else {"cases": {}}
         stored["written_with"] = _versions()

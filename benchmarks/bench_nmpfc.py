@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
-from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v1
+from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v2
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
@@ -193,7 +193,7 @@ def closed_loop_states(
         }
         if n_robots is not None:
             options["n_robots"] = n_robots
-        env = target_tracking_v1.parallel_env(scenario=get_scenario(name, **options))
+        env = target_tracking_v2.parallel_env(scenario=get_scenario(name, **options))
         controllers = {a: NMPFC.from_env(env, gradient=gradient) for a in env.possible_agents}
         recorded: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, bool]] = []
         for controller in controllers.values():
@@ -204,6 +204,7 @@ def closed_loop_states(
                 warm_starts: Any = None,
                 search: Any = None,
                 still_target: Any = None,
+                remembered: Any = None,
                 solve_batch: Any = solve_batch,
                 recorded: list[Any] = recorded,
             ) -> Any:
@@ -215,7 +216,11 @@ def closed_loop_states(
                     )
                 )
                 return solve_batch(
-                    observations, warm_starts, search=search, still_target=still_target
+                    observations,
+                    warm_starts,
+                    search=search,
+                    still_target=still_target,
+                    remembered=remembered,
                 )
 
             controller.solve_batch = recording  # type: ignore[method-assign]
@@ -310,7 +315,7 @@ def run(
 
     loop_states = closed_loop_states(every, seed, gradient=gradient)
     env_controller = NMPFC.from_env(
-        target_tracking_v1.parallel_env(scenario="paper_wall"), gradient=gradient
+        target_tracking_v2.parallel_env(scenario="paper_wall"), gradient=gradient
     )
     references = closed_loop_references(env_controller, loop_states, seed)
     loop_times, loop_ratios = closed_loop_quality(env_controller, loop_states, references)
@@ -339,7 +344,7 @@ def planner_times(
     times: list[float] = []
     built: list[bool] = []
     for name in scenarios:
-        env = target_tracking_v1.parallel_env(
+        env = target_tracking_v2.parallel_env(
             scenario=get_scenario(name, start_jitter_m=EVALUATION_START_JITTER_M)
         )
         observations, _ = env.reset(seed=seed)

@@ -6,8 +6,8 @@ vmas the VMAS rows are skipped.
 
 For each num_envs: env-steps/s and robot-steps/s of :class:`envs.vector.BatchedTargetTracking`
 on open_field (3 robots) and paper_wall (2 robots) under uniform random actions drawn every
-step (and open_field with ``closed_form_estimator=True``), VMAS navigation (3 agents, LIDAR,
-torch on CPU, random actions drawn every step) in the same process, and the single
+step (env v2, the CTE in closed form; and open_field on v1's LAPACK CTE), VMAS navigation (3
+agents, LIDAR, torch on CPU, random actions drawn every step) in the same process, and the single
 ``TargetTrackingEnv`` for reference. Best of ``repeats``. Then
 memory per world (RSS of a batch of ``memory_envs`` worlds) and RSS over ``memory_env_steps``
 env-steps of open_field at ``memory_run_envs`` worlds (autoresets included), with the rate of
@@ -61,7 +61,7 @@ class Args:
     """Episode length of the collection measurements (s)."""
     interleaved_rounds: int = 0
     """If positive, only this: at ``interleaved_num_envs`` worlds, this many rounds of open_field,
-    paper_wall, open_field with the closed-form CTE, the single env and VMAS, one after the other
+    paper_wall, open_field on v1 (the LAPACK CTE), the single env and VMAS, one after the other
     (``interleaved_steps`` steps each), best of the rounds: on a loaded machine the ratios of
     one such run are fairer than rows measured minutes apart."""
     interleaved_num_envs: int = 256
@@ -79,11 +79,11 @@ def _steps_for(num_envs: int, world_steps: int) -> int:
 
 
 def _ours_rate(
-    scenario: str, num_envs: int, steps: int, repeats: int, seed: int, closed_form: bool = False
+    scenario: str, num_envs: int, steps: int, repeats: int, seed: int, algebra: str = "closed_form"
 ) -> float:
     from envs.vector import BatchedTargetTracking
 
-    env = BatchedTargetTracking(scenario, num_envs, closed_form_estimator=closed_form)
+    env = BatchedTargetTracking(scenario, num_envs, config=_config(algebra))
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     shape = (num_envs, env.n_robots, 3)
@@ -97,10 +97,17 @@ def _ours_rate(
     return best
 
 
+def _config(algebra: str) -> Any:
+    """The default config with the CTE's ``algebra`` (``"closed_form"``: v2, ``"lapack"``: v1)."""
+    from envs import CTEConfig, EnvConfig
+
+    return EnvConfig(cte=CTEConfig(linear_algebra=algebra))
+
+
 def _single_rate(scenario: str, steps: int, repeats: int, seed: int) -> float:
     from envs.env import TargetTrackingEnv
 
-    env = TargetTrackingEnv(scenario)
+    env = TargetTrackingEnv(scenario, config=_config("closed_form"))
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     best = 0.0
@@ -156,12 +163,12 @@ def _have_vmas() -> bool:
 
 def _interleaved(args: Args, with_vmas: bool) -> dict[str, float]:
     e, steps = args.interleaved_num_envs, args.interleaved_steps
-    best = dict.fromkeys(("open_field", "paper_wall", "closed_form", "single", "vmas"), 0.0)
+    best = dict.fromkeys(("open_field", "paper_wall", "open_field_v1", "single", "vmas"), 0.0)
     for _ in range(args.interleaved_rounds):
         rates = {
             "open_field": _ours_rate("open_field", e, steps, 1, args.seed),
             "paper_wall": _ours_rate("paper_wall", e, steps, 1, args.seed),
-            "closed_form": _ours_rate("open_field", e, steps, 1, args.seed, closed_form=True),
+            "open_field_v1": _ours_rate("open_field", e, steps, 1, args.seed, algebra="lapack"),
             "single": _single_rate("open_field", 10 * steps, 1, args.seed),
             "vmas": _vmas_rate(e, steps, 1, args.seed) if with_vmas else 0.0,
         }
@@ -173,8 +180,8 @@ def _interleaved(args: Args, with_vmas: bool) -> dict[str, float]:
     if with_vmas:
         print(
             f"  open_field / vmas {best['open_field'] / best['vmas']:.2f}x, paper_wall / vmas "
-            f"{best['paper_wall'] / best['vmas']:.2f}x, closed-form / vmas "
-            f"{best['closed_form'] / best['vmas']:.2f}x, open_field / single env "
+            f"{best['paper_wall'] / best['vmas']:.2f}x, open_field v1 / vmas "
+            f"{best['open_field_v1'] / best['vmas']:.2f}x, open_field / single env "
             f"{best['open_field'] / best['single']:.1f}x"
         )
     return best
@@ -200,10 +207,11 @@ def main(args: Args) -> dict[str, Any]:
     header = f"  {'num_envs':>8s}"
     for name in args.scenarios:
         header += f" {name:>24s}"
-    header += f" {'open_field, closed-form CTE':>28s}"
-    header += f" {'vmas navigation (3)':>24s}" if with_vmas else ""
-    for name in (*args.scenarios, "closed-form"):
-        header += f" {name + ' / vmas':>18s}"
+    header += f" {'open_field, v1 (LAPACK CTE)':>28s}"
+    if with_vmas:
+        header += f" {'vmas navigation (3)':>24s}"
+        for name in (*args.scenarios, "open_field v1"):
+            header += f" {name + ' / vmas':>18s}"
     print(header)
     for num_envs in args.num_envs:
         steps = _steps_for(num_envs, args.world_steps)
@@ -214,14 +222,14 @@ def main(args: Args) -> dict[str, Any]:
             row[name] = rate
             n = get_scenario(name).n_robots
             line += f" {rate:12.0f} ({rate * n:9.0f})"
-        rate = _ours_rate("open_field", num_envs, steps, args.repeats, args.seed, closed_form=True)
-        row["open_field_closed_form"] = rate
+        rate = _ours_rate("open_field", num_envs, steps, args.repeats, args.seed, algebra="lapack")
+        row["open_field_v1"] = rate
         line += f" {rate:16.0f} ({rate * 3:9.0f})"
         if with_vmas:
             rate = _vmas_rate(num_envs, steps, args.repeats, args.seed)
             row["vmas_navigation"] = rate
             line += f" {rate:12.0f} ({rate * 3:9.0f})"
-            for name in (*args.scenarios, "open_field_closed_form"):
+            for name in (*args.scenarios, "open_field_v1"):
                 line += f" {row[name] / rate:17.2f}x"
         print(line, flush=True)
         results["rates"][num_envs] = row

@@ -6,6 +6,8 @@ every scenario row with the same harness as ``python -m train evaluate`` and wri
 ``--start-jitter-m`` (0.3 m), so every episode differs. The metrics are those of DESIGN.md
 section 6 (:mod:`train.metrics`); each failed seed is listed with the criterion it missed.
 ``--rows`` picks rows by label (e.g. ``--rows paper_wall "team_of_n (N=4)"``).
+``--obstacle-aggregate nearest`` and ``--target-clearance-m 0.4`` run the NMPFC with those
+expert options (``NMPFCConfig.obstacle_aggregate``, ``NMPFCConfig.target_clearance_m``).
 """
 
 from __future__ import annotations
@@ -18,9 +20,12 @@ from typing import Any
 
 import tyro
 
+from controllers import NMPFC
 from envs import EVALUATION_START_JITTER_M, EnvConfig, RTDBConfig
+from envs.cost import ObstacleAggregate
+from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
-from train.evaluation import EvaluateArgs, evaluate
+from train.evaluation import EvaluateArgs, PolicySource, evaluate
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,12 @@ class Args:
     """Episode k of a row is reset with seed + k."""
     rows: tuple[str, ...] = ()
     """Labels of the rows to run (empty: all)."""
+    obstacle_aggregate: ObstacleAggregate | None = None
+    """The NMPFC's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``); None
+    keeps the reward's."""
+    target_clearance_m: float | None = None
+    """D_T of the NMPFC's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
+    None keeps the reward's (0, none)."""
     out: Path = Path("runs/expert")
     progress: bool = True
     resume: bool = False
@@ -77,6 +88,24 @@ class Args:
 
 def _fmt(value: Any, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def _policy_source(policy: str, args: Args) -> PolicySource | None:
+    """The NMPFC with the expert options of ``args``; None (the registry's) for any other
+    policy or without options."""
+    options = {
+        "obstacle_aggregate": args.obstacle_aggregate,
+        "target_clearance_m": args.target_clearance_m,
+    }
+    options = {name: value for name, value in options.items() if value is not None}
+    if policy != "nmpfc" or not options:
+        return None
+
+    def factory(env: TargetTrackingEnv) -> dict[str, Any]:
+        return {a: NMPFC.from_env(env, **options) for a in env.possible_agents}
+
+    label = ", ".join(f"{name} {value}" for name, value in options.items())
+    return PolicySource(f"nmpfc ({label})", factory=factory)
 
 
 def _failures(result: dict[str, Any], shown: int = 8) -> str:
@@ -103,16 +132,18 @@ def main(args: Args) -> list[dict[str, Any]]:
         for row in chosen:
             plain_paper_wall = row.scenario == "paper_wall" and not row.note
             episodes = args.paper_wall_episodes if plain_paper_wall else args.episodes
-            done = kept.get((policy, row.label, episodes))
+            source = _policy_source(policy, args)
+            name = policy if source is None else source.spec
+            done = kept.get((name, row.label, episodes))
             if done is not None:
-                print(f"== {policy} {row.label}: kept from {path}", flush=True)
+                print(f"== {name} {row.label}: kept from {path}", flush=True)
                 results.append(done)
                 continue
-            print(f"== {policy} {row.label}: {episodes} episodes", flush=True)
+            print(f"== {name} {row.label}: {episodes} episodes", flush=True)
             start = time.perf_counter()
             result = evaluate(
                 EvaluateArgs(
-                    policy=policy,
+                    policy=name,
                     scenario=row.scenario,
                     n_robots=row.n_robots,
                     start_jitter_m=args.start_jitter_m,
@@ -120,7 +151,8 @@ def main(args: Args) -> list[dict[str, Any]]:
                     seed=args.seed,
                     progress=args.progress,
                     env=row.env,
-                )
+                ),
+                source,
             )
             result["row"] = row.label
             result["seed"], result["start_jitter_m"] = args.seed, args.start_jitter_m

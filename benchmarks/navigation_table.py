@@ -13,8 +13,9 @@ meets the test (:func:`train.feasibility.scenario_feasibility`). Robot starts ar
 by up to ``--start-jitter-m`` (0.3 m); episode k of a row is reset with seed ``seed + k``
 (held out: the scenarios were tuned on seeds from 5e8). ``--obstacle-aggregate nearest`` runs the
 expert with its obstacle term on the nearest capsule only (``NMPFCConfig.obstacle_aggregate``),
-``--obstacle-memory 32`` with a memory of the static capsules each robot has seen, for its
-planner's map (``NMPFCConfig.obstacle_memory``).
+``--target-clearance-m 0.4`` with the target penalised in the obstacle term within that
+clearance (``NMPFCConfig.target_clearance_m``), ``--obstacle-memory 32`` with a memory of the
+static capsules each robot has seen, for its planner's map (``NMPFCConfig.obstacle_memory``).
 """
 
 from __future__ import annotations
@@ -62,6 +63,9 @@ class Args:
     obstacle_aggregate: ObstacleAggregate | None = None
     """The expert's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``: sum,
     nearest); None keeps the reward's."""
+    target_clearance_m: float | None = None
+    """D_T of the expert's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
+    None keeps the reward's (0, none)."""
     obstacle_memory: int = 0
     """Static capsules each robot remembers for its planner's map (``NMPFCConfig.obstacle_memory``,
     0: none, the default)."""
@@ -75,43 +79,60 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     aggregate, memory = args.obstacle_aggregate, args.obstacle_memory
+    target_clearance = args.target_clearance_m
     label = path if aggregate is None else f"{path}, obstacles {aggregate}"
+    label += "" if target_clearance is None else f", target {target_clearance} m"
     label += f", memory {memory}" if memory else ""
-    evaluate_args = EvaluateArgs(
-        policy=f"nmpfc ({label})",
-        scenario=scenario,
-        start_jitter_m=args.start_jitter_m,
-        episodes=episodes,
-        seed=args.seed,
-        progress=args.progress,
+    overrides = {
+        "distance_path": path,
+        "obstacle_aggregate": aggregate,
+        "target_clearance_m": target_clearance,
+        "obstacle_memory": memory,
+    }
+    result = play(
+        scenario, label, overrides, episodes, args.seed, args.start_jitter_m, args.progress
     )
-
-    def factory(env: TargetTrackingEnv, distance_path: str = path) -> dict[str, Any]:
-        return {
-            a: NMPFC.from_env(
-                env,
-                distance_path=distance_path,
-                obstacle_aggregate=aggregate,
-                obstacle_memory=memory,
-            )
-            for a in env.possible_agents
-        }
-
-    start = time.perf_counter()
-    result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
     result.update(
         scenario=scenario,
         distance_path=path,
         obstacle_aggregate=aggregate,
+        target_clearance_m=target_clearance,
         obstacle_memory=memory,
-        seed=args.seed,
-        wall_clock_s=time.perf_counter() - start,
     )
-    # A failed seed whose map leaves no layout meeting the test is the scenario's, not the
-    # expert's (train/feasibility.py).
-    drawn = build_scenario(scenario, start_jitter_m=args.start_jitter_m)
+    return result
+
+
+def play(
+    scenario: str,
+    label: str,
+    overrides: dict[str, Any],
+    episodes: int,
+    seed: int,
+    start_jitter_m: float,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """One row: the NMPFC with ``overrides`` (its :class:`NMPFCConfig` fields) on ``episodes``
+    episodes of ``scenario`` from ``seed``, with the harness of ``python -m train evaluate``,
+    the failed seeds' criteria, and those whose drawn map leaves no layout meeting the test
+    (``infeasible_seeds``: the scenario's failure, not the expert's; train/feasibility.py)."""
+    evaluate_args = EvaluateArgs(
+        policy=f"nmpfc ({label})",
+        scenario=scenario,
+        start_jitter_m=start_jitter_m,
+        episodes=episodes,
+        seed=seed,
+        progress=progress,
+    )
+
+    def factory(env: TargetTrackingEnv) -> dict[str, Any]:
+        return {a: NMPFC.from_env(env, **overrides) for a in env.possible_agents}
+
+    start = time.perf_counter()
+    result = evaluate(evaluate_args, PolicySource(evaluate_args.policy, factory=factory))
+    result.update(seed=seed, wall_clock_s=time.perf_counter() - start)
+    drawn = build_scenario(scenario, start_jitter_m=start_jitter_m)
     result["infeasible_seeds"] = [
-        seed for seed in result["failed_seeds"] if not scenario_feasibility(drawn, seed).feasible
+        s for s in result["failed_seeds"] if not scenario_feasibility(drawn, s).feasible
     ]
     print(f"{scenario} {label}: {result['success_rate']:.0%}", flush=True)
     return result
@@ -136,6 +157,8 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
             f" ... ({len(failed)} in all)" if len(failed) > 8 else ""
         )
         aggregate = "" if r["obstacle_aggregate"] is None else f", Ob {r['obstacle_aggregate']}"
+        if r.get("target_clearance_m") is not None:
+            aggregate += f", D_T {r['target_clearance_m']}"
         aggregate += f", memory {r['obstacle_memory']}" if r.get("obstacle_memory") else ""
         lines.append(
             f"| {r['scenario']} | {r['distance_path']}{aggregate} | {r['episodes']} | "

@@ -120,6 +120,12 @@ class PlannerConfig:
     every observed mate): a mate parked in a door closes it. The goal stays the walls' (where
     the target is in sight past the walls), so the term is the paper's wherever it was. A
     faster mate is on its way out and is left to the cost's mate term."""
+    field_boundary: bool = False
+    """Put the field's four boundary walls in the map besides the capsules the robot observes
+    (the field's size is the plant's, which every robot knows; the NMPFC's predictor adds them).
+    A robot observes only its nearest capsules, so in a map of many walls the boundary beyond a
+    wall's end often drops out of its map and the field leads the robot round that end, outside
+    the field. The cost's obstacle term keeps the observed capsules alone."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "box_margin_m", "max_extent_m"):
@@ -143,6 +149,10 @@ class PlannerConfig:
         if not isinstance(speed, int | float) or math.isnan(speed) or speed < 0:
             raise ValueError(
                 f"PlannerConfig.mate_speed_mps must be a non-negative number or inf, got {speed!r}"
+            )
+        if not isinstance(self.field_boundary, bool):
+            raise ValueError(
+                f"PlannerConfig.field_boundary must be a bool, got {self.field_boundary!r}"
             )
         if not isinstance(self.penalty, int | float) or not 1.0 <= self.penalty < math.inf:
             raise ValueError(f"PlannerConfig.penalty must be a number >= 1, got {self.penalty!r}")

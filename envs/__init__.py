@@ -1,12 +1,14 @@
 """The simulated world and each robot's perception: omni robots, a ball, walls, cameras, RTDB, CTE.
 
-Entry points: :mod:`envs.target_tracking_v1` (PettingZoo's module API), the PettingZoo registry
-(``pettingzoo.make("parallel", "nmpfc/target_tracking-v1")``, also ``"aec"``),
-``gymnasium.make("TargetTracking-v1")`` (one learned robot, teammates driven by a given policy;
-``"envs:TargetTracking-v1"`` imports this package first, so it works from a fresh interpreter),
+Entry points: :mod:`envs.target_tracking_v2` (PettingZoo's module API), the PettingZoo registry
+(``pettingzoo.make("parallel", "nmpfc/target_tracking-v2")``, also ``"aec"``),
+``gymnasium.make("TargetTracking-v2")`` (one learned robot, teammates driven by a given policy;
+``"envs:TargetTracking-v2"`` imports this package first, so it works from a fresh interpreter),
 :class:`Scenario` and the scenario registry (:func:`list_scenarios`, :func:`get_scenario`),
-:class:`EnvConfig`. Old versions (``target_tracking_v0``, ``TargetTracking-v0``) raise an error
-naming the current one, as PettingZoo and Gymnasium do for their own environments.
+:class:`EnvConfig`. The previous version stays under its names (:mod:`envs.target_tracking_v1`,
+``TargetTracking-v1``, ``nmpfc/target_tracking-v1``) so that results run on it replay; older
+ones (``target_tracking_v0``, ``TargetTracking-v0``) raise an error naming the current one, as
+PettingZoo and Gymnasium do for their own environments.
 """
 
 from __future__ import annotations
@@ -57,24 +59,39 @@ from envs.sensing import NoiseModel
 from envs.state import StateLayout
 
 if TYPE_CHECKING:
-    from envs import target_tracking_v1
+    from envs import target_tracking_v1, target_tracking_v2
     from envs.env import TargetTrackingEnv
 
 # Loaded on first use: they build pymunk worlds, and code that only reads configs, scenarios,
 # layouts or logged infos (train.metrics) should not import pymunk for them.
-_LAZY = {"TargetTrackingEnv": "envs.env", "target_tracking_v1": "envs.target_tracking_v1"}
+_LAZY = {
+    "TargetTrackingEnv": "envs.env",
+    "target_tracking_v1": "envs.target_tracking_v1",
+    "target_tracking_v2": "envs.target_tracking_v2",
+}
 
-GYMNASIUM_ID = "TargetTracking-v1"
-PETTINGZOO_ID = "nmpfc/target_tracking-v1"
+GYMNASIUM_ID = "TargetTracking-v2"
+PETTINGZOO_ID = "nmpfc/target_tracking-v2"
+_ENTRY_POINTS = {  # version: (Gymnasium's, PettingZoo parallel's, PettingZoo AEC's)
+    2: (
+        "envs.gym_env:TargetTrackingGymEnv",
+        "envs.target_tracking_v2:parallel_env",
+        "envs.target_tracking_v2:env",
+    ),
+    1: (
+        "envs.target_tracking_v1:gym_env",
+        "envs.target_tracking_v1:parallel_env",
+        "envs.target_tracking_v1:env",
+    ),
+}
 
-if GYMNASIUM_ID not in gymnasium.registry:
-    gymnasium.register(id=GYMNASIUM_ID, entry_point="envs.gym_env:TargetTrackingGymEnv")
-if PETTINGZOO_ID not in pettingzoo.parallel_registry:
-    pettingzoo.register(
-        "parallel", PETTINGZOO_ID, entry_point="envs.target_tracking_v1:parallel_env"
-    )
-if PETTINGZOO_ID not in pettingzoo.aec_registry:
-    pettingzoo.register("aec", PETTINGZOO_ID, entry_point="envs.target_tracking_v1:env")
+for _version, (_gym, _parallel, _aec) in _ENTRY_POINTS.items():
+    if f"TargetTracking-v{_version}" not in gymnasium.registry:
+        gymnasium.register(id=f"TargetTracking-v{_version}", entry_point=_gym)
+    if f"nmpfc/target_tracking-v{_version}" not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", f"nmpfc/target_tracking-v{_version}", entry_point=_parallel)
+    if f"nmpfc/target_tracking-v{_version}" not in pettingzoo.aec_registry:
+        pettingzoo.register("aec", f"nmpfc/target_tracking-v{_version}", entry_point=_aec)
 
 
 def __getattr__(name: str) -> object:
@@ -85,7 +102,7 @@ def __getattr__(name: str) -> object:
         return value
     # PettingZoo's convention: an older ``target_tracking_vN`` raises naming the current one.
     if re.fullmatch(r"target_tracking_v[0-9]+", name):
-        return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 1)
+        return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 2)
     raise AttributeError(f"module 'envs' has no attribute {name!r}")
 
 
@@ -127,4 +144,5 @@ __all__ = [
     "list_scenarios",
     "resolve_scenario",
     "target_tracking_v1",
+    "target_tracking_v2",
 ]

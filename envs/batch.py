@@ -142,7 +142,7 @@ def perceive_and_score(
     :class:`Outputs` as plain tuples (numba types those in C); ``tracks`` and ``filter_model``
     are :attr:`envs.cte.CooperativeTargetEstimator.track` and ``.model`` with a world axis on
     the tracks. ``closed_form_estimator`` fuses with the CTE's closed-form linear algebra
-    instead of LAPACK's (equal to about 1e-15, not to the bit; see :mod:`envs.cte`).
+    instead of LAPACK's (:attr:`envs.config.CTEConfig.linear_algebra`).
     """
     w, c, r = WorldState(*world), Controls(*controls), Sharing(*sharing)
     k, o = Scoring(*scoring), Outputs(*outputs)

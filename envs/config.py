@@ -98,6 +98,10 @@ class RTDBConfig:
         require(self, "drop_probability", lambda v: 0.0 <= v < 1.0, "in [0, 1)")
 
 
+CTE_LINEAR_ALGEBRA = ("lapack", "closed_form")
+"""The values of :attr:`CTEConfig.linear_algebra`."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class CTEConfig:
     """The cooperative target estimator: a constant-velocity Kalman filter per robot."""
@@ -110,6 +114,11 @@ class CTEConfig:
     """Cap on the position variance while the target is unseen (m^2)."""
     gate_sigma: float = 6.0
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
+    linear_algebra: str = "closed_form"
+    """How each filter inverts and multiplies its 2x2 and 4x4 matrices: ``"closed_form"``
+    (Gauss-Jordan elimination and plain loops, ``target_tracking_v2``'s) or ``"lapack"`` (LAPACK
+    and BLAS, ``target_tracking_v1``'s): the same quantities to about 1e-15 relative, not to the
+    bit; the closed form is several times faster on these sizes (:mod:`envs.cte`)."""
 
     def __post_init__(self) -> None:
         require_positive(
@@ -119,6 +128,18 @@ class CTEConfig:
             "max_position_variance_m2",
             "gate_sigma",
         )
+        require(
+            self,
+            "linear_algebra",
+            self.linear_algebra in CTE_LINEAR_ALGEBRA,
+            f"one of {CTE_LINEAR_ALGEBRA}",
+        )
+
+    @property
+    def closed_form(self) -> bool:
+        """Whether the filters use the closed form (:attr:`linear_algebra`), as the compiled
+        fusion takes it."""
+        return self.linear_algebra == "closed_form"
 
 
 @dataclass(frozen=True, kw_only=True)

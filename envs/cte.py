@@ -58,7 +58,13 @@ class CooperativeTargetEstimator:
         received observation ``age`` seconds old is moved forward by the track's velocity
         estimate before fusion; measurements beyond the Mahalanobis gate are not fused.
         """
-        _predict_and_fuse(predict, self.track, self.model, tuple(measurements))
+        _predict_and_fuse(
+            predict,
+            self.track,
+            self.model,
+            tuple(measurements),
+            self.config.closed_form,
+        )
 
     @property
     def track(self) -> tuple[NDArray[np.bool_] | NDArray[np.float64], ...]:
@@ -306,7 +312,7 @@ def _predict_and_fuse(
 # allocations), whose last bits depend on the library's kernels. ``closed_form=True`` is
 # Gauss-Jordan elimination and plain loops, the same quantities without a library call each:
 # several times faster on these 2x2 and 4x4 matrices, equal to about 1e-15 relative, not to
-# the bit (the batched env's opt-in ``closed_form_estimator``).
+# the bit. :attr:`envs.config.CTEConfig.linear_algebra` chooses.
 
 
 _GATE_MARGIN = 1e-6

@@ -112,6 +112,12 @@ velocities, ball, every obstacle capsule, the clock) as a flat float32 vector of
 read it.
 
 ## Version History
+* v2: each robot's CTE inverts and multiplies its 2x2 and 4x4 matrices in closed form
+  (Gauss-Jordan elimination and plain loops, ``CTEConfig.linear_algebra="closed_form"``) instead
+  of calling LAPACK and BLAS. The estimates, and so the observations, differ from v1's by about
+  1e-15 relative, which closed-loop trajectories can grow over an episode; the batched env runs
+  about 1.9x faster on open_field. Physics, rewards, infos and the spaces are unchanged. v1 stays
+  as :mod:`envs.target_tracking_v1` (``TargetTracking-v1``), which forces ``"lapack"``.
 * v1: infos flattened to fixed keys present on every step (``cost_terms`` and ``contacts``
   dicts became ``cost_<term>`` and ``contacts_<kind>``; ``TimeLimit.truncated`` is on every
   step, False until the time limit), ``state()`` and ``state_space``; ``max_cycles`` and
@@ -150,7 +156,7 @@ class TargetTrackingEnv(ParallelEnv):
     """See the module docstring."""
 
     metadata: dict[str, Any] = {
-        "name": "target_tracking_v1",
+        "name": "target_tracking_v2",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 25,
         "is_parallelizable": True,

@@ -37,6 +37,20 @@ BOUNDARY_THICKNESS_M = 0.1
 """Thickness of the field's boundary walls, centred on the field edge (m)."""
 
 
+def field_boundary_capsules(field_width_m: float, field_height_m: float) -> NDArray[np.float64]:
+    """``(4, 5)`` the boundary walls of a field of this size centred on the origin, as capsules
+    centred on the field edges."""
+    hx, hy, r = field_width_m / 2, field_height_m / 2, BOUNDARY_THICKNESS_M / 2
+    return np.array(
+        [
+            [-hx, -hy, hx, -hy, r],
+            [hx, -hy, hx, hy, r],
+            [hx, hy, -hx, hy, r],
+            [-hx, hy, -hx, -hy, r],
+        ]
+    )
+
+
 EVALUATION_START_JITTER_M = 0.3
 """How far (m) the evaluation commands, tables and benchmarks move each robot's start at a
 reset, unless told otherwise: episodes of one scenario then differ by their seed. A
@@ -647,15 +661,7 @@ class Scenario:
 
     def boundary_capsules(self) -> NDArray[np.float64]:
         """The four boundary walls, centred on the field edges."""
-        hx, hy, r = self.field_width_m / 2, self.field_height_m / 2, BOUNDARY_THICKNESS_M / 2
-        return np.array(
-            [
-                [-hx, -hy, hx, -hy, r],
-                [hx, -hy, hx, hy, r],
-                [hx, hy, -hx, hy, r],
-                [-hx, hy, -hx, -hy, r],
-            ]
-        )
+        return field_boundary_capsules(self.field_width_m, self.field_height_m)
 
     def placement_problem(
         self,

@@ -86,11 +86,8 @@ class BatchedTargetTracking:
     Args:
         scenario: registered name or Scenario.
         num_envs: number of worlds.
-        config: environment configuration (every world shares it).
-        closed_form_estimator: fuse each robot's CTE with closed-form 2x2 / 4x4 algebra
-            instead of LAPACK and BLAS calls: faster, and equal to the single env to about
-            1e-15 relative instead of bit for bit (the physics, which does not read the
-            estimate, stays bit for bit equal under the same actions).
+        config: environment configuration (every world shares it); its
+            ``cte.linear_algebra`` chooses the filters' algebra, as in the single env.
     """
 
     def __init__(
@@ -98,12 +95,7 @@ class BatchedTargetTracking:
         scenario: str | Scenario = "paper_wall",
         num_envs: int = 1,
         config: EnvConfig | None = None,
-        *,
-        closed_form_estimator: bool = False,
     ) -> None:
-        if not isinstance(closed_form_estimator, bool):
-            raise ValueError(f"closed_form_estimator must be a bool, got {closed_form_estimator!r}")
-        self.closed_form_estimator = closed_form_estimator
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer of at least 1, got {num_envs!r}")
         # The single env validates the arguments and holds the constants every world shares.
@@ -337,7 +329,7 @@ class BatchedTargetTracking:
             tuple(self._sharing),
             self._tracks,
             self._filter_model,
-            self.closed_form_estimator,
+            self.config.cte.closed_form,
             self._scoring,
             tuple(self._out),
         )

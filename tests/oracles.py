@@ -79,6 +79,14 @@ def obstacle_clearances(clearance: NDArray[np.float64], params: CostParams) -> N
     return np.sort(clearance)[:1]
 
 
+def target_share(distance: float, robot_radius_m: float, params: CostParams) -> float:
+    """The target's share of Ob at ``distance`` (m) from the target's centre: linear within
+    ``target_clearance_m`` of the robot's surface, none where that is 0."""
+    if params.target_clearance_m == 0.0:
+        return 0.0
+    return max(1.0 - (distance - robot_radius_m) / params.target_clearance_m, 0.0)
+
+
 def team_weighted_terms(
     scene: tuple[NDArray[np.float64], ...],
     robot_radius_m: float,
@@ -123,7 +131,8 @@ def team_weighted_terms(
             avoidance(mate_clearance, params.mate_distance_m, params),
             avoidance(
                 obstacle_clearances(clearances[i], params), params.obstacle_distance_m, params
-            ),
+            )
+            + target_share(distance, robot_radius_m, params),
             np.abs(command[i] - previous_command[i]).sum(),
         ]
         terms[i] *= zone_weights(

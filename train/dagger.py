@@ -65,7 +65,8 @@ class DAggerArgs(ScenarioOptions, LoggingOptions):
     """Iteration 0's data (``python -m train collect``) instead of fresh expert rollouts."""
     out: Path = Path("runs/dagger.pt")
     """Checkpoint of the kept student (see ``keep``); the log is written next to it (.json,
-    .md), every iteration's student in ``<stem>_iterations/``."""
+    .md), every iteration's student in ``<stem>_iterations/``, with the data so far and the
+    log after each iteration: run the same command again and a stopped run goes on there."""
     eval_episodes: int = 5
     """Validation episodes on which every student is measured (0: no measurement)."""
     eval_seed: int = VALIDATION_SEED
@@ -201,6 +202,7 @@ def dagger(args: DAggerArgs) -> dict[str, Any]:
         tensorboard_dir=args.tensorboard,
         progress=args.progress,
         rollouts=functools.partial(roll_out_on, args.backend),
+        checkpoint_dir=iteration_checkpoint(args.out, 0).parent,
     )
     kept = len(result.log) - 1 if args.keep == "last" else best_iteration(result.log)
     result.students[kept].save(args.out, kind="dagger")

@@ -47,6 +47,17 @@ class NMPFCConfig:
     obstacle_aggregate: ObstacleAggregate | None = None
     """How the expert's Ob term combines the obstacles (:attr:`CostParams.obstacle_aggregate`);
     None takes ``cost.obstacle_aggregate`` (the reward's)."""
+    obstacle_weight: float | None = None
+    """lambda_4 of the expert's Ob term; None takes ``cost.weight_obstacles`` (the reward's).
+    The linear term's slope is ``lambda_4 / D_O`` per metre of clearance; the paper's 500 /
+    0.5 m exceeds D's 918 per metre, so the cost holds a robot D_O clear of a wall rather than
+    on the ring where the ring passes closer than D_O to a wall. The protection zone still
+    multiplies the weight inside ``obstacle_protection_m``."""
+    target_clearance_m: float | None = None
+    """D_T of the expert's Ob term, the clearance from the robot's surface to the target's
+    centre below which the target is penalised as an obstacle
+    (:attr:`CostParams.target_clearance_m`, m; 0: none); None takes
+    ``cost.target_clearance_m`` (the reward's, 0)."""
     rprop_iterations: int = 20
     """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
     terms iRprop- halves a step only every second iteration (a sign change zeroes the
@@ -182,6 +193,17 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
+        for name in ("obstacle_weight", "target_clearance_m"):
+            value = getattr(self, name)
+            if value is not None and (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not np.isfinite(value)
+                or value < 0
+            ):
+                raise ValueError(
+                    f"NMPFCConfig.{name} must be None or a non-negative number, got {value!r}"
+                )
         coefficient = self.position_coefficient
         if coefficient is not None and (
             not isinstance(coefficient, int | float) or not -1.0 <= coefficient <= 1.0
@@ -208,13 +230,18 @@ class NMPFCConfig:
 
     @property
     def expert_cost(self) -> CostParams:
-        """``cost`` with the expert's own P_val (:attr:`position_coefficient`) and obstacle
-        aggregate (:attr:`obstacle_aggregate`), where they are set."""
+        """``cost`` with the expert's own P_val (:attr:`position_coefficient`), obstacle
+        aggregate (:attr:`obstacle_aggregate`), Ob weight (:attr:`obstacle_weight`) and target
+        clearance (:attr:`target_clearance_m`), where they are set."""
         cost = self.cost
         if self.position_coefficient is not None:
             cost = replace(cost, position_coefficient=float(self.position_coefficient))
         if self.obstacle_aggregate is not None:
             cost = replace(cost, obstacle_aggregate=self.obstacle_aggregate)
+        if self.obstacle_weight is not None:
+            cost = replace(cost, weight_obstacles=float(self.obstacle_weight))
+        if self.target_clearance_m is not None:
+            cost = replace(cost, target_clearance_m=float(self.target_clearance_m))
         return cost
 
     @property

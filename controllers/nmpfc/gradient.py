@@ -42,6 +42,7 @@ from envs.cost.terms import (
     imbalance_value,
     mate_clearance_value,
     merged_entries,
+    target_clearance_value,
 )
 from envs.geometry import capsule_offset, wrapped_angle
 
@@ -218,6 +219,15 @@ def stage_terms_and_gradient(
             scale = slope / max(nearest_length, 1e-12)
             ob_x = scale * nearest_x
             ob_y = scale * nearest_y
+    influence = cost.target_clearance_m
+    if influence > 0.0:
+        share = target_clearance_value(dx, dy, robot_radius_m, influence)
+        obstacles += share
+        if share > 0.0:
+            # The share grows as the robot moves towards the target, (dx, dy) away.
+            scale = 1.0 / (influence * max(math.sqrt(dx * dx + dy * dy), 1e-12))
+            ob_x += scale * dx
+            ob_y += scale * dy
     balance = weights[0] * cost.information_balance
     g_x = (
         weights[0] * c_x

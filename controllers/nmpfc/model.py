@@ -47,10 +47,11 @@ from numpy.typing import NDArray
 from controllers.nmpfc.config import DISTANCE_PATHS
 from controllers.nmpfc.memory import PlannerCapsules
 from controllers.planning import build_fields
-from envs.geometry import capsule_clearance
+from envs.geometry import CAPSULE_WIDTH, capsule_clearance
 from envs.kinematics import RolloutConstants, RolloutPlan, integrate
 from envs.layout import ObservationLayout
 from envs.plant import Plant
+from envs.scenario import field_boundary_capsules
 
 if TYPE_CHECKING:
     from controllers.nmpfc.config import NMPFCConfig
@@ -191,6 +192,13 @@ class Predictor:
         self.distance_path = distance_path
         self.detour_margin_m = settings.detour_margin_m if distance_path == "detour" else None
         self.planner = settings.planner
+        self._boundary = (
+            field_boundary_capsules(plant.field_width_m, plant.field_height_m)
+            if settings.planner.field_boundary
+            else np.zeros((0, CAPSULE_WIDTH))
+        )
+        """``(4, 5)`` the field's boundary walls in the world frame, for the planner's map
+        (``PlannerConfig.field_boundary``; none when it is off)."""
         self.mate_speed_gate_mps = settings.mate_speed_gate_mps
         self.plan = RolloutPlan.build(
             model,
@@ -273,6 +281,14 @@ class Predictor:
             if remembered is not None:
                 map_capsules = np.concatenate([capsules, remembered.capsules], axis=1)
                 map_mask = np.concatenate([capsule_mask, remembered.mask & finite[:, None]], axis=1)
+            if len(self._boundary):
+                here = np.tile(named["self_position"], 2)
+                boundary = np.repeat(self._boundary[None], obs.shape[0], axis=0)
+                boundary[..., 0:4] -= here[:, None]
+                map_capsules = np.concatenate([map_capsules, boundary], axis=1)
+                map_mask = np.concatenate(
+                    [map_mask, np.broadcast_to(finite[:, None], boundary.shape[:2])], axis=1
+                )
             fields = build_fields(
                 self.planner,
                 target_now,

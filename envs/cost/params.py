@@ -69,6 +69,12 @@ class CostParams:
     penalty of the capsule of least clearance only (one obstacle region; ties: the first). Under
     ``sum`` two obstacles at ``D_O`` either side of a gap push twice as hard as one. The
     protection-zone switch reads every capsule either way."""
+    target_clearance_m: float = 0.0
+    """D_T: clearance from the robot's surface to the target's centre below which Ob also
+    penalises the target, linearly, ``max(1 - c_T / D_T, 0)`` on top of the capsules' penalty
+    (m; 0: no such term, eq. (1) as the paper writes it). The paper keeps the target away only
+    through D; a robot that D, M or Ob drive past the ring at speed meets the ball. The env's
+    reward leaves it at 0; the expert sets it (``NMPFCConfig.target_clearance_m``)."""
     min_clearance_m: float = 0.02
     """Clearance floor for the inverse-square and repulsive forms (m)."""
     protection_zones: bool = True
@@ -94,6 +100,7 @@ class CostParams:
             "weight_obstacles",
             "weight_effort",
             "static_target_speed_mps",
+            "target_clearance_m",
         ):
             require(self, name, lambda v: v >= 0, "non-negative")
         for name in (
@@ -141,6 +148,7 @@ COST_RECORD = np.dtype(
         ("static_target_speed_mps", np.float64),
         ("mate_distance_m", np.float64),
         ("obstacle_distance_m", np.float64),
+        ("target_clearance_m", np.float64),
         ("min_clearance_m", np.float64),
         ("mate_protection_m", np.float64),
         ("obstacle_protection_m", np.float64),
@@ -186,6 +194,7 @@ def compile_cost(
         "static_target_speed_mps",
         "mate_distance_m",
         "obstacle_distance_m",
+        "target_clearance_m",
         "min_clearance_m",
         "mate_protection_m",
         "obstacle_protection_m",

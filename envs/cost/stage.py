@@ -38,6 +38,7 @@ from envs.cost.terms import (
     merged_entries,
     orientation_value,
     position_value,
+    target_clearance_value,
 )
 from envs.geometry import point_capsule_clearance
 
@@ -84,7 +85,8 @@ def stage_values(
         capsule_clearance: ``(K,)`` output, the clearance to each real obstacle (m).
 
     Returns:
-        C, D, Or, P, M, Ob (over the obstacles as ``cost.obstacle_aggregate`` says), the
+        C, D, Or, P, M, Ob (over the obstacles as ``cost.obstacle_aggregate`` says, plus the
+        target's share where ``cost.target_clearance_m`` is set), the
         information balance I, and whether a mate and whether an obstacle is inside its
         protection clearance.
     """
@@ -113,6 +115,8 @@ def stage_values(
     if not summed and nearest < math.inf:
         # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
         obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
+    if cost.target_clearance_m > 0.0:
+        obstacles += target_clearance_value(dx, dy, robot_radius_m, cost.target_clearance_m)
     return (
         covariance_value(information, cost.single_robot_determinant),
         distance,

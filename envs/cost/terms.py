@@ -12,7 +12,8 @@ D     abs(D_val - d)                                      absolute value: the pa
 Or    abs(wrap(theta - bearing to target))                predicted heading vs predicted bearing
 P     abs(P_val + p_hat . v_hat)                          zero when the target is (nearly) still
 M     sum_j max(1 - c_j / D_M, 0)                         c_j: clearance between robot surfaces
-Ob    sum_l max(1 - rho_l / D_O, 0)                       rho_l: clearance from robot surface
+Ob    sum_l max(1 - rho_l / D_O, 0)                       rho_l: clearance from robot surface;
+                                                          plus max(1 - c_T / D_T, 0) where D_T > 0
 CE    sum_i abs(U_i - U_(i-1)), 1-norm                    U_(-1): the command applied last step
 ===== =================================================== =====================================
 
@@ -151,6 +152,19 @@ def avoidance_value(
         gap = 1.0 / floored - 1.0 / influence_m
         return 0.5 * gap * gap
     return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def target_clearance_value(
+    dx: float, dy: float, robot_radius_m: float, influence_m: float
+) -> float:  # pragma: no cover - compiled
+    """The target's share of Ob, target at ``(dx, dy)`` from the robot: ``max(1 - c / D_T, 0)``
+    with ``c`` the clearance from the robot's surface to the target's centre and ``D_T`` =
+    ``influence_m`` (:attr:`envs.cost.CostParams.target_clearance_m`; 0: none)."""
+    if influence_m <= 0.0:
+        return 0.0
+    clearance = math.sqrt(dx * dx + dy * dy) - robot_radius_m
+    return max(1.0 - clearance / influence_m, 0.0)
 
 
 @njit(cache=True, error_model="numpy")

@@ -8,7 +8,7 @@ import torch
 
 from baselines import BCConfig, DAggerConfig, roll_out, run_dagger, train_bc
 from controllers import NMPFC, ZeroPolicy
-from envs import EnvConfig, target_tracking_v1
+from envs import EnvConfig, target_tracking_v2
 
 
 def test_an_iteration_adds_student_states_labelled_by_the_nmpfc(tiny_demos, tiny_scenario):
@@ -30,7 +30,7 @@ def test_an_iteration_adds_student_states_labelled_by_the_nmpfc(tiny_demos, tiny
     assert added.n_episodes == 2 and set(added.episode).isdisjoint(tiny_demos.episode)
     # About half the executed actions were the student's (beta = 0.5).
     assert 0.3 < np.mean(~added.expert_executed) < 0.7
-    env = target_tracking_v1.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v2.parallel_env(scenario=tiny_scenario)
     for episode in np.unique(added.episode):
         for agent in range(2):
             rows = np.flatnonzero((added.episode == episode) & (added.agent == agent))
@@ -89,7 +89,7 @@ def test_beta_schedule_and_settings():
     with pytest.raises(ValueError, match="DAggerConfig.episodes_per_iteration"):
         DAggerConfig(episodes_per_iteration=0)
     with pytest.raises(ValueError, match="a student is required"):
-        roll_out(target_tracking_v1.parallel_env().scenario, EnvConfig(), [0], beta=0.5)
+        roll_out(target_tracking_v2.parallel_env().scenario, EnvConfig(), [0], beta=0.5)
 
 
 @pytest.mark.parametrize("warm_start", [True, False])
@@ -104,3 +104,56 @@ def test_each_iteration_trains_from_the_previous_student_or_afresh(
     expected = train_bc(result.demonstrations, bc, init_from=init).policy.policy.state_dict()
     got = last.policy.state_dict()
     assert all(torch.equal(got[name], expected[name]) for name in expected)
+
+
+def test_a_stopped_run_goes_on_from_its_last_finished_iteration(
+    tiny_demos, tiny_scenario, tmp_path
+):
+    config = DAggerConfig(iterations=2, episodes_per_iteration=1, bc=BCConfig(epochs=2))
+    whole = run_dagger(tiny_scenario, EnvConfig(), config, demonstrations=tiny_demos)
+
+    calls = []
+
+    def stopping(*args, **kwargs):
+        calls.append(kwargs.get("iteration"))
+        if kwargs.get("iteration") == 2:
+            raise KeyboardInterrupt  # stopped while rolling out iteration 2
+        return roll_out(*args, **kwargs)
+
+    directory = tmp_path / "dagger_iterations"
+    with pytest.raises(KeyboardInterrupt):
+        run_dagger(
+            tiny_scenario,
+            EnvConfig(),
+            config,
+            demonstrations=tiny_demos,
+            rollouts=stopping,
+            checkpoint_dir=directory,
+        )
+    assert sorted(p.name for p in directory.iterdir()) == [
+        "data.npz",
+        "iteration_0.pt",
+        "iteration_1.pt",
+        "log.json",
+    ]
+    calls.clear()
+    resumed = run_dagger(
+        tiny_scenario,
+        EnvConfig(),
+        config,
+        demonstrations=tiny_demos,
+        rollouts=lambda *a, **k: calls.append(k.get("iteration")) or roll_out(*a, **k),
+        checkpoint_dir=directory,
+    )
+    assert calls == [2]  # iterations 0 and 1 were not run again
+    assert resumed.log == whole.log
+    assert len(resumed.demonstrations) == len(whole.demonstrations)
+    np.testing.assert_array_equal(resumed.demonstrations.actions, whole.demonstrations.actions)
+    for got, expected in zip(resumed.students, whole.students, strict=True):
+        a, b = got.policy.state_dict(), expected.policy.state_dict()
+        assert all(torch.equal(a[name], b[name]) for name in b)
+    other = DAggerConfig(iterations=3, episodes_per_iteration=1, bc=BCConfig(epochs=2))
+    with pytest.raises(ValueError, match="other settings"):
+        run_dagger(
+            tiny_scenario, EnvConfig(), other, demonstrations=tiny_demos, checkpoint_dir=directory
+        )

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from envs import get_scenario, target_tracking_v1
 from tests.benchmarks.scripts import ROOT, load_script
 
 RECORDED = ROOT / "docs" / "results" / "expert_table_2026-12-16_s3.json"
@@ -24,8 +25,9 @@ def table(monkeypatch: pytest.MonkeyPatch) -> Any:
     recorded = json.loads(RECORDED.read_text())[0]
     calls: list[str] = []
 
-    def fake_evaluate(args: Any) -> dict[str, Any]:
+    def fake_evaluate(args: Any, policy: Any = None) -> dict[str, Any]:
         calls.append(args.scenario)
+        module.sources.append(policy)
         if args.scenario == "moving_target":
             raise KeyboardInterrupt  # the run is stopped during its second row
         return {
@@ -37,6 +39,7 @@ def table(monkeypatch: pytest.MonkeyPatch) -> Any:
 
     monkeypatch.setattr(module, "evaluate", fake_evaluate)
     module.calls = calls
+    module.sources = []
     return module
 
 
@@ -51,7 +54,9 @@ def test_a_stopped_run_keeps_its_rows_and_resume_runs_only_the_rest(
     assert "open_field" in (tmp_path / "expert_table.md").read_text()
 
     table.calls.clear()
-    monkeypatch.setattr(table, "evaluate", lambda a: {**written[0], "scenario": a.scenario})
+    monkeypatch.setattr(
+        table, "evaluate", lambda a, policy=None: {**written[0], "scenario": a.scenario}
+    )
     results = table.main(table.Args(**{**args.__dict__, "resume": True}))
     assert [row["row"] for row in results] == ["open_field", "moving_target"]
     assert results[0] == written[0]
@@ -72,3 +77,24 @@ def test_resume_refuses_a_broken_file(table: Any, tmp_path: Path) -> None:
     args = table.Args(rows=("open_field",), policies=("apf",), out=tmp_path, resume=True)
     with pytest.raises(ValueError, match="Args.resume"):
         table.main(args)
+
+
+def test_expert_options_reach_the_nmpfc_rows_only(table: Any, tmp_path: Path) -> None:
+    args = table.Args(
+        rows=("open_field",),
+        policies=("nmpfc", "apf"),
+        out=tmp_path,
+        obstacle_aggregate="nearest",
+        target_clearance_m=0.4,
+    )
+    results = table.main(args)
+    nmpfc, apf = table.sources
+    assert apf is None and results[1]["policy"] == "apf"
+    env = target_tracking_v1.parallel_env(scenario=get_scenario("open_field"))
+    config = next(iter(nmpfc.factory(env).values())).config
+    assert (config.obstacle_aggregate, config.target_clearance_m) == ("nearest", 0.4)
+    assert results[0]["policy"] == "nmpfc (obstacle_aggregate nearest, target_clearance_m 0.4)"
+    plain = table.Args(rows=("open_field",), policies=("nmpfc",), out=tmp_path)
+    table.sources.clear()
+    table.main(plain)
+    assert table.sources == [None]

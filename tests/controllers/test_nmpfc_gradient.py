@@ -46,9 +46,34 @@ def _corridor_observations(make_observation, count: int, seed: int):
     )
 
 
+def _near_target_observations(make_observation, count: int, seed: int):
+    """Robots 0.4-0.9 m from a moving target, in the corridor: the target's share of Ob."""
+    rng = np.random.default_rng(seed)
+    walls = [(-3.0, y, 3.0, y, 0.05) for y in (-0.6, 0.6)]
+    return np.stack(
+        [
+            make_observation(
+                heading=float(rng.uniform(-np.pi, np.pi)),
+                velocity=(*rng.normal(0.0, 0.5, 2), float(rng.normal(0.0, 0.5))),
+                target=(float(rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 0.9)), 0.0),
+                target_velocity=(float(rng.normal(0.0, 0.5)), 0.0),
+                capsules=walls,
+            )
+            for _ in range(count)
+        ]
+    )
+
+
 @pytest.mark.parametrize(
-    ("distance_path", "obstacle_aggregate"),
-    [("geodesic", None), ("detour", None), ("straight", None), ("geodesic", "nearest")],
+    ("distance_path", "obstacle_aggregate", "target_clearance_m"),
+    [
+        ("geodesic", None, None),
+        ("detour", None, None),
+        ("straight", None, None),
+        ("geodesic", "nearest", None),
+        ("geodesic", "nearest", 0.4),
+        ("straight", None, 0.4),
+    ],
 )
 def test_the_analytic_gradient_is_the_objectives_derivative(
     layout: ObservationLayout,
@@ -56,13 +81,21 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     make_observation,
     distance_path,
     obstacle_aggregate,
+    target_clearance_m,
 ):
-    config = NMPFCConfig(distance_path=distance_path, obstacle_aggregate=obstacle_aggregate)
+    config = NMPFCConfig(
+        distance_path=distance_path,
+        obstacle_aggregate=obstacle_aggregate,
+        target_clearance_m=target_clearance_m,
+    )
     controller = NMPFC(config, PLANT, layout)
     observations = random_observations(16, 3)
     if obstacle_aggregate is not None:
         assert controller.objective.params.obstacle_aggregate == obstacle_aggregate
         observations = _corridor_observations(make_observation, 16, 3)
+    if target_clearance_m is not None:
+        assert controller.objective.params.target_clearance_m == target_clearance_m
+        observations = _near_target_observations(make_observation, 16, 3)
     scene, weights, controls = _scene_and_controls(controller, observations, 4)
     rollout = controller.predictor.rollout
     values, gradients = controller.objective.gradient(scene, weights, rollout, controls)
@@ -70,10 +103,14 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     expected = controller.objective.evaluate(scene, weights, poses, controls)
     # The fused pass keeps the value's float order: the same bits as evaluate.
     np.testing.assert_array_equal(values, expected)
-    if obstacle_aggregate is not None:
+    if obstacle_aggregate is not None and target_clearance_m is None:
         # Some candidates pass within D_O of two capsules, where nearest and sum differ.
         summed = NMPFC(dataclasses.replace(config, obstacle_aggregate="sum"), PLANT, layout)
         assert np.any(summed.objective.evaluate(scene, weights, poses, controls) != expected)
+    if target_clearance_m is not None:
+        # Some candidates come within D_T of the target, where its share counts.
+        plain = NMPFC(dataclasses.replace(config, target_clearance_m=0.0), PLANT, layout)
+        assert np.any(plain.objective.evaluate(scene, weights, poses, controls) < expected)
     flat = controls.reshape(*controls.shape[:2], -1)
     numeric = np.empty_like(gradients)
     for j in range(flat.shape[2]):
@@ -113,3 +150,14 @@ def test_an_unknown_gradient_is_refused_by_name():
 def test_an_unknown_obstacle_aggregate_is_refused_by_name():
     with pytest.raises(ValueError, match="NMPFCConfig.obstacle_aggregate"):
         NMPFCConfig(obstacle_aggregate="max")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("value", [-0.1, float("inf"), True, "0.4"])
+def test_a_bad_target_clearance_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="NMPFCConfig.target_clearance_m"):
+        NMPFCConfig(target_clearance_m=value)  # type: ignore[arg-type]
+
+
+def test_the_expert_takes_the_rewards_target_clearance_unless_it_sets_its_own():
+    assert NMPFCConfig().expert_cost.target_clearance_m == 0.0
+    assert NMPFCConfig(target_clearance_m=0.4).expert_cost.target_clearance_m == 0.4

@@ -31,6 +31,8 @@ PARAM_SETS = [
     CostParams(obstacle_aggregate="nearest"),
     CostParams(obstacle_aggregate="nearest", avoidance_form="inverse_square"),
     CostParams(obstacle_aggregate="nearest", avoidance_form="repulsive"),
+    CostParams(obstacle_aggregate="nearest", target_clearance_m=0.4),
+    CostParams(avoidance_form="inverse_square", target_clearance_m=0.4),
 ]
 
 
@@ -202,3 +204,42 @@ def test_nearest_takes_the_least_clearance_of_a_gap():
 def test_a_bad_obstacle_aggregate_is_refused_by_name(value):
     with pytest.raises(ValueError, match="CostParams.obstacle_aggregate"):
         CostParams(obstacle_aggregate=value)
+
+
+def test_the_target_clearance_adds_the_target_to_the_obstacle_term():
+    # One robot 0.5 m from the ball, no capsule: its surface is 0.25 m from the ball's centre.
+    params = CostParams(target_clearance_m=0.4)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    scene = (
+        pose,
+        np.array([0.5, 0.0]),
+        np.zeros(2),
+        np.zeros((0, 5)),
+        np.zeros((1, 3)),
+        np.zeros((1, 3)),
+    )
+    expected = (1.0 - 0.25 / 0.4) * params.weight_obstacles
+    assert _reward_terms(params, scene)[0][0, 5] == pytest.approx(expected)
+    # None by default (the paper's eq. 1), and none on the ring.
+    assert _reward_terms(CostParams(), scene)[0][0, 5] == 0.0
+    on_ring = (pose, np.array([1.0, 0.0]), *scene[2:])
+    assert _reward_terms(params, on_ring)[0][0, 5] == 0.0
+
+
+def test_the_target_term_leaves_every_other_term_as_it_was():
+    rng = np.random.default_rng(5)
+    plain, guarded = CostParams(), CostParams(target_clearance_m=0.4)
+    touched = 0
+    for _ in range(40):
+        scene = _crowded_scene(rng, 3)
+        before, after = _reward_terms(plain, scene)[0], _reward_terms(guarded, scene)[0]
+        np.testing.assert_array_equal(np.delete(after, 5, axis=1), np.delete(before, 5, axis=1))
+        assert np.all(after[:, 5] >= before[:, 5])
+        touched += int(np.any(after[:, 5] > before[:, 5]))
+    assert touched > 0
+
+
+@pytest.mark.parametrize("value", [-0.1, float("nan"), "0.4"])
+def test_a_bad_target_clearance_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="CostParams.target_clearance_m"):
+        CostParams(target_clearance_m=value)

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 import torch
 
-from envs import EnvConfig, RTDBConfig, Scenario, TargetMotion, get_scenario, list_scenarios
+from envs import (
+    CTEConfig,
+    EnvConfig,
+    RTDBConfig,
+    Scenario,
+    TargetMotion,
+    get_scenario,
+    list_scenarios,
+)
 from envs.env import TargetTrackingEnv
 from envs.vector import (
     INFO_KEYS,
@@ -42,6 +50,8 @@ def _chase(layout, observations: np.ndarray, rng: np.random.Generator) -> np.nda
 CASES = [(name, None) for name in list_scenarios()] + [
     ("paper_wall", EnvConfig(rtdb=RTDBConfig(latency_steps=2, drop_probability=0.3))),
     ("open_field", EnvConfig(rtdb=RTDBConfig(latency_steps=0))),
+    ("paper_wall", EnvConfig(cte=CTEConfig(linear_algebra="lapack"))),  # v1's algebra
+    ("team_of_n", EnvConfig(cte=CTEConfig(linear_algebra="lapack"))),
     ("random_walk", None),
     ("constant_velocity", None),
 ]
@@ -235,12 +245,15 @@ def test_vec_monitor_reports_episodes() -> None:
 
 
 @pytest.mark.parametrize("name", list_scenarios())
-def test_closed_form_estimator_stays_within_1e_9_of_the_single_env(name: str) -> None:
-    """Random actions (not read from the observation), so the physics is the single env's bit
+def test_the_closed_form_cte_stays_within_1e_9_of_lapacks(name: str) -> None:
+    """v2's closed-form CTE (the batched env's default) against v1's LAPACK one (the single
+    env's here). Random actions (not read from the observation), so the physics is the same bit
     for bit and only the estimate may differ; rewards and infos do not read it."""
     scenario = dataclasses.replace(_scenario(name), time_limit_s=TIME_LIMIT_S)
-    batched = BatchedTargetTracking(scenario, NUM_ENVS, closed_form_estimator=True)
-    singles = [TargetTrackingEnv(scenario) for _ in range(NUM_ENVS)]
+    batched = BatchedTargetTracking(scenario, NUM_ENVS)
+    assert batched.config.cte.linear_algebra == "closed_form"
+    lapack = EnvConfig(cte=CTEConfig(linear_algebra="lapack"))
+    singles = [TargetTrackingEnv(scenario, config=lapack) for _ in range(NUM_ENVS)]
     batched.reset(seed=SEED)
     for i, single in enumerate(singles):
         single.reset(seed=SEED + i)

@@ -1,0 +1,90 @@
+"""The maze A/B of the ninth session: today's expert against the maze options, on chosen rows.
+
+``python benchmarks/maze_ab.py --out docs/results/navigation --name maze_ab_2026-12-17`` plays
+the NMPFC with the harness of ``python -m train evaluate`` on each ``--scenarios`` row, once as
+it is (``base``) and once with the three options the maze diagnosis found
+(``PlannerConfig(field_boundary=True)``, ``NMPFCConfig.information_balance`` ``--kappa`` and
+``NMPFCConfig.obstacle_weight`` ``--obstacle-weight``), episode k reset with seed ``seed + k``
+(validation seeds from 5e8). It writes ``<name>.json`` after every row: each failed seed with
+the criterion it missed (DESIGN.md section 6) and "infeasible" where the drawn map leaves no
+ring layout meeting the test (:func:`train.feasibility.scenario_feasibility`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import tyro
+from navigation_table import play  # the sibling script's row harness
+
+from controllers.planning import PlannerConfig
+from envs import EVALUATION_START_JITTER_M
+from envs.files import check_output_dir, write_text_atomic
+
+
+@dataclass(frozen=True)
+class Args:
+    scenarios: tuple[str, ...] = ("maze",)
+    episodes: int = 20
+    """Episodes per row and arm."""
+    episodes_of: tuple[str, ...] = ()
+    """Per-scenario episode counts, ``name=count`` (e.g. ``paper_wall=50``)."""
+    arms: tuple[str, ...] = ("base", "maze")
+    """``base``: the expert's defaults; ``maze``: the options below; ``combined``: those and
+    the nearest-capsule Ob with the target term (``obstacle_aggregate="nearest"``,
+    ``target_clearance_m`` ``--target-clearance-m``)."""
+    kappa: float = 5.0
+    """``NMPFCConfig.information_balance`` of the ``maze`` arm."""
+    obstacle_weight: float = 250.0
+    """``NMPFCConfig.obstacle_weight`` of the ``maze`` arm."""
+    target_clearance_m: float = 0.4
+    """``NMPFCConfig.target_clearance_m`` of the ``combined`` arm."""
+    start_jitter_m: float = EVALUATION_START_JITTER_M
+    seed: int = 500_000_000
+    out: Path = Path("runs/maze_ab")
+    name: str = "maze_ab"
+    progress: bool = False
+
+
+def _overrides(args: Args, arm: str) -> dict[str, Any]:
+    if arm not in ("base", "maze", "combined"):
+        raise ValueError(f"Args.arms: unknown arm {arm!r}; arms: base, maze, combined")
+    if arm == "base":
+        return {}
+    overrides: dict[str, Any] = {
+        "planner": PlannerConfig(field_boundary=True),
+        "information_balance": args.kappa,
+        "obstacle_weight": args.obstacle_weight,
+    }
+    if arm == "combined":
+        overrides.update(obstacle_aggregate="nearest", target_clearance_m=args.target_clearance_m)
+    return overrides
+
+
+def _run(args: Args, scenario: str, arm: str, episodes: int) -> dict[str, Any]:
+    overrides = _overrides(args, arm)
+    result = play(scenario, arm, overrides, episodes, args.seed, args.start_jitter_m, args.progress)
+    result.update(arm=arm, options={k: repr(v) for k, v in overrides.items()})
+    print(f"{scenario} {arm}: {result['success_rate']:.0%} {result['missed']}", flush=True)
+    return result
+
+
+def main(args: Args) -> list[dict[str, Any]]:
+    check_output_dir(args.out, "--out")
+    for arm in args.arms:
+        _overrides(args, arm)  # an unknown arm fails here, before any episode
+    args.out.mkdir(parents=True, exist_ok=True)
+    counts = {k: int(v) for k, v in (item.split("=") for item in args.episodes_of)}
+    rows: list[dict[str, Any]] = []
+    for scenario in args.scenarios:
+        for arm in args.arms:
+            rows.append(_run(args, scenario, arm, counts.get(scenario, args.episodes)))
+            write_text_atomic(args.out / f"{args.name}.json", json.dumps(rows, indent=1) + "\n")
+    return rows
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
