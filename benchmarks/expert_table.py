@@ -6,8 +6,10 @@ every scenario row with the same harness as ``python -m train evaluate`` and wri
 ``--start-jitter-m`` (0.3 m), so every episode differs. The metrics are those of DESIGN.md
 section 6 (:mod:`train.metrics`); each failed seed is listed with the criterion it missed.
 ``--rows`` picks rows by label (e.g. ``--rows paper_wall "team_of_n (N=4)"``).
-``--obstacle-aggregate nearest`` and ``--target-clearance-m 0.4`` run the NMPFC with those
-expert options (``NMPFCConfig.obstacle_aggregate``, ``NMPFCConfig.target_clearance_m``).
+``--obstacle-aggregate nearest``, ``--target-clearance-m 0.4``, ``--target-clearance-gain``,
+``--obstacle-weight``, ``--information-balance`` and ``--field-boundary`` run the NMPFC with
+those expert options (the :class:`NMPFCConfig` fields of those names, and
+``PlannerConfig.field_boundary``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 import tyro
 
 from controllers import NMPFC
+from controllers.planning import PlannerConfig
 from envs import EVALUATION_START_JITTER_M, EnvConfig, RTDBConfig
 from envs.cost import ObstacleAggregate
 from envs.env import TargetTrackingEnv
@@ -79,6 +82,15 @@ class Args:
     target_clearance_m: float | None = None
     """D_T of the NMPFC's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
     None keeps the reward's (0, none)."""
+    target_clearance_gain: float | None = None
+    """Factor on the target's share of Ob (``NMPFCConfig.target_clearance_gain``); None keeps 1."""
+    obstacle_weight: float | None = None
+    """lambda_4 of the NMPFC's obstacle term (``NMPFCConfig.obstacle_weight``); None keeps the
+    reward's."""
+    information_balance: float | None = None
+    """kappa of the NMPFC (``NMPFCConfig.information_balance``); None keeps its default."""
+    field_boundary: bool = False
+    """The planner treats the field's edge as a wall (``PlannerConfig.field_boundary``)."""
     out: Path = Path("runs/expert")
     progress: bool = True
     resume: bool = False
@@ -93,18 +105,24 @@ def _fmt(value: Any, digits: int = 2) -> str:
 def _policy_source(policy: str, args: Args) -> PolicySource | None:
     """The NMPFC with the expert options of ``args``; None (the registry's) for any other
     policy or without options."""
-    options = {
+    options: dict[str, Any] = {
         "obstacle_aggregate": args.obstacle_aggregate,
         "target_clearance_m": args.target_clearance_m,
+        "target_clearance_gain": args.target_clearance_gain,
+        "obstacle_weight": args.obstacle_weight,
+        "information_balance": args.information_balance,
     }
     options = {name: value for name, value in options.items() if value is not None}
+    label = ", ".join(f"{name} {value}" for name, value in options.items())
+    if args.field_boundary:
+        options["planner"] = PlannerConfig(field_boundary=True)
+        label = ", ".join(filter(None, (label, "field_boundary")))
     if policy != "nmpfc" or not options:
         return None
 
     def factory(env: TargetTrackingEnv) -> dict[str, Any]:
         return {a: NMPFC.from_env(env, **options) for a in env.possible_agents}
 
-    label = ", ".join(f"{name} {value}" for name, value in options.items())
     return PolicySource(f"nmpfc ({label})", factory=factory)
 
 

@@ -24,6 +24,8 @@ from controllers.planning import PlannerConfig
 from envs import EVALUATION_START_JITTER_M
 from envs.files import check_output_dir, write_text_atomic
 
+ARMS = ("base", "maze", "combined", "combined_gain")
+
 
 @dataclass(frozen=True)
 class Args:
@@ -35,13 +37,17 @@ class Args:
     arms: tuple[str, ...] = ("base", "maze")
     """``base``: the expert's defaults; ``maze``: the options below; ``combined``: those and
     the nearest-capsule Ob with the target term (``obstacle_aggregate="nearest"``,
-    ``target_clearance_m`` ``--target-clearance-m``)."""
+    ``target_clearance_m`` ``--target-clearance-m``); ``combined_gain``: ``combined`` with the
+    target's share weighted ``--target-clearance-gain`` times lambda_4."""
     kappa: float = 5.0
     """``NMPFCConfig.information_balance`` of the ``maze`` arm."""
     obstacle_weight: float = 250.0
     """``NMPFCConfig.obstacle_weight`` of the ``maze`` arm."""
     target_clearance_m: float = 0.4
     """``NMPFCConfig.target_clearance_m`` of the ``combined`` arm."""
+    target_clearance_gain: float = 2.0
+    """``NMPFCConfig.target_clearance_gain`` of the ``combined_gain`` arm: 2 with lambda_4 250
+    weighs the target's share at the paper's 500."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 500_000_000
     out: Path = Path("runs/maze_ab")
@@ -50,8 +56,8 @@ class Args:
 
 
 def _overrides(args: Args, arm: str) -> dict[str, Any]:
-    if arm not in ("base", "maze", "combined"):
-        raise ValueError(f"Args.arms: unknown arm {arm!r}; arms: base, maze, combined")
+    if arm not in ARMS:
+        raise ValueError(f"Args.arms: unknown arm {arm!r}; arms: {', '.join(ARMS)}")
     if arm == "base":
         return {}
     overrides: dict[str, Any] = {
@@ -59,8 +65,10 @@ def _overrides(args: Args, arm: str) -> dict[str, Any]:
         "information_balance": args.kappa,
         "obstacle_weight": args.obstacle_weight,
     }
-    if arm == "combined":
+    if arm in ("combined", "combined_gain"):
         overrides.update(obstacle_aggregate="nearest", target_clearance_m=args.target_clearance_m)
+    if arm == "combined_gain":
+        overrides.update(target_clearance_gain=args.target_clearance_gain)
     return overrides
 
 

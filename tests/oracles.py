@@ -81,10 +81,12 @@ def obstacle_clearances(clearance: NDArray[np.float64], params: CostParams) -> N
 
 def target_share(distance: float, robot_radius_m: float, params: CostParams) -> float:
     """The target's share of Ob at ``distance`` (m) from the target's centre: linear within
-    ``target_clearance_m`` of the robot's surface, none where that is 0."""
+    ``target_clearance_m`` of the robot's surface, none where that is 0, times
+    ``target_clearance_gain``."""
     if params.target_clearance_m == 0.0:
         return 0.0
-    return max(1.0 - (distance - robot_radius_m) / params.target_clearance_m, 0.0)
+    share = max(1.0 - (distance - robot_radius_m) / params.target_clearance_m, 0.0)
+    return params.target_clearance_gain * share
 
 
 def team_weighted_terms(

@@ -58,6 +58,10 @@ class NMPFCConfig:
     centre below which the target is penalised as an obstacle
     (:attr:`CostParams.target_clearance_m`, m; 0: none); None takes
     ``cost.target_clearance_m`` (the reward's, 0)."""
+    target_clearance_gain: float | None = None
+    """Factor on the target's share of the expert's Ob term
+    (:attr:`CostParams.target_clearance_gain`): the share weighs gain x lambda_4; None takes
+    ``cost.target_clearance_gain`` (1)."""
     rprop_iterations: int = 20
     """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
     terms iRprop- halves a step only every second iteration (a sign change zeroes the
@@ -193,7 +197,7 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
-        for name in ("obstacle_weight", "target_clearance_m"):
+        for name in ("obstacle_weight", "target_clearance_m", "target_clearance_gain"):
             value = getattr(self, name)
             if value is not None and (
                 isinstance(value, bool)
@@ -231,8 +235,9 @@ class NMPFCConfig:
     @property
     def expert_cost(self) -> CostParams:
         """``cost`` with the expert's own P_val (:attr:`position_coefficient`), obstacle
-        aggregate (:attr:`obstacle_aggregate`), Ob weight (:attr:`obstacle_weight`) and target
-        clearance (:attr:`target_clearance_m`), where they are set."""
+        aggregate (:attr:`obstacle_aggregate`), Ob weight (:attr:`obstacle_weight`), target
+        clearance (:attr:`target_clearance_m`) and its gain (:attr:`target_clearance_gain`), where
+        they are set."""
         cost = self.cost
         if self.position_coefficient is not None:
             cost = replace(cost, position_coefficient=float(self.position_coefficient))
@@ -242,6 +247,8 @@ class NMPFCConfig:
             cost = replace(cost, weight_obstacles=float(self.obstacle_weight))
         if self.target_clearance_m is not None:
             cost = replace(cost, target_clearance_m=float(self.target_clearance_m))
+        if self.target_clearance_gain is not None:
+            cost = replace(cost, target_clearance_gain=float(self.target_clearance_gain))
         return cost
 
     @property

@@ -221,11 +221,12 @@ def stage_terms_and_gradient(
             ob_y = scale * nearest_y
     influence = cost.target_clearance_m
     if influence > 0.0:
-        share = target_clearance_value(dx, dy, robot_radius_m, influence)
+        gain = cost.target_clearance_gain
+        share = gain * target_clearance_value(dx, dy, robot_radius_m, influence)
         obstacles += share
         if share > 0.0:
             # The share grows as the robot moves towards the target, (dx, dy) away.
-            scale = 1.0 / (influence * max(math.sqrt(dx * dx + dy * dy), 1e-12))
+            scale = gain / (influence * max(math.sqrt(dx * dx + dy * dy), 1e-12))
             ob_x += scale * dx
             ob_y += scale * dy
     balance = weights[0] * cost.information_balance

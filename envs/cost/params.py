@@ -75,6 +75,10 @@ class CostParams:
     (m; 0: no such term, eq. (1) as the paper writes it). The paper keeps the target away only
     through D; a robot that D, M or Ob drive past the ring at speed meets the ball. The env's
     reward leaves it at 0; the expert sets it (``NMPFCConfig.target_clearance_m``)."""
+    target_clearance_gain: float = 1.0
+    """Factor on the target's share of Ob (dimensionless): the share weighs
+    ``target_clearance_gain * lambda_4``, so that lowering lambda_4 for the walls need not lower
+    the target's guard with it (1: weighted as an obstacle)."""
     min_clearance_m: float = 0.02
     """Clearance floor for the inverse-square and repulsive forms (m)."""
     protection_zones: bool = True
@@ -101,6 +105,7 @@ class CostParams:
             "weight_effort",
             "static_target_speed_mps",
             "target_clearance_m",
+            "target_clearance_gain",
         ):
             require(self, name, lambda v: v >= 0, "non-negative")
         for name in (
@@ -149,6 +154,7 @@ COST_RECORD = np.dtype(
         ("mate_distance_m", np.float64),
         ("obstacle_distance_m", np.float64),
         ("target_clearance_m", np.float64),
+        ("target_clearance_gain", np.float64),
         ("min_clearance_m", np.float64),
         ("mate_protection_m", np.float64),
         ("obstacle_protection_m", np.float64),
@@ -195,6 +201,7 @@ def compile_cost(
         "mate_distance_m",
         "obstacle_distance_m",
         "target_clearance_m",
+        "target_clearance_gain",
         "min_clearance_m",
         "mate_protection_m",
         "obstacle_protection_m",

@@ -116,7 +116,9 @@ def stage_values(
         # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
         obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
     if cost.target_clearance_m > 0.0:
-        obstacles += target_clearance_value(dx, dy, robot_radius_m, cost.target_clearance_m)
+        obstacles += cost.target_clearance_gain * target_clearance_value(
+            dx, dy, robot_radius_m, cost.target_clearance_m
+        )
     return (
         covariance_value(information, cost.single_robot_determinant),
         distance,

@@ -98,3 +98,25 @@ def test_expert_options_reach_the_nmpfc_rows_only(table: Any, tmp_path: Path) ->
     table.sources.clear()
     table.main(plain)
     assert table.sources == [None]
+
+
+def test_the_maze_and_target_gain_options_reach_the_nmpfc(table: Any) -> None:
+    args = table.Args(
+        target_clearance_m=0.4,
+        target_clearance_gain=2.0,
+        obstacle_weight=250.0,
+        information_balance=5.0,
+        field_boundary=True,
+    )
+    source = table._policy_source("nmpfc", args)
+    assert source.spec == (
+        "nmpfc (target_clearance_m 0.4, target_clearance_gain 2.0, obstacle_weight 250.0, "
+        "information_balance 5.0, field_boundary)"
+    )
+    env = target_tracking_v1.parallel_env(scenario=get_scenario("open_field"))
+    config = next(iter(source.factory(env).values())).config
+    assert config.planner.field_boundary and config.information_balance == 5.0
+    cost = config.expert_cost
+    assert (cost.weight_obstacles, cost.target_clearance_gain) == (250.0, 2.0)
+    assert table._policy_source("apf", args) is None
+    assert table._policy_source("nmpfc", table.Args(field_boundary=False)) is None

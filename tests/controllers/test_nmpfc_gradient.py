@@ -65,14 +65,15 @@ def _near_target_observations(make_observation, count: int, seed: int):
 
 
 @pytest.mark.parametrize(
-    ("distance_path", "obstacle_aggregate", "target_clearance_m"),
+    ("distance_path", "obstacle_aggregate", "target_clearance_m", "target_clearance_gain"),
     [
-        ("geodesic", None, None),
-        ("detour", None, None),
-        ("straight", None, None),
-        ("geodesic", "nearest", None),
-        ("geodesic", "nearest", 0.4),
-        ("straight", None, 0.4),
+        ("geodesic", None, None, None),
+        ("detour", None, None, None),
+        ("straight", None, None, None),
+        ("geodesic", "nearest", None, None),
+        ("geodesic", "nearest", 0.4, None),
+        ("straight", None, 0.4, None),
+        ("geodesic", "nearest", 0.4, 2.0),
     ],
 )
 def test_the_analytic_gradient_is_the_objectives_derivative(
@@ -82,11 +83,13 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     distance_path,
     obstacle_aggregate,
     target_clearance_m,
+    target_clearance_gain,
 ):
     config = NMPFCConfig(
         distance_path=distance_path,
         obstacle_aggregate=obstacle_aggregate,
         target_clearance_m=target_clearance_m,
+        target_clearance_gain=target_clearance_gain,
     )
     controller = NMPFC(config, PLANT, layout)
     observations = random_observations(16, 3)
@@ -161,3 +164,11 @@ def test_a_bad_target_clearance_is_refused_by_name(value):
 def test_the_expert_takes_the_rewards_target_clearance_unless_it_sets_its_own():
     assert NMPFCConfig().expert_cost.target_clearance_m == 0.0
     assert NMPFCConfig(target_clearance_m=0.4).expert_cost.target_clearance_m == 0.4
+    assert NMPFCConfig().expert_cost.target_clearance_gain == 1.0
+    assert NMPFCConfig(target_clearance_gain=2.0).expert_cost.target_clearance_gain == 2.0
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), True])
+def test_a_bad_target_clearance_gain_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="NMPFCConfig.target_clearance_gain"):
+        NMPFCConfig(target_clearance_gain=value)  # type: ignore[arg-type]

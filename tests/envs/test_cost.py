@@ -33,6 +33,7 @@ PARAM_SETS = [
     CostParams(obstacle_aggregate="nearest", avoidance_form="repulsive"),
     CostParams(obstacle_aggregate="nearest", target_clearance_m=0.4),
     CostParams(avoidance_form="inverse_square", target_clearance_m=0.4),
+    CostParams(target_clearance_m=0.4, target_clearance_gain=2.0, weight_obstacles=250.0),
 ]
 
 
@@ -224,6 +225,9 @@ def test_the_target_clearance_adds_the_target_to_the_obstacle_term():
     assert _reward_terms(CostParams(), scene)[0][0, 5] == 0.0
     on_ring = (pose, np.array([1.0, 0.0]), *scene[2:])
     assert _reward_terms(params, on_ring)[0][0, 5] == 0.0
+    # The gain scales the target's share alone.
+    doubled = CostParams(target_clearance_m=0.4, target_clearance_gain=2.0)
+    assert _reward_terms(doubled, scene)[0][0, 5] == pytest.approx(2.0 * expected)
 
 
 def test_the_target_term_leaves_every_other_term_as_it_was():
@@ -243,3 +247,9 @@ def test_the_target_term_leaves_every_other_term_as_it_was():
 def test_a_bad_target_clearance_is_refused_by_name(value):
     with pytest.raises(ValueError, match="CostParams.target_clearance_m"):
         CostParams(target_clearance_m=value)
+
+
+@pytest.mark.parametrize("value", [-1.0, float("inf"), "2"])
+def test_a_bad_target_clearance_gain_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="CostParams.target_clearance_gain"):
+        CostParams(target_clearance_m=0.4, target_clearance_gain=value)
