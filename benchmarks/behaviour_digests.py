@@ -23,7 +23,12 @@ them, fall inside every window.
 
 Digests hash the raw bytes of float64 / float32 / int64 arrays, so they are exact, and they hold
 on one machine type: another CPU or another numpy / numba build may round differently in the last
-bit. The stored file names the versions it was written with.
+bit. The stored file names the versions and the CPU it was written with. v2's digests have held
+across the CPUs tried; v1's do not: its filter calls LAPACK and BLAS, whose OpenBLAS build picks
+its kernels by CPU at run time, so its float64 estimates (the snapshots, and the observations of
+the noiseless case) differ in the last bits from one CPU model to another. A digest file
+therefore keeps one set of digests per CPU model (``by_cpu``): ``--check`` compares with the set
+of this CPU where there is one, and ``--update`` writes this CPU's set.
 """
 
 from __future__ import annotations
@@ -322,7 +327,29 @@ def _versions() -> dict[str, str]:
         "numpy": np.__version__,
         "numba": numba.__version__,
         "pymunk": pymunk.version,
+        "cpu": cpu_model(),
     }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def digest_set(stored: dict[str, Any], cpu: str) -> dict[str, Any]:
+    """The digests of ``stored`` written on ``cpu``: the file's main set (``cases``,
+    ``written_with``) where that was written there or does not name its CPU, else its
+    ``by_cpu`` entry for ``cpu``, else the main set."""
+    main_set = {"cases": stored.get("cases", {}), "written_with": stored.get("written_with", {})}
+    if main_set["written_with"].get("cpu", cpu) == cpu:
+        return main_set
+    return stored.get("by_cpu", {}).get(cpu, main_set)
 
 
 def run_all(selected: list[Case], version: int = 2) -> dict[str, dict[str, Any]]:
@@ -382,18 +409,24 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"replaying {len(cases)} cases on env v{args.env_version}")
     results = run_all(cases, args.env_version)
+    cpu = cpu_model()
     if args.update:
         stored = json.loads(args.digests.read_text()) if args.digests.exists() else {"cases": {}}
-        stored["written_with"] = _versions()
-        stored["cases"].update(results)
-        stored["cases"] = dict(sorted(stored["cases"].items()))
+        main_cpu = stored.get("written_with", {}).get("cpu", cpu)
+        if not stored["cases"] or main_cpu == cpu:
+            target = stored
+        else:  # another CPU's digests stay as they are; this CPU's go beside them
+            target = stored.setdefault("by_cpu", {}).setdefault(cpu, {"cases": {}})
+        target["written_with"] = _versions()
+        target["cases"].update(results)
+        target["cases"] = dict(sorted(target["cases"].items()))
         write_text_atomic(args.digests, json.dumps(stored, indent=1) + "\n")
-        print(f"wrote {len(results)} cases to {args.digests}")
+        print(f"wrote {len(results)} cases ({cpu}) to {args.digests}")
         return 0
     if not args.digests.exists():
         print(f"no stored digests at {args.digests}: run --update first", file=sys.stderr)
         return 2
-    stored = json.loads(args.digests.read_text())
+    stored = digest_set(json.loads(args.digests.read_text()), cpu)
     problems = check(results, stored)
     if problems:
         print(f"behaviour changed in {len(problems)} of {len(results)} cases:")

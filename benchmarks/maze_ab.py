@@ -24,7 +24,18 @@ from controllers.planning import PlannerConfig
 from envs import EVALUATION_START_JITTER_M
 from envs.files import check_output_dir, write_text_atomic
 
-ARMS = ("base", "maze", "combined", "combined_gain")
+OPTIONS = ("boundary", "kappa", "weight", "nearest", "clearance", "gain")
+"""The options an arm may join with ``+``: ``PlannerConfig(field_boundary=True)``,
+``information_balance`` ``--kappa``, ``obstacle_weight`` ``--obstacle-weight``,
+``obstacle_aggregate="nearest"``, ``target_clearance_m`` ``--target-clearance-m`` and
+``target_clearance_gain`` ``--target-clearance-gain``."""
+NAMED_ARMS = {
+    "base": (),
+    "maze": ("boundary", "kappa", "weight"),
+    "combined": ("boundary", "kappa", "weight", "nearest", "clearance"),
+    "combined_gain": ("boundary", "kappa", "weight", "nearest", "clearance", "gain"),
+}
+"""The arms of the ninth session's A/Bs, by name."""
 
 
 @dataclass(frozen=True)
@@ -35,19 +46,20 @@ class Args:
     episodes_of: tuple[str, ...] = ()
     """Per-scenario episode counts, ``name=count`` (e.g. ``paper_wall=50``)."""
     arms: tuple[str, ...] = ("base", "maze")
-    """``base``: the expert's defaults; ``maze``: the options below; ``combined``: those and
-    the nearest-capsule Ob with the target term (``obstacle_aggregate="nearest"``,
-    ``target_clearance_m`` ``--target-clearance-m``); ``combined_gain``: ``combined`` with the
-    target's share weighted ``--target-clearance-gain`` times lambda_4."""
+    """Each arm a name of :data:`NAMED_ARMS` (``base``: the expert's defaults; ``maze``: the
+    three options the maze diagnosis found; ``combined``: those and the nearest-capsule Ob with
+    the target term; ``combined_gain``: that with the target's share weighted
+    ``--target-clearance-gain`` times lambda_4) or options of :data:`OPTIONS` joined with
+    ``+`` (e.g. ``nearest+clearance+boundary``)."""
     kappa: float = 5.0
-    """``NMPFCConfig.information_balance`` of the ``maze`` arm."""
+    """``NMPFCConfig.information_balance`` of the option ``kappa``."""
     obstacle_weight: float = 250.0
-    """``NMPFCConfig.obstacle_weight`` of the ``maze`` arm."""
+    """``NMPFCConfig.obstacle_weight`` of the option ``weight``."""
     target_clearance_m: float = 0.4
-    """``NMPFCConfig.target_clearance_m`` of the ``combined`` arm."""
+    """``NMPFCConfig.target_clearance_m`` of the option ``clearance``."""
     target_clearance_gain: float = 2.0
-    """``NMPFCConfig.target_clearance_gain`` of the ``combined_gain`` arm: 2 with lambda_4 250
-    weighs the target's share at the paper's 500."""
+    """``NMPFCConfig.target_clearance_gain`` of the option ``gain``: 2 with lambda_4 250 weighs
+    the target's share at the paper's 500."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 500_000_000
     out: Path = Path("runs/maze_ab")
@@ -55,21 +67,27 @@ class Args:
     progress: bool = False
 
 
+def _options(arm: str) -> tuple[str, ...]:
+    options = NAMED_ARMS.get(arm, tuple(arm.split("+")))
+    unknown = [name for name in options if name not in OPTIONS]
+    if unknown:
+        raise ValueError(
+            f"Args.arms: unknown arm or option(s) {unknown} in {arm!r}; arms: "
+            f"{', '.join(NAMED_ARMS)}; options, joined with +: {', '.join(OPTIONS)}"
+        )
+    return options
+
+
 def _overrides(args: Args, arm: str) -> dict[str, Any]:
-    if arm not in ARMS:
-        raise ValueError(f"Args.arms: unknown arm {arm!r}; arms: {', '.join(ARMS)}")
-    if arm == "base":
-        return {}
-    overrides: dict[str, Any] = {
-        "planner": PlannerConfig(field_boundary=True),
-        "information_balance": args.kappa,
-        "obstacle_weight": args.obstacle_weight,
+    values = {
+        "boundary": ("planner", PlannerConfig(field_boundary=True)),
+        "kappa": ("information_balance", args.kappa),
+        "weight": ("obstacle_weight", args.obstacle_weight),
+        "nearest": ("obstacle_aggregate", "nearest"),
+        "clearance": ("target_clearance_m", args.target_clearance_m),
+        "gain": ("target_clearance_gain", args.target_clearance_gain),
     }
-    if arm in ("combined", "combined_gain"):
-        overrides.update(obstacle_aggregate="nearest", target_clearance_m=args.target_clearance_m)
-    if arm == "combined_gain":
-        overrides.update(target_clearance_gain=args.target_clearance_gain)
-    return overrides
+    return dict(values[name] for name in _options(arm))
 
 
 def _run(args: Args, scenario: str, arm: str, episodes: int) -> dict[str, Any]:

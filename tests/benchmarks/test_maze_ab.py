@@ -1,0 +1,36 @@
+"""benchmarks/maze_ab.py: the arms, by name or as options joined with +."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from tests.benchmarks.scripts import ROOT, load_script
+
+
+@pytest.fixture
+def ab(monkeypatch: pytest.MonkeyPatch) -> Any:
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # its sibling navigation_table
+    return load_script("maze_ab")
+
+
+def test_named_arms_and_joined_options_give_the_same_overrides(ab: Any) -> None:
+    args = ab.Args()
+    assert ab._overrides(args, "base") == {}
+    combined = ab._overrides(args, "combined")
+    assert combined == ab._overrides(args, "boundary+kappa+weight+nearest+clearance")
+    assert combined["planner"].field_boundary
+    assert (combined["information_balance"], combined["obstacle_weight"]) == (5.0, 250.0)
+    assert ab._overrides(args, "nearest+clearance") == {
+        "obstacle_aggregate": "nearest",
+        "target_clearance_m": 0.4,
+    }
+    assert ab._overrides(args, "combined_gain")["target_clearance_gain"] == 2.0
+
+
+@pytest.mark.parametrize("arm", ["mazes", "nearest+walls", ""])
+def test_an_unknown_arm_or_option_is_refused_before_any_episode(ab: Any, arm: str, tmp_path):
+    with pytest.raises(ValueError, match="Args.arms"):
+        ab.main(ab.Args(arms=(arm,), out=tmp_path / "out"))
+    assert not (tmp_path / "out").exists()
