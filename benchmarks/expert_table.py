@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,9 @@ class Args:
     """kappa of the NMPFC (``NMPFCConfig.information_balance``); None keeps its default."""
     field_boundary: bool = False
     """The planner treats the field's edge as a wall (``PlannerConfig.field_boundary``)."""
+    cte_reacquire_after_s: float | None = None
+    """An env option, on every row: ``CTEConfig.reacquire_after_s`` (s); None keeps the
+    row's (inf, never). Rows run with it say so in their label."""
     out: Path = Path("runs/expert")
     progress: bool = True
     resume: bool = False
@@ -126,6 +129,13 @@ def _policy_source(policy: str, args: Args) -> PolicySource | None:
     return PolicySource(f"nmpfc ({label})", factory=factory)
 
 
+def _with_reacquisition(row: Row, reacquire_after_s: float) -> Row:
+    """``row`` with its filters' re-acquisition time set, and its label saying so."""
+    cte = replace(row.env.cte, reacquire_after_s=reacquire_after_s)
+    note = ", ".join(filter(None, (row.note, f"CTE re-acquisition {reacquire_after_s} s")))
+    return replace(row, env=replace(row.env, cte=cte), note=note)
+
+
 def _failures(result: dict[str, Any], shown: int = 8) -> str:
     """Failed seeds with the criterion each missed, e.g. ``1003 (efficiency)``."""
     missed = result["missed"]
@@ -143,6 +153,8 @@ def main(args: Args) -> list[dict[str, Any]]:
     if unknown:
         raise ValueError(f"Args.rows: unknown row(s) {unknown}; rows: {known}")
     chosen = [row for row in ROWS if not args.rows or row.label in args.rows]
+    if args.cte_reacquire_after_s is not None:
+        chosen = [_with_reacquisition(row, args.cte_reacquire_after_s) for row in chosen]
     path = args.out / "expert_table.json"
     kept = _finished_rows(path, args) if args.resume else {}
     results = []

@@ -7,6 +7,7 @@ with :func:`dataclasses.replace` or set from the command line through tyro.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from envs.cost import CostParams
@@ -114,6 +115,11 @@ class CTEConfig:
     """Cap on the position variance while the target is unseen (m^2)."""
     gate_sigma: float = 6.0
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
+    reacquire_after_s: float = math.inf
+    """A track that has fused no measurement for this long restarts from the measurements its
+    gate rejects, as a new track (s; inf: never, v2's filter). Without it a track that a turn
+    or a bounce of the target has carried beyond the gate rejects every later measurement and
+    drifts on its old velocity while the target is in plain sight."""
     linear_algebra: str = "closed_form"
     """How each filter inverts and multiplies its 2x2 and 4x4 matrices: ``"closed_form"``
     (Gauss-Jordan elimination and plain loops, ``target_tracking_v2``'s) or ``"lapack"`` (LAPACK
@@ -127,6 +133,14 @@ class CTEConfig:
             "initial_velocity_std_mps",
             "max_position_variance_m2",
             "gate_sigma",
+        )
+        require(
+            self,
+            "reacquire_after_s",
+            isinstance(self.reacquire_after_s, int | float)
+            and not isinstance(self.reacquire_after_s, bool)
+            and self.reacquire_after_s > 0,
+            "a positive number or inf",
         )
         require(
             self,

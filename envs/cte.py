@@ -99,14 +99,15 @@ class TeamMeasurements(NamedTuple):
 
 
 def filter_numbers(config: CTEConfig, period_s: float) -> NDArray[np.float64]:
-    """``[max position variance, period, gate^2, initial velocity variance]``, the scalars of
-    the compiled filter."""
+    """``[max position variance, period, gate^2, initial velocity variance, re-acquisition
+    time]``, the scalars of the compiled filter."""
     return np.array(
         [
             config.max_position_variance_m2,
             period_s,
             config.gate_sigma**2,
             config.initial_velocity_std_mps**2,
+            config.reacquire_after_s,
         ]
     )
 
@@ -154,9 +155,12 @@ def _update(
     initial_velocity_var: float,
     fused: NDArray[np.bool_],
     closed_form: bool = False,
+    reacquire_after_s: float = np.inf,
 ) -> None:  # pragma: no cover - compiled
     """Fuse the ``(valid, measurement, covariance, age_s)`` ``slots`` ``[reader, slot]`` into
-    the ``track`` (``(known, state, covariance, unseen_time_s)``), marking ``fused`` those used."""
+    the ``track`` (``(known, state, covariance, unseen_time_s)``), marking ``fused`` those used.
+    A track unfused for ``reacquire_after_s`` whose gate rejects every measurement restarts
+    from them as a new track."""
     known, state, covariance, unseen_time_s = track
     valid, measurement, measurement_covariance, age_s = slots
     # Column-major, as np.linalg.inv returns its result: the products below then make the
@@ -190,6 +194,7 @@ def _update(
         info[:] = 0.0
         info_vec[:] = 0.0
         count = 0
+        rejected = 0
         for s in range(valid.shape[1]):
             if not valid[n, s]:
                 continue
@@ -204,6 +209,7 @@ def _update(
                     for j in range(2):
                         s_cov[i, j] = r[i, j] + covariance[n, i, j]
                 if _beyond_gate(s_cov, innovation, gate_sq, closed_form, buffer, integers):
+                    rejected += 1
                     continue
             key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
             key[4], key[5] = z[0], z[1]
@@ -239,6 +245,18 @@ def _update(
             info_vec += r_inv_z
             fused[n, s] = True
             count += 1
+        if count == 0 and rejected > 0 and unseen_time_s[n] >= reacquire_after_s:
+            # The track is lost: it starts again from what it rejected, as a new one does.
+            known[n] = False
+            for s in range(valid.shape[1]):
+                if valid[n, s]:
+                    r = measurement_covariance[n, s]
+                    _invert(r, r_inv, work, closed_form, buffer, integers)
+                    _multiply(r_inv, measurement[n, s], r_inv_z, closed_form, buffer, integers)
+                    info += r_inv
+                    info_vec += r_inv_z
+                    fused[n, s] = True
+                    count += 1
         if count == 0:
             continue
         if known[n]:
@@ -273,7 +291,7 @@ def _predict_and_fuse(
     known, state, covariance, unseen_time_s = track
     transition, process, numbers = model
     max_position_variance, period_s = numbers[0], numbers[1]
-    gate_sq, initial_velocity_var = numbers[2], numbers[3]
+    gate_sq, initial_velocity_var, reacquire_after_s = numbers[2], numbers[3], numbers[4]
     m = TeamMeasurements(*measurements)
     n = state.shape[0]
     if predict:
@@ -304,6 +322,7 @@ def _predict_and_fuse(
         initial_velocity_var,
         fused,
         closed_form,
+        reacquire_after_s,
     )
 
 

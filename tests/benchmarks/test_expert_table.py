@@ -120,3 +120,13 @@ def test_the_maze_and_target_gain_options_reach_the_nmpfc(table: Any) -> None:
     assert (cost.weight_obstacles, cost.target_clearance_gain) == (250.0, 2.0)
     assert table._policy_source("apf", args) is None
     assert table._policy_source("nmpfc", table.Args(field_boundary=False)) is None
+
+
+def test_the_cte_reacquisition_reaches_every_row_and_its_label(table: Any) -> None:
+    row = table._with_reacquisition(table.ROWS[1], 0.3)
+    assert row.env.cte.reacquire_after_s == 0.3
+    assert row.env.rtdb == table.ROWS[1].env.rtdb
+    assert row.label == "paper_wall, RTDB drop 0.3, latency 5, CTE re-acquisition 0.3 s"
+    assert table._with_reacquisition(table.ROWS[0], 0.3).label == (
+        "paper_wall, CTE re-acquisition 0.3 s"
+    )

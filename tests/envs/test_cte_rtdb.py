@@ -59,9 +59,9 @@ def _predict(cte):
     _fuse(cte, np.zeros(cte.n_robots, dtype=bool), np.zeros((cte.n_robots, 2)), predict=True)
 
 
-def _converged(steps=200, seed=0, velocity=(0.0, 0.0), n_robots=1):
+def _converged(steps=200, seed=0, velocity=(0.0, 0.0), n_robots=1, config=None):
     rng = np.random.default_rng(seed)
-    cte = CooperativeTargetEstimator(n_robots, CTEConfig(), PERIOD)
+    cte = CooperativeTargetEstimator(n_robots, config or CTEConfig(), PERIOD)
     for k in range(steps):
         truth = TARGET + np.asarray(velocity) * k * PERIOD
         if k:
@@ -155,6 +155,33 @@ def test_outlier_is_gated_out():
     np.testing.assert_array_equal(cte.state, state)
     np.testing.assert_array_equal(cte.covariance, covariance)
     assert _measure(cte, TARGET + np.array([0.01, 0.0])) is True
+
+
+@pytest.mark.parametrize("reacquire_after_s", [0.18, np.inf])
+def test_a_lost_track_restarts_from_what_it_rejects_after_the_reacquisition_time(
+    reacquire_after_s,
+):
+    cte, _ = _converged(config=CTEConfig(reacquire_after_s=reacquire_after_s))
+    jumped = TARGET + np.array([2.0, 0.0])  # the target seen far beyond the gate
+    passed = []
+    for _ in range(10):
+        _predict(cte)
+        passed.append(_measure(cte, jumped))
+    if np.isinf(reacquire_after_s):  # v2's filter: rejected for good
+        assert not any(passed)
+        assert np.linalg.norm(cte.state[0, :2] - TARGET) < 0.1
+        return
+    # Rejected while the track has gone unfused less than 0.18 s (4 periods of 0.04 s), then a
+    # new track at the measurement, velocity unknown, and fused as usual after it.
+    assert passed == [False] * 4 + [True] * 6
+    np.testing.assert_allclose(cte.state[0, :2], jumped, atol=0.02)
+    assert cte.unseen_time_s[0] == 0.0
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), True, "1"])
+def test_a_bad_reacquisition_time_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="CTEConfig.reacquire_after_s"):
+        CTEConfig(reacquire_after_s=value)
 
 
 # -- RTDB --------------------------------------------------------------------------------------
