@@ -374,7 +374,8 @@ def planner_times(
     return np.asarray(times), np.asarray(built)
 
 
-def main(args: argparse.Namespace) -> Figures:
+def main(args: argparse.Namespace) -> Figures | None:
+    """Print every figure, or with ``args.planner_only`` the planner's alone (then ``None``)."""
     if args.planner_episodes_seed is not None:
         times, built = planner_times(PLANNER_SCENARIOS, args.planner_episodes_seed)
         print(
@@ -384,6 +385,8 @@ def main(args: argparse.Namespace) -> Figures:
             f"a field is built on {built.mean():.0%} of them: median "
             f"{np.median(times[built]):.3f} ms, p95 {np.percentile(times[built], 95):.3f} ms"
         )
+        if args.planner_only:
+            return None
     figures = run(
         args.states, args.quality_states, args.batch, args.seed, args.every, args.gradient
     )
@@ -427,6 +430,11 @@ if __name__ == "__main__":
         type=int,
         default=500_000_000,
         help="reset seed of the planner's closed-loop episodes (one per scenario)",
+    )
+    parser.add_argument(
+        "--planner-only",
+        action="store_true",
+        help="measure the planner's closed-loop episodes only, not the solver",
     )
     parser.add_argument("--every", type=int, default=25, help="closed-loop state every N steps")
     parser.add_argument(

@@ -48,6 +48,7 @@ target). The last two fall back to the straight distance, and a caller can tell 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -321,176 +322,25 @@ def build_fields(
             f"build_fields: reach_m must be None or ({n},) finite non-negative distances (m), "
             f"or -inf for a row that needs no field (not with force=True), got {reach_m!r}"
         )
-    needed = (
-        np.ones(n, dtype=np.bool_)
-        if force
-        else _needs_field(target_xy, capsules, mask, reach + config.trigger_distance_m)
-    )
+    trigger = reach + config.trigger_distance_m
     watch = np.full(n, np.inf) if reach_m is None else reach + config.resolution_m
-    walls = (capsules, mask)
-    with_mates = (
-        _with_parked_mates(
-            config, capsules, mask, mates_xy, mates_velocity, mate_mask, robot_radius_m
-        )
-        if needed.any()
-        else None
-    )
-    if with_mates is None:
-        return _build(
-            config, target_xy, walls, walls, needed, robot_radius_m, desired_distance_m, watch
-        )
-    (map_capsules, map_mask), mates_near = with_mates
-    rows = needed & mates_near
-    fields = _build(
-        config,
-        target_xy,
-        walls,
-        walls,
-        needed & ~mates_near,
-        robot_radius_m,
-        desired_distance_m,
-        watch,
-    )
-    if not rows.any():
-        return fields
-    mated = _build(
-        config,
-        target_xy,
-        walls,
-        (map_capsules, map_mask),
-        rows,
-        robot_radius_m,
-        desired_distance_m,
-        watch,
-    )
-    fields = _merge(fields, mated, rows)
-    closed = rows & ((mated.status == STATUS_UNREACHABLE) | (mated.status == STATUS_NO_GOAL))
-    if closed.any():
-        # The mates close every way (or hide the target from every free node): plan on the
-        # walls alone, and leave the mates to the cost's mate term.
-        alone = _build(
-            config, target_xy, walls, walls, closed, robot_radius_m, desired_distance_m, watch
-        )
-        fields = _merge(fields, alone, closed)
-    return fields
-
-
-def _with_parked_mates(
-    config: PlannerConfig,
-    capsules: NDArray[np.float64],
-    mask: NDArray[np.bool_],
-    mates_xy: NDArray[np.float64] | None,
-    mates_velocity: NDArray[np.float64] | None,
-    mate_mask: NDArray[np.bool_] | None,
-    robot_radius_m: float,
-) -> tuple[tuple[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.bool_]] | None:
-    """The map with the parked mates as discs ``(B, K + M, 5)`` and its mask, and which rows
-    have any; ``None`` when no row has one."""
     if mates_xy is None or config.mate_speed_mps <= 0.0:
-        return None
-    if mates_velocity is None or mate_mask is None:
+        mates_xy = mates_velocity = np.zeros((n, 0, 2))
+        mate_mask = np.zeros((n, 0), dtype=np.bool_)
+    elif mates_velocity is None or mate_mask is None:
         raise ValueError("build_fields: mates_xy needs mates_velocity and mate_mask")
-    xy = np.asarray(mates_xy, dtype=np.float64)
-    velocity = np.asarray(mates_velocity, dtype=np.float64)
-    slow: NDArray[np.bool_] = np.hypot(velocity[..., 0], velocity[..., 1]) < config.mate_speed_mps
-    parked: NDArray[np.bool_] = np.asarray(mate_mask, dtype=np.bool_) & slow
-    if not parked.any():
-        return None
-    discs = np.concatenate([xy, xy, np.full((*xy.shape[:-1], 1), robot_radius_m)], axis=-1)
-    map_capsules: NDArray[np.float64] = np.ascontiguousarray(
-        np.concatenate([capsules, discs], axis=1)
-    )
-    map_mask: NDArray[np.bool_] = np.ascontiguousarray(np.concatenate([mask, parked], axis=1))
-    rows: NDArray[np.bool_] = np.any(parked, axis=1)
-    return (map_capsules, map_mask), rows
-
-
-def _merge(
-    first: DistanceFields, second: DistanceFields, rows: NDArray[np.bool_]
-) -> DistanceFields:
-    """``first`` with the given rows taken from ``second``."""
-    ny = max(first.values.shape[1], second.values.shape[1])
-    nx = max(first.values.shape[2], second.values.shape[2])
-
-    def pad(a: NDArray[Any], fill: Any) -> NDArray[Any]:
-        out = np.full((a.shape[0], ny, nx), fill, dtype=a.dtype)
-        out[:, : a.shape[1], : a.shape[2]] = a
-        return out
-
-    pick = rows[:, None, None]
-    return DistanceFields(
-        np.where(pick, pad(second.values, np.inf), pad(first.values, np.inf)),
-        np.where(pick, pad(second.sees_target, False), pad(first.sees_target, False)),
-        np.where(pick, pad(second.free, False), pad(first.free, False)),
-        np.where(rows[:, None], second.origin, first.origin),
-        np.where(rows[:, None], second.shape, first.shape),
-        np.where(rows, second.status, first.status),
-        first.resolution_m,
-        first.target_xy,
-        first.desired_distance_m,
-    )
-
-
-def _build(
-    config: PlannerConfig,
-    target_xy: NDArray[np.float64],
-    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    needed: NDArray[np.bool_],
-    robot_radius_m: float,
-    desired_distance_m: float,
-    watch: NDArray[np.float64],
-) -> DistanceFields:
-    """The needed rows' fields on the grid the ``walls`` size, through the ``obstacles``."""
-    fields = _grid_pass(
-        config,
+    side = config.max_nodes_per_side
+    values, sees, free, origin, shape, status = _plan_kernel(
         target_xy,
-        walls,
-        obstacles,
-        needed,
-        False,
-        robot_radius_m,
-        desired_distance_m,
+        capsules,
+        mask,
+        np.ascontiguousarray(mates_xy, dtype=np.float64),
+        np.ascontiguousarray(mates_velocity, dtype=np.float64),
+        np.ascontiguousarray(mate_mask, dtype=np.bool_),
+        float(config.mate_speed_mps),
+        force,
+        trigger,
         watch,
-    )
-    retry = fields.status == STATUS_UNREACHABLE
-    if retry.any():
-        # The way may leave the box round robot and target (a door beyond it): try once more
-        # on the largest grid.
-        wider = _grid_pass(
-            config,
-            target_xy,
-            walls,
-            obstacles,
-            retry,
-            True,
-            robot_radius_m,
-            desired_distance_m,
-            watch,
-        )
-        fields = _merge(fields, wider, retry)
-    return fields
-
-
-def _grid_pass(
-    config: PlannerConfig,
-    target_xy: NDArray[np.float64],
-    walls: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    obstacles: tuple[NDArray[np.float64], NDArray[np.bool_]],
-    needed: NDArray[np.bool_],
-    whole: bool,
-    robot_radius_m: float,
-    desired_distance_m: float,
-    watch: NDArray[np.float64],
-) -> DistanceFields:
-    values, sees, free, origin, shape, status = _grid_kernel(
-        target_xy,
-        walls[0],
-        walls[1],
-        obstacles[0],
-        obstacles[1],
-        needed,
-        whole,
         robot_radius_m,
         desired_distance_m,
         float(config.resolution_m),
@@ -498,10 +348,14 @@ def _grid_pass(
         float(config.penalty),
         float(config.box_margin_m),
         float(config.max_extent_m),
-        watch,
         -1.0 if config.way_clearance_m is None else robot_radius_m + config.way_clearance_m,
         _BIN_COS,
         _BIN_SIN,
+        # Each row's field until the last pass: the output's size is known only then.
+        np.empty((n, side, side)),
+        np.empty((n, side, side), dtype=np.bool_),
+        np.empty((n, side, side), dtype=np.bool_),
+        *_workspace(side).arrays,
     )
     return DistanceFields(
         values,
@@ -513,6 +367,370 @@ def _grid_pass(
         config.resolution_m,
         target_xy,
         desired_distance_m,
+    )
+
+
+class _Workspace:
+    """The search's work arrays for grids of up to ``side`` by ``side`` nodes, allocated once
+    per thread and grid side and reused by every call (their contents on entry never matter):
+    they are as large as the largest grid, and a small field's search touches a corner."""
+
+    def __init__(self, side: int) -> None:
+        self.side = side
+        padded = (side + 2 * _PAD) ** 2
+        nodes = side * side
+        capacity = 16 * nodes
+        self.arrays: tuple[NDArray[Any], ...] = (
+            np.empty(nodes),  # clearance
+            np.empty(padded),  # field
+            np.empty(padded),  # cost
+            np.empty(padded),  # to_box
+            np.empty(padded),  # distance
+            np.empty(capacity),  # heap keys
+            np.empty(padded, dtype=np.int64),  # sight_bin
+            np.empty(nodes, dtype=np.int64),  # undecided_x
+            np.empty(nodes, dtype=np.int64),  # undecided_y
+            np.empty(capacity, dtype=np.int64),  # heap items
+            np.empty(padded, dtype=np.bool_),  # free
+            np.empty(padded, dtype=np.bool_),  # fillable
+            np.empty(padded, dtype=np.bool_),  # in_box
+            np.empty(padded, dtype=np.int8),  # state
+            np.empty(padded, dtype=np.uint8),  # opening
+            np.empty(padded, dtype=np.uint8),  # edge
+        )
+
+
+_WORKSPACES = threading.local()
+"""Each thread's :class:`_Workspace` per grid side (the kernels hold the GIL, but a thread
+must not share another's arrays if they ever release it)."""
+
+
+def _workspace(side: int) -> _Workspace:
+    """This thread's workspace for grids of ``side`` nodes a side."""
+    spaces: dict[int, _Workspace] | None = getattr(_WORKSPACES, "by_side", None)
+    if spaces is None:
+        spaces = _WORKSPACES.by_side = {}
+    work = spaces.get(side)
+    if work is None:
+        work = spaces[side] = _Workspace(side)
+    return work
+
+
+@njit(cache=True, error_model="numpy")
+def _plan_kernel(
+    target_xy: NDArray[np.float64],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    mates_xy: NDArray[np.float64],
+    mates_velocity: NDArray[np.float64],
+    mate_mask: NDArray[np.bool_],
+    mate_speed: float,
+    force: bool,
+    trigger: NDArray[np.float64],
+    watch: NDArray[np.float64],
+    robot_radius: float,
+    desired: float,
+    h: float,
+    margin: float,
+    penalty: float,
+    box_margin: float,
+    max_extent: float,
+    way_radius: float,
+    bin_cos: NDArray[np.float64],
+    bin_sin: NDArray[np.float64],
+    row_values: NDArray[np.float64],
+    row_sees: NDArray[np.bool_],
+    row_free: NDArray[np.bool_],
+    clearance: NDArray[np.float64],
+    field: NDArray[np.float64],
+    cost: NDArray[np.float64],
+    to_box: NDArray[np.float64],
+    distance: NDArray[np.float64],
+    keys: NDArray[np.float64],
+    sight_bin: NDArray[np.int64],
+    undecided_x: NDArray[np.int64],
+    undecided_y: NDArray[np.int64],
+    items: NDArray[np.int64],
+    free: NDArray[np.bool_],
+    fillable: NDArray[np.bool_],
+    in_box: NDArray[np.bool_],
+    state: NDArray[np.int8],
+    opening: NDArray[np.uint8],
+    edge: NDArray[np.uint8],
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.bool_],
+    NDArray[np.bool_],
+    NDArray[np.float64],
+    NDArray[np.int64],
+    NDArray[np.int64],
+]:  # pragma: no cover - compiled
+    """The whole of :func:`build_fields` after its checks, in one compiled call: which rows
+    need a field, the map with the parked mates, the passes on each row's box and, where a
+    row is unreachable there, on the largest grid; and the fallback to the walls alone where
+    the mates close every way. Returns ``values, sees, free, origin, shape, status``, the
+    arrays as large as the largest grid any pass used (beyond a row's own grid: unknown)."""
+    n = target_xy.shape[0]
+    origin = np.zeros((n, 2))
+    shape = np.ones((n, 2), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    needed = np.ones(n, dtype=np.bool_)
+    if not force:
+        _needs_field_kernel(target_xy, capsules, mask, trigger, needed)
+    dims = np.ones(2, dtype=np.int64)
+    if needed.any():
+        k_walls, k_mates = capsules.shape[1], mates_xy.shape[1]
+        parked = np.zeros((n, k_mates), dtype=np.bool_)
+        near = np.zeros(n, dtype=np.bool_)
+        for b in range(n):
+            for j in range(k_mates):
+                speed = np.hypot(mates_velocity[b, j, 0], mates_velocity[b, j, 1])
+                parked[b, j] = mate_mask[b, j] and speed < mate_speed
+                near[b] = near[b] or parked[b, j]
+        work = (
+            row_values,
+            row_sees,
+            row_free,
+            clearance,
+            field,
+            cost,
+            to_box,
+            distance,
+            keys,
+            sight_bin,
+            undecided_x,
+            undecided_y,
+            items,
+            free,
+            fillable,
+            in_box,
+            state,
+            opening,
+            edge,
+        )
+        settings = (robot_radius, desired, h, margin, penalty, box_margin, max_extent, way_radius)
+        if not near.any():
+            _build_rows(
+                target_xy,
+                capsules,
+                mask,
+                capsules,
+                mask,
+                needed,
+                watch,
+                settings,
+                bin_cos,
+                bin_sin,
+                origin,
+                shape,
+                status,
+                dims,
+                work,
+            )
+        else:
+            map_capsules = np.empty((n, k_walls + k_mates, 5))
+            map_mask = np.empty((n, k_walls + k_mates), dtype=np.bool_)
+            map_capsules[:, :k_walls] = capsules
+            map_mask[:, :k_walls] = mask
+            for b in range(n):
+                for j in range(k_mates):
+                    x, y = mates_xy[b, j, 0], mates_xy[b, j, 1]
+                    disc = map_capsules[b, k_walls + j]
+                    disc[0], disc[1], disc[2], disc[3], disc[4] = x, y, x, y, robot_radius
+                    map_mask[b, k_walls + j] = parked[b, j]
+            _build_rows(
+                target_xy,
+                capsules,
+                mask,
+                capsules,
+                mask,
+                needed & ~near,
+                watch,
+                settings,
+                bin_cos,
+                bin_sin,
+                origin,
+                shape,
+                status,
+                dims,
+                work,
+            )
+            rows = needed & near
+            _build_rows(
+                target_xy,
+                capsules,
+                mask,
+                map_capsules,
+                map_mask,
+                rows,
+                watch,
+                settings,
+                bin_cos,
+                bin_sin,
+                origin,
+                shape,
+                status,
+                dims,
+                work,
+            )
+            # The mates close every way (or hide the target from every free node): plan on
+            # the walls alone, and leave the mates to the cost's mate term.
+            closed = rows & ((status == STATUS_UNREACHABLE) | (status == STATUS_NO_GOAL))
+            _build_rows(
+                target_xy,
+                capsules,
+                mask,
+                capsules,
+                mask,
+                closed,
+                watch,
+                settings,
+                bin_cos,
+                bin_sin,
+                origin,
+                shape,
+                status,
+                dims,
+                work,
+            )
+    values = np.full((n, dims[0], dims[1]), np.inf)
+    sees = np.zeros(values.shape, dtype=np.bool_)
+    free_out = np.zeros(values.shape, dtype=np.bool_)
+    for b in range(n):
+        if needed[b]:
+            nx, ny = shape[b, 0], shape[b, 1]
+            values[b, :ny, :nx] = row_values[b, :ny, :nx]
+            sees[b, :ny, :nx] = row_sees[b, :ny, :nx]
+            free_out[b, :ny, :nx] = row_free[b, :ny, :nx]
+    return values, sees, free_out, origin, shape, status
+
+
+@njit(cache=True, error_model="numpy")
+def _build_rows(
+    target_xy: NDArray[np.float64],
+    walls: NDArray[np.float64],
+    wall_mask: NDArray[np.bool_],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    rows: NDArray[np.bool_],
+    watch: NDArray[np.float64],
+    settings: tuple[float, float, float, float, float, float, float, float],
+    bin_cos: NDArray[np.float64],
+    bin_sin: NDArray[np.float64],
+    origin: NDArray[np.float64],
+    shape: NDArray[np.int64],
+    status: NDArray[np.int64],
+    dims: NDArray[np.int64],
+    work: Any,
+) -> None:  # pragma: no cover - compiled
+    """The given rows' fields on the grids the ``walls`` size, through the ``capsules`` (the
+    walls first); a row unreachable there tries once more on the largest grid: the way may
+    leave the box round robot and target (a door beyond it)."""
+    if not rows.any():
+        return
+    _grid_pass(
+        target_xy,
+        walls,
+        wall_mask,
+        capsules,
+        mask,
+        rows,
+        False,
+        watch,
+        settings,
+        bin_cos,
+        bin_sin,
+        origin,
+        shape,
+        status,
+        dims,
+        work,
+    )
+    retry = rows & (status == STATUS_UNREACHABLE)
+    if retry.any():
+        _grid_pass(
+            target_xy,
+            walls,
+            wall_mask,
+            capsules,
+            mask,
+            retry,
+            True,
+            watch,
+            settings,
+            bin_cos,
+            bin_sin,
+            origin,
+            shape,
+            status,
+            dims,
+            work,
+        )
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_pass(
+    target_xy: NDArray[np.float64],
+    walls: NDArray[np.float64],
+    wall_mask: NDArray[np.bool_],
+    capsules: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    rows: NDArray[np.bool_],
+    whole: bool,
+    watch: NDArray[np.float64],
+    settings: tuple[float, float, float, float, float, float, float, float],
+    bin_cos: NDArray[np.float64],
+    bin_sin: NDArray[np.float64],
+    origin: NDArray[np.float64],
+    shape: NDArray[np.int64],
+    status: NDArray[np.int64],
+    dims: NDArray[np.int64],
+    work: Any,
+) -> None:  # pragma: no cover - compiled
+    """One pass over the given rows: their grids (``whole``: the largest), then their fields.
+    ``dims`` grows to the largest grid of the pass; the heap's capacity is that grid's, as when
+    each pass had arrays of its own."""
+    robot_radius, desired, h, margin, penalty, box_margin, max_extent, way_radius = settings
+    _boxes_kernel(
+        target_xy,
+        walls,
+        wall_mask,
+        rows,
+        robot_radius,
+        h,
+        margin,
+        box_margin,
+        max_extent,
+        whole,
+        origin,
+        shape,
+    )
+    pass_ny, pass_nx = 1, 1
+    for b in range(rows.shape[0]):
+        if rows[b]:
+            pass_nx, pass_ny = max(pass_nx, shape[b, 0]), max(pass_ny, shape[b, 1])
+            work[1][b, : shape[b, 1], : shape[b, 0]] = False
+    dims[0], dims[1] = max(dims[0], pass_ny), max(dims[1], pass_nx)
+    _fields_kernel(
+        target_xy,
+        capsules,
+        mask,
+        rows,
+        robot_radius,
+        desired,
+        h,
+        margin,
+        penalty,
+        origin,
+        shape,
+        status,
+        watch,
+        way_radius,
+        walls.shape[1],
+        bin_cos,
+        bin_sin,
+        16 * pass_ny * pass_nx,
+        *work,
     )
 
 
@@ -569,17 +787,6 @@ def _needs_field_kernel(
                 if gap < trigger_m[b]:
                     out[b] = True
                     break
-
-
-def _needs_field(
-    target_xy: NDArray[np.float64],
-    capsules: NDArray[np.float64],
-    mask: NDArray[np.bool_],
-    trigger_m: NDArray[np.float64],
-) -> NDArray[np.bool_]:
-    out = np.zeros(target_xy.shape[0], dtype=np.bool_)
-    _needs_field_kernel(target_xy, capsules, mask, np.ascontiguousarray(trigger_m), out)
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -697,6 +904,7 @@ def _dijkstra(
     steps: NDArray[np.float64],
     keys: NDArray[np.float64],
     items: NDArray[np.int64],
+    capacity: int,
     opening: NDArray[np.uint8],
     edge: NDArray[np.uint8],
 ) -> None:  # pragma: no cover - compiled
@@ -711,8 +919,8 @@ def _dijkstra(
     (``to_box``, A* towards the box): that distance never exceeds the cost of a path to the
     box, so every node settled has its Dijkstra value, and the goal's far side, which cannot
     lead to the box any shorter, is left unexplored. A box over the whole grid is plain
-    Dijkstra. The queue is a binary heap with lazy deletion in ``keys`` and ``items``; when
-    they are full, stale entries are dropped."""
+    Dijkstra. The queue is a binary heap with lazy deletion in the first ``capacity`` slots of
+    ``keys`` and ``items``; when they are full, stale entries are dropped."""
     stride = nx + 2 * _PAD
     remaining = 0
     for iy in range(ny):
@@ -764,7 +972,7 @@ def _dijkstra(
             if update < values[q]:
                 values[q] = update
                 state[q] = _TRIAL
-                if size == keys.shape[0]:
+                if size == capacity:
                     # Lazy deletion leaves stale entries; drop them when the heap is full.
                     kept = 0
                     for e in range(size):
@@ -1030,85 +1238,6 @@ _BIN_COS, _BIN_SIN = _bin_directions(_SIGHT_BINS)
 
 
 @njit(cache=True, error_model="numpy")
-def _grid_kernel(
-    target_xy: NDArray[np.float64],
-    walls: NDArray[np.float64],
-    wall_mask: NDArray[np.bool_],
-    capsules: NDArray[np.float64],
-    mask: NDArray[np.bool_],
-    needed: NDArray[np.bool_],
-    whole: bool,
-    robot_radius: float,
-    desired: float,
-    h: float,
-    margin: float,
-    penalty: float,
-    box_margin: float,
-    max_extent: float,
-    watch: NDArray[np.float64],
-    way_radius: float,
-    bin_cos: NDArray[np.float64],
-    bin_sin: NDArray[np.float64],
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.bool_],
-    NDArray[np.bool_],
-    NDArray[np.float64],
-    NDArray[np.int64],
-    NDArray[np.int64],
-]:  # pragma: no cover - compiled
-    """The needed rows' grids (sized by the ``walls``) and fields (through the ``capsules``,
-    the walls first): ``values, sees, free, origin, shape, status`` of the batch, in one array
-    as large as the largest grid in it."""
-    n = target_xy.shape[0]
-    origin = np.zeros((n, 2))
-    shape = np.ones((n, 2), dtype=np.int64)
-    status = np.zeros(n, dtype=np.int64)
-    if needed.any():
-        _boxes_kernel(
-            target_xy,
-            walls,
-            wall_mask,
-            needed,
-            robot_radius,
-            h,
-            margin,
-            box_margin,
-            max_extent,
-            whole,
-            origin,
-            shape,
-        )
-    values = np.full((n, shape[:, 1].max(), shape[:, 0].max()), np.inf)
-    sees = np.zeros(values.shape, dtype=np.bool_)
-    free = np.zeros(values.shape, dtype=np.bool_)
-    if needed.any():
-        _fields_kernel(
-            target_xy,
-            capsules,
-            mask,
-            needed,
-            robot_radius,
-            desired,
-            h,
-            margin,
-            penalty,
-            values,
-            sees,
-            free,
-            origin,
-            shape,
-            status,
-            watch,
-            way_radius,
-            walls.shape[1],
-            bin_cos,
-            bin_sin,
-        )
-    return values, sees, free, origin, shape, status
-
-
-@njit(cache=True, error_model="numpy")
 def _fields_kernel(
     target_xy: NDArray[np.float64],
     capsules: NDArray[np.float64],
@@ -1119,9 +1248,6 @@ def _fields_kernel(
     h: float,
     margin: float,
     penalty: float,
-    values: NDArray[np.float64],
-    sees: NDArray[np.bool_],
-    free_out: NDArray[np.bool_],
     origin: NDArray[np.float64],
     shape: NDArray[np.int64],
     status: NDArray[np.int64],
@@ -1130,34 +1256,37 @@ def _fields_kernel(
     sight_capsules: int,
     bin_cos: NDArray[np.float64],
     bin_sin: NDArray[np.float64],
+    capacity: int,
+    values: NDArray[np.float64],
+    sees: NDArray[np.bool_],
+    free_out: NDArray[np.bool_],
+    clearance: NDArray[np.float64],
+    field: NDArray[np.float64],
+    cost: NDArray[np.float64],
+    to_box: NDArray[np.float64],
+    distance: NDArray[np.float64],
+    keys: NDArray[np.float64],
+    sight_bin: NDArray[np.int64],
+    undecided_x: NDArray[np.int64],
+    undecided_y: NDArray[np.int64],
+    items: NDArray[np.int64],
+    free: NDArray[np.bool_],
+    fillable: NDArray[np.bool_],
+    in_box: NDArray[np.bool_],
+    state: NDArray[np.int8],
+    opening: NDArray[np.uint8],
+    edge: NDArray[np.uint8],
 ) -> None:  # pragma: no cover - compiled
-    """Each needed row's field. The first ``sight_capsules`` capsules (the walls) decide which
-    nodes are goals; all of them (the walls and the parked mates) block nodes."""
-    side_y, side_x = values.shape[1], values.shape[2]
+    """Each needed row's field, into that row of ``values``, ``sees`` (cleared by the caller)
+    and ``free_out``, through the work arrays that follow them (their contents on entry do not
+    matter). The first ``sight_capsules`` capsules (the walls) decide which nodes are goals;
+    all of them (the walls and the parked mates) block nodes. ``capacity`` is the heap's."""
     blocked_below = _FREE_CLEARANCE_CELLS * h
     # Centres this deep inside a capsule (its axis within radius + 0.6 h) form a band wider
     # than one grid step, which the 4-neighbour fill of blocked nodes cannot jump.
     inside_below = -robot_radius - 0.6 * h
     # The search's arrays carry a border of _PAD nodes that no move enters, so a move needs
     # no bounds test.
-    padded = (side_y + 2 * _PAD) * (side_x + 2 * _PAD)
-    clearance = np.empty(side_y * side_x)
-    field = np.empty(padded)
-    cost = np.empty(padded)
-    free = np.empty(padded, dtype=np.bool_)
-    fillable = np.empty(padded, dtype=np.bool_)
-    in_box = np.empty(padded, dtype=np.bool_)
-    to_box = np.empty(padded)
-    state = np.empty(padded, dtype=np.int8)
-    distance = np.empty(padded)
-    sight_bin = np.empty(padded, dtype=np.int64)
-    undecided_x = np.empty(side_y * side_x, dtype=np.int64)
-    undecided_y = np.empty(side_y * side_x, dtype=np.int64)
-    capacity = 16 * side_y * side_x
-    keys = np.empty(capacity)
-    items = np.empty(capacity, dtype=np.int64)
-    opening = np.empty(padded, dtype=np.uint8)
-    edge = np.empty(padded, dtype=np.uint8)
     n_bins = bin_cos.shape[0]
     bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
@@ -1356,6 +1485,7 @@ def _fields_kernel(
             move_steps,
             keys,
             items,
+            capacity,
             opening,
             edge,
         )
@@ -1382,6 +1512,7 @@ def _fields_kernel(
             step_steps,
             keys,
             items,
+            capacity,
             opening,
             edge,
         )
