@@ -6,10 +6,10 @@ Prints, on synthetic states (random poses, targets, mates, walls and discs):
 - batched robot-solves per second through ``NMPFC.solve_batch``;
 - solution quality: the NMPFC's cost over the best of 20 random starts of
   ``scipy.optimize.minimize(method="L-BFGS-B")`` on the same ``NMPFC.cost``;
-- the planner (:mod:`controllers.planning`): time per robot per control step to build one
-  robot's distance field from its own observation, as the predictor does, over closed-loop
-  episodes of the navigation scenarios (median and p95 over every robot-step, and over the
-  steps that need a field).
+- the planner (:mod:`controllers.planning`): time per robot per control step of the expert's
+  own calls to build its distance field from its observation (walls and observed mates), over
+  closed-loop episodes of the navigation scenarios (median and p95 over every robot-step, and
+  over the steps that need a field); ``--planner-only`` prints this figure alone.
 
 and on states recorded in closed loop (the expert driving the env, every ``--every`` steps of one
 episode of paper_wall, open_field, moving_target and team_of_n with N = 4, each robot's
@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from controllers.nmpfc import model as nmpfc_model
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
 from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v2
@@ -51,7 +52,7 @@ TARGET_MEDIAN_MS = 1.0
 TARGET_SOLVES_PER_S = 5000.0
 TARGET_QUALITY_RATIO = 1.01
 TARGET_PLANNER_MS = 0.3
-PLANNER_SCENARIOS = ("paper_wall", "u_trap", "l_corner", "door", "lost_ball")
+PLANNER_SCENARIOS = ("paper_wall", "u_trap", "l_corner", "door", "maze", "lost_ball")
 TARGET_CLOSED_LOOP_WORST = 1.05
 
 
@@ -337,40 +338,42 @@ def run(
 
 
 def planner_times(
-    scenarios: Sequence[str], seed: int
+    scenarios: Sequence[str], seed: int, time_limit_s: float | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Per robot-step planner time (ms) and whether a field was built, over one closed-loop
-    episode of each scenario (starts jittered by 0.3 m, reset with ``seed``)."""
+    episode of each scenario (starts jittered by 0.3 m, reset with ``seed``; ``time_limit_s``:
+    the scenario's own limit when ``None``).
+
+    Each robot has its own expert, as in the evaluator, and every call its predictor makes to
+    :func:`controllers.planning.build_fields` is timed as it is made: the robot's own map with
+    its observed mates, one robot per call.
+    """
     times: list[float] = []
     built: list[bool] = []
-    for name in scenarios:
-        env = target_tracking_v2.parallel_env(
-            scenario=get_scenario(name, start_jitter_m=EVALUATION_START_JITTER_M)
-        )
-        observations, _ = env.reset(seed=seed)
-        controller = NMPFC.from_env(env)
-        predictor = controller.predictor
-        agents = env.possible_agents
-        while env.agents:
-            batch = np.stack([observations[a] for a in agents])
-            scene = predictor.decode(batch)
-            named = env.layout.unpack(batch.astype(np.float64))
-            reach = np.where(scene.target_known, predictor.reach_m(scene), -np.inf)
-            for row in range(len(agents)):
-                start = time.perf_counter()
-                fields = build_fields(
-                    predictor.planner,
-                    named["target_position"][row : row + 1],
-                    scene.capsules[row : row + 1],
-                    scene.capsule_mask[row : row + 1],
-                    robot_radius_m=predictor.robot_radius_m,
-                    desired_distance_m=predictor.desired_distance_m,
-                    reach_m=reach[row : row + 1],
-                )
-                times.append((time.perf_counter() - start) * 1e3)
-                built.append(bool(fields.status[0] != 0))
-            actions, _ = controller.predict(batch)
-            observations, *_ = env.step({a: actions[i] for i, a in enumerate(agents)})
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        fields = build_fields(*args, **kwargs)
+        times.append((time.perf_counter() - start) * 1e3)
+        built.append(bool(np.any(fields.status != 0)))
+        return fields
+
+    # The predictor's module reads its own name for the function: replace it there, for the
+    # episodes only.
+    nmpfc_model.build_fields = timed
+    try:
+        for name in scenarios:
+            options: dict[str, Any] = {"start_jitter_m": EVALUATION_START_JITTER_M}
+            if time_limit_s is not None:
+                options["time_limit_s"] = time_limit_s
+            env = target_tracking_v2.parallel_env(scenario=get_scenario(name, **options))
+            controllers = {a: NMPFC.from_env(env) for a in env.possible_agents}
+            observations, _ = env.reset(seed=seed)
+            while env.agents:
+                actions = {a: controllers[a].predict(observations[a])[0] for a in env.agents}
+                observations, *_ = env.step(actions)
+    finally:
+        nmpfc_model.build_fields = build_fields
     return np.asarray(times), np.asarray(built)
 
 

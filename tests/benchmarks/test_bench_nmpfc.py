@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from tests.benchmarks.scripts import load_script
 
 
@@ -13,3 +15,18 @@ def test_closed_loop_states_records_a_short_episode_of_each_scenario() -> None:
     assert len(states) > 0
     names = {state.scenario for state in states}
     assert names == {name for name, _ in module.CLOSED_LOOP_SCENARIOS}
+
+
+def test_planner_times_times_every_call_the_expert_makes() -> None:
+    """One timed call per robot per step in every scenario (each robot has its own expert,
+    whose predictor calls the planner once a step), and the predictor's own function back in
+    place afterwards."""
+    from controllers.nmpfc import model
+
+    module = load_script("bench_nmpfc")
+    before = model.build_fields
+    times, built = module.planner_times(("door", "paper_wall"), seed=0, time_limit_s=0.2)
+    # 0.2 s of 40 ms steps, two robots each.
+    assert times.shape == built.shape == (2 * 5 * 2,)
+    assert np.all(times > 0.0)
+    assert model.build_fields is before
