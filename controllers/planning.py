@@ -40,6 +40,12 @@ straight distance is exact and no field is built (status ``straight``). Where ev
 grid cell sees the target, :func:`field_value` returns the straight term itself, so a robot in the
 open is steered exactly as the paper's cost steers it.
 
+One call of :func:`build_fields` is one compiled call: the test of which rows need a field,
+the map with the parked mates, every pass with its retry on the largest grid and the fallback
+to the walls alone, with no Python between them. The search's work arrays are allocated once
+per thread and grid side and reused; their contents on entry never matter, and nothing
+returned is a view of them.
+
 Statuses (:data:`PLAN_STATUSES`): ``straight`` (no field needed), ``ok``, ``unreachable`` (the
 robot's node is not connected to the goal in its map) and ``no_goal`` (no free node sees the
 target). The last two fall back to the straight distance, and a caller can tell them apart.
@@ -1325,11 +1331,7 @@ def _fields_kernel(
             x1 = min(nx - 1, int(math.ceil((max(capsule[0], capsule[2]) + r - ox) / h)))
             y0 = max(0, int(math.floor((min(capsule[1], capsule[3]) - r - oy) / h)))
             y1 = min(ny - 1, int(math.ceil((max(capsule[1], capsule[3]) + r - oy) / h)))
-            for iy in range(y0, y1 + 1):
-                for ix in range(x0, x1 + 1):
-                    c = point_capsule_clearance(ox + ix * h, oy + iy * h, capsule, robot_radius)
-                    if c < clearance[iy * nx + ix]:
-                        clearance[iy * nx + ix] = c
+            _capsule_clearances(capsule, robot_radius, ox, oy, h, nx, x0, x1, y0, y1, clearance)
 
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
@@ -1518,6 +1520,50 @@ def _fields_kernel(
         )
         _unpad(field, nx, ny, values[b])
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
+
+
+@njit(cache=True, error_model="numpy")
+def _capsule_clearances(
+    capsule: NDArray[np.float64],
+    robot_radius: float,
+    ox: float,
+    oy: float,
+    h: float,
+    nx: int,
+    x0: int,
+    x1: int,
+    y0: int,
+    y1: int,
+    clearance: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
+    """Lower ``clearance`` (row-major, ``nx`` nodes a row) to each node's clearance from the
+    capsule, over the nodes ``x0..x1, y0..y1``: :func:`point_capsule_clearance`'s arithmetic,
+    with its branch on the segment's length taken once and a store on every node, so that
+    the rows compile to vector instructions. The classification reads the clearance only in
+    comparisons, so which of two equal values is kept does not matter."""
+    ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
+    radius = capsule[4]
+    abx, aby = bx - ax, by - ay
+    length_sq = abx * abx + aby * aby
+    for iy in range(y0, y1 + 1):
+        apy = oy + iy * h - ay
+        # A slice and an index from 0: the compiler then knows no index is negative (numba
+        # wraps negative ones round), which its vectoriser needs.
+        line = clearance[iy * nx + x0 : iy * nx + x1 + 1]
+        if length_sq > 0.0:
+            for j in range(line.shape[0]):
+                apx = ox + (x0 + j) * h - ax
+                t = (apx * abx + apy * aby) / length_sq
+                t = t if t > 0.0 else 0.0
+                t = t if t < 1.0 else 1.0
+                dx, dy = apx - t * abx, apy - t * aby
+                c = math.sqrt(dx * dx + dy * dy) - radius - robot_radius
+                line[j] = c if c < line[j] else line[j]
+        else:
+            for j in range(line.shape[0]):
+                apx = ox + (x0 + j) * h - ax
+                c = math.sqrt(apx * apx + apy * apy) - radius - robot_radius
+                line[j] = c if c < line[j] else line[j]
 
 
 @njit(cache=True, error_model="numpy")
