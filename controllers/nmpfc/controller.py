@@ -175,6 +175,10 @@ class EnvLike(Protocol):
 class NMPFC(Policy):
     """Nonlinear model predictive formation controller of the paper, for one robot's view.
 
+    :meth:`predict` (:class:`~controllers.protocol.Policy`'s) acts on one observation or a
+    batch and threads an :class:`NMPFCState` as SB3's recurrent ``state``
+    (:meth:`_predict_batch` says what it holds).
+
     Args:
         config: horizons, cost and optimiser settings.
         plant: the robots as the world runs them (:class:`envs.plant.Plant`: model, timing,
@@ -280,15 +284,9 @@ class NMPFC(Policy):
             ),
         )
 
-    def predict(
-        self,
-        observation: NDArray[np.floating],
-        state: Any = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], NMPFCState]:
-        """Normalised action ``(3,)`` or ``(B, 3)`` for observations ``(size,)`` or ``(B, size)``,
-        and the :class:`NMPFCState` to pass to the next call (SB3's recurrent ``state``).
+    def _predict_batch(self, call: PredictCall) -> Prediction:
+        """The normalised actions ``(B, 3)`` of :meth:`Policy.predict` and the
+        :class:`NMPFCState` to pass to the next call (SB3's recurrent ``state``).
 
         A row's state is its warm start (the previous solution shifted by one period), the age
         of its track, the smoothed position of a still target, its search memory and its
@@ -301,12 +299,9 @@ class NMPFC(Policy):
         always deterministic.
 
         Raises:
-            ValueError: an observation of another shape, or a ``state`` that is not an
-                :class:`NMPFCState` with one row per observation row.
+            ValueError: a ``state`` that is not an :class:`NMPFCState` with one row per
+                observation row.
         """
-        return super().predict(observation, state, episode_start, deterministic)
-
-    def _predict_batch(self, call: PredictCall) -> Prediction:
         observations, state, episode_start = call.observations, call.state, call.episode_start
         size = observations.shape[0]
         own = state is None
