@@ -246,15 +246,7 @@ class Objective:
         gradients = np.empty((b, c, nc * 3))
         _gradient_kernel(
             controls,
-            scene.heading,
-            scene.body_velocity,
-            scene.previous_command,
-            np.ascontiguousarray(weights, dtype=np.float64),
-            self.prediction_start - 1,
-            self.cost_record,
-            self.robot_radius_m,
-            self.field_resolution_m,
-            rollout,
+            *self._solve_arguments(scene, weights, rollout),
             values,
             gradients,
             *SceneArrays.of(scene),
@@ -308,6 +300,19 @@ class Objective:
             int(settings.iterations),
             0 if all_starts is None else int(all_starts),
             bool(analytic),
+            *self._solve_arguments(scene, weights, rollout),
+            best_x,
+            best_value,
+            *SceneArrays.of(scene),
+        )
+        return best_x, best_value
+
+    def _solve_arguments(
+        self, scene: Scene, weights: NDArray[np.float64], rollout: RolloutConstants
+    ) -> tuple[Any, ...]:
+        """The arguments :func:`_gradient_kernel` and :func:`_solve_kernel` both take, in their
+        order, from ``heading`` to ``constants`` (what :func:`_solve_context` gathers)."""
+        return (
             scene.heading,
             scene.body_velocity,
             scene.previous_command,
@@ -317,11 +322,7 @@ class Objective:
             self.robot_radius_m,
             self.field_resolution_m,
             rollout,
-            best_x,
-            best_value,
-            *SceneArrays.of(scene),
         )
-        return best_x, best_value
 
 
 _NO_TERMS = np.empty((0, 0, 0, 0))
@@ -517,6 +518,32 @@ def _value_and_gradient(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _rollout_cost(
+    solve: tuple[Any, ...], b: int, pose: NDArray[np.float64], controls: NDArray[np.float64]
+) -> float:  # pragma: no cover - compiled
+    """Total cost of robot ``b``'s candidate ``controls`` ``(Nc, 3)`` from ``pose`` through the
+    rollout (:func:`_candidate_cost`), without the gradient; ``solve`` is
+    :func:`_solve_context`."""
+    cost, radius, resolution, first, constants, velocity, weights, previous, information = solve[:9]
+    scene, poses, clearance, velocities = solve[9], solve[10], solve[13], solve[14]
+    integrate(pose, velocity[b], controls, constants, poses, velocities)
+    return _candidate_cost(
+        cost,
+        radius,
+        resolution,
+        b,
+        first,
+        poses,
+        controls,
+        weights[b],
+        previous[b],
+        information,
+        scene,
+        clearance,
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _solve_context(
     cost: Any,
     robot_radius_m: float,
@@ -534,8 +561,8 @@ def _solve_context(
     resolution, the first summed step, the rollout constants, the body velocities ``(B, 3)``,
     the weights ``(B, 7)``, the previous commands ``(B, 3)``, the mates' information
     ``(Np, 3)`` (:func:`_mates_information`, of the robot being solved), the scene, and the
-    buffers: poses ``(Np, 3)``, their tangents ``(Np, 3, n)``, the rollout's scratch and the
-    obstacle clearances ``(K,)``."""
+    buffers: poses ``(Np, 3)``, their tangents ``(Np, 3, n)``, the rollout's scratch, the
+    obstacle clearances ``(K,)`` and the rollout's velocities ``(Np, 3)``."""
     n_steps = constants.step_control.shape[0]
     return (
         cost,
@@ -552,6 +579,7 @@ def _solve_context(
         np.empty((n_steps, 3, n)),
         np.empty((10, max(n, 3))),
         np.empty(scene.capsule_mask.shape[1]),
+        np.empty((n_steps, 3)),
     )
 
 
@@ -705,9 +733,8 @@ def _solve_kernel(
         scene,
         n,
     )
-    information, poses, clearance = solve[8], solve[10], solve[13]
+    information = solve[8]
     pose = np.zeros(3)
-    velocities = np.empty_like(poses)
     x = np.empty((n_starts, n))
     step = np.empty((n_starts, n))
     previous_gradient = np.empty((n_starts, n))
@@ -719,23 +746,7 @@ def _solve_kernel(
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
         for d in range(moves.shape[0]):
-            integrate(
-                pose, body_velocity[b], moves[d].reshape((nc, 3)), constants, poses, velocities
-            )
-            screened[d, 0] = _candidate_cost(
-                cost,
-                robot_radius_m,
-                field_resolution_m,
-                b,
-                first,
-                poses,
-                moves[d].reshape((nc, 3)),
-                weights[b],
-                previous_command[b],
-                information,
-                scene,
-                clearance,
-            )
+            screened[d, 0] = _rollout_cost(solve, b, pose, moves[d].reshape((nc, 3)))
         for s in range(starts.shape[1]):
             x[s] = starts[b, s]
         if moves.shape[0] > 0:
@@ -757,22 +768,7 @@ def _solve_kernel(
                     continue
                 fill_neighbours(x[s], box.spacing, box.lower, box.upper, points[s])
                 for p in range(2 * n + 1):
-                    controls = points[s, p].reshape((nc, 3))
-                    integrate(pose, body_velocity[b], controls, constants, poses, velocities)
-                    values[s, p] = _candidate_cost(
-                        cost,
-                        robot_radius_m,
-                        field_resolution_m,
-                        b,
-                        first,
-                        poses,
-                        controls,
-                        weights[b],
-                        previous_command[b],
-                        information,
-                        scene,
-                        clearance,
-                    )
+                    values[s, p] = _rollout_cost(solve, b, pose, points[s, p].reshape((nc, 3)))
             start = best_start(values, count)
             if values[start, 0] < best_value[b]:
                 best_value[b] = values[start, 0]
