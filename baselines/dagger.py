@@ -11,7 +11,7 @@ with ``warm_start=False``, from fresh weights as in the original algorithm.
 Reset seeds: iteration 0's episode ``k`` uses ``seed + k``; iteration ``i``'s uses
 ``seed + i * SEED_STRIDE + k``. Held-out evaluation seeds are the caller's.
 
-With a ``checkpoint_dir`` each finished iteration leaves its student, the aggregated data and the
+With a ``checkpoint_dir`` each finished iteration leaves its student, the rows it added and the
 log there, and a run started again on the same directory with the same settings goes on after
 the last finished iteration, with the results an unstopped run gives (every iteration's
 rollouts and training are seeded by the iteration alone).
@@ -123,9 +123,9 @@ def run_dagger(
         progress: show progress bars.
         rollouts: plays and labels the episodes; :func:`baselines.roll_out` or a function with
             its signature and results that runs them elsewhere (``train.collect.roll_out_on``).
-        checkpoint_dir: where every finished iteration is kept (``iteration_<k>.pt``,
-            ``data.npz``, ``log.json``), and from where a stopped run goes on; None keeps
-            nothing.
+        checkpoint_dir: where every finished iteration is kept (``iteration_<k>.pt``, the rows
+            it added ``data_<k>.npz``, ``log.json``), and from where a stopped run goes on;
+            None keeps nothing.
     """
     layout = ObservationLayout(env_config.max_team_size, env_config.max_obstacles_observed)
     if demonstrations is not None:
@@ -157,24 +157,23 @@ def run_dagger(
                 checkpoints.save(student, data, log)
         for iteration in range(len(students), config.iterations + 1):
             base = config.seed + iteration * SEED_STRIDE
-            data = data.concatenate(
-                rollouts(
-                    scenario,
-                    env_config,
-                    [base + k for k in range(config.episodes_per_iteration)],
-                    student=student,
-                    beta=config.beta(iteration),
-                    mixing_seed=base,
-                    num_envs=config.num_envs,
-                    iteration=iteration,
-                    progress=progress,
-                )
+            added = rollouts(
+                scenario,
+                env_config,
+                [base + k for k in range(config.episodes_per_iteration)],
+                student=student,
+                beta=config.beta(iteration),
+                mixing_seed=base,
+                num_envs=config.num_envs,
+                iteration=iteration,
+                progress=progress,
             )
+            data = data.concatenate(added)
             student, row = _train_iteration(data, config, iteration, student, reporting)
             log.append(row)
             students.append(student)
             if checkpoints is not None:
-                checkpoints.save(student, data, log)
+                checkpoints.save(student, added, log)
     for k, trained in enumerate(students):
         trained.metadata.update(
             {"dagger_iterations": config.iterations, "dagger_iteration": k, "dagger_log": log}
@@ -185,8 +184,13 @@ def run_dagger(
 
 
 class _Checkpoints:
-    """A run's finished iterations on disk: each student, the data so far, and the log, which is
-    written last and so marks an iteration as finished."""
+    """A run's finished iterations on disk: each student, the rows each added, and the log,
+    which is written last and so marks an iteration as finished.
+
+    Each iteration writes only its own rows, so the data already written is not written again
+    (a long run's aggregate grows with every iteration); files of an iteration the log does not
+    list are left over from a stopped run and are overwritten when it goes on.
+    """
 
     def __init__(
         self, directory: Path, scenario: Scenario, env_config: EnvConfig, config: DAggerConfig
@@ -200,10 +204,17 @@ class _Checkpoints:
     def student_path(self, iteration: int) -> Path:
         return self.directory / f"iteration_{iteration}.pt"
 
-    def save(self, student: LearnedPolicy, data: Demonstrations, log: list[dict[str, Any]]) -> None:
+    def data_path(self, iteration: int) -> Path:
+        return self.directory / f"data_{iteration}.npz"
+
+    def save(
+        self, student: LearnedPolicy, added: Demonstrations, log: list[dict[str, Any]]
+    ) -> None:
+        """Keep the iteration ``len(log) - 1`` just finished: its student, the rows it added to
+        the data and the log."""
         self.directory.mkdir(parents=True, exist_ok=True)
         student.save(self.student_path(len(log) - 1), kind="dagger")
-        save_demonstrations(data, self.directory / "data.npz")
+        save_demonstrations(added, self.data_path(len(log) - 1))
         state = {"settings": self.settings, "log": log}
         write_text_atomic(self.directory / "log.json", json.dumps(state, indent=1) + "\n")
 
@@ -220,9 +231,18 @@ class _Checkpoints:
                 f"checkpoint_dir {self.directory} holds a DAgger run with other settings "
                 f"(scenario, EnvConfig or DAggerConfig); remove it or choose another directory"
             )
+        if not self.data_path(0).exists() and (self.directory / "data.npz").exists():
+            raise ValueError(
+                f"checkpoint_dir {self.directory} holds a DAgger run kept as one data.npz, as "
+                "earlier versions kept it; remove it or choose another directory"
+            )
         log = list(state["log"])
         students = [LearnedPolicy.load(self.student_path(k), layout) for k in range(len(log))]
-        return load_demonstrations(self.directory / "data.npz", layout), students, log
+        # Joined as the run joined them, one iteration at a time, for the same episode ids.
+        data = load_demonstrations(self.data_path(0), layout)
+        for k in range(1, len(log)):
+            data = data.concatenate(load_demonstrations(self.data_path(k), layout))
+        return data, students, log
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from baselines import BCConfig, DAggerConfig, roll_out, run_dagger, train_bc
+from baselines import (
+    BCConfig,
+    DAggerConfig,
+    load_demonstrations,
+    roll_out,
+    run_dagger,
+    train_bc,
+)
 from controllers import NMPFC, ZeroPolicy
 from envs import EnvConfig, target_tracking_v2
 
@@ -131,11 +138,16 @@ def test_a_stopped_run_goes_on_from_its_last_finished_iteration(
             checkpoint_dir=directory,
         )
     assert sorted(p.name for p in directory.iterdir()) == [
-        "data.npz",
+        "data_0.npz",
+        "data_1.npz",
         "iteration_0.pt",
         "iteration_1.pt",
         "log.json",
     ]
+    # Each iteration keeps only the rows it added, not the aggregate so far.
+    kept = [load_demonstrations(directory / f"data_{k}.npz") for k in range(2)]
+    assert len(kept[0]) == len(tiny_demos)
+    assert len(kept[1]) == whole.log[1]["new_samples"] > 0
     calls.clear()
     resumed = run_dagger(
         tiny_scenario,
@@ -156,4 +168,9 @@ def test_a_stopped_run_goes_on_from_its_last_finished_iteration(
     with pytest.raises(ValueError, match="other settings"):
         run_dagger(
             tiny_scenario, EnvConfig(), other, demonstrations=tiny_demos, checkpoint_dir=directory
+        )
+    (directory / "data_0.npz").rename(directory / "data.npz")
+    with pytest.raises(ValueError, match="one data.npz"):
+        run_dagger(
+            tiny_scenario, EnvConfig(), config, demonstrations=tiny_demos, checkpoint_dir=directory
         )
