@@ -65,7 +65,7 @@ class DAggerArgs(ScenarioOptions, LoggingOptions):
     """Iteration 0's data (``python -m train collect``) instead of fresh expert rollouts."""
     out: Path = Path("runs/dagger.pt")
     """Checkpoint of the kept student (see ``keep``); the log is written next to it (.json,
-    .md), every iteration's student in ``<stem>_iterations/``, with the data so far and the
+    .md), every iteration's student in ``<stem>_iterations/``, with the rows it added and the
     log after each iteration: run the same command again and a stopped run goes on there."""
     eval_episodes: int = 5
     """Validation episodes on which every student is measured (0: no measurement)."""
