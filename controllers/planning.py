@@ -1321,6 +1321,9 @@ def _fields_kernel(
         for m in range(_STEPS.shape[0]):
             step_offsets[m] = _STEPS[m, 1] * stride + _STEPS[m, 0]
         reach = robot_radius + margin + h
+        # Past this clearance a node compares with every threshold of the classification as
+        # one with no capsule near does, so it needs no value.
+        band = robot_radius + max(margin + h, blocked_below)
         clearance[: ny * nx] = np.inf
         for k in range(capsules.shape[1]):
             if not mask[b, k]:
@@ -1331,7 +1334,9 @@ def _fields_kernel(
             x1 = min(nx - 1, int(math.ceil((max(capsule[0], capsule[2]) + r - ox) / h)))
             y0 = max(0, int(math.floor((min(capsule[1], capsule[3]) - r - oy) / h)))
             y1 = min(ny - 1, int(math.ceil((max(capsule[1], capsule[3]) + r - oy) / h)))
-            _capsule_clearances(capsule, robot_radius, ox, oy, h, nx, x0, x1, y0, y1, clearance)
+            _capsule_clearances(
+                capsule, robot_radius, band, ox, oy, h, nx, x0, x1, y0, y1, clearance
+            )
 
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
@@ -1526,6 +1531,7 @@ def _fields_kernel(
 def _capsule_clearances(
     capsule: NDArray[np.float64],
     robot_radius: float,
+    band: float,
     ox: float,
     oy: float,
     h: float,
@@ -1537,22 +1543,47 @@ def _capsule_clearances(
     clearance: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     """Lower ``clearance`` (row-major, ``nx`` nodes a row) to each node's clearance from the
-    capsule, over the nodes ``x0..x1, y0..y1``: :func:`point_capsule_clearance`'s arithmetic,
-    with its branch on the segment's length taken once and a store on every node, so that
-    the rows compile to vector instructions. The classification reads the clearance only in
+    capsule, over the nodes ``x0..x1, y0..y1`` within ``band`` of the capsule's surface (some
+    beyond it may be lowered too): :func:`point_capsule_clearance`'s arithmetic, with its
+    branch on the segment's length taken once and a store on every node, so that the rows
+    compile to vector instructions. The classification reads the clearance only in
     comparisons, so which of two equal values is kept does not matter."""
     ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
     radius = capsule[4]
     abx, aby = bx - ax, by - ay
     length_sq = abx * abx + aby * aby
+    length = math.sqrt(length_sq)
+    # A row's nodes within the band lie in the rectangle round the segment, ``reach`` from
+    # its axis and past its ends; the box round a slanted wall holds many more.
+    reach = radius + band
+    ux, uy = (abx / length, aby / length) if length > 0.0 else (1.0, 0.0)
     for iy in range(y0, y1 + 1):
         apy = oy + iy * h - ay
+        # The rectangle's two slabs across the row, as bounds on apx: along the axis,
+        # -reach <= apx ux + apy uy <= length + reach; across, |apx uy - apy ux| <= reach.
+        lo, hi = -np.inf, np.inf
+        for c, q_lo, q_hi in (
+            (ux, -reach - apy * uy, length + reach - apy * uy),
+            (uy, apy * ux - reach, apy * ux + reach),
+        ):
+            if abs(c) > 1e-12:
+                e0, e1 = q_lo / c, q_hi / c
+                lo, hi = max(lo, min(e0, e1)), min(hi, max(e0, e1))
+            elif q_lo > 0.0 or q_hi < 0.0:
+                lo, hi = np.inf, -np.inf
+        # A node either side of the bounds, against rounding.
+        first = max(lo + ax - ox, (x0 - 1) * h)
+        last = min(hi + ax - ox, (x1 + 1) * h)
+        if first > last:
+            continue
+        r0 = max(x0, int(math.floor(first / h)) - 1)
+        r1 = min(x1, int(math.ceil(last / h)) + 1)
         # A slice and an index from 0: the compiler then knows no index is negative (numba
         # wraps negative ones round), which its vectoriser needs.
-        line = clearance[iy * nx + x0 : iy * nx + x1 + 1]
+        line = clearance[iy * nx + r0 : iy * nx + r1 + 1]
         if length_sq > 0.0:
             for j in range(line.shape[0]):
-                apx = ox + (x0 + j) * h - ax
+                apx = ox + (r0 + j) * h - ax
                 t = (apx * abx + apy * aby) / length_sq
                 t = t if t > 0.0 else 0.0
                 t = t if t < 1.0 else 1.0
@@ -1561,7 +1592,7 @@ def _capsule_clearances(
                 line[j] = c if c < line[j] else line[j]
         else:
             for j in range(line.shape[0]):
-                apx = ox + (x0 + j) * h - ax
+                apx = ox + (r0 + j) * h - ax
                 c = math.sqrt(apx * apx + apy * apy) - radius - robot_radius
                 line[j] = c if c < line[j] else line[j]
 

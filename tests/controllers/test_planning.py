@@ -430,3 +430,42 @@ def test_sight_bins_match_the_exact_formula_bit_for_bit() -> None:
                     assert bins[p] == exact
                     decided += 1
     assert decided > 0.9 * 8 * nx * ny
+
+
+def test_capsule_clearances_are_exact_within_the_band() -> None:
+    """Every node of the box within the band of a capsule's surface gets its clearance (slanted,
+    nearly axis-aligned, axis-aligned and zero-length capsules); nodes outside the box keep
+    their value, and any node given a value gets the exact one."""
+    from controllers.planning import _capsule_clearances
+    from envs.geometry import point_capsule_clearance
+
+    rng = np.random.default_rng(2)
+    h, nx, ny, ox, oy, robot_radius, band = 0.1, 43, 39, -2.1, -1.9, 0.2, 0.35
+    directions = [*rng.uniform(-math.pi, math.pi, 40), 0.0, 0.5 * math.pi, 1e-13, math.pi - 1e-9]
+    skipped = 0
+    for angle in directions:
+        for length in (0.0, float(rng.uniform(0.05, 4.0))):
+            ax, ay = rng.uniform(-2.5, 2.5, 2)
+            capsule = np.array(
+                [ax, ay, ax + length * math.cos(angle), ay + length * math.sin(angle), 0.1]
+            )
+            x0, x1 = sorted(int(v) for v in rng.integers(0, nx, 2))
+            y0, y1 = sorted(int(v) for v in rng.integers(0, ny, 2))
+            clearance = np.full(nx * ny, np.inf)
+            _capsule_clearances(
+                capsule, robot_radius, band, ox, oy, h, nx, x0, x1, y0, y1, clearance
+            )
+            for iy in range(ny):
+                for ix in range(nx):
+                    got = clearance[iy * nx + ix]
+                    if not (x0 <= ix <= x1 and y0 <= iy <= y1):
+                        assert got == np.inf
+                        continue
+                    exact = point_capsule_clearance(ox + ix * h, oy + iy * h, capsule, robot_radius)
+                    if exact + robot_radius <= band:
+                        assert got == pytest.approx(exact, abs=1e-12)
+                    elif got == np.inf:
+                        skipped += 1
+                    else:
+                        assert got == pytest.approx(exact, abs=1e-12)
+    assert skipped > 0
