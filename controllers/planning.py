@@ -394,8 +394,6 @@ class _Workspace:
             np.empty(padded),  # distance
             np.empty(capacity),  # heap keys
             np.empty(padded, dtype=np.int64),  # sight_bin
-            np.empty(nodes, dtype=np.int64),  # undecided_x
-            np.empty(nodes, dtype=np.int64),  # undecided_y
             np.empty(capacity, dtype=np.int64),  # heap items
             np.empty(padded, dtype=np.bool_),  # free
             np.empty(padded, dtype=np.bool_),  # fillable
@@ -454,8 +452,6 @@ def _plan_kernel(
     distance: NDArray[np.float64],
     keys: NDArray[np.float64],
     sight_bin: NDArray[np.int64],
-    undecided_x: NDArray[np.int64],
-    undecided_y: NDArray[np.int64],
     items: NDArray[np.int64],
     free: NDArray[np.bool_],
     fillable: NDArray[np.bool_],
@@ -504,8 +500,6 @@ def _plan_kernel(
             distance,
             keys,
             sight_bin,
-            undecided_x,
-            undecided_y,
             items,
             free,
             fillable,
@@ -1273,8 +1267,6 @@ def _fields_kernel(
     distance: NDArray[np.float64],
     keys: NDArray[np.float64],
     sight_bin: NDArray[np.int64],
-    undecided_x: NDArray[np.int64],
-    undecided_y: NDArray[np.int64],
     items: NDArray[np.int64],
     free: NDArray[np.bool_],
     fillable: NDArray[np.bool_],
@@ -1432,20 +1424,6 @@ def _fields_kernel(
             sight_bin,
             free_out[b],
         )
-        # Apart from the loops above: under a branch there, the compiler would compute atan2
-        # for every node.
-        undecided = 0
-        for iy in range(ny):
-            row = (iy + _PAD) * stride + _PAD
-            for ix in range(nx):
-                if sight_bin[row + ix] == _UNDECIDED:
-                    undecided_x[undecided], undecided_y[undecided] = ix, iy
-                    undecided += 1
-        for k in range(undecided):
-            ix, iy = undecided_x[k], undecided_y[k]
-            sight_bin[(iy + _PAD) * stride + ix + _PAD] = _exact_sight_bin(
-                ox + ix * h - tx, oy + iy * h - ty, n_bins
-            )
         sees_b = sees[b]
         goal = 0
         for iy in range(ny):
@@ -1455,6 +1433,10 @@ def _fields_kernel(
                 i = sight_bin[p]
                 if i == _NO_BIN:
                     continue
+                if i == _UNDECIDED:
+                    # Here, not in the loops above: under a branch there, the compiler would
+                    # compute atan2 for every node.
+                    i = _exact_sight_bin(ox + ix * h - tx, oy + iy * h - ty, n_bins)
                 d = distance[p]
                 if d <= (far_limit[i] if d > desired else near_limit[i]):
                     sees_b[iy, ix] = True
