@@ -394,8 +394,6 @@ class _Workspace:
             np.empty(padded),  # distance
             np.empty(capacity),  # heap keys
             np.empty(padded, dtype=np.int64),  # sight_bin
-            np.empty(nodes, dtype=np.int64),  # undecided_x
-            np.empty(nodes, dtype=np.int64),  # undecided_y
             np.empty(capacity, dtype=np.int64),  # heap items
             np.empty(padded, dtype=np.bool_),  # free
             np.empty(padded, dtype=np.bool_),  # fillable
@@ -454,8 +452,6 @@ def _plan_kernel(
     distance: NDArray[np.float64],
     keys: NDArray[np.float64],
     sight_bin: NDArray[np.int64],
-    undecided_x: NDArray[np.int64],
-    undecided_y: NDArray[np.int64],
     items: NDArray[np.int64],
     free: NDArray[np.bool_],
     fillable: NDArray[np.bool_],
@@ -504,8 +500,6 @@ def _plan_kernel(
             distance,
             keys,
             sight_bin,
-            undecided_x,
-            undecided_y,
             items,
             free,
             fillable,
@@ -1273,8 +1267,6 @@ def _fields_kernel(
     distance: NDArray[np.float64],
     keys: NDArray[np.float64],
     sight_bin: NDArray[np.int64],
-    undecided_x: NDArray[np.int64],
-    undecided_y: NDArray[np.int64],
     items: NDArray[np.int64],
     free: NDArray[np.bool_],
     fillable: NDArray[np.bool_],
@@ -1321,6 +1313,9 @@ def _fields_kernel(
         for m in range(_STEPS.shape[0]):
             step_offsets[m] = _STEPS[m, 1] * stride + _STEPS[m, 0]
         reach = robot_radius + margin + h
+        # Past this clearance a node compares with every threshold of the classification as
+        # one with no capsule near does, so it needs no value.
+        band = robot_radius + max(margin + h, blocked_below)
         clearance[: ny * nx] = np.inf
         for k in range(capsules.shape[1]):
             if not mask[b, k]:
@@ -1331,7 +1326,9 @@ def _fields_kernel(
             x1 = min(nx - 1, int(math.ceil((max(capsule[0], capsule[2]) + r - ox) / h)))
             y0 = max(0, int(math.floor((min(capsule[1], capsule[3]) - r - oy) / h)))
             y1 = min(ny - 1, int(math.ceil((max(capsule[1], capsule[3]) + r - oy) / h)))
-            _capsule_clearances(capsule, robot_radius, ox, oy, h, nx, x0, x1, y0, y1, clearance)
+            _capsule_clearances(
+                capsule, robot_radius, band, ox, oy, h, nx, x0, x1, y0, y1, clearance
+            )
 
         # Line of sight from the target, binned by angle: the nearest capsule hit per bin, over
         # the bins each capsule spans as seen from the target.
@@ -1427,20 +1424,6 @@ def _fields_kernel(
             sight_bin,
             free_out[b],
         )
-        # Apart from the loops above: under a branch there, the compiler would compute atan2
-        # for every node.
-        undecided = 0
-        for iy in range(ny):
-            row = (iy + _PAD) * stride + _PAD
-            for ix in range(nx):
-                if sight_bin[row + ix] == _UNDECIDED:
-                    undecided_x[undecided], undecided_y[undecided] = ix, iy
-                    undecided += 1
-        for k in range(undecided):
-            ix, iy = undecided_x[k], undecided_y[k]
-            sight_bin[(iy + _PAD) * stride + ix + _PAD] = _exact_sight_bin(
-                ox + ix * h - tx, oy + iy * h - ty, n_bins
-            )
         sees_b = sees[b]
         goal = 0
         for iy in range(ny):
@@ -1450,6 +1433,10 @@ def _fields_kernel(
                 i = sight_bin[p]
                 if i == _NO_BIN:
                     continue
+                if i == _UNDECIDED:
+                    # Here, not in the loops above: under a branch there, the compiler would
+                    # compute atan2 for every node.
+                    i = _exact_sight_bin(ox + ix * h - tx, oy + iy * h - ty, n_bins)
                 d = distance[p]
                 if d <= (far_limit[i] if d > desired else near_limit[i]):
                     sees_b[iy, ix] = True
@@ -1526,6 +1513,7 @@ def _fields_kernel(
 def _capsule_clearances(
     capsule: NDArray[np.float64],
     robot_radius: float,
+    band: float,
     ox: float,
     oy: float,
     h: float,
@@ -1537,22 +1525,47 @@ def _capsule_clearances(
     clearance: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled
     """Lower ``clearance`` (row-major, ``nx`` nodes a row) to each node's clearance from the
-    capsule, over the nodes ``x0..x1, y0..y1``: :func:`point_capsule_clearance`'s arithmetic,
-    with its branch on the segment's length taken once and a store on every node, so that
-    the rows compile to vector instructions. The classification reads the clearance only in
+    capsule, over the nodes ``x0..x1, y0..y1`` within ``band`` of the capsule's surface (some
+    beyond it may be lowered too): :func:`point_capsule_clearance`'s arithmetic, with its
+    branch on the segment's length taken once and a store on every node, so that the rows
+    compile to vector instructions. The classification reads the clearance only in
     comparisons, so which of two equal values is kept does not matter."""
     ax, ay, bx, by = capsule[0], capsule[1], capsule[2], capsule[3]
     radius = capsule[4]
     abx, aby = bx - ax, by - ay
     length_sq = abx * abx + aby * aby
+    length = math.sqrt(length_sq)
+    # A row's nodes within the band lie in the rectangle round the segment, ``reach`` from
+    # its axis and past its ends; the box round a slanted wall holds many more.
+    reach = radius + band
+    ux, uy = (abx / length, aby / length) if length > 0.0 else (1.0, 0.0)
     for iy in range(y0, y1 + 1):
         apy = oy + iy * h - ay
+        # The rectangle's two slabs across the row, as bounds on apx: along the axis,
+        # -reach <= apx ux + apy uy <= length + reach; across, |apx uy - apy ux| <= reach.
+        lo, hi = -np.inf, np.inf
+        for c, q_lo, q_hi in (
+            (ux, -reach - apy * uy, length + reach - apy * uy),
+            (uy, apy * ux - reach, apy * ux + reach),
+        ):
+            if abs(c) > 1e-12:
+                e0, e1 = q_lo / c, q_hi / c
+                lo, hi = max(lo, min(e0, e1)), min(hi, max(e0, e1))
+            elif q_lo > 0.0 or q_hi < 0.0:
+                lo, hi = np.inf, -np.inf
+        # A node either side of the bounds, against rounding.
+        first = max(lo + ax - ox, (x0 - 1) * h)
+        last = min(hi + ax - ox, (x1 + 1) * h)
+        if first > last:
+            continue
+        r0 = max(x0, int(math.floor(first / h)) - 1)
+        r1 = min(x1, int(math.ceil(last / h)) + 1)
         # A slice and an index from 0: the compiler then knows no index is negative (numba
         # wraps negative ones round), which its vectoriser needs.
-        line = clearance[iy * nx + x0 : iy * nx + x1 + 1]
+        line = clearance[iy * nx + r0 : iy * nx + r1 + 1]
         if length_sq > 0.0:
             for j in range(line.shape[0]):
-                apx = ox + (x0 + j) * h - ax
+                apx = ox + (r0 + j) * h - ax
                 t = (apx * abx + apy * aby) / length_sq
                 t = t if t > 0.0 else 0.0
                 t = t if t < 1.0 else 1.0
@@ -1561,7 +1574,7 @@ def _capsule_clearances(
                 line[j] = c if c < line[j] else line[j]
         else:
             for j in range(line.shape[0]):
-                apx = ox + (x0 + j) * h - ax
+                apx = ox + (r0 + j) * h - ax
                 c = math.sqrt(apx * apx + apy * apy) - radius - robot_radius
                 line[j] = c if c < line[j] else line[j]
 
