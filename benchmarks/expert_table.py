@@ -153,8 +153,6 @@ def main(args: Args) -> list[dict[str, Any]]:
     if unknown:
         raise ValueError(f"Args.rows: unknown row(s) {unknown}; rows: {known}")
     chosen = [row for row in ROWS if not args.rows or row.label in args.rows]
-    if args.cte_reacquire_after_s is not None:
-        chosen = [_with_reacquisition(row, args.cte_reacquire_after_s) for row in chosen]
     path = args.out / "expert_table.json"
     kept = _finished_rows(path, args) if args.resume else {}
     results = []
@@ -162,6 +160,8 @@ def main(args: Args) -> list[dict[str, Any]]:
         for row in chosen:
             plain_paper_wall = row.scenario == "paper_wall" and not row.note
             episodes = args.paper_wall_episodes if plain_paper_wall else args.episodes
+            if args.cte_reacquire_after_s is not None:
+                row = _with_reacquisition(row, args.cte_reacquire_after_s)
             source = _policy_source(policy, args)
             name = policy if source is None else source.spec
             done = kept.get((name, row.label, episodes))

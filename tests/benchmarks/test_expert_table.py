@@ -130,3 +130,18 @@ def test_the_cte_reacquisition_reaches_every_row_and_its_label(table: Any) -> No
     assert table._with_reacquisition(table.ROWS[0], 0.3).label == (
         "paper_wall, CTE re-acquisition 0.3 s"
     )
+
+
+def test_the_plain_paper_wall_row_keeps_its_episodes_under_the_reacquisition(
+    table: Any, tmp_path: Path
+) -> None:
+    args = table.Args(
+        rows=("paper_wall",),
+        policies=("apf",),
+        out=tmp_path,
+        paper_wall_episodes=7,
+        cte_reacquire_after_s=0.3,
+    )
+    (result,) = table.main(args)
+    assert result["episodes"] == 7
+    assert result["row"] == "paper_wall, CTE re-acquisition 0.3 s"
