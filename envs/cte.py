@@ -194,69 +194,63 @@ def _update(
         info[:] = 0.0
         info_vec[:] = 0.0
         count = 0
-        rejected = 0
-        for s in range(valid.shape[1]):
-            if not valid[n, s]:
-                continue
-            for k in range(2):
-                z[k] = measurement[n, s, k]
-                if known[n]:
-                    z[k] += state[n, 2 + k] * age_s[n, s]
-            r = measurement_covariance[n, s]
-            if known[n]:
-                for i in range(2):
-                    innovation[i] = z[i] - state[n, i]
-                    for j in range(2):
-                        s_cov[i, j] = r[i, j] + covariance[n, i, j]
-                if _beyond_gate(s_cov, innovation, gate_sq, closed_form, buffer, integers):
-                    rejected += 1
-                    continue
-            key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
-            key[4], key[5] = z[0], z[1]
-            match = -1
-            for m in range(n_seen):
-                same = True
-                for k in range(6):
-                    if seen_bits[m, k] != key_bits[k]:
-                        same = False
-                        break
-                if same:
-                    match = m
-                    break
-            if match < 0:
-                _invert(r, r_inv, work, closed_form, buffer, integers)
-                _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
-                seen_inputs[n_seen] = key
-                output = seen_outputs[n_seen]
-                output[0], output[1], output[2], output[3] = (
-                    r_inv[0, 0],
-                    r_inv[0, 1],
-                    r_inv[1, 0],
-                    r_inv[1, 1],
-                )
-                output[4], output[5] = r_inv_z[0], r_inv_z[1]
-                n_seen += 1
-            else:
-                output = seen_outputs[match]
-                r_inv[0, 0], r_inv[0, 1] = output[0], output[1]
-                r_inv[1, 0], r_inv[1, 1] = output[2], output[3]
-                r_inv_z[0], r_inv_z[1] = output[4], output[5]
-            info += r_inv
-            info_vec += r_inv_z
-            fused[n, s] = True
-            count += 1
-        if count == 0 and rejected > 0 and unseen_time_s[n] >= reacquire_after_s:
-            # The track is lost: it starts again from what it rejected, as a new one does.
-            known[n] = False
+        # A lost track (unfused for reacquire_after_s, its gate rejecting every measurement)
+        # starts again from what it rejected: a second pass fuses them as for a new track.
+        for _ in range(2):
+            rejected = 0
             for s in range(valid.shape[1]):
-                if valid[n, s]:
-                    r = measurement_covariance[n, s]
+                if not valid[n, s]:
+                    continue
+                for k in range(2):
+                    z[k] = measurement[n, s, k]
+                    if known[n]:
+                        z[k] += state[n, 2 + k] * age_s[n, s]
+                r = measurement_covariance[n, s]
+                if known[n]:
+                    for i in range(2):
+                        innovation[i] = z[i] - state[n, i]
+                        for j in range(2):
+                            s_cov[i, j] = r[i, j] + covariance[n, i, j]
+                    if _beyond_gate(s_cov, innovation, gate_sq, closed_form, buffer, integers):
+                        rejected += 1
+                        continue
+                key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
+                key[4], key[5] = z[0], z[1]
+                match = -1
+                for m in range(n_seen):
+                    same = True
+                    for k in range(6):
+                        if seen_bits[m, k] != key_bits[k]:
+                            same = False
+                            break
+                    if same:
+                        match = m
+                        break
+                if match < 0:
                     _invert(r, r_inv, work, closed_form, buffer, integers)
-                    _multiply(r_inv, measurement[n, s], r_inv_z, closed_form, buffer, integers)
-                    info += r_inv
-                    info_vec += r_inv_z
-                    fused[n, s] = True
-                    count += 1
+                    _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
+                    seen_inputs[n_seen] = key
+                    output = seen_outputs[n_seen]
+                    output[0], output[1], output[2], output[3] = (
+                        r_inv[0, 0],
+                        r_inv[0, 1],
+                        r_inv[1, 0],
+                        r_inv[1, 1],
+                    )
+                    output[4], output[5] = r_inv_z[0], r_inv_z[1]
+                    n_seen += 1
+                else:
+                    output = seen_outputs[match]
+                    r_inv[0, 0], r_inv[0, 1] = output[0], output[1]
+                    r_inv[1, 0], r_inv[1, 1] = output[2], output[3]
+                    r_inv_z[0], r_inv_z[1] = output[4], output[5]
+                info += r_inv
+                info_vec += r_inv_z
+                fused[n, s] = True
+                count += 1
+            if count > 0 or rejected == 0 or unseen_time_s[n] < reacquire_after_s:
+                break
+            known[n] = False
         if count == 0:
             continue
         if known[n]:
