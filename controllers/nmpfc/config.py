@@ -15,7 +15,7 @@ from controllers.nmpfc.solver import RpropSettings
 from controllers.planning import PARKED_MATE_SPEED_MPS, PlannerConfig
 from controllers.search import SearchConfig
 from envs.cost import OBSTACLE_AGGREGATES, CostParams, ObstacleAggregate
-from envs.validation import require_integers, require_positive
+from envs.validation import require, require_integers, require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
@@ -198,16 +198,8 @@ class NMPFCConfig:
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
         for name in ("obstacle_weight", "target_clearance_m", "target_clearance_gain"):
-            value = getattr(self, name)
-            if value is not None and (
-                isinstance(value, bool)
-                or not isinstance(value, int | float)
-                or not np.isfinite(value)
-                or value < 0
-            ):
-                raise ValueError(
-                    f"NMPFCConfig.{name} must be None or a non-negative number, got {value!r}"
-                )
+            if getattr(self, name) is not None:
+                require(self, name, lambda v: v >= 0, "None or a non-negative number")
         coefficient = self.position_coefficient
         if coefficient is not None and (
             not isinstance(coefficient, int | float) or not -1.0 <= coefficient <= 1.0
