@@ -157,13 +157,13 @@ def main(args: Args) -> list[dict[str, Any]]:
     kept = _finished_rows(path, args) if args.resume else {}
     results = []
     for policy in args.policies:
+        source = _policy_source(policy, args)
+        name = policy if source is None else source.spec
         for row in chosen:
             plain_paper_wall = row.scenario == "paper_wall" and not row.note
             episodes = args.paper_wall_episodes if plain_paper_wall else args.episodes
             if args.cte_reacquire_after_s is not None:
                 row = _with_reacquisition(row, args.cte_reacquire_after_s)
-            source = _policy_source(policy, args)
-            name = policy if source is None else source.spec
             done = kept.get((name, row.label, episodes))
             if done is not None:
                 print(f"== {name} {row.label}: kept from {path}", flush=True)
