@@ -24,11 +24,12 @@ from controllers.planning import PlannerConfig
 from envs import EVALUATION_START_JITTER_M
 from envs.files import check_output_dir, write_text_atomic
 
-OPTIONS = ("boundary", "kappa", "weight", "nearest", "clearance", "gain")
+OPTIONS = ("boundary", "kappa", "weight", "nearest", "clearance", "gain", "gate", "way")
 """The options an arm may join with ``+``: ``PlannerConfig(field_boundary=True)``,
 ``information_balance`` ``--kappa``, ``obstacle_weight`` ``--obstacle-weight``,
 ``obstacle_aggregate="nearest"``, ``target_clearance_m`` ``--target-clearance-m`` and
-``target_clearance_gain`` ``--target-clearance-gain``."""
+``target_clearance_gain`` ``--target-clearance-gain``, ``information_gate_m``
+``--information-gate-m`` and ``PlannerConfig(way_clearance_m=...)`` ``--way-clearance-m``."""
 NAMED_ARMS = {
     "base": (),
     "maze": ("boundary", "kappa", "weight"),
@@ -50,7 +51,7 @@ class Args:
     three options the maze diagnosis found; ``combined``: those and the nearest-capsule Ob with
     the target term; ``combined_gain``: that with the target's share weighted
     ``--target-clearance-gain`` times lambda_4) or options of :data:`OPTIONS` joined with
-    ``+`` (e.g. ``nearest+clearance+boundary``)."""
+    ``+`` (e.g. ``nearest+clearance+boundary``, ``combined+gate``)."""
     kappa: float = 5.0
     """``NMPFCConfig.information_balance`` of the option ``kappa``."""
     obstacle_weight: float = 250.0
@@ -60,6 +61,10 @@ class Args:
     target_clearance_gain: float = 2.0
     """``NMPFCConfig.target_clearance_gain`` of the option ``gain``: 2 with lambda_4 250 weighs
     the target's share at the paper's 500."""
+    information_gate_m: float = 0.5
+    """``NMPFCConfig.information_gate_m`` of the option ``gate``."""
+    way_clearance_m: float = 0.2
+    """``PlannerConfig.way_clearance_m`` of the option ``way``."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 500_000_000
     out: Path = Path("runs/maze_ab")
@@ -68,7 +73,10 @@ class Args:
 
 
 def _options(arm: str) -> tuple[str, ...]:
-    options = NAMED_ARMS.get(arm, tuple(arm.split("+")))
+    """The options of ``arm``: a named arm, or named arms and options joined with ``+``."""
+    options = tuple(
+        option for part in arm.split("+") for option in NAMED_ARMS.get(part, (part,))
+    )
     unknown = [name for name in options if name not in OPTIONS]
     if unknown:
         raise ValueError(
@@ -80,14 +88,24 @@ def _options(arm: str) -> tuple[str, ...]:
 
 def _overrides(args: Args, arm: str) -> dict[str, Any]:
     values = {
-        "boundary": ("planner", PlannerConfig(field_boundary=True)),
         "kappa": ("information_balance", args.kappa),
         "weight": ("obstacle_weight", args.obstacle_weight),
         "nearest": ("obstacle_aggregate", "nearest"),
         "clearance": ("target_clearance_m", args.target_clearance_m),
         "gain": ("target_clearance_gain", args.target_clearance_gain),
+        "gate": ("information_gate_m", args.information_gate_m),
     }
-    return dict(values[name] for name in _options(arm))
+    planner = {
+        "boundary": ("field_boundary", True),
+        "way": ("way_clearance_m", args.way_clearance_m),
+    }
+    options = _options(arm)
+    overrides = dict(values[name] for name in options if name in values)
+    if any(name in planner for name in options):
+        overrides["planner"] = PlannerConfig(
+            **dict(planner[name] for name in options if name in planner)
+        )
+    return overrides
 
 
 def _run(args: Args, scenario: str, arm: str, episodes: int) -> dict[str, Any]:

@@ -62,6 +62,13 @@ class NMPFCConfig:
     """Factor on the target's share of the expert's Ob term
     (:attr:`CostParams.target_clearance_gain`): the share weighs gain x lambda_4; None takes
     ``cost.target_clearance_gain`` (1)."""
+    information_gate_m: float | None = None
+    """Where set, a robot's C term (with its information balance) is off while its way to the
+    ring, along its distance field from where it stands, is longer than the straight distance
+    term by more than this (m; :attr:`Scene.path_excess_m`); None: always on. Information
+    counts where the robot can see from: a robot still rounding a wall or queueing at a door
+    that spreads out for a better layout on the ring stands beside its mate in the doorway.
+    Only with ``distance_path="geodesic"`` (without a field the excess is 0)."""
     rprop_iterations: int = 20
     """iRprop- iterations per solve (each one batched cost call). On the V-shaped ``|.|``
     terms iRprop- halves a step only every second iteration (a sign change zeroes the
@@ -197,7 +204,12 @@ class NMPFCConfig:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"NMPFCConfig.{name} must be a non-negative number, got {value!r}")
-        for name in ("obstacle_weight", "target_clearance_m", "target_clearance_gain"):
+        for name in (
+            "obstacle_weight",
+            "target_clearance_m",
+            "target_clearance_gain",
+            "information_gate_m",
+        ):
             if getattr(self, name) is not None:
                 require(self, name, lambda v: v >= 0, "None or a non-negative number")
         coefficient = self.position_coefficient

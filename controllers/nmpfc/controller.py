@@ -591,10 +591,14 @@ class NMPFC(Policy):
         self, scene: Scene, searching: NDArray[np.bool_] | None
     ) -> tuple[Scene, NDArray[np.float64]]:
         """The scene cut to the obstacles that can matter, and the weights ``(B, 7)`` after the
-        protection-zone switch, C and P off in ``searching`` rows (the goal is no target:
+        protection-zone switch, C off where the way to the ring is still long
+        (:attr:`NMPFCConfig.information_gate_m`), C and P off in ``searching`` rows (the goal is no target:
         there is nothing to see from it or to trail behind)."""
         clearance = self.predictor.obstacle_clearance_now(scene)
         weights = self.objective.weights(scene, clearance)
+        gate = self.config.information_gate_m
+        if gate is not None:
+            weights[scene.path_excess_m > gate, TERM_KEYS.index("C")] = 0.0
         if searching is not None and searching.any():
             terms = np.array([TERM_KEYS.index("C"), TERM_KEYS.index("P")])
             weights[np.ix_(np.flatnonzero(searching), terms)] = 0.0

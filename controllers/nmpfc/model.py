@@ -108,6 +108,9 @@ class Scene:
     field_status: NDArray[np.int64]
     """``(B,)`` plan status code (:data:`controllers.planning.PLAN_STATUSES`); the distance term
     reads the field only where it is ``ok``."""
+    path_excess_m: NDArray[np.float64]
+    """``(B,)`` how much longer the robot's way to the ring is, from where it stands, than the
+    straight distance term ``|D_val - d|`` (m; 0 without a field): the field's detour now."""
 
     @property
     def size(self) -> int:
@@ -303,12 +306,16 @@ class Predictor:
             )
             field_values, field_sees = fields.values, fields.sees_target
             field_origin, field_shape, field_status = fields.origin, fields.shape, fields.status
+            straight = np.abs(self.desired_distance_m - np.hypot(*target_now.T))
+            here = fields.value(np.zeros((obs.shape[0], 1, 2)))[:, 0]
+            path_excess = np.maximum(here - straight, 0.0)
         else:
             field_values = np.full((obs.shape[0], 1, 1), np.inf)
             field_sees = np.zeros((obs.shape[0], 1, 1), dtype=bool)
             field_origin = np.zeros((obs.shape[0], 2))
             field_shape = np.ones((obs.shape[0], 2), dtype=np.int64)
             field_status = np.zeros(obs.shape[0], dtype=np.int64)
+            path_excess = np.zeros(obs.shape[0])
 
         return Scene(
             heading=heading,
@@ -332,6 +339,7 @@ class Predictor:
             field_origin=field_origin,
             field_shape=field_shape,
             field_status=field_status,
+            path_excess_m=path_excess,
         )
 
     def _detour(

@@ -44,6 +44,8 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("fd_step", 0.0),
         ("fd_step", True),  # a bool is no step size (JSON's true would read as 1)
         ("detour_margin_m", 0.0),
+        ("information_gate_m", -0.5),
+        ("information_gate_m", float("nan")),
         ("cost", "paper"),
     ],
 )

@@ -9,6 +9,7 @@ import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
 from envs.config import EnvConfig
+from envs.cost import TERM_KEYS
 from envs.kinematics import OmniModel, RolloutPlan
 from envs.layout import ObservationLayout
 from envs.plant import Plant
@@ -159,3 +160,40 @@ def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, 
         poses = controller.predictor.robot_poses(scene, controls)
         terms[path] = controller.objective.stage_terms(scene, poses)["D"]
     np.testing.assert_array_equal(terms["geodesic"], terms["straight"])
+
+
+
+def _behind_and_in_sight(make_observation) -> np.ndarray:
+    """Robot 0 with the paper's wall between it and the ball; robot 1 in sight of the ball."""
+    return np.stack(
+        [
+            make_observation(
+                position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+            ),
+            make_observation(
+                position=(2.2, -2.0), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+            ),
+        ]
+    )
+
+
+def test_the_path_excess_is_the_way_round_the_wall_and_zero_in_sight(layout, make_observation):
+    batch = _behind_and_in_sight(make_observation)
+    scene = NMPFC(NMPFCConfig(), PLANT, layout).predictor.decode(batch)
+    # Round the wall's lower end and back: well over the straight 1.2 m to the ring.
+    assert scene.path_excess_m[0] > 0.3
+    assert scene.path_excess_m[1] == 0.0
+    straight = NMPFC(NMPFCConfig(distance_path="straight"), PLANT, layout)
+    np.testing.assert_array_equal(straight.predictor.decode(batch).path_excess_m, [0.0, 0.0])
+
+
+def test_the_information_gate_turns_c_off_only_where_the_way_is_long(layout, make_observation):
+    batch = _behind_and_in_sight(make_observation)
+    gated = NMPFC(NMPFCConfig(information_gate_m=0.2), PLANT, layout)
+    plain = NMPFC(NMPFCConfig(), PLANT, layout)
+    _, weights = gated._weighted_scene(gated.predictor.decode(batch), None)
+    _, reference = plain._weighted_scene(plain.predictor.decode(batch), None)
+    column = TERM_KEYS.index("C")
+    assert weights[0, column] == 0.0 and reference[0, column] > 0.0
+    np.testing.assert_array_equal(weights[1], reference[1])
+    np.testing.assert_array_equal(np.delete(weights[0], column), np.delete(reference[0], column))
