@@ -23,7 +23,7 @@ from typing import Any
 import tyro
 
 from controllers import NMPFC
-from controllers.planning import PlannerConfig
+from controllers.nmpfc.config import EXPERT_PLANNER
 from envs import EVALUATION_START_JITTER_M, EnvConfig, RTDBConfig
 from envs.cost import ObstacleAggregate
 from envs.env import TargetTrackingEnv
@@ -78,22 +78,22 @@ class Args:
     """Labels of the rows to run (empty: all)."""
     obstacle_aggregate: ObstacleAggregate | None = None
     """The NMPFC's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``); None
-    keeps the reward's."""
+    keeps the expert's default."""
     target_clearance_m: float | None = None
     """D_T of the NMPFC's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
-    None keeps the reward's (0, none)."""
+    None keeps the expert's default."""
     target_clearance_gain: float | None = None
     """Factor on the target's share of Ob (``NMPFCConfig.target_clearance_gain``); None keeps 1."""
     obstacle_weight: float | None = None
     """lambda_4 of the NMPFC's obstacle term (``NMPFCConfig.obstacle_weight``); None keeps the
-    reward's."""
+    expert's default."""
     information_balance: float | None = None
     """kappa of the NMPFC (``NMPFCConfig.information_balance``); None keeps its default."""
     field_boundary: bool = False
     """The planner treats the field's edge as a wall (``PlannerConfig.field_boundary``)."""
     cte_reacquire_after_s: float | None = None
     """An env option, on every row: ``CTEConfig.reacquire_after_s`` (s); None keeps the
-    row's (inf, never). Rows run with it say so in their label."""
+    row's (the env's default). Rows run with it say so in their label."""
     out: Path = Path("runs/expert")
     progress: bool = True
     resume: bool = False
@@ -118,7 +118,7 @@ def _policy_source(policy: str, args: Args) -> PolicySource | None:
     options = {name: value for name, value in options.items() if value is not None}
     label = ", ".join(f"{name} {value}" for name, value in options.items())
     if args.field_boundary:
-        options["planner"] = PlannerConfig(field_boundary=True)
+        options["planner"] = replace(EXPERT_PLANNER, field_boundary=True)
         label = ", ".join(filter(None, (label, "field_boundary")))
     if policy != "nmpfc" or not options:
         return None

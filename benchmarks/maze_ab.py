@@ -74,9 +74,7 @@ class Args:
 
 def _options(arm: str) -> tuple[str, ...]:
     """The options of ``arm``: a named arm, or named arms and options joined with ``+``."""
-    options = tuple(
-        option for part in arm.split("+") for option in NAMED_ARMS.get(part, (part,))
-    )
+    options = tuple(option for part in arm.split("+") for option in NAMED_ARMS.get(part, (part,)))
     unknown = [name for name in options if name not in OPTIONS]
     if unknown:
         raise ValueError(

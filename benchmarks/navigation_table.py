@@ -62,10 +62,10 @@ class Args:
     seed: int = 1000
     obstacle_aggregate: ObstacleAggregate | None = None
     """The expert's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``: sum,
-    nearest); None keeps the reward's."""
+    nearest); None keeps the expert's default."""
     target_clearance_m: float | None = None
     """D_T of the expert's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
-    None keeps the reward's (0, none)."""
+    None keeps the expert's default."""
     obstacle_memory: int = 0
     """Static capsules each robot remembers for its planner's map (``NMPFCConfig.obstacle_memory``,
     0: none, the default)."""
@@ -83,12 +83,9 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     label = path if aggregate is None else f"{path}, obstacles {aggregate}"
     label += "" if target_clearance is None else f", target {target_clearance} m"
     label += f", memory {memory}" if memory else ""
-    overrides = {
-        "distance_path": path,
-        "obstacle_aggregate": aggregate,
-        "target_clearance_m": target_clearance,
-        "obstacle_memory": memory,
-    }
+    options = {"obstacle_aggregate": aggregate, "target_clearance_m": target_clearance}
+    overrides = {name: value for name, value in options.items() if value is not None}
+    overrides.update(distance_path=path, obstacle_memory=memory)
     result = play(
         scenario, label, overrides, episodes, args.seed, args.start_jitter_m, args.progress
     )

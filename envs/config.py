@@ -115,9 +115,9 @@ class CTEConfig:
     """Cap on the position variance while the target is unseen (m^2)."""
     gate_sigma: float = 6.0
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
-    reacquire_after_s: float = math.inf
+    reacquire_after_s: float = 0.3
     """A track that has fused no measurement for this long restarts from the measurements its
-    gate rejects, as a new track (s; inf: never, v2's filter). Without it a track that a turn
+    gate rejects, as a new track (s; 0.3: v3's filter; inf: never, v1's and v2's). Without it a track that a turn
     or a bounce of the target has carried beyond the gate rejects every later measurement and
     drifts on its old velocity while the target is in plain sight."""
     linear_algebra: str = "closed_form"

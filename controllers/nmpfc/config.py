@@ -19,6 +19,12 @@ from envs.validation import require, require_integers, require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
+EXPERT_PLANNER = PlannerConfig(field_boundary=True, way_clearance_m=0.2)
+"""The expert's planner (the default since 2026-12-24; ``PlannerConfig()`` before): the field's
+boundary in the map (a robot that observes only its nearest walls is not led round a wall's end
+outside the field), and a goal node only where the robot's disc keeps 0.2 m (the obstacle
+protection radius) along its straight way to the ring, so that the field leads onto a door's
+axis before the straight term takes over instead of leaving the robot beside a jamb."""
 GRADIENTS: tuple[str, ...] = ("differences", "analytic")
 """How the solver gets the objective's gradient (:attr:`NMPFCConfig.gradient`)."""
 
@@ -36,28 +42,34 @@ class NMPFCConfig:
     """Np: last predicted step summed in the cost (steps of ``control_period_s``)."""
     control_horizon: int = 2
     """Nc: controls optimised; the last one is held up to ``Np`` (steps)."""
-    information_balance: float = 1.0
+    information_balance: float = 5.0
     """kappa: weight of the information balance, relative to the C weight lambda_a
-    (dimensionless; see :mod:`controllers.nmpfc.cost`; 0: the paper's C alone)."""
+    (dimensionless; see :mod:`controllers.nmpfc.cost`; 0: the paper's C alone). 5 since
+    2026-12-24 (1 before): the spread is pulled harder than the walls' and mates' terms
+    can hold it back in a maze."""
     position_coefficient: float | None = -0.7071
     """P_val of the expert's P term, in [-1, 1]; None takes ``cost.position_coefficient`` (the
     reward's). -0.7071 trails the target at +-45 degrees from its heading, where two robots'
     lines of sight are perpendicular; the reward's 0 puts them abeam on either side of the
     track, on one line of sight."""
-    obstacle_aggregate: ObstacleAggregate | None = None
+    obstacle_aggregate: ObstacleAggregate | None = "nearest"
     """How the expert's Ob term combines the obstacles (:attr:`CostParams.obstacle_aggregate`);
-    None takes ``cost.obstacle_aggregate`` (the reward's)."""
-    obstacle_weight: float | None = None
-    """lambda_4 of the expert's Ob term; None takes ``cost.weight_obstacles`` (the reward's).
+    None takes ``cost.obstacle_aggregate`` (the reward's). ``"nearest"`` since
+    2026-12-24 (None before): the nearest capsule alone, so that a corridor's two walls do not
+    add up to a push no gap can answer."""
+    obstacle_weight: float | None = 250.0
+    """lambda_4 of the expert's Ob term; None takes ``cost.weight_obstacles`` (the reward's,
+    the paper's 500). 250 since 2026-12-24 (None before).
     The linear term's slope is ``lambda_4 / D_O`` per metre of clearance; the paper's 500 /
     0.5 m exceeds D's 918 per metre, so the cost holds a robot D_O clear of a wall rather than
     on the ring where the ring passes closer than D_O to a wall. The protection zone still
     multiplies the weight inside ``obstacle_protection_m``."""
-    target_clearance_m: float | None = None
+    target_clearance_m: float | None = 0.4
     """D_T of the expert's Ob term, the clearance from the robot's surface to the target's
     centre below which the target is penalised as an obstacle
     (:attr:`CostParams.target_clearance_m`, m; 0: none); None takes
-    ``cost.target_clearance_m`` (the reward's, 0)."""
+    ``cost.target_clearance_m`` (the reward's, 0). 0.4 since 2026-12-24 (None before): a robot
+    approaching a moving ball no longer cuts across its track."""
     target_clearance_gain: float | None = None
     """Factor on the target's share of the expert's Ob term
     (:attr:`CostParams.target_clearance_gain`): the share weighs gain x lambda_4; None takes
@@ -130,8 +142,9 @@ class NMPFCConfig:
     the CTE's estimate noise, and the robots drive without getting anywhere."""
     detour_margin_m: float = 0.3
     """Clearance the detour keeps from the end of the obstacle it rounds (m)."""
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    """The distance field's grid and costs, for ``distance_path="geodesic"``."""
+    planner: PlannerConfig = field(default_factory=lambda: EXPERT_PLANNER)
+    """The distance field's grid and costs, for ``distance_path="geodesic"``:
+    :data:`EXPERT_PLANNER` by default."""
     search: SearchConfig | None = field(default_factory=SearchConfig)
     """How :meth:`NMPFC.predict` searches while nobody has a track; ``None`` holds still
     instead."""

@@ -592,8 +592,8 @@ class NMPFC(Policy):
     ) -> tuple[Scene, NDArray[np.float64]]:
         """The scene cut to the obstacles that can matter, and the weights ``(B, 7)`` after the
         protection-zone switch, C off where the way to the ring is still long
-        (:attr:`NMPFCConfig.information_gate_m`), C and P off in ``searching`` rows (the goal is no target:
-        there is nothing to see from it or to trail behind)."""
+        (:attr:`NMPFCConfig.information_gate_m`), C and P off in ``searching`` rows (the goal
+        is no target: there is nothing to see from it or to trail behind)."""
         clearance = self.predictor.obstacle_clearance_now(scene)
         weights = self.objective.weights(scene, clearance)
         gate = self.config.information_gate_m

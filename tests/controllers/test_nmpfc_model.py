@@ -162,7 +162,6 @@ def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, 
     np.testing.assert_array_equal(terms["geodesic"], terms["straight"])
 
 
-
 def _behind_and_in_sight(make_observation) -> np.ndarray:
     """Robot 0 with the paper's wall between it and the ball; robot 1 in sight of the ball."""
     return np.stack(
