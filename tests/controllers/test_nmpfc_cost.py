@@ -21,6 +21,10 @@ from envs.scenarios import get_scenario
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
 """The default world, stated: the controllers take no default of their own."""
 
+PAPER_OB = {"obstacle_weight": None, "obstacle_aggregate": None, "target_clearance_m": None}
+"""The expert's Ob term as the reward's (the paper's lambda_4 500, summed over capsules, no
+target term), which the hand-computed values below assume."""
+
 NP = 7
 STOP = np.zeros((2, 3))
 
@@ -37,7 +41,7 @@ def _terms(controller: NMPFC, observation: np.ndarray, controls: np.ndarray = ST
 
 @pytest.fixture
 def controller(layout: ObservationLayout) -> NMPFC:
-    return NMPFC(NMPFCConfig(), PLANT, layout)
+    return NMPFC(NMPFCConfig(**PAPER_OB), PLANT, layout)
 
 
 def test_distance_term_is_the_absolute_gap_to_d_val(controller, make_observation):
@@ -129,7 +133,7 @@ def test_effort_term_is_the_one_norm_of_control_changes(layout, make_observation
     # the first one from the command the observation reports as last applied.
     zero = {f"weight_{name}": 0.0 for name in ("covariance", "distance", "orientation")}
     zero |= {f"weight_{name}": 0.0 for name in ("position", "mates", "obstacles")}
-    controller = NMPFC(NMPFCConfig(cost=CostParams(**zero), information_balance=0.0), PLANT, layout)
+    controller = NMPFC(NMPFCConfig(**PAPER_OB, cost=CostParams(**zero), information_balance=0.0), PLANT, layout)
     observation = make_observation(last_action=(0.2, 0.0, -0.5))
     previous = np.array([0.3, 0.0, -1.5])
     controls = np.array([[0.5, 0.1, 0.0], [0.5, -0.1, 0.0]])
@@ -157,7 +161,7 @@ def test_total_cost_is_the_weighted_sum(controller, make_observation):
 
 
 def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(), PLANT, layout)
+    controller = NMPFC(NMPFCConfig(**PAPER_OB), PLANT, layout)
     # Clearance 0.4 - 0.05 - 0.25 = 0.1 m, inside the 0.2 m obstacle protection zone.
     observation = make_observation(target=(2.0, 0.0), capsules=[(-0.4, -1.0, -0.4, 1.0, 0.05)])
     terms = _terms(controller, observation)
@@ -165,19 +169,19 @@ def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_ob
     covariance = (terms["C"] + controller.config.information_balance * terms["I"]) / NP
     expected = NP * (0.1 * (505 * covariance + 918 * 1.0) + 5000 * (1 - 0.1 / 0.5))
     assert controller.cost(observation, STOP) == pytest.approx(expected)
-    without = NMPFC(NMPFCConfig(cost=CostParams(protection_zones=False)), PLANT, layout)
+    without = NMPFC(NMPFCConfig(**PAPER_OB, cost=CostParams(protection_zones=False)), PLANT, layout)
     nominal = NP * (505 * covariance + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
     assert without.cost(observation, STOP) == pytest.approx(nominal)
 
 
 def test_prediction_start_drops_the_first_steps(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(prediction_start=3), PLANT, layout)
+    controller = NMPFC(NMPFCConfig(**PAPER_OB, prediction_start=3), PLANT, layout)
     terms = _terms(controller, make_observation(target=(2.5, 0.0)))
     assert terms["D"] == pytest.approx((NP - 2) * 1.5)
 
 
 def test_far_obstacles_are_pruned_without_changing_the_cost(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(), PLANT, layout)
+    controller = NMPFC(NMPFCConfig(**PAPER_OB), PLANT, layout)
     walls = [(-0.6, -1.0, -0.6, 1.0, 0.05), (3.5, -1.0, 3.5, 1.0, 0.05)]
     with_far = make_observation(target=(2.0, 0.5), capsules=walls, velocity=(0.5, 0.2, 0.3))
     rng = np.random.default_rng(0)
