@@ -44,7 +44,7 @@ class TargetTrackingTask(PettingZooClass):  # type: ignore[misc]
     """A BenchMARL task on one scenario; ``config`` holds the env's keyword arguments.
 
     ``config`` keys: ``scenario`` (a name, JSON path or dict), ``max_cycles`` and ``n_robots``
-    (None keeps the scenario's), as :func:`envs.target_tracking_v2.parallel_env` takes them.
+    (None keeps the scenario's), as :func:`envs.target_tracking_v3.parallel_env` takes them.
     Plain values only, so BenchMARL can copy and log the task's config.
     """
 

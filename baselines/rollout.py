@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from baselines.dataset import Demonstrations
 from controllers import NMPFC, Controller
-from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, Scenario, target_tracking_v2
+from envs import COST_INFO_KEYS, TERM_KEYS, EnvConfig, Scenario, target_tracking_v3
 from envs.env import TargetTrackingEnv
 from envs.physics import compiled_chipmunk_supported
 from envs.vector import BatchedTargetTracking
@@ -117,7 +117,7 @@ def roll_out(
     """
     check_roll_out_arguments(seeds, student, beta, num_envs)
     envs = [
-        target_tracking_v2.parallel_env(scenario=scenario, config=env_config)
+        target_tracking_v3.parallel_env(scenario=scenario, config=env_config)
         for _ in range(min(num_envs, len(seeds)))
     ]
     # Every world of a chunk in one BatchedTargetTracking, which plays each as the single env

@@ -55,13 +55,13 @@ def _mpe2_env() -> Any:
 
 
 def main(args: Args) -> dict[str, float]:
-    from envs import target_tracking_v2
+    from envs import target_tracking_v3
 
     results: dict[str, float] = {}
     makers = {
         "mpe2 simple_spread_v3 (N=3, continuous)": _mpe2_env,
-        "paper_wall (2 robots)": lambda: target_tracking_v2.parallel_env(scenario="paper_wall"),
-        "open_field (3 robots)": lambda: target_tracking_v2.parallel_env(scenario="open_field"),
+        "paper_wall (2 robots)": lambda: target_tracking_v3.parallel_env(scenario="paper_wall"),
+        "open_field (3 robots)": lambda: target_tracking_v3.parallel_env(scenario="open_field"),
     }
     print(f"env steps per second, random actions, best of {args.repeats} x {args.steps} steps")
     for name, make in makers.items():
@@ -74,7 +74,7 @@ def main(args: Args) -> dict[str, float]:
         print(f"  ratio {name} / mpe2: {results[name] / reference:.2f}x (target >= 2x)")
 
     if args.memory_steps > 0:
-        env = target_tracking_v2.parallel_env(scenario="open_field")
+        env = target_tracking_v3.parallel_env(scenario="open_field")
         rng = np.random.default_rng(args.seed)
         env.reset(seed=args.seed)
         tracemalloc.start()

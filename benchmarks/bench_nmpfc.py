@@ -36,7 +36,7 @@ from controllers.nmpfc import NMPFC, NMPFCConfig
 from controllers.nmpfc import model as nmpfc_model
 from controllers.nmpfc.solver import shift_controls
 from controllers.planning import build_fields
-from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v2
+from envs import EVALUATION_START_JITTER_M, EnvConfig, Plant, target_tracking_v3
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 from envs.scenarios import get_scenario
@@ -194,7 +194,7 @@ def closed_loop_states(
         }
         if n_robots is not None:
             options["n_robots"] = n_robots
-        env = target_tracking_v2.parallel_env(scenario=get_scenario(name, **options))
+        env = target_tracking_v3.parallel_env(scenario=get_scenario(name, **options))
         controllers = {a: NMPFC.from_env(env, gradient=gradient) for a in env.possible_agents}
         recorded: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, bool]] = []
         for controller in controllers.values():
@@ -316,7 +316,7 @@ def run(
 
     loop_states = closed_loop_states(every, seed, gradient=gradient)
     env_controller = NMPFC.from_env(
-        target_tracking_v2.parallel_env(scenario="paper_wall"), gradient=gradient
+        target_tracking_v3.parallel_env(scenario="paper_wall"), gradient=gradient
     )
     references = closed_loop_references(env_controller, loop_states, seed)
     loop_times, loop_ratios = closed_loop_quality(env_controller, loop_states, references)
@@ -366,7 +366,7 @@ def planner_times(
             options: dict[str, Any] = {"start_jitter_m": EVALUATION_START_JITTER_M}
             if time_limit_s is not None:
                 options["time_limit_s"] = time_limit_s
-            env = target_tracking_v2.parallel_env(scenario=get_scenario(name, **options))
+            env = target_tracking_v3.parallel_env(scenario=get_scenario(name, **options))
             controllers = {a: NMPFC.from_env(env) for a in env.possible_agents}
             observations, _ = env.reset(seed=seed)
             while env.agents:

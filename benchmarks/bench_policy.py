@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from baselines import LearnedPolicy, PolicyArchitecture, load_policy
 from baselines.policy import action_gaussian, build_policy
 from controllers import NMPFC
-from envs import target_tracking_v2
+from envs import target_tracking_v3
 
 TARGET_RATIO = 50.0
 SHAPES = (((64, 64), "tanh"), ((128, 128), "tanh"), ((256, 256), "tanh"), ((256, 256), "relu"))
@@ -35,7 +35,7 @@ SHAPES = (((64, 64), "tanh"), ((128, 128), "tanh"), ((256, 256), "tanh"), ((256,
 
 def expert_stream(steps: int) -> list[dict[str, NDArray[np.float32]]]:
     """Per-agent observations of the first ``steps`` steps of an NMPFC episode on paper_wall."""
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     experts = {agent: NMPFC.from_env(env) for agent in env.possible_agents}
     observations, _ = env.reset(seed=0)
     stream = []
@@ -69,7 +69,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     stream = expert_stream(args.steps)
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     agents = env.possible_agents
 
     def expert_times() -> NDArray[np.float64]:

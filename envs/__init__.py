@@ -1,12 +1,13 @@
 """The simulated world and each robot's perception: omni robots, a ball, walls, cameras, RTDB, CTE.
 
-Entry points: :mod:`envs.target_tracking_v2` (PettingZoo's module API), the PettingZoo registry
-(``pettingzoo.make("parallel", "nmpfc/target_tracking-v2")``, also ``"aec"``),
-``gymnasium.make("TargetTracking-v2")`` (one learned robot, teammates driven by a given policy;
-``"envs:TargetTracking-v2"`` imports this package first, so it works from a fresh interpreter),
+Entry points: :mod:`envs.target_tracking_v3` (PettingZoo's module API), the PettingZoo registry
+(``pettingzoo.make("parallel", "nmpfc/target_tracking-v3")``, also ``"aec"``),
+``gymnasium.make("TargetTracking-v3")`` (one learned robot, teammates driven by a given policy;
+``"envs:TargetTracking-v3"`` imports this package first, so it works from a fresh interpreter),
 :class:`Scenario` and the scenario registry (:func:`list_scenarios`, :func:`get_scenario`),
-:class:`EnvConfig`. The previous version stays under its names (:mod:`envs.target_tracking_v1`,
-``TargetTracking-v1``, ``nmpfc/target_tracking-v1``) so that results run on it replay; older
+:class:`EnvConfig`. The previous versions stay under their names (:mod:`envs.target_tracking_v2`,
+``TargetTracking-v2``, ``nmpfc/target_tracking-v2``; :mod:`envs.target_tracking_v1`,
+``TargetTracking-v1``, ``nmpfc/target_tracking-v1``) so that results run on them replay; older
 ones (``target_tracking_v0``, ``TargetTracking-v0``) raise an error naming the current one, as
 PettingZoo and Gymnasium do for their own environments.
 """
@@ -59,7 +60,7 @@ from envs.sensing import NoiseModel
 from envs.state import StateLayout
 
 if TYPE_CHECKING:
-    from envs import target_tracking_v1, target_tracking_v2
+    from envs import target_tracking_v1, target_tracking_v2, target_tracking_v3
     from envs.env import TargetTrackingEnv
 
 # Loaded on first use: they build pymunk worlds, and code that only reads configs, scenarios,
@@ -68,13 +69,19 @@ _LAZY = {
     "TargetTrackingEnv": "envs.env",
     "target_tracking_v1": "envs.target_tracking_v1",
     "target_tracking_v2": "envs.target_tracking_v2",
+    "target_tracking_v3": "envs.target_tracking_v3",
 }
 
-GYMNASIUM_ID = "TargetTracking-v2"
-PETTINGZOO_ID = "nmpfc/target_tracking-v2"
+GYMNASIUM_ID = "TargetTracking-v3"
+PETTINGZOO_ID = "nmpfc/target_tracking-v3"
 _ENTRY_POINTS = {  # version: (Gymnasium's, PettingZoo parallel's, PettingZoo AEC's)
-    2: (
+    3: (
         "envs.gym_env:TargetTrackingGymEnv",
+        "envs.target_tracking_v3:parallel_env",
+        "envs.target_tracking_v3:env",
+    ),
+    2: (
+        "envs.target_tracking_v2:gym_env",
         "envs.target_tracking_v2:parallel_env",
         "envs.target_tracking_v2:env",
     ),
@@ -102,7 +109,7 @@ def __getattr__(name: str) -> object:
         return value
     # PettingZoo's convention: an older ``target_tracking_vN`` raises naming the current one.
     if re.fullmatch(r"target_tracking_v[0-9]+", name):
-        return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 2)
+        return DeprecatedModule("target_tracking", name.rsplit("_v", 1)[1], 3)
     raise AttributeError(f"module 'envs' has no attribute {name!r}")
 
 
@@ -145,4 +152,5 @@ __all__ = [
     "resolve_scenario",
     "target_tracking_v1",
     "target_tracking_v2",
+    "target_tracking_v3",
 ]

@@ -7,7 +7,6 @@ with :func:`dataclasses.replace` or set from the command line through tyro.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from envs.cost import CostParams
@@ -115,16 +114,18 @@ class CTEConfig:
     """Cap on the position variance while the target is unseen (m^2)."""
     gate_sigma: float = 6.0
     """Mahalanobis gate: observations farther than this are rejected as outliers."""
-    reacquire_after_s: float = math.inf
+    reacquire_after_s: float = 0.3
     """A track that has fused no measurement for this long restarts from the measurements its
-    gate rejects, as a new track (s; inf: never, v2's filter). Without it a track that a turn
-    or a bounce of the target has carried beyond the gate rejects every later measurement and
-    drifts on its old velocity while the target is in plain sight."""
+    gate rejects, as a new track (s; ``target_tracking_v3``'s filter; inf: never, v1's and
+    v2's). Without it a track that a turn or a bounce of the target has carried beyond the gate
+    rejects every later measurement and drifts on its old velocity while the target is in plain
+    sight."""
     linear_algebra: str = "closed_form"
     """How each filter inverts and multiplies its 2x2 and 4x4 matrices: ``"closed_form"``
-    (Gauss-Jordan elimination and plain loops, ``target_tracking_v2``'s) or ``"lapack"`` (LAPACK
-    and BLAS, ``target_tracking_v1``'s): the same quantities to about 1e-15 relative, not to the
-    bit; the closed form is several times faster on these sizes (:mod:`envs.cte`)."""
+    (Gauss-Jordan elimination and plain loops, ``target_tracking_v3``'s and v2's) or
+    ``"lapack"`` (LAPACK and BLAS, ``target_tracking_v1``'s): the same quantities to about 1e-15
+    relative, not to the bit; the closed form is several times faster on these sizes
+    (:mod:`envs.cte`)."""
 
     def __post_init__(self) -> None:
         require_positive(

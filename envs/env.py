@@ -112,6 +112,13 @@ velocities, ball, every obstacle capsule, the clock) as a flat float32 vector of
 read it.
 
 ## Version History
+* v3: ``CTEConfig.reacquire_after_s`` is 0.3 s by default (it was inf): a robot's CTE track
+  that has fused nothing for that long while its gate rejects every measurement (the ball
+  turned or bounced beyond the gate) restarts from the rejected measurements, as a new track,
+  instead of drifting on its old velocity with the ball in plain sight. The estimates, and so
+  the observations, differ from v2's only in episodes where a track is lost and re-acquired;
+  physics, rewards and the spaces are unchanged. v2 stays as :mod:`envs.target_tracking_v2`
+  (``TargetTracking-v2``), which forces ``reacquire_after_s=inf``.
 * v2: each robot's CTE inverts and multiplies its 2x2 and 4x4 matrices in closed form
   (Gauss-Jordan elimination and plain loops, ``CTEConfig.linear_algebra="closed_form"``) instead
   of calling LAPACK and BLAS. The estimates, and so the observations, differ from v1's by about
@@ -156,7 +163,7 @@ class TargetTrackingEnv(ParallelEnv):
     """See the module docstring."""
 
     metadata: dict[str, Any] = {
-        "name": "target_tracking_v2",
+        "name": "target_tracking_v3",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 25,
         "is_parallelizable": True,

@@ -1,11 +1,11 @@
 """A Gymnasium single-agent view of the team: one robot learns, its teammates follow a policy.
 
-``gymnasium.make("TargetTracking-v2", scenario="paper_wall", learner="robot_0")`` gives a
+``gymnasium.make("TargetTracking-v3", scenario="paper_wall", learner="robot_0")`` gives a
 standard ``gymnasium.Env`` whose observation, action, reward and infos are those of the learner
 in the multi-robot env; ``state()`` and ``state_space`` are the team's global state
 (:mod:`envs.state`). ``scenario`` may be a registered name, a scenario JSON path or a dict (what
 a saved spec, such as a Minari dataset's, holds), ``n_robots`` and ``max_cycles`` as in
-:func:`envs.target_tracking_v2.parallel_env`. ``gymnasium.make("envs:TargetTracking-v2", ...)``
+:func:`envs.target_tracking_v3.parallel_env`. ``gymnasium.make("envs:TargetTracking-v3", ...)``
 imports this package first, so it works without ``import envs``.
 
 Teammates act through ``teammate_policy``:

@@ -1,36 +1,22 @@
-"""``target_tracking_v2``: the PettingZoo entry points, in PettingZoo's module convention.
+"""``target_tracking_v2``: the previous version, kept so that the results run on it replay.
 
->>> from envs import target_tracking_v2
->>> env = target_tracking_v2.parallel_env(scenario="team_of_n", n_robots=4, max_cycles=500)
-
-``scenario`` is a registered name, a scenario JSON path, a dict or an :class:`envs.Scenario`;
-``n_robots`` goes to scenarios whose builder takes it; ``max_cycles`` (PettingZoo's keyword)
-sets the number of steps before truncation, replacing the scenario's ``time_limit_s``; ``config``
-is an :class:`envs.EnvConfig` and ``render_mode`` ``"human"`` or ``"rgb_array"``. The three entry
-points take the arguments of :class:`envs.env.TargetTrackingEnv`. :mod:`envs.target_tracking_v1`
-keeps the previous version (the CTE on LAPACK) for the results that ran on it.
+v2 is v3 without the cooperative target estimator's track re-acquisition
+(:attr:`envs.config.CTEConfig.reacquire_after_s` inf instead of 0.3 s): every entry point here
+forces that field, whatever ``config`` says, keeps the rest of the config (the closed-form
+algebra by default) and takes the arguments of :mod:`envs.target_tracking_v3`'s. New code
+should use v3 (see the version history in :mod:`envs.env`).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import math
 
-from pettingzoo.utils import wrappers
-from pettingzoo.utils.conversions import parallel_to_aec
-from pettingzoo.utils.env import AECEnv
+from envs.pinned_version import PinnedVersion
 
-from envs.env import TargetTrackingEnv
+VERSION = PinnedVersion(name="target_tracking_v2", cte_fields={"reacquire_after_s": math.inf})
+"""v2's name and forced CTE fields."""
 
-parallel_env = TargetTrackingEnv
-"""The environment as a :class:`pettingzoo.ParallelEnv` (its native form): the class itself,
-whose signature the two AEC forms below take too."""
-
-
-def raw_env(*args: Any, **kwargs: Any) -> AECEnv:
-    """The AEC form, converted from the parallel env, without wrappers."""
-    return parallel_to_aec(TargetTrackingEnv(*args, **kwargs))
-
-
-def env(*args: Any, **kwargs: Any) -> AECEnv:
-    """The AEC form with PettingZoo's standard wrappers (order enforcing)."""
-    return wrappers.OrderEnforcingWrapper(raw_env(*args, **kwargs))
+parallel_env = VERSION.parallel_env
+raw_env = VERSION.raw_env
+env = VERSION.env
+gym_env = VERSION.gym_env

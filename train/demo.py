@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from envs import TERM_KEYS, EnvConfig, target_tracking_v2  # noqa: E402
+from envs import TERM_KEYS, EnvConfig, target_tracking_v3  # noqa: E402
 from envs.env import TargetTrackingEnv  # noqa: E402
 from envs.files import check_output_dir, replace_atomically, write_text_atomic  # noqa: E402
 from train.evaluation import build_scenario, make_controllers, run_episode  # noqa: E402
@@ -74,7 +74,7 @@ def demo(args: DemoArgs) -> dict[str, Any]:
     check_output_dir(args.out, "--out")
     scenario = build_scenario(args.scenario, time_limit_s=args.time_limit_s)
     render_mode = "rgb_array" if args.gif else None
-    env = target_tracking_v2.parallel_env(
+    env = target_tracking_v3.parallel_env(
         scenario=scenario, render_mode=render_mode, config=args.env
     )
     controllers = make_controllers(args.policy, env, trust_pickle=args.trust_pickle)

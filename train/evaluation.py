@@ -23,7 +23,7 @@ import tyro
 
 from baselines.registry import check_policy, is_policy_name, make_controllers
 from controllers import Controller
-from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v2
+from envs import COST_INFO_KEYS, EnvConfig, Scenario, get_scenario, target_tracking_v3
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_file, write_text_atomic
 from envs.validation import require_integers
@@ -262,7 +262,7 @@ def _environment_and_controllers(
     setup: EpisodeSetup,
 ) -> tuple[TargetTrackingEnv, dict[str, Controller], ShippedPath | None]:
     """Build the setup's environment and controllers (the shipped policy kept with them)."""
-    env = target_tracking_v2.parallel_env(scenario=setup.scenario, config=setup.env_config)
+    env = target_tracking_v3.parallel_env(scenario=setup.scenario, config=setup.env_config)
     source = setup.policy
     shipped = None if source.payload is None else ShippedPath(source.payload)
     if source.factory is not None:
@@ -324,7 +324,7 @@ def evaluate(args: EvaluateArgs, policy: PolicySource | None = None) -> dict[str
         args.scenario, args.scenario_file, args.n_robots, args.start_jitter_m, args.time_limit_s
     )
     # The env's own checks of the scenario against the config, before any episode starts.
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=args.env)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=args.env)
     check_recordable(env)
     env.close()
     source = (
@@ -364,7 +364,7 @@ def write_video(setup: EpisodeSetup, seed: int, path: Path) -> int:
     """
     import imageio.v2 as imageio
 
-    env = target_tracking_v2.parallel_env(
+    env = target_tracking_v3.parallel_env(
         scenario=setup.scenario, render_mode="rgb_array", config=setup.env_config
     )
     source = setup.policy

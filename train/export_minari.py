@@ -1,7 +1,7 @@
 """Export NMPFC episodes as a Minari dataset: one robot's view, its teammates NMPFC too.
 
 ``python -m train export-minari --scenario paper_wall --learner robot_1 --episodes 20`` plays
-the Gymnasium view (``TargetTracking-v2``: one robot's observation, action, reward and infos)
+the Gymnasium view (``TargetTracking-v3``: one robot's observation, action, reward and infos)
 with the NMPFC driving the recorded robot and its teammates, and writes the episodes with
 Minari's ``DataCollector``. Minari has no multi-agent format, so a dataset holds one robot's
 side of each episode; export one dataset per robot for all of them. The dataset records the

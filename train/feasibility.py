@@ -33,7 +33,7 @@ from envs.geometry import capsule_clearance
 from envs.scenario import Scenario
 from envs.scenarios import resolve_scenario
 from envs.sensing import NoiseModel
-from envs.target_tracking_v2 import parallel_env
+from envs.target_tracking_v3 import parallel_env
 from envs.validation import require, require_integers
 from train.metrics import covariance_efficiency
 

@@ -24,12 +24,12 @@ from baselines.rllib.checkpoint import (
     SHARED_MODULE_ID,
 )
 from baselines.rllib.policy import _require_rllib
-from envs import EnvConfig, Scenario, target_tracking_v2
+from envs import EnvConfig, Scenario, target_tracking_v3
 
 if TYPE_CHECKING:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-ENV_NAME = "nmpfc_target_tracking_v2"
+ENV_NAME = "nmpfc_target_tracking_v3"
 """Name under which the environment is registered with ``ray.tune.registry.register_env``."""
 
 
@@ -133,7 +133,7 @@ def make_rllib_env(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     return ParallelPettingZooEnv(
-        target_tracking_v2.parallel_env(
+        target_tracking_v3.parallel_env(
             scenario=env_config["scenario"], config=env_config["config"]
         )
     )
@@ -174,7 +174,7 @@ def build_rllib_ppo(scenario: Scenario, env_config: EnvConfig, config: RLlibPPOC
     from ray.tune.registry import register_env
 
     register_env(ENV_NAME, make_rllib_env)
-    agents = target_tracking_v2.parallel_env(scenario=scenario, config=env_config).possible_agents
+    agents = target_tracking_v3.parallel_env(scenario=scenario, config=env_config).possible_agents
     module_ids = sorted(set(agent_to_module(agents, config.policies).values()))
     return (
         PPOConfig()
@@ -267,7 +267,7 @@ def train_rllib_ppo(
         raise FileExistsError(
             f"{out} exists and is not an RLlib checkpoint written here: choose another out"
         )
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=env_config)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=env_config)
     mapping = agent_to_module(env.possible_agents, config.policies)
     algorithm_config = build_rllib_ppo(scenario, env_config, config)
     started_ray = not ray.is_initialized()

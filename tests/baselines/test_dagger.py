@@ -15,7 +15,7 @@ from baselines import (
     train_bc,
 )
 from controllers import NMPFC, ZeroPolicy
-from envs import EnvConfig, target_tracking_v2
+from envs import EnvConfig, target_tracking_v3
 
 
 def test_an_iteration_adds_student_states_labelled_by_the_nmpfc(tiny_demos, tiny_scenario):
@@ -37,7 +37,7 @@ def test_an_iteration_adds_student_states_labelled_by_the_nmpfc(tiny_demos, tiny
     assert added.n_episodes == 2 and set(added.episode).isdisjoint(tiny_demos.episode)
     # About half the executed actions were the student's (beta = 0.5).
     assert 0.3 < np.mean(~added.expert_executed) < 0.7
-    env = target_tracking_v2.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v3.parallel_env(scenario=tiny_scenario)
     for episode in np.unique(added.episode):
         for agent in range(2):
             rows = np.flatnonzero((added.episode == episode) & (added.agent == agent))
@@ -96,7 +96,7 @@ def test_beta_schedule_and_settings():
     with pytest.raises(ValueError, match="DAggerConfig.episodes_per_iteration"):
         DAggerConfig(episodes_per_iteration=0)
     with pytest.raises(ValueError, match="a student is required"):
-        roll_out(target_tracking_v2.parallel_env().scenario, EnvConfig(), [0], beta=0.5)
+        roll_out(target_tracking_v3.parallel_env().scenario, EnvConfig(), [0], beta=0.5)
 
 
 @pytest.mark.parametrize("warm_start", [True, False])

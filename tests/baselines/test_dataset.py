@@ -23,7 +23,7 @@ from envs import (
     EnvConfig,
     ObservationLayout,
     get_scenario,
-    target_tracking_v2,
+    target_tracking_v3,
 )
 
 
@@ -38,7 +38,7 @@ def _assert_same(first: Demonstrations, second: Demonstrations) -> None:
 
 def test_rows_replay_the_expert_episode_exactly(tiny_demos, tiny_scenario):
     """Stepping a fresh env with the stored actions gives the stored observations and costs."""
-    env = target_tracking_v2.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v3.parallel_env(scenario=tiny_scenario)
     episode = tiny_demos.subset(tiny_demos.episode == 2)
     observations, _ = env.reset(seed=int(episode.seed[0]))
     for step in range(env.max_steps):
@@ -59,7 +59,7 @@ def test_rows_replay_the_expert_episode_exactly(tiny_demos, tiny_scenario):
 
 
 def test_labels_are_the_nmpfc_run_on_each_robot_s_observations(tiny_demos, tiny_scenario):
-    env = target_tracking_v2.parallel_env(scenario=tiny_scenario)
+    env = target_tracking_v3.parallel_env(scenario=tiny_scenario)
     for episode in range(2):
         for agent in range(2):
             rows = np.flatnonzero((tiny_demos.episode == episode) & (tiny_demos.agent == agent))
@@ -73,7 +73,7 @@ def test_labels_search_where_no_robot_has_a_track():
     # the running expert commands there, not the stop.
     scenario = get_scenario("lost_ball", time_limit_s=2.0)
     demos = roll_out(scenario, EnvConfig(), [0, 1], num_envs=2)
-    env = target_tracking_v2.parallel_env(scenario=scenario)
+    env = target_tracking_v3.parallel_env(scenario=scenario)
     known = env.layout.slices["target_known"]
     unknown = demos.observations[:, known][:, 0] == 0
     assert unknown.sum() > 10

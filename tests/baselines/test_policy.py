@@ -9,7 +9,7 @@ import torch
 from baselines import CHECKPOINT_VERSION, LearnedPolicy, load_policy
 from baselines.policy.checkpoint import _state_digest
 from controllers import Controller
-from envs import EnvConfig, target_tracking_v2
+from envs import EnvConfig, target_tracking_v3
 
 
 def test_is_a_controller_with_batched_and_single_predict(tiny_policy, tiny_demos):
@@ -75,7 +75,7 @@ def test_checkpoint_round_trip_gives_identical_actions(tiny_policy, tiny_demos, 
     sizes = {"max_team_size": 8, "max_obstacles": 8, "size": 140}
     assert {key: checkpoint["layout"][key] for key in sizes} == sizes
     assert checkpoint["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     loaded = load_policy(path, env)
     assert isinstance(loaded, LearnedPolicy)
     np.testing.assert_array_equal(
@@ -123,7 +123,7 @@ def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, t
     with pytest.raises(ValueError, match="format version 2; this library reads version 1"):
         LearnedPolicy.load(_edited(checkpoint_path, tmp_path, new_version))
 
-    small = target_tracking_v2.parallel_env(
+    small = target_tracking_v3.parallel_env(
         scenario="paper_wall", config=EnvConfig(max_team_size=4)
     )
     with pytest.raises(ValueError, match="trained for observation size 140 .* has 108"):
@@ -144,7 +144,7 @@ def test_other_versions_layouts_and_architectures_are_refused(checkpoint_path, t
 
 def test_checkpoints_record_the_layout_fields_and_refuse_a_reordering(checkpoint_path, tmp_path):
     checkpoint = torch.load(checkpoint_path, weights_only=True)
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     assert checkpoint["layout"] == env.layout.describe()
 
     def reordered(checkpoint):
@@ -175,7 +175,7 @@ def test_the_committed_students_load_as_layout_version_1():
 
 
 def test_unknown_files_are_refused(tmp_path):
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     (tmp_path / "policy.onnx").write_bytes(b"")
     with pytest.raises(ValueError, match="unknown policy file type '.onnx'"):
         load_policy(tmp_path / "policy.onnx", env)
@@ -191,7 +191,7 @@ def test_nan_weights_with_a_correct_checksum_are_refused_naming_the_file(checkpo
 
     path = _edited(checkpoint_path, tmp_path, poison)
     with pytest.raises(ValueError, match=rf"{path}.*action_net.weight.*NaN or inf"):
-        load_policy(path, target_tracking_v2.parallel_env(scenario="paper_wall"))
+        load_policy(path, target_tracking_v3.parallel_env(scenario="paper_wall"))
 
 
 def test_an_empty_checkpoint_is_refused_as_unreadable(tmp_path):

@@ -16,7 +16,7 @@ import torch
 from stable_baselines3 import PPO
 
 from baselines import PPOConfig, load_policy, make_ppo, ppo_student, train_ppo
-from envs import EnvConfig, get_scenario, target_tracking_v2
+from envs import EnvConfig, get_scenario, target_tracking_v3
 
 TINY_PPO = PPOConfig(timesteps=32, n_steps=16, batch_size=32, n_epochs=1, num_envs=1)
 SCENARIO = get_scenario("paper_wall", time_limit_s=0.4)
@@ -37,11 +37,11 @@ def test_init_from_copies_the_student(tiny_policy, tiny_demos):
 def test_saved_model_loads_as_a_controller_for_the_right_layout(tiny_policy, tiny_demos, tmp_path):
     model = train_ppo(SCENARIO, EnvConfig(), TINY_PPO, init_from=tiny_policy)
     model.save(tmp_path / "ppo.zip")
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     policy = load_policy(tmp_path / "ppo.zip", env, trust_pickle=True)
     expected, _ = model.policy.predict(tiny_demos.observations, deterministic=True)
     np.testing.assert_allclose(policy.predict(tiny_demos.observations)[0], expected, atol=1e-6)
-    small = target_tracking_v2.parallel_env(config=EnvConfig(max_team_size=4))
+    small = target_tracking_v3.parallel_env(config=EnvConfig(max_team_size=4))
     with pytest.raises(ValueError, match="trained for observation size 140"):
         load_policy(tmp_path / "ppo.zip", small, trust_pickle=True)
     raw = (tmp_path / "ppo.zip").read_bytes()
@@ -79,7 +79,7 @@ def test_a_zip_is_refused_without_trust_pickle_and_its_code_never_runs(tmp_path)
                 data["policy_class"][":serialized:"] = payload
                 content = json.dumps(data).encode()
             out.writestr(item, content)
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     for path in (hostile, tmp_path / "ppo.zip"):
         with pytest.raises(ValueError, match="trust-pickle"):
             load_policy(path, env)

@@ -22,7 +22,7 @@ from baselines.registry import (
     policy_names,
 )
 from controllers import Controller, Policy
-from envs import target_tracking_v2
+from envs import target_tracking_v3
 from envs.gym_env import TargetTrackingGymEnv, teammate_policy_names
 
 
@@ -68,7 +68,7 @@ def test_the_packaged_entry_points_are_registry_names():
 
 @pytest.mark.parametrize("name", sorted(NAMED_POLICIES))
 def test_every_name_builds_one_controller_per_agent(name):
-    env = target_tracking_v2.parallel_env(scenario="open_field")
+    env = target_tracking_v3.parallel_env(scenario="open_field")
     built = make_controllers(name, env)
     assert list(built) == env.possible_agents
     assert len({id(c) for c in built.values()}) == len(built), "agents must not share memory"
@@ -81,7 +81,7 @@ def test_every_name_builds_one_controller_per_agent(name):
 
 
 def test_a_pt_file_loads_shared_and_as_a_gymnasium_teammate(tmp_path):
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     architecture = PolicyArchitecture()
     policy = LearnedPolicy(build_policy(env.layout, architecture), env.layout, architecture)
     path = tmp_path / "student.pt"

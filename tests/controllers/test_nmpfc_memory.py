@@ -12,7 +12,7 @@ import controllers.nmpfc.model as model
 from controllers import NMPFC, NMPFCConfig
 from controllers.nmpfc.memory import MATCH_TOLERANCE_M, ObstacleMemory, PlannerCapsules
 from controllers.planning import build_fields
-from envs import get_scenario, target_tracking_v2
+from envs import get_scenario, target_tracking_v3
 from envs.config import EnvConfig
 from envs.layout import ObservationLayout
 from envs.plant import Plant
@@ -247,7 +247,7 @@ def test_the_planner_map_holds_the_remembered_walls_and_the_cost_does_not(
 def _episode_actions(scenario: str, capacity: int, steps: int) -> tuple[NDArray[Any], int]:
     """The team's actions over ``steps`` steps of seed 5e8, and the most capsules any robot's
     memory held."""
-    env = target_tracking_v2.parallel_env(scenario=get_scenario(scenario, start_jitter_m=0.3))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario(scenario, start_jitter_m=0.3))
     observations, _ = env.reset(seed=500_000_000)
     controllers = {a: NMPFC.from_env(env, obstacle_memory=capacity) for a in env.possible_agents}
     actions, most = [], 0
@@ -268,7 +268,7 @@ def _episode_actions(scenario: str, capacity: int, steps: int) -> tuple[NDArray[
 def test_with_every_capsule_observed_the_memory_changes_nothing(scenario: str) -> None:
     """Bit for bit. On moving_obstacles the env reports the movers still at the first step:
     the memory must forget them once they move, or the planner would map them where they were."""
-    env = target_tracking_v2.parallel_env(scenario=scenario)
+    env = target_tracking_v3.parallel_env(scenario=scenario)
     env.reset(seed=0)
     assert env.capsule_clearance.shape[-1] <= env.config.max_obstacles_observed
     off, _ = _episode_actions(scenario, 0, 150)
@@ -283,7 +283,7 @@ def test_the_maze_keeps_the_top_boundary_in_the_planner_map_once_it_leaves_the_v
     """Validation seed 5e8 + 15, the README's limit cycle: robot 1 sees the field's top wall,
     then, a little further on, eight nearer capsules push it out of its observation. The
     planner's map still holds it, where it is."""
-    env = target_tracking_v2.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
     observations, _ = env.reset(seed=500_000_015)
     capsules = np.concatenate(
         [env.scenario.static_capsules(), *[w.capsules() for w in env.random_discs]]

@@ -364,9 +364,9 @@ def test_a_row_without_reach_gets_no_field() -> None:
 @pytest.mark.parametrize("seed", range(10))
 def test_every_maze_is_solvable_for_the_planner(seed: int) -> None:
     """From every robot's start, with the whole maze known, the ring is reachable."""
-    from envs import get_scenario, target_tracking_v2
+    from envs import get_scenario, target_tracking_v3
 
-    env = target_tracking_v2.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
     env.reset(seed=seed)
     capsules = np.concatenate(
         [env.scenario.static_capsules(), *[w.capsules() for w in env.random_discs]]

@@ -100,9 +100,9 @@ def test_config_rejects_bad_values_naming_the_field():
 
 @pytest.mark.parametrize("distance_path", ["geodesic", "straight"])
 def test_the_planner_takes_the_field_round_the_paper_wall(distance_path):
-    from envs import CONTACT_INFO_KEYS, target_tracking_v2
+    from envs import CONTACT_INFO_KEYS, target_tracking_v3
 
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     observations, _ = env.reset(seed=500_000_000)
     robot = PotentialField.from_env(env, distance_path=distance_path)
     for _ in range(250):

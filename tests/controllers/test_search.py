@@ -9,7 +9,7 @@ import pytest
 
 from controllers import NMPFC, NMPFCConfig
 from controllers.search import SearchConfig, SearchMemory
-from envs import EnvConfig, get_scenario, target_tracking_v2
+from envs import EnvConfig, get_scenario, target_tracking_v3
 from envs.plant import Plant
 
 NO_CAPSULES = np.zeros((1, 1, 5))
@@ -73,7 +73,7 @@ def test_the_nmpfc_searches_the_field_of_its_plant() -> None:
         get_scenario("lost_ball"), field_width_m=12.0, field_height_m=10.0
     )
     plant = Plant.of(EnvConfig(), scenario)
-    env = target_tracking_v2.parallel_env(scenario=scenario)
+    env = target_tracking_v3.parallel_env(scenario=scenario)
     controller = NMPFC(NMPFCConfig(), plant, env.layout)
     waypoints = controller.initial_state(1).search.waypoints
     assert len(waypoints) == 6 * 5

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from envs import EnvConfig, Scenario, SensorConfig, target_tracking_v2
+from envs import EnvConfig, Scenario, SensorConfig, target_tracking_v3
 from envs.env import TargetTrackingEnv
 from envs.geometry import capsule_clearance
 
@@ -36,7 +36,7 @@ def make_env() -> Callable[..., tuple[TargetTrackingEnv, dict, dict]]:
     def make(
         scenario: str | Scenario = "paper_wall", config: EnvConfig | None = None, seed: int = 0
     ) -> tuple[TargetTrackingEnv, dict, dict]:
-        env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+        env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
         created.append(env)
         observations, infos = env.reset(seed=seed)
         return env, observations, infos

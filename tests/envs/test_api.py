@@ -19,7 +19,7 @@ from envs import (
     Wall,
     get_scenario,
     list_scenarios,
-    target_tracking_v2,
+    target_tracking_v3,
 )
 from tests import oracles
 
@@ -53,26 +53,26 @@ UNBOUNDED_BOX_WARNING = "ignore:Agent's m.* observation space value is .*infinit
     ],
 )
 def test_parallel_api(scenario):
-    parallel_api_test(target_tracking_v2.parallel_env(scenario=scenario), num_cycles=100)
+    parallel_api_test(target_tracking_v3.parallel_env(scenario=scenario), num_cycles=100)
 
 
 @pytest.mark.parametrize("name", list_scenarios())
 def test_parallel_api_every_scenario(name):
-    parallel_api_test(target_tracking_v2.parallel_env(scenario=name), num_cycles=30)
+    parallel_api_test(target_tracking_v3.parallel_env(scenario=name), num_cycles=30)
 
 
 @pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
 def test_aec_api():
-    api_test(target_tracking_v2.env(), num_cycles=100)
+    api_test(target_tracking_v3.env(), num_cycles=100)
 
 
 def test_max_cycles():
     # PettingZoo's own test calls the module's parallel_env and env with max_cycles=N.
-    max_cycles_test(target_tracking_v2)
+    max_cycles_test(target_tracking_v3)
 
 
 def test_max_cycles_keyword_sets_the_truncation_step():
-    env = target_tracking_v2.parallel_env(scenario="open_field", max_cycles=7)
+    env = target_tracking_v3.parallel_env(scenario="open_field", max_cycles=7)
     assert env.max_steps == 7
     env.reset(seed=0)
     for _ in range(6):
@@ -85,16 +85,16 @@ def test_max_cycles_keyword_sets_the_truncation_step():
 @pytest.mark.parametrize("bad", [0, -3, 2.5, "10"])
 def test_max_cycles_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="max_cycles"):
-        target_tracking_v2.parallel_env(max_cycles=bad)
+        target_tracking_v3.parallel_env(max_cycles=bad)
 
 
 def test_n_robots_goes_to_scenarios_that_take_it():
-    env = target_tracking_v2.parallel_env(scenario="team_of_n", n_robots=5)
+    env = target_tracking_v3.parallel_env(scenario="team_of_n", n_robots=5)
     assert env.possible_agents == [f"robot_{i}" for i in range(5)]
-    aec = target_tracking_v2.env(scenario="team_of_n", n_robots=3)
+    aec = target_tracking_v3.env(scenario="team_of_n", n_robots=3)
     assert aec.possible_agents == ["robot_0", "robot_1", "robot_2"]
     with pytest.raises(ValueError, match="n_robots"):
-        target_tracking_v2.parallel_env(scenario="paper_wall", n_robots=3)
+        target_tracking_v3.parallel_env(scenario="paper_wall", n_robots=3)
 
 
 def test_scenario_as_dict_or_json_path(tmp_path):
@@ -102,20 +102,20 @@ def test_scenario_as_dict_or_json_path(tmp_path):
     path = tmp_path / "field.json"
     scenario.to_json(path)
     for spec in (scenario.to_dict(), str(path), path):
-        assert target_tracking_v2.parallel_env(scenario=spec).scenario == scenario
+        assert target_tracking_v3.parallel_env(scenario=spec).scenario == scenario
     with pytest.raises(ValueError, match="does not exist"):
-        target_tracking_v2.parallel_env(scenario=str(tmp_path / "missing.json"))
+        target_tracking_v3.parallel_env(scenario=str(tmp_path / "missing.json"))
     with pytest.raises(ValueError, match="n_robots"):
-        target_tracking_v2.parallel_env(scenario=scenario.to_dict(), n_robots=4)
+        target_tracking_v3.parallel_env(scenario=scenario.to_dict(), n_robots=4)
 
 
 def test_pettingzoo_registry_makes_both_forms():
     import pettingzoo
 
-    parallel = pettingzoo.make("parallel", "nmpfc/target_tracking-v2", scenario="open_field")
+    parallel = pettingzoo.make("parallel", "nmpfc/target_tracking-v3", scenario="open_field")
     assert isinstance(parallel, pettingzoo.ParallelEnv)
     assert parallel.possible_agents == ["robot_0", "robot_1", "robot_2"]
-    aec = pettingzoo.make("aec", "nmpfc/target_tracking_v2", max_cycles=5)
+    aec = pettingzoo.make("aec", "nmpfc/target_tracking_v3", max_cycles=5)
     assert isinstance(aec, pettingzoo.AECEnv)
     assert aec.unwrapped.max_steps == 5
 
@@ -125,14 +125,14 @@ def test_old_version_raises_naming_the_new_one():
 
     import envs
 
-    with pytest.raises(DeprecatedEnv, match="target_tracking_v2"):
+    with pytest.raises(DeprecatedEnv, match="target_tracking_v3"):
         envs.target_tracking_v0.parallel_env()
     with pytest.raises(AttributeError):
         envs.no_such_thing  # noqa: B018
 
 
 def test_spaces_are_returned_by_identity():
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     for agent in env.possible_agents:
         assert env.observation_space(agent) is env.observation_space(agent)
         assert env.action_space(agent) is env.action_space(agent)
@@ -143,7 +143,7 @@ def test_spaces_are_returned_by_identity():
 
 
 def test_space_of_unknown_agent_raises():
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     with pytest.raises(ValueError, match="robot_7"):
         env.observation_space("robot_7")
     with pytest.raises(ValueError, match="robot_7"):
@@ -151,7 +151,7 @@ def test_space_of_unknown_agent_raises():
 
 
 def test_action_space_is_normalised_box():
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     space = env.action_space("robot_0")
     assert isinstance(space, spaces.Box)
     assert space.shape == (3,)
@@ -161,9 +161,9 @@ def test_action_space_is_normalised_box():
 
 
 def test_agent_names_and_metadata():
-    env = target_tracking_v2.parallel_env(scenario=get_scenario("team_of_n", n_robots=5))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario("team_of_n", n_robots=5))
     assert env.possible_agents == [f"robot_{i}" for i in range(5)]
-    assert env.metadata["name"] == "target_tracking_v2"
+    assert env.metadata["name"] == "target_tracking_v3"
     assert env.agents == []
     env.reset(seed=0)
     assert env.agents == env.possible_agents
@@ -266,7 +266,7 @@ TERMINATE = EnvConfig(reward=RewardConfig(terminate_on_contact=True))
 
 def test_parallel_api_with_terminate_on_contact():
     # Eight robots under random actions touch each other soon: agents leave one by one.
-    env = target_tracking_v2.parallel_env(
+    env = target_tracking_v3.parallel_env(
         scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE
     )
     parallel_api_test(env, num_cycles=300)
@@ -274,7 +274,7 @@ def test_parallel_api_with_terminate_on_contact():
 
 @pytest.mark.filterwarnings(UNBOUNDED_BOX_WARNING)
 def test_aec_api_with_terminate_on_contact():
-    env = target_tracking_v2.env(scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE)
+    env = target_tracking_v3.env(scenario=get_scenario("team_of_n", n_robots=8), config=TERMINATE)
     api_test(env, num_cycles=300)
 
 

@@ -19,7 +19,7 @@ from envs import (
     SensorConfig,
     TargetConfig,
     get_scenario,
-    target_tracking_v2,
+    target_tracking_v3,
 )
 
 GOOD = np.array([0.4, -0.2, 0.3], dtype=np.float32)
@@ -92,7 +92,7 @@ def test_out_of_range_actions_are_clipped(make_env):
 
 
 def test_step_before_reset_raises():
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     with pytest.raises(RuntimeError, match="reset"):
         env.step({a: GOOD for a in env.possible_agents})
 
@@ -196,20 +196,20 @@ def test_non_numeric_config_value_raises_value_error_naming_the_field(build, fie
 
 def test_team_larger_than_max_team_size_is_rejected():
     with pytest.raises(ValueError, match="max_team_size"):
-        target_tracking_v2.parallel_env(
+        target_tracking_v3.parallel_env(
             scenario=get_scenario("team_of_n", n_robots=5), config=EnvConfig(max_team_size=4)
         )
 
 
 def test_bad_env_arguments_are_rejected():
     with pytest.raises(ValueError, match="no_such_scenario"):
-        target_tracking_v2.parallel_env(scenario="no_such_scenario")
+        target_tracking_v3.parallel_env(scenario="no_such_scenario")
     with pytest.raises(ValueError, match="scenario"):
-        target_tracking_v2.parallel_env(scenario=42)
+        target_tracking_v3.parallel_env(scenario=42)
     with pytest.raises(ValueError, match="config"):
-        target_tracking_v2.parallel_env(config={"physics_substeps": 4})
+        target_tracking_v3.parallel_env(config={"physics_substeps": 4})
     with pytest.raises(ValueError, match="render_mode"):
-        target_tracking_v2.parallel_env(render_mode="ascii")
+        target_tracking_v3.parallel_env(render_mode="ascii")
 
 
 def test_render_without_a_render_mode_raises(make_env):

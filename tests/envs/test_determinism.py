@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs import COST_INFO_KEYS, Scenario, TargetMotion, get_scenario, target_tracking_v2
+from envs import COST_INFO_KEYS, Scenario, TargetMotion, get_scenario, target_tracking_v3
 
 JITTERED = get_scenario("paper_wall", start_jitter_m=0.3)
 """Seeds matter here: start jitter, and camera noise (on by default)."""
@@ -13,7 +13,7 @@ JITTERED = get_scenario("paper_wall", start_jitter_m=0.3)
 
 def _run(scenario, seed: int, steps: int, action_seed: int = 7):
     """Observations ``(steps + 1, N, size)``, rewards ``(steps, N)`` and C terms of one episode."""
-    env = target_tracking_v2.parallel_env(scenario=scenario)
+    env = target_tracking_v3.parallel_env(scenario=scenario)
     observations, _ = env.reset(seed=seed)
     rng = np.random.default_rng(action_seed)
     agents = env.possible_agents
@@ -75,7 +75,7 @@ def test_noise_alone_depends_on_the_seed():
 
 
 def test_reset_with_the_same_seed_restarts_the_same_episode():
-    env = target_tracking_v2.parallel_env(scenario=JITTERED)
+    env = target_tracking_v3.parallel_env(scenario=JITTERED)
     first, _ = env.reset(seed=42)
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -86,11 +86,11 @@ def test_reset_with_the_same_seed_restarts_the_same_episode():
 
 
 def test_reset_without_a_seed_continues_the_generator():
-    env = target_tracking_v2.parallel_env(scenario=JITTERED)
+    env = target_tracking_v3.parallel_env(scenario=JITTERED)
     first, _ = env.reset(seed=42)
     second, _ = env.reset()
     assert not np.array_equal(first["robot_0"], second["robot_0"])
-    twin = target_tracking_v2.parallel_env(scenario=JITTERED)
+    twin = target_tracking_v3.parallel_env(scenario=JITTERED)
     twin.reset(seed=42)
     twin_second, _ = twin.reset()
     assert np.array_equal(second["robot_0"], twin_second["robot_0"])

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from envs import EnvConfig, OmniModel, Scenario, target_tracking_v2
+from envs import EnvConfig, OmniModel, Scenario, target_tracking_v3
 from envs.config import RewardConfig, RobotConfig, RTDBConfig, SensorConfig, TargetConfig
 from envs.scenario import TARGET_MOTION_KINDS
 
@@ -193,7 +193,7 @@ def run_fuzz_case(inputs: tuple[Any, Any, int], draw: st.DataObject) -> None:
     try:
         scenario = Scenario.from_dict(data)
         config = draw.draw(config_strategy)
-        env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+        env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
         observations, _ = env.reset(seed=seed)
     except ValueError as error:
         _refused(error)

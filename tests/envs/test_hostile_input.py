@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from envs import EnvConfig, Scenario, get_scenario, target_tracking_v2
+from envs import EnvConfig, Scenario, get_scenario, target_tracking_v3
 from envs.config import RewardConfig, SensorConfig
 from envs.rendering import Renderer
 
@@ -113,7 +113,7 @@ def test_random_obstacles_that_cannot_be_placed_are_refused_naming_the_count():
     scenario = _scenario(random_obstacles={"count": 400})
     # Room in the state for 400 discs, so that placing them is what fails.
     config = EnvConfig(max_obstacles_in_state=512)
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
     with pytest.raises(ValueError, match="random_obstacles.count"):
         env.reset(seed=0)
 
@@ -181,13 +181,13 @@ def test_non_numbers_in_nested_models_are_refused_naming_the_field():
 
 @pytest.mark.parametrize("seed", [-1, 1.5, "3", True])
 def test_bad_reset_seeds_are_refused(seed):
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     with pytest.raises(ValueError, match="seed"):
         env.reset(seed=seed)
 
 
 def test_reset_options_are_refused_unless_a_dict_and_unknown_keys_are_not_silent():
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     with pytest.raises(ValueError, match="options"):
         env.reset(seed=0, options=["jitter"])
     with pytest.warns(UserWarning, match="jitter"):
@@ -213,7 +213,7 @@ def test_non_real_actions_are_refused_by_dtype(make_env, bad):
 
 
 def _sampled_run(seed, steps=20):
-    env = target_tracking_v2.parallel_env()
+    env = target_tracking_v3.parallel_env()
     observations, _ = env.reset(seed=seed)
     trajectory = [np.stack(list(observations.values()))]
     for _ in range(steps):
@@ -235,7 +235,7 @@ def test_sampling_the_spaces_does_not_change_what_the_env_returns():
     actions = [np.full(3, 0.3, dtype=np.float32), np.full(3, -0.5, dtype=np.float32)]
     runs = []
     for sample in (False, True):
-        env = target_tracking_v2.parallel_env()
+        env = target_tracking_v3.parallel_env()
         observations, _ = env.reset(seed=3)
         returned = [np.stack(list(observations.values()))]
         for _ in range(10):
@@ -262,7 +262,7 @@ def test_the_largest_field_gives_finite_observations_and_a_capped_frame():
         robots=(RobotStart(x=-499.0, y=-499.0),),
         target_start=(499.0, 499.0),
     )
-    env = target_tracking_v2.parallel_env(scenario=scenario, render_mode="rgb_array")
+    env = target_tracking_v3.parallel_env(scenario=scenario, render_mode="rgb_array")
     observations, _ = env.reset(seed=0)
     for _ in range(3):
         assert all(np.isfinite(o).all() for o in observations.values())

@@ -27,7 +27,7 @@ def test_importing_envs_does_not_import_pymunk_until_an_env_is_asked_for():
 
 
 def test_the_env_reports_contacts_in_the_kinds_order():
-    env = envs.target_tracking_v2.parallel_env("paper_wall")
+    env = envs.target_tracking_v3.parallel_env("paper_wall")
     _, infos = env.reset(seed=0)
     assert tuple(k for k in infos["robot_0"] if k.startswith("contacts_")) == CONTACT_INFO_KEYS
     assert CONTACT_INFO_KEYS == tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)

@@ -14,7 +14,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
-from envs import INFO_KEYS, get_scenario, target_tracking_v2
+from envs import INFO_KEYS, get_scenario, target_tracking_v3
 from envs.gym_env import TargetTrackingGymEnv
 from envs.vector import make_sb3_vec_env
 
@@ -27,7 +27,7 @@ def _quiet_unbounded_box_warnings():
 
 
 def test_gymnasium_make_gives_the_learner_view():
-    env = gymnasium.make("TargetTracking-v2", scenario="paper_wall", learner="robot_1")
+    env = gymnasium.make("TargetTracking-v3", scenario="paper_wall", learner="robot_1")
     observation, info = env.reset(seed=3)
     assert observation.shape == env.observation_space.shape
     assert set(info) == set(INFO_KEYS)
@@ -36,7 +36,7 @@ def test_gymnasium_make_gives_the_learner_view():
 
 
 def test_gymnasium_env_checker_passes():
-    gym_check_env(gymnasium.make("TargetTracking-v2", scenario="paper_wall").unwrapped)
+    gym_check_env(gymnasium.make("TargetTracking-v3", scenario="paper_wall").unwrapped)
 
 
 def test_sb3_env_checker_passes():
@@ -61,7 +61,7 @@ def test_plain_supersuit_chain_lets_the_reset_infos_hide_the_timeout():
     # Why make_sb3_vec_env replaces SuperSuit's vector env: at an automatic reset, SuperSuit
     # merges the reset's infos (which carry every key) over the final step's.
     scenario = get_scenario("paper_wall", time_limit_s=0.2)
-    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v2.parallel_env(scenario=scenario))
+    vec = ss.pettingzoo_env_to_vec_env_v1(target_tracking_v3.parallel_env(scenario=scenario))
     vec = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
     vec.reset()
     for _ in range(5):
@@ -121,7 +121,7 @@ def test_namespaced_gymnasium_id_works_in_a_fresh_interpreter():
 
     script = (
         "import gymnasium\n"
-        "env = gymnasium.make('envs:TargetTracking-v2', scenario='open_field', "
+        "env = gymnasium.make('envs:TargetTracking-v3', scenario='open_field', "
         "teammate_policy='zero', max_cycles=3)\n"
         "env.reset(seed=0)\n"
         "print(env.unwrapped.team.max_steps, env.unwrapped.state().shape)"
@@ -133,13 +133,13 @@ def test_namespaced_gymnasium_id_works_in_a_fresh_interpreter():
 
 
 def test_old_gymnasium_version_names_the_new_one():
-    with pytest.raises(gymnasium.error.DeprecatedEnv, match="TargetTracking-v2"):
+    with pytest.raises(gymnasium.error.DeprecatedEnv, match="TargetTracking-v3"):
         gymnasium.make("TargetTracking-v0")
 
 
 def test_gymnasium_view_takes_the_scenario_as_a_dict():
     scenario = get_scenario("open_field", time_limit_s=0.4)
-    env = gymnasium.make("TargetTracking-v2", scenario=scenario.to_dict(), teammate_policy="zero")
+    env = gymnasium.make("TargetTracking-v3", scenario=scenario.to_dict(), teammate_policy="zero")
     assert env.unwrapped.team.scenario == scenario
 
 
@@ -147,7 +147,7 @@ def test_gymnasium_registration_is_idempotent():
     import importlib
 
     importlib.reload(envs)
-    assert "TargetTracking-v2" in gymnasium.registry
+    assert "TargetTracking-v3" in gymnasium.registry
 
 
 def test_teammate_policies_by_registered_name_or_factory():

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from envs import EnvConfig, Plant, get_scenario, target_tracking_v2
+from envs import EnvConfig, Plant, get_scenario, target_tracking_v3
 from envs.config import RobotConfig
 from envs.kinematics import OmniModel
 
@@ -15,7 +15,7 @@ def test_the_plant_is_the_env_s_world():
     model = OmniModel(lag_tau_s=0.2)
     config = EnvConfig(control_period_s=0.05, physics_substeps=5, robot=RobotConfig(model=model))
     scenario = dataclasses.replace(get_scenario("open_field"), robot_radius_m=0.2)
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
     plant = Plant.from_env(env)
     assert plant == Plant.of(config, scenario)
     assert (plant.control_period_s, plant.physics_substeps, plant.robot_radius_m) == (0.05, 5, 0.2)

@@ -13,7 +13,7 @@ from envs import (
     TargetMotion,
     get_scenario,
     list_scenarios,
-    target_tracking_v2,
+    target_tracking_v3,
 )
 
 STEPS = 40
@@ -69,7 +69,7 @@ def test_no_nan_and_observations_in_space(scenario, seed, data):
     actions = data.draw(
         arrays(np.float64, (STEPS, scenario.n_robots, 3), elements=action_values), label="actions"
     )
-    env = target_tracking_v2.parallel_env(scenario=scenario)
+    env = target_tracking_v3.parallel_env(scenario=scenario)
     observations, infos = env.reset(seed=seed)
     _check_step_outputs(env, observations, {}, infos)
     for step in range(STEPS):
@@ -85,7 +85,7 @@ def test_no_nan_and_observations_in_space(scenario, seed, data):
 @settings(max_examples=10, deadline=None)
 @given(name=st.sampled_from(list_scenarios()), seed=st.integers(0, 2**31 - 1))
 def test_robots_stay_inside_the_field(name, seed):
-    env = target_tracking_v2.parallel_env(scenario=name)
+    env = target_tracking_v3.parallel_env(scenario=name)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     half = np.array([env.scenario.field_width_m, env.scenario.field_height_m]) / 2

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from envs import EnvConfig, Polygon, RobotStart, Scenario, TargetTrackingEnv, target_tracking_v2
+from envs import EnvConfig, Polygon, RobotStart, Scenario, TargetTrackingEnv, target_tracking_v3
 from envs.rendering import (
     FLOOR_COLOUR,
     OBSTACLE_COLOUR,
@@ -41,7 +41,7 @@ def _pixel(
 
 @pytest.fixture
 def env() -> Any:
-    env = target_tracking_v2.parallel_env(scenario="paper_wall", render_mode="rgb_array")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall", render_mode="rgb_array")
     env.reset(seed=0)
     yield env
     env.close()
@@ -139,14 +139,14 @@ def test_polygons_contacts_and_estimates() -> None:
 
 
 def test_render_without_render_mode_raises() -> None:
-    env = target_tracking_v2.parallel_env(scenario="paper_wall")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="render_mode"):
         env.render()
 
 
 def test_renderer_rejects_unknown_mode_and_bad_config() -> None:
-    scenario = target_tracking_v2.parallel_env().scenario
+    scenario = target_tracking_v3.parallel_env().scenario
     with pytest.raises(ValueError, match="render_mode"):
         Renderer(scenario, EnvConfig(), "ansi")
     with pytest.raises(ValueError, match="pixels_per_metre"):
@@ -164,9 +164,9 @@ def test_pygame_is_imported_only_by_a_renderer() -> None:
         import numpy as np
         import envs
         import envs.rendering
-        from envs import target_tracking_v2
+        from envs import target_tracking_v3
         for mode in (None, "rgb_array"):
-            env = target_tracking_v2.parallel_env(scenario="paper_wall", render_mode=mode)
+            env = target_tracking_v3.parallel_env(scenario="paper_wall", render_mode=mode)
             env.reset(seed=0)
             env.step({a: np.zeros(3, np.float32) for a in env.agents})
         assert "pygame" not in sys.modules, "pygame imported without rendering"
@@ -180,7 +180,7 @@ def test_pygame_is_imported_only_by_a_renderer() -> None:
 
 def test_human_mode_under_dummy_video_driver(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    env = target_tracking_v2.parallel_env(scenario="paper_wall", render_mode="human")
+    env = target_tracking_v3.parallel_env(scenario="paper_wall", render_mode="human")
     env.reset(seed=0)
     env.step(_zero_actions(env))
     assert env.render() is None

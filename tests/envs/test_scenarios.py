@@ -376,9 +376,9 @@ def test_moving_obstacles_move_and_report_their_velocity(make_env, actions_for, 
 
 
 def test_the_maze_is_drawn_from_the_reset_seed():
-    from envs import target_tracking_v2
+    from envs import target_tracking_v3
 
-    env = target_tracking_v2.parallel_env(scenario="maze")
+    env = target_tracking_v3.parallel_env(scenario="maze")
     env.reset(seed=3)
     first = env.random_discs
     env.reset(seed=4)

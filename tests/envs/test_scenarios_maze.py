@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs import get_scenario, target_tracking_v2
+from envs import get_scenario, target_tracking_v3
 from envs.cost import CostParams
 from envs.geometry import capsule_clearance
 from train.metrics import ConvergenceCriteria
@@ -61,7 +61,7 @@ def _best_formation(
 
 
 def _maze(seed: int) -> tuple[np.ndarray, np.ndarray, object]:
-    env = target_tracking_v2.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario("maze", start_jitter_m=0.3))
     env.reset(seed=seed)
     capsules = np.concatenate(
         [env.scenario.static_capsules(), *[w.capsules() for w in env.random_discs]]

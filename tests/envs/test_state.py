@@ -16,7 +16,7 @@ from envs import (
     Scenario,
     StateLayout,
     get_scenario,
-    target_tracking_v2,
+    target_tracking_v3,
 )
 from envs.env import TargetTrackingEnv
 from envs.vector import BatchedTargetTracking
@@ -97,7 +97,7 @@ def test_a_terminated_robot_stays_in_the_state_marked_inactive(make_env):
 
 
 def test_state_is_read_only_with_respect_to_the_trajectory():
-    observed, plain = (target_tracking_v2.parallel_env(scenario="paper_wall") for _ in range(2))
+    observed, plain = (target_tracking_v3.parallel_env(scenario="paper_wall") for _ in range(2))
     first, _ = observed.reset(seed=3)
     second, _ = plain.reset(seed=3)
     for _ in range(20):
@@ -110,7 +110,7 @@ def test_state_is_read_only_with_respect_to_the_trajectory():
 
 def test_state_is_deterministic_per_seed():
     def states(seed: int) -> np.ndarray:
-        env = target_tracking_v2.parallel_env(scenario=get_scenario("cluttered"))
+        env = target_tracking_v3.parallel_env(scenario=get_scenario("cluttered"))
         env.reset(seed=seed)
         out = [env.state()]
         for _ in range(10):
@@ -123,17 +123,17 @@ def test_state_is_deterministic_per_seed():
 
 
 def test_state_space_depends_on_max_team_size_only_through_the_config():
-    small = target_tracking_v2.parallel_env(
+    small = target_tracking_v3.parallel_env(
         scenario="open_field", config=EnvConfig(max_team_size=3, max_obstacles_in_state=8)
     )
     assert small.state_space.shape == (StateLayout(3, 8).size,)
-    big = target_tracking_v2.parallel_env(scenario="team_of_n", n_robots=6)
-    assert big.state_space.shape == target_tracking_v2.parallel_env().state_space.shape
+    big = target_tracking_v3.parallel_env(scenario="team_of_n", n_robots=6)
+    assert big.state_space.shape == target_tracking_v3.parallel_env().state_space.shape
 
 
 def test_too_many_capsules_for_the_state_is_refused():
     with pytest.raises(ValueError, match="max_obstacles_in_state"):
-        target_tracking_v2.parallel_env(
+        target_tracking_v3.parallel_env(
             scenario="paper_wall", config=EnvConfig(max_obstacles_in_state=2)
         )
     with pytest.raises(ValueError, match="max_obstacles_in_state"):
@@ -142,17 +142,17 @@ def test_too_many_capsules_for_the_state_is_refused():
 
 def test_state_before_reset_is_an_error():
     with pytest.raises(RuntimeError, match="reset"):
-        target_tracking_v2.parallel_env().state()
+        target_tracking_v3.parallel_env().state()
 
 
 def test_aec_and_gymnasium_forms_expose_the_same_state():
-    parallel = target_tracking_v2.parallel_env(scenario="open_field")
+    parallel = target_tracking_v3.parallel_env(scenario="open_field")
     parallel.reset(seed=4)
-    aec = target_tracking_v2.env(scenario="open_field")
+    aec = target_tracking_v3.env(scenario="open_field")
     aec.reset(seed=4)
     assert aec.state_space == parallel.state_space
     np.testing.assert_array_equal(aec.state(), parallel.state())
-    view = gymnasium.make("TargetTracking-v2", scenario="open_field", teammate_policy="zero")
+    view = gymnasium.make("TargetTracking-v3", scenario="open_field", teammate_policy="zero")
     view.reset(seed=4)
     assert view.unwrapped.state_space == parallel.state_space
     np.testing.assert_array_equal(view.unwrapped.state(), parallel.state())

@@ -15,14 +15,14 @@ import torch  # noqa: E402
 from torchrl.envs import PettingZooWrapper  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
-from envs import INFO_KEYS, target_tracking_v2  # noqa: E402
+from envs import INFO_KEYS, target_tracking_v3  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested")
 
 
 def test_parallel_wrapper_passes_the_spec_check_and_runs_across_episode_ends():
     env = PettingZooWrapper(
-        target_tracking_v2.parallel_env(scenario="paper_wall", max_cycles=50),
+        target_tracking_v3.parallel_env(scenario="paper_wall", max_cycles=50),
         return_state=True,
         seed=0,
     )
@@ -49,7 +49,7 @@ def test_parallel_wrapper_passes_the_spec_check_and_runs_across_episode_ends():
 
 def test_aec_wrapper_passes_the_spec_check_and_runs_across_episode_ends():
     env = PettingZooWrapper(
-        target_tracking_v2.env(scenario="paper_wall", max_cycles=25),
+        target_tracking_v3.env(scenario="paper_wall", max_cycles=25),
         return_state=True,
         use_mask=True,
         seed=0,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import envs.env
-from envs import EnvConfig, RobotStart, Scenario, TargetMotion, get_scenario, target_tracking_v2
+from envs import EnvConfig, RobotStart, Scenario, TargetMotion, get_scenario, target_tracking_v3
 from envs.physics import substep_problem
 from envs.scenarios.paper_wall import WALL
 
@@ -31,7 +31,7 @@ def test_coarse_substeps_are_refused_naming_the_fields(control_period_s, physics
     config = EnvConfig(control_period_s=control_period_s, physics_substeps=physics_substeps)
     for scenario in ("paper_wall", "open_field"):
         with pytest.raises(ValueError, match=r"control_period_s / EnvConfig\.physics_substeps"):
-            target_tracking_v2.parallel_env(scenario=scenario, config=config)
+            target_tracking_v3.parallel_env(scenario=scenario, config=config)
 
 
 def test_every_registered_scenario_is_accepted_with_the_default_config():
@@ -45,7 +45,7 @@ def test_a_scripted_ball_too_fast_for_the_substep_is_refused_naming_its_motion()
         target_motion=TargetMotion(kind="constant_velocity", velocity_mps=(40.0, 0.0)),
     )
     with pytest.raises(ValueError, match="Scenario.target_motion"):
-        target_tracking_v2.parallel_env(scenario=scenario)
+        target_tracking_v3.parallel_env(scenario=scenario)
 
 
 def test_a_thin_obstacle_limits_the_substep_and_is_named():
@@ -53,7 +53,7 @@ def test_a_thin_obstacle_limits_the_substep_and_is_named():
         get_scenario("paper_wall"), obstacles=(dataclasses.replace(WALL, thickness_m=0.01),)
     )
     with pytest.raises(ValueError, match=r"Scenario.obstacles\[0\]"):
-        target_tracking_v2.parallel_env(scenario=scenario)
+        target_tracking_v3.parallel_env(scenario=scenario)
 
 
 def _crosses_wall(before: np.ndarray, after: np.ndarray) -> bool:
@@ -74,7 +74,7 @@ def _flat_out_on_paper_wall(substep_factor: float) -> tuple[Any, float]:
     scenario = get_scenario("paper_wall", time_limit_s=3600.0)
     bound = _bound_s(scenario, EnvConfig())
     config = EnvConfig(control_period_s=bound * substep_factor, physics_substeps=1)
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
     env.reset(seed=0)
     return env, bound
 
@@ -123,7 +123,7 @@ def test_at_the_bound_a_fast_kicked_ball_stays_in_the_field():
         time_limit_s=3600.0,
     )
     config = EnvConfig(control_period_s=_bound_s(scenario, EnvConfig()), physics_substeps=1)
-    env = target_tracking_v2.parallel_env(scenario=scenario, config=config)
+    env = target_tracking_v3.parallel_env(scenario=scenario, config=config)
     env.reset(seed=0)
     still = {"robot_0": np.zeros(3, dtype=np.float32)}
     for step in range(1000):

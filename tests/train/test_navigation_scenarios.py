@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from controllers import NMPFC
-from envs import target_tracking_v2
+from envs import target_tracking_v3
 from envs.scenarios import get_scenario
 from train.evaluation import EvaluateArgs, evaluate
 
@@ -62,7 +62,7 @@ def test_with_the_one_obstacle_detour_the_robot_behind_the_wall_parks(scenario: 
     """What the planner is for: the detour rounds the nearer end of the wall nearest the ball,
     which for a U or an L is where it meets the next wall, and beside the far door is where the
     wall meets the boundary."""
-    env = target_tracking_v2.parallel_env(scenario=get_scenario(scenario))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario(scenario))
     observations, _ = env.reset(seed=VALIDATION_SEED)
     controllers = {a: NMPFC.from_env(env, distance_path="detour") for a in env.possible_agents}
     seen = False
@@ -74,7 +74,7 @@ def test_with_the_one_obstacle_detour_the_robot_behind_the_wall_parks(scenario: 
 
 
 def test_lost_ball_nobody_sees_the_ball_at_the_start() -> None:
-    env = target_tracking_v2.parallel_env(scenario=get_scenario("lost_ball", start_jitter_m=0.3))
+    env = target_tracking_v3.parallel_env(scenario=get_scenario("lost_ball", start_jitter_m=0.3))
     for seed in range(5):
         observations, _ = env.reset(seed=VALIDATION_SEED + seed)
         known = [env.layout.unpack(o)["target_known"][0] for o in observations.values()]

@@ -28,7 +28,7 @@ from baselines.rllib import (  # noqa: E402
     load_rllib_policy,
     train_rllib_ppo,
 )
-from envs import EnvConfig, get_scenario, target_tracking_v2  # noqa: E402
+from envs import EnvConfig, get_scenario, target_tracking_v3  # noqa: E402
 from train.__main__ import main  # noqa: E402
 from train.backends import BackendOptions  # noqa: E402
 from train.benchmark import BenchmarkArgs, benchmark  # noqa: E402
@@ -57,7 +57,7 @@ def shared(ray_session, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def observations():
-    env = target_tracking_v2.parallel_env(scenario=SCENARIO)
+    env = target_tracking_v3.parallel_env(scenario=SCENARIO)
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
     rows = []
@@ -79,7 +79,7 @@ def test_a_tiny_run_trains_and_writes_a_checkpoint(shared):
     assert len(returns) == 2 and all(r is not None and np.isfinite(r) for r in returns)
     metadata = json.loads((out / RLLIB_METADATA_FILE).read_text())
     assert metadata["scenario"] == "paper_wall" and metadata["policies"] == "shared"
-    layout = target_tracking_v2.parallel_env(scenario=SCENARIO).layout
+    layout = target_tracking_v3.parallel_env(scenario=SCENARIO).layout
     assert metadata["layout"] == layout.describe()
     assert metadata["layout"]["version"] == 1 and metadata["layout"]["size"] == 140
     assert metadata["agent_to_module"] == {"robot_0": "shared", "robot_1": "shared"}
@@ -105,7 +105,7 @@ def test_one_seed_trains_the_same_weights(shared, tmp_path):
 def test_the_shared_module_acts_like_its_rlmodule(shared, observations):
     out, _ = shared
     controllers = load_rllib_policy(
-        out, target_tracking_v2.parallel_env(scenario=SCENARIO), trust_pickle=True
+        out, target_tracking_v3.parallel_env(scenario=SCENARIO), trust_pickle=True
     )
     assert set(controllers) == {"robot_0", "robot_1"}
     policy = controllers["robot_0"]
@@ -147,7 +147,7 @@ def _means(module, observations):
 
 def test_stochastic_actions_follow_the_seed(shared, observations):
     out, _ = shared
-    env = target_tracking_v2.parallel_env(scenario=SCENARIO)
+    env = target_tracking_v3.parallel_env(scenario=SCENARIO)
     policy = load_rllib_policy(out, env, trust_pickle=True)["robot_0"]
     policy.reset(3)
     first = policy.predict(observations, deterministic=False)[0]
@@ -207,14 +207,14 @@ def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, cap
     main()
     summary = json.loads(capsys.readouterr().out)
     assert summary["modules"] == ["robot_0", "robot_1"] and summary["iterations"] == 2
-    env = target_tracking_v2.parallel_env(scenario=SCENARIO)
+    env = target_tracking_v3.parallel_env(scenario=SCENARIO)
     controllers = make_controllers(str(out), env, trust_pickle=True)
     assert controllers["robot_0"] is not controllers["robot_1"]
     assert [c.metadata["module_id"] for c in controllers.values()] == ["robot_0", "robot_1"]
     obs, _ = env.reset(seed=0)
     first, second = (controllers[a].predict(obs["robot_0"])[0] for a in ("robot_0", "robot_1"))
     assert not np.array_equal(first, second)
-    three = target_tracking_v2.parallel_env(scenario=get_scenario("team_of_n", n_robots=3))
+    three = target_tracking_v3.parallel_env(scenario=get_scenario("team_of_n", n_robots=3))
     with pytest.raises(
         ValueError, match=r"agent_to_module has no module for agent\(s\) \['robot_2'\]"
     ):
@@ -231,10 +231,10 @@ def test_per_robot_from_the_command_line(ray_session, tmp_path, monkeypatch, cap
 
 def test_another_layout_or_directory_is_refused(shared, tmp_path):
     out, _ = shared
-    small = target_tracking_v2.parallel_env(scenario=SCENARIO, config=EnvConfig(max_team_size=4))
+    small = target_tracking_v3.parallel_env(scenario=SCENARIO, config=EnvConfig(max_team_size=4))
     with pytest.raises(ValueError, match=r"trained for observation size 140 \(max_team_size=8"):
         load_rllib_policy(out, small)
-    env = target_tracking_v2.parallel_env(scenario=SCENARIO)
+    env = target_tracking_v3.parallel_env(scenario=SCENARIO)
     with pytest.raises(ValueError, match=f"no {RLLIB_METADATA_FILE}: not an RLlib checkpoint"):
         make_controllers(str(tmp_path), env, trust_pickle=True)
     with pytest.raises(FileNotFoundError, match="no RLlib checkpoint directory"):
@@ -312,7 +312,7 @@ def test_without_ray_the_modules_import_and_training_names_the_extra():
 
 def test_a_checkpoint_is_refused_without_trust_pickle(shared):
     out, _ = shared
-    env = target_tracking_v2.parallel_env(scenario=SCENARIO)
+    env = target_tracking_v3.parallel_env(scenario=SCENARIO)
     with pytest.raises(ValueError, match="trust-pickle"):
         load_rllib_policy(out, env)
     with pytest.raises(ValueError, match="trust-pickle"):
