@@ -80,9 +80,11 @@ bench: setup
 	$(PY) benchmarks/bench_nmpfc.py
 	$(PY) benchmarks/bench_policy.py
 
-# SHA-256 of what the env, the experts and a student return, against benchmarks/behaviour_digests.json.
+# SHA-256 of what the env, the experts and a student return, against the stored digests
+# (benchmarks/behaviour_digests.json: v3, the current env; _v2.json and _v1.json: kept for replay).
 check-behaviour: setup
 	$(PY) benchmarks/behaviour_digests.py --check
+	$(PY) benchmarks/behaviour_digests.py --check --env-version 2
 	$(PY) benchmarks/behaviour_digests.py --check --env-version 1
 
 # Expert-data collection throughput, local and on Ray with 1 and 2 workers.

@@ -9,9 +9,11 @@ which replays a fixed matrix of episodes and compares, case by case and part by 
 in ``benchmarks/behaviour_digests.json``. A change that means to alter behaviour rewrites them with
 ``--update``, and its commit says why.
 
-``--env-version 1`` replays the same matrix on the previous env version
-(:mod:`envs.target_tracking_v1`) against ``benchmarks/behaviour_digests_v1.json``, the digests
-stored before v2: that they still hold shows that v2 changed nothing but what it says it changed.
+``--env-version 2`` replays the same matrix on the previous env version
+(:mod:`envs.target_tracking_v2`) against ``benchmarks/behaviour_digests_v2.json``, the digests
+stored before v3, and ``--env-version 1`` on :mod:`envs.target_tracking_v1` against
+``benchmarks/behaviour_digests_v1.json``, the digests stored before v2: that they still hold
+shows that each later version changed nothing but what it says it changed.
 
 The matrix: every scenario registered when the digests were first stored, with random actions and
 start jitter; ``team_of_n`` with 1, 2, 3, 5 and 8 robots; contact-heavy episodes (every robot
@@ -21,14 +23,14 @@ smaller observation); the NMPFC and the potential field on their scenarios; and 
 student. Episodes are cut short (``time_limit_s``) so that episode ends, and the resets after
 them, fall inside every window.
 
-Digests hash the raw bytes of float64 / float32 / int64 arrays, so they are exact, and they hold
-on one machine type: another CPU or another numpy / numba build may round differently in the last
-bit. The stored file names the versions and the CPU it was written with. v2's digests have held
-across the CPUs tried; v1's do not: its filter calls LAPACK and BLAS, whose OpenBLAS build picks
-its kernels by CPU at run time, so its float64 estimates (the snapshots, and the observations of
-the noiseless case) differ in the last bits from one CPU model to another. A digest file
-therefore keeps one set of digests per CPU model (``by_cpu``): ``--check`` compares with the set
-of this CPU where there is one, and ``--update`` writes this CPU's set.
+Digests hash the raw bytes of float64 / float32 / int64 arrays, so they are exact, and they hold on
+one machine type: another CPU or another numpy / numba build may round differently in the last bit.
+The stored file names the versions and the CPU it was written with. v2's digests have held across
+the CPUs tried (v3's filter is v2's arithmetic); v1's do not: its filter calls LAPACK and BLAS,
+whose OpenBLAS build picks its kernels by CPU at run time, so its float64 estimates (the snapshots,
+and the observations of the noiseless case) differ in the last bits from one CPU model to another. A
+digest file therefore keeps one set of digests per CPU model (``by_cpu``): ``--check`` compares with
+the set of this CPU where there is one, and ``--update`` writes this CPU's set.
 """
 
 from __future__ import annotations
@@ -53,15 +55,24 @@ from envs import (
     get_scenario,
     target_tracking_v1,
     target_tracking_v2,
+    target_tracking_v3,
 )
 from envs.config import RewardConfig, RTDBConfig, SensorConfig
 from envs.env import TargetTrackingEnv
 from envs.files import write_text_atomic
 
 DIGESTS_PATH = Path(__file__).with_name("behaviour_digests.json")
-VERSIONS = {1: target_tracking_v1, 2: target_tracking_v2}
+VERSIONS = {1: target_tracking_v1, 2: target_tracking_v2, 3: target_tracking_v3}
 """The env versions the matrix replays on (``--env-version``), by number."""
-DIGEST_PATHS = {2: DIGESTS_PATH, 1: Path(__file__).with_name("behaviour_digests_v1.json")}
+CURRENT_VERSION = max(VERSIONS)
+DIGEST_PATHS = {
+    CURRENT_VERSION: DIGESTS_PATH,
+    **{
+        version: Path(__file__).with_name(f"behaviour_digests_v{version}.json")
+        for version in VERSIONS
+        if version != CURRENT_VERSION
+    },
+}
 STUDENT_PATH = Path(__file__).resolve().parent.parent / "docs/results/learned/dagger_paper_wall.pt"
 PARTS = ("observations", "rewards", "dones", "infos", "snapshots", "actions")
 
@@ -268,7 +279,7 @@ def _snapshot(env: TargetTrackingEnv) -> dict[str, Any]:
     return snapshot
 
 
-def run_case(case: Case, version: int = 2) -> dict[str, Any]:
+def run_case(case: Case, version: int = CURRENT_VERSION) -> dict[str, Any]:
     """Replay one case on env ``version``: the digest of each part, and how many steps, resets
     and contacts it had."""
     options = dict(case.scenario_options)
@@ -352,7 +363,7 @@ def digest_set(stored: dict[str, Any], cpu: str) -> dict[str, Any]:
     return stored.get("by_cpu", {}).get(cpu, main_set)
 
 
-def run_all(selected: list[Case], version: int = 2) -> dict[str, dict[str, Any]]:
+def run_all(selected: list[Case], version: int = CURRENT_VERSION) -> dict[str, dict[str, Any]]:
     results = {}
     for case in selected:
         start = time.perf_counter()
@@ -388,7 +399,11 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--list", action="store_true", help="list the cases")
     parser.add_argument("--only", default="", help="comma-separated case-name prefixes")
     parser.add_argument(
-        "--env-version", type=int, choices=sorted(VERSIONS), default=2, help="the env version"
+        "--env-version",
+        type=int,
+        choices=sorted(VERSIONS),
+        default=CURRENT_VERSION,
+        help="the env version",
     )
     parser.add_argument(
         "--digests", type=Path, default=None, help="the stored digests (default: the version's)"
