@@ -16,12 +16,13 @@ stored before v3, and ``--env-version 1`` on :mod:`envs.target_tracking_v1` agai
 shows that each later version changed nothing but what it says it changed.
 
 The matrix: every scenario registered when the digests were first stored, with random actions and
-start jitter; ``team_of_n`` with 1, 2, 3, 5 and 8 robots; contact-heavy episodes (every robot
-driven flat out, into walls, mates and the ball); config variants (RTDB latency and drops,
-termination on contact, a coarser control period, exact sensing, robots that do not occlude, a
-smaller observation); the NMPFC and the potential field on their scenarios; and a committed DAgger
-student. Episodes are cut short (``time_limit_s``) so that episode ends, and the resets after
-them, fall inside every window.
+start jitter; ``team_of_n`` with 1, 2, 3, 5 and 8 robots; contact-heavy episodes (every robot driven
+flat out, into walls, mates and the ball); config variants (RTDB latency and drops, termination on
+contact, a coarser control period, exact sensing, robots that do not occlude, a smaller
+observation); the NMPFC and the potential field on their scenarios; and a committed DAgger student.
+From v3 on, the NMPFC on ``ball_random_walk`` too, an episode in which a robot's track is lost and
+re-acquired (:attr:`Case.first_version`). Episodes are cut short (``time_limit_s``)
+so that episode ends, and the resets after them, fall inside every window.
 
 Digests hash the raw bytes of float64 / float32 / int64 arrays, so they are exact, and they hold on
 one machine type: another CPU or another numpy / numba build may round differently in the last bit.
@@ -94,6 +95,9 @@ class Case:
     steps: int = 160
     time_limit_s: float = 4.0
     start_jitter_m: float = EVALUATION_START_JITTER_M
+    first_version: int = 1
+    """The first env version whose stored digests include the case: the files of older versions
+    were written before it joined the matrix, so they do not replay it."""
 
 
 def _cases() -> list[Case]:
@@ -170,6 +174,14 @@ def _cases() -> list[Case]:
             actions="nmpfc",
             time_limit_s=30.0,
             steps=300,
+        ),
+        Case(  # a robot's track is lost: v3 re-acquires it, v2 does not
+            name="ball_random_walk/nmpfc",
+            scenario="ball_random_walk",
+            actions="nmpfc",
+            time_limit_s=30.0,
+            steps=300,
+            first_version=3,
         ),
         Case(
             name="paper_wall/apf",
@@ -412,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.digests is None:
         args.digests = DIGEST_PATHS[args.env_version]
 
-    cases = _cases()
+    cases = [case for case in _cases() if case.first_version <= args.env_version]
     if args.only:
         prefixes = tuple(p for p in args.only.split(",") if p)
         cases = [c for c in cases if c.name.startswith(prefixes)]

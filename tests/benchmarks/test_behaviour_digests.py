@@ -45,3 +45,16 @@ def test_an_update_on_another_cpu_keeps_the_main_set(
 
 def test_the_cpu_model_is_named(digests: Any) -> None:
     assert isinstance(digests.cpu_model(), str) and digests.cpu_model()
+
+
+def test_a_case_is_replayed_only_on_the_versions_whose_digests_hold_it(
+    digests: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    listed = {}
+    for version in sorted(digests.VERSIONS):
+        assert digests.main(["--list", "--env-version", str(version)]) == 0
+        listed[version] = set(capsys.readouterr().out.split())
+    assert "ball_random_walk/nmpfc" in listed[3]
+    assert "ball_random_walk/nmpfc" not in listed[2] | listed[1]
+    assert listed[3] - listed[2] == {"ball_random_walk/nmpfc"}
+    assert listed[2] == listed[1]
