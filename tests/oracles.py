@@ -233,6 +233,33 @@ def cte_predict(cte: CooperativeTargetEstimator) -> None:
     cte.unseen_time_s += cte.period_s
 
 
+def _gated_information(
+    cte: CooperativeTargetEstimator,
+    n: int,
+    known: bool,
+    slots: tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    fused: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """Robot ``n``'s information matrix and vector from the ``slots`` its gate passes (all of
+    them without a track), marking ``fused``; and how many the gate rejected."""
+    valid, measurement, measurement_covariance, age_s = slots
+    gate_sq = cte.config.gate_sigma**2
+    information, information_vector, rejected = np.zeros((2, 2)), np.zeros(2), 0
+    for s in np.flatnonzero(valid[n]):
+        z = measurement[n, s] + (cte.state[n, 2:4] * age_s[n, s] if known else 0.0)
+        r = measurement_covariance[n, s]
+        if known:
+            innovation = z - cte.state[n, 0:2]
+            spread = r + cte.covariance[n, 0:2, 0:2]
+            if innovation @ np.linalg.solve(spread, innovation) > gate_sq:
+                rejected += 1
+                continue
+        information += np.linalg.inv(r)
+        information_vector += np.linalg.inv(r) @ z
+        fused[n, s] = True
+    return information, information_vector, rejected
+
+
 def cte_update(
     cte: CooperativeTargetEstimator,
     valid: NDArray[np.bool_],
@@ -244,24 +271,19 @@ def cte_update(
 
     Measurements are moved forward by the track's velocity over their age, gated by their
     Mahalanobis distance to the track, and fused in information form; a robot without a track
-    starts one at the fused position, velocity unknown. Returns the fused measurements.
+    starts one at the fused position, velocity unknown. A track unfused for
+    ``reacquire_after_s`` whose gate rejects every measurement starts again from them, as a new
+    track. Returns the fused measurements.
     """
-    gate_sq = cte.config.gate_sigma**2
+    slots = (valid, measurement, measurement_covariance, age_s)
     fused = np.zeros(valid.shape, dtype=bool)
     for n in range(cte.n_robots):
         known = bool(cte.known[n])
-        information, information_vector = np.zeros((2, 2)), np.zeros(2)
-        for s in np.flatnonzero(valid[n]):
-            z = measurement[n, s] + (cte.state[n, 2:4] * age_s[n, s] if known else 0.0)
-            r = measurement_covariance[n, s]
-            if known:
-                innovation = z - cte.state[n, 0:2]
-                spread = r + cte.covariance[n, 0:2, 0:2]
-                if innovation @ np.linalg.solve(spread, innovation) > gate_sq:
-                    continue
-            information += np.linalg.inv(r)
-            information_vector += np.linalg.inv(r) @ z
-            fused[n, s] = True
+        information, information_vector, rejected = _gated_information(cte, n, known, slots, fused)
+        lost = cte.unseen_time_s[n] >= cte.config.reacquire_after_s
+        if not fused[n].any() and rejected > 0 and lost:
+            known = False
+            information, information_vector, _ = _gated_information(cte, n, known, slots, fused)
         if not fused[n].any():
             continue
         if known:
