@@ -133,7 +133,9 @@ def test_effort_term_is_the_one_norm_of_control_changes(layout, make_observation
     # the first one from the command the observation reports as last applied.
     zero = {f"weight_{name}": 0.0 for name in ("covariance", "distance", "orientation")}
     zero |= {f"weight_{name}": 0.0 for name in ("position", "mates", "obstacles")}
-    controller = NMPFC(NMPFCConfig(**PAPER_OB, cost=CostParams(**zero), information_balance=0.0), PLANT, layout)
+    controller = NMPFC(
+        NMPFCConfig(**PAPER_OB, cost=CostParams(**zero), information_balance=0.0), PLANT, layout
+    )
     observation = make_observation(last_action=(0.2, 0.0, -0.5))
     previous = np.array([0.3, 0.0, -1.5])
     controls = np.array([[0.5, 0.1, 0.0], [0.5, -0.1, 0.0]])
