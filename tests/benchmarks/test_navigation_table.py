@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from controllers.nmpfc import NMPFCConfig
 from envs.env import TargetTrackingEnv
 from tests.benchmarks.scripts import ROOT, load_script
 
@@ -19,7 +20,7 @@ def _load_module() -> Any:
     return load_script("navigation_table")
 
 
-@pytest.mark.parametrize(("aggregate", "memory"), [(None, 0), ("nearest", 0), (None, 32)])
+@pytest.mark.parametrize(("aggregate", "memory"), [(None, 0), ("sum", 0), (None, 32)])
 def test_the_obstacle_options_reach_the_expert_and_the_table(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, aggregate: str | None, memory: int
 ) -> None:
@@ -43,11 +44,13 @@ def test_the_obstacle_options_reach_the_expert_and_the_table(
         out=tmp_path,
     )
     (row,) = module.main(args)
-    expected = "sum" if aggregate is None else aggregate
+    # None keeps the expert's own default (the nearest capsule), not the reward's sum.
+    expected = NMPFCConfig().obstacle_aggregate if aggregate is None else aggregate
+    assert expected == ("nearest" if aggregate is None else "sum")
     assert experts and all(e.objective.params.obstacle_aggregate == expected for e in experts)
     assert all(e.config.obstacle_memory == memory for e in experts)
     assert row["obstacle_aggregate"] == aggregate and row["seed"] == 500_000_000
     assert row["obstacle_memory"] == memory
     table = (tmp_path / "navigation.md").read_text()
-    assert ("Ob nearest" in table) == (aggregate == "nearest")
+    assert ("Ob sum" in table) == (aggregate == "sum")
     assert ("memory 32" in table) == (memory == 32)

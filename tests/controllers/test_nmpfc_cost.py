@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from controllers.planning import PlannerConfig
 from envs.config import EnvConfig
 from envs.cost import CostParams
 from envs.layout import ObservationLayout
@@ -21,9 +22,15 @@ from envs.scenarios import get_scenario
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
 """The default world, stated: the controllers take no default of their own."""
 
-PAPER_OB = {"obstacle_weight": None, "obstacle_aggregate": None, "target_clearance_m": None}
+PAPER_OB = {
+    "obstacle_weight": None,
+    "obstacle_aggregate": None,
+    "target_clearance_m": None,
+    "planner": PlannerConfig(),
+}
 """The expert's Ob term as the reward's (the paper's lambda_4 500, summed over capsules, no
-target term), which the hand-computed values below assume."""
+target term) and the planner's goal where the camera sees the target (no way clearance), which
+the hand-computed values below assume."""
 
 NP = 7
 STOP = np.zeros((2, 3))

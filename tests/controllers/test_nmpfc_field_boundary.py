@@ -77,7 +77,8 @@ def test_the_experts_obstacle_weight_replaces_the_rewards() -> None:
     config = NMPFCConfig(cost=CostParams(), obstacle_weight=250.0)
     assert config.expert_cost.weight_obstacles == 250.0
     assert config.cost.weight_obstacles == CostParams().weight_obstacles
-    assert NMPFCConfig().expert_cost.weight_obstacles == CostParams().weight_obstacles
+    assert NMPFCConfig(obstacle_weight=None).expert_cost.weight_obstacles == 500.0  # the reward's
+    assert NMPFCConfig().expert_cost.weight_obstacles == 250.0  # the expert's default
 
 
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf"), "250", True])

@@ -161,9 +161,10 @@ def test_a_bad_target_clearance_is_refused_by_name(value):
         NMPFCConfig(target_clearance_m=value)  # type: ignore[arg-type]
 
 
-def test_the_expert_takes_the_rewards_target_clearance_unless_it_sets_its_own():
-    assert NMPFCConfig().expert_cost.target_clearance_m == 0.0
-    assert NMPFCConfig(target_clearance_m=0.4).expert_cost.target_clearance_m == 0.4
+def test_the_expert_takes_the_rewards_target_clearance_only_when_set_to_none():
+    assert NMPFCConfig(target_clearance_m=None).expert_cost.target_clearance_m == 0.0
+    assert NMPFCConfig().expert_cost.target_clearance_m == 0.4  # the expert's default
+    assert NMPFCConfig(target_clearance_m=0.2).expert_cost.target_clearance_m == 0.2
     assert NMPFCConfig().expert_cost.target_clearance_gain == 1.0
     assert NMPFCConfig(target_clearance_gain=2.0).expert_cost.target_clearance_gain == 2.0
 

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 import controllers.nmpfc.model as model
 from controllers import NMPFC, NMPFCConfig
 from controllers.nmpfc.memory import MATCH_TOLERANCE_M, ObstacleMemory, PlannerCapsules
-from controllers.planning import build_fields
+from controllers.planning import PlannerConfig, build_fields
 from envs import get_scenario, target_tracking_v3
 from envs.config import EnvConfig
 from envs.layout import ObservationLayout
@@ -22,6 +22,9 @@ WALL_A = (1.0, -1.0, 1.0, 1.0, 0.05)
 WALL_B = (-2.0, 2.0, 2.0, 2.0, 0.05)
 DISC = (0.0, -1.5, 0.0, -1.5, 0.2)
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
+PLANNER = PlannerConfig()
+"""The planner's map without the field's boundary (the expert's default adds it): the maps
+below hold the observed and remembered walls alone."""
 
 
 def observe(
@@ -101,7 +104,7 @@ def test_a_wall_seen_from_elsewhere_after_turning_stays_at_its_world_place(
     """Through the controller: a robot that moves and turns keeps one copy of each wall, at its
     world place, and once walls leave its four slots the planner's map gets them relative to
     where the robot is now."""
-    controller = NMPFC(NMPFCConfig(obstacle_memory=8), PLANT, layout)
+    controller = NMPFC(NMPFCConfig(obstacle_memory=8, planner=PLANNER), PLANT, layout)
     near = [(x, -1.0, x, 1.0, 0.05) for x in (-1.0, -0.5, 0.5)] + [WALL_A]
     far = [(3.0, -1.0, 3.0, 1.0, 0.05), (5.5, -1.0, 5.5, 1.0, 0.05)]
     state = controller.initial_state(1)
@@ -220,7 +223,7 @@ def test_the_planner_map_holds_the_remembered_walls_and_the_cost_does_not(
 ) -> None:
     """A remembered wall across the way to the target: the field goes round it, while the
     scene's capsules (the cost's obstacle term) stay the observed ones."""
-    predictor = NMPFC(NMPFCConfig(), PLANT, layout).predictor
+    predictor = NMPFC(NMPFCConfig(planner=PLANNER), PLANT, layout).predictor
     observation = build_observation(
         layout, target=(4.0, 0.0), capsules=[(-1.0, -3.0, -1.0, 3.0, 0.05)]
     )[None]
@@ -233,7 +236,7 @@ def test_the_planner_map_holds_the_remembered_walls_and_the_cost_does_not(
     assert alone.field_status[0] == 0  # straight: nothing observed in the way
     assert mapped.field_status[0] == 1  # a field round the remembered wall
     reference = build_fields(
-        NMPFCConfig().planner,
+        PLANNER,
         np.array([[4.0, 0.0]]),
         np.concatenate([alone.capsules, wall], axis=1),
         np.ones((1, 2), dtype=bool),

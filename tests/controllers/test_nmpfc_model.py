@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from controllers.nmpfc import NMPFC, NMPFCConfig
+from controllers.nmpfc.config import EXPERT_PLANNER
+from controllers.planning import PlannerConfig
 from envs.config import EnvConfig
 from envs.cost import TERM_KEYS
 from envs.kinematics import OmniModel, RolloutPlan
@@ -155,11 +157,31 @@ def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, 
     controls = np.random.default_rng(0).uniform(-1.0, 1.0, (1, 16, 2, 3))
     terms = {}
     for path in ("straight", "geodesic"):
-        controller = NMPFC(NMPFCConfig(distance_path=path), PLANT, layout)
+        # The camera's line of sight as the goal (PlannerConfig's default); the expert's way
+        # clearance departs from the paper's term beside a wall's end (below).
+        config = NMPFCConfig(distance_path=path, planner=PlannerConfig())
+        controller = NMPFC(config, PLANT, layout)
         scene = controller.predictor.decode(observation[None])
         poses = controller.predictor.robot_poses(scene, controls)
         terms[path] = controller.objective.stage_terms(scene, poses)["D"]
     np.testing.assert_array_equal(terms["geodesic"], terms["straight"])
+
+
+def test_the_way_clearance_leads_past_a_wall_end_the_disc_would_graze(layout, make_observation):
+    """The expert's default planner (way clearance 0.2 m): where the robot's straight way to the
+    ring passes the wall's end closer than that, the D term is longer than the paper's."""
+    observation = make_observation(
+        position=(2.2, -2.0), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
+    )
+    stop = np.zeros((1, 1, 2, 3))
+    terms = {}
+    for name, planner in (("sight", PlannerConfig()), ("way", EXPERT_PLANNER)):
+        controller = NMPFC(NMPFCConfig(planner=planner), PLANT, layout)
+        scene = controller.predictor.decode(observation[None])
+        poses = controller.predictor.robot_poses(scene, stop)
+        terms[name] = controller.objective.stage_terms(scene, poses)["D"][0, 0, 0]
+    assert EXPERT_PLANNER.way_clearance_m == 0.2
+    assert terms["sight"] < terms["way"] < terms["sight"] + 0.5
 
 
 def _behind_and_in_sight(make_observation) -> np.ndarray:
@@ -178,7 +200,8 @@ def _behind_and_in_sight(make_observation) -> np.ndarray:
 
 def test_the_path_excess_is_the_way_round_the_wall_and_zero_in_sight(layout, make_observation):
     batch = _behind_and_in_sight(make_observation)
-    scene = NMPFC(NMPFCConfig(), PLANT, layout).predictor.decode(batch)
+    config = NMPFCConfig(planner=PlannerConfig())  # the camera's sight decides "in sight"
+    scene = NMPFC(config, PLANT, layout).predictor.decode(batch)
     # Round the wall's lower end and back: well over the straight 1.2 m to the ring.
     assert scene.path_excess_m[0] > 0.3
     assert scene.path_excess_m[1] == 0.0
@@ -188,8 +211,8 @@ def test_the_path_excess_is_the_way_round_the_wall_and_zero_in_sight(layout, mak
 
 def test_the_information_gate_turns_c_off_only_where_the_way_is_long(layout, make_observation):
     batch = _behind_and_in_sight(make_observation)
-    gated = NMPFC(NMPFCConfig(information_gate_m=0.2), PLANT, layout)
-    plain = NMPFC(NMPFCConfig(), PLANT, layout)
+    gated = NMPFC(NMPFCConfig(information_gate_m=0.2, planner=PlannerConfig()), PLANT, layout)
+    plain = NMPFC(NMPFCConfig(planner=PlannerConfig()), PLANT, layout)
     _, weights = gated._weighted_scene(gated.predictor.decode(batch), None)
     _, reference = plain._weighted_scene(plain.predictor.decode(batch), None)
     column = TERM_KEYS.index("C")
