@@ -73,33 +73,24 @@ def test_v3_reacquires_and_v2_and_v1_do_not() -> None:
     assert target_tracking_v3.parallel_env().config == EnvConfig()
 
 
-def test_v2_forces_no_reacquisition_and_keeps_the_rest_of_the_config() -> None:
+@pytest.mark.parametrize("module", [target_tracking_v2, target_tracking_v1])
+def test_an_old_version_forces_its_cte_fields_and_keeps_the_rest_of_the_config(module) -> None:
+    """v2 forces no re-acquisition; v1 forces that and LAPACK; every other field is the caller's,
+    through the parallel, AEC and Gymnasium entry points alike."""
+    version = int(module.__name__.rsplit("_v", 1)[1])
     cte = CTEConfig(gate_sigma=4.0, reacquire_after_s=0.5, linear_algebra="closed_form")
     config = EnvConfig(rtdb=RTDBConfig(latency_steps=3), cte=cte)
-    env = target_tracking_v2.parallel_env("paper_wall", config=config)
-    assert _cte_fields(env.config.cte) == ("closed_form", math.inf)
+    env = module.parallel_env("paper_wall", config=config)
+    assert _cte_fields(env.config.cte) == CTE_FIELDS[version]
     assert env.config.cte.gate_sigma == 4.0
     assert env.config.rtdb.latency_steps == 3
-    aec = target_tracking_v2.env(scenario="paper_wall", config=config)
-    assert aec.unwrapped.config.cte.reacquire_after_s == math.inf
-    view = target_tracking_v2.gym_env(scenario="open_field", config=config, teammate_policy="zero")
-    assert _cte_fields(view.team.config.cte) == ("closed_form", math.inf)
+    aec = module.env(scenario="paper_wall", config=config)
+    assert _cte_fields(aec.unwrapped.config.cte) == CTE_FIELDS[version]
+    view = module.gym_env(scenario="open_field", config=config, teammate_policy="zero")
+    assert _cte_fields(view.team.config.cte) == CTE_FIELDS[version]
     assert view.team.config.cte.gate_sigma == 4.0
     with pytest.raises(ValueError, match="config"):
-        target_tracking_v2.parallel_env(config="closed_form")
-
-
-def test_v1_forces_lapack_and_no_reacquisition_and_keeps_the_rest_of_the_config() -> None:
-    cte = CTEConfig(gate_sigma=4.0, reacquire_after_s=0.5, linear_algebra="closed_form")
-    config = EnvConfig(rtdb=RTDBConfig(latency_steps=3), cte=cte)
-    env = target_tracking_v1.parallel_env("paper_wall", config=config)
-    assert _cte_fields(env.config.cte) == ("lapack", math.inf)
-    assert env.config.cte.gate_sigma == 4.0
-    assert env.config.rtdb.latency_steps == 3
-    aec = target_tracking_v1.env(scenario="paper_wall", config=config)
-    assert _cte_fields(aec.unwrapped.config.cte) == ("lapack", math.inf)
-    with pytest.raises(ValueError, match="config"):
-        target_tracking_v1.parallel_env(config="lapack")
+        module.parallel_env(config="closed_form")
 
 
 def test_a_pinned_version_names_only_cte_fields() -> None:
