@@ -1,12 +1,10 @@
 """The expert solves the navigation scenarios: round a U, into an L's corner, through a door
-(also one far from the ball), and after a search for a ball nobody sees at the start.
+(also one far from the ball, and one the robots pass one after the other), through a maze drawn
+from the reset seed, and after a search for a ball nobody sees at the start.
 
 One validation seed each in the default run; five under ``-m slow``. The README's table reports
-held-out seeds (1000 + k).
-
-The maze (walls drawn from the reset seed) and the narrow door (1.0 m clear, a local minimum of
-the cost itself) are not solved reliably (the README's table gives their success rates): they
-are held to safety only, no contact, rather than to a seed that happens to succeed.
+held-out seeds (1000 + k). The maze and the narrow door joined when the expert's defaults of
+2026-12-24 solved them (20 of 20 validation seeds each, the README's navigation section).
 """
 
 from __future__ import annotations
@@ -19,7 +17,7 @@ from envs import target_tracking_v3
 from envs.scenarios import get_scenario
 from train.evaluation import EvaluateArgs, evaluate
 
-SCENARIOS = ("u_trap", "l_corner", "door", "far_door", "lost_ball")
+SCENARIOS = ("u_trap", "l_corner", "door", "far_door", "narrow_door", "maze", "lost_ball")
 VALIDATION_SEED = 500_000_000
 
 
@@ -40,12 +38,6 @@ def _success(scenario: str, episodes: int, seed: int = VALIDATION_SEED) -> dict:
 def test_the_expert_solves_the_navigation_scenario(scenario: str) -> None:
     result = _success(scenario, episodes=1)
     assert result["success_rate"] == 1.0, result["failed_seeds"]
-    assert result["episodes_with_contact"] == 0
-
-
-@pytest.mark.parametrize("scenario", ["maze", "narrow_door"])
-def test_the_expert_is_safe_where_it_does_not_always_arrive(scenario: str) -> None:
-    result = _success(scenario, episodes=2)
     assert result["episodes_with_contact"] == 0
 
 
