@@ -226,5 +226,9 @@ def test_the_command_line_takes_the_backend(monkeypatch, capsys, tmp_path):
          "--out", str(out), "--no-progress", "--backend", "ray", "--ray-max-retries", "1"],
     )  # fmt: skip
     main()
-    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+    # The summary is the command's last output; Ray's driver may print its own lines before
+    # it (a worker that died and was retried, under load), which are not the command's.
+    printed = capsys.readouterr().out
+    summary = printed[printed.rindex("\n{\n") + 1 :] if not printed.startswith("{") else printed
+    assert json.loads(summary)["episodes"] == 2
     assert load_demonstrations(out).n_episodes == 2
