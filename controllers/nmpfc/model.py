@@ -110,7 +110,8 @@ class Scene:
     reads the field only where it is ``ok``."""
     path_excess_m: NDArray[np.float64]
     """``(B,)`` how much longer the robot's way to the ring is, from where it stands, than the
-    straight distance term ``|D_val - d|`` (m; 0 without a field): the field's detour now."""
+    straight distance term ``|D_val - d|`` (m; 0 without a field): the field's detour now.
+    Measured only for :attr:`NMPFCConfig.information_gate_m`, which alone reads it (0 without)."""
 
     @property
     def size(self) -> int:
@@ -195,6 +196,7 @@ class Predictor:
         self.distance_path = distance_path
         self.detour_margin_m = settings.detour_margin_m if distance_path == "detour" else None
         self.planner = settings.planner
+        self._measures_path_excess = settings.information_gate_m is not None
         self._boundary = (
             field_boundary_capsules(plant.field_width_m, plant.field_height_m)
             if settings.planner.field_boundary
@@ -306,9 +308,11 @@ class Predictor:
             )
             field_values, field_sees = fields.values, fields.sees_target
             field_origin, field_shape, field_status = fields.origin, fields.shape, fields.status
-            straight = np.abs(self.desired_distance_m - np.hypot(*target_now.T))
-            here = fields.value(np.zeros((obs.shape[0], 1, 2)))[:, 0]
-            path_excess = np.maximum(here - straight, 0.0)
+            path_excess = np.zeros(obs.shape[0])
+            if self._measures_path_excess:  # only the information gate reads it
+                straight = np.abs(self.desired_distance_m - np.hypot(*target_now.T))
+                here = fields.value(np.zeros((obs.shape[0], 1, 2)))[:, 0]
+                path_excess = np.maximum(here - straight, 0.0)
         else:
             field_values = np.full((obs.shape[0], 1, 1), np.inf)
             field_sees = np.zeros((obs.shape[0], 1, 1), dtype=bool)

@@ -128,19 +128,26 @@ def test_no_detour_when_the_way_is_clear_or_the_robot_is_on_the_ring(layout, mak
     assert not scene.blocked.any()
 
 
+def _d_term(layout, config: NMPFCConfig, observation: np.ndarray, controls: np.ndarray):
+    """The unweighted D term ``(1, C, Np)`` of ``controls`` ``(1, C, Nc, 3)`` from one
+    observation, for an NMPFC with ``config``."""
+    controller = NMPFC(config, PLANT, layout)
+    scene = controller.predictor.decode(observation[None])
+    poses = controller.predictor.robot_poses(scene, controls)
+    return controller.objective.stage_terms(scene, poses)["D"]
+
+
 def test_detour_lengthens_the_distance_term(layout, make_observation):
     observation = make_observation(
         position=(2.2, -0.2), heading=math.pi, target=(0.0, -0.2), capsules=[WALL]
     )
     stop = np.zeros((1, 1, 2, 3))
-    straight = NMPFC(NMPFCConfig(distance_path="straight"), PLANT, layout)
-    routed = NMPFC(NMPFCConfig(distance_path="detour"), PLANT, layout)
-    geodesic = NMPFC(NMPFCConfig(), PLANT, layout)
-    terms = {}
-    for name, controller in (("straight", straight), ("routed", routed), ("geodesic", geodesic)):
-        scene = controller.predictor.decode(observation[None])
-        poses = controller.predictor.robot_poses(scene, stop)
-        terms[name] = controller.objective.stage_terms(scene, poses)["D"][0, 0, 0]
+    configs = {
+        "straight": NMPFCConfig(distance_path="straight"),
+        "routed": NMPFCConfig(distance_path="detour"),
+        "geodesic": NMPFCConfig(),
+    }
+    terms = {name: _d_term(layout, c, observation, stop)[0, 0, 0] for name, c in configs.items()}
     detour = np.array([1.1, -1.15])
     path = np.hypot(*(detour - (2.2, -0.2))) + np.hypot(*(detour - (0.0, -0.2)))
     assert terms["straight"] == pytest.approx(2.2 - 1.0, abs=1e-6)
@@ -160,10 +167,7 @@ def test_the_geodesic_term_is_the_papers_where_nothing_hides_the_target(layout, 
         # The camera's line of sight as the goal (PlannerConfig's default); the expert's way
         # clearance departs from the paper's term beside a wall's end (below).
         config = NMPFCConfig(distance_path=path, planner=PlannerConfig())
-        controller = NMPFC(config, PLANT, layout)
-        scene = controller.predictor.decode(observation[None])
-        poses = controller.predictor.robot_poses(scene, controls)
-        terms[path] = controller.objective.stage_terms(scene, poses)["D"]
+        terms[path] = _d_term(layout, config, observation, controls)
     np.testing.assert_array_equal(terms["geodesic"], terms["straight"])
 
 
@@ -176,10 +180,7 @@ def test_the_way_clearance_leads_past_a_wall_end_the_disc_would_graze(layout, ma
     stop = np.zeros((1, 1, 2, 3))
     terms = {}
     for name, planner in (("sight", PlannerConfig()), ("way", EXPERT_PLANNER)):
-        controller = NMPFC(NMPFCConfig(planner=planner), PLANT, layout)
-        scene = controller.predictor.decode(observation[None])
-        poses = controller.predictor.robot_poses(scene, stop)
-        terms[name] = controller.objective.stage_terms(scene, poses)["D"][0, 0, 0]
+        terms[name] = _d_term(layout, NMPFCConfig(planner=planner), observation, stop)[0, 0, 0]
     assert EXPERT_PLANNER.way_clearance_m == 0.2
     assert terms["sight"] < terms["way"] < terms["sight"] + 0.5
 
@@ -200,13 +201,16 @@ def _behind_and_in_sight(make_observation) -> np.ndarray:
 
 def test_the_path_excess_is_the_way_round_the_wall_and_zero_in_sight(layout, make_observation):
     batch = _behind_and_in_sight(make_observation)
-    config = NMPFCConfig(planner=PlannerConfig())  # the camera's sight decides "in sight"
+    # The camera's sight decides "in sight"; the excess is measured for the gate that reads it.
+    config = NMPFCConfig(planner=PlannerConfig(), information_gate_m=0.2)
     scene = NMPFC(config, PLANT, layout).predictor.decode(batch)
     # Round the wall's lower end and back: well over the straight 1.2 m to the ring.
     assert scene.path_excess_m[0] > 0.3
     assert scene.path_excess_m[1] == 0.0
-    straight = NMPFC(NMPFCConfig(distance_path="straight"), PLANT, layout)
+    straight = NMPFC(NMPFCConfig(distance_path="straight", information_gate_m=0.2), PLANT, layout)
     np.testing.assert_array_equal(straight.predictor.decode(batch).path_excess_m, [0.0, 0.0])
+    ungated = NMPFC(NMPFCConfig(planner=PlannerConfig()), PLANT, layout).predictor.decode(batch)
+    np.testing.assert_array_equal(ungated.path_excess_m, [0.0, 0.0])
 
 
 def test_the_information_gate_turns_c_off_only_where_the_way_is_long(layout, make_observation):
