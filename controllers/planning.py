@@ -1237,6 +1237,32 @@ def _bin_directions(n_bins: int) -> tuple[NDArray[np.float64], NDArray[np.float6
 _BIN_COS, _BIN_SIN = _bin_directions(_SIGHT_BINS)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _bin_span(
+    tx: float, ty: float, capsule: NDArray[np.float64], n_bins: int
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The sight bins whose rays from ``(tx, ty)``, a point outside the capsule, can meet it:
+    ``j`` from ``start`` to ``stop`` (inclusive; bin ``j % n_bins``), never more than every
+    bin once. The capsule's extreme directions are its end discs' tangents, within
+    ``asin(r / d)`` of the ends' directions, widened by a bin for the bins' width."""
+    bin_width = 2.0 * math.pi / n_bins
+    r = capsule[4]
+    ax, ay = capsule[0] - tx, capsule[1] - ty
+    bx, by = capsule[2] - tx, capsule[3] - ty
+    da, db = math.sqrt(ax * ax + ay * ay), math.sqrt(bx * bx + by * by)
+    first = math.atan2(ay, ax)
+    width = (math.atan2(by, bx) - first + math.pi) % (2.0 * math.pi) - math.pi
+    if width < 0.0:
+        first, width = first + width, -width
+    widen = math.asin(min(1.0, r / max(min(da, db), 1e-9))) + bin_width
+    if width + 2.0 * widen >= math.pi:
+        # The nearest point of the capsule may lie between the ends: scan every bin.
+        return 0, n_bins - 1
+    start = int(math.floor((first - widen + math.pi) / bin_width))
+    stop = int(math.ceil((first + width + widen + math.pi) / bin_width))
+    return start, min(stop, start + n_bins - 1)
+
+
 @njit(cache=True, error_model="numpy")
 def _fields_kernel(
     target_xy: NDArray[np.float64],
@@ -1286,7 +1312,6 @@ def _fields_kernel(
     # The search's arrays carry a border of _PAD nodes that no move enters, so a move needs
     # no bounds test.
     n_bins = bin_cos.shape[0]
-    bin_width = 2.0 * math.pi / n_bins
     hit = np.empty(n_bins)
     way = np.empty(n_bins)
     near_limit = np.empty(n_bins)
@@ -1358,23 +1383,11 @@ def _fields_kernel(
             capsule[2] = capsules[b, k, 0] + t1 * sx
             capsule[3] = capsules[b, k, 1] + t1 * sy
             capsule[4] = r
-            ax, ay = capsule[0] - tx, capsule[1] - ty
-            bx, by = capsule[2] - tx, capsule[3] - ty
-            da, db = math.sqrt(ax * ax + ay * ay), math.sqrt(bx * bx + by * by)
             if point_capsule_clearance(tx, ty, capsule, 0.0) <= 0.0:
                 hit[:] = 0.0
                 continue
-            first = math.atan2(ay, ax)
-            width = (math.atan2(by, bx) - first + math.pi) % (2.0 * math.pi) - math.pi
-            if width < 0.0:
-                first, width = first + width, -width
-            widen = math.asin(min(1.0, r / max(min(da, db), 1e-9))) + bin_width
-            if width + 2.0 * widen >= math.pi:
-                # The nearest point of the capsule may lie between the ends: scan every bin.
-                first, width, widen = -math.pi, 2.0 * math.pi, 0.0
-            start = int(math.floor((first - widen + math.pi) / bin_width))
-            stop = int(math.ceil((first + width + widen + math.pi) / bin_width))
-            for j in range(start, min(stop, start + n_bins) + 1):
+            start, stop = _bin_span(tx, ty, capsule, n_bins)
+            for j in range(start, stop + 1):
                 i = j % n_bins
                 t = _ray_capsule_hit(tx, ty, bin_cos[i], bin_sin[i], capsule)
                 if t < hit[i]:
@@ -1390,7 +1403,14 @@ def _fields_kernel(
                     continue
                 inflated[:4] = capsules[b, k, :4]
                 inflated[4] = capsules[b, k, 4] + way_radius
-                for i in range(n_bins):
+                # Every ray outside the inflated capsule's span, as seen from the target, misses
+                # it from the ring outwards too, and its ring point lies outside it.
+                if point_capsule_clearance(tx, ty, inflated, 0.0) <= 0.0:
+                    start, stop = 0, n_bins - 1
+                else:
+                    start, stop = _bin_span(tx, ty, inflated, n_bins)
+                for j in range(start, stop + 1):
+                    i = j % n_bins
                     px, py = tx + desired * bin_cos[i], ty + desired * bin_sin[i]
                     if point_capsule_clearance(px, py, inflated, 0.0) <= 0.0:
                         t = desired
