@@ -139,22 +139,37 @@ def team_weighted_terms(
         ]
         terms[i] *= zone_weights(
             params,
-            bool(np.any(mate_clearance < params.mate_protection_m)),
-            bool(np.any(clearances[i] < params.obstacle_protection_m)),
+            zone_depth(mate_clearance, params.mate_protection_m, params.zone_ramp_m),
+            zone_depth(clearances[i], params.obstacle_protection_m, params.zone_ramp_m),
         )
     return terms, clearances, float(c)
 
 
-def zone_weights(params: CostParams, mate_in: bool, obstacle_in: bool) -> NDArray[np.float64]:
-    """The weights ``(7,)`` after the protection-zone switch (paper sections 4.1, 4.2)."""
+def zone_depth(clearances: NDArray[np.float64], protection_m: float, ramp_m: float) -> float:
+    """The deepest of ``clearances`` inside a protection zone: 0 outside, 1 from ``ramp_m``
+    inside (at once with no ramp), linear between."""
+    inside = np.asarray(clearances) < protection_m
+    if not inside.any():
+        return 0.0
+    if ramp_m <= 0:
+        return 1.0
+    return float(min(1.0, (protection_m - np.min(np.asarray(clearances)[inside])) / ramp_m))
+
+
+def zone_weights(
+    params: CostParams, mate_depth: float, obstacle_depth: float
+) -> NDArray[np.float64]:
+    """The weights ``(7,)`` after the protection-zone switch (paper sections 4.1, 4.2), its
+    factors graded over ``zone_ramp_m`` by the depths inside the zones (0: outside, 1: full)."""
+
+    def graded(depth: float, factor: float) -> float:
+        return factor if depth >= 1 else 1.0 if depth <= 0 else 1.0 + depth * (factor - 1.0)
+
     factors = np.ones(7)
     if params.protection_zones:
-        if mate_in or obstacle_in:
-            factors[0:4] = params.attraction_cut
-        if mate_in:
-            factors[4] = params.repulsion_boost
-        if obstacle_in:
-            factors[5] = params.repulsion_boost
+        factors[0:4] = graded(max(mate_depth, obstacle_depth), params.attraction_cut)
+        factors[4] = graded(mate_depth, params.repulsion_boost)
+        factors[5] = graded(obstacle_depth, params.repulsion_boost)
     return factors * params.weights
 
 

@@ -205,6 +205,11 @@ class Predictor:
         """``(4, 5)`` the field's boundary walls in the world frame, for the planner's map
         (``PlannerConfig.field_boundary``; none when it is off)."""
         self.mate_speed_gate_mps = settings.mate_speed_gate_mps
+        self.still_mate_speed_gate_mps = (
+            settings.mate_speed_gate_mps
+            if settings.still_mate_speed_gate_mps is None
+            else settings.still_mate_speed_gate_mps
+        )
         self.plan = RolloutPlan.build(
             model,
             settings.prediction_horizon,
@@ -262,7 +267,13 @@ class Predictor:
         gather, count = _compaction(named["mate_mask"] > 0.5)
         mate_mask = (named["mate_mask"] > 0.5)[gather][:, :count]
         mate_velocity = named["mate_velocity"][gather][:, :count]
-        if self.mate_speed_gate_mps > 0.0:
+        if self.still_mate_speed_gate_mps != self.mate_speed_gate_mps:
+            # The controller zeroes the velocity of a target it takes as still.
+            still = np.all(target_velocity == 0.0, axis=1)
+            gate = np.where(still, self.still_mate_speed_gate_mps, self.mate_speed_gate_mps)
+            slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < gate[:, None]
+            mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
+        elif self.mate_speed_gate_mps > 0.0:
             slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < self.mate_speed_gate_mps
             mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
         mates_now = (

@@ -91,6 +91,12 @@ class CostParams:
     """Factor on C, D, Or, P weights inside a protection zone."""
     repulsion_boost: float = 10.0
     """Factor on the M (or Ob) weight inside its protection zone."""
+    zone_ramp_m: float = 0.0
+    """Depth inside a protection zone over which its factors grow linearly from 1 to
+    ``attraction_cut`` and ``repulsion_boost`` (m; 0: the paper's switch, full at the zone's
+    edge). A switch read once per solve from the clearance now is a step in the cost that the
+    robot's own motion toggles: where the ring passes inside a zone, a robot chatters across
+    its edge at full speed. A ramp makes the step a slope."""
     static_target_speed_mps: float = 0.15
     """Target speed below which the position term is zero (m/s)."""
 
@@ -117,7 +123,7 @@ class CostParams:
             "repulsion_boost",
         ):
             require(self, name, lambda v: v > 0, "positive")
-        for name in ("mate_protection_m", "obstacle_protection_m"):
+        for name in ("mate_protection_m", "obstacle_protection_m", "zone_ramp_m"):
             require(self, name, lambda v: v >= 0, "non-negative")
         require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
         for name, choices in (
@@ -160,6 +166,7 @@ COST_RECORD = np.dtype(
         ("obstacle_protection_m", np.float64),
         ("attraction_cut", np.float64),
         ("repulsion_boost", np.float64),
+        ("zone_ramp_m", np.float64),
         ("single_robot_determinant", np.float64),
         ("noise_coefficients", np.float64, (4,)),
         ("information_balance", np.float64),
@@ -207,6 +214,7 @@ def compile_cost(
         "obstacle_protection_m",
         "attraction_cut",
         "repulsion_boost",
+        "zone_ramp_m",
     ):
         fields[name] = getattr(params, name)
     fields["single_robot_determinant"] = noise.single_robot_determinant(params.desired_distance_m)

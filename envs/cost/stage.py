@@ -93,14 +93,14 @@ def stage_values(
     dx, dy = target_x - x, target_y - y
     form, floor = cost.avoidance_form, cost.min_clearance_m
     mates = 0.0
-    mate_in = False
+    mate_in = 0.0
     for j in range(mate_mask.shape[0]):
         if mate_mask[j]:
             clearance = mate_clearance_value(mates_xy[j, 0] - x, mates_xy[j, 1] - y, robot_radius_m)
             mates += avoidance_value(clearance, cost.mate_distance_m, form, floor)
-            mate_in = mate_in or clearance < cost.mate_protection_m
+            mate_in = max(mate_in, zone_depth(clearance, cost.mate_protection_m, cost.zone_ramp_m))
     obstacles = 0.0
-    obstacle_in = False
+    obstacle_in = 0.0
     summed = cost.obstacle_aggregate == 0
     nearest = math.inf
     for k in range(capsule_mask.shape[0]):
@@ -111,7 +111,9 @@ def stage_values(
                 obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
             elif clearance < nearest:
                 nearest = clearance
-            obstacle_in = obstacle_in or clearance < cost.obstacle_protection_m
+            obstacle_in = max(
+                obstacle_in, zone_depth(clearance, cost.obstacle_protection_m, cost.zone_ramp_m)
+            )
     if not summed and nearest < math.inf:
         # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
         obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
@@ -140,22 +142,44 @@ def stage_values(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def zone_depth(clearance: float, protection_m: float, ramp_m: float) -> float:  # pragma: no cover
+    """How far inside its protection zone a clearance is: 0 outside (``clearance >=
+    protection_m``, or NaN), 1 from ``ramp_m`` inside on, linear between (``ramp_m`` 0: the
+    paper's switch, 0 or 1)."""
+    if not clearance < protection_m:
+        return 0.0
+    if ramp_m <= 0.0:
+        return 1.0
+    return min(1.0, (protection_m - clearance) / ramp_m)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _graded(depth: float, factor: float) -> float:  # pragma: no cover - compiled
+    """1 at depth 0, ``factor`` at depth 1 (both exactly), linear between."""
+    if depth >= 1.0:
+        return factor
+    if depth <= 0.0:
+        return 1.0
+    return 1.0 + depth * (factor - 1.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def zone_weights(
-    cost: Any, mate_in: bool, obstacle_in: bool, out: NDArray[np.float64]
+    cost: Any, mate_in: float, obstacle_in: float, out: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
     """The weights ``(7,)`` in :data:`envs.cost.TERM_KEYS` order after the protection-zone switch.
 
-    A factor of 1.0 leaves a weight as it is, so outside every zone these are the nominal
-    weights, bit for bit.
+    ``mate_in`` and ``obstacle_in`` are the depths inside the mate and the obstacle zones
+    (:func:`zone_depth`; a bool reads as 0 or 1): at depth 1 the attraction weights are
+    multiplied by ``attraction_cut`` and the repulsion weight by ``repulsion_boost``, between 0
+    and 1 by a factor graded linearly (``CostParams.zone_ramp_m``). A factor of 1.0 leaves a
+    weight as it is, so outside every zone these are the nominal weights, bit for bit.
     """
     attraction = repulsion_mates = repulsion_obstacles = 1.0
     if cost.protection_zones:
-        if mate_in or obstacle_in:
-            attraction = cost.attraction_cut
-        if mate_in:
-            repulsion_mates = cost.repulsion_boost
-        if obstacle_in:
-            repulsion_obstacles = cost.repulsion_boost
+        attraction = _graded(max(float(mate_in), float(obstacle_in)), cost.attraction_cut)
+        repulsion_mates = _graded(float(mate_in), cost.repulsion_boost)
+        repulsion_obstacles = _graded(float(obstacle_in), cost.repulsion_boost)
     for t in range(4):
         out[t] = attraction * cost.weights[t]
     out[4] = repulsion_mates * cost.weights[4]
@@ -271,15 +295,20 @@ def switched_weights(
     """
     cost = cost_record[0]
     for b in range(out.shape[0]):
-        mate_in = False
+        mate_in = 0.0
         for j in range(mate_mask.shape[1]):
             if mate_mask[b, j]:
                 clearance = mate_clearance_value(
                     mates_xy[b, j, 0], mates_xy[b, j, 1], robot_radius_m
                 )
-                mate_in = mate_in or clearance < cost.mate_protection_m
-        obstacle_in = False
+                mate_in = max(
+                    mate_in, zone_depth(clearance, cost.mate_protection_m, cost.zone_ramp_m)
+                )
+        obstacle_in = 0.0
         for k in range(capsule_mask.shape[1]):
             if capsule_mask[b, k]:
-                obstacle_in = obstacle_in or obstacle_clearance[b, k] < cost.obstacle_protection_m
+                depth = zone_depth(
+                    obstacle_clearance[b, k], cost.obstacle_protection_m, cost.zone_ramp_m
+                )
+                obstacle_in = max(obstacle_in, depth)
         zone_weights(cost, mate_in, obstacle_in, out[b])

@@ -87,6 +87,28 @@ def test_mates_slower_than_the_gate_are_predicted_still(layout, make_observation
     np.testing.assert_allclose(scene.mates_xy[0, -1], [[1.0, 0.0], [-1.0, 0.1 + 0.14]], atol=1e-6)
 
 
+def test_a_still_target_gates_mates_with_its_own_threshold(layout, make_observation):
+    gated = NMPFC(
+        NMPFCConfig(mate_speed_gate_mps=0.3, still_mate_speed_gate_mps=0.6), PLANT, layout
+    )
+    mates = {"mates": [(1.0, 0.0)], "mate_velocities": [(0.0, 0.5)], "mate_ages": [0.2]}
+    still = make_observation(target=(0.0, 1.0), target_velocity=(0.0, 0.0), **mates)
+    moving = make_observation(target=(0.0, 1.0), target_velocity=(0.8, 0.0), **mates)
+    scene = gated.predictor.decode(np.stack([still, moving]))
+    # Around the still target the 0.5 m/s mate is below 0.6 and holds still; beside the moving
+    # one it is above 0.3 and extrapolated.
+    np.testing.assert_allclose(scene.mates_xy[0, -1], [[1.0, 0.0]], atol=1e-6)
+    np.testing.assert_allclose(scene.mates_xy[1, -1], [[1.0, 0.1 + 0.14]], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "field, value", [("still_mate_speed_gate_mps", -0.1), ("zone_ramp_m", float("nan"))]
+)
+def test_bad_gate_and_ramp_settings_are_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        NMPFCConfig(**{field: value})
+
+
 def test_body_velocity_and_previous_command_are_decoded(controller, make_observation):
     observation = make_observation(
         heading=math.pi / 2, velocity=(0.0, 0.7, 0.3), last_action=(1.0, -1.0, 0.5)

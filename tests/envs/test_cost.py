@@ -34,6 +34,8 @@ PARAM_SETS = [
     CostParams(obstacle_aggregate="nearest", target_clearance_m=0.4),
     CostParams(avoidance_form="inverse_square", target_clearance_m=0.4),
     CostParams(target_clearance_m=0.4, target_clearance_gain=2.0, weight_obstacles=250.0),
+    CostParams(zone_ramp_m=0.1),
+    CostParams(zone_ramp_m=0.05, obstacle_aggregate="nearest", weight_obstacles=250.0),
 ]
 
 
@@ -148,13 +150,45 @@ def test_the_expert_weights_switch_as_the_design_says(params):
         compile_cost(params, NOISE), mates, mate_mask, clearance, capsule_mask, RADIUS_M, out
     )
     mate_clearance = np.linalg.norm(mates, axis=-1) - 2 * RADIUS_M
-    mate_in = np.any(mate_mask & (mate_clearance < params.mate_protection_m), axis=1)
-    obstacle_in = np.any(capsule_mask & (clearance < params.obstacle_protection_m), axis=1)
+    ramp = params.zone_ramp_m
     expected = np.stack(
-        [oracles.zone_weights(params, a, o) for a, o in zip(mate_in, obstacle_in, strict=True)]
+        [
+            oracles.zone_weights(
+                params,
+                oracles.zone_depth(mate_clearance[i][mate_mask[i]], params.mate_protection_m, ramp),
+                oracles.zone_depth(
+                    clearance[i][capsule_mask[i]], params.obstacle_protection_m, ramp
+                ),
+            )
+            for i in range(b)
+        ]
     )
     np.testing.assert_array_equal(out, expected)
     assert params.protection_zones == bool(np.any(out != params.weights))
+
+
+def test_a_zone_ramp_grades_the_switch_from_its_edge():
+    params = CostParams(zone_ramp_m=0.1)
+    edge = params.obstacle_protection_m
+    out = np.empty((4, 7))
+    clearance = np.array([[edge + 1e-9], [edge - 0.025], [edge - 0.1], [edge - 0.3]])
+    switched_weights(
+        compile_cost(params, NOISE),
+        np.zeros((4, 0, 2)),
+        np.zeros((4, 0), dtype=bool),
+        clearance,
+        np.ones((4, 1), dtype=bool),
+        RADIUS_M,
+        out,
+    )
+    factor = out / params.weights
+    # Outside: nominal; a quarter in: a quarter of the way; the ramp's depth and beyond: full.
+    np.testing.assert_array_equal(factor[0], np.ones(7))
+    np.testing.assert_allclose(factor[1, [0, 5]], [1 + 0.25 * (0.1 - 1), 1 + 0.25 * (10 - 1)])
+    np.testing.assert_array_equal(factor[2:, 0], [params.attraction_cut] * 2)
+    np.testing.assert_array_equal(factor[2:, 5], [params.repulsion_boost] * 2)
+    with pytest.raises(ValueError, match="zone_ramp_m"):
+        CostParams(zone_ramp_m=-0.1)
 
 
 @pytest.mark.parametrize("form", AVOIDANCE_FORMS)
