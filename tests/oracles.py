@@ -79,6 +79,15 @@ def obstacle_clearances(clearance: NDArray[np.float64], params: CostParams) -> N
     return np.sort(clearance)[:1]
 
 
+def barrier(clearance: NDArray[np.float64], params: CostParams) -> float:
+    """The Ob barrier over the clearances ``(K,)``: below ``obstacle_barrier_m`` the linear
+    slope raised ``repulsion_boost`` times."""
+    if params.obstacle_barrier_m == 0.0:
+        return 0.0
+    gap = np.maximum(params.obstacle_barrier_m - clearance, 0.0)
+    return float(((params.repulsion_boost - 1.0) * gap / params.obstacle_distance_m).sum())
+
+
 def target_share(distance: float, robot_radius_m: float, params: CostParams) -> float:
     """The target's share of Ob at ``distance`` (m) from the target's centre: linear within
     ``target_clearance_m`` of the robot's surface, none where that is 0, times
@@ -134,6 +143,7 @@ def team_weighted_terms(
             avoidance(
                 obstacle_clearances(clearances[i], params), params.obstacle_distance_m, params
             )
+            + barrier(obstacle_clearances(clearances[i], params), params)
             + target_share(distance, robot_radius_m, params),
             np.abs(command[i] - previous_command[i]).sum(),
         ]

@@ -74,10 +74,17 @@ class NMPFCConfig:
     """Factor on the target's share of the expert's Ob term
     (:attr:`CostParams.target_clearance_gain`): the share weighs gain x lambda_4; None takes
     ``cost.target_clearance_gain`` (1)."""
+    obstacle_barrier_m: float | None = None
+    """The expert's :attr:`CostParams.obstacle_barrier_m`: below this clearance its Ob slope is
+    the protection zone's, as a term of the prediction (m); None takes the cost's (the
+    reward's, 0: none)."""
     zone_ramp_m: float | None = None
     """The expert's :attr:`CostParams.zone_ramp_m`, the depth over which a protection zone's
     factors grow to their full value (m); None takes ``cost.zone_ramp_m`` (the reward's, 0: the
-    paper's switch)."""
+    paper's switch). Tried on validation seeds for the robot that rests on an obstacle zone's
+    edge and chatters across it (README, "Still at rest"): 0.02 m fixed some seeds of
+    paper_wall and not others, 0.1 m turned a robot resting deep inside a zone (a maze corner)
+    into one that chatters at its edge. Off."""
     information_gate_m: float | None = None
     """Where set, a robot's C term (with its information balance) is off while its way to the
     ring, along its distance field from where it stands, is longer than the straight distance
@@ -137,13 +144,14 @@ class NMPFCConfig:
     moves at its last known velocity, as in the paper). Near rest, a mate's small motion
     extrapolated over the horizon makes its neighbours dodge, and their dodging makes it dodge
     back: a team packed at the mate clearance (six on the ring) chatters and never settles."""
-    still_mate_speed_gate_mps: float | None = None
+    still_mate_speed_gate_mps: float | None = 0.6
     """With a still target (its velocity taken as zero: below ``target_speed_gate_mps`` or
     within ``track_settle_s`` of the track's start), mates slower than this are predicted to
     hold still instead (m/s); None: ``mate_speed_gate_mps`` whatever the target does. Around a
     still ball the mates are settling, and a mate extrapolated at its last velocity, when the
     RTDB delivers it late, drags its neighbours along with it: the team circles the ball. With
-    a moving ball the mates move with it and are extrapolated as before."""
+    a moving ball the mates move with it and are extrapolated as before. 0.6 since
+    2026-12-25 (None before); 0.8 and 1.0 cost six robots their spread."""
     track_settle_s: float = 1.0
     """For this long after a track starts (the CTE's velocity starts with a large variance),
     :meth:`NMPFC.predict` takes the target as still whatever its estimated speed (s)."""
@@ -235,6 +243,7 @@ class NMPFCConfig:
             "information_gate_m",
             "still_mate_speed_gate_mps",
             "zone_ramp_m",
+            "obstacle_barrier_m",
         ):
             if getattr(self, name) is not None:
                 require(self, name, lambda v: v >= 0, "None or a non-negative number")
@@ -267,7 +276,8 @@ class NMPFCConfig:
         """``cost`` with the expert's own P_val (:attr:`position_coefficient`), obstacle
         aggregate (:attr:`obstacle_aggregate`), Ob weight (:attr:`obstacle_weight`), target
         clearance (:attr:`target_clearance_m`) and its gain (:attr:`target_clearance_gain`) and
-        zone ramp (:attr:`zone_ramp_m`), where they are set."""
+        zone ramp (:attr:`zone_ramp_m`) and barrier (:attr:`obstacle_barrier_m`), where they are
+        set."""
         cost = self.cost
         if self.position_coefficient is not None:
             cost = replace(cost, position_coefficient=float(self.position_coefficient))
@@ -281,6 +291,8 @@ class NMPFCConfig:
             cost = replace(cost, target_clearance_gain=float(self.target_clearance_gain))
         if self.zone_ramp_m is not None:
             cost = replace(cost, zone_ramp_m=float(self.zone_ramp_m))
+        if self.obstacle_barrier_m is not None:
+            cost = replace(cost, obstacle_barrier_m=float(self.obstacle_barrier_m))
         return cost
 
     @property

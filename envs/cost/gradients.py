@@ -172,6 +172,16 @@ def avoidance_slope(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def barrier_slope(
+    clearance: float, barrier_m: float, influence_m: float, boost: float
+) -> float:  # pragma: no cover - compiled
+    """``d / d clearance`` of :func:`~envs.cost.terms.barrier_value`."""
+    if barrier_m > 0.0 and barrier_m - clearance > 0.0:
+        return -(boost - 1.0) / influence_m
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def effort_gradient(
     controls: NDArray[np.float64],
     previous_control: NDArray[np.float64],

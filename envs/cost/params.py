@@ -91,6 +91,13 @@ class CostParams:
     """Factor on C, D, Or, P weights inside a protection zone."""
     repulsion_boost: float = 10.0
     """Factor on the M (or Ob) weight inside its protection zone."""
+    obstacle_barrier_m: float = 0.0
+    """Clearance below which the Ob term's slope is ``repulsion_boost`` times its own, a state
+    term the prediction sees (m; 0: none, the paper's cost): Ob gains ``(repulsion_boost - 1)
+    max(barrier - c, 0) / D_O`` on each capsule it reads. The protection zone switches the
+    same raise on from the clearance now, once per solve; where the ring passes inside a zone,
+    a robot drawn to its edge toggles the switch and chatters across it at full command. A
+    barrier a little outside the zone holds it at the barrier instead. Linear form only."""
     zone_ramp_m: float = 0.0
     """Depth inside a protection zone over which its factors grow linearly from 1 to
     ``attraction_cut`` and ``repulsion_boost`` (m; 0: the paper's switch, full at the zone's
@@ -123,7 +130,12 @@ class CostParams:
             "repulsion_boost",
         ):
             require(self, name, lambda v: v > 0, "positive")
-        for name in ("mate_protection_m", "obstacle_protection_m", "zone_ramp_m"):
+        for name in (
+            "mate_protection_m",
+            "obstacle_protection_m",
+            "zone_ramp_m",
+            "obstacle_barrier_m",
+        ):
             require(self, name, lambda v: v >= 0, "non-negative")
         require(self, "position_coefficient", lambda v: -1.0 <= v <= 1.0, "in [-1, 1]")
         for name, choices in (
@@ -167,6 +179,7 @@ COST_RECORD = np.dtype(
         ("attraction_cut", np.float64),
         ("repulsion_boost", np.float64),
         ("zone_ramp_m", np.float64),
+        ("obstacle_barrier_m", np.float64),
         ("single_robot_determinant", np.float64),
         ("noise_coefficients", np.float64, (4,)),
         ("information_balance", np.float64),
@@ -215,6 +228,7 @@ def compile_cost(
         "attraction_cut",
         "repulsion_boost",
         "zone_ramp_m",
+        "obstacle_barrier_m",
     ):
         fields[name] = getattr(params, name)
     fields["single_robot_determinant"] = noise.single_robot_determinant(params.desired_distance_m)

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from envs.cost.terms import (
     Information,
     avoidance_value,
+    barrier_value,
     covariance_value,
     distance_value,
     effort_value,
@@ -109,6 +110,13 @@ def stage_values(
             capsule_clearance[k] = clearance
             if summed:
                 obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
+                if cost.obstacle_barrier_m > 0.0:
+                    obstacles += barrier_value(
+                        clearance,
+                        cost.obstacle_barrier_m,
+                        cost.obstacle_distance_m,
+                        cost.repulsion_boost,
+                    )
             elif clearance < nearest:
                 nearest = clearance
             obstacle_in = max(
@@ -117,6 +125,10 @@ def stage_values(
     if not summed and nearest < math.inf:
         # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
         obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
+        if cost.obstacle_barrier_m > 0.0:
+            obstacles += barrier_value(
+                nearest, cost.obstacle_barrier_m, cost.obstacle_distance_m, cost.repulsion_boost
+            )
     if cost.target_clearance_m > 0.0:
         obstacles += cost.target_clearance_gain * target_clearance_value(
             dx, dy, robot_radius_m, cost.target_clearance_m

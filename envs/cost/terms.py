@@ -154,6 +154,18 @@ def avoidance_value(
     return 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def barrier_value(
+    clearance: float, barrier_m: float, influence_m: float, boost: float
+) -> float:  # pragma: no cover - compiled
+    """The Ob barrier of one clearance: ``(boost - 1) max(barrier_m - c, 0) / D_O``, so that
+    below ``barrier_m`` the linear Ob's slope is ``boost`` times its own
+    (:attr:`envs.cost.CostParams.obstacle_barrier_m`; 0: none)."""
+    if barrier_m <= 0.0:
+        return 0.0
+    return (boost - 1.0) * max(barrier_m - clearance, 0.0) / influence_m
+
+
 @njit(cache=True, error_model="numpy")
 def target_clearance_value(
     dx: float, dy: float, robot_radius_m: float, influence_m: float

@@ -65,15 +65,23 @@ def _near_target_observations(make_observation, count: int, seed: int):
 
 
 @pytest.mark.parametrize(
-    ("distance_path", "obstacle_aggregate", "target_clearance_m", "target_clearance_gain"),
+    (
+        "distance_path",
+        "obstacle_aggregate",
+        "target_clearance_m",
+        "target_clearance_gain",
+        "obstacle_barrier_m",
+    ),
     [
-        ("geodesic", None, None, None),
-        ("detour", None, None, None),
-        ("straight", None, None, None),
-        ("geodesic", "nearest", None, None),
-        ("geodesic", "nearest", 0.4, None),
-        ("straight", None, 0.4, None),
-        ("geodesic", "nearest", 0.4, 2.0),
+        ("geodesic", None, None, None, None),
+        ("detour", None, None, None, None),
+        ("straight", None, None, None, None),
+        ("geodesic", "nearest", None, None, None),
+        ("geodesic", "nearest", 0.4, None, None),
+        ("straight", None, 0.4, None, None),
+        ("geodesic", "nearest", 0.4, 2.0, None),
+        ("geodesic", "nearest", None, None, 0.3),
+        ("geodesic", "sum", None, None, 0.3),
     ],
 )
 def test_the_analytic_gradient_is_the_objectives_derivative(
@@ -84,12 +92,14 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     obstacle_aggregate,
     target_clearance_m,
     target_clearance_gain,
+    obstacle_barrier_m,
 ):
     config = NMPFCConfig(
         distance_path=distance_path,
         obstacle_aggregate=obstacle_aggregate,
         target_clearance_m=target_clearance_m,
         target_clearance_gain=target_clearance_gain,
+        obstacle_barrier_m=obstacle_barrier_m,
     )
     controller = NMPFC(config, PLANT, layout)
     observations = random_observations(16, 3)
@@ -106,7 +116,11 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     expected = controller.objective.evaluate(scene, weights, poses, controls)
     # The fused pass keeps the value's float order: the same bits as evaluate.
     np.testing.assert_array_equal(values, expected)
-    if obstacle_aggregate is not None and target_clearance_m is None:
+    if obstacle_barrier_m is not None:
+        # Some candidates pass within the barrier of a capsule, where it counts.
+        plain = NMPFC(dataclasses.replace(config, obstacle_barrier_m=0.0), PLANT, layout)
+        assert np.any(plain.objective.evaluate(scene, weights, poses, controls) < expected)
+    elif obstacle_aggregate is not None and target_clearance_m is None:
         # Some candidates pass within D_O of two capsules, where nearest and sum differ.
         summed = NMPFC(dataclasses.replace(config, obstacle_aggregate="sum"), PLANT, layout)
         assert np.any(summed.objective.evaluate(scene, weights, poses, controls) != expected)

@@ -36,6 +36,8 @@ PARAM_SETS = [
     CostParams(target_clearance_m=0.4, target_clearance_gain=2.0, weight_obstacles=250.0),
     CostParams(zone_ramp_m=0.1),
     CostParams(zone_ramp_m=0.05, obstacle_aggregate="nearest", weight_obstacles=250.0),
+    CostParams(obstacle_barrier_m=0.3),
+    CostParams(obstacle_barrier_m=0.25, obstacle_aggregate="nearest", weight_obstacles=250.0),
 ]
 
 
