@@ -105,6 +105,13 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
 
+def _over_goal(path: dict[str, Any]) -> str:
+    """`` (k over 0.5)``: the episodes whose path at rest passes the goal (rows written before
+    the JSON counted them: nothing)."""
+    over = path.get("episodes_over_goal")
+    return "" if over is None else f" ({over} over {path['goal_m']:g})"
+
+
 def _policy_source(policy: str, args: Args) -> PolicySource | None:
     """The NMPFC with the expert options of ``args``; None (the registry's) for any other
     policy or without options."""
@@ -232,7 +239,8 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
     lines = [
         "| policy | scenario | episodes | success | episodes with contact | converge median (s) "
         "| cov. efficiency mean / min after conv. | criterion held, last 5 s | distance error (m) "
-        "| path at rest, mean / max (m) | command std at rest | action ms median / p95 "
+        "| path at rest, mean / max (m; episodes over the goal) | command std at rest "
+        "| action ms median / p95 "
         "| failed seeds (criterion missed) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -243,7 +251,7 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             f"{r['episodes_with_contact']} | {_fmt(r['time_to_converge_s']['median'])} | "
             f"{_fmt(efficiency['mean'], 3)} / {_fmt(efficiency['min'], 3)} | "
             f"{_fmt(r['final_window_share'], 3)} | {_fmt(r['distance_error_m'], 3)} | "
-            f"{_fmt(path['mean'])} / {_fmt(path['max'])} | "
+            f"{_fmt(path['mean'])} / {_fmt(path['max'])}{_over_goal(path)} | "
             f"{_fmt(r['command_std_at_rest']['mean'], 3)} | "
             f"{_fmt(r['action_time_ms']['median'])} / {_fmt(r['action_time_ms']['p95'])} | "
             f"{_failures(r)} |"

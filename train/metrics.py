@@ -25,6 +25,10 @@ from numpy.typing import NDArray
 from envs.info_keys import CONTACT_KINDS
 from envs.sensing import NoiseModel
 
+AT_REST_PATH_GOAL_M = 0.5
+"""The most one robot should drive in the last half of an episode round a still ball (m): the
+goal the evaluation JSON counts episodes against (``path_at_rest_m.episodes_over_goal``)."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class ConvergenceCriteria:
@@ -267,6 +271,8 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
         "path_at_rest_m": {
             "mean": _mean([s.path_at_rest_m for s in summaries]),
             "max": _max([s.path_at_rest_m for s in summaries]),
+            "goal_m": AT_REST_PATH_GOAL_M,
+            "episodes_over_goal": sum(s.path_at_rest_m > AT_REST_PATH_GOAL_M for s in summaries),
         },
         "command_std_at_rest": {
             "mean": _mean([s.command_std_at_rest for s in summaries]),

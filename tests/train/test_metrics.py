@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -169,6 +171,9 @@ def test_the_final_window_share_and_the_motion_at_rest():
     result = aggregate([summary], [1e-3])
     assert result["cov_efficiency"]["min"] == summary.cov_efficiency_min_converged
     assert result["path_at_rest_m"]["max"] == pytest.approx(0.9)
+    assert result["path_at_rest_m"]["episodes_over_goal"] == 1  # 0.9 m against 0.5
+    still = replace(summary, path_at_rest_m=0.5)
+    assert aggregate([summary, still], [1e-3])["path_at_rest_m"]["episodes_over_goal"] == 1
     assert result["missed"] == {}
 
 
