@@ -151,7 +151,8 @@ class NMPFCConfig:
     still ball the mates are settling, and a mate extrapolated at its last velocity, when the
     RTDB delivers it late, drags its neighbours along with it: the team circles the ball. With
     a moving ball the mates move with it and are extrapolated as before. 0.6 since
-    2026-12-25 (None before); 0.8 and 1.0 cost six robots their spread."""
+    2026-12-25 (None before); on validation seeds 0.8 cost five robots one episode of 20 and six
+    twice the time to converge, and 1.0 for every target six robots their spread."""
     track_settle_s: float = 1.0
     """For this long after a track starts (the CTE's velocity starts with a large variance),
     :meth:`NMPFC.predict` takes the target as still whatever its estimated speed (s)."""
