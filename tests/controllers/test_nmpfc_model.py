@@ -74,7 +74,9 @@ def test_mates_are_compacted_and_extrapolated(controller, layout, make_observati
 
 
 def test_mates_slower_than_the_gate_are_predicted_still(layout, make_observation):
-    gated = NMPFC(NMPFCConfig(mate_speed_gate_mps=0.3), PLANT, layout)
+    # One gate whatever the target does (the still-target gate is the next test's).
+    config = NMPFCConfig(mate_speed_gate_mps=0.3, still_mate_speed_gate_mps=None)
+    gated = NMPFC(config, PLANT, layout)
     observation = make_observation(
         mates=[(1.0, 0.0), (-1.0, 0.0)],
         mate_velocities=[(0.0, 0.2), (0.0, 0.5)],
