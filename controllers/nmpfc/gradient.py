@@ -31,19 +31,19 @@ from controllers.planning import STATUS_OK as PLAN_OK
 from envs.cost.gradients import (
     aligned_information_gradient,
     avoidance_slope,
-    barrier_slope,
     covariance_and_imbalance_gradient,
     length_gradient,
+    obstacle_slope,
     orientation_gradient,
     position_value_and_gradient,
 )
 from envs.cost.terms import (
     avoidance_value,
-    barrier_value,
     covariance_value,
     imbalance_value,
     mate_clearance_value,
     merged_entries,
+    obstacle_value,
     target_clearance_value,
 )
 from envs.geometry import capsule_offset, wrapped_angle
@@ -190,7 +190,6 @@ def stage_terms_and_gradient(
     obstacles = ob_x = ob_y = 0.0
     capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
     summed = cost.obstacle_aggregate == 0
-    barrier, boost = cost.obstacle_barrier_m, cost.repulsion_boost
     # Under "nearest", the first capsule of least clearance, and its direction.
     nearest, nearest_x, nearest_y, nearest_length = math.inf, 0.0, 0.0, 0.0
     for k in range(capsule_mask.shape[0]):
@@ -208,22 +207,16 @@ def stage_terms_and_gradient(
                         length,
                     )
                 continue
-            obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
-            slope = avoidance_slope(clearance, cost.obstacle_distance_m, form, floor)
-            if barrier > 0.0:
-                obstacles += barrier_value(clearance, barrier, cost.obstacle_distance_m, boost)
-                slope += barrier_slope(clearance, barrier, cost.obstacle_distance_m, boost)
+            obstacles += obstacle_value(cost, clearance)
+            slope = obstacle_slope(cost, clearance)
             if slope != 0.0:
                 scale = slope / max(length, 1e-12)
                 ob_x += scale * away_x
                 ob_y += scale * away_y
     if not summed and nearest < math.inf:
         # The gradient of the min is the nearest capsule's (stage_values' Ob, bit for bit).
-        obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
-        slope = avoidance_slope(nearest, cost.obstacle_distance_m, form, floor)
-        if barrier > 0.0:
-            obstacles += barrier_value(nearest, barrier, cost.obstacle_distance_m, boost)
-            slope += barrier_slope(nearest, barrier, cost.obstacle_distance_m, boost)
+        obstacles = obstacle_value(cost, nearest)
+        slope = obstacle_slope(cost, nearest)
         if slope != 0.0:
             scale = slope / max(nearest_length, 1e-12)
             ob_x = scale * nearest_x

@@ -267,15 +267,12 @@ class Predictor:
         gather, count = _compaction(named["mate_mask"] > 0.5)
         mate_mask = (named["mate_mask"] > 0.5)[gather][:, :count]
         mate_velocity = named["mate_velocity"][gather][:, :count]
-        if self.still_mate_speed_gate_mps != self.mate_speed_gate_mps:
-            # The controller zeroes the velocity of a target it takes as still.
-            still = np.all(target_velocity == 0.0, axis=1)
-            gate = np.where(still, self.still_mate_speed_gate_mps, self.mate_speed_gate_mps)
-            slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < gate[:, None]
-            mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
-        elif self.mate_speed_gate_mps > 0.0:
-            slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < self.mate_speed_gate_mps
-            mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
+        # Each row's gate: the still-target one where the controller took the target as still
+        # (it zeroes that target's velocity). A gate of 0 holds no mate still.
+        still = np.all(target_velocity == 0.0, axis=1)
+        gate = np.where(still, self.still_mate_speed_gate_mps, self.mate_speed_gate_mps)
+        slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < gate[:, None]
+        mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
         mates_now = (
             named["mate_position"][gather][:, :count]
             + named["mate_age"][gather][:, :count, None] * mate_velocity

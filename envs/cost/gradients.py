@@ -16,6 +16,7 @@ floored clearance has no derivative below its floor, as the floored term is flat
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -172,13 +173,14 @@ def avoidance_slope(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def barrier_slope(
-    clearance: float, barrier_m: float, influence_m: float, boost: float
-) -> float:  # pragma: no cover - compiled
-    """``d / d clearance`` of :func:`~envs.cost.terms.barrier_value`."""
-    if barrier_m > 0.0 and barrier_m - clearance > 0.0:
-        return -(boost - 1.0) / influence_m
-    return 0.0
+def obstacle_slope(cost: Any, clearance: float) -> float:  # pragma: no cover - compiled
+    """``d / d clearance`` of :func:`~envs.cost.terms.obstacle_value`."""
+    slope = avoidance_slope(
+        clearance, cost.obstacle_distance_m, cost.avoidance_form, cost.min_clearance_m
+    )
+    if cost.obstacle_barrier_m > 0.0 and cost.obstacle_barrier_m - clearance > 0.0:
+        slope -= (cost.repulsion_boost - 1.0) / cost.obstacle_distance_m
+    return slope
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -29,7 +29,6 @@ from numpy.typing import NDArray
 from envs.cost.terms import (
     Information,
     avoidance_value,
-    barrier_value,
     covariance_value,
     distance_value,
     effort_value,
@@ -37,6 +36,7 @@ from envs.cost.terms import (
     information_sum,
     mate_clearance_value,
     merged_entries,
+    obstacle_value,
     orientation_value,
     position_value,
     target_clearance_value,
@@ -109,14 +109,7 @@ def stage_values(
             clearance = point_capsule_clearance(x, y, capsules[k], robot_radius_m)
             capsule_clearance[k] = clearance
             if summed:
-                obstacles += avoidance_value(clearance, cost.obstacle_distance_m, form, floor)
-                if cost.obstacle_barrier_m > 0.0:
-                    obstacles += barrier_value(
-                        clearance,
-                        cost.obstacle_barrier_m,
-                        cost.obstacle_distance_m,
-                        cost.repulsion_boost,
-                    )
+                obstacles += obstacle_value(cost, clearance)
             elif clearance < nearest:
                 nearest = clearance
             obstacle_in = max(
@@ -124,11 +117,7 @@ def stage_values(
             )
     if not summed and nearest < math.inf:
         # Every form is non-increasing in the clearance: the nearest capsule's is the largest.
-        obstacles = avoidance_value(nearest, cost.obstacle_distance_m, form, floor)
-        if cost.obstacle_barrier_m > 0.0:
-            obstacles += barrier_value(
-                nearest, cost.obstacle_barrier_m, cost.obstacle_distance_m, cost.repulsion_boost
-            )
+        obstacles = obstacle_value(cost, nearest)
     if cost.target_clearance_m > 0.0:
         obstacles += cost.target_clearance_gain * target_clearance_value(
             dx, dy, robot_radius_m, cost.target_clearance_m
@@ -182,16 +171,16 @@ def zone_weights(
     """The weights ``(7,)`` in :data:`envs.cost.TERM_KEYS` order after the protection-zone switch.
 
     ``mate_in`` and ``obstacle_in`` are the depths inside the mate and the obstacle zones
-    (:func:`zone_depth`; a bool reads as 0 or 1): at depth 1 the attraction weights are
+    (:func:`zone_depth`): at depth 1 the attraction weights are
     multiplied by ``attraction_cut`` and the repulsion weight by ``repulsion_boost``, between 0
     and 1 by a factor graded linearly (``CostParams.zone_ramp_m``). A factor of 1.0 leaves a
     weight as it is, so outside every zone these are the nominal weights, bit for bit.
     """
     attraction = repulsion_mates = repulsion_obstacles = 1.0
     if cost.protection_zones:
-        attraction = _graded(max(float(mate_in), float(obstacle_in)), cost.attraction_cut)
-        repulsion_mates = _graded(float(mate_in), cost.repulsion_boost)
-        repulsion_obstacles = _graded(float(obstacle_in), cost.repulsion_boost)
+        attraction = _graded(max(mate_in, obstacle_in), cost.attraction_cut)
+        repulsion_mates = _graded(mate_in, cost.repulsion_boost)
+        repulsion_obstacles = _graded(obstacle_in, cost.repulsion_boost)
     for t in range(4):
         out[t] = attraction * cost.weights[t]
     out[4] = repulsion_mates * cost.weights[4]

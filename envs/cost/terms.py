@@ -30,6 +30,7 @@ functions into their callers (a nested call otherwise costs about as much as the
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -155,15 +156,18 @@ def avoidance_value(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def barrier_value(
-    clearance: float, barrier_m: float, influence_m: float, boost: float
-) -> float:  # pragma: no cover - compiled
-    """The Ob barrier of one clearance: ``(boost - 1) max(barrier_m - c, 0) / D_O``, so that
-    below ``barrier_m`` the linear Ob's slope is ``boost`` times its own
-    (:attr:`envs.cost.CostParams.obstacle_barrier_m`; 0: none)."""
-    if barrier_m <= 0.0:
-        return 0.0
-    return (boost - 1.0) * max(barrier_m - clearance, 0.0) / influence_m
+def obstacle_value(cost: Any, clearance: float) -> float:  # pragma: no cover - compiled
+    """The Ob term of one capsule's clearance: :func:`avoidance_value` at ``D_O``, plus where
+    :attr:`envs.cost.CostParams.obstacle_barrier_m` is set the barrier ``(repulsion_boost - 1)
+    max(barrier - c, 0) / D_O``, below which the linear Ob's slope is ``repulsion_boost`` times
+    its own. ``cost`` is a :data:`envs.cost.COST_RECORD` entry."""
+    value = avoidance_value(
+        clearance, cost.obstacle_distance_m, cost.avoidance_form, cost.min_clearance_m
+    )
+    if cost.obstacle_barrier_m > 0.0:
+        gap = max(cost.obstacle_barrier_m - clearance, 0.0)
+        value += (cost.repulsion_boost - 1.0) * gap / cost.obstacle_distance_m
+    return value
 
 
 @njit(cache=True, error_model="numpy")
