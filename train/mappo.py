@@ -6,17 +6,20 @@ evaluates the actor on *validation* seeds (from 5e8, never the benchmark's held-
 train evaluate --policy FILE``), the learning curve as ``<curves>.csv`` and ``<curves>.png``
 (success rate, mean return and episodes with contact against robot-steps), the iteration
 log as ``<curves>_iterations.csv``, and every evaluated actor in ``<curves>_checkpoints/``
-(named by its robot-steps).
+(named by its robot-steps). ``--out`` holds, by default (``--keep best``), the trained actor
+with the best validation success, as DAgger keeps its best iteration; ``--keep last`` writes the
+final actor.
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tyro
 
@@ -25,7 +28,7 @@ from baselines.mappo import IterationStats, MAPPOConfig, train_mappo
 from envs import ObservationLayout
 from envs.files import check_output_file, replace_atomically
 from envs.validation import require_integers
-from train.dagger import VALIDATION_SEED, seeds_measure
+from train.dagger import VALIDATION_SEED, best_iteration, seeds_measure
 from train.metrics import ConvergenceCriteria
 from train.scenario_options import ScenarioOptions
 
@@ -51,6 +54,11 @@ class MAPPOArgs(ScenarioOptions):
     beside ``out``, named ``curves_<scenario>``."""
     init_from: Path | None = None
     """A BC or DAgger checkpoint (.pt) to start the actor from."""
+    keep: Literal["best", "last"] = "best"
+    """The actor written to ``out``: ``best``, of the actors evaluated after training began
+    (never the starting one, so a run from a student keeps what RL made of it), the one with
+    the highest validation success (ties: fewer episodes with contact, then the later one);
+    ``last``, the final actor. Every evaluated actor stays in ``<curves>_checkpoints/``."""
     eval_every: int = 250_000
     """Evaluate on validation seeds every this many robot-steps (and at the start and end)."""
     eval_episodes: int = 20
@@ -68,6 +76,8 @@ class MAPPOArgs(ScenarioOptions):
         require_integers(self, ("eval_seed",), 0)
         if self.out.suffix != ".pt":
             raise ValueError(f"MAPPOArgs.out must be a .pt file, got {self.out}")
+        if self.keep not in ("best", "last"):
+            raise ValueError(f"MAPPOArgs.keep must be 'best' or 'last', got {self.keep!r}")
 
 
 def mappo(args: MAPPOArgs) -> dict[str, Any]:
@@ -133,8 +143,14 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
         )
     finally:
         torch.set_num_threads(threads)
-    result.policy.save(args.out, kind=args.mappo.algorithm)
     final = write_curves(result.evaluations)[-1]
+    kept = kept_evaluation(result.evaluations, args.keep)
+    if kept is result.evaluations[-1]:
+        result.policy.save(args.out, kind=args.mappo.algorithm)
+    else:
+        # The evaluated actor's own file, byte for byte.
+        source = checkpoints / f"{kept['robot_steps']:010d}.pt"
+        replace_atomically(args.out, lambda temporary: shutil.copyfile(source, temporary))
     return {
         "out": str(args.out),
         "curves": str(curves.with_suffix(".csv")),
@@ -142,8 +158,31 @@ def mappo(args: MAPPOArgs) -> dict[str, Any]:
         "robot_steps": result.policy.metadata["robot_steps"],
         "final_validation_success_rate": final["success_rate"],
         "final_validation_episodes_with_contact_share": final["episodes_with_contact_share"],
+        "keep": args.keep,
+        "kept_robot_steps": kept["robot_steps"],
+        "kept_validation_success_rate": kept["success_rate"],
+        "kept_validation_episodes_with_contact_share": kept["episodes_with_contact_share"],
         "seconds": time.perf_counter() - start,
     }
+
+
+def kept_evaluation(
+    evaluations: list[dict[str, Any]], keep: Literal["best", "last"]
+) -> dict[str, Any]:
+    """The evaluation whose actor ``--keep`` writes: the last one, or the best of those after
+    the start by :func:`train.dagger.best_iteration`'s order (validation success, then fewer
+    episodes with contact, then the later one)."""
+    trained = [e for e in evaluations if e["robot_steps"] > 0] or evaluations[-1:]
+    if keep == "last":
+        return trained[-1]
+    rows = [
+        {
+            "success_rate": e["success_rate"],
+            "episodes_with_contact": e["episodes_with_contact_share"],
+        }
+        for e in trained
+    ]
+    return trained[best_iteration(rows)]
 
 
 def _with_training_returns(

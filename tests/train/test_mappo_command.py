@@ -10,7 +10,7 @@ import torch
 from baselines import LearnedPolicy
 from baselines.mappo import MAPPOConfig
 from train.evaluation import EvaluateArgs, evaluate
-from train.mappo import CURVE_COLUMNS, MAPPOArgs, mappo
+from train.mappo import CURVE_COLUMNS, MAPPOArgs, kept_evaluation, mappo
 
 TINY = MAPPOConfig(
     critic_input="observation",
@@ -32,9 +32,11 @@ def test_mappo_writes_a_student_and_its_learning_curve(tmp_path):
             eval_episodes=1,
             time_limit_s=1.0,
             progress=False,
+            keep="last",
         )
     )
     assert summary["algorithm"] == "ippo" and summary["robot_steps"] == 3 * 64
+    assert summary["kept_robot_steps"] == 3 * 64
     assert LearnedPolicy.load(out).metadata["kind"] == "ippo"
     curves = tmp_path / "curves_paper_wall"
     with open(curves.with_suffix(".csv")) as handle:
@@ -59,8 +61,55 @@ def test_mappo_writes_a_student_and_its_learning_curve(tmp_path):
     assert result["episodes"] == 1
 
 
+def _evaluation(steps, success, contact):
+    return {"robot_steps": steps, "success_rate": success, "episodes_with_contact_share": contact}
+
+
+def test_keep_best_chooses_by_success_then_contacts_then_later_and_never_the_start():
+    rows = [
+        _evaluation(0, 1.0, 0.0),  # the start (a BC student, say): never kept
+        _evaluation(64, 0.5, 0.2),
+        _evaluation(128, 0.5, 0.1),
+        _evaluation(192, 0.5, 0.1),
+        _evaluation(256, 0.4, 0.0),
+    ]
+    assert kept_evaluation(rows, "best")["robot_steps"] == 192
+    assert kept_evaluation(rows, "last")["robot_steps"] == 256
+    rows[1]["success_rate"] = 0.9
+    assert kept_evaluation(rows, "best")["robot_steps"] == 64
+
+
+def test_keep_best_writes_the_best_evaluated_actor_byte_for_byte(tmp_path, monkeypatch):
+    # Validation scores made up in order of evaluation, so that the best actor is the second.
+    import train.mappo as command
+
+    scores = iter([0.0, 1.0, 0.0, 0.0])
+
+    def made_up_measure(*args, **kwargs):
+        def measure(student):
+            return {
+                "success_rate": next(scores),
+                "episodes_with_contact": 0,
+                "distance_error_m": 0.1,
+            }
+
+        return measure
+
+    monkeypatch.setattr(command, "seeds_measure", made_up_measure)
+    out = tmp_path / "mappo.pt"
+    summary = mappo(
+        MAPPOArgs(
+            out=out, mappo=TINY, eval_every=64, eval_episodes=1, time_limit_s=1.0, progress=False
+        )
+    )
+    assert summary["kept_robot_steps"] == 64 and summary["kept_validation_success_rate"] == 1.0
+    chosen = tmp_path / "curves_paper_wall_checkpoints" / f"{64:010d}.pt"
+    assert out.read_bytes() == chosen.read_bytes()
+    assert LearnedPolicy.load(out).metadata["robot_steps"] == 64
+
+
 @pytest.mark.parametrize(
-    "field, value", [("eval_every", 0), ("eval_episodes", -1), ("out", "x.zip")]
+    "field, value", [("eval_every", 0), ("eval_episodes", -1), ("out", "x.zip"), ("keep", "first")]
 )
 def test_bad_arguments_are_refused_by_name(field, value, tmp_path):
     from pathlib import Path
