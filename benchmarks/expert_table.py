@@ -7,9 +7,10 @@ every scenario row with the same harness as ``python -m train evaluate`` and wri
 section 6 (:mod:`train.metrics`); each failed seed is listed with the criterion it missed.
 ``--rows`` picks rows by label (e.g. ``--rows paper_wall "team_of_n (N=4)"``).
 ``--obstacle-aggregate nearest``, ``--target-clearance-m 0.4``, ``--target-clearance-gain``,
-``--obstacle-weight``, ``--information-balance`` and ``--field-boundary`` run the NMPFC with
-those expert options (the :class:`NMPFCConfig` fields of those names, and
-``PlannerConfig.field_boundary``).
+``--obstacle-weight``, ``--information-balance`` and ``--field-boundary {True,False}`` run the
+NMPFC with those expert options (:class:`expert_options.ExpertOptions`: the
+:class:`NMPFCConfig` fields of those names, and ``PlannerConfig.field_boundary`` of the expert's
+planner).
 """
 
 from __future__ import annotations
@@ -21,11 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import tyro
+from expert_options import ExpertOptions  # the sibling module
 
 from controllers import NMPFC
-from controllers.nmpfc.config import EXPERT_PLANNER
 from envs import EVALUATION_START_JITTER_M, EnvConfig, RTDBConfig
-from envs.cost import ObstacleAggregate
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, evaluate
@@ -64,8 +64,8 @@ ROWS: tuple[Row, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class Args:
+@dataclass(frozen=True, kw_only=True)
+class Args(ExpertOptions):
     episodes: int = 20
     """Episodes per scenario row (paper_wall uses ``paper_wall_episodes``)."""
     paper_wall_episodes: int = 200
@@ -76,21 +76,6 @@ class Args:
     """Episode k of a row is reset with seed + k."""
     rows: tuple[str, ...] = ()
     """Labels of the rows to run (empty: all)."""
-    obstacle_aggregate: ObstacleAggregate | None = None
-    """The NMPFC's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``); None
-    keeps the expert's default."""
-    target_clearance_m: float | None = None
-    """D_T of the NMPFC's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
-    None keeps the expert's default."""
-    target_clearance_gain: float | None = None
-    """Factor on the target's share of Ob (``NMPFCConfig.target_clearance_gain``); None keeps 1."""
-    obstacle_weight: float | None = None
-    """lambda_4 of the NMPFC's obstacle term (``NMPFCConfig.obstacle_weight``); None keeps the
-    expert's default."""
-    information_balance: float | None = None
-    """kappa of the NMPFC (``NMPFCConfig.information_balance``); None keeps its default."""
-    field_boundary: bool = False
-    """The planner treats the field's edge as a wall (``PlannerConfig.field_boundary``)."""
     cte_reacquire_after_s: float | None = None
     """An env option, on every row: ``CTEConfig.reacquire_after_s`` (s); None keeps the
     row's (the env's default). Rows run with it say so in their label."""
@@ -115,25 +100,14 @@ def _over_goal(path: dict[str, Any]) -> str:
 def _policy_source(policy: str, args: Args) -> PolicySource | None:
     """The NMPFC with the expert options of ``args``; None (the registry's) for any other
     policy or without options."""
-    options: dict[str, Any] = {
-        "obstacle_aggregate": args.obstacle_aggregate,
-        "target_clearance_m": args.target_clearance_m,
-        "target_clearance_gain": args.target_clearance_gain,
-        "obstacle_weight": args.obstacle_weight,
-        "information_balance": args.information_balance,
-    }
-    options = {name: value for name, value in options.items() if value is not None}
-    label = ", ".join(f"{name} {value}" for name, value in options.items())
-    if args.field_boundary:
-        options["planner"] = replace(EXPERT_PLANNER, field_boundary=True)
-        label = ", ".join(filter(None, (label, "field_boundary")))
-    if policy != "nmpfc" or not options:
+    overrides = args.expert_overrides()
+    if policy != "nmpfc" or not overrides:
         return None
 
     def factory(env: TargetTrackingEnv) -> dict[str, Any]:
-        return {a: NMPFC.from_env(env, **options) for a in env.possible_agents}
+        return {a: NMPFC.from_env(env, **overrides) for a in env.possible_agents}
 
-    return PolicySource(f"nmpfc ({label})", factory=factory)
+    return PolicySource(f"nmpfc ({args.expert_label()})", factory=factory)
 
 
 def _with_reacquisition(row: Row, reacquire_after_s: float) -> Row:

@@ -15,7 +15,9 @@ by up to ``--start-jitter-m`` (0.3 m); episode k of a row is reset with seed ``s
 expert with its obstacle term on the nearest capsule only (``NMPFCConfig.obstacle_aggregate``),
 ``--target-clearance-m 0.4`` with the target penalised in the obstacle term within that
 clearance (``NMPFCConfig.target_clearance_m``), ``--obstacle-memory 32`` with a memory of the
-static capsules each robot has seen, for its planner's map (``NMPFCConfig.obstacle_memory``).
+static capsules each robot has seen, for its planner's map (``NMPFCConfig.obstacle_memory``);
+the other options of :class:`expert_options.ExpertOptions` (``--obstacle-weight``, say) reach
+the expert the same way.
 """
 
 from __future__ import annotations
@@ -27,10 +29,10 @@ from pathlib import Path
 from typing import Any
 
 import tyro
+from expert_options import ExpertOptions  # the sibling module
 
 from controllers import NMPFC
 from envs import EVALUATION_START_JITTER_M
-from envs.cost import ObstacleAggregate
 from envs.env import TargetTrackingEnv
 from envs.files import check_output_dir, write_text_atomic
 from train.evaluation import EvaluateArgs, PolicySource, build_scenario, evaluate
@@ -49,8 +51,8 @@ SCENARIOS: tuple[str, ...] = (
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 
 
-@dataclass(frozen=True)
-class Args:
+@dataclass(frozen=True, kw_only=True)
+class Args(ExpertOptions):
     episodes: int = 20
     """Episodes per scenario and variant (paper_wall's geodesic row uses paper_wall_episodes)."""
     paper_wall_episodes: int = 200
@@ -60,12 +62,6 @@ class Args:
     """Scenarios of the detour and straight rows."""
     start_jitter_m: float = EVALUATION_START_JITTER_M
     seed: int = 1000
-    obstacle_aggregate: ObstacleAggregate | None = None
-    """The expert's obstacle term over the capsules (``NMPFCConfig.obstacle_aggregate``: sum,
-    nearest); None keeps the expert's default."""
-    target_clearance_m: float | None = None
-    """D_T of the expert's obstacle term on the target (``NMPFCConfig.target_clearance_m``, m);
-    None keeps the expert's default."""
     obstacle_memory: int = 0
     """Static capsules each robot remembers for its planner's map (``NMPFCConfig.obstacle_memory``,
     0: none, the default)."""
@@ -80,11 +76,16 @@ def _fmt(value: Any, digits: int = 2) -> str:
 def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
     aggregate, memory = args.obstacle_aggregate, args.obstacle_memory
     target_clearance = args.target_clearance_m
+    others = {
+        name: value
+        for name, value in args.expert_options().items()
+        if name not in ("obstacle_aggregate", "target_clearance_m")
+    }
     label = path if aggregate is None else f"{path}, obstacles {aggregate}"
     label += "" if target_clearance is None else f", target {target_clearance} m"
+    label += "".join(f", {name} {value}" for name, value in others.items())
     label += f", memory {memory}" if memory else ""
-    options = {"obstacle_aggregate": aggregate, "target_clearance_m": target_clearance}
-    overrides = {name: value for name, value in options.items() if value is not None}
+    overrides = args.expert_overrides()
     overrides.update(distance_path=path, obstacle_memory=memory)
     result = play(
         scenario, label, overrides, episodes, args.seed, args.start_jitter_m, args.progress
@@ -95,6 +96,7 @@ def _run(args: Args, scenario: str, path: str, episodes: int) -> dict[str, Any]:
         obstacle_aggregate=aggregate,
         target_clearance_m=target_clearance,
         obstacle_memory=memory,
+        expert_options=others,
     )
     return result
 
@@ -156,6 +158,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
         aggregate = "" if r["obstacle_aggregate"] is None else f", Ob {r['obstacle_aggregate']}"
         if r.get("target_clearance_m") is not None:
             aggregate += f", D_T {r['target_clearance_m']}"
+        aggregate += "".join(f", {k} {v}" for k, v in r.get("expert_options", {}).items())
         aggregate += f", memory {r['obstacle_memory']}" if r.get("obstacle_memory") else ""
         lines.append(
             f"| {r['scenario']} | {r['distance_path']}{aggregate} | {r['episodes']} | "

@@ -111,7 +111,7 @@ def test_the_maze_and_target_gain_options_reach_the_nmpfc(table: Any) -> None:
     source = table._policy_source("nmpfc", args)
     assert source.spec == (
         "nmpfc (target_clearance_m 0.4, target_clearance_gain 2.0, obstacle_weight 250.0, "
-        "information_balance 5.0, field_boundary)"
+        "information_balance 5.0, field_boundary True)"
     )
     env = target_tracking_v1.parallel_env(scenario=get_scenario("open_field"))
     config = next(iter(source.factory(env).values())).config
@@ -119,7 +119,7 @@ def test_the_maze_and_target_gain_options_reach_the_nmpfc(table: Any) -> None:
     cost = config.expert_cost
     assert (cost.weight_obstacles, cost.target_clearance_gain) == (250.0, 2.0)
     assert table._policy_source("apf", args) is None
-    assert table._policy_source("nmpfc", table.Args(field_boundary=False)) is None
+    assert table._policy_source("nmpfc", table.Args()) is None
 
 
 def test_the_cte_reacquisition_reaches_every_row_and_its_label(table: Any) -> None:
@@ -145,3 +145,15 @@ def test_the_plain_paper_wall_row_keeps_its_episodes_under_the_reacquisition(
     (result,) = table.main(args)
     assert result["episodes"] == 7
     assert result["row"] == "paper_wall, CTE re-acquisition 0.3 s"
+
+
+def test_field_boundary_off_changes_only_that_field_of_the_experts_planner(table: Any) -> None:
+    from controllers.nmpfc.config import EXPERT_PLANNER
+
+    assert EXPERT_PLANNER.field_boundary  # so that True alone would change nothing
+    source = table._policy_source("nmpfc", table.Args(field_boundary=False))
+    assert source.spec == "nmpfc (field_boundary False)"
+    env = target_tracking_v1.parallel_env(scenario=get_scenario("open_field"))
+    planner = next(iter(source.factory(env).values())).config.planner
+    assert not planner.field_boundary
+    assert planner.way_clearance_m == EXPERT_PLANNER.way_clearance_m == 0.2
