@@ -19,6 +19,7 @@ give the same rows.
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,11 +163,14 @@ def roll_out(
                 ]
                 steps = _lockstep(chunk, observations, labeller, mixing, bar)
             for rows in steps:
-                rows["seed"] = seed_array[episodes[rows["episode"]]]
-                rows["episode"] = episodes[rows["episode"]]
+                local = np.asarray(rows["episode"], dtype=np.int64)
+                rows["seed"] = seed_array[episodes[local]]
+                rows["episode"] = episodes[local]
                 parts.append(rows)
     # One canonical row order, whatever the number of environments in lockstep.
-    columns = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+    columns: dict[str, Any] = {
+        name: np.concatenate([part[name] for part in parts]) for name in parts[0]
+    }
     order = np.lexsort((columns["agent"], columns["step"], columns["episode"]))
     columns = {name: values[order] for name, values in columns.items()}
     n = len(columns["episode"])

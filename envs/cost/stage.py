@@ -66,7 +66,7 @@ def stage_values(
     robot_radius_m: float,
     capsule_clearance: NDArray[np.float64],
 ) -> tuple[
-    float, float, float, float, float, float, float, bool, bool
+    float, float, float, float, float, float, float, float, float
 ]:  # pragma: no cover - compiled
     """The unweighted state terms of one robot at pose ``(x, y, theta)``.
 
@@ -88,8 +88,8 @@ def stage_values(
     Returns:
         C, D, Or, P, M, Ob (over the obstacles as ``cost.obstacle_aggregate`` says, plus the
         target's share where ``cost.target_clearance_m`` is set), the
-        information balance I, and whether a mate and whether an obstacle is inside its
-        protection clearance.
+        information balance I, and how deep the deepest mate and the deepest obstacle are
+        inside their protection zones (:func:`zone_depth`: 0 outside, 1 at the paper's switch).
     """
     dx, dy = target_x - x, target_y - y
     form, floor = cost.avoidance_form, cost.min_clearance_m
