@@ -13,23 +13,27 @@ ring layout meeting the test (:func:`train.feasibility.scenario_feasibility`).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import tyro
 from navigation_table import play  # the sibling script's row harness
 
-from controllers.planning import PlannerConfig
+from controllers.nmpfc.config import EXPERT_PLANNER
 from envs import EVALUATION_START_JITTER_M
 from envs.files import check_output_dir, write_text_atomic
 
 OPTIONS = ("boundary", "kappa", "weight", "nearest", "clearance", "gain", "gate", "way")
-"""The options an arm may join with ``+``: ``PlannerConfig(field_boundary=True)``,
+"""The options an arm may join with ``+``, each a change to the expert's defaults (the
+planner's to ``EXPERT_PLANNER``): ``PlannerConfig.field_boundary`` True,
 ``information_balance`` ``--kappa``, ``obstacle_weight`` ``--obstacle-weight``,
 ``obstacle_aggregate="nearest"``, ``target_clearance_m`` ``--target-clearance-m`` and
 ``target_clearance_gain`` ``--target-clearance-gain``, ``information_gate_m``
-``--information-gate-m`` and ``PlannerConfig(way_clearance_m=...)`` ``--way-clearance-m``."""
+``--information-gate-m`` and ``PlannerConfig.way_clearance_m`` ``--way-clearance-m``. On
+today's defaults several are no-ops (the expert has the boundary, kappa 5, lambda_4 250, the
+nearest capsule and D_T 0.4 since 2026-12-24): the committed A/B JSONs were run on the expert
+of their day and say which options they set."""
 NAMED_ARMS = {
     "base": (),
     "maze": ("boundary", "kappa", "weight"),
@@ -100,8 +104,9 @@ def _overrides(args: Args, arm: str) -> dict[str, Any]:
     options = _options(arm)
     overrides = dict(values[name] for name in options if name in values)
     if any(name in planner for name in options):
-        overrides["planner"] = PlannerConfig(
-            **dict(planner[name] for name in options if name in planner)
+        # Deltas on the expert's planner, as the other options are on its NMPFCConfig.
+        overrides["planner"] = replace(
+            EXPERT_PLANNER, **dict(planner[name] for name in options if name in planner)
         )
     return overrides
 

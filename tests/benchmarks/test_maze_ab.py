@@ -34,3 +34,15 @@ def test_an_unknown_arm_or_option_is_refused_before_any_episode(ab: Any, arm: st
     with pytest.raises(ValueError, match="Args.arms"):
         ab.main(ab.Args(arms=(arm,), out=tmp_path / "out"))
     assert not (tmp_path / "out").exists()
+
+
+def test_planner_options_change_only_their_field_of_the_experts_planner(ab: Any) -> None:
+    from dataclasses import replace
+
+    from controllers.nmpfc.config import EXPERT_PLANNER
+
+    args = ab.Args(way_clearance_m=0.3)
+    assert ab._overrides(args, "way")["planner"] == replace(EXPERT_PLANNER, way_clearance_m=0.3)
+    # The boundary alone keeps the expert's way clearance (it dropped it when the arms were
+    # built on PlannerConfig()).
+    assert ab._overrides(args, "boundary")["planner"] == EXPERT_PLANNER
