@@ -163,15 +163,17 @@ def test_checkpoints_record_the_layout_fields_and_refuse_a_reordering(checkpoint
     assert old.layout == env.layout
 
 
-def test_the_committed_students_load_as_layout_version_1():
+def test_the_committed_students_load_those_without_fields_as_layout_version_1():
     from pathlib import Path
 
     learned = Path(__file__).resolve().parents[2] / "docs/results/learned"
-    paths = sorted(learned.glob("*.pt"))
-    assert paths
+    paths = sorted(learned.rglob("*.pt"))
+    old = [p for p in paths if "fields" not in torch.load(p, weights_only=True)["layout"]]
+    # The DAgger students of the first benchmark predate the recorded fields; the MAPPO
+    # students of the 2026-12-25 run record them.
+    assert learned / "dagger_paper_wall.pt" in old and learned / "mappo_paper_wall.pt" not in old
     for path in paths:
-        assert "fields" not in torch.load(path, weights_only=True)["layout"]
-        assert LearnedPolicy.load(path).layout.size > 0
+        assert LearnedPolicy.load(path).layout.size > 0, path
 
 
 def test_unknown_files_are_refused(tmp_path):
