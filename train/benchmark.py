@@ -348,10 +348,10 @@ def markdown_table(rows: list[dict[str, Any]], args: BenchmarkArgs) -> str:
         "",
         "| policy | scenario | success | episodes with contact | robot-obstacle contacts / ep "
         "| robot-robot contacts / ep | robot-target contacts / ep | converge median (s) "
-        "| distance error (m) | cov. efficiency mean | path at rest mean (m) "
-        "| command std at rest | action time median (ms) | action time p95 (ms) "
-        "| failed seeds (criterion) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| distance error (m) | cov. efficiency mean | criterion held, last 5 s "
+        "| path at rest mean (m) | command std at rest | action time median (ms) "
+        "| action time p95 (ms) | failed seeds (criterion) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         contacts = " | ".join(f"{row['contacts'][kind]:.2f}" for kind in CONTACT_KINDS)
@@ -361,6 +361,7 @@ def markdown_table(rows: list[dict[str, Any]], args: BenchmarkArgs) -> str:
             f"{_fmt(row['time_to_converge_s']['median'], '.2f')} | "
             f"{_fmt(row['distance_error_m'], '.3f')} | "
             f"{_fmt(row['cov_efficiency']['mean'], '.3f')} | "
+            f"{_fmt(row.get('final_window_share'), '.0%')} | "
             f"{_fmt(row['path_at_rest_m']['mean'], '.2f')} | "
             f"{_fmt(row['command_std_at_rest']['mean'], '.3f')} | "
             f"{_fmt(row['action_time_ms']['median'], '.3g')} | "
