@@ -172,7 +172,7 @@ def kept_evaluation(
     """The evaluation whose actor ``--keep`` writes: the last one, or the best of those after
     the start by :func:`train.dagger.best_iteration`'s order (validation success, then fewer
     episodes with contact, then the later one)."""
-    trained = [e for e in evaluations if e["robot_steps"] > 0] or evaluations[-1:]
+    trained = [e for e in evaluations if e["robot_steps"] > 0]  # the last one always is
     if keep == "last":
         return trained[-1]
     rows = [

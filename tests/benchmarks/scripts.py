@@ -13,11 +13,13 @@ ROOT = Path(__file__).resolve().parents[2]
 def load_script(name: str) -> Any:
     """``benchmarks/<name>.py`` imported afresh as module ``name``, with benchmarks/ on the
     path for its sibling modules (as running the script puts it)."""
-    if str(ROOT / "benchmarks") not in sys.path:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
     spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
     return module

@@ -6,13 +6,12 @@ from typing import Any
 
 import pytest
 
-from tests.benchmarks.scripts import ROOT, load_script
+from tests.benchmarks.scripts import load_script
 
 
 @pytest.fixture
-def ab(monkeypatch: pytest.MonkeyPatch) -> Any:
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # its sibling navigation_table
-    return load_script("maze_ab")
+def ab() -> Any:
+    return load_script("maze_ab")  # with its sibling navigation_table
 
 
 def test_named_arms_and_joined_options_give_the_same_overrides(ab: Any) -> None:
