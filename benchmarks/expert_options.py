@@ -8,7 +8,7 @@ unless an option is given.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, Literal
 
 from controllers.nmpfc.config import EXPERT_PLANNER
 from envs.cost import ObstacleAggregate
@@ -30,6 +30,12 @@ class ExpertOptions:
     expert's default."""
     information_balance: float | None = None
     """kappa of the NMPFC (``NMPFCConfig.information_balance``); None keeps its default."""
+    zone_switch: Literal["now", "predicted"] | None = None
+    """Where the NMPFC's protection zones switch (``NMPFCConfig.zone_switch``: once per solve
+    from the clearances now, or at every predicted state); None keeps the expert's default."""
+    zone_ramp_m: float | None = None
+    """The depth over which the NMPFC's zone factors grow to their full value
+    (``NMPFCConfig.zone_ramp_m``, m; 0: the paper's switch); None keeps the expert's default."""
     field_boundary: bool | None = None
     """Whether the planner treats the field's edge as a wall (``PlannerConfig.field_boundary``
     of the expert's planner, which does by default); None keeps the expert's planner."""

@@ -170,10 +170,13 @@ def zone_weights(
     params: CostParams, mate_depth: float, obstacle_depth: float
 ) -> NDArray[np.float64]:
     """The weights ``(7,)`` after the protection-zone switch (paper sections 4.1, 4.2), its
-    factors graded over ``zone_ramp_m`` by the depths inside the zones (0: outside, 1: full)."""
+    factors graded over ``zone_ramp_m`` by the depths inside the zones (0: outside, 1: full),
+    along the smoothstep of the depth."""
 
     def graded(depth: float, factor: float) -> float:
-        return factor if depth >= 1 else 1.0 if depth <= 0 else 1.0 + depth * (factor - 1.0)
+        if depth >= 1:
+            return factor
+        return 1.0 if depth <= 0 else 1.0 + depth * depth * (3.0 - 2.0 * depth) * (factor - 1.0)
 
     factors = np.ones(7)
     if params.protection_zones:

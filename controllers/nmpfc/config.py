@@ -19,6 +19,8 @@ from envs.validation import require, require_integers, require_positive
 
 DISTANCE_PATHS: tuple[str, ...] = ("geodesic", "detour", "straight")
 """The distance term's paths (:attr:`NMPFCConfig.distance_path`)."""
+ZONE_SWITCHES: tuple[str, ...] = ("now", "predicted")
+"""Where the expert's protection zones switch (:attr:`NMPFCConfig.zone_switch`)."""
 EXPERT_PLANNER = PlannerConfig(field_boundary=True, way_clearance_m=0.2)
 """The expert's planner (the default since 2026-12-24; ``PlannerConfig()`` before): the field's
 boundary in the map (a robot that observes only its nearest walls is not led round a wall's end
@@ -85,6 +87,15 @@ class NMPFCConfig:
     edge and chatters across it (README, "Still at rest"): 0.02 m fixed some seeds of
     paper_wall and not others, 0.1 m turned a robot resting deep inside a zone (a maze corner)
     into one that chatters at its edge. Off."""
+    zone_switch: Literal["now", "predicted"] = "now"
+    """Where the protection zones switch the expert's weights: ``"now"``, once per solve from
+    the clearances where the robot stands, for the whole horizon (the paper's reading); or
+    ``"predicted"``, at every predicted state from that state's clearances, as the reward
+    switches them at every state it scores. With a :attr:`zone_ramp_m` the predicted switch is
+    continuous in the controls and the analytic gradient carries its slope, so the solve sees
+    that driving into a zone raises its own repulsion: a robot whose best place is at a zone's
+    edge can rest there, where the switch read once per solve toggles with the robot's own
+    motion."""
     information_gate_m: float | None = None
     """Where set, a robot's C term (with its information balance) is off while its way to the
     ring, along its distance field from where it stands, is longer than the straight distance
@@ -193,6 +204,10 @@ class NMPFCConfig:
             raise ValueError(
                 f"NMPFCConfig.obstacle_aggregate must be None or one of {OBSTACLE_AGGREGATES}, "
                 f"got {self.obstacle_aggregate!r}"
+            )
+        if self.zone_switch not in ZONE_SWITCHES:
+            raise ValueError(
+                f"NMPFCConfig.zone_switch must be one of {ZONE_SWITCHES}, got {self.zone_switch!r}"
             )
         if self.gradient not in GRADIENTS:
             raise ValueError(

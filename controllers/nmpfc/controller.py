@@ -214,6 +214,7 @@ class NMPFC(Policy):
             prediction_start=config.prediction_start,
             field_resolution_m=config.planner.resolution_m,
             information_balance=config.information_balance,
+            zones_predicted=config.zone_switch == "predicted",
         )
         self._settings = config.rprop
         self._lower = np.tile(model.lower, config.control_horizon)

@@ -3,11 +3,14 @@
 ``J = sum_{i=N1..Np} sum_term w_term * term(k + i) + w_CE * CE(U(k) .. U(k + Nc - 1))``
 
 with every stage evaluated by :func:`envs.cost.stage_values`, the kernel of the environment's
-reward, and the weights ``w`` switched by the protection zones from the clearances *now*
-(:func:`envs.cost.switched_weights`). Evaluation is batched over ``B`` robots and ``C``
-candidate control sequences per robot in one compiled kernel that calls the stage kernel state
-by state, so no temporaries are built per term. What does not depend on the candidate, the
-mates' share of the merged information, is summed once per robot and step.
+reward, and the weights ``w`` switched by the protection zones: from the clearances *now*, once
+per solve (:func:`envs.cost.switched_weights`; ``NMPFCConfig.zone_switch`` "now"), or at every
+predicted state from that state's clearances (:func:`envs.cost.stage.predicted_zone_factors`;
+"predicted"), as the reward switches them at every state it scores. Evaluation is batched
+over ``B`` robots and ``C`` candidate control sequences per robot in one compiled kernel that
+calls the stage kernel state by state, so no temporaries are built per term. What does not
+depend on the candidate, the mates' share of the merged information, is summed once per robot
+and step.
 
 The distance term is the expert's own reading: the geodesic distance of the robot's field
 (:mod:`controllers.planning`) where it has one, else the path through the detour point where
@@ -47,6 +50,7 @@ from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
 from envs.cost import TERM_KEYS, CostParams, compile_cost, stage_values, switched_weights
 from envs.cost.gradients import effort_gradient
+from envs.cost.stage import predicted_zone_factors
 from envs.cost.terms import distance_value, effort_value, information_sum, merged_entries
 from envs.kinematics import RolloutConstants, integrate, integrate_tangents
 from envs.sensing import NoiseModel
@@ -126,17 +130,26 @@ class Objective:
     """Grid spacing of the scenes' distance fields (m)."""
     information_balance: float = 0.0
     """kappa: weight of the information balance ``I`` relative to C (see the module)."""
+    zones_predicted: bool = False
+    """The protection zones switch at every predicted state, from that state's clearances, as
+    the reward switches them at every state it scores; False: once per solve, from the
+    clearances now (see the module)."""
 
     @cached_property
     def cost_record(self) -> NDArray[np.void]:
         """The parameters as the compiled kernels read them (:func:`envs.cost.compile_cost`)."""
-        return compile_cost(self.params, self.noise, self.information_balance)
+        return compile_cost(self.params, self.noise, self.information_balance, self.zones_predicted)
 
     def weights(
         self, scene: Scene, obstacle_clearance_now: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """``(B, 7)`` weights in :data:`TERM_KEYS` order after the protection-zone switch."""
+        """``(B, 7)`` weights in :data:`TERM_KEYS` order after the protection-zone switch from
+        the clearances now; with :attr:`zones_predicted` the nominal weights, which the kernels
+        switch at every predicted state."""
         out = np.empty((scene.size, len(TERM_KEYS)))
+        if self.zones_predicted:
+            out[:] = self.params.weights
+            return out
         switched_weights(
             self.cost_record,
             scene.mates_now,
@@ -382,12 +395,15 @@ def _stage_at(
     mates_information: tuple[float, float, float],
     scene: SceneArrays,
     capsule_clearance: NDArray[np.float64],
-) -> tuple[float, float, float, float, float, float, float]:  # pragma: no cover - compiled
+) -> tuple[
+    float, float, float, float, float, float, float, float, float
+]:  # pragma: no cover - compiled
     """C, D, Or, P, M, Ob and I of robot ``b`` at pose ``(x, y, theta)`` at step ``i``, given
-    the mates' information then (:func:`_mates_information`)."""
+    the mates' information then (:func:`_mates_information`), and the depths inside the mate
+    and the obstacle protection zones there (:func:`envs.cost.stage_values`)."""
     target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
     distance = _distance_at(cost, field_resolution_m, b, i, x, y, scene)
-    c, d, orientation, position, mates, obstacles, imbalance, _, _ = stage_values(
+    return stage_values(
         cost,
         x,
         y,
@@ -405,7 +421,6 @@ def _stage_at(
         robot_radius_m,
         capsule_clearance,
     )
-    return c, d, orientation, position, mates, obstacles, imbalance
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -429,11 +444,18 @@ def _add_stage(
     weights: NDArray[np.float64],
     information_balance: float,
     terms: tuple[float, float, float, float, float, float, float],
+    factors: tuple[float, float, float],
 ) -> float:  # pragma: no cover - compiled
-    """``total`` plus one stage's weighted terms (:func:`_stage_at`), in eq. (1)'s order."""
-    for k in range(6):
-        total += weights[k] * terms[k]
-    return total + weights[0] * information_balance * terms[6]
+    """``total`` plus one stage's weighted terms (:func:`_stage_at`), in eq. (1)'s order, the
+    weights times the stage's zone ``factors`` on (C, D, Or, P), M and Ob
+    (:func:`envs.cost.stage.predicted_zone_factors`; a factor of 1.0 leaves a weight as it is,
+    bit for bit)."""
+    attraction, repulsion_mates, repulsion_obstacles = factors
+    for k in range(4):
+        total += weights[k] * attraction * terms[k]
+    total += weights[4] * repulsion_mates * terms[4]
+    total += weights[5] * repulsion_obstacles * terms[5]
+    return total + weights[0] * attraction * information_balance * terms[6]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -457,7 +479,7 @@ def _candidate_cost(
     total = 0.0
     for i in range(first, poses.shape[0]):
         mates = (information[i, 0], information[i, 1], information[i, 2])
-        terms = _stage_at(
+        c, d, orientation, position, m, ob, imbalance, mate_in, obstacle_in = _stage_at(
             cost,
             robot_radius_m,
             field_resolution_m,
@@ -470,7 +492,13 @@ def _candidate_cost(
             scene,
             clearance,
         )
-        total = _add_stage(total, weights, cost.information_balance, terms)
+        total = _add_stage(
+            total,
+            weights,
+            cost.information_balance,
+            (c, d, orientation, position, m, ob, imbalance),
+            predicted_zone_factors(cost, mate_in, obstacle_in),
+        )
     return total + weights[6] * effort_value(controls, previous_command)
 
 
@@ -497,7 +525,7 @@ def _value_and_gradient(
     total = 0.0
     for i in range(first, poses.shape[0]):
         x, y, theta = poses[i, 0], poses[i, 1], poses[i, 2]
-        terms, pose_gradient = stage_terms_and_gradient(
+        terms, pose_gradient, factors = stage_terms_and_gradient(
             cost,
             radius,
             resolution,
@@ -511,7 +539,7 @@ def _value_and_gradient(
             own_weights,
             scene,
         )
-        total = _add_stage(total, own_weights, cost.information_balance, terms)
+        total = _add_stage(total, own_weights, cost.information_balance, terms, factors)
         chain_stage_gradient(pose_gradient, tangents[i], gradient)
     effort_gradient(controls, previous[b], own_weights[6], gradient)
     return total + own_weights[6] * effort_value(controls, previous[b])

@@ -5,8 +5,10 @@ the rollout's own recursion in forward mode (:func:`envs.kinematics.integrate_ta
 stage's derivative along the robot's pose from the terms' derivatives
 (:mod:`envs.cost.gradients`) and, for the D term, from the distance the expert reads (the
 field's bilinear interpolation, the detour's path or the straight line; :func:`_distance_gradient`
-mirrors :func:`controllers.nmpfc.cost._stage_at`). The weights are those of the solve, switched
-once by the protection zones from the clearances now, so they carry no derivative.
+mirrors :func:`controllers.nmpfc.cost._stage_at`). Where the protection zones switch once per
+solve from the clearances now, the weights carry no derivative; where they switch at every
+predicted state, the zones' factors are functions of that state's clearances, and their slope
+inside a graded zone (``zone_ramp_m``) is part of the derivative.
 
 :func:`stage_terms_and_gradient` gives a stage's terms and their derivative from one pass over
 the mates and the obstacles, so the fused solve (:func:`controllers.nmpfc.cost._value_and_gradient`)
@@ -37,6 +39,7 @@ from envs.cost.gradients import (
     orientation_gradient,
     position_value_and_gradient,
 )
+from envs.cost.stage import graded_slope, predicted_zone_factors, zone_depth
 from envs.cost.terms import (
     avoidance_value,
     covariance_value,
@@ -146,15 +149,22 @@ def stage_terms_and_gradient(
     weights: NDArray[np.float64],
     scene: Any,
 ) -> tuple[
-    tuple[float, float, float, float, float, float, float], tuple[float, float, float]
+    tuple[float, float, float, float, float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float],
 ]:  # pragma: no cover - compiled
-    """Robot ``b``'s state terms at step ``i`` and ``d / d(x, y, theta)`` of their weighted sum,
-    from one pass over the mates and the obstacles.
+    """Robot ``b``'s state terms at step ``i``, ``d / d(x, y, theta)`` of their weighted sum and
+    the stage's protection-zone factors, from one pass over the mates and the obstacles.
 
     The terms C, D, Or, P, M, Ob and I are those of :func:`controllers.nmpfc.cost._stage_at`
     bit for bit (the same operations of :mod:`envs.cost.terms` in the same order, ``distance``
-    its D); the derivative is of the sum :func:`controllers.nmpfc.cost._candidate_cost` adds
-    up, with ``weights`` ``(7,)``.
+    its D), and the factors those of :func:`envs.cost.stage.predicted_zone_factors`; the
+    derivative is of the sum :func:`controllers.nmpfc.cost._candidate_cost` adds up, with
+    ``weights`` ``(7,)`` times the factors. Where the zones switch per predicted state the
+    factors depend on the pose through the deepest mate's and the deepest obstacle's
+    clearance: graded over ``zone_ramp_m`` they have a slope there
+    (:func:`envs.cost.stage.graded_slope`), which the derivative carries; the paper's switch (a
+    ramp of 0) is a step, flat on either side.
     """
     target_x, target_y = scene.target_xy[b, i, 0], scene.target_xy[b, i, 1]
     dx, dy = target_x - x, target_y - y
@@ -176,21 +186,31 @@ def stage_terms_and_gradient(
     form, floor = cost.avoidance_form, cost.min_clearance_m
     mates = m_x = m_y = 0.0
     mates_xy, mate_mask = scene.mates_xy[b, i], scene.mate_mask[b]
+    # The first mate of least clearance, and the clearance's slope along (x, y).
+    least_mate, least_mate_x, least_mate_y = math.inf, 0.0, 0.0
     for j in range(mate_mask.shape[0]):
         if mate_mask[j]:
             away_x, away_y = mates_xy[j, 0] - x, mates_xy[j, 1] - y
             clearance = mate_clearance_value(away_x, away_y, robot_radius_m)
             mates += avoidance_value(clearance, cost.mate_distance_m, form, floor)
             slope = avoidance_slope(clearance, cost.mate_distance_m, form, floor)
+            # The clearance shrinks as the robot moves towards the mate.
+            length = max(math.sqrt(away_x * away_x + away_y * away_y), 1e-12)
             if slope != 0.0:
-                # The clearance shrinks as the robot moves towards the mate.
-                scale = -slope / max(math.sqrt(away_x * away_x + away_y * away_y), 1e-12)
+                scale = -slope / length
                 m_x += scale * away_x
                 m_y += scale * away_y
+            if clearance < least_mate:
+                least_mate, least_mate_x, least_mate_y = (
+                    clearance,
+                    -away_x / length,
+                    -away_y / length,
+                )
     obstacles = ob_x = ob_y = 0.0
     capsules, capsule_mask = scene.capsules[b], scene.capsule_mask[b]
     summed = cost.obstacle_aggregate == 0
-    # Under "nearest", the first capsule of least clearance, and its direction.
+    # The first capsule of least clearance, and its direction: Ob's under "nearest", and the
+    # deepest obstacle zone's.
     nearest, nearest_x, nearest_y, nearest_length = math.inf, 0.0, 0.0, 0.0
     for k in range(capsule_mask.shape[0]):
         if capsule_mask[k]:
@@ -198,14 +218,14 @@ def stage_terms_and_gradient(
             away_x, away_y = capsule_offset(x, y, capsules[k])
             length = math.sqrt(away_x * away_x + away_y * away_y)
             clearance = length - capsules[k, 4] - robot_radius_m
+            if clearance < nearest:
+                nearest, nearest_x, nearest_y, nearest_length = (
+                    clearance,
+                    away_x,
+                    away_y,
+                    length,
+                )
             if not summed:
-                if clearance < nearest:
-                    nearest, nearest_x, nearest_y, nearest_length = (
-                        clearance,
-                        away_x,
-                        away_y,
-                        length,
-                    )
                 continue
             obstacles += obstacle_value(cost, clearance)
             slope = obstacle_slope(cost, clearance)
@@ -231,25 +251,6 @@ def stage_terms_and_gradient(
             scale = gain / (influence * max(math.sqrt(dx * dx + dy * dy), 1e-12))
             ob_x += scale * dx
             ob_y += scale * dy
-    balance = weights[0] * cost.information_balance
-    g_x = (
-        weights[0] * c_x
-        + weights[1] * d_x
-        + weights[2] * o_x
-        + weights[3] * p_x
-        + weights[4] * m_x
-        + weights[5] * ob_x
-        + balance * i_x
-    )
-    g_y = (
-        weights[0] * c_y
-        + weights[1] * d_y
-        + weights[2] * o_y
-        + weights[3] * p_y
-        + weights[4] * m_y
-        + weights[5] * ob_y
-        + balance * i_y
-    )
     terms = (
         covariance_value(information, cost.single_robot_determinant),
         distance,
@@ -259,7 +260,44 @@ def stage_terms_and_gradient(
         obstacles,
         imbalance_value(information),
     )
-    return terms, (g_x, g_y, weights[2] * o_theta)
+    mate_in = zone_depth(least_mate, cost.mate_protection_m, cost.zone_ramp_m)
+    obstacle_in = zone_depth(nearest, cost.obstacle_protection_m, cost.zone_ramp_m)
+    factors = predicted_zone_factors(cost, mate_in, obstacle_in)
+    attraction, repulsion_mates, repulsion_obstacles = factors
+    w_c, w_d = weights[0] * attraction, weights[1] * attraction
+    w_o, w_p = weights[2] * attraction, weights[3] * attraction
+    w_m, w_ob = weights[4] * repulsion_mates, weights[5] * repulsion_obstacles
+    balance = w_c * cost.information_balance
+    g_x = w_c * c_x + w_d * d_x + w_o * o_x + w_p * p_x + w_m * m_x + w_ob * ob_x + balance * i_x
+    g_y = w_c * c_y + w_d * d_y + w_o * o_y + w_p * p_y + w_m * m_y + w_ob * ob_y + balance * i_y
+    if cost.zones_predicted and cost.protection_zones:
+        # The factors' own slopes: (factor - 1) times the ramp's slope along the clearance
+        # (graded_slope) times the clearance's slope along (x, y).
+        ramp = cost.zone_ramp_m
+        mate_slope = graded_slope(mate_in, ramp)
+        obstacle_slope_along = graded_slope(obstacle_in, ramp) / max(nearest_length, 1e-12)
+        mate_dx, mate_dy = mate_slope * least_mate_x, mate_slope * least_mate_y
+        obstacle_dx = obstacle_slope_along * nearest_x
+        obstacle_dy = obstacle_slope_along * nearest_y
+        # The attraction factor follows the deeper zone.
+        deeper_dx, deeper_dy = (
+            (mate_dx, mate_dy) if mate_in >= obstacle_in else (obstacle_dx, obstacle_dy)
+        )
+        attracted = (
+            weights[0] * (terms[0] + cost.information_balance * terms[6])
+            + weights[1] * terms[1]
+            + weights[2] * terms[2]
+            + weights[3] * terms[3]
+        )
+        cut = cost.attraction_cut - 1.0
+        boost = cost.repulsion_boost - 1.0
+        g_x += cut * deeper_dx * attracted + boost * (
+            mate_dx * weights[4] * terms[4] + obstacle_dx * weights[5] * terms[5]
+        )
+        g_y += cut * deeper_dy * attracted + boost * (
+            mate_dy * weights[4] * terms[4] + obstacle_dy * weights[5] * terms[5]
+        )
+    return terms, (g_x, g_y, w_o * o_theta), factors
 
 
 @njit(cache=True, error_model="numpy", inline="always")

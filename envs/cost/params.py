@@ -99,11 +99,12 @@ class CostParams:
     a robot drawn to its edge toggles the switch and chatters across it at full command. A
     barrier a little outside the zone holds it at the barrier instead. Linear form only."""
     zone_ramp_m: float = 0.0
-    """Depth inside a protection zone over which its factors grow linearly from 1 to
-    ``attraction_cut`` and ``repulsion_boost`` (m; 0: the paper's switch, full at the zone's
-    edge). A switch read once per solve from the clearance now is a step in the cost that the
-    robot's own motion toggles: where the ring passes inside a zone, a robot chatters across
-    its edge at full speed. A ramp makes the step a slope."""
+    """Depth inside a protection zone over which its factors grow from 1 to ``attraction_cut``
+    and ``repulsion_boost`` (m; 0: the paper's switch, full at the zone's edge), along a
+    smoothstep of the depth, flat at both ends. A switch read once per solve from the clearance
+    now is a step in the cost that the robot's own motion toggles: where the ring passes inside
+    a zone, a robot chatters across its edge at full speed. A ramp makes the step a slope, with
+    no kink at the edge where a robot would rest against it."""
     static_target_speed_mps: float = 0.15
     """Target speed below which the position term is zero (m/s)."""
 
@@ -186,18 +187,24 @@ COST_RECORD = np.dtype(
         ("avoidance_form", np.int64),
         ("obstacle_aggregate", np.int64),
         ("protection_zones", np.bool_),
+        ("zones_predicted", np.bool_),
     ],
     align=True,
 )
 """What compiled kernels read of the cost: :class:`CostParams`' fields (``avoidance_form`` and
 ``obstacle_aggregate`` as their indices in :data:`AVOIDANCE_FORMS` and
 :data:`OBSTACLE_AGGREGATES`), the camera's :attr:`NoiseModel.coefficients` and the determinant
-of one robot's observation covariance at ``D_val`` (the normaliser of C), and the expert's
-information-balance weight (0 for the env's reward, which has no such term)."""
+of one robot's observation covariance at ``D_val`` (the normaliser of C), and two of the
+expert's own: its information-balance weight (0 for the env's reward, which has no such term)
+and whether its protection zones switch at every predicted state (``zones_predicted``; the
+reward switches them at every state it scores, so the flag is the expert's reading only)."""
 
 
 def compile_cost(
-    params: CostParams, noise: NoiseModel, information_balance: float = 0.0
+    params: CostParams,
+    noise: NoiseModel,
+    information_balance: float = 0.0,
+    zones_predicted: bool = False,
 ) -> NDArray[np.void]:
     """``params`` and ``noise`` as one :data:`COST_RECORD`, a one-element array.
 
@@ -206,11 +213,16 @@ def compile_cost(
         noise: the camera noise model behind the covariance term.
         information_balance: kappa, the weight of the information balance relative to C
             (:mod:`controllers.nmpfc.cost`); dimensionless, non-negative.
+        zones_predicted: the expert's protection zones switch at every predicted state, from
+            that state's clearances, instead of once per solve from the clearances now
+            (:mod:`controllers.nmpfc.cost`).
     """
     if not is_real_number(information_balance) or information_balance < 0:
         raise ValueError(
             f"information_balance must be a non-negative number, got {information_balance!r}"
         )
+    if not isinstance(zones_predicted, bool | np.bool_):
+        raise ValueError(f"zones_predicted must be a bool, got {zones_predicted!r}")
     record = np.zeros(1, dtype=COST_RECORD)
     fields = record[0]
     fields["weights"] = params.weights
@@ -237,5 +249,6 @@ def compile_cost(
     fields["avoidance_form"] = AVOIDANCE_FORMS.index(params.avoidance_form)
     fields["obstacle_aggregate"] = OBSTACLE_AGGREGATES.index(params.obstacle_aggregate)
     fields["protection_zones"] = params.protection_zones
+    fields["zones_predicted"] = zones_predicted
     record.flags.writeable = False
     return record

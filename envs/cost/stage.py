@@ -10,7 +10,8 @@ are restored as soon as the zone is clear. Both read the parameters from one
 The env's reward is :func:`team_weighted_terms`: the stage at the true state, every robot taking
 part in every mate slot, with the weights switched by the zones at that state. The NMPFC runs
 :func:`stage_values` over robots x candidates x horizon steps (:mod:`controllers.nmpfc.cost`) with
-the weights switched once per solve from the clearances now (:func:`switched_weights`).
+the weights switched once per solve from the clearances now (:func:`switched_weights`), or at
+every predicted state as the reward does (:func:`predicted_zone_factors`, the expert's option).
 
 The distance term is the one term whose reading differs between the two, so it is an argument:
 the reward measures the straight line to the target (:func:`envs.cost.terms.distance_value`), the
@@ -156,31 +157,70 @@ def zone_depth(clearance: float, protection_m: float, ramp_m: float) -> float:  
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _graded(depth: float, factor: float) -> float:  # pragma: no cover - compiled
-    """1 at depth 0, ``factor`` at depth 1 (both exactly), linear between."""
+    """1 at depth 0, ``factor`` at depth 1 (both exactly), and between the smoothstep ``3 d^2 -
+    2 d^3`` of the way: flat at both ends, so the cost has no kink at the zone's edge or at the
+    ramp's depth."""
     if depth >= 1.0:
         return factor
     if depth <= 0.0:
         return 1.0
-    return 1.0 + depth * (factor - 1.0)
+    return 1.0 + depth * depth * (3.0 - 2.0 * depth) * (factor - 1.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def graded_slope(depth: float, ramp_m: float) -> float:  # pragma: no cover - compiled
+    """``d / d clearance`` of the smoothstep that :func:`_graded` applies at ``depth``
+    (:func:`zone_depth` of a clearance, over a ramp of ``ramp_m``); a factor's slope is this
+    times ``factor - 1``. 0 outside the ramp, and with the paper's switch (a step, flat on either
+    side)."""
+    if ramp_m <= 0.0 or not 0.0 < depth < 1.0:
+        return 0.0
+    # depth = (protection - clearance) / ramp, so d depth / d clearance = -1 / ramp.
+    return -6.0 * depth * (1.0 - depth) / ramp_m
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def zone_factors(
+    cost: Any, mate_in: float, obstacle_in: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The protection-zone switch: the factors on the attraction weights (C, D, Or, P), on M
+    and on Ob, from the depths inside the mate and the obstacle zones (:func:`zone_depth`).
+
+    At depth 1 the attraction factor is ``attraction_cut`` and the repulsion factor
+    ``repulsion_boost``; between 0 and 1 a factor is graded smoothly
+    (``CostParams.zone_ramp_m``, :func:`_graded`); outside every zone, and with
+    ``protection_zones`` off, every factor is 1.0.
+    """
+    if not cost.protection_zones:
+        return 1.0, 1.0, 1.0
+    return (
+        _graded(max(mate_in, obstacle_in), cost.attraction_cut),
+        _graded(mate_in, cost.repulsion_boost),
+        _graded(obstacle_in, cost.repulsion_boost),
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def predicted_zone_factors(
+    cost: Any, mate_in: float, obstacle_in: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The expert's zone factors of one predicted state: :func:`zone_factors` at its depths
+    where its zones switch per predicted state (``cost.zones_predicted``), else 1.0, the
+    weights of the solve being switched already from the clearances now."""
+    if cost.zones_predicted:
+        return zone_factors(cost, mate_in, obstacle_in)
+    return 1.0, 1.0, 1.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def zone_weights(
     cost: Any, mate_in: float, obstacle_in: float, out: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
-    """The weights ``(7,)`` in :data:`envs.cost.TERM_KEYS` order after the protection-zone switch.
-
-    ``mate_in`` and ``obstacle_in`` are the depths inside the mate and the obstacle zones
-    (:func:`zone_depth`): at depth 1 the attraction weights are
-    multiplied by ``attraction_cut`` and the repulsion weight by ``repulsion_boost``, between 0
-    and 1 by a factor graded linearly (``CostParams.zone_ramp_m``). A factor of 1.0 leaves a
-    weight as it is, so outside every zone these are the nominal weights, bit for bit.
+    """The weights ``(7,)`` in :data:`envs.cost.TERM_KEYS` order after the protection-zone switch
+    (:func:`zone_factors`) at the depths ``mate_in`` and ``obstacle_in``. A factor of 1.0 leaves
+    a weight as it is, so outside every zone these are the nominal weights, bit for bit.
     """
-    attraction = repulsion_mates = repulsion_obstacles = 1.0
-    if cost.protection_zones:
-        attraction = _graded(max(mate_in, obstacle_in), cost.attraction_cut)
-        repulsion_mates = _graded(mate_in, cost.repulsion_boost)
-        repulsion_obstacles = _graded(obstacle_in, cost.repulsion_boost)
+    attraction, repulsion_mates, repulsion_obstacles = zone_factors(cost, mate_in, obstacle_in)
     for t in range(4):
         out[t] = attraction * cost.weights[t]
     out[4] = repulsion_mates * cost.weights[4]

@@ -6,6 +6,7 @@ sees the same geometry and each term's horizon sum is ``Np`` times a number work
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from envs.cost import CostParams
 from envs.layout import ObservationLayout
 from envs.plant import Plant
 from envs.scenarios import get_scenario
+from tests import oracles
 
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
 """The default world, stated: the controllers take no default of their own."""
@@ -169,8 +171,12 @@ def test_total_cost_is_the_weighted_sum(controller, make_observation):
     assert controller.cost(observation, STOP) == pytest.approx(expected)
 
 
-def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_observation):
-    controller = NMPFC(NMPFCConfig(**PAPER_OB), PLANT, layout)
+@pytest.mark.parametrize("zone_switch", ["now", "predicted"])
+def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(
+    layout, make_observation, zone_switch
+):
+    # A robot at rest stays where it is: the zone switched now holds at every predicted step.
+    controller = NMPFC(NMPFCConfig(**PAPER_OB, zone_switch=zone_switch), PLANT, layout)
     # Clearance 0.4 - 0.05 - 0.25 = 0.1 m, inside the 0.2 m obstacle protection zone.
     observation = make_observation(target=(2.0, 0.0), capsules=[(-0.4, -1.0, -0.4, 1.0, 0.05)])
     terms = _terms(controller, observation)
@@ -181,6 +187,46 @@ def test_protection_zone_cuts_attraction_and_boosts_the_obstacle(layout, make_ob
     without = NMPFC(NMPFCConfig(**PAPER_OB, cost=CostParams(protection_zones=False)), PLANT, layout)
     nominal = NP * (505 * covariance + 918 * 1.0 + 500 * (1 - 0.1 / 0.5))
     assert without.cost(observation, STOP) == pytest.approx(nominal)
+
+
+@pytest.mark.parametrize("ramp_m", [0.0, 0.1])
+def test_the_predicted_switch_weighs_each_predicted_state_by_its_own_zone(
+    layout, make_observation, ramp_m
+):
+    # Driving at a wall from 0.25 m of clearance, the robot enters the 0.2 m zone within the
+    # horizon: each step's weights are the reward's switch at that step's clearance.
+    config = NMPFCConfig(**PAPER_OB, zone_switch="predicted", zone_ramp_m=ramp_m)
+    controller = NMPFC(config, PLANT, layout)
+    wall = np.array([[-0.55, -1.0, -0.55, 1.0, 0.05]])
+    observation = make_observation(
+        target=(2.0, 0.0), capsules=wall.tolist(), velocity=(-0.4, 0.0, 0.0)
+    )
+    controls = np.array([[-0.6, 0.0, 0.0], [-0.6, 0.0, 0.0]])
+    scene = controller.predictor.decode(observation[None])
+    poses = controller.predictor.robot_poses(scene, controls[None, None])[0, 0]
+    terms = controller.objective.stage_terms(scene, poses[None, None])
+    params = controller.objective.params
+    # The wall as the robot observes it (float32).
+    observed = scene.capsules[0][scene.capsule_mask[0]]
+    clearance = np.array([oracles.capsule_clearance(p[:2], observed, 0.25)[0] for p in poses])
+    assert clearance[0] > params.obstacle_protection_m > clearance[-1]
+    expected = 5 * np.abs(controls[0] - 0.0).sum()
+    for i, gap in enumerate(clearance):
+        depth = oracles.zone_depth(np.array([gap]), params.obstacle_protection_m, ramp_m)
+        w = oracles.zone_weights(params, 0.0, depth)
+        kappa = config.information_balance
+        expected += w[0] * (terms["C"][0, 0, i] + kappa * terms["I"][0, 0, i])
+        expected += sum(
+            w[k] * terms[key][0, 0, i] for k, key in enumerate("D Or P M Ob".split(), 1)
+        )
+    assert controller.cost(observation, controls) == pytest.approx(expected, rel=1e-12)
+    now = NMPFC(dataclasses.replace(config, zone_switch="now"), PLANT, layout)
+    assert now.cost(observation, controls) != pytest.approx(expected, rel=1e-3)
+
+
+def test_an_unknown_zone_switch_is_refused_by_name():
+    with pytest.raises(ValueError, match="NMPFCConfig.zone_switch"):
+        NMPFCConfig(zone_switch="later")  # type: ignore[arg-type]
 
 
 def test_prediction_start_drops_the_first_steps(layout, make_observation):

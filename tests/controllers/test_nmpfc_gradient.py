@@ -65,44 +65,40 @@ def _near_target_observations(make_observation, count: int, seed: int):
 
 
 @pytest.mark.parametrize(
-    (
-        "distance_path",
-        "obstacle_aggregate",
-        "target_clearance_m",
-        "target_clearance_gain",
-        "obstacle_barrier_m",
-    ),
+    ("distance_path", "options"),
     [
-        ("geodesic", None, None, None, None),
-        ("detour", None, None, None, None),
-        ("straight", None, None, None, None),
-        ("geodesic", "nearest", None, None, None),
-        ("geodesic", "nearest", 0.4, None, None),
-        ("straight", None, 0.4, None, None),
-        ("geodesic", "nearest", 0.4, 2.0, None),
-        ("geodesic", "nearest", None, None, 0.3),
-        ("geodesic", "sum", None, None, 0.3),
+        ("geodesic", {}),
+        ("detour", {}),
+        ("straight", {}),
+        ("geodesic", {"obstacle_aggregate": "nearest"}),
+        ("geodesic", {"obstacle_aggregate": "nearest", "target_clearance_m": 0.4}),
+        ("straight", {"target_clearance_m": 0.4}),
+        (
+            "geodesic",
+            {
+                "obstacle_aggregate": "nearest",
+                "target_clearance_m": 0.4,
+                "target_clearance_gain": 2.0,
+            },
+        ),
+        ("geodesic", {"obstacle_aggregate": "nearest", "obstacle_barrier_m": 0.3}),
+        ("geodesic", {"obstacle_aggregate": "sum", "obstacle_barrier_m": 0.3}),
+        (
+            "geodesic",
+            {"obstacle_aggregate": "nearest", "zone_switch": "predicted", "zone_ramp_m": 0.1},
+        ),
+        ("geodesic", {"obstacle_aggregate": "sum", "zone_switch": "predicted", "zone_ramp_m": 0.1}),
+        ("straight", {"zone_switch": "predicted", "zone_ramp_m": 0.1}),
     ],
 )
 def test_the_analytic_gradient_is_the_objectives_derivative(
-    layout: ObservationLayout,
-    random_observations,
-    make_observation,
-    distance_path,
-    obstacle_aggregate,
-    target_clearance_m,
-    target_clearance_gain,
-    obstacle_barrier_m,
+    layout: ObservationLayout, random_observations, make_observation, distance_path, options
 ):
-    config = NMPFCConfig(
-        distance_path=distance_path,
-        obstacle_aggregate=obstacle_aggregate,
-        target_clearance_m=target_clearance_m,
-        target_clearance_gain=target_clearance_gain,
-        obstacle_barrier_m=obstacle_barrier_m,
-    )
+    config = NMPFCConfig(distance_path=distance_path, **options)
     controller = NMPFC(config, PLANT, layout)
     observations = random_observations(16, 3)
+    obstacle_aggregate = options.get("obstacle_aggregate")
+    target_clearance_m = options.get("target_clearance_m")
     if obstacle_aggregate is not None:
         assert controller.objective.params.obstacle_aggregate == obstacle_aggregate
         observations = _corridor_observations(make_observation, 16, 3)
@@ -116,10 +112,15 @@ def test_the_analytic_gradient_is_the_objectives_derivative(
     expected = controller.objective.evaluate(scene, weights, poses, controls)
     # The fused pass keeps the value's float order: the same bits as evaluate.
     np.testing.assert_array_equal(values, expected)
-    if obstacle_barrier_m is not None:
+    if "obstacle_barrier_m" in options:
         # Some candidates pass within the barrier of a capsule, where it counts.
         plain = NMPFC(dataclasses.replace(config, obstacle_barrier_m=0.0), PLANT, layout)
         assert np.any(plain.objective.evaluate(scene, weights, poses, controls) < expected)
+    elif "zone_switch" in options:
+        # Some candidates pass into a zone, where the predicted switch weighs them otherwise.
+        now = NMPFC(dataclasses.replace(config, zone_switch="now"), PLANT, layout)
+        _, now_weights, _ = _scene_and_controls(now, observations, 4)
+        assert np.any(now.objective.evaluate(scene, now_weights, poses, controls) != expected)
     elif obstacle_aggregate is not None and target_clearance_m is None:
         # Some candidates pass within D_O of two capsules, where nearest and sum differ.
         summed = NMPFC(dataclasses.replace(config, obstacle_aggregate="sum"), PLANT, layout)

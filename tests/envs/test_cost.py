@@ -184,9 +184,12 @@ def test_a_zone_ramp_grades_the_switch_from_its_edge():
         out,
     )
     factor = out / params.weights
-    # Outside: nominal; a quarter in: a quarter of the way; the ramp's depth and beyond: full.
+    # Outside: nominal; a quarter in: the smoothstep's 5/32 of the way; the ramp's depth and
+    # beyond: full.
     np.testing.assert_array_equal(factor[0], np.ones(7))
-    np.testing.assert_allclose(factor[1, [0, 5]], [1 + 0.25 * (0.1 - 1), 1 + 0.25 * (10 - 1)])
+    share = 0.25**2 * (3 - 2 * 0.25)
+    assert share == 5 / 32
+    np.testing.assert_allclose(factor[1, [0, 5]], [1 + share * (0.1 - 1), 1 + share * (10 - 1)])
     np.testing.assert_array_equal(factor[2:, 0], [params.attraction_cut] * 2)
     np.testing.assert_array_equal(factor[2:, 5], [params.repulsion_boost] * 2)
     with pytest.raises(ValueError, match="zone_ramp_m"):
