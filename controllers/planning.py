@@ -38,7 +38,10 @@ The field is only needed where something can hide the target from the robot's re
 known capsule comes within ``trigger_distance_m`` of the segment from the robot to the target, the
 straight distance is exact and no field is built (status ``straight``). Where every corner of a
 grid cell sees the target, :func:`field_value` returns the straight term itself, so a robot in the
-open is steered exactly as the paper's cost steers it.
+open is steered exactly as the paper's cost steers it; in a cell partly in sight the corners in
+sight hold the straight term at the point too (since 2026-12-25; their node's value before,
+which made the term jump at the cell's edge and cut the ring's V to the nodes: a robot resting
+there hopped from node to node with the target estimate's noise).
 
 One call of :func:`build_fields` is one compiled call: the test of which rows need a field,
 the map with the parked mates, every pass with its retry on the largest grid and the fallback
@@ -1629,8 +1632,10 @@ def field_value(
     """The distance term at ``(x, y)`` from one robot's field (its row of the arrays).
 
     Where every corner of the cell sees the target, the straight term ``|D_val - d|`` itself;
-    else the bilinear interpolation of the field, with unknown corners left out; the straight
-    term where no corner is known.
+    else the bilinear interpolation of the field, with unknown corners left out and the corners
+    in sight holding the straight term at the point (at their own nodes they hold it exactly),
+    so the term is continuous across the edge of a cell in sight and the ring's V is not cut to
+    the nodes; the straight term where no corner is known.
     """
     dx, dy = target_x - x, target_y - y
     straight = abs(desired - math.sqrt(dx * dx + dy * dy))
@@ -1650,7 +1655,9 @@ def field_value(
             v = values[iy + cy, ix + cx]
             if v < np.inf:
                 w = (wx if cx else 1.0 - wx) * (wy if cy else 1.0 - wy)
-                total += w * v
+                # A corner in sight holds the straight term at its node: at the point, the
+                # straight term itself, so the ring's V is not cut to the nodes.
+                total += w * (straight if sees[iy + cy, ix + cx] else v)
                 weight += w
     if weight <= 1e-9:
         return straight

@@ -67,7 +67,8 @@ def _field_gradient(
     target_y: float,
     desired: float,
 ) -> tuple[float, float]:  # pragma: no cover - compiled
-    """``d / d(x, y)`` of :func:`controllers.planning.field_value`, branch for branch."""
+    """``d / d(x, y)`` of :func:`controllers.planning.field_value`, branch for branch: in a
+    cell partly in sight, the corners in sight carry the straight term's own slope."""
     dx, dy = target_x - x, target_y - y
     fx = (x - ox) / h
     fy = (y - oy) / h
@@ -78,6 +79,8 @@ def _field_gradient(
     if sees[iy, ix] and sees[iy, ix + 1] and sees[iy + 1, ix] and sees[iy + 1, ix + 1]:
         return length_gradient(dx, dy, 0.0, desired)
     wx, wy = fx - ix, fy - iy
+    straight = abs(desired - math.sqrt(dx * dx + dy * dy))
+    straight_x, straight_y = length_gradient(dx, dy, 0.0, desired)
     total = weight = 0.0
     total_x = total_y = weight_x = weight_y = 0.0
     for cy in range(2):
@@ -88,6 +91,10 @@ def _field_gradient(
                 along_y = wy if cy else 1.0 - wy
                 slope_x = (1.0 if cx else -1.0) / h * along_y
                 slope_y = along_x * (1.0 if cy else -1.0) / h
+                if sees[iy + cy, ix + cx]:
+                    v = straight
+                    total_x += along_x * along_y * straight_x
+                    total_y += along_x * along_y * straight_y
                 total += along_x * along_y * v
                 weight += along_x * along_y
                 total_x += slope_x * v

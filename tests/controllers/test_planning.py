@@ -469,3 +469,39 @@ def test_capsule_clearances_are_exact_within_the_band() -> None:
                     else:
                         assert got == pytest.approx(exact, abs=1e-12)
     assert skipped > 0
+
+
+def test_the_field_is_continuous_where_a_cell_is_partly_out_of_sight() -> None:
+    """Across the edges of the cells that the wall's end hides in part, the distance term does
+    not jump: their corners in sight hold the straight term at the point, as the cells wholly in
+    sight do, not its value at their nodes."""
+    target = np.array([[-2.0, 0.0]])
+    wall = np.array([-1.0, -1.5, -1.0, 1.0, 0.05])
+    fields = build_fields(
+        PlannerConfig(),
+        target,
+        wall[None, None],
+        np.ones((1, 1), bool),
+        robot_radius_m=ROBOT_RADIUS_M,
+        desired_distance_m=D_VAL_M,
+    )
+    assert fields.status_names() == ("ok",)
+    h, origin, sees = fields.resolution_m, fields.origin[0], fields.sees_target[0]
+    rng = np.random.default_rng(5)
+    # Points round the line of sight past the wall's end, each moved onto the nearest vertical
+    # cell edge, then read a hair to either side of it.
+    end = np.array([-1.0, 1.05])
+    along = rng.uniform(0.3, 2.5, 400)[:, None] * (end - target[0]) / np.hypot(*(end - target[0]))
+    points = end + along + rng.normal(0.0, 0.15, (400, 2))
+    points[:, 0] = origin[0] + np.round((points[:, 0] - origin[0]) / h) * h
+    step = np.array([1e-9, 0.0])
+    left = fields.value((points - step)[None])[0]
+    right = fields.value((points + step)[None])[0]
+    mixed = 0
+    for point in points:
+        ix, iy = (int(v) for v in np.floor((point - origin) / h))
+        for cell in (sees[iy : iy + 2, ix - 1 : ix + 1], sees[iy : iy + 2, ix : ix + 2]):
+            mixed += bool(cell.any() and not cell.all())
+    assert mixed >= 20
+    finite = np.isfinite(left) & np.isfinite(right)
+    np.testing.assert_allclose(left[finite], right[finite], atol=1e-6)
