@@ -442,23 +442,7 @@ def _plan_kernel(
     way_radius: float,
     bin_cos: NDArray[np.float64],
     bin_sin: NDArray[np.float64],
-    row_values: NDArray[np.float64],
-    row_sees: NDArray[np.bool_],
-    row_free: NDArray[np.bool_],
-    clearance: NDArray[np.float64],
-    field: NDArray[np.float64],
-    cost: NDArray[np.float64],
-    to_box: NDArray[np.float64],
-    distance: NDArray[np.float64],
-    keys: NDArray[np.float64],
-    sight_bin: NDArray[np.int64],
-    items: NDArray[np.int64],
-    free: NDArray[np.bool_],
-    fillable: NDArray[np.bool_],
-    in_box: NDArray[np.bool_],
-    state: NDArray[np.int8],
-    opening: NDArray[np.uint8],
-    edge: NDArray[np.uint8],
+    *work: NDArray[Any],
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.bool_],
@@ -470,8 +454,10 @@ def _plan_kernel(
     """The whole of :func:`build_fields` after its checks, in one compiled call: which rows
     need a field, the map with the parked mates, the passes on each row's box and, where a
     row is unreachable there, on the largest grid; and the fallback to the walls alone where
-    the mates close every way. Returns ``values, sees, free, origin, shape, status``, the
-    arrays as large as the largest grid any pass used (beyond a row's own grid: unknown)."""
+    the mates close every way. ``work`` is :func:`_fields_kernel`'s arrays from ``values`` on:
+    each row's field until the last pass, then the search's work arrays. Returns ``values, sees,
+    free, origin, shape, status``, the arrays as large as the largest grid any pass used (beyond
+    a row's own grid: unknown)."""
     n = target_xy.shape[0]
     origin = np.zeros((n, 2))
     shape = np.ones((n, 2), dtype=np.int64)
@@ -489,44 +475,10 @@ def _plan_kernel(
                 speed = np.hypot(mates_velocity[b, j, 0], mates_velocity[b, j, 1])
                 parked[b, j] = mate_mask[b, j] and speed < mate_speed
                 near[b] = near[b] or parked[b, j]
-        work = (
-            row_values,
-            row_sees,
-            row_free,
-            clearance,
-            field,
-            cost,
-            to_box,
-            distance,
-            keys,
-            sight_bin,
-            items,
-            free,
-            fillable,
-            in_box,
-            state,
-            opening,
-            edge,
-        )
         settings = (robot_radius, desired, h, margin, penalty, box_margin, max_extent, way_radius)
+        plan = (target_xy, watch, settings, bin_cos, bin_sin, origin, shape, status, dims, work)
         if not near.any():
-            _build_rows(
-                target_xy,
-                capsules,
-                mask,
-                capsules,
-                mask,
-                needed,
-                watch,
-                settings,
-                bin_cos,
-                bin_sin,
-                origin,
-                shape,
-                status,
-                dims,
-                work,
-            )
+            _build_rows(capsules, mask, capsules, mask, needed, plan)
         else:
             map_capsules = np.empty((n, k_walls + k_mates, 5))
             map_mask = np.empty((n, k_walls + k_mates), dtype=np.bool_)
@@ -538,64 +490,17 @@ def _plan_kernel(
                     disc = map_capsules[b, k_walls + j]
                     disc[0], disc[1], disc[2], disc[3], disc[4] = x, y, x, y, robot_radius
                     map_mask[b, k_walls + j] = parked[b, j]
-            _build_rows(
-                target_xy,
-                capsules,
-                mask,
-                capsules,
-                mask,
-                needed & ~near,
-                watch,
-                settings,
-                bin_cos,
-                bin_sin,
-                origin,
-                shape,
-                status,
-                dims,
-                work,
-            )
+            _build_rows(capsules, mask, capsules, mask, needed & ~near, plan)
             rows = needed & near
-            _build_rows(
-                target_xy,
-                capsules,
-                mask,
-                map_capsules,
-                map_mask,
-                rows,
-                watch,
-                settings,
-                bin_cos,
-                bin_sin,
-                origin,
-                shape,
-                status,
-                dims,
-                work,
-            )
+            _build_rows(capsules, mask, map_capsules, map_mask, rows, plan)
             # The mates close every way (or hide the target from every free node): plan on
             # the walls alone, and leave the mates to the cost's mate term.
             closed = rows & ((status == STATUS_UNREACHABLE) | (status == STATUS_NO_GOAL))
-            _build_rows(
-                target_xy,
-                capsules,
-                mask,
-                capsules,
-                mask,
-                closed,
-                watch,
-                settings,
-                bin_cos,
-                bin_sin,
-                origin,
-                shape,
-                status,
-                dims,
-                work,
-            )
+            _build_rows(capsules, mask, capsules, mask, closed, plan)
     values = np.full((n, dims[0], dims[1]), np.inf)
     sees = np.zeros(values.shape, dtype=np.bool_)
     free_out = np.zeros(values.shape, dtype=np.bool_)
+    row_values, row_sees, row_free = work[0], work[1], work[2]
     for b in range(n):
         if needed[b]:
             nx, ny = shape[b, 0], shape[b, 1]
@@ -607,89 +512,43 @@ def _plan_kernel(
 
 @njit(cache=True, error_model="numpy")
 def _build_rows(
-    target_xy: NDArray[np.float64],
     walls: NDArray[np.float64],
     wall_mask: NDArray[np.bool_],
     capsules: NDArray[np.float64],
     mask: NDArray[np.bool_],
     rows: NDArray[np.bool_],
-    watch: NDArray[np.float64],
-    settings: tuple[float, float, float, float, float, float, float, float],
-    bin_cos: NDArray[np.float64],
-    bin_sin: NDArray[np.float64],
-    origin: NDArray[np.float64],
-    shape: NDArray[np.int64],
-    status: NDArray[np.int64],
-    dims: NDArray[np.int64],
-    work: Any,
+    plan: Any,
 ) -> None:  # pragma: no cover - compiled
     """The given rows' fields on the grids the ``walls`` size, through the ``capsules`` (the
     walls first); a row unreachable there tries once more on the largest grid: the way may
-    leave the box round robot and target (a door beyond it)."""
+    leave the box round robot and target (a door beyond it). ``plan`` is what every pass of
+    :func:`_plan_kernel` shares (:func:`_grid_pass`)."""
     if not rows.any():
         return
-    _grid_pass(
-        target_xy,
-        walls,
-        wall_mask,
-        capsules,
-        mask,
-        rows,
-        False,
-        watch,
-        settings,
-        bin_cos,
-        bin_sin,
-        origin,
-        shape,
-        status,
-        dims,
-        work,
-    )
+    _grid_pass(walls, wall_mask, capsules, mask, rows, False, plan)
+    status = plan[7]  # the rows' plan status, written by the pass
     retry = rows & (status == STATUS_UNREACHABLE)
     if retry.any():
-        _grid_pass(
-            target_xy,
-            walls,
-            wall_mask,
-            capsules,
-            mask,
-            retry,
-            True,
-            watch,
-            settings,
-            bin_cos,
-            bin_sin,
-            origin,
-            shape,
-            status,
-            dims,
-            work,
-        )
+        _grid_pass(walls, wall_mask, capsules, mask, retry, True, plan)
 
 
 @njit(cache=True, error_model="numpy")
 def _grid_pass(
-    target_xy: NDArray[np.float64],
     walls: NDArray[np.float64],
     wall_mask: NDArray[np.bool_],
     capsules: NDArray[np.float64],
     mask: NDArray[np.bool_],
     rows: NDArray[np.bool_],
     whole: bool,
-    watch: NDArray[np.float64],
-    settings: tuple[float, float, float, float, float, float, float, float],
-    bin_cos: NDArray[np.float64],
-    bin_sin: NDArray[np.float64],
-    origin: NDArray[np.float64],
-    shape: NDArray[np.int64],
-    status: NDArray[np.int64],
-    dims: NDArray[np.int64],
-    work: Any,
+    plan: Any,
 ) -> None:  # pragma: no cover - compiled
     """One pass over the given rows: their grids (``whole``: the largest), then their fields.
-    ``dims`` grows to the largest grid of the pass; the heap's capacity is that grid's, as when
-    each pass had arrays of its own."""
+    ``plan`` is ``(target_xy, watch, settings, bin_cos, bin_sin, origin, shape, status, dims,
+    work)``, as :func:`_plan_kernel` names them: ``settings`` its scalars from
+    ``robot_radius`` to ``way_radius``, ``work`` :func:`_fields_kernel`'s arrays from
+    ``values`` on. ``dims`` grows to the largest grid of the pass; the heap's capacity is that
+    grid's, as when each pass had arrays of its own."""
+    target_xy, watch, settings, bin_cos, bin_sin, origin, shape, status, dims, work = plan
     robot_radius, desired, h, margin, penalty, box_margin, max_extent, way_radius = settings
     _boxes_kernel(
         target_xy,
@@ -893,20 +752,10 @@ _STEP_LENGTHS = np.ones(4)
 @njit(cache=True, error_model="numpy")
 def _dijkstra(
     values: NDArray[np.float64],
-    state: NDArray[np.int8],
-    cost: NDArray[np.float64],
     allowed: NDArray[np.bool_],
-    in_box: NDArray[np.bool_],
-    to_box: NDArray[np.float64],
-    nx: int,
-    ny: int,
     offsets: NDArray[np.int64],
     steps: NDArray[np.float64],
-    keys: NDArray[np.float64],
-    items: NDArray[np.int64],
-    capacity: int,
-    opening: NDArray[np.uint8],
-    edge: NDArray[np.uint8],
+    grid: Any,
 ) -> None:  # pragma: no cover - compiled
     """Dijkstra from the known nodes into the ``allowed`` ones, over a grid of ``nx`` by ``ny``
     nodes stored with a border of :data:`_PAD` nodes, which no move may enter (``allowed`` is
@@ -920,7 +769,12 @@ def _dijkstra(
     box, so every node settled has its Dijkstra value, and the goal's far side, which cannot
     lead to the box any shorter, is left unexplored. A box over the whole grid is plain
     Dijkstra. The queue is a binary heap with lazy deletion in the first ``capacity`` slots of
-    ``keys`` and ``items``; when they are full, stale entries are dropped."""
+    ``keys`` and ``items``; when they are full, stale entries are dropped.
+
+    ``grid`` is what both searches of a field share: ``(state, cost, in_box, to_box, nx, ny,
+    keys, items, capacity, opening, edge)``, ``state`` each node's search state and ``cost``
+    its cost factor, ``opening`` and ``edge`` scratch space."""
+    state, cost, in_box, to_box, nx, ny, keys, items, capacity, opening, edge = grid
     stride = nx + 2 * _PAD
     remaining = 0
     for iy in range(ny):
@@ -1481,23 +1335,8 @@ def _fields_kernel(
         else:
             x0, x1, y0, y1 = 0, nx - 1, 0, ny - 1
         _box_distances(nx, ny, h, x0, x1, y0, y1, in_box, to_box)
-        _dijkstra(
-            field,
-            state,
-            cost,
-            free,
-            in_box,
-            to_box,
-            nx,
-            ny,
-            move_offsets,
-            move_steps,
-            keys,
-            items,
-            capacity,
-            opening,
-            edge,
-        )
+        grid = (state, cost, in_box, to_box, nx, ny, keys, items, capacity, opening, edge)
+        _dijkstra(field, free, move_offsets, move_steps, grid)
         for iy in range(ny):
             row = (iy + _PAD) * stride + _PAD
             for p in range(row, row + nx):
@@ -1508,23 +1347,7 @@ def _fields_kernel(
                     field[p] = np.inf
                     state[p] = _FAR
         # Blocked nodes are filled by single steps only, which cannot cross a capsule's core.
-        _dijkstra(
-            field,
-            state,
-            cost,
-            fillable,
-            in_box,
-            to_box,
-            nx,
-            ny,
-            step_offsets,
-            step_steps,
-            keys,
-            items,
-            capacity,
-            opening,
-            edge,
-        )
+        _dijkstra(field, fillable, step_offsets, step_steps, grid)
         _unpad(field, nx, ny, values[b])
         status[b] = STATUS_OK if values[b, ry, rx] < np.inf else STATUS_UNREACHABLE
 
