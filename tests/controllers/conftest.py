@@ -1,7 +1,9 @@
-"""Shared helpers of the controllers tests: hand-built observations through the layout."""
+"""Shared helpers of the controllers tests: hand-built observations through the layout, and the
+planner tests' robot and random maps."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -9,10 +11,15 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from envs.geometry import capsule_clearance
 from envs.layout import ObservationLayout
 
 ObservationBuilder = Callable[..., NDArray[np.float32]]
+ROBOT_RADIUS_M = 0.25
+"""The planner tests' robot radius (m)."""
+D_VAL_M = 1.0
+"""The planner tests' ring radius, D_val (m)."""
 
 
 @pytest.fixture
@@ -139,3 +146,42 @@ def random_observations(layout: ObservationLayout) -> Callable[[int, int], NDArr
         return np.stack(rows)
 
     return make
+
+
+def random_obstacles(
+    rng: np.random.Generator, count: int, spread_m: float, length_m: tuple[float, float]
+) -> list[list[float]]:
+    """``count`` random capsules ``[ax, ay, bx, by, radius]`` round the origin, for the planner's
+    maps: seven in ten walls 0.05 m thick and ``length_m`` (low, high) long at a random angle,
+    the rest discs of 0.1 to 0.4 m; each first end uniform in ``[-spread_m, spread_m]`` along
+    each axis (m)."""
+    capsules = []
+    for _ in range(count):
+        a = rng.uniform(-spread_m, spread_m, 2)
+        if rng.random() < 0.7:
+            angle = rng.uniform(0, math.pi)
+            b = a + rng.uniform(*length_m) * np.array([math.cos(angle), math.sin(angle)])
+            capsules.append([*a, *b, 0.05])
+        else:
+            capsules.append([*a, *a, rng.uniform(0.1, 0.4)])
+    return capsules
+
+
+def planner_fields(
+    config: PlannerConfig, target: NDArray[Any], capsules: NDArray[Any], **options: Any
+) -> DistanceFields:
+    """:func:`build_fields` for the planner tests' robot (:data:`ROBOT_RADIUS_M`,
+    :data:`D_VAL_M`) on every capsule of ``capsules`` ``(B, K, 5)`` and, where ``options``
+    give ``mates_xy``, every mate; ``options`` are its other keywords."""
+    if "mates_xy" in options:
+        options.setdefault("mate_mask", np.ones(options["mates_xy"].shape[:2], dtype=bool))
+    mask = np.ones(capsules.shape[:2], dtype=bool)
+    return build_fields(
+        config,
+        target,
+        capsules,
+        mask,
+        robot_radius_m=ROBOT_RADIUS_M,
+        desired_distance_m=D_VAL_M,
+        **options,
+    )

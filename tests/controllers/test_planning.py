@@ -8,11 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning import PlannerConfig, build_fields
+from controllers.planning import PlannerConfig
 from envs.geometry import capsule_clearance
-
-ROBOT_RADIUS_M = 0.25
-D_VAL_M = 1.0
+from tests.controllers.conftest import D_VAL_M, ROBOT_RADIUS_M, planner_fields, random_obstacles
 
 
 def _random_map(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -31,16 +29,7 @@ def _random_map(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _random_obstacles(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    capsules = []
-    for _ in range(rng.integers(3, 7)):
-        a = rng.uniform(-2.5, 2.5, 2)
-        if rng.random() < 0.7:
-            angle = rng.uniform(0, math.pi)
-            b = a + rng.uniform(0.8, 2.5) * np.array([math.cos(angle), math.sin(angle)])
-            capsules.append([*a, *b, 0.05])
-        else:
-            capsules.append([*a, *a, rng.uniform(0.1, 0.4)])
-    caps = np.array(capsules)
+    caps = np.array(random_obstacles(rng, rng.integers(3, 7), 2.5, (0.8, 2.5)))
     while True:
         target = rng.uniform(-2.3, 2.3, 2)
         if np.all(capsule_clearance(target, caps, 0.11) > 0):
@@ -141,15 +130,7 @@ def test_field_matches_a_fine_grid_dijkstra(seed: int, way_clearance_m: float | 
     fine = h / 4
     _, loose = _reference(target, caps, 1.12 * h, fine, 3.0, way_clearance_m)
     _, tight = _reference(target, caps, 1.12 * h + h, fine, 3.0, way_clearance_m)
-    fields = build_fields(
-        config,
-        target[None],
-        caps[None],
-        np.ones((1, len(caps)), dtype=bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=D_VAL_M,
-        force=True,
-    )
+    fields = planner_fields(config, target[None], caps[None], force=True)
     candidates = rng.uniform(-2.4, 2.4, (400, 2))
     clear = capsule_clearance(candidates, caps, ROBOT_RADIUS_M).min(axis=-1) > 1.12 * h + 2 * h
     index = np.rint((candidates + 3.0) / fine).astype(int)
@@ -177,9 +158,7 @@ def test_the_straight_distance_where_nothing_hides_the_target() -> None:
     config = PlannerConfig()
     target = np.array([[2.0, 0.5]])
     caps = np.array([[[-3.0, -3.0, -3.0, 3.0, 0.05]]])
-    fields = build_fields(
-        config, target, caps, np.ones((1, 1), bool), robot_radius_m=0.25, desired_distance_m=1.0
-    )
+    fields = planner_fields(config, target, caps)
     assert fields.status_names() == ("straight",)
     points = np.array([[[0.0, 0.0], [1.0, 0.2], [-0.5, 1.0]]])
     straight = np.abs(1.0 - np.hypot(*(target[:, None] - points).transpose(2, 0, 1)))
@@ -191,14 +170,7 @@ def test_the_field_leads_round_a_wall() -> None:
     ring: longer than the straight term, shorter than the way through the wall's end."""
     target = np.array([[-2.0, 0.0]])
     caps = np.array([[[-1.0, -1.5, -1.0, 1.0, 0.05]]])
-    fields = build_fields(
-        PlannerConfig(margin_m=0.0, penalty=1.0),
-        target,
-        caps,
-        np.ones((1, 1), bool),
-        robot_radius_m=0.25,
-        desired_distance_m=1.0,
-    )
+    fields = planner_fields(PlannerConfig(margin_m=0.0, penalty=1.0), target, caps)
     assert fields.status_names() == ("ok",)
     value = float(fields.value(np.zeros((1, 1, 2)))[0, 0])
     # Nodes are free from a clearance of 1.12 h = 0.112 m.
@@ -228,14 +200,7 @@ def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
     # No wall-clock bound (it would count numba's compile and the machine's load): the search
     # must return at all, with the status, where a search that does not stop at an enclosed
     # goal would never return.
-    fields = build_fields(
-        PlannerConfig(),
-        target,
-        caps,
-        np.ones((1, 4), bool),
-        robot_radius_m=0.25,
-        desired_distance_m=1.0,
-    )
+    fields = planner_fields(PlannerConfig(), target, caps)
     assert fields.status_names() == ("unreachable",)
     # The caller falls back to the straight distance.
     assert fields.value(np.zeros((1, 1, 2)))[0, 0] == pytest.approx(abs(1.0 - 2.0))
@@ -244,14 +209,7 @@ def test_an_enclosed_target_is_unreachable_not_a_hang() -> None:
 
 def test_a_target_inside_an_obstacle_has_no_goal() -> None:
     caps = np.array([[[1.5, 0.0, 1.5, 0.0, 0.5]]])
-    fields = build_fields(
-        PlannerConfig(),
-        np.array([[1.5, 0.0]]),
-        caps,
-        np.ones((1, 1), bool),
-        robot_radius_m=0.25,
-        desired_distance_m=1.0,
-    )
+    fields = planner_fields(PlannerConfig(), np.array([[1.5, 0.0]]), caps)
     assert fields.status_names() == ("no_goal",)
 
 
@@ -261,15 +219,7 @@ def test_a_path_never_comes_closer_than_the_robot_radius(seed: int) -> None:
     target, caps = _random_map(rng)
     config = PlannerConfig(box_margin_m=3.5, max_extent_m=8.0)
     h = config.resolution_m
-    fields = build_fields(
-        config,
-        target[None],
-        caps[None],
-        np.ones((1, len(caps)), bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=D_VAL_M,
-        force=True,
-    )
+    fields = planner_fields(config, target[None], caps[None], force=True)
     starts = rng.uniform(-2.5, 2.5, (400, 2))
     starts = starts[capsule_clearance(starts, caps, ROBOT_RADIUS_M).min(axis=-1) > h]
     # Starts the target is hidden from, where a path has somewhere to go.
@@ -300,15 +250,7 @@ def test_a_way_grazing_a_jamb_is_no_goal_with_a_way_clearance() -> None:
     straight = np.abs(1.0 - np.hypot(*(target[:, None] - points).transpose(2, 0, 1)))
     values = {}
     for way in (None, 0.2):
-        fields = build_fields(
-            PlannerConfig(way_clearance_m=way),
-            target,
-            jambs,
-            np.ones((1, 2), bool),
-            robot_radius_m=ROBOT_RADIUS_M,
-            desired_distance_m=D_VAL_M,
-            force=True,
-        )
+        fields = planner_fields(PlannerConfig(way_clearance_m=way), target, jambs, force=True)
         assert fields.status_names() == ("ok",)
         values[way] = fields.value(points)[0]
     np.testing.assert_allclose(values[None], straight[0], atol=1e-12)
@@ -334,13 +276,10 @@ def test_planner_config_names_the_bad_field() -> None:
 )
 def test_build_fields_refuses_a_bad_reach_by_name(reach: object, force: bool) -> None:
     with pytest.raises(ValueError, match="reach_m"):
-        build_fields(
+        planner_fields(
             PlannerConfig(),
             np.array([[2.0, 0.5]]),
             np.array([[[1.0, -1.0, 1.0, 1.0, 0.05]]]),
-            np.ones((1, 1), bool),
-            robot_radius_m=0.25,
-            desired_distance_m=1.0,
             reach_m=np.atleast_1d(np.asarray(reach, dtype=np.float64)),
             force=force,
         )
@@ -349,13 +288,10 @@ def test_build_fields_refuses_a_bad_reach_by_name(reach: object, force: bool) ->
 def test_a_row_without_reach_gets_no_field() -> None:
     # -inf is how the predictor marks a robot with no target: never built, even where a wall
     # hides the target.
-    fields = build_fields(
+    fields = planner_fields(
         PlannerConfig(),
         np.array([[2.0, 0.5], [2.0, 0.5]]),
         np.array([[[1.0, -1.0, 1.0, 1.0, 0.05]]] * 2),
-        np.ones((2, 1), bool),
-        robot_radius_m=0.25,
-        desired_distance_m=1.0,
         reach_m=np.array([-math.inf, 0.3]),
     )
     assert fields.status_names() == ("straight", "ok")
@@ -377,15 +313,7 @@ def test_every_maze_is_solvable_for_the_planner(seed: int) -> None:
     for start in starts:
         relative = capsules.copy()
         relative[:, 0:4] -= np.tile(start, 2)
-        fields = build_fields(
-            PlannerConfig(),
-            (target - start)[None],
-            relative[None],
-            np.ones((1, len(capsules)), bool),
-            robot_radius_m=0.25,
-            desired_distance_m=1.0,
-            force=True,
-        )
+        fields = planner_fields(PlannerConfig(), (target - start)[None], relative[None], force=True)
         assert fields.status_names() == ("ok",)
         assert len(fields.path(np.zeros(2))) >= 1  # ends where the ball is in sight
 

@@ -9,12 +9,12 @@ import pytest
 
 from controllers import PotentialField, PotentialFieldConfig
 from controllers.nmpfc import NMPFC, NMPFCConfig
-from controllers.planning import PlannerConfig, build_fields
+from controllers.planning import PlannerConfig
 from envs.config import EnvConfig
 from envs.plant import Plant
 from envs.scenarios import get_scenario
+from tests.controllers.conftest import ROBOT_RADIUS_M, planner_fields
 
-ROBOT_RADIUS_M = 0.25
 PLANT = Plant.of(EnvConfig(), get_scenario("paper_wall"))
 
 # The robot at the origin in a corridor along x, closed at its left end; the target beyond
@@ -42,17 +42,13 @@ def _fields(
     mates_xy = np.array(mates, dtype=np.float64).reshape(1, -1, 2)
     velocity = np.zeros_like(mates_xy)
     velocity[..., 0] = speed_mps
-    return build_fields(
+    return planner_fields(
         PlannerConfig(max_extent_m=10.0, **config),
         TARGET[None],
         walls[None],
-        np.ones((1, len(walls)), bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=1.0,
         force=True,
         mates_xy=mates_xy,
         mates_velocity=velocity,
-        mate_mask=np.ones(mates_xy.shape[:2], bool),
     )
 
 
@@ -94,17 +90,13 @@ def test_a_mate_closing_the_only_way_falls_back_to_the_walls_field() -> None:
 def test_a_mate_alone_builds_no_field() -> None:
     """Walls decide whether a field is needed: a mate on the line of sight in the open is the
     cost's mate term's to handle, and the distance stays the paper's."""
-    fields = build_fields(
+    fields = planner_fields(
         PlannerConfig(),
         np.array([[2.0, 0.0]]),
         np.zeros((1, 0, 5)),
-        np.zeros((1, 0), bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=1.0,
         reach_m=np.array([0.6]),
         mates_xy=np.array([[[1.0, 0.0]]]),
         mates_velocity=np.zeros((1, 1, 2)),
-        mate_mask=np.ones((1, 1), bool),
     )
     assert fields.status_names() == ("straight",)
 

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import threading
 
 import numpy as np
 
-from controllers.planning import DistanceFields, PlannerConfig, build_fields
-
-ROBOT_RADIUS_M = 0.25
-D_VAL_M = 1.0
+from controllers.planning import DistanceFields, PlannerConfig
+from tests.controllers.conftest import planner_fields, random_obstacles
 
 
 def _scenes(count: int, seed: int) -> list[dict[str, np.ndarray]]:
@@ -20,15 +17,7 @@ def _scenes(count: int, seed: int) -> list[dict[str, np.ndarray]]:
     scenes = []
     for _ in range(count):
         target = rng.uniform(-3.5, 3.5, 2)
-        capsules = []
-        for _ in range(rng.integers(1, 7)):
-            a = rng.uniform(-3.0, 3.0, 2)
-            if rng.random() < 0.7:
-                angle = rng.uniform(0, math.pi)
-                b = a + rng.uniform(0.5, 3.0) * np.array([math.cos(angle), math.sin(angle)])
-                capsules.append([*a, *b, 0.05])
-            else:
-                capsules.append([*a, *a, rng.uniform(0.1, 0.4)])
+        capsules = random_obstacles(rng, rng.integers(1, 7), 3.0, (0.5, 3.0))
         if rng.random() < 0.8:
             across = np.array([-target[1], target[0]]) / max(float(np.hypot(*target)), 1e-9)
             half = rng.uniform(0.5, 2.5)
@@ -47,17 +36,13 @@ def _scenes(count: int, seed: int) -> list[dict[str, np.ndarray]]:
 
 
 def _fields(scene: dict[str, np.ndarray], config: PlannerConfig) -> DistanceFields:
-    return build_fields(
+    return planner_fields(
         config,
         scene["target"],
         scene["capsules"],
-        np.ones(scene["capsules"].shape[:2], dtype=bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=D_VAL_M,
         reach_m=scene["reach"],
         mates_xy=scene["mates"],
         mates_velocity=scene["velocity"],
-        mate_mask=np.ones(scene["mates"].shape[:2], dtype=bool),
     )
 
 
