@@ -113,20 +113,17 @@ def filter_numbers(config: CTEConfig, period_s: float) -> NDArray[np.float64]:
 
 
 @njit(cache=True)
-def _predict(
-    state: NDArray[np.float64],
-    covariance: NDArray[np.float64],
-    transition: NDArray[np.float64],
-    process: NDArray[np.float64],
-    max_position_variance: float,
-    closed_form: bool = False,
-) -> None:  # pragma: no cover - compiled
+def _predict(track: Any, model: Any, algebra: Any) -> None:  # pragma: no cover - compiled
+    """Propagate every track one period through the filter ``model`` (the tuples of
+    :attr:`CooperativeTargetEstimator.track` and :attr:`~CooperativeTargetEstimator.model`),
+    its position variance capped; ``algebra`` is the helpers' below."""
+    _, state, covariance, _ = track
+    transition, process, numbers = model
+    max_position_variance = numbers[0]
     product = np.empty((4, 4))
     predicted = np.empty(4)
-    buffer = np.empty(lapack.WORKSPACE_DOUBLES)
-    integers = np.empty(lapack.INTEGERS, dtype=np.int32)
     for n in range(state.shape[0]):
-        _multiply(transition, state[n], predicted, closed_form, buffer, integers)
+        _multiply(transition, state[n], predicted, algebra)
         state[n] = predicted
         # F P F^T by hand: BLAS calls cost more than the arithmetic at this size.
         for i in range(4):
@@ -153,14 +150,14 @@ def _update(
     slots: Any,
     gate_sq: float,
     initial_velocity_var: float,
+    reacquire_after_s: float,
     fused: NDArray[np.bool_],
-    closed_form: bool = False,
-    reacquire_after_s: float = np.inf,
+    algebra: Any,
 ) -> None:  # pragma: no cover - compiled
     """Fuse the ``(valid, measurement, covariance, age_s)`` ``slots`` ``[reader, slot]`` into
     the ``track`` (``(known, state, covariance, unseen_time_s)``), marking ``fused`` those used.
     A track unfused for ``reacquire_after_s`` whose gate rejects every measurement restarts
-    from them as a new track."""
+    from them as a new track. ``algebra`` is the helpers' below."""
     known, state, covariance, unseen_time_s = track
     valid, measurement, measurement_covariance, age_s = slots
     # Column-major, as np.linalg.inv returns its result: the products below then make the
@@ -178,8 +175,6 @@ def _update(
     info = np.empty((2, 2))
     info_vec = np.empty(2)
     work = np.empty((4, 4))
-    buffer = np.empty(lapack.WORKSPACE_DOUBLES)
-    integers = np.empty(lapack.INTEGERS, dtype=np.int32)
     # Readers often fuse the same measurement: a writer's publication reaches every mate, and
     # without latency it is the writer's own reading of this period. Its R^-1 and R^-1 z are
     # computed once and reused wherever R and z are the same bits (the same function of the
@@ -211,7 +206,7 @@ def _update(
                         innovation[i] = z[i] - state[n, i]
                         for j in range(2):
                             s_cov[i, j] = r[i, j] + covariance[n, i, j]
-                    if _beyond_gate(s_cov, innovation, gate_sq, closed_form, buffer, integers):
+                    if _beyond_gate(s_cov, innovation, gate_sq, algebra):
                         rejected += 1
                         continue
                 key[0], key[1], key[2], key[3] = r[0, 0], r[0, 1], r[1, 0], r[1, 1]
@@ -227,8 +222,8 @@ def _update(
                         match = m
                         break
                 if match < 0:
-                    _invert(r, r_inv, work, closed_form, buffer, integers)
-                    _multiply(r_inv, z, r_inv_z, closed_form, buffer, integers)
+                    _invert(r, r_inv, work, algebra)
+                    _multiply(r_inv, z, r_inv_z, algebra)
                     seen_inputs[n_seen] = key
                     output = seen_outputs[n_seen]
                     output[0], output[1], output[2], output[3] = (
@@ -254,19 +249,19 @@ def _update(
         if count == 0:
             continue
         if known[n]:
-            _invert(covariance[n], prior_info, work, closed_form, buffer, integers)
-            _multiply(prior_info, state[n], prior_vec, closed_form, buffer, integers)
+            _invert(covariance[n], prior_info, work, algebra)
+            _multiply(prior_info, state[n], prior_vec, algebra)
             prior_info[0:2, 0:2] += info
             prior_vec[0:2] += info_vec
-            _invert(prior_info, posterior, work, closed_form, buffer, integers)
+            _invert(prior_info, posterior, work, algebra)
             for i in range(4):
                 for j in range(4):
                     covariance[n, i, j] = 0.5 * (posterior[i, j] + posterior[j, i])
-            _multiply(posterior, prior_vec, state[n], closed_form, buffer, integers)
+            _multiply(posterior, prior_vec, state[n], algebra)
         else:
             # A new track starts at the fused position, velocity unknown.
-            _invert(info, position_cov, work, closed_form, buffer, integers)
-            _multiply(position_cov, info_vec, state[n, 0:2], closed_form, buffer, integers)
+            _invert(info, position_cov, work, algebra)
+            _multiply(position_cov, info_vec, state[n, 0:2], algebra)
             state[n, 2:4] = 0.0
             covariance[n] = 0.0
             covariance[n, 0:2, 0:2] = position_cov
@@ -282,14 +277,15 @@ def _predict_and_fuse(
 ) -> None:  # pragma: no cover - compiled
     """:meth:`CooperativeTargetEstimator.fuse_team` on the tuples ``track`` and ``model`` (its
     properties) and ``measurements`` (:class:`TeamMeasurements`' fields)."""
-    known, state, covariance, unseen_time_s = track
-    transition, process, numbers = model
-    max_position_variance, period_s = numbers[0], numbers[1]
+    _, state, _, unseen_time_s = track
+    numbers = model[2]
+    period_s = numbers[1]
     gate_sq, initial_velocity_var, reacquire_after_s = numbers[2], numbers[3], numbers[4]
     m = TeamMeasurements(*measurements)
     n = state.shape[0]
+    algebra = (closed_form, lapack.workspace())
     if predict:
-        _predict(state, covariance, transition, process, max_position_variance, closed_form)
+        _predict(track, model, algebra)
         for i in range(n):
             unseen_time_s[i] += period_s
     valid = np.empty((n, n), dtype=np.bool_)
@@ -314,9 +310,9 @@ def _predict_and_fuse(
         (valid, measurement, measurement_covariance, age_s),
         gate_sq,
         initial_velocity_var,
-        fused,
-        closed_form,
         reacquire_after_s,
+        fused,
+        algebra,
     )
 
 
@@ -325,7 +321,9 @@ def _predict_and_fuse(
 # allocations), whose last bits depend on the library's kernels. ``closed_form=True`` is
 # Gauss-Jordan elimination and plain loops, the same quantities without a library call each:
 # several times faster on these 2x2 and 4x4 matrices, equal to about 1e-15 relative, not to
-# the bit. :attr:`envs.config.CTEConfig.linear_algebra` chooses.
+# the bit. :attr:`envs.config.CTEConfig.linear_algebra` chooses. The helpers below take it as
+# ``algebra``, ``(closed_form, work)``: ``work`` is the library's :data:`envs.lapack.Workspace`,
+# allocated once per fusion. They are inlined: a call would unpack the tuple on every product.
 
 
 _GATE_MARGIN = 1e-6
@@ -335,14 +333,12 @@ _WELL_CONDITIONED = 1e-8
 the closed form decides: its condition number is then below about 4e8."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _beyond_gate(
     covariance: NDArray[np.float64],
     deviation: NDArray[np.float64],
     gate_sq: float,
-    closed_form: bool,
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    algebra: Any,
 ) -> bool:  # pragma: no cover - compiled
     """Whether ``deviation^T covariance^-1 deviation > gate_sq`` (a measurement to reject).
 
@@ -351,6 +347,7 @@ def _beyond_gate(
     rounding errors times its condition number, decides when it lies farther from the gate
     than :data:`_GATE_MARGIN` relative; near the gate, or on an ill-conditioned, non-finite or
     indefinite matrix (where LAPACK raises), LAPACK decides."""
+    closed_form, work = algebra
     a, b = covariance[0, 0], covariance[0, 1]
     c, d = covariance[1, 0], covariance[1, 1]
     determinant = a * d - b * c
@@ -364,22 +361,20 @@ def _beyond_gate(
             abs(estimate) + gate_sq
         ):
             return estimate > gate_sq
-    return lapack.quadratic_form_of_inverse(covariance, deviation, buffer, integers) > gate_sq
+    return lapack.quadratic_form_of_inverse(covariance, deviation, work) > gate_sq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _invert(
     matrix: NDArray[np.float64],
     out: NDArray[np.float64],
     scratch: NDArray[np.float64],
-    closed_form: bool,
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    algebra: Any,
 ) -> None:  # pragma: no cover - compiled
-    """``out = matrix^-1``; ``scratch`` is a buffer at least as large as ``matrix``, ``buffer``
-    and ``integers`` :mod:`envs.lapack`'s."""
+    """``out = matrix^-1``; ``scratch`` is a buffer at least as large as ``matrix``."""
+    closed_form, work = algebra
     if not closed_form:
-        lapack.inverse(matrix, out, buffer, integers)
+        lapack.inverse(matrix, out, work)
         return
     size = matrix.shape[0]
     work = scratch[:size, :size]
@@ -409,18 +404,14 @@ def _invert(
                         out[row, k] -= factor * out[column, k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _multiply(
-    matrix: NDArray[np.float64],
-    vector: NDArray[np.float64],
-    out: NDArray[np.float64],
-    closed_form: bool,
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    matrix: NDArray[np.float64], vector: NDArray[np.float64], out: NDArray[np.float64], algebra: Any
 ) -> None:  # pragma: no cover - compiled
     """``out = matrix @ vector``."""
+    closed_form, work = algebra
     if not closed_form:
-        lapack.multiply(matrix, vector, out, buffer, integers)
+        lapack.multiply(matrix, vector, out, work)
         return
     for i in range(matrix.shape[0]):
         total = 0.0

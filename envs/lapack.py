@@ -37,10 +37,13 @@ _FUNCTIONS = {
 }
 
 WORKSPACE_DOUBLES = 22 + 1024
-"""Length of the ``buffer`` the functions take: a 4x4 matrix, a 4-vector, two scalars and a
+"""Length of a :data:`Workspace`'s ``buffer``: a 4x4 matrix, a 4-vector, two scalars and a
 ``dgetri`` workspace of 1024 doubles, above the 4 x (block size 64) its query asks for."""
 INTEGERS = 16
-"""Length of the ``int32`` ``integers`` buffer the functions take (sizes, pivots, status)."""
+"""Length of a :data:`Workspace`'s ``int32`` ``integers`` (sizes, pivots, status)."""
+Workspace = tuple[NDArray[np.float64], NDArray[np.int32]]
+"""``(buffer, integers)``, the buffers every function here takes (:func:`workspace`); their
+contents on entry never matter."""
 
 
 def _capsule_address(capsule: Any) -> int:
@@ -141,6 +144,12 @@ _RESULT, _SCALARS, _WORK = 16, 20, 22
 
 
 @njit(cache=True)
+def workspace() -> Workspace:  # pragma: no cover - compiled
+    """A new :data:`Workspace`, for the caller to allocate once and pass to every call."""
+    return np.empty(WORKSPACE_DOUBLES), np.empty(INTEGERS, dtype=np.int32)
+
+
+@njit(cache=True)
 def _column_major(
     matrix: NDArray[np.float64], buffer: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
@@ -155,9 +164,11 @@ def _column_major(
 
 @njit(cache=True)
 def _prepare(
-    matrix: NDArray[np.float64], buffer: NDArray[np.float64], integers: NDArray[np.int32]
+    matrix: NDArray[np.float64], work: Workspace
 ) -> tuple[Any, Any]:  # pragma: no cover - compiled
-    """Copy ``matrix`` column-major into ``buffer``, set the sizes; the two buffers' addresses."""
+    """Copy ``matrix`` column-major into ``work``'s buffer, set the sizes; the addresses of
+    ``work``'s integers and buffer."""
+    buffer, integers = work
     _column_major(matrix, buffer)
     integers[_N] = matrix.shape[0]
     integers[_ONE] = 1
@@ -174,14 +185,12 @@ def _check_status(integers: NDArray[np.int32]) -> None:  # pragma: no cover - co
 
 @njit(cache=True)
 def inverse(
-    matrix: NDArray[np.float64],
-    out: NDArray[np.float64],
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    matrix: NDArray[np.float64], out: NDArray[np.float64], work: Workspace
 ) -> None:  # pragma: no cover - compiled
     """``out[:] = np.linalg.inv(matrix)`` for an ``(n, n)`` matrix, n <= 4 (dgetrf, dgetri)."""
+    buffer, integers = work
     n = matrix.shape[0]
-    ints, data = _prepare(matrix, buffer, integers)
+    ints, data = _prepare(matrix, work)
     integers[_LWORK] = buffer.shape[0] - _WORK
     size, lwork, info = ints, ints + _LWORK * _INT_BYTES, ints + _INFO * _INT_BYTES
     pivots = ints + _PIVOTS * _INT_BYTES
@@ -196,13 +205,11 @@ def inverse(
 
 @njit(cache=True)
 def quadratic_form_of_inverse(
-    matrix: NDArray[np.float64],
-    vector: NDArray[np.float64],
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    matrix: NDArray[np.float64], vector: NDArray[np.float64], work: Workspace
 ) -> float:  # pragma: no cover - compiled
     """``vector @ np.linalg.solve(matrix, vector)`` (dgesv, then ddot)."""
-    ints, data = _prepare(matrix, buffer, integers)
+    buffer, integers = work
+    ints, data = _prepare(matrix, work)
     for i in range(matrix.shape[0]):
         if not np.isfinite(vector[i]):
             raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
@@ -218,8 +225,7 @@ def multiply(
     matrix: NDArray[np.float64],
     vector: NDArray[np.float64],
     out: NDArray[np.float64],
-    buffer: NDArray[np.float64],
-    integers: NDArray[np.int32],
+    work: Workspace,
 ) -> None:
     """``out[:] = matrix @ vector`` (dgemv) for a C- or Fortran-contiguous square matrix and a
     contiguous vector; compiled code only."""
@@ -227,7 +233,7 @@ def multiply(
 
 
 @overload(multiply)
-def _multiply_overload(matrix, vector, out, buffer, integers):  # type: ignore[no-untyped-def]
+def _multiply_overload(matrix, vector, out, work):  # type: ignore[no-untyped-def]
     # Unannotated: numba compares the typing and implementation signatures, annotations too.
     # numba's matrix @ vector passes a row-major matrix to dgemv transposed and a column-major
     # one as it is: the layout is the array type's, known when compiling.
@@ -235,7 +241,8 @@ def _multiply_overload(matrix, vector, out, buffer, integers):  # type: ignore[n
         raise TypingError("multiply takes a C- or Fortran-contiguous matrix, a contiguous vector")
     flag = ord("t") if matrix.layout == "C" else ord("n")
 
-    def implementation(matrix, vector, out, buffer, integers):  # type: ignore[no-untyped-def]
+    def implementation(matrix, vector, out, work):  # type: ignore[no-untyped-def]
+        buffer, integers = work
         n = matrix.shape[0]
         integers[_N] = n
         integers[_ONE] = 1

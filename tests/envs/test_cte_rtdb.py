@@ -323,20 +323,19 @@ def test_the_gate_decides_as_lapack_near_and_far_from_the_threshold():
     from envs.cte import _beyond_gate
 
     rng = np.random.default_rng(3)
-    buffer = np.empty(lapack.WORKSPACE_DOUBLES)
-    integers = np.empty(lapack.INTEGERS, dtype=np.int32)
+    work = lapack.workspace()
     decided = {True: 0, False: 0}
     for trial in range(3000):
         root = rng.normal(size=(2, 2)) * 10.0 ** rng.uniform(-3, 1)
         covariance = root @ root.T + np.eye(2) * 10.0 ** rng.uniform(-12, -2)
         deviation = rng.normal(size=2) * 10.0 ** rng.uniform(-3, 1)
-        exact = lapack.quadratic_form_of_inverse(covariance, deviation, buffer, integers)
+        exact = lapack.quadratic_form_of_inverse(covariance, deviation, work)
         # At, next to and far from LAPACK's own value: both sides of the gate.
         for gate_sq in (exact, np.nextafter(exact, 0.0), np.nextafter(exact, np.inf), exact * 3):
-            beyond = _beyond_gate(covariance, deviation, gate_sq, False, buffer, integers)
+            beyond = _beyond_gate(covariance, deviation, gate_sq, (False, work))
             assert beyond == (exact > gate_sq), (trial, covariance, deviation, gate_sq)
             decided[bool(beyond)] += 1
     assert decided[True] > 0 and decided[False] > 0
     singular = np.ones((2, 2))
     with pytest.raises(np.linalg.LinAlgError):
-        _beyond_gate(singular, np.ones(2), 1.0, False, buffer, integers)
+        _beyond_gate(singular, np.ones(2), 1.0, (False, work))
