@@ -2,8 +2,14 @@
 
 __distribution__ = "nmpfc-tracking"  # read by train.check_package_names
 
-from controllers import nmpfc
-from controllers.nmpfc import *  # noqa: F403 - the NMPFC's public names (nmpfc.__all__)
+from controllers.nmpfc import (
+    NMPFC,
+    BatchSolveResult,
+    NMPFCConfig,
+    NMPFCState,
+    NMPFCStats,
+    SolveResult,
+)
 from controllers.planning import DistanceFields, PlannerConfig, build_fields
 from controllers.potential_field import PotentialField, PotentialFieldConfig
 from controllers.protocol import (
@@ -17,8 +23,13 @@ from controllers.protocol import (
 from controllers.search import SearchConfig
 
 __all__ = [
+    "NMPFC",
+    "BatchSolveResult",
     "Controller",
     "DistanceFields",
+    "NMPFCConfig",
+    "NMPFCState",
+    "NMPFCStats",
     "PlannerConfig",
     "Policy",
     "PredictCall",
@@ -26,8 +37,8 @@ __all__ = [
     "PotentialFieldConfig",
     "RandomPolicy",
     "SearchConfig",
+    "SolveResult",
     "ZeroPolicy",
     "build_fields",
     "run_per_agent",
 ]
-__all__ += nmpfc.__all__
