@@ -405,14 +405,7 @@ def test_the_field_is_continuous_where_a_cell_is_partly_out_of_sight() -> None:
     sight do, not its value at their nodes."""
     target = np.array([[-2.0, 0.0]])
     wall = np.array([-1.0, -1.5, -1.0, 1.0, 0.05])
-    fields = build_fields(
-        PlannerConfig(),
-        target,
-        wall[None, None],
-        np.ones((1, 1), bool),
-        robot_radius_m=ROBOT_RADIUS_M,
-        desired_distance_m=D_VAL_M,
-    )
+    fields = planner_fields(PlannerConfig(), target, wall[None, None])
     assert fields.status_names() == ("ok",)
     h, origin, sees = fields.resolution_m, fields.origin[0], fields.sees_target[0]
     rng = np.random.default_rng(5)
