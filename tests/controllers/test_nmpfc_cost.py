@@ -210,11 +210,12 @@ def test_the_predicted_switch_weighs_each_predicted_state_by_its_own_zone(
     observed = scene.capsules[0][scene.capsule_mask[0]]
     clearance = np.array([oracles.capsule_clearance(p[:2], observed, 0.25)[0] for p in poses])
     assert clearance[0] > params.obstacle_protection_m > clearance[-1]
-    expected = 5 * np.abs(controls[0] - 0.0).sum()
+    # CE: the first control against the last command (zero); the second repeats the first.
+    expected = params.weight_effort * np.abs(controls[0]).sum()
+    kappa = config.information_balance
     for i, gap in enumerate(clearance):
         depth = oracles.zone_depth(np.array([gap]), params.obstacle_protection_m, ramp_m)
         w = oracles.zone_weights(params, 0.0, depth)
-        kappa = config.information_balance
         expected += w[0] * (terms["C"][0, 0, i] + kappa * terms["I"][0, 0, i])
         expected += sum(
             w[k] * terms[key][0, 0, i] for k, key in enumerate("D Or P M Ob".split(), 1)
