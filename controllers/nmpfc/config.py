@@ -80,13 +80,13 @@ class NMPFCConfig:
     """The expert's :attr:`CostParams.obstacle_barrier_m`: below this clearance its Ob slope is
     the protection zone's, as a term of the prediction (m); None takes the cost's (the
     reward's, 0: none)."""
-    zone_ramp_m: float | None = None
+    zone_ramp_m: float | None = 0.1
     """The expert's :attr:`CostParams.zone_ramp_m`, the depth over which a protection zone's
-    factors grow to their full value (m); None takes ``cost.zone_ramp_m`` (the reward's, 0: the
-    paper's switch). Tried on validation seeds for the robot that rests on an obstacle zone's
-    edge and chatters across it (README, "Still at rest"): 0.02 m fixed some seeds of
-    paper_wall and not others, 0.1 m turned a robot resting deep inside a zone (a maze corner)
-    into one that chatters at its edge. Off."""
+    factors grow to their full value by a smoothstep (m); None takes ``cost.zone_ramp_m`` (the
+    reward's, 0: the paper's switch). 0.1 since 2026-12-25 (None before): a robot whose best
+    place is at a zone's edge no longer chatters across it, the switch being read once per
+    solve from the clearances where it stands (README, "Still at rest", where the choice and
+    its measurements are)."""
     zone_switch: Literal["now", "predicted"] = "now"
     """Where the protection zones switch the expert's weights: ``"now"``, once per solve from
     the clearances where the robot stands, for the whole horizon (the paper's reading); or
