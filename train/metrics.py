@@ -27,7 +27,8 @@ from envs.sensing import NoiseModel
 
 AT_REST_PATH_GOAL_M = 0.5
 """The most one robot should drive in the last half of an episode round a still ball (m): the
-goal the evaluation JSON counts episodes against (``path_at_rest_m.episodes_over_goal``)."""
+goal the evaluation JSON counts episodes against (``path_at_rest_m.episodes_over_goal``, and
+``path_at_rest_m.over_goal``: the path of each of those episodes by its seed)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -273,6 +274,11 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
             "max": _max([s.path_at_rest_m for s in summaries]),
             "goal_m": AT_REST_PATH_GOAL_M,
             "episodes_over_goal": sum(s.path_at_rest_m > AT_REST_PATH_GOAL_M for s in summaries),
+            "over_goal": {
+                str(s.seed): s.path_at_rest_m
+                for s in summaries
+                if s.path_at_rest_m > AT_REST_PATH_GOAL_M
+            },
         },
         "command_std_at_rest": {
             "mean": _mean([s.command_std_at_rest for s in summaries]),

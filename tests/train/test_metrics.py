@@ -172,8 +172,11 @@ def test_the_final_window_share_and_the_motion_at_rest():
     assert result["cov_efficiency"]["min"] == summary.cov_efficiency_min_converged
     assert result["path_at_rest_m"]["max"] == pytest.approx(0.9)
     assert result["path_at_rest_m"]["episodes_over_goal"] == 1  # 0.9 m against 0.5
-    still = replace(summary, path_at_rest_m=0.5)
-    assert aggregate([summary, still], [1e-3])["path_at_rest_m"]["episodes_over_goal"] == 1
+    still = replace(summary, path_at_rest_m=0.5, seed=summary.seed + 1)
+    both = aggregate([summary, still], [1e-3])["path_at_rest_m"]
+    assert both["episodes_over_goal"] == 1
+    # The episode over the goal is named by its seed, with its path; the one at 0.5 m is not.
+    assert both["over_goal"] == {str(summary.seed): pytest.approx(0.9)}
     assert result["missed"] == {}
 
 
