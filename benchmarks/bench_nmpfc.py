@@ -73,6 +73,8 @@ class Figures:
     closed_loop_p95_ms: float
     closed_loop_mean_ratio: float
     closed_loop_max_ratio: float
+    closed_loop_worst_by_scenario: dict[str, float]
+    """The worst cost ratio among each closed-loop scenario's states."""
 
 
 def synthetic_observations(
@@ -334,6 +336,12 @@ def run(
         closed_loop_p95_ms=float(np.percentile(loop_times, 95)),
         closed_loop_mean_ratio=float(np.mean(loop_ratios)),
         closed_loop_max_ratio=float(np.max(loop_ratios)),
+        closed_loop_worst_by_scenario={
+            name: float(
+                max(r for s, r in zip(loop_states, loop_ratios, strict=True) if s.scenario == name)
+            )
+            for name in dict.fromkeys(s.scenario for s in loop_states)
+        },
     )
 
 
@@ -419,6 +427,10 @@ def main(args: argparse.Namespace) -> Figures | None:
         f"{figures.closed_loop_max_ratio:.4f} vs L-BFGS-B x 20 starts (target mean <= "
         f"{TARGET_QUALITY_RATIO}, worst <= {TARGET_CLOSED_LOOP_WORST})"
     )
+    worst = ", ".join(
+        f"{name} {ratio:.4f}" for name, ratio in figures.closed_loop_worst_by_scenario.items()
+    )
+    print(f"closed loop, the worst ratio by scenario: {worst}")
     return figures
 
 
