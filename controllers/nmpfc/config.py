@@ -85,8 +85,8 @@ class NMPFCConfig:
     factors grow to their full value by a smoothstep (m); None takes ``cost.zone_ramp_m`` (the
     reward's, 0: the paper's switch). 0.1 since 2026-12-25 (None before): a robot whose best
     place is at a zone's edge no longer chatters across it, the switch being read once per
-    solve from the clearances where it stands (README, "Still at rest", where the choice and
-    its measurements are)."""
+    solve from the clearances where it stands (README, "The NMPFC expert", where the choice
+    and its measurements are)."""
     zone_switch: Literal["now", "predicted"] = "now"
     """Where the protection zones switch the expert's weights: ``"now"``, once per solve from
     the clearances where the robot stands, for the whole horizon (the paper's reading); or
