@@ -233,6 +233,7 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
     errors = [s.distance_error_m for s in summaries if s.distance_error_m is not None]
     ms = np.asarray(action_times_s) * 1e3
     n = len(summaries)
+    restless = [s for s in summaries if s.path_at_rest_m > AT_REST_PATH_GOAL_M]
     return {
         "episodes": n,
         "success_rate": float(np.mean([s.success for s in summaries])) if n else 0.0,
@@ -273,12 +274,8 @@ def aggregate(summaries: list[EpisodeSummary], action_times_s: list[float]) -> d
             "mean": _mean([s.path_at_rest_m for s in summaries]),
             "max": _max([s.path_at_rest_m for s in summaries]),
             "goal_m": AT_REST_PATH_GOAL_M,
-            "episodes_over_goal": sum(s.path_at_rest_m > AT_REST_PATH_GOAL_M for s in summaries),
-            "over_goal": {
-                str(s.seed): s.path_at_rest_m
-                for s in summaries
-                if s.path_at_rest_m > AT_REST_PATH_GOAL_M
-            },
+            "episodes_over_goal": len(restless),
+            "over_goal": {str(s.seed): s.path_at_rest_m for s in restless},
         },
         "command_std_at_rest": {
             "mean": _mean([s.command_std_at_rest for s in summaries]),
