@@ -36,6 +36,12 @@ class ExpertOptions:
     zone_ramp_m: float | None = None
     """The depth over which the NMPFC's zone factors grow to their full value
     (``NMPFCConfig.zone_ramp_m``, m; 0: the paper's switch); None keeps the expert's default."""
+    all_starts_iterations: int | None = None
+    """iRprop- iterations the NMPFC runs from every start before only the best continues
+    (``NMPFCConfig.all_starts_iterations``); None keeps the expert's default."""
+    orbit_coordinates: bool | None = None
+    """Whether the NMPFC searches the yaw rate in orbit coordinates
+    (``NMPFCConfig.orbit_coordinates``); None keeps the expert's default."""
     field_boundary: bool | None = None
     """Whether the planner treats the field's edge as a wall (``PlannerConfig.field_boundary``
     of the expert's planner, which does by default); None keeps the expert's planner."""

@@ -138,6 +138,13 @@ class NMPFCConfig:
     the warm start and the stop as an iRprop- start. From the warm start alone iRprop- can stay
     in a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
     short of the best spread (the README's results compare the two)."""
+    orbit_coordinates: bool = False
+    """Search each control step's yaw rate as ``omega + v_n / D`` (D the cost's desired
+    distance), with the box sheared alike (:mod:`controllers.nmpfc.solver`): a step in the
+    lateral speed alone is then an orbit round a point D ahead, the motion that slides a robot
+    along the ring facing the ball. In the plain controls the slide runs along a crease across
+    two variables, where iRprop-'s steps, one variable at a time, stall short of it. The cost
+    and the optimum are the same; only the path of the search changes."""
     all_starts_iterations: int = 2
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""
@@ -188,6 +195,7 @@ class NMPFCConfig:
         for name, kind in (
             ("cost", CostParams),
             ("start_from_stop", bool),
+            ("orbit_coordinates", bool),
             ("planner", PlannerConfig),
         ):
             if not isinstance(getattr(self, name), kind):

@@ -227,6 +227,12 @@ class NMPFC(Policy):
         )
         """``(D, Nc * 3)`` the direction starts, each move held over the control horizon."""
         self._upper = np.tile(model.upper, config.control_horizon)
+        self._shear = (
+            np.tile([0.0, 0.0, 1.0 / config.expert_cost.desired_distance_m], config.control_horizon)
+            if config.orbit_coordinates
+            else None
+        )
+        """``(Nc * 3,)`` the search's shear (orbit coordinates), or None."""
         self._stop_action = np.clip(model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
         )
@@ -635,5 +641,6 @@ class NMPFC(Policy):
             self._upper,
             self._settings,
             analytic=self.config.gradient == "analytic",
+            shear=self._shear,
         )
         return x, value, self._settings.iterations

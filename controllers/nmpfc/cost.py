@@ -42,9 +42,14 @@ from controllers.nmpfc.solver import (
     RpropBox,
     RpropSettings,
     best_start,
+    clip_into,
     fill_neighbours,
     rprop_move,
     rprop_update,
+    shear_gradient,
+    sheared_bound,
+    to_sheared,
+    unshear_into,
 )
 from controllers.planning import STATUS_OK as PLAN_OK
 from controllers.planning import field_value
@@ -278,6 +283,7 @@ class Objective:
         settings: RpropSettings,
         *,
         analytic: bool = False,
+        shear: NDArray[np.float64] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """iRprop- on :meth:`evaluate` of the rollout's poses, in one compiled call.
 
@@ -297,17 +303,20 @@ class Objective:
             settings: iteration budget and step adaptation.
             analytic: take the analytic gradient (:meth:`gradient`) at each point instead of
                 central differences; then the points are no longer ``irprop_minus``'s.
+            shear: ``(n,)`` search the controls in these sheared coordinates
+                (:func:`~controllers.nmpfc.solver.to_sheared`, the box sheared alike); None:
+                the plain controls. The starts, the moves and the result are plain controls.
 
         Returns:
             The best point ``(B, n)`` and its cost ``(B,)``.
         """
-        box = settings.box(lower, upper)
+        box = settings.box(lower, upper, shear)
         all_starts = settings.all_starts_iterations
         n_problems, n = starts.shape[0], starts.shape[2]
         best_x = np.empty((n_problems, n))
         best_value = np.empty(n_problems)
         _solve_kernel(
-            np.ascontiguousarray(np.clip(starts, box.lower, box.upper), dtype=np.float64),
+            np.ascontiguousarray(clip_into(to_sheared(starts, box.shear), box), dtype=np.float64),
             np.ascontiguousarray(moves, dtype=np.float64).reshape(-1, n),
             box,
             int(settings.iterations),
@@ -740,9 +749,10 @@ def _solve_kernel(
     over :meth:`Objective.evaluate` of the predictor's rollout would run it, into ``best_x``
     ``(B, n)`` and ``best_value`` ``(B,)``.
 
-    ``starts`` ``(B, S, n)`` are clipped into the box; the direction starts ``moves`` ``(D, n)``
-    (``D`` may be 0) are screened by their cost and the best one joins them as the last start.
-    Step sizes are absolute; ``all_starts_iterations`` 0 runs every start to the end.
+    ``starts`` ``(B, S, n)``, in the box's sheared coordinates, lie in the box; the direction
+    starts ``moves`` ``(D, n)`` (``D`` may be 0, plain controls) are screened by their cost and
+    the best one joins them as the last start. Step sizes are absolute; ``all_starts_iterations``
+    0 runs every start to the end. ``best_x`` is in plain controls.
     """
     cost = cost_record[0]
     scene = SceneArrays(*fields)
@@ -770,6 +780,9 @@ def _solve_kernel(
     values = np.empty((n_starts, 2 * n + 1))
     screened = np.empty((moves.shape[0], 1))
     gradient = np.zeros((n_starts, n))
+    plain = np.empty(n)
+    best_z = np.empty(n)
+    shear = box.shear
     for b in range(starts.shape[0]):
         _mates_information(cost, b, scene, information)
         pose[2] = heading[b]
@@ -779,28 +792,33 @@ def _solve_kernel(
             x[s] = starts[b, s]
         if moves.shape[0] > 0:
             chosen = best_start(screened, moves.shape[0])
+            move = moves[chosen]
             for i in range(n):
-                x[n_starts - 1, i] = min(max(moves[chosen, i], box.lower[i]), box.upper[i])
+                value = move[i] + shear[i] * move[i - 1] if shear[i] != 0.0 else move[i]
+                x[n_starts - 1, i] = sheared_bound(value, i, x[n_starts - 1], box)
         for s in range(n_starts):
             step[s] = box.warm_initial_step if s == 0 else box.initial_step
             previous_gradient[s] = 0.0
-        best_x[b] = x[0]
+        best_z[:] = x[0]
         best_value[b] = np.inf
         count = n_starts
         for iteration in range(iterations):
             for s in range(count):
                 if analytic:
+                    unshear_into(x[s], shear, plain)
                     values[s, 0] = _value_and_gradient(
-                        solve, b, pose, x[s].reshape((nc, 3)), gradient[s]
+                        solve, b, pose, plain.reshape((nc, 3)), gradient[s]
                     )
+                    shear_gradient(gradient[s], shear)
                     continue
-                fill_neighbours(x[s], box.spacing, box.lower, box.upper, points[s])
+                fill_neighbours(x[s], box, points[s])
                 for p in range(2 * n + 1):
-                    values[s, p] = _rollout_cost(solve, b, pose, points[s, p].reshape((nc, 3)))
+                    unshear_into(points[s, p], shear, plain)
+                    values[s, p] = _rollout_cost(solve, b, pose, plain.reshape((nc, 3)))
             start = best_start(values, count)
             if values[start, 0] < best_value[b]:
                 best_value[b] = values[start, 0]
-                best_x[b] = x[start]
+                best_z[:] = x[start]
             if iteration == iterations - 1:
                 break
             if iteration + 1 == all_starts_iterations and count > 1:
@@ -819,3 +837,4 @@ def _solve_kernel(
                         rprop_move(i, gradient[s, i], x[s], step[s], previous_gradient[s], box)
                 else:
                     rprop_update(values[s], points[s], x[s], step[s], previous_gradient[s], box)
+        unshear_into(best_z, shear, best_x[b])

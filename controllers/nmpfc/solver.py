@@ -11,6 +11,13 @@ problem go to the objective in one batched call, with the current points themsel
 per iteration. Perturbations are clipped into the box and divided by the actual spacing, which
 makes them one-sided at a bound. The best point ever evaluated is returned, not the last.
 
+The box may be sheared: variable ``i``'s bounds then move with variable ``i - 1`` by
+``shear[i]`` per unit (:attr:`RpropBox.shear`), which is the box of controls searched in
+sheared coordinates ``z_i = x_i + shear[i] x_{i-1}`` (:func:`to_sheared`). The NMPFC searches
+each yaw rate that way, together with its lateral speed as an orbit: a sign-based step moves
+one variable at a time, and a valley running across two of them (slide along the ring and turn
+to keep facing the ball) stalls it.
+
 Starts mostly matter early: a start that leads to a poor basin usually shows it within a few
 iterations. After ``all_starts_iterations`` calls only each problem's best start continues, so
 the extra starts cost a few iterations rather than a whole run each. The bookkeeping between
@@ -59,15 +66,37 @@ class RpropSettings:
     """Objective calls made from every start; after them only each problem's best start (by
     the cost of its current point) continues. ``None``: every start runs to the end."""
 
-    def box(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> RpropBox:
-        """These settings on the box ``[lower, upper]``, in the variables' own units."""
+    def box(
+        self,
+        lower: NDArray[np.float64],
+        upper: NDArray[np.float64],
+        shear: NDArray[np.float64] | None = None,
+    ) -> RpropBox:
+        """These settings on the box ``[lower, upper]``, in the variables' own units, sheared
+        by ``shear`` ``(n,)`` (:attr:`RpropBox.shear`; None: not sheared). Steps and spacings
+        are fractions of the unsheared half ranges."""
         lower = np.ascontiguousarray(lower, dtype=np.float64)
         upper = np.ascontiguousarray(upper, dtype=np.float64)
         half_range = 0.5 * (upper - lower)
         warm = self.initial_step if self.warm_initial_step is None else self.warm_initial_step
+        if shear is None:
+            shear = np.zeros_like(lower)
+        shear = np.ascontiguousarray(shear, dtype=np.float64)
+        chained = shear.shape == lower.shape and bool(np.any((shear[1:] != 0) & (shear[:-1] != 0)))
+        if (
+            shear.shape != lower.shape
+            or not np.all(np.isfinite(shear))
+            or shear[:1].any()
+            or chained
+        ):
+            raise ValueError(
+                "RpropBox.shear must be finite, one per variable, 0 for the first and for the "
+                f"variable before each sheared one, got {shear!r}"
+            )
         return RpropBox(
             lower=lower,
             upper=upper,
+            shear=shear,
             spacing=self.fd_step * half_range,
             step_min=self.step_min * half_range,
             step_max=self.step_max * half_range,
@@ -86,6 +115,11 @@ class RpropBox(NamedTuple):
     """``(n,)`` lower bounds."""
     upper: NDArray[np.float64]
     """``(n,)`` upper bounds."""
+    shear: NDArray[np.float64]
+    """``(n,)``: variable ``i`` is bounded by ``lower[i] + shear[i] x[i - 1]`` and
+    ``upper[i] + shear[i] x[i - 1]`` (0: by ``lower[i]`` and ``upper[i]``). ``shear[0]`` is 0,
+    and so is the shear of the variable before each sheared one: ``x[i - 1]`` is then the same
+    in both coordinates (:func:`to_sheared`)."""
     spacing: NDArray[np.float64]
     """``(n,)`` finite-difference spacing."""
     step_min: NDArray[np.float64]
@@ -120,6 +154,7 @@ def irprop_minus(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     settings: RpropSettings,
+    shear: NDArray[np.float64] | None = None,
 ) -> RpropResult:
     """Minimise ``objective`` over the box ``[lower, upper]`` from several starts per problem.
 
@@ -129,15 +164,15 @@ def irprop_minus(
         lower: ``(n,)`` lower bounds.
         upper: ``(n,)`` upper bounds.
         settings: iteration budget and step adaptation.
+        shear: ``(n,)`` the box's shear (:attr:`RpropBox.shear`); None: not sheared.
 
     Returns:
         The best evaluated point over all iterations and starts of each problem.
     """
     n_problems, _, n = starts.shape
-    box = settings.box(lower, upper)
-    lower, upper = box.lower, box.upper
+    box = settings.box(lower, upper, shear)
 
-    x = np.clip(np.asarray(starts, dtype=np.float64), lower, upper)
+    x = clip_into(np.asarray(starts, dtype=np.float64), box)
     step = np.broadcast_to(box.initial_step, x.shape).copy()
     step[:, 0] = box.warm_initial_step
     previous_gradient = np.zeros_like(x)
@@ -148,7 +183,7 @@ def irprop_minus(
     for iteration in range(settings.iterations):
         # A fresh array each time: the objective may keep the points it was given.
         points = np.empty((n_problems, x.shape[1], 2 * n + 1, n))
-        _neighbours(x, box.spacing, lower, upper, points)
+        _neighbours(x, box, points)
         values = objective(points.reshape(n_problems, -1, n))
         values = np.ascontiguousarray(values, dtype=np.float64).reshape(points.shape[:3])
         _keep_best(values, x, best_x, best_value, best_starts)
@@ -167,13 +202,68 @@ def irprop_minus(
 # error_model="numpy" here and below, as in envs.cost_terms: inf or NaN like numpy instead of
 # raising. The per-start helpers are inlined, so that the fused solve of the NMPFC
 # (controllers.nmpfc.cost) runs exactly these operations.
+def clip_into(x: NDArray[np.float64], box: RpropBox) -> NDArray[np.float64]:
+    """``x`` ``(..., n)`` clipped into the (sheared) box, a new array."""
+    out = np.clip(x, box.lower, box.upper)
+    for i in np.flatnonzero(box.shear):
+        offset = box.shear[i] * out[..., i - 1]
+        out[..., i] = np.minimum(
+            np.maximum(x[..., i], box.lower[i] + offset), box.upper[i] + offset
+        )
+    return out
+
+
+def to_sheared(x: NDArray[np.float64], shear: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Points ``(..., n)`` in the sheared coordinates ``z_i = x_i + shear[i] x_{i-1}``."""
+    z = np.array(x, dtype=np.float64)
+    for i in np.flatnonzero(shear):
+        z[..., i] = x[..., i] + shear[i] * x[..., i - 1]
+    return z
+
+
+def from_sheared(z: NDArray[np.float64], shear: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Points ``(..., n)`` back from the sheared coordinates (:func:`to_sheared`), exactly as
+    the compiled solve maps them (:func:`unshear_into`)."""
+    x = np.array(z, dtype=np.float64)
+    for i in np.flatnonzero(shear):
+        x[..., i] = z[..., i] - shear[i] * z[..., i - 1]
+    return x
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sheared_bound(value: float, i: int, x: NDArray[np.float64], box: RpropBox) -> float:
+    """``value`` for variable ``i`` of the point ``x`` clipped into its (sheared) bounds, given
+    ``x[i - 1]``."""
+    if box.shear[i] != 0.0:
+        offset = box.shear[i] * x[i - 1]
+        return min(max(value, box.lower[i] + offset), box.upper[i] + offset)
+    return min(max(value, box.lower[i]), box.upper[i])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def unshear_into(
+    z: NDArray[np.float64], shear: NDArray[np.float64], out: NDArray[np.float64]
+) -> None:  # pragma: no cover - compiled
+    """``out`` ``(n,)``: the point ``z`` back from the sheared coordinates (:func:`to_sheared`)."""
+    out[0] = z[0]
+    for i in range(1, z.shape[0]):
+        out[i] = z[i] - shear[i] * z[i - 1] if shear[i] != 0.0 else z[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shear_gradient(
+    gradient: NDArray[np.float64], shear: NDArray[np.float64]
+) -> None:  # pragma: no cover - compiled
+    """The gradient ``(n,)`` in the plain coordinates turned, in place, into the gradient in
+    the sheared ones (:func:`to_sheared`): ``dz_{i-1}`` gains ``-shear[i] dx_i``."""
+    for i in range(1, gradient.shape[0]):
+        if shear[i] != 0.0:
+            gradient[i - 1] -= shear[i] * gradient[i]
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def fill_neighbours(
-    x: NDArray[np.float64],
-    spacing: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    points: NDArray[np.float64],
+    x: NDArray[np.float64], box: RpropBox, points: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
     """Fill ``points`` ``(2n + 1, n)`` of one start ``x`` ``(n,)``: ``x``, then its ``+h e_i``
     and ``-h e_i`` neighbours clipped into the box."""
@@ -181,8 +271,8 @@ def fill_neighbours(
     for p in range(2 * n + 1):
         points[p] = x
     for i in range(n):
-        points[1 + i, i] = min(max(x[i] + spacing[i], lower[i]), upper[i])
-        points[1 + n + i, i] = min(max(x[i] - spacing[i], lower[i]), upper[i])
+        points[1 + i, i] = sheared_bound(x[i] + box.spacing[i], i, x, box)
+        points[1 + n + i, i] = sheared_bound(x[i] - box.spacing[i], i, x, box)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -237,24 +327,19 @@ def rprop_move(
         gradient = 0.0
     # np.sign: +-1, and zero (or NaN) stays as it is.
     sign = sign_or(gradient, gradient)
-    moved = x[i] - sign * step[i]
-    x[i] = min(max(moved, box.lower[i]), box.upper[i])
+    x[i] = sheared_bound(x[i] - sign * step[i], i, x, box)
     previous_gradient[i] = gradient
 
 
 @njit(cache=True, error_model="numpy")
 def _neighbours(
-    x: NDArray[np.float64],
-    spacing: NDArray[np.float64],
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-    points: NDArray[np.float64],
+    x: NDArray[np.float64], box: RpropBox, points: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled
     """:func:`fill_neighbours` of every start ``x`` ``(B, S, n)`` into ``points``
     ``(B, S, 2n + 1, n)``."""
     for b in range(x.shape[0]):
         for s in range(x.shape[1]):
-            fill_neighbours(x[b, s], spacing, lower, upper, points[b, s])
+            fill_neighbours(x[b, s], box, points[b, s])
 
 
 @njit(cache=True, error_model="numpy")

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from controllers import NMPFC, NMPFCConfig
-from controllers.nmpfc.solver import irprop_minus, rprop_move
+from controllers.nmpfc.solver import (
+    clip_into,
+    from_sheared,
+    irprop_minus,
+    rprop_move,
+    to_sheared,
+)
 from envs.config import EnvConfig
 from envs.layout import ObservationLayout
 from envs.plant import Plant
@@ -30,18 +36,26 @@ def _starts(controller: NMPFC, scene, warm, objective):
     return np.stack(chosen, axis=1)
 
 
+def _shear(controller: NMPFC):
+    """The search's shear, zeros where the controls are searched as they are."""
+    shear = controller._shear
+    return np.zeros_like(controller._lower) if shear is None else shear
+
+
 def _oracle(controller: NMPFC, observations, warm, searching):
-    """The solve as iRprop- over the Python objective runs it."""
+    """The solve as iRprop- over the Python objective runs it, in the search's coordinates."""
     scene = controller.predictor.decode(observations)
     objective = controller._batch_objective(scene, searching)
+    shear = _shear(controller)
     result = irprop_minus(
-        objective,
-        _starts(controller, scene, warm, objective),
+        lambda points: objective(from_sheared(points, shear)),
+        to_sheared(_starts(controller, scene, warm, objective), shear),
         controller._lower,
         controller._upper,
         controller._settings,
+        shear,
     )
-    return result.x, result.value, scene
+    return from_sheared(result.x, shear), result.value, scene
 
 
 def _analytic_oracle(controller: NMPFC, observations, warm, searching):
@@ -49,10 +63,11 @@ def _analytic_oracle(controller: NMPFC, observations, warm, searching):
     the bookkeeping of irprop_minus written out in Python."""
     scene = controller.predictor.decode(observations)
     pruned, weights = controller._weighted_scene(scene, searching)
+    shear = _shear(controller)
     x = _starts(controller, scene, warm, controller._batch_objective(scene, searching))
     settings = controller._settings
-    box = settings.box(controller._lower, controller._upper)
-    x = np.clip(x, box.lower, box.upper)
+    box = settings.box(controller._lower, controller._upper, shear)
+    x = clip_into(to_sheared(x, shear), box)
     step = np.broadcast_to(box.initial_step, x.shape).copy()
     step[:, 0] = box.warm_initial_step
     previous = np.zeros_like(x)
@@ -60,8 +75,14 @@ def _analytic_oracle(controller: NMPFC, observations, warm, searching):
     best_x, best_value = x[:, 0].copy(), np.full(scene.size, np.inf)
     for iteration in range(settings.iterations):
         values, gradients = controller.objective.gradient(
-            pruned, weights, controller.predictor.rollout, x.reshape(*x.shape[:2], -1, 3)
+            pruned,
+            weights,
+            controller.predictor.rollout,
+            from_sheared(x, shear).reshape(*x.shape[:2], -1, 3),
         )
+        gradients = gradients.reshape(x.shape)
+        for i in np.flatnonzero(shear):  # the chain rule into the sheared coordinates
+            gradients[..., i - 1] -= shear[i] * gradients[..., i]
         start = np.argmin(values, axis=1)
         better = values[rows, start] < best_value
         best_value[better] = values[rows, start][better]
@@ -74,7 +95,7 @@ def _analytic_oracle(controller: NMPFC, observations, warm, searching):
             gradients = gradients[keep][:, None]
         for b, s, i in np.ndindex(*x.shape):
             rprop_move(i, gradients[b, s, i], x[b, s], step[b, s], previous[b, s], box)
-    return best_x, best_value, scene
+    return from_sheared(best_x, shear), best_value, scene
 
 
 ORACLES = {"differences": _oracle, "analytic": _analytic_oracle}
@@ -89,6 +110,8 @@ ORACLES = {"differences": _oracle, "analytic": _analytic_oracle}
         {"direction_start_speed_mps": 0.0, "start_from_stop": False},
         {"all_starts_iterations": 20, "rprop_iterations": 7},
         {"distance_path": "detour"},
+        {"orbit_coordinates": True},
+        {"orbit_coordinates": True, "all_starts_iterations": 20, "rprop_iterations": 7},
     ],
 )
 def test_fused_solve_matches_irprop_over_the_python_objective_bit_for_bit(

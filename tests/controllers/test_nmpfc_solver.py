@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.nmpfc.solver import RpropSettings, irprop_minus, shift_controls
+from controllers.nmpfc.solver import (
+    RpropSettings,
+    clip_into,
+    from_sheared,
+    irprop_minus,
+    shift_controls,
+    to_sheared,
+)
 
 
 def _settings(**overrides: float) -> RpropSettings:
@@ -139,3 +146,67 @@ def test_shift_controls_drops_the_first_and_repeats_the_last():
     np.testing.assert_array_equal(shifted[:, 1], controls[:, 1])
     three = np.arange(9.0).reshape(3, 3)
     np.testing.assert_array_equal(shift_controls(three), three[[1, 2, 2]])
+
+
+def _crease(points: np.ndarray) -> np.ndarray:
+    """A valley along x1 = -x0, falling towards x0 = 0.8: a crease across both variables."""
+    return 10.0 * np.abs(points[..., 1] + points[..., 0]) + (points[..., 0] - 0.8) ** 2
+
+
+def test_a_sheared_search_follows_a_crease_that_stalls_the_plain_one():
+    lower, upper = np.array([-1.0, -2.0]), np.array([1.0, 2.0])
+    settings = _settings(iterations=40, initial_step=0.1)
+    plain = irprop_minus(_crease, np.zeros((1, 1, 2)), lower, upper, settings)
+    # One variable at a time, each step leaves the crease: the search zigzags along it and
+    # gets a fifth of the way in 40 iterations.
+    assert plain.x[0, 0] < 0.2
+    shear = np.array([0.0, 1.0])  # z1 = x1 + x0, the crease is z1 = 0
+    sheared = irprop_minus(
+        lambda z: _crease(from_sheared(z, shear)),
+        np.zeros((1, 1, 2)),
+        lower,
+        upper,
+        settings,
+        shear,
+    )
+    x = from_sheared(sheared.x, shear)[0]
+    assert x == pytest.approx([0.8, -0.8], abs=1e-3)
+    assert sheared.value[0] < 1e-3 < plain.value[0]
+
+
+def test_every_evaluated_point_lies_in_the_sheared_box():
+    lower, upper = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    shear = np.array([0.0, 0.5])
+    recorder = Recorder(lambda z: -from_sheared(z, shear).sum(axis=-1), n=2)
+    rng = np.random.default_rng(3)
+    starts = to_sheared(rng.uniform(-3.0, 3.0, size=(4, 2, 2)), shear)
+    irprop_minus(recorder, starts, lower, upper, _settings(iterations=25), shear)
+    z = np.concatenate([v.reshape(-1, 2) for v in recorder.visited])
+    x = from_sheared(z, shear)
+    assert np.all(x >= lower - 1e-12) and np.all(x <= upper + 1e-12)
+    # The search ends at the corner (1, 1) of the plain box, reached through the sheared one.
+    assert x[-8:].max(axis=0) == pytest.approx([1.0, 1.0])
+
+
+def test_sheared_coordinates_map_back_and_clip_into_the_sheared_box():
+    shear = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.5])
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-1.2, 1.2, size=(40, 6))
+    np.testing.assert_allclose(from_sheared(to_sheared(x, shear), shear), x, atol=1e-15)
+    box = _settings().box(np.full(6, -1.0), np.full(6, 1.0), shear)
+    clipped = from_sheared(clip_into(to_sheared(x, shear), box), shear)
+    assert np.all(np.abs(clipped) <= 1.0 + 1e-15)
+    inside = np.all(np.abs(x) <= 1.0, axis=1)
+    assert inside.any() and not inside.all()
+    np.testing.assert_allclose(clipped[inside], x[inside], atol=1e-15)
+    np.testing.assert_array_equal(box.shear, shear)
+
+
+@pytest.mark.parametrize(
+    "shear",
+    [np.array([1.0, 0.0]), np.array([0.0, np.nan]), np.array([0.0]), np.array([0.0, 1.0, 1.0])],
+)
+def test_a_bad_shear_is_refused(shear):
+    n = max(shear.size, 2) if shear.size != 1 else 2
+    with pytest.raises(ValueError, match="RpropBox.shear"):
+        _settings().box(np.full(n, -1.0), np.full(n, 1.0), shear)
