@@ -184,10 +184,14 @@ class ClosedLoopState:
 
 
 def closed_loop_states(
-    every: int, seed: int, time_limit_s: float = 30.0, gradient: str = NMPFCConfig().gradient
+    every: int,
+    seed: int,
+    time_limit_s: float = 30.0,
+    gradient: str = NMPFCConfig().gradient,
+    overrides: dict[str, Any] | None = None,
 ) -> list[ClosedLoopState]:
     """Solves recorded every ``every`` steps of one expert episode per closed-loop scenario,
-    the expert taking its ``gradient``."""
+    the expert taking its ``gradient`` and the :class:`NMPFCConfig` ``overrides``."""
     out: list[ClosedLoopState] = []
     for name, n_robots in CLOSED_LOOP_SCENARIOS:
         options: dict[str, Any] = {
@@ -197,7 +201,10 @@ def closed_loop_states(
         if n_robots is not None:
             options["n_robots"] = n_robots
         env = target_tracking_v3.parallel_env(scenario=get_scenario(name, **options))
-        controllers = {a: NMPFC.from_env(env, gradient=gradient) for a in env.possible_agents}
+        controllers = {
+            a: NMPFC.from_env(env, gradient=gradient, **(overrides or {}))
+            for a in env.possible_agents
+        }
         recorded: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, bool]] = []
         for controller in controllers.values():
             solve_batch = controller.solve_batch
@@ -281,13 +288,15 @@ def run(
     seed: int,
     every: int = 25,
     gradient: str = NMPFCConfig().gradient,
+    overrides: dict[str, Any] | None = None,
 ) -> Figures:
     """Measure every figure on fresh synthetic states, the NMPFC taking its ``gradient``
-    (:attr:`NMPFCConfig.gradient`)."""
+    (:attr:`NMPFCConfig.gradient`) and the :class:`NMPFCConfig` ``overrides``."""
+    overrides = overrides or {}
     layout = ObservationLayout(max_team_size=8, max_obstacles=8)
     # Synthetic states of the default world, stated: the NMPFC assumes no world of its own.
     controller = NMPFC(
-        NMPFCConfig(gradient=gradient),  # type: ignore[arg-type]
+        NMPFCConfig(gradient=gradient, **overrides),  # type: ignore[arg-type]
         Plant.of(EnvConfig(), get_scenario("paper_wall")),
         layout,
     )
@@ -316,9 +325,9 @@ def run(
         reference_times.append((time.perf_counter() - start) * 1e3)
         ratios.append(ours / reference)
 
-    loop_states = closed_loop_states(every, seed, gradient=gradient)
+    loop_states = closed_loop_states(every, seed, gradient=gradient, overrides=overrides)
     env_controller = NMPFC.from_env(
-        target_tracking_v3.parallel_env(scenario="paper_wall"), gradient=gradient
+        target_tracking_v3.parallel_env(scenario="paper_wall"), gradient=gradient, **overrides
     )
     references = closed_loop_references(env_controller, loop_states, seed)
     loop_times, loop_ratios = closed_loop_quality(env_controller, loop_states, references)
@@ -398,10 +407,21 @@ def main(args: argparse.Namespace) -> Figures | None:
         )
         if args.planner_only:
             return None
+    overrides: dict[str, Any] = {}
+    if args.orbit_coordinates:
+        overrides["orbit_coordinates"] = True
+    if args.still_effort_weight is not None:
+        overrides["still_effort_weight"] = args.still_effort_weight
     figures = run(
-        args.states, args.quality_states, args.batch, args.seed, args.every, args.gradient
+        args.states,
+        args.quality_states,
+        args.batch,
+        args.seed,
+        args.every,
+        args.gradient,
+        overrides,
     )
-    print(f"gradient: {args.gradient}")
+    print(f"gradient: {args.gradient}; other NMPFCConfig fields given: {overrides or 'none'}")
     print(
         f"single solve, cold: median {figures.cold_median_ms:.2f} ms, "
         f"p95 {figures.cold_p95_ms:.2f} ms (target median <= {TARGET_MEDIAN_MS} ms)"
@@ -457,5 +477,17 @@ if __name__ == "__main__":
         choices=("differences", "analytic"),
         default=NMPFCConfig().gradient,
         help="the NMPFC's gradient (NMPFCConfig.gradient)",
+    )
+    parser.add_argument(
+        "--orbit-coordinates",
+        action="store_true",
+        help="search the yaw rate in orbit coordinates (NMPFCConfig.orbit_coordinates)",
+    )
+    parser.add_argument(
+        "--still-effort-weight",
+        type=float,
+        default=None,
+        help="the effort weight, from the stop, around a still target "
+        "(NMPFCConfig.still_effort_weight)",
     )
     main(parser.parse_args())

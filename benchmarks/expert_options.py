@@ -39,6 +39,9 @@ class ExpertOptions:
     all_starts_iterations: int | None = None
     """iRprop- iterations the NMPFC runs from every start before only the best continues
     (``NMPFCConfig.all_starts_iterations``); None keeps the expert's default."""
+    still_effort_weight: float | None = None
+    """The NMPFC's effort weight while its target is still
+    (``NMPFCConfig.still_effort_weight``); None keeps the expert's default."""
     orbit_coordinates: bool | None = None
     """Whether the NMPFC searches the yaw rate in orbit coordinates
     (``NMPFCConfig.orbit_coordinates``); None keeps the expert's default."""

@@ -138,6 +138,13 @@ class NMPFCConfig:
     the warm start and the stop as an iRprop- start. From the warm start alone iRprop- can stay
     in a shallow basin where a slide along the ring would cost less, and a pair of robots stalls
     short of the best spread (the README's results compare the two)."""
+    still_effort_weight: float | None = None
+    """Around a still target (its velocity zero after the speed gate), the effort term measures
+    the plan from the stop instead of from the last command, with this weight:
+    ``lambda (|U_0| + |U_1 - U_0|)`` (None: the paper's ``|Delta U|`` with the cost's
+    ``weight_effort``). The cost of a ring around a still ball is the same turned by any angle,
+    so under ``|Delta U|`` a team that orbits the ball at a steady speed pays nothing for it;
+    from the stop, every motion costs."""
     orbit_coordinates: bool = False
     """Search each control step's yaw rate as ``omega + v_n / D`` (D the cost's desired
     distance), with the box sheared alike (:mod:`controllers.nmpfc.solver`): a step in the
@@ -268,6 +275,7 @@ class NMPFCConfig:
             "still_mate_speed_gate_mps",
             "zone_ramp_m",
             "obstacle_barrier_m",
+            "still_effort_weight",
         ):
             if getattr(self, name) is not None:
                 require(self, name, lambda v: v >= 0, "None or a non-negative number")

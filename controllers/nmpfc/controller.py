@@ -23,7 +23,7 @@ Safe stops instead of an optimised command (the zero command, counted in :attr:`
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any, Protocol, cast
 
 import numpy as np
@@ -465,6 +465,9 @@ class NMPFC(Policy):
             sub = scene if active.size == n else scene.rows(active)
             warm = None if warm_starts is None else np.asarray(warm_starts)[active]
             x, value, iters = self._minimise(sub, warm, searching[active])
+            if self._shear is not None:
+                # Back from the sheared coordinates a bound can be off by a rounding error.
+                x = np.clip(x, self._lower, self._upper)
             solved = x.reshape(-1, nc, 3)
             good = np.isfinite(value) & np.all(np.isfinite(x), axis=1)
             controls[active[good]] = solved[good]
@@ -606,6 +609,12 @@ class NMPFC(Policy):
         gate = self.config.information_gate_m
         if gate is not None:
             weights[scene.path_excess_m > gate, TERM_KEYS.index("C")] = 0.0
+        effort = self.config.still_effort_weight
+        if effort is not None:
+            still = np.all(scene.target_velocity == 0.0, axis=1)
+            weights[still, TERM_KEYS.index("CE")] = effort
+            previous = np.where(still[:, None], 0.0, scene.previous_command)
+            scene = replace(scene, previous_command=previous)
         if searching is not None and searching.any():
             terms = np.array([TERM_KEYS.index("C"), TERM_KEYS.index("P")])
             weights[np.ix_(np.flatnonzero(searching), terms)] = 0.0

@@ -47,6 +47,9 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("information_gate_m", -0.5),
         ("information_gate_m", float("nan")),
         ("cost", "paper"),
+        ("orbit_coordinates", 1),
+        ("still_effort_weight", -1.0),
+        ("still_effort_weight", float("inf")),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value):
@@ -363,3 +366,40 @@ def test_the_estimate_of_a_still_target_is_smoothed(layout, make_observation):
     answer, _ = smoothed.predict(seen_at(1.05))
     np.testing.assert_allclose(answer, fresh.predict(seen_at(1.0 + 0.05 * alpha))[0], atol=1e-6)
     assert not np.allclose(raw.predict(seen_at(1.05))[0], answer, atol=1e-3)
+
+
+def test_orbit_coordinates_change_the_search_not_the_cost(layout, random_observations):
+    plain = NMPFC(NMPFCConfig(), PLANT, layout)
+    orbit = NMPFC(NMPFCConfig(orbit_coordinates=True), PLANT, layout)
+    rng = np.random.default_rng(4)
+    for observation in random_observations(6, seed=2):
+        controls = rng.uniform(PLANT.model.lower, PLANT.model.upper, size=(5, 2, 3))
+        np.testing.assert_array_equal(
+            orbit.costs(observation, controls), plain.costs(observation, controls)
+        )
+        result = orbit.solve(observation)
+        assert np.all(result.controls >= PLANT.model.lower)
+        assert np.all(result.controls <= PLANT.model.upper)
+        assert result.cost <= orbit.cost(observation, np.zeros((2, 3)))
+        assert result.cost == pytest.approx(orbit.cost(observation, result.controls), rel=1e-12)
+
+
+def test_still_effort_weight_measures_a_plan_around_a_still_target_from_the_stop(
+    layout, make_observation
+):
+    controls = np.array([[0.5, -0.2, 0.3], [0.4, 0.1, 0.3]])
+    last_action = (0.2, -0.4, 0.1)
+    default = NMPFC(NMPFCConfig(), PLANT, layout)
+    damped = NMPFC(NMPFCConfig(still_effort_weight=20.0), PLANT, layout)
+    still = make_observation(target=(2.0, 0.5), last_action=last_action)
+    previous = default.predictor.decode(still[None]).previous_command[0]
+    rate = np.abs(controls[1] - controls[0]).sum()
+    paper = 5.0 * (np.abs(controls[0] - previous).sum() + rate)
+    from_stop = 20.0 * (np.abs(controls[0]).sum() + rate)
+    assert damped.cost(still, controls) == pytest.approx(
+        default.cost(still, controls) - paper + from_stop, rel=1e-9
+    )
+    moving = make_observation(
+        target=(2.0, 0.5), target_velocity=(0.6, 0.0), last_action=last_action
+    )
+    assert damped.cost(moving, controls) == default.cost(moving, controls)
