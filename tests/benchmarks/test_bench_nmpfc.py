@@ -17,6 +17,20 @@ def test_closed_loop_states_records_a_short_episode_of_each_scenario() -> None:
     assert names == {name for name, _ in module.CLOSED_LOOP_SCENARIOS}
 
 
+def test_closed_loop_states_play_the_expert_with_its_overrides() -> None:
+    """``overrides`` reach the experts that play the episodes: with orbit coordinates their
+    states (and so their warm starts) differ from the default expert's."""
+    module = load_script("bench_nmpfc")
+    plain = module.closed_loop_states(every=5, seed=0, time_limit_s=0.6)
+    orbit = module.closed_loop_states(
+        every=5, seed=0, time_limit_s=0.6, overrides={"orbit_coordinates": True}
+    )
+    assert len(plain) == len(orbit)
+    assert any(
+        not np.array_equal(a.observation, b.observation) for a, b in zip(plain, orbit, strict=True)
+    )
+
+
 def test_planner_times_times_every_call_the_expert_makes() -> None:
     """One timed call per robot per step in every scenario (each robot has its own expert,
     whose predictor calls the planner once a step), and the predictor's own function back in
