@@ -412,8 +412,6 @@ def main(args: argparse.Namespace) -> Figures | None:
         overrides["orbit_coordinates"] = True
     if args.still_effort_weight is not None:
         overrides["still_effort_weight"] = args.still_effort_weight
-    if args.orbit_margin is not None:
-        overrides["orbit_margin"] = args.orbit_margin
     figures = run(
         args.states,
         args.quality_states,
@@ -491,12 +489,5 @@ if __name__ == "__main__":
         default=None,
         help="the effort weight, from the stop, around a still target "
         "(NMPFCConfig.still_effort_weight)",
-    )
-    parser.add_argument(
-        "--orbit-margin",
-        type=float,
-        default=None,
-        help="add an orbit-coordinate search, taken where it gains this fraction "
-        "(NMPFCConfig.orbit_margin)",
     )
     main(parser.parse_args())

@@ -45,9 +45,6 @@ class ExpertOptions:
     orbit_coordinates: bool | None = None
     """Whether the NMPFC searches the yaw rate in orbit coordinates
     (``NMPFCConfig.orbit_coordinates``); None keeps the expert's default."""
-    orbit_margin: float | None = None
-    """The fraction an orbit-coordinate search must gain to be taken
-    (``NMPFCConfig.orbit_margin``); None keeps the expert's default."""
     field_boundary: bool | None = None
     """Whether the planner treats the field's edge as a wall (``PlannerConfig.field_boundary``
     of the expert's planner, which does by default); None keeps the expert's planner."""

@@ -152,11 +152,6 @@ class NMPFCConfig:
     along the ring facing the ball. In the plain controls the slide runs along a crease across
     two variables, where iRprop-'s steps, one variable at a time, stall short of it. The cost
     and the optimum are the same; only the path of the search changes."""
-    orbit_margin: float | None = None
-    """Where set (with ``orbit_coordinates`` off), a second search in orbit coordinates, whose
-    plan is taken where its cost is below the plain search's by more than this fraction: the
-    slide along the ring where it gains, the plain search's stillness where the gain is small.
-    None: the one search."""
     all_starts_iterations: int = 2
     """iRprop- iterations run from every start; then only the best one continues. Set it to
     ``rprop_iterations`` to run all to the end (more cost evaluations)."""
@@ -281,15 +276,9 @@ class NMPFCConfig:
             "zone_ramp_m",
             "obstacle_barrier_m",
             "still_effort_weight",
-            "orbit_margin",
         ):
             if getattr(self, name) is not None:
                 require(self, name, lambda v: v >= 0, "None or a non-negative number")
-        if self.orbit_margin is not None and self.orbit_coordinates:
-            raise ValueError(
-                "NMPFCConfig.orbit_margin needs orbit_coordinates off (it adds an orbit search "
-                "to the plain one)"
-            )
         coefficient = self.position_coefficient
         if coefficient is not None and (
             not isinstance(coefficient, int | float) or not -1.0 <= coefficient <= 1.0

@@ -227,12 +227,12 @@ class NMPFC(Policy):
         )
         """``(D, Nc * 3)`` the direction starts, each move held over the control horizon."""
         self._upper = np.tile(model.upper, config.control_horizon)
-        self._orbit = np.tile(
-            [0.0, 0.0, 1.0 / config.expert_cost.desired_distance_m], config.control_horizon
+        self._shear = (
+            np.tile([0.0, 0.0, 1.0 / config.expert_cost.desired_distance_m], config.control_horizon)
+            if config.orbit_coordinates
+            else None
         )
-        """``(Nc * 3,)`` the shear of orbit coordinates."""
-        self._shear = self._orbit if config.orbit_coordinates else None
-        """``(Nc * 3,)`` the search's shear, or None (the plain controls)."""
+        """``(Nc * 3,)`` the search's shear (orbit coordinates), or None."""
         self._stop_action = np.clip(model.command_to_action(np.zeros(3)), -1.0, 1.0).astype(
             np.float32
         )
@@ -465,7 +465,7 @@ class NMPFC(Policy):
             sub = scene if active.size == n else scene.rows(active)
             warm = None if warm_starts is None else np.asarray(warm_starts)[active]
             x, value, iters = self._minimise(sub, warm, searching[active])
-            if self._shear is not None or self.config.orbit_margin is not None:
+            if self._shear is not None:
                 # Back from the sheared coordinates a bound can be off by a rounding error.
                 x = np.clip(x, self._lower, self._upper)
             solved = x.reshape(-1, nc, 3)
@@ -640,28 +640,16 @@ class NMPFC(Policy):
             first = np.where(np.all(np.isfinite(warm), axis=1, keepdims=True), warm, held)
         chosen = [first, np.zeros_like(first)] if self.config.start_from_stop else [first]
         pruned, weights = self._weighted_scene(scene, searching)
-
-        def search(
-            shear: NDArray[np.float64] | None,
-        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            return self.objective.minimise(
-                pruned,
-                weights,
-                self.predictor.rollout,
-                np.stack(chosen, axis=1),
-                self._moves,
-                self._lower,
-                self._upper,
-                self._settings,
-                analytic=self.config.gradient == "analytic",
-                shear=shear,
-            )
-
-        x, value = search(self._shear)
-        margin = self.config.orbit_margin
-        if margin is None:
-            return x, value, self._settings.iterations
-        orbit_x, orbit_value = search(self._orbit)
-        take = orbit_value < value - margin * np.abs(value)
-        x = np.where(take[:, None], orbit_x, x)
-        return x, np.where(take, orbit_value, value), 2 * self._settings.iterations
+        x, value = self.objective.minimise(
+            pruned,
+            weights,
+            self.predictor.rollout,
+            np.stack(chosen, axis=1),
+            self._moves,
+            self._lower,
+            self._upper,
+            self._settings,
+            analytic=self.config.gradient == "analytic",
+            shear=self._shear,
+        )
+        return x, value, self._settings.iterations

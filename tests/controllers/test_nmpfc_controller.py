@@ -50,7 +50,6 @@ def controller(layout: ObservationLayout) -> NMPFC:
         ("orbit_coordinates", 1),
         ("still_effort_weight", -1.0),
         ("still_effort_weight", float("inf")),
-        ("orbit_margin", -0.1),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value):
@@ -404,20 +403,3 @@ def test_still_effort_weight_measures_a_plan_around_a_still_target_from_the_stop
         target=(2.0, 0.5), target_velocity=(0.6, 0.0), last_action=last_action
     )
     assert damped.cost(moving, controls) == default.cost(moving, controls)
-
-
-def test_orbit_margin_takes_the_orbit_search_only_where_it_gains(layout, random_observations):
-    with pytest.raises(ValueError, match="orbit_margin"):
-        NMPFCConfig(orbit_margin=0.01, orbit_coordinates=True)
-    plain = NMPFC(NMPFCConfig(), PLANT, layout)
-    orbit = NMPFC(NMPFCConfig(orbit_coordinates=True), PLANT, layout)
-    better = NMPFC(NMPFCConfig(orbit_margin=0.0), PLANT, layout)
-    never = NMPFC(NMPFCConfig(orbit_margin=1.0), PLANT, layout)  # costs are positive
-    taken = 0
-    for observation in random_observations(8, seed=6):
-        p, o, b = plain.solve(observation), orbit.solve(observation), better.solve(observation)
-        assert p.cost > 0.0
-        assert b.cost == min(p.cost, o.cost)
-        taken += o.cost < p.cost
-        np.testing.assert_array_equal(never.solve(observation).controls, p.controls)
-    assert taken > 0
