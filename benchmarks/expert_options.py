@@ -36,9 +36,6 @@ class ExpertOptions:
     zone_ramp_m: float | None = None
     """The depth over which the NMPFC's zone factors grow to their full value
     (``NMPFCConfig.zone_ramp_m``, m; 0: the paper's switch); None keeps the expert's default."""
-    all_starts_iterations: int | None = None
-    """iRprop- iterations the NMPFC runs from every start before only the best continues
-    (``NMPFCConfig.all_starts_iterations``); None keeps the expert's default."""
     still_effort_weight: float | None = None
     """The NMPFC's effort weight while its target is still
     (``NMPFCConfig.still_effort_weight``); None keeps the expert's default."""

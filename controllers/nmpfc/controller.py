@@ -611,7 +611,7 @@ class NMPFC(Policy):
             weights[scene.path_excess_m > gate, TERM_KEYS.index("C")] = 0.0
         effort = self.config.still_effort_weight
         if effort is not None:
-            still = np.all(scene.target_velocity == 0.0, axis=1)
+            still = scene.target_still
             weights[still, TERM_KEYS.index("CE")] = effort
             previous = np.where(still[:, None], 0.0, scene.previous_command)
             scene = replace(scene, previous_command=previous)

@@ -117,6 +117,11 @@ class Scene:
     def size(self) -> int:
         return int(self.heading.shape[0])
 
+    @property
+    def target_still(self) -> NDArray[np.bool_]:
+        """``(B,)`` rows whose target is taken as still (:func:`still_targets`)."""
+        return still_targets(self.target_velocity)
+
     def rows(self, index: NDArray[np.intp]) -> Scene:
         """The scene of the given robots only (every field has the batch first)."""
         return Scene(**{f.name: getattr(self, f.name)[index] for f in fields(Scene)})
@@ -128,6 +133,12 @@ class Scene:
         return replace(
             self, capsules=self.capsules[gather][:, :count], capsule_mask=keep[gather][:, :count]
         )
+
+
+def still_targets(target_velocity: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``(B,)`` rows whose target velocity ``(B, 2)`` is zero: the controller zeroes the
+    velocity of a target it takes as still (below its speed gate, or a new track)."""
+    return np.all(target_velocity == 0.0, axis=1)
 
 
 def _compaction(keep: NDArray[np.bool_]) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], int]:
@@ -269,7 +280,7 @@ class Predictor:
         mate_velocity = named["mate_velocity"][gather][:, :count]
         # Each row's gate: the still-target one where the controller took the target as still
         # (it zeroes that target's velocity). A gate of 0 holds no mate still.
-        still = np.all(target_velocity == 0.0, axis=1)
+        still = still_targets(target_velocity)
         gate = np.where(still, self.still_mate_speed_gate_mps, self.mate_speed_gate_mps)
         slow = np.hypot(mate_velocity[..., 0], mate_velocity[..., 1]) < gate[:, None]
         mate_velocity = np.where(slow[..., None], 0.0, mate_velocity)
